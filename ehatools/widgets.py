@@ -1,0 +1,76 @@
+"""Interactive gain sliders (ipywidgets) for the workbook.
+
+The sliders only *call* a plain function ``callback(Kp, Ki, Kd, reference, plant)``
+that the notebook defines and also calls directly, so that a headless run
+executes exactly the body the sliders drive (the pattern of jckantor/CBE30338).
+All sliders use ``continuous_update=False``: a closed-loop run on the emulator
+is slower than a drag.
+"""
+
+from __future__ import annotations
+
+__all__ = ["gain_sliders"]
+
+
+def _slider(name: str, spec, value: float, readout_format: str):
+    import ipywidgets as w
+
+    lo, hi, step = spec
+    if not (lo < hi and step > 0):
+        raise ValueError(f"{name} slider: need low < high and step > 0, got {spec}")
+    return w.FloatSlider(value=min(max(value, lo), hi), min=lo, max=hi, step=step, description=name,
+                         continuous_update=False, readout_format=readout_format)
+
+
+def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.02, 0.0001),
+                 references=("step", "sine"), plants=("ARX model", "emulator"), tuned=None,
+                 initial=None):
+    """Sliders for Kp, Ki, Kd plus reference and plant pickers, driving ``callback``.
+
+    Parameters
+    ----------
+    callback : callable
+        ``callback(Kp, Ki, Kd, reference, plant)``; draws the response and prints its metrics.
+        Gains in [V/cm], [V/(cm s)] and [V s/cm] for the shipped data.
+    kp, ki, kd : tuple of float
+        ``(low, high, step)`` of each slider, in the gain's unit.
+    references, plants : sequence of str
+        Choices offered to ``callback`` as ``reference`` and ``plant``.
+    tuned : dict, optional
+        ``{reference: (Kp, Ki, Kd)}``; a button sets the sliders to the tuned gains of
+        the selected reference.
+    initial : tuple of float, optional
+        Starting ``(Kp, Ki, Kd)``; default: ``tuned[references[0]]`` or the slider midpoints.
+
+    Returns
+    -------
+    ipywidgets.VBox
+        The control panel above the callback's output area.
+    """
+    import ipywidgets as w
+
+    if not callable(callback):
+        raise ValueError("callback must be callable as callback(Kp, Ki, Kd, reference, plant)")
+    tuned = dict(tuned or {})
+    if initial is None:
+        initial = tuned.get(references[0], ((kp[0] + kp[1]) / 2, (ki[0] + ki[1]) / 2, (kd[0] + kd[1]) / 2))
+    s_kp = _slider("Kp", kp, initial[0], ".3f")
+    s_ki = _slider("Ki", ki, initial[1], ".3f")
+    s_kd = _slider("Kd", kd, initial[2], ".4f")
+    s_ref = w.Dropdown(options=list(references), description="reference")
+    s_plant = w.Dropdown(options=list(plants), description="plant")
+    button = w.Button(description="set tuned gains", disabled=not tuned,
+                      tooltip="set the sliders to the tuned gains for the selected reference")
+
+    def _set_tuned(_):
+        gains = tuned.get(s_ref.value)
+        if gains is not None:
+            s_kp.value, s_ki.value, s_kd.value = gains
+
+    button.on_click(_set_tuned)
+    out = w.interactive_output(callback, {"Kp": s_kp, "Ki": s_ki, "Kd": s_kd,
+                                          "reference": s_ref, "plant": s_plant})
+    panel = w.VBox([w.HBox([s_kp, s_ki, s_kd]), w.HBox([s_ref, s_plant, button]), out])
+    panel.set_tuned = _set_tuned  # lets a test or a headless run press the button
+    panel.sliders = (s_kp, s_ki, s_kd, s_ref, s_plant)
+    return panel

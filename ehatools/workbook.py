@@ -1,0 +1,157 @@
+"""Run the whole workbook headless and render it to HTML.
+
+``python -m ehatools.workbook`` executes every numbered notebook in
+``notebooks/`` on the shipped data, each in a fresh kernel started in the
+``notebooks/`` folder (so each one runs on its own), and writes the executed
+notebooks and their HTML renderings (figures embedded) to an output folder,
+``build/workbook/`` by default.  The notebooks in ``notebooks/`` are not
+touched unless ``--update-notebooks`` is given (the maintainers' way to commit
+outputs from a restart-and-run-all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["NotebookRun", "find_notebooks", "run_notebook", "run_workbook", "main"]
+
+REPO = Path(__file__).resolve().parent.parent
+NOTEBOOKS = REPO / "notebooks"
+
+
+@dataclass(frozen=True)
+class NotebookRun:
+    """Outcome of executing one notebook.
+
+    Attributes
+    ----------
+    source : pathlib.Path
+        The notebook that was executed.
+    executed : pathlib.Path
+        The executed copy (``.ipynb``) in the output folder.
+    html : pathlib.Path
+        The rendered HTML page, figures embedded.
+    seconds : float
+        Wall-clock execution time [s].
+    """
+
+    source: Path
+    executed: Path
+    html: Path
+    seconds: float
+
+
+def find_notebooks(folder: Path = NOTEBOOKS) -> list[Path]:
+    """The numbered notebooks (``NN_*.ipynb``) in ``folder``, in order."""
+    found = sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
+    if not found:
+        raise ValueError(f"no numbered notebooks (NN_*.ipynb) found in {folder}")
+    return found
+
+
+def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False) -> NotebookRun:
+    """Execute one notebook in a fresh kernel and render it.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Notebook to execute; its folder is the kernel's working directory.
+    out_dir : pathlib.Path
+        Folder for the executed ``.ipynb`` and the ``.html`` (created if needed).
+    timeout : int
+        Per-cell time limit [s].
+    update : bool
+        Also write the executed notebook back over ``path``.
+
+    Returns
+    -------
+    NotebookRun
+    """
+    import nbformat
+    from nbclient import NotebookClient
+    from nbconvert import HTMLExporter
+
+    path = Path(path)
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                            resources={"metadata": {"path": str(path.parent)}})
+    start = time.perf_counter()
+    client.execute()
+    seconds = time.perf_counter() - start
+    out_dir.mkdir(parents=True, exist_ok=True)
+    executed = out_dir / path.name
+    nbformat.write(nb, executed)
+    body, _ = HTMLExporter().from_notebook_node(nb)
+    html = out_dir / (path.stem + ".html")
+    html.write_text(body, encoding="utf-8")
+    if update:
+        nbformat.write(nb, path)
+    return NotebookRun(path, executed, html, seconds)
+
+
+def _write_index(out_dir: Path, runs: list[NotebookRun]) -> Path:
+    rows = "\n".join(
+        f'<li><a href="{r.html.name}">{r.source.stem}</a> ({r.seconds:.1f} s)</li>' for r in runs)
+    index = out_dir / "index.html"
+    index.write_text(f"<!doctype html><title>ehatools workbook</title><h1>ehatools workbook</h1>\n"
+                     f"<ol>\n{rows}\n</ol>\n", encoding="utf-8")
+    return index
+
+
+def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=None, jobs: int = 2,
+                 timeout: int = 600, update: bool = False) -> list[NotebookRun]:
+    """Execute and render the workbook's notebooks.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Output folder [default ``build/workbook``]; an ``index.html`` links the pages.
+    notebooks : list of path-like, optional
+        Notebooks to run (default: all numbered notebooks in ``notebooks/``).
+    jobs : int
+        Notebooks executed at once (each in its own kernel) [default 2, one per core here].
+    timeout : int
+        Per-cell time limit [s].
+    update : bool
+        Write executed outputs back into the source notebooks.
+
+    Returns
+    -------
+    list of NotebookRun
+    """
+    out_dir = Path(out_dir).resolve()
+    paths = [Path(p).resolve() for p in notebooks] if notebooks else find_notebooks()
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update), paths))
+    _write_index(out_dir, runs)
+    return runs
+
+
+def main(argv=None) -> int:
+    """Command-line entry point (``python -m ehatools.workbook --help``)."""
+    ap = argparse.ArgumentParser(prog="python -m ehatools.workbook", description=__doc__.split("\n\n")[0])
+    ap.add_argument("notebooks", nargs="*", help="notebooks to run (default: all numbered ones)")
+    ap.add_argument("--out", default=str(REPO / "build" / "workbook"), help="output folder")
+    ap.add_argument("--jobs", type=int, default=2, help="notebooks run at once")
+    ap.add_argument("--timeout", type=int, default=600, help="per-cell time limit [s]")
+    ap.add_argument("--update-notebooks", action="store_true",
+                    help="write the executed outputs back into the source notebooks")
+    args = ap.parse_args(argv)
+    start = time.perf_counter()
+    runs = run_workbook(args.out, args.notebooks or None, args.jobs, args.timeout, args.update_notebooks)
+    for r in runs:
+        print(f"{r.source.name:40s} {r.seconds:6.1f} s  -> {r.html}")
+    print(f"rendered {len(runs)} notebooks in {time.perf_counter() - start:.1f} s")
+    print(f"workbook written to {Path(args.out).resolve()} (open index.html)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
