@@ -1,0 +1,540 @@
+"""Model validation in the style of MATLAB's System Identification Toolbox.
+
+* :func:`compare` -- simulated vs measured output and the percent fit
+  ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``, with estimated (MATLAB's
+  default) or zero initial conditions.
+* :func:`resid` -- residual auto-correlation and input-residual
+  cross-correlation with 99 % bands (MATLAB ``resid``).
+* :func:`arxstruc` / :func:`selstruc` -- order selection on validation data.
+* :func:`model_facts` -- poles, zeros, integrator, stability, minimum phase.
+* Plot helpers ``plot_io``, ``plot_compare``, ``plot_resid``, ``plot_pzmap``
+  (matplotlib is imported inside them).
+"""
+
+from dataclasses import dataclass
+import itertools
+
+import numpy as np
+
+from .arx import ARXModel, arx, nmax_of, fpe_paper
+from .iodata import IOData
+
+__all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
+           "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts",
+           "plot_io", "plot_compare", "plot_resid", "plot_pzmap"]
+
+Z99 = 2.58  # two-sided 99 % point of the normal distribution (MATLAB resid)
+
+
+def _label(name, unit):
+    return f"{name} [{unit}]" if unit else name
+
+
+# ====================================================================== compare
+@dataclass(frozen=True, eq=False)
+class CompareResult:
+    """Result of :func:`compare`.
+
+    Attributes
+    ----------
+    fit : float
+        Normalised RMSE fit [%]: 100 (1 - ||y - yhat|| / ||y - mean(y)||).
+    y, yhat : numpy.ndarray
+        Measured and simulated output [output_unit].
+    t : numpy.ndarray
+        Sample times [time_unit].
+    initial : str
+        ``"estimate"`` or ``"zero"``.
+    x0 : numpy.ndarray
+        Initial filter state used (zeros for ``"zero"``), see
+        :meth:`ehatools.arx.ARXModel.free_response`.
+    output_name, output_unit, time_unit : str
+        Labels for plots.
+    """
+
+    fit: float
+    y: np.ndarray
+    yhat: np.ndarray
+    t: np.ndarray
+    initial: str
+    x0: np.ndarray
+    output_name: str = "y"
+    output_unit: str = ""
+    time_unit: str = "s"
+
+
+def compare(model, data, initial="estimate"):
+    """Compare the model's pure simulation with measured data (MATLAB ``compare``).
+
+    The prediction horizon is infinite: ``yhat = B/A u`` driven by the
+    measured input only.  ``initial="estimate"`` is the default, as in
+    MATLAB: the simulated output is affine in the initial filter state x0,
+    ``yhat = simulate(u) + F x0`` (``F`` from
+    :meth:`~ehatools.arx.ARXModel.free_response`), so x0 is the linear
+    least-squares solution that minimises ||y - yhat||.  Its fit is therefore
+    never below that of ``initial="zero"`` (x0 = 0).  Models with an
+    integrator (a pole at z = 1) are sensitive to this choice.
+
+    Parameters
+    ----------
+    model : ARXModel
+        Model to simulate.
+    data : IOData
+        Validation data (input [input_unit], output [output_unit]).
+    initial : {"estimate", "zero"}
+        Initial-condition handling.
+
+    Returns
+    -------
+    CompareResult
+        Fit [%], measured and simulated output [output_unit], times [s].
+    """
+    if initial not in ("estimate", "zero"):
+        raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
+    y = data.y
+    dev = float(np.linalg.norm(y - y.mean()))
+    if dev == 0:
+        raise ValueError(f"output '{data.output_name}' is constant: the fit is undefined")
+    yf = model.simulate(data.u)
+    F = model.free_response(data.N)
+    if initial == "estimate" and F.shape[1]:
+        x0, *_ = np.linalg.lstsq(F, y - yf, rcond=None)
+    else:
+        x0 = np.zeros(F.shape[1])
+    yhat = yf + F @ x0
+    fit = 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / dev)
+    return CompareResult(fit=fit, y=y, yhat=yhat, t=data.t, initial=initial, x0=x0,
+                         output_name=data.output_name, output_unit=data.output_unit,
+                         time_unit=data.time_unit)
+
+
+# ====================================================================== resid
+def xcorr_biased(x, y, lags):
+    """Biased correlation R_xy(k) = (1/N) sum_t x(t) y(t+k), no mean removal.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Equal-length signals.
+    lags : array_like of int
+        Lags k (negative allowed).
+
+    Returns
+    -------
+    numpy.ndarray
+        R_xy at each lag [unit_x * unit_y].
+    """
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    N = x.size
+    out = np.empty(len(lags))
+    for i, k in enumerate(lags):
+        k = int(k)
+        out[i] = (x[:N - k] @ y[k:]) / N if k >= 0 else (x[-k:] @ y[:N + k]) / N
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ResidResult:
+    """Result of :func:`resid`.
+
+    Attributes
+    ----------
+    residuals : numpy.ndarray
+        One-step prediction errors e(t) for samples ``start .. N-1`` [output_unit].
+    t : numpy.ndarray
+        Their times [time_unit].
+    start : int
+        First sample covered (the model's nmax).
+    lags : numpy.ndarray
+        0 .. max_lag.
+    auto : numpy.ndarray
+        R_ee(k) / R_ee(0).
+    auto_band : float
+        99 % band 2.58/sqrt(N) (N = number of residuals).
+    cross_lags : numpy.ndarray
+        -max_lag .. max_lag.
+    cross : numpy.ndarray
+        R_ue(k) / sqrt(R_ee(0) R_uu(0)), R_ue(k) = (1/N) sum u(t) e(t+k):
+        positive k means the input leads the residual.
+    cross_band : float
+        99 % band 2.58 sqrt(R_ee(0)R_uu(0) + 2 sum_{k=1}^{max_lag-1} R_ee(k)R_uu(k))
+        / (sqrt(N) sqrt(R_ee(0)R_uu(0))).
+    auto_inside, cross_inside : float
+        Fraction of lags inside the band (auto: lags 1..max_lag; cross: all).
+    """
+
+    residuals: np.ndarray
+    t: np.ndarray
+    start: int
+    lags: np.ndarray
+    auto: np.ndarray
+    auto_band: float
+    cross_lags: np.ndarray
+    cross: np.ndarray
+    cross_band: float
+    auto_inside: float
+    cross_inside: float
+    output_name: str = "y"
+    input_name: str = "u"
+    time_unit: str = "s"
+
+
+def resid(model, data, max_lag=25):
+    """Residual analysis (MATLAB ``resid``) with biased correlations.
+
+    The residuals are the one-step prediction errors on the samples
+    ``nmax .. N-1``, i.e. exactly the rows ARX estimation uses; the first
+    ``nmax`` samples (whose predictor would need data before the record) are
+    left out rather than predicted from zero initial conditions.  On the
+    estimation data, ``sum(e**2) / data.N == model.loss``.  All correlations
+    use the ``N - nmax`` residuals and the input over the same samples.
+
+    Parameters
+    ----------
+    model : ARXModel
+        Model under test.
+    data : IOData
+        Data (input [input_unit], output [output_unit]).
+    max_lag : int
+        Largest lag [samples] (MATLAB default 25).
+
+    Returns
+    -------
+    ResidResult
+    """
+    max_lag = int(max_lag)
+    start = model.nmax
+    e = data.y[start:] - model.predict(data, start=start)
+    u = data.u[start:]
+    N = e.size
+    if max_lag < 1 or max_lag >= N:
+        raise ValueError(f"max_lag = {max_lag} must be in [1, {N - 1}] for {N} residuals")
+    lags = np.arange(max_lag + 1)
+    Ree = xcorr_biased(e, e, lags)
+    Ruu = xcorr_biased(u, u, lags)
+    if Ree[0] == 0 or Ruu[0] == 0:
+        raise ValueError("residuals or input are identically zero: correlations undefined")
+    auto = Ree / Ree[0]
+    auto_band = Z99 / np.sqrt(N)
+    cross_lags = np.arange(-max_lag, max_lag + 1)
+    scale = np.sqrt(Ree[0] * Ruu[0])
+    cross = xcorr_biased(u, e, cross_lags) / scale
+    var = Ree[0] * Ruu[0] + 2.0 * float(Ree[1:max_lag] @ Ruu[1:max_lag])
+    cross_band = Z99 * np.sqrt(max(var, 0.0)) / (np.sqrt(N) * scale)
+    return ResidResult(residuals=e, t=data.t[start:], start=start, lags=lags, auto=auto,
+                       auto_band=float(auto_band), cross_lags=cross_lags, cross=cross,
+                       cross_band=float(cross_band),
+                       auto_inside=float(np.mean(np.abs(auto[1:]) <= auto_band)),
+                       cross_inside=float(np.mean(np.abs(cross) <= cross_band)),
+                       output_name=data.output_name, input_name=data.input_name,
+                       time_unit=data.time_unit)
+
+
+# ====================================================================== arxstruc
+@dataclass(frozen=True, eq=False)
+class OrderTable:
+    """Result of :func:`arxstruc`: one row per candidate order.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        Columns ``na, nb, nk, d, loss, fpe, aic``: ``loss`` is the validation
+        loss (sum of squared one-step errors over the common rows divided by
+        their number) [output_unit^2]; ``fpe`` = loss (1 + 2d/N) and
+        ``aic`` = loss (1 + 2d/(N - nmax)) (MATLAB ``selstruc(V,'aic')``),
+        with N the estimation record length.
+    nmax : int
+        The common number of dropped rows.
+    N : int
+        Estimation record length.
+    """
+
+    table: object
+    nmax: int
+    N: int
+
+    def select(self, criterion="aic"):
+        """Orders minimising a column of :attr:`table`.
+
+        Parameters
+        ----------
+        criterion : {"aic", "loss", "fpe"}
+            Column to minimise.
+
+        Returns
+        -------
+        tuple of int
+            ``(na, nb, nk)``.
+        """
+        if criterion not in ("aic", "loss", "fpe"):
+            raise ValueError(f"criterion must be 'aic', 'loss' or 'fpe', got {criterion!r}")
+        row = self.table.loc[self.table[criterion].idxmin()]
+        return int(row.na), int(row.nb), int(row.nk)
+
+    @property
+    def best(self):
+        """tuple of int: orders chosen by ``'aic'``."""
+        return self.select("aic")
+
+    @property
+    def best_loss(self):
+        """tuple of int: orders with the smallest validation loss."""
+        return self.select("loss")
+
+
+def arxstruc(est, val, na_range, nb_range, nk_range):
+    """Fit every ARX order on ``est`` and score it on ``val`` (MATLAB ``arxstruc``).
+
+    All candidates drop the same first ``nmax = max over candidates of
+    max(na, nb+nk-1)`` samples, both for estimation and for validation, so
+    the losses are comparable.
+
+    Parameters
+    ----------
+    est, val : IOData
+        Estimation and validation data.
+    na_range, nb_range, nk_range : iterable of int
+        Candidate orders (all combinations are tried).
+
+    Returns
+    -------
+    OrderTable
+    """
+    import pandas as pd
+
+    cands = list(itertools.product(na_range, nb_range, nk_range))
+    if not cands:
+        raise ValueError("no candidate orders")
+    nmax = max(nmax_of(int(a), int(b), int(k)) for a, b, k in cands)
+    rows = []
+    n_val = val.N - nmax
+    if n_val < 1:
+        raise ValueError(f"validation data has {val.N} samples, fewer than nmax + 1 = {nmax + 1}")
+    for na, nb, nk in cands:
+        m = arx(est, na, nb, nk, start=nmax)
+        e = val.y[nmax:] - m.predict(val, start=nmax)
+        V = float(e @ e) / n_val
+        d = m.n_params
+        rows.append(dict(na=m.na, nb=m.nb, nk=m.nk, d=d, loss=V,
+                         fpe=fpe_paper(V, d, est.N), aic=V * (1 + 2 * d / (est.N - nmax))))
+    return OrderTable(table=pd.DataFrame(rows), nmax=nmax, N=est.N)
+
+
+def selstruc(order_table, criterion="aic"):
+    """Pick orders from an :class:`OrderTable` (MATLAB ``selstruc``).
+
+    Parameters
+    ----------
+    order_table : OrderTable
+        Output of :func:`arxstruc`.
+    criterion : {"aic", "loss", "fpe"}
+        ``'aic'`` minimises V(1 + 2d/(N - nmax)); ``'loss'`` the plain
+        validation loss.
+
+    Returns
+    -------
+    tuple of int
+        ``(na, nb, nk)``.
+    """
+    return order_table.select(criterion)
+
+
+# ====================================================================== facts
+@dataclass(frozen=True, eq=False)
+class ModelFacts:
+    """Result of :func:`model_facts`.
+
+    Attributes
+    ----------
+    poles, zeros : numpy.ndarray
+        Complex poles and finite zeros in z.
+    integrator : bool
+        A pole lies within ``tol`` of z = 1.
+    n_integrators : int
+        Number of such poles.
+    stable : bool
+        All poles satisfy |p| < 1 - tol (asymptotically stable).
+    marginally_stable : bool
+        Not stable, no pole outside |z| = 1 + tol, and the poles on the unit
+        circle (within tol) are simple.
+    minimum_phase : bool
+        All finite zeros satisfy |z| < 1 - tol.
+    max_pole_radius, max_zero_radius : float
+        Largest |p| and |z| (0 when there are no zeros).
+    tol : float
+        Tolerance used.
+    """
+
+    poles: np.ndarray
+    zeros: np.ndarray
+    integrator: bool
+    n_integrators: int
+    stable: bool
+    marginally_stable: bool
+    minimum_phase: bool
+    max_pole_radius: float
+    max_zero_radius: float
+    tol: float
+
+
+def model_facts(model, tol=1e-3):
+    """Poles, zeros and stability facts of a discrete model.
+
+    Parameters
+    ----------
+    model : ARXModel or control.TransferFunction
+        Discrete SISO model.
+    tol : float
+        Distance in the z-plane within which a pole counts as "at z = 1" or
+        "on the unit circle" (default 1e-3).
+
+    Returns
+    -------
+    ModelFacts
+    """
+    if isinstance(model, ARXModel):
+        p, z = model.poles(), model.zeros()
+    else:
+        p = np.asarray(model.poles(), complex)
+        z = np.asarray(model.zeros(), complex)
+    r = np.abs(p)
+    on = np.abs(r - 1) <= tol
+    n_int = int(np.sum(np.abs(p - 1) <= tol))
+    stable = bool(np.all(r < 1 - tol))
+    pc = p[on]
+    simple = all(np.abs(pc[i] - pc[j]) > tol for i in range(pc.size) for j in range(i + 1, pc.size))
+    marg = (not stable) and bool(np.all(r <= 1 + tol)) and simple
+    zr = np.abs(z)
+    return ModelFacts(poles=p, zeros=z, integrator=n_int > 0, n_integrators=n_int, stable=stable,
+                      marginally_stable=marg, minimum_phase=bool(np.all(zr < 1 - tol)),
+                      max_pole_radius=float(r.max()) if r.size else 0.0,
+                      max_zero_radius=float(zr.max()) if zr.size else 0.0, tol=float(tol))
+
+
+# ====================================================================== plots
+def plot_io(data, axes=None):
+    """Plot input and output against time on two stacked axes (paper Fig. 4).
+
+    Parameters
+    ----------
+    data : IOData
+        Record to show.
+    axes : sequence of 2 matplotlib Axes, optional
+        Output axes first, input second; created if None.
+
+    Returns
+    -------
+    numpy.ndarray of Axes
+        ``[ax_y, ax_u]``.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
+    axes = np.asarray(axes)
+    t = data.t
+    axes[0].plot(t, data.y, lw=0.8)
+    axes[0].set_ylabel(_label(data.output_name, data.output_unit))
+    axes[0].set_title("Input and output signals")
+    axes[1].step(t, data.u, where="post", lw=0.8)
+    axes[1].set_ylabel(_label(data.input_name, data.input_unit))
+    axes[1].set_xlabel(f"time [{data.time_unit}]")
+    return axes
+
+
+def plot_compare(result, ax=None):
+    """Plot measured vs simulated output, fit in the legend (paper Fig. 6).
+
+    Parameters
+    ----------
+    result : CompareResult
+        From :func:`compare`.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(result.t, result.y, color="0.5", lw=1.2, label="measured")
+    ax.plot(result.t, result.yhat, lw=0.9,
+            label=f"simulated (IC: {result.initial}), fit {result.fit:.2f} %")
+    ax.set_xlabel(f"time [{result.time_unit}]")
+    ax.set_ylabel(_label(result.output_name, result.output_unit))
+    ax.legend(loc="best")
+    return ax
+
+
+def plot_resid(result, axes=None):
+    """Plot residual auto- and input-residual cross-correlation with bands (Fig. 5).
+
+    Parameters
+    ----------
+    result : ResidResult
+        From :func:`resid`.
+    axes : sequence of 2 matplotlib Axes, optional
+
+    Returns
+    -------
+    numpy.ndarray of Axes
+        ``[ax_auto, ax_cross]``.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(2, 1, figsize=(7, 5))
+    axes = np.asarray(axes)
+    for ax, lags, c, band, title in (
+            (axes[0], result.lags, result.auto, result.auto_band,
+             f"Autocorrelation of residuals for output {result.output_name}"),
+            (axes[1], result.cross_lags, result.cross, result.cross_band,
+             f"Cross-correlation of input {result.input_name} and residuals")):
+        ax.stem(lags, c, basefmt=" ")
+        ax.axhspan(-band, band, color="C1", alpha=0.2, label="99 % confidence band")
+        ax.set_title(title)
+        ax.set_xlabel("lag [samples]")
+        ax.set_ylabel("normalised correlation [-]")
+        ax.legend(loc="upper right")
+    return axes
+
+
+def plot_pzmap(models, labels=None, ax=None):
+    """Overlay pole-zero maps (poles x, zeros o) with the unit circle (Fig. 7).
+
+    Parameters
+    ----------
+    models : ARXModel, control.TransferFunction, or a list of them
+    labels : list of str, optional
+        Legend labels, one per model.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(models, (list, tuple)):
+        models = [models]
+    labels = labels or [f"model {i + 1}" for i in range(len(models))]
+    if len(labels) != len(models):
+        raise ValueError(f"{len(labels)} labels for {len(models)} models")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 5))
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), "k:", lw=0.8)
+    for i, (m, lab) in enumerate(zip(models, labels)):
+        f = model_facts(m)
+        ax.plot(f.poles.real, f.poles.imag, "x", color=f"C{i}", ms=8, label=f"{lab} poles")
+        ax.plot(f.zeros.real, f.zeros.imag, "o", mfc="none", color=f"C{i}", ms=8,
+                label=f"{lab} zeros")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re(z) [-]")
+    ax.set_ylabel("Im(z) [-]")
+    ax.set_title("Pole-zero map")
+    ax.legend(loc="best", fontsize="small")
+    return ax
