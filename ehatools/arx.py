@@ -462,7 +462,8 @@ def arx(data, na, nb, nk=1, *, start=None):
     -------
     ARXModel
         With ``loss`` = SSE/N over all ``N = data.N`` samples and
-        ``cov`` = lambda (Phi^T Phi)^-1 with lambda = SSE/(rows - d).
+        ``cov`` = lambda (Phi^T Phi)^-1 with lambda = SSE/(rows - d) (the textbook
+        LS covariance; not checked against MATLAB's reported uncertainties).
 
     Raises
     ------

@@ -2,7 +2,6 @@
 
 from pathlib import Path
 
-import control as ct
 import matplotlib
 import numpy as np
 import pytest
