@@ -1,7 +1,40 @@
 """ehatools: identification and PID tuning of an electro-hydraulic actuator.
 
-The support package of the ehatools workbook (``notebooks/``).  See the
-README for the public API.
+The support package of the ehatools workbook (``notebooks/``).  Where things live:
+
+- ``iodata``      validated input/output data, ``read_csv``
+- ``arx``         ARX least squares in MATLAB's conventions, ``ARXModel``
+- ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
+- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10) and its measurement chain
+- ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
+- ``pid``         the discrete PID (Simulink parallel form), vectorised
+- ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
+- ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
+- ``rbf``         the RBF network as MATLAB ``newrb`` builds it
+- ``tuning``      the paper's Steps 1-7, ``tune``
+- ``rig``         the PID on the nonlinear emulator: batched "experiments"
+- ``paper``       the paper's published numbers, for comparison only
+- ``widgets``, ``style``, ``workbook``   sliders, figure style, the headless workbook runner
+
+See the README for the public API.
 """
 
 __version__ = "0.1.0"
+
+from . import paper
+from .arx import ARXModel, arx, fpe_current, fpe_paper
+from .design import DesignSpace, colon_range
+from .iodata import IOData, read_csv
+from .style import use_workbook_style
+from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
+                         plot_compare, plot_io, plot_pzmap, plot_resid, resid, selstruc)
+
+__all__ = [
+    "paper",
+    "IOData", "read_csv",
+    "ARXModel", "arx", "fpe_paper", "fpe_current",
+    "CompareResult", "compare", "ResidResult", "resid", "OrderTable", "arxstruc", "selstruc",
+    "ModelFacts", "model_facts", "plot_io", "plot_compare", "plot_resid", "plot_pzmap",
+    "DesignSpace", "colon_range",
+    "use_workbook_style",
+]

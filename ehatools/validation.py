@@ -377,6 +377,30 @@ class ModelFacts:
     max_zero_radius: float
     tol: float
 
+    def summary(self, digits: int = 4) -> dict:
+        """The facts as a flat dict of rounded, printable values (for tables).
+
+        Parameters
+        ----------
+        digits : int
+            Decimals kept for pole and zero positions and radii.
+        """
+        def fmt(values):
+            nz = values[np.abs(values) > 10.0 ** -digits]  # delay poles at z = 0 are listed separately
+            return ", ".join(f"{complex(round(v.real, digits), round(v.imag, digits)):.{digits}g}"
+                             for v in sorted(nz, key=lambda v: (round(v.real, 9), v.imag))) or "-"
+        return {
+            "poles (z != 0)": fmt(self.poles),
+            "poles at z = 0 (delay)": int(np.sum(np.abs(self.poles) <= 10.0 ** -digits)),
+            "zeros": fmt(self.zeros),
+            "max |pole|": round(self.max_pole_radius, digits),
+            "max |zero|": round(self.max_zero_radius, digits),
+            "integrator (pole at z = 1)": self.integrator,
+            "asymptotically stable": self.stable,
+            "marginally stable": self.marginally_stable,
+            "minimum phase": self.minimum_phase,
+        }
+
 
 def model_facts(model, tol=1e-3):
     """Poles, zeros and stability facts of a discrete model.

@@ -220,3 +220,13 @@ def test_dryer_validation_pipeline():
     r = compare(m, d[300:])
     assert 80 < r.fit < 100
     assert model_facts(m).stable
+
+
+def test_model_facts_summary_of_eq18_is_printable_and_computed():
+    import ehatools as eha
+
+    s = eha.model_facts(eha.paper.eq18_tf()).summary()
+    assert s["integrator (pole at z = 1)"] and s["marginally stable"] and s["minimum phase"]
+    assert not s["asymptotically stable"]
+    assert s["max |zero|"] == pytest.approx(0.8885, abs=1e-4)
+    assert "0.6185+0.4455j" in s["poles (z != 0)"] and "1+0j" in s["poles (z != 0)"]
