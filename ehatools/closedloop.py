@@ -1,0 +1,764 @@
+"""Batch closed-loop simulation of a discrete plant under PID control, metrics and sweeps.
+
+The loop is the paper's Fig. 8: unity feedback, the PID (:mod:`ehatools.pid`)
+in the forward path, ``e = r - y``, ``u = C(z) e``, ``y = G(z) u``.  All gain
+configurations are simulated at once: a time loop over the samples and numpy
+over configurations, with the plant in state space shared by all of them.
+The controller law is :class:`ehatools.pid.PIDBank` itself.
+
+Horizon and sums: samples ``k = 0 .. nt-1`` with ``nt = duration/Ts`` and
+``t = k*Ts``; ISE (eq. 19) is ``sum_k e(k)^2 Ts``, IAE ``sum_k |e(k)| Ts``,
+ITAE ``sum_k t_k |e(k)| Ts``.
+
+Stability: for the linear loop without saturation the closed-loop poles are
+computed for every configuration (batched eigenvalues); a configuration is
+``stable`` when all poles lie strictly inside the unit circle and the
+simulated output stayed bounded.  Diverging rows are frozen at the first
+sample where ``|y|`` exceeds a bound (no overflow), and get ISE = IAE =
+ITAE = inf and NaN step metrics.
+
+Plants: a discrete SISO ``control.TransferFunction``/``StateSpace`` with a
+numeric ``dt`` [s], or any object with ``.to_tf()`` returning one (e.g.
+:class:`ehatools.arx.ARXModel`).  It must be strictly proper (at least one
+sample of delay), as every sampled physical plant is.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .pid import PIDBank
+
+__all__ = [
+    "make_reference", "simulate_batch", "step_metrics", "error_integrals",
+    "sweep", "BatchResponse", "StepMetrics", "ErrorIntegrals", "SweepResult",
+    "plot_ise_maps", "plot_response", "schur_stable", "closed_loop_poles",
+]
+
+_DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
+
+
+# ----------------------------------------------------------------------------- plant
+
+@dataclass(frozen=True)
+class _Plant:
+    num: np.ndarray   # numerator, descending powers of z, aligned to len(den), den[0] = 1
+    den: np.ndarray
+    Ts: float
+    sys: object
+
+    def ss(self):
+        """(A, B, C) of a state-space realisation (python-control's)."""
+        import control as ct
+
+        s = ct.ss(self.sys)
+        return (np.asarray(s.A, float), np.asarray(s.B, float)[:, 0], np.asarray(s.C, float)[0, :])
+
+
+def _plant(plant):
+    """Check and normalise a strictly proper discrete SISO plant."""
+    import control as ct
+
+    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
+    if not isinstance(sys, (ct.TransferFunction, ct.StateSpace)):
+        raise ValueError(f"plant must be a control.TransferFunction/StateSpace or have .to_tf(), got {type(plant)}")
+    if not sys.issiso():
+        raise ValueError("plant must be SISO")
+    dt = sys.dt
+    if dt is None or isinstance(dt, bool) or not dt > 0:
+        raise ValueError(f"plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
+    tf = sys if isinstance(sys, ct.TransferFunction) else ct.tf(sys)
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).ravel(), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).ravel(), "f")
+    if num.size == 0:
+        raise ValueError("plant has a zero numerator")
+    if num.size >= den.size:
+        raise ValueError(f"plant must be strictly proper (at least one sample delay): numerator degree "
+                         f"{num.size - 1} >= denominator degree {den.size - 1}")
+    num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
+    return _Plant(num, den / den[0], float(dt), sys)
+
+
+def _gains_array(gains):
+    if hasattr(gains, "gains") and not isinstance(gains, np.ndarray):
+        gains = gains.gains
+    g = np.atleast_2d(np.asarray(gains, dtype=float))
+    if g.ndim != 2 or g.shape[1] != 3:
+        raise ValueError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
+    return g
+
+
+# ----------------------------------------------------------------------------- reference
+
+def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0):
+    """Reference signal r(t) for the closed loop.
+
+    Parameters
+    ----------
+    kind : {"step", "sine"} or array_like
+        ``"step"``: ``offset + amplitude`` from k = 0 on.  ``"sine"``:
+        ``offset + amplitude*sin(2 pi frequency t + phase)``.  An array is
+        returned unchanged (after a length check).
+    t : array_like
+        Sample times [s].
+    amplitude : float
+        Step height or sine amplitude [position unit of the plant, e.g. cm]; default 1.
+    frequency : float
+        Sine frequency [Hz]; default 0.1 Hz (one period in the 10 s horizon).
+    phase : float
+        Sine phase [rad]; default 0 (the sine starts at 0, so no initial jump).
+    offset : float
+        Constant added [position unit]; default 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        r at the sample times [position unit].
+    """
+    t = np.asarray(t, dtype=float)
+    if not isinstance(kind, str):
+        r = np.asarray(kind, dtype=float)
+        if r.shape != t.shape:
+            raise ValueError(f"reference array has shape {r.shape}, expected {t.shape} (one value per sample)")
+        return r
+    if kind == "step":
+        return np.full_like(t, offset + amplitude)
+    if kind == "sine":
+        return offset + amplitude * np.sin(2 * np.pi * frequency * t + phase)
+    raise ValueError(f"reference kind must be 'step', 'sine' or an array, got {kind!r}")
+
+
+# ----------------------------------------------------------------------------- metrics
+
+@dataclass(frozen=True)
+class ErrorIntegrals:
+    """Error integrals per configuration (rows). Units: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2]."""
+
+    ise: np.ndarray
+    iae: np.ndarray
+    itae: np.ndarray
+
+
+def error_integrals(t, e):
+    """ISE, IAE and ITAE of error rows as rectangle sums over the samples.
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Equally spaced sample times [s] (``Ts = t[1] - t[0]``).
+    e : array_like, shape (nt,) or (n, nt)
+        Error r - y [position unit, e.g. cm]; rows are configurations.  Rows
+        with non-finite values get inf.
+
+    Returns
+    -------
+    ErrorIntegrals
+        ``ise = sum e^2 Ts`` [cm^2 s] (eq. 19), ``iae = sum |e| Ts`` [cm s],
+        ``itae = sum t |e| Ts`` [cm s^2]; arrays of shape (n,) (scalars' shape () for 1-D e).
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if t.ndim != 1 or t.size < 2 or e.shape[-1] != t.size:
+        raise ValueError(f"t must be 1-D with >= 2 samples matching e's last axis; got t {t.shape}, e {e.shape}")
+    return _integrals(t, e, axis=-1)
+
+
+def _integrals(t, e, axis):
+    Ts = t[1] - t[0]
+    sub = "...k,...k->..." if axis == -1 else "k...,k...->..."
+    ae = np.abs(e)
+    with np.errstate(over="ignore", invalid="ignore"):   # handled: non-finite sums -> inf
+        ise = np.einsum(sub, e, e) * Ts
+        iae = ae.sum(axis=axis) * Ts
+        itae = np.tensordot(ae, t, axes=([axis], [0])) * Ts
+    bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
+    ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
+    return ErrorIntegrals(ise, iae, itae)
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Step-response characteristics per configuration, defined as ``control.step_info``.
+
+    Attributes
+    ----------
+    rise_time : numpy.ndarray
+        Time from first reaching 10 % to first reaching 90 % of the final value [s].
+    settling_time : numpy.ndarray
+        First time after which ``|y/final - 1| < 2 %`` for the rest of the record [s];
+        NaN if the last sample is still outside the band.
+    overshoot : numpy.ndarray
+        Peak above the final value, in [%] of the final value (0 if none).
+    peak : numpy.ndarray
+        Largest ``|y|`` sign-corrected as step_info does [position unit].
+    final_value : numpy.ndarray
+        The final value used [position unit].
+    steady_state_error : numpy.ndarray
+        ``r_end - y`` at the last sample [position unit] (None-reference: ``final - y_end``).
+    """
+
+    rise_time: np.ndarray
+    settling_time: np.ndarray
+    overshoot: np.ndarray
+    peak: np.ndarray
+    final_value: np.ndarray
+    steady_state_error: np.ndarray
+
+
+def _first_true(mask):
+    """Index of the first True per row, -1 where none."""
+    idx = mask.argmax(axis=-1)
+    return np.where(mask.any(axis=-1), idx, -1)
+
+
+def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9)):
+    """Vectorised step-response metrics, row by row identical to ``control.step_info``.
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Sample times [s].
+    y : array_like, shape (nt,) or (n, nt)
+        Step responses [position unit]; rows are configurations.
+    final_value : float or array_like, optional
+        The steady-state value per row [position unit].  Default: the last
+        sample of each row -- what ``control.step_info(y, T)`` uses for response
+        arrays.  For a linear loop pass the exact DC gain times the amplitude
+        (what ``step_info(sys)`` uses); :func:`simulate_batch` does.
+    reference : float or array_like, optional
+        Reference at the last sample [position unit], for ``steady_state_error``;
+        default: the final value.
+    settling_threshold : float
+        Settling band as a fraction of the final value (default 0.02 = 2 %).
+    rise_limits : (float, float)
+        Rise-time thresholds as fractions of the final value (default 10 %, 90 %).
+
+    Returns
+    -------
+    StepMetrics
+        Arrays of shape (n,); a row whose final value is 0 or not finite, or
+        that never reaches a threshold, gets NaN there (as step_info).
+    """
+    t = np.asarray(t, dtype=float)
+    y2 = np.atleast_2d(np.asarray(y, dtype=float))
+    if y2.shape[-1] != t.size:
+        raise ValueError(f"y has {y2.shape[-1]} samples per row, t has {t.size}")
+    n, nt = y2.shape
+    yinf = y2[:, -1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
+    ok = np.isfinite(yinf) & (yinf != 0) & np.isfinite(y2).all(axis=1)
+    yinf_s = np.where(ok, yinf, 1.0)
+    ys = np.where(ok[:, None], y2, 0.0)
+    sgn = np.sign(yinf_s)[:, None]
+    i_lo = _first_true(sgn * (ys - rise_limits[0] * yinf_s[:, None]) >= 0)
+    i_hi = _first_true(sgn * (ys - rise_limits[1] * yinf_s[:, None]) >= 0)
+    rise_ok = ok & (i_lo >= 0) & (i_hi >= 0)
+    rise = np.where(rise_ok, t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
+    outside = np.abs(ys / yinf_s[:, None] - 1) >= settling_threshold
+    last_out = np.where(outside.any(axis=1), nt - 1 - outside[:, ::-1].argmax(axis=1), -1)
+    settled = last_out + 1
+    settle = np.where(ok & (settled < nt), t[np.minimum(settled, nt - 1)], np.nan)
+    y_os = (sgn * ys).max(axis=1)
+    dy = np.abs(y_os) - np.abs(yinf_s)
+    over = np.where(ok, np.where(dy > 0, np.abs(100.0 * dy / yinf_s), 0.0), np.nan)
+    peak = np.where(ok, np.abs(ys).max(axis=1), np.nan)
+    ref = yinf if reference is None else np.broadcast_to(np.asarray(reference, float), (n,))
+    sse = np.where(ok, ref - ys[:, -1], np.nan)
+    out = StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
+    if np.ndim(y) == 1:
+        out = StepMetrics(*(np.asarray(v)[0] for v in (rise, settle, over, peak, out.final_value, sse)))
+    return out
+
+
+# ----------------------------------------------------------------------------- simulation
+
+@dataclass(frozen=True)
+class BatchResponse:
+    """Closed-loop responses of n configurations.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (nt,)
+        Sample times [s].
+    r : numpy.ndarray, shape (nt,)
+        Reference [position unit].
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    y, u, e : numpy.ndarray, shape (n, nt) or None
+        Output [position unit], command [V], error [position unit] (None if ``keep=False``).
+    stable : numpy.ndarray of bool, shape (n,)
+        Linear closed-loop poles strictly inside the unit circle (Schur-Cohn test on
+        the characteristic polynomial) and no divergence in the simulation.
+    dc_gain : numpy.ndarray, shape (n,)
+        Closed-loop DC gain r -> y (NaN where unstable).
+    integrals : ErrorIntegrals
+        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] (inf where not stable).
+    step : StepMetrics or None
+        Step metrics (final value = DC gain x amplitude), for step references only.
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    gains: np.ndarray
+    y: np.ndarray | None
+    u: np.ndarray | None
+    e: np.ndarray | None
+    stable: np.ndarray
+    dc_gain: np.ndarray
+    integrals: ErrorIntegrals
+    step: StepMetrics | None
+
+    @property
+    def ise(self):
+        """ISE per configuration [cm^2 s]."""
+        return self.integrals.ise
+
+
+def _controller_polys(bank):
+    """Numerator (n, 3) and fixed denominator (3,) of C(z), descending powers of z."""
+    a = float(bank.a_d)
+    den = np.array([1.0, -(1.0 + a), a])                       # (z - 1)(z - a_d)
+    Dc, ki_ts, cb = bank.feedthrough, bank.ki_ts, bank.c_d * bank.b_d
+    num = (Dc[:, None] * den[None, :]
+           + ki_ts[:, None] * np.array([0.0, 1.0, -a])[None, :]   # Ki Ts (z - a_d)
+           + cb[:, None] * np.array([0.0, 1.0, -1.0])[None, :])   # c_d b_d (z - 1)
+    return num, den
+
+
+def _char_poly(num_g, den_g, bank):
+    """Closed-loop characteristic polynomials den_G den_C + num_G num_C, rows (n, m+1), monic."""
+    num_c, den_c = _controller_polys(bank)
+    pd = np.convolve(den_g, den_c)
+    pn = np.zeros((bank.n, pd.size))
+    for j in range(3):
+        pn[:, j:j + num_g.size] += num_c[:, [j]] * num_g[None, :]
+    return pd[None, :] + pn
+
+
+def _deflate_unused_integrator(p, bank):
+    """Remove the root z = 1 of rows with Ki = 0 (their integrator state is never driven).
+
+    With Ki = 0 the factor (z - 1) of den_C cancels in C(z); it is an uncontrollable mode, not
+    a closed-loop pole.  Synthetic division by (z - 1) (a cumulative sum), and a root at z = 0
+    appended to keep the shape.
+    """
+    p = np.array(p, dtype=float, copy=True)
+    rows = bank.ki_ts == 0
+    if rows.any():
+        q = np.cumsum(p[rows], axis=1)[:, :-1]
+        p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
+    return p
+
+
+def schur_stable(p):
+    """Whether every row polynomial has all roots strictly inside the unit circle (Schur-Cohn).
+
+    Parameters
+    ----------
+    p : array_like, shape (n, m+1)
+        Polynomial coefficients, descending powers of z, leading coefficient non-zero.
+
+    Returns
+    -------
+    numpy.ndarray of bool, shape (n,)
+        True where all reflection coefficients of the step-down recursion have modulus < 1,
+        which holds exactly when all roots lie in |z| < 1.
+    """
+    p = np.atleast_2d(np.asarray(p, dtype=float)).copy()
+    if np.any(p[:, 0] == 0):
+        raise ValueError("schur_stable: leading coefficients must be non-zero")
+    ok = np.isfinite(p).all(axis=1)
+    p = np.where(ok[:, None], p / np.where(p[:, [0]] == 0, 1.0, p[:, [0]]), 0.0)
+    p[:, 0] = 1.0
+    for m in range(p.shape[1] - 1, 0, -1):
+        k = p[:, m].copy()
+        ok &= np.abs(k) < 1.0
+        k = np.where(ok, k, 0.0)
+        q = (p[:, :m + 1] - k[:, None] * p[:, m::-1]) / (1.0 - k * k)[:, None]
+        p = q[:, :m]
+    return ok
+
+
+def closed_loop_poles(plant, gains, derivative="backward", N=None):
+    """Closed-loop poles of the linear PID loop for every gain set.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant [V] -> [cm].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    derivative, N
+        See :mod:`ehatools.pid`.
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (n, m)
+        Roots of the characteristic polynomial (z-plane, dimensionless).  For Ki = 0 the
+        integrator's cancelled mode z = 1 is replaced by a placeholder root z = 0.
+    """
+    p = _plant(plant)
+    bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+    char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
+    return np.array([np.roots(row) for row in char])
+
+
+def _linear_rows(p, bank, char, r, rows, want_u):
+    """Exact linear loop for (stable) rows via the closed-loop difference equations, time-major.
+
+    e = S(z) r with S = den_G den_C / char; den_C = (z-1)(z-a_d) is common to all rows, so
+    S's numerator is too.  The recursion runs over samples, numpy over rows.  Then
+    u = num_C(z)/den_C(z) e.  All coefficients come from the PIDBank.  Returns E, U (nt, ns).
+    """
+    from scipy.signal import lfilter
+
+    num_c, den_c = _controller_polys(bank)
+    P = char[rows]
+    m = P.shape[1] - 1
+    nt, ns = r.size, P.shape[0]
+    F = lfilter(np.convolve(p.den, den_c), [1.0], r)   # S numerator applied to r, (nt,)
+    coef = np.ascontiguousarray(P[:, m:0:-1].T)        # row i multiplies e(k - m + i)
+    Ep = np.zeros((nt + m, ns))
+    tmp = np.empty((m, ns))
+    for k in range(nt):
+        np.multiply(coef, Ep[k:k + m], out=tmp)
+        np.subtract(F[k], tmp.sum(axis=0), out=Ep[k + m])
+    E = Ep[m:]
+    if not want_u:
+        return E, None
+    nc = num_c[rows]
+    w = nc[:, 0] * E
+    w[1:] += nc[:, 1] * E[:-1]
+    w[2:] += nc[:, 2] * E[:-2]
+    return E, lfilter([1.0], den_c, w, axis=0)
+
+
+def _loop_rows(p, bank, r, bound):
+    """Time loop with PIDBank.step (saturation, anti-windup), plant in state space shared by all rows.
+
+    Rows whose |y| exceeds ``bound`` are frozen from that sample on (their E, U there are NaN).
+    Returns E, U (nt, n), alive.
+    """
+    A, B, C = p.ss()
+    n, nt = bank.n, r.size
+    x = np.zeros((n, A.shape[0]))
+    alive = np.ones(n, dtype=bool)
+    At = A.T.copy()
+    E = np.empty((nt, n))
+    U = np.empty((nt, n))
+    for k in range(nt):
+        yk = x @ C
+        esc = np.abs(yk) > bound
+        if esc.any():               # freeze diverging rows before anything overflows
+            alive &= ~esc
+            x[esc] = 0.0
+            bank.x_i[esc] = 0.0
+            bank.x_d[esc] = 0.0
+            yk[esc] = 0.0
+        np.subtract(r[k], yk, out=E[k])
+        U[k] = bank.step(E[k])
+        x = x @ At
+        x += np.multiply.outer(U[k], B)
+        if not alive.all():
+            E[k, ~alive] = np.nan
+            U[k, ~alive] = np.nan
+    return E, U, alive
+
+
+def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None, derivative="backward",
+                   N=None, keep=True, amplitude=1.0, frequency=0.1, phase=0.0, step_info=True,
+                   method="auto"):
+    """Simulate the unity-feedback PID loop for many gain sets at once.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
+        Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per configuration.
+    reference : {"step", "sine"} or array_like
+        Reference kind (see :func:`make_reference`) or an explicit array of nt values [cm].
+    duration : float
+        Horizon [s]; samples k = 0 .. duration/Ts - 1.
+    u_limits : (float, float), optional
+        Command saturation [V] with clamping anti-windup.
+    derivative, N
+        Derivative form and filter coefficient [1/s], see :mod:`ehatools.pid`.
+    keep : bool
+        Return the y, u, e arrays (n, nt); a row that diverged (|y| beyond 1e12 times the
+        reference) is NaN from that sample on (and flagged in ``stable``).  False saves memory in large sweeps.
+    amplitude, frequency, phase
+        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`).
+    method : {"auto", "loop"}
+        ``"loop"``: every row through the :class:`~ehatools.pid.PIDBank` time loop
+        (always used with ``u_limits``).  ``"auto"`` without saturation: the stable rows
+        through the closed-loop difference equations built from the same PIDBank
+        coefficients (exact, ~5x faster), the unstable rows through the guarded loop.
+    step_info : bool
+        Compute :class:`StepMetrics` for a step reference (final value = the exact
+        closed-loop DC gain times the amplitude, as ``control.step_info(sys)``).
+
+    Returns
+    -------
+    BatchResponse
+    """
+    p = _plant(plant)
+    Ts = p.Ts
+    g = _gains_array(gains)
+    nt = int(round(duration / Ts))
+    if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
+    if method not in ("auto", "loop"):
+        raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
+    t = np.arange(nt) * Ts
+    r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
+    n = bank.n
+    char = _char_poly(p.num, p.den, bank)
+    char_red = _deflate_unused_integrator(char, bank)
+    lin_stable = schur_stable(char_red)
+    bound = _DIVERGE * max(1.0, np.abs(r).max())
+
+    if u_limits is None and method == "auto":
+        # exact linear loop: stable rows by the closed-loop difference equations; unstable rows,
+        # when kept, by the guarded PIDBank loop so that the divergence can be plotted
+        E = np.zeros((nt, n))
+        U = np.zeros((nt, n)) if keep else None
+        alive = np.ones(n, dtype=bool)
+        if lin_stable.all():
+            E, U = _linear_rows(p, bank, char, r, lin_stable, keep)
+        elif lin_stable.any():
+            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, keep)
+            if keep:
+                U[:, lin_stable] = u_s
+        bad = ~lin_stable
+        if keep and bad.any():
+            sub = PIDBank(g[bad], Ts, derivative=derivative, N=N)
+            E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound)
+    else:
+        E, U, alive = _loop_rows(p, bank, r, bound)
+    # With saturation the linear poles are a local criterion (around the equilibrium the
+    # saturation is inactive); boundedness is the numerical guard in both cases.
+    stable = lin_stable & alive
+    raw = _integrals(t, np.where(alive[None, :], E, 0.0) if not alive.all() else E, axis=0)
+    integ = ErrorIntegrals(*(np.where(stable, v, np.inf) for v in (raw.ise, raw.iae, raw.itae)))
+
+    dc = np.full(n, np.nan)
+    num_c1 = _deflate_unused_integrator(_controller_polys(bank)[0], bank).sum(axis=1)
+    dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
+
+    Y = None
+    if keep or step_info:
+        Y = (r[:, None] - E).T
+        U = U.T if keep else None
+    step = None
+    if step_info and isinstance(reference, str) and reference == "step":
+        yy = np.where(stable[:, None], Y, 0.0)
+        step = step_metrics(t, yy, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1])
+    if not keep:
+        return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step)
+    return BatchResponse(t, r, g, Y, U, E.T, stable, dc, integ, step)
+
+
+# ----------------------------------------------------------------------------- sweep
+
+@dataclass(frozen=True)
+class SweepResult:
+    """ISE and metrics of every configuration of a design space.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], aligned with ``space.gains``.
+    ise, iae, itae : numpy.ndarray, shape (n,)
+        [cm^2 s], [cm s], [cm s^2]; inf where not stable.
+    stable : numpy.ndarray of bool, shape (n,)
+    rise_time, settling_time, overshoot, steady_state_error : numpy.ndarray or None
+        Step metrics [s], [s], [%], [cm] (step reference only; NaN where not stable).
+    reference : str
+        Reference kind.
+    duration : float
+        Horizon [s].
+    elapsed : float
+        Wall-clock time of the simulation [s].
+    """
+
+    gains: np.ndarray
+    ise: np.ndarray
+    iae: np.ndarray
+    itae: np.ndarray
+    stable: np.ndarray
+    rise_time: np.ndarray | None
+    settling_time: np.ndarray | None
+    overshoot: np.ndarray | None
+    steady_state_error: np.ndarray | None
+    reference: str
+    duration: float
+    elapsed: float
+
+    @property
+    def best_index(self) -> int:
+        """Index of the configuration with the least ISE."""
+        if not np.isfinite(self.ise).any():
+            raise ValueError("no stable configuration in the sweep")
+        return int(np.argmin(self.ise))
+
+    @property
+    def best(self) -> np.ndarray:
+        """Gains (Kp, Ki, Kd) with the least ISE."""
+        return self.gains[self.best_index].copy()
+
+    def to_frame(self):
+        """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names)."""
+        import pandas as pd
+
+        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],
+                "ISE [cm^2 s]": self.ise, "IAE [cm s]": self.iae, "ITAE [cm s^2]": self.itae, "stable": self.stable}
+        if self.rise_time is not None:
+            cols.update({"rise time [s]": self.rise_time, "settling time [s]": self.settling_time,
+                         "overshoot [%]": self.overshoot, "steady-state error [cm]": self.steady_state_error})
+        return pd.DataFrame(cols)
+
+
+def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
+    """Simulate every configuration of a design space and collect ISE and metrics.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    space : DesignSpace or array_like, shape (n, 3)
+        Gain sets Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    reference : {"step", "sine"} or array_like
+        See :func:`make_reference`.
+    duration : float
+        Horizon [s].
+    **kw
+        Passed to :func:`simulate_batch` (``u_limits``, ``derivative``, ``N``,
+        ``amplitude``, ``frequency``, ``phase``, ``step_info``).
+
+    Returns
+    -------
+    SweepResult
+    """
+    t0 = time.perf_counter()
+    kw.setdefault("keep", False)
+    res = simulate_batch(plant, space, reference=reference, duration=duration, **kw)
+    elapsed = time.perf_counter() - t0
+    sm = res.step
+    return SweepResult(
+        res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
+        None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
+        None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
+        reference if isinstance(reference, str) else "array", float(duration), elapsed)
+
+
+# ----------------------------------------------------------------------------- plots
+
+def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
+    """ISE heat maps over Kp x Kd, one panel per Ki value.
+
+    Parameters
+    ----------
+    result : SweepResult or array_like
+        Sweep of ``space`` (or its ISE vector [cm^2 s] aligned with ``space.gains``).
+    space : DesignSpace
+        The grid the sweep ran on.
+    axes : sequence of matplotlib Axes, optional
+        One per Ki value; created if None.
+    log : bool
+        Colour by log10(ISE) (default) or ISE.
+    cmap : str
+        Matplotlib colour map.
+
+    Returns
+    -------
+    numpy.ndarray of matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    ise = np.asarray(result.ise if hasattr(result, "ise") else result, dtype=float)
+    grid = space.reshape(ise)  # (nKp, nKi, nKd)
+    nki = space.shape[1]
+    if axes is None:
+        fig, axes = plt.subplots(1, nki, figsize=(3.2 * nki + 1, 3.2), squeeze=False, sharey=True)
+        axes = axes[0]
+    axes = np.atleast_1d(np.asarray(axes, dtype=object))
+    if axes.size != nki:
+        raise ValueError(f"axes: need {nki} axes (one per Ki value), got {axes.size}")
+    finite = grid[np.isfinite(grid)]
+    vals = np.log10(finite) if log else finite
+    vmin, vmax = (vals.min(), vals.max()) if vals.size else (0, 1)
+    best = np.unravel_index(np.argmin(np.where(np.isfinite(grid), grid, np.inf)), grid.shape) if vals.size else None
+    for j, ax in enumerate(axes):
+        g = grid[:, j, :].T  # rows Kd, cols Kp
+        with np.errstate(divide="ignore"):
+            img = np.where(np.isfinite(g), np.log10(np.where(np.isfinite(g), g, 1.0)) if log else g, np.nan)
+        im = ax.pcolormesh(space.kp, space.kd, np.ma.masked_invalid(img), shading="nearest",
+                           vmin=vmin, vmax=vmax, cmap=cmap)
+        if best is not None and best[1] == j:
+            ax.plot(space.kp[best[0]], space.kd[best[2]], "r*", ms=12, label="least ISE")
+            ax.legend(loc="upper right", fontsize="small")
+        ax.set_title(f"Ki = {space.ki[j]:.4g} V/(cm s)")
+        ax.set_xlabel("Kp [V/cm]")
+        if j == 0:
+            ax.set_ylabel("Kd [V s/cm]")
+    axes[0].figure.colorbar(im, ax=list(axes), label="log10 ISE [cm² s]" if log else "ISE [cm² s]")
+    return axes
+
+
+def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", u_limits=None):
+    """Closed-loop response: reference and output (top), command (bottom).
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Time [s].
+    y : array_like, shape (nt,) or (m, nt)
+        Output(s) [position unit].
+    r : array_like, shape (nt,), optional
+        Reference [position unit].
+    u : array_like, shape (nt,) or (m, nt), optional
+        Command(s) [V].
+    ax : pair of matplotlib Axes, optional
+        (output axes, command axes); created if None.
+    label : str or list of str
+        Legend label(s) of the output row(s).
+    position_unit : str
+        Unit shown on the output axis.
+    u_limits : (float, float), optional
+        Command limits [V], drawn as dashed lines.
+
+    Returns
+    -------
+    numpy.ndarray of two matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5), gridspec_kw={"height_ratios": [2, 1]})
+    ax = np.asarray(ax, dtype=object).ravel()
+    if ax.size != 2:
+        raise ValueError("ax: give two axes (output, command)")
+    t = np.asarray(t, dtype=float)
+    ys = np.atleast_2d(y)
+    labels = [label] if isinstance(label, str) else list(label)
+    if len(labels) != ys.shape[0]:
+        labels = [f"{labels[0]} {i}" for i in range(ys.shape[0])]
+    if r is not None:
+        ax[0].step(t, r, "k--", where="post", label="reference")
+    for yi, lab in zip(ys, labels):
+        ax[0].step(t, yi, where="post", label=lab)
+    ax[0].set_ylabel(f"position [{position_unit}]")
+    ax[0].legend(fontsize="small")
+    if u is not None:
+        for ui in np.atleast_2d(u):
+            ax[1].step(t, ui, where="post")
+    if u_limits is not None:
+        for v in u_limits:
+            ax[1].axhline(v, color="gray", ls=":")
+    ax[1].set_ylabel("command [V]")
+    ax[1].set_xlabel("time [s]")
+    return ax

@@ -1,0 +1,178 @@
+"""Tests of ehatools.closedloop against python-control and plain scalar loops."""
+
+import control as ct
+import matplotlib
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.closedloop import (closed_loop_poles, error_integrals, make_reference, schur_stable,
+                                 simulate_batch, step_metrics, sweep)
+from ehatools.pid import PID
+
+matplotlib.use("Agg")
+G = paper.eq18_tf()
+TS = paper.TS
+GAINS = np.array([[0.709, 0.07, 0.0091], [0.968, 0.04, 0.0091], [0.5, 0.05, 0.0001],
+                  [1.2, 0.3, 0.02], [0.3, 0.0, 0.0]])
+
+
+@pytest.mark.parametrize("reference", ["step", "sine"])
+@pytest.mark.parametrize("derivative,N", [("backward", None), ("filtered", 12.0), ("filtered", 30.0)])
+@pytest.mark.parametrize("method", ["auto", "loop"])
+def test_batch_equals_python_control(reference, derivative, N, method):
+    res = simulate_batch(G, GAINS, reference=reference, duration=10.0, derivative=derivative, N=N,
+                         method=method, frequency=0.2, amplitude=2.0)
+    t = np.arange(200) * TS
+    r = make_reference(reference, t, amplitude=2.0, frequency=0.2)
+    np.testing.assert_allclose(res.r, r)
+    for i, g in enumerate(GAINS):
+        C = PID(*g, TS, derivative, N).to_tf()
+        _, y = ct.forced_response(ct.feedback(C * G, 1), T=t, U=r)
+        _, u = ct.forced_response(ct.feedback(C, G), T=t, U=r)
+        np.testing.assert_allclose(res.y[i], y, atol=1e-9)
+        np.testing.assert_allclose(res.u[i], u, atol=1e-9)
+        np.testing.assert_allclose(res.e[i], r - y, atol=1e-9)
+        assert res.ise[i] == pytest.approx(np.sum((r - y) ** 2) * TS, rel=1e-9, abs=1e-12)
+    assert res.stable.all()
+
+
+def test_step_metrics_match_step_info_on_arrays_and_systems():
+    res = simulate_batch(G, GAINS, "step")
+    t = res.t
+    sm_last = step_metrics(t, res.y)       # default final value: last sample, as step_info(y, T)
+    for i, g in enumerate(GAINS):
+        info = ct.step_info(res.y[i], T=t)
+        cl = ct.feedback(PID(*g, TS).to_tf() * G, 1)
+        info_sys = ct.step_info(cl, T=t)   # final value = dcgain
+        for mine, ref in [(sm_last, info), (res.step, info_sys)]:
+            np.testing.assert_allclose(mine.rise_time[i], ref["RiseTime"], atol=1e-12)
+            np.testing.assert_allclose(mine.settling_time[i], ref["SettlingTime"], atol=1e-12)
+            np.testing.assert_allclose(mine.overshoot[i], ref["Overshoot"], atol=1e-9)
+            np.testing.assert_allclose(mine.peak[i], ref["Peak"], atol=1e-12)
+            np.testing.assert_allclose(mine.final_value[i], ref["SteadyStateValue"], atol=1e-12)
+    np.testing.assert_allclose(res.step.steady_state_error, 1.0 - res.y[:, -1])
+    one = step_metrics(t, res.y[0])
+    assert np.ndim(one.rise_time) == 0 and one.rise_time == sm_last.rise_time[0]
+
+
+def test_unstable_loops_flagged_without_warnings():
+    gains = np.array([[0.7, 0.07, 0.0091], [5.0, 0.0, 0.0], [200.0, 50.0, 3.0]])
+    res = simulate_batch(G, gains, "step", duration=20.0)
+    np.testing.assert_array_equal(res.stable, [True, False, False])
+    assert np.isfinite(res.ise[0]) and np.isinf(res.ise[1:]).all()
+    assert np.isnan(res.step.rise_time[1:]).all()
+    poles = closed_loop_poles(G, gains)
+    np.testing.assert_array_equal(np.abs(poles).max(axis=1) < 1, res.stable)
+    # diverging rows are shown up to the divergence bound, then NaN
+    for i in (1, 2):
+        bad = np.isnan(res.y[i])
+        assert bad.any() and not bad[0] and np.all(bad[np.argmax(bad):])
+        assert np.nanmax(np.abs(res.y[i])) <= 1e12
+    assert np.argmax(np.isnan(res.y[2])) < np.argmax(np.isnan(res.y[1]))
+    assert np.isfinite(res.y[0]).all()
+    # also with saturation (loop path)
+    res_sat = simulate_batch(G, gains, "step", duration=20.0, u_limits=(-10, 10))
+    assert res_sat.stable[0] and not res_sat.stable[1:].any()
+    s = sweep(G, gains)
+    assert s.best_index == 0 and np.isinf(s.ise[1:]).all()
+
+
+def test_schur_stable_against_roots():
+    rng = np.random.default_rng(0)
+    P = np.column_stack([np.ones(400), rng.uniform(-1.5, 1.5, (400, 5))])
+    expect = np.array([np.abs(np.roots(p)).max() < 1 for p in P])
+    np.testing.assert_array_equal(schur_stable(P), expect)
+    assert 0 < expect.sum() < 400
+
+
+def _plain_loop(g, r, lo, hi, clamp):
+    """Scalar unity-feedback loop, eq. (18) difference equation, backward-derivative PID, saturation."""
+    kp, ki, kd = g
+    a, b = paper.A, paper.B
+    y = np.zeros(r.size + 3)
+    u = np.zeros(r.size + 3)
+    xi = e_prev = 0.0
+    for k in range(r.size):
+        j = k + 3
+        y[j] = -a[1] * y[j - 1] - a[2] * y[j - 2] - a[3] * y[j - 3] + b[1] * u[j - 1] + b[2] * u[j - 2] + b[3] * u[j - 3]
+        e = r[k] - y[j]
+        v = kp * e + xi + kd * (e - e_prev) / TS
+        u[j] = min(max(v, lo), hi)
+        if not (clamp and ((v > hi and ki * e > 0) or (v < lo and ki * e < 0))):
+            xi += ki * TS * e
+        e_prev = e
+    return y[3:], u[3:]
+
+
+def test_saturation_clamping_against_plain_loop():
+    g = np.array([[0.968, 0.5, 0.0091], [0.709, 0.07, 0.0091]])
+    res = simulate_batch(G, g, "step", amplitude=40.0, duration=15.0, u_limits=(-10.0, 10.0))
+    r = res.r
+    for i in range(2):
+        y, u = _plain_loop(g[i], r, -10.0, 10.0, clamp=True)
+        np.testing.assert_allclose(res.y[i], y, atol=1e-9)
+        np.testing.assert_allclose(res.u[i], u, atol=1e-9)
+    assert res.u.max() == 10.0                               # it did saturate
+    y_wind, _ = _plain_loop(g[0], r, -10.0, 10.0, clamp=False)
+    over_clamp = res.y[0].max() / 40.0 - 1
+    over_wind = y_wind.max() / 40.0 - 1
+    assert over_wind > 2 * over_clamp and over_wind > 0.05  # clamping removes most of the windup overshoot
+
+
+def test_error_integrals():
+    t = np.arange(5) * 0.1
+    e = np.array([[1.0, -1.0, 0.5, 0.0, 2.0], [np.inf, 0, 0, 0, 0]])
+    out = error_integrals(t, e)
+    assert out.ise[0] == pytest.approx((1 + 1 + 0.25 + 4) * 0.1)
+    assert out.iae[0] == pytest.approx(4.5 * 0.1)
+    assert out.itae[0] == pytest.approx((0.1 * 1 + 0.2 * 0.5 + 0.4 * 2) * 0.1)
+    assert np.isinf([out.ise[1], out.iae[1], out.itae[1]]).all()
+    assert np.isinf(error_integrals(t, np.full(5, 1e200)).ise)  # overflow handled, no warning
+    with pytest.raises(ValueError):
+        error_integrals(t, e[:, :3])
+
+
+def test_reference_and_input_checks():
+    t = np.arange(10) * TS
+    np.testing.assert_allclose(make_reference("step", t, 3.0), 3.0)
+    np.testing.assert_allclose(make_reference("sine", t, 2.0, frequency=1.0), 2 * np.sin(2 * np.pi * t))
+    with pytest.raises(ValueError, match="kind"):
+        make_reference("ramp", t)
+    with pytest.raises(ValueError, match="duration"):
+        simulate_batch(G, GAINS, duration=1.01)
+    with pytest.raises(ValueError, match="strictly proper"):
+        simulate_batch(ct.tf([1, 0.5], [1, -0.5], TS), GAINS)
+    with pytest.raises(ValueError, match="discrete"):
+        simulate_batch(ct.tf([1], [1, 1]), GAINS)
+
+    class Model:  # duck-typed plant, e.g. an ARXModel
+        def to_tf(self):
+            return G
+    np.testing.assert_allclose(simulate_batch(Model(), GAINS).ise, simulate_batch(G, GAINS).ise)
+
+
+def test_sweep_result():
+    res = sweep(G, paper.D)
+    assert res.gains.shape == (540, 3) and res.ise.shape == (540,)
+    np.testing.assert_array_equal(res.gains, paper.D.gains)
+    i = res.best_index
+    assert res.ise[i] == res.ise.min() and np.array_equal(res.best, paper.D.gains[i])
+    one = simulate_batch(G, paper.D.gains[[i, 17]], keep=False)
+    np.testing.assert_allclose(one.ise, res.ise[[i, 17]], rtol=1e-12)
+    df = res.to_frame()
+    assert len(df) == 540 and "ISE [cm^2 s]" in df and res.elapsed > 0
+    assert res.rise_time is not None and sweep(G, paper.D, "sine").rise_time is None
+
+
+def test_plots():
+    from ehatools.closedloop import plot_ise_maps, plot_response
+
+    res = sweep(G, paper.D)
+    axes = plot_ise_maps(res, paper.D)
+    assert len(axes) == 2 and "Kp [V/cm]" in axes[0].get_xlabel() and "Kd" in axes[0].get_ylabel()
+    b = simulate_batch(G, GAINS[:2])
+    ax = plot_response(b.t, b.y, b.r, b.u, label=["a", "b"], u_limits=(-10, 10))
+    assert ax[1].get_xlabel() == "time [s]" and "[V]" in ax[1].get_ylabel()
+    import matplotlib.pyplot as plt
+    plt.close("all")
