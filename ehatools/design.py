@@ -5,6 +5,9 @@ MATLAB colon notation ``start:step:end`` as in the paper's Table 1.  The
 ranges are built the way MATLAB builds them, ``start + k*step`` for
 ``k = 0 .. floor((end - start)/step + tol)``, so that floating-point
 round-off neither drops nor adds the last value.
+
+:func:`propose_space` proposes a space for a new plant from Skogestad's SIMC
+rules for an integrating process (see its docstring for the reasoning).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["colon_range", "DesignSpace"]
+__all__ = ["colon_range", "DesignSpace", "SIMCProposal", "propose_space"]
 
 _COLON_TOL = 1e-10
 
@@ -123,3 +126,123 @@ class DesignSpace:
         for j, axis in enumerate((self.kp, self.ki, self.kd)):
             out &= np.isclose(g[:, [j]], axis[None, :], rtol=rtol, atol=0).any(axis=1)
         return out
+
+
+@dataclass(frozen=True)
+class SIMCProposal:
+    """SIMC numbers for an integrating plant and the design spaces proposed around them.
+
+    Attributes
+    ----------
+    k_prime : float
+        Integrating gain k' of ``k' e^{-theta s}/s`` [position unit/(V s), e.g. cm/(V s)].
+    theta : float
+        Effective delay [s] (lag dynamics' first moment plus half a sample for the hold).
+    tau_c : float
+        Closed-loop time constant used [s].
+    Kc, tau_i, tau_d : float
+        SIMC controller gain [V/cm], integral time [s], derivative time [s].
+    centre : tuple of float
+        Parallel gains (Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]) = (Kc, Kc/tau_i, Kc tau_d).
+    space, large_space : DesignSpace
+        Coarse space (to simulate, like Table 1's D) and finer space (to evaluate the
+        metamodel on, like D') spanning the same ranges.
+    """
+
+    k_prime: float
+    theta: float
+    tau_c: float
+    Kc: float
+    tau_i: float
+    tau_d: float
+    centre: tuple
+    space: DesignSpace
+    large_space: DesignSpace
+
+
+def _integrating_fit(plant):
+    """(k', T_ar, Ts): integrating gain and first moment of the remaining dynamics."""
+    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
+    Ts = sys.dt
+    if Ts is None or isinstance(Ts, bool) or not Ts > 0:
+        raise ValueError(f"plant must be discrete with a numeric dt [s], got dt={Ts!r}")
+    num = np.trim_zeros(np.asarray(sys.num[0][0], dtype=float).ravel(), "f")
+    den = np.trim_zeros(np.asarray(sys.den[0][0], dtype=float).ravel(), "f")
+    if abs(np.polyval(den, 1.0)) > 1e-6 * np.abs(den).sum():
+        raise ValueError("propose_space: the plant has no integrator (its denominator is not zero at z = 1); "
+                         "the SIMC rule used here is for integrating plants such as position control")
+    den0, _ = np.polydiv(den, [1.0, -1.0])
+    n1, d1 = np.polyval(num, 1.0), np.polyval(den0, 1.0)
+    if n1 == 0 or d1 == 0:
+        raise ValueError("propose_space: the plant has more than one integrator or a zero at z = 1")
+    k_prime = n1 / d1 / Ts
+    # first moment of H = G (z-1)/(k' Ts), H(1) = 1: T_ar = Ts (D'(1)/D(1) - N'(1)/N(1))
+    t_ar = Ts * (np.polyval(np.polyder(den0), 1.0) / d1 - np.polyval(np.polyder(num), 1.0) / n1)
+    return float(k_prime), float(t_ar), float(Ts)
+
+
+def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0),
+                  n=(27, 2, 10), n_large=(39, 4, 10), name="SIMC proposal"):
+    """Propose a PID design space for an integrating plant around Skogestad's SIMC tuning.
+
+    Reasoning.  A position servo at Ts = 50 ms looks like an integrator plus fast lags,
+    ``G(s) ~ k' e^{-theta s}/s``.  From the discrete model ``G(z)``:
+
+    * ``k' = lim_{z->1} (z - 1) G(z) / Ts`` -- the integrating gain (velocity per volt);
+    * the remaining dynamics ``H(z) = (z - 1) G(z)/(k' Ts)`` has ``H(1) = 1``; its first
+      time moment ``T_ar = Ts (D'(1)/D(1) - N'(1)/N(1))`` (``H = N/D``) is the sum of its
+      lag time constants and delays minus its lead time constants -- the "effective delay"
+      the half rule approximates, valid also for complex poles and for near pole/zero
+      cancellation (as in eq. 18).  ``theta = max(T_ar, 0) + Ts/2``: half a sample is
+      added for the zero-order hold of the digital loop (SIMC's rule for sampled control).
+    * SIMC: ``Kc = 1/(k' (tau_c + theta))``, ``tau_I = 4 (tau_c + theta)``, default
+      ``tau_c = theta`` ("tight control"); a derivative time ``tau_D`` = a modest fraction
+      (``derivative_fraction``, default 1/2) of ``theta`` adds phase lead.  Parallel gains:
+      ``Kp = Kc``, ``Ki = Kc/tau_I``, ``Kd = Kc tau_D``.
+
+    The proposed ranges: Kp from ``kp_span[0] Kc`` to ``kp_span[1] Kc`` (the ISE optimum of
+    a set-point step usually lies above Kc, the integral mainly serves offsets);
+    Ki from 0 to the SIMC value; Kd from 0 to twice the SIMC value.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete integrating plant, command [V] -> position [cm].
+    tau_c : float, optional
+        Desired closed-loop time constant [s]; default theta.
+    derivative_fraction : float
+        tau_D / theta [-]; 0 for a PI centre.
+    kp_span : (float, float)
+        Kp range as multiples of Kc [-].
+    n, n_large : tuple of int
+        Values along (Kp, Ki, Kd) of ``space`` and ``large_space`` (defaults: Table 1's sizes).
+    name : str
+        Label for the spaces.
+
+    Returns
+    -------
+    SIMCProposal
+    """
+    k_prime, t_ar, Ts = _integrating_fit(plant)
+    if k_prime <= 0:
+        raise ValueError(f"propose_space: integrating gain k' = {k_prime:g} is not positive (reverse-acting plant)")
+    theta = max(t_ar, 0.0) + Ts / 2
+    tau_c = theta if tau_c is None else float(tau_c)
+    if not tau_c > 0:
+        raise ValueError(f"tau_c must be > 0 [s], got {tau_c}")
+    if not (0 < kp_span[0] < kp_span[1]):
+        raise ValueError(f"kp_span must be (lo, hi) with 0 < lo < hi, got {kp_span}")
+    kc = 1.0 / (k_prime * (tau_c + theta))
+    tau_i = 4.0 * (tau_c + theta)
+    tau_d = derivative_fraction * theta
+    centre = (kc, kc / tau_i, kc * tau_d)
+
+    def grid(sizes, label):
+        kd_hi = 2 * centre[2] if centre[2] > 0 else 0.0
+        return DesignSpace(Kp=np.linspace(kp_span[0] * kc, kp_span[1] * kc, sizes[0]),
+                           Ki=np.linspace(0.0, centre[1], sizes[1]),
+                           Kd=np.linspace(0.0, kd_hi, sizes[2]) if kd_hi > 0 else [0.0],
+                           name=f"{name} ({label})")
+
+    return SIMCProposal(k_prime, theta, tau_c, kc, tau_i, tau_d, centre,
+                        grid(n, "D"), grid(n_large, "D'"))

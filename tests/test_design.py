@@ -1,0 +1,78 @@
+"""Tests of ehatools.design: Table 1 read as MATLAB colon ranges, DesignSpace, propose_space."""
+
+import control as ct
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.closedloop import closed_loop_poles, simulate_batch
+from ehatools.design import DesignSpace, colon_range, propose_space
+
+
+def test_table1_counts_and_end_values():
+    assert len(paper.D) == paper.D_COUNT == 540
+    assert len(paper.D_LARGE) == paper.D_LARGE_COUNT == 1560
+    assert paper.D.shape == (27, 2, 10) and paper.D_LARGE.shape == (39, 4, 10)
+    np.testing.assert_allclose(paper.D.kp[[0, -1]], [0.5, 0.89], rtol=1e-12)
+    np.testing.assert_allclose(paper.D_LARGE.kp[[0, -1]], [0.55, 0.968], rtol=1e-12)
+    np.testing.assert_allclose(paper.D.ki, [0.05, 0.065], rtol=1e-12)            # 0.07 is not reached
+    np.testing.assert_allclose(paper.D_LARGE.ki, [0.04, 0.051, 0.062, 0.073], rtol=1e-12)
+    for s in (paper.D, paper.D_LARGE):
+        np.testing.assert_allclose(s.kd[[0, -1]], [0.0001, 0.0091], rtol=1e-12)
+        assert s.kd.size == 10
+
+
+def test_table2_grid_membership():
+    assert paper.D_LARGE.contains([paper.TABLE2["sine"]]).all()
+    assert not paper.D_LARGE.contains([paper.TABLE2["step"]]).any()
+    assert not paper.D.contains([paper.TABLE2["step"]]).any()
+
+
+def test_colon_range_like_matlab():
+    # 0:0.1:0.3 has 4 values although 0.3/0.1 = 2.9999999999999996 in floating point
+    np.testing.assert_allclose(colon_range(0, 0.1, 0.3), [0, 0.1, 0.2, 0.3])
+    assert colon_range(0.04, 0.011, 0.08).size == 4 and colon_range(0.0001, 0.001, 0.01).size == 10
+    assert colon_range(1, 1, 1).tolist() == [1.0]
+    for bad in [(0, 0, 1), (1, 0.1, 0), (0, np.nan, 1)]:
+        with pytest.raises(ValueError):
+            colon_range(*bad)
+
+
+def test_design_space_gains_order_and_reshape():
+    s = DesignSpace(Kp=(1, 1, 3), Ki=[0.1, 0.2], Kd=[0.0])
+    g = s.gains
+    assert g.shape == (6, 3) and np.array_equal(g[:2, 0], [1, 1]) and np.array_equal(g[:2, 1], [0.1, 0.2])
+    vals = np.arange(6)
+    assert s.reshape(vals)[2, 1, 0] == 5
+    with pytest.raises(ValueError):
+        s.reshape(np.arange(5))
+    with pytest.raises(ValueError):
+        DesignSpace(Kp=[[1, 2]], Ki=[0], Kd=[0])
+
+
+def test_propose_space_eq18():
+    G = paper.eq18_tf()
+    p = propose_space(G)
+    # integrating gain independently: slope of the open-loop unit-step response (velocity) [cm/(V s)]
+    t = np.arange(400) * paper.TS
+    _, y = ct.step_response(G, T=t)
+    slope = (y[-1] - y[-101]) / (100 * paper.TS)
+    assert p.k_prime == pytest.approx(slope, rel=1e-6)
+    # apparent delay: the step response's asymptote k'(t - T_ar) crosses zero at T_ar
+    t_ar = t[-1] - y[-1] / slope
+    assert p.theta == pytest.approx(max(t_ar, 0) + paper.TS / 2, abs=1e-6)
+    assert p.Kc == pytest.approx(1 / (p.k_prime * 2 * p.theta))
+    assert p.tau_i == pytest.approx(8 * p.theta)
+    kp, ki, kd = p.centre
+    assert (kp, ki, kd) == pytest.approx((p.Kc, p.Kc / p.tau_i, p.Kc * p.tau_d))
+    assert len(p.space) == 540 and len(p.large_space) == 1560
+    res = simulate_batch(G, [p.centre], "step")
+    assert res.stable[0] and np.abs(closed_loop_poles(G, [p.centre])).max() < 1
+    assert res.step.overshoot[0] < 40
+    lo, hi = p.large_space.kp[[0, -1]]
+    assert lo < kp < hi
+
+
+def test_propose_space_rejects_non_integrating():
+    with pytest.raises(ValueError, match="integrator"):
+        propose_space(ct.tf([0.1], [1, -0.9], 0.05))
