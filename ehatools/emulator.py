@@ -1,0 +1,558 @@
+"""Nonlinear emulator of the paper's electro-hydraulic rig (eqs. (1)-(10)).
+
+The plant is the paper's symmetric load-pressure model of a valve-controlled
+cylinder, with the states
+
+    x = [x_p, v_p, P_L, x_v]   piston position [m], velocity [m/s],
+                               load pressure [Pa], spool position [-] (-1..1)
+
+and the equations
+
+    dx_p/dt = v_p                                                   (1)
+    m dv_p/dt = A_p P_L - F_f(v_p) - d_u                            (4)
+    V_t/(4 beta_e) dP_L/dt = Q_L - C_T P_L - A_p v_p                (6)
+    Q_L = K x_v s(P_s - sgn(x_v) P_L)                               (7)
+    dx_v/dt = (k_v u - x_v) / tau_v                                 (9)
+
+with eq. (9)'s ``+ k_v u`` sign (eq. (10) of the paper prints ``- k_v/tau_v u``,
+a sign typo) and ``k_v = 1/u_max`` so that full command ``u = 10 V`` opens the
+spool fully (``x_v = 1``).  The paper's extra flow ``Q_S`` in eq. (7) is not
+defined there and is taken as zero.
+
+Modelling choices (all switchable or documented here):
+
+* **Orifice.**  ``s(dp) = dp / (dp**2 + dp_lam**2)**(1/4)`` is a signed square
+  root with a laminar regularisation: it equals ``sgn(dp) sqrt(|dp|)`` for
+  ``|dp| >> dp_lam`` and is linear with the finite slope ``1/sqrt(dp_lam)``
+  near zero, so the Jacobian stays bounded when the valve pressure drop
+  vanishes (piston held against a stop) or reverses (flow back to supply).
+  The flow gain is calibrated with the same function:
+  ``K = Q_N / s(dp_N)``, so full command at the rated drop gives exactly the
+  rated flow (4WREE6, 40 L/min at 70 bar).
+* **Friction.**  ``F_f = b v + F_c tanh(v / v_s)``: viscous plus Coulomb,
+  smoothed by tanh (no chattering; no Stribeck term).
+* **End stops.**  Inelastic stops at 0 and ``stroke``: after every integrator
+  substep the position is projected onto ``[0, stroke]`` and a velocity that
+  points into the stop is set to zero (impact); while the piston rests on a
+  stop and the net force pushes into it, the RHS sets the acceleration to
+  zero (contact), so the load pressure builds up against the stop instead of
+  leaking through the projection.  The piston never passes a stop.
+* **Pressure bound.**  After every substep ``P_L`` is projected onto
+  ``[-P_s, P_s]`` (the chamber pressures of a valve-controlled cylinder lie
+  between tank and supply; the relief valve).  With the regularised orifice
+  this bound is reached only against a stop.
+* **Effective area.**  The paper's model has one piston area.  For the
+  single-rod 63/30 mm cylinder ``A_p`` is the mean of the bore area
+  ``A_A = 3.117e-3 m^2`` and the annulus ``A_B = 2.410e-3 m^2``
+  (``A_p = 2.764e-3 m^2``), and ``V_t`` is the sum of both chamber volumes at
+  full stroke plus the hose volume (eq. (6) at mid-stroke).
+
+Integrator: fixed-step classical Runge-Kutta (RK4) with ``n_sub`` substeps per
+sample interval, vectorised over configurations (state arrays ``(4, n)``).
+The substep is sized from the fastest eigenvalue of the Jacobian over the
+operating envelope (:func:`fastest_eigenvalue`), ``h |lambda|max <= 2``,
+inside RK4's stability region (2.78 on the real axis, 2.83 on the imaginary).
+
+Measurement chain at the sample instants (each part switchable):
+zero-order hold on the command; saturation at ``+-u_max``; 16-bit DAC
+quantisation of the command; the draw-wire sensor maps 0..stroke onto
+0..``sensor_span`` volts; Gaussian sensor noise (seeded); 16-bit ADC
+quantisation over +-10 V (NI PCI-6221, LSB = 20 V / 2**16 = 0.305 mV, i.e.
+9.2 um of stroke).  Measured positions are returned in centimetres [cm].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from functools import lru_cache
+import math
+
+import numpy as np
+
+__all__ = [
+    "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
+    "step_batch", "dac", "sensor", "simulate", "run_loop", "EmulatorRun",
+    "M_TO_CM",
+]
+
+M_TO_CM = 100.0
+_STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
+
+
+def _f(default, unit, source):
+    return field(default=default, metadata={"unit": unit, "source": source})
+
+
+@dataclass(frozen=True)
+class EHAParams:
+    """Physical and measurement parameters of the paper's EHA rig.
+
+    Every field carries its unit and its source in ``metadata`` (see
+    :meth:`table`).  Defaults are the workbook's nominal rig.
+
+    Raises
+    ------
+    ValueError
+        If a value is non-finite or outside its physical range; the message
+        names the field.
+    """
+
+    bore: float = _f(0.063, "m", "paper: cylinder 63/30/300 mm")
+    rod: float = _f(0.030, "m", "paper: cylinder 63/30/300 mm")
+    stroke: float = _f(0.300, "m", "paper: cylinder 63/30/300 mm; 300 mm draw-wire sensor")
+    hose_volume: float = _f(0.4e-3, "m^3", "assumed: two 0.2 L lines valve-cylinder (NOTES: hose volume is added)")
+    mass: float = _f(10.0, "kg", "assumed: piston+rod 3-4 kg (NOTES) plus ~6.5 kg fixture/sensor carriage")
+    supply_pressure: float = _f(70e5, "Pa", "paper: valve rated at 70 bar; NOTES: <= 100 bar transducer range")
+    rated_flow: float = _f(40.0 / 60000.0, "m^3/s", "paper: 4WREE6 40 L/min at 70 bar (rated point, NOTES)")
+    rated_dp: float = _f(70e5, "Pa", "paper: 4WREE6 40 L/min at 70 bar (rated point, NOTES)")
+    dp_lam: float = _f(1e5, "Pa", "modelling choice: laminar regularisation of the orifice square root")
+    bulk_modulus: float = _f(0.7e9, "Pa", "NOTES: beta_e 0.5-1.0 GPa below 100 bar")
+    density: float = _f(870.0, "kg/m^3", "NOTES: mineral oil 870 kg/m^3")
+    leakage: float = _f(1e-12, "m^3/(s Pa)", "NOTES: C_T 1e-13..1e-11 m^3/(s Pa)")
+    viscous_friction: float = _f(1000.0, "N s/m", "NOTES: 500-3000 N s/m")
+    coulomb_friction: float = _f(200.0, "N", "NOTES: 100-400 N")
+    friction_vs: float = _f(0.01, "m/s", "modelling choice: tanh smoothing velocity of Coulomb friction")
+    valve_tau: float = _f(0.015, "s", "NOTES: 4WREE6 step response tens of ms, tau_v 10-20 ms")
+    u_max: float = _f(10.0, "V", "RE 29105: command +-10 V")
+    daq_range: float = _f(10.0, "V", "NI PCI-6221: +-10 V input and output range")
+    daq_bits: int = _f(16, "bit", "NI PCI-6221: 16-bit ADC and DAC (LSB 0.305 mV)")
+    sensor_span: float = _f(10.0, "V", "choice: draw-wire sensor output 0..10 V over 0..stroke")
+    sensor_noise: float = _f(5e-5, "m", "assumed: draw-wire sensor noise, 0.05 mm standard deviation")
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+                raise ValueError(f"EHAParams.{f.name} must be a finite number, got {v!r}")
+        positive = ("bore", "stroke", "mass", "supply_pressure", "rated_flow", "rated_dp", "dp_lam",
+                    "bulk_modulus", "density", "friction_vs", "valve_tau", "u_max", "daq_range",
+                    "sensor_span")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"EHAParams.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("rod", "hose_volume", "leakage", "viscous_friction", "coulomb_friction", "sensor_noise"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"EHAParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.rod >= self.bore:
+            raise ValueError(f"EHAParams.rod ({self.rod}) must be smaller than bore ({self.bore})")
+        if int(self.daq_bits) != self.daq_bits or not 2 <= self.daq_bits <= 32:
+            raise ValueError(f"EHAParams.daq_bits must be an integer in 2..32, got {self.daq_bits!r}")
+        if self.sensor_span > self.daq_range:
+            raise ValueError(f"EHAParams.sensor_span ({self.sensor_span} V) exceeds daq_range ({self.daq_range} V)")
+
+    # --- derived quantities -------------------------------------------------
+    @property
+    def area_bore(self) -> float:
+        """Bore-side area A_A [m^2]."""
+        return math.pi / 4 * self.bore ** 2
+
+    @property
+    def area_rod_side(self) -> float:
+        """Rod-side annulus area A_B [m^2]."""
+        return math.pi / 4 * (self.bore ** 2 - self.rod ** 2)
+
+    @property
+    def area(self) -> float:
+        """Effective piston area A_p of the symmetric model, mean of A_A and A_B [m^2]."""
+        return 0.5 * (self.area_bore + self.area_rod_side)
+
+    @property
+    def total_volume(self) -> float:
+        """V_t: both chamber volumes at full stroke plus the hose volume [m^3]."""
+        return (self.area_bore + self.area_rod_side) * self.stroke + self.hose_volume
+
+    @property
+    def flow_gain(self) -> float:
+        """K = Q_N / s(dp_N), flow at x_v = 1 per square-root pressure [m^3/(s Pa^0.5)]."""
+        return self.rated_flow / float(orifice_sqrt(self.rated_dp, self.dp_lam))
+
+    @property
+    def orifice_area(self) -> float:
+        """C_d w x_v,max = K sqrt(rho/2) of eq. (7) at full opening [m^2]."""
+        return self.flow_gain * math.sqrt(self.density / 2)
+
+    @property
+    def hydraulic_frequency(self) -> float:
+        """omega_h = sqrt(4 beta_e A_p^2 / (V_t m)) [rad/s]."""
+        return math.sqrt(4 * self.bulk_modulus * self.area ** 2 / (self.total_volume * self.mass))
+
+    @property
+    def lsb(self) -> float:
+        """One DAQ code, 2 daq_range / 2**daq_bits [V]."""
+        return 2 * self.daq_range / 2 ** int(self.daq_bits)
+
+    def table(self) -> list[dict]:
+        """All fields as rows ``{"name", "value", "unit", "source"}`` (for notebooks and sidecars)."""
+        return [{"name": f.name, "value": getattr(self, f.name), "unit": f.metadata["unit"],
+                 "source": f.metadata["source"]} for f in fields(self)]
+
+
+def orifice_sqrt(dp, dp_lam):
+    """Regularised signed square root ``dp / (dp**2 + dp_lam**2)**(1/4)``.
+
+    Parameters
+    ----------
+    dp : array_like
+        Pressure drop [Pa].
+    dp_lam : float
+        Laminar regularisation pressure [Pa]; the slope at 0 is ``dp_lam**-0.5``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``~ sgn(dp) sqrt(|dp|)`` [Pa^0.5].
+    """
+    dp = np.asarray(dp, dtype=float)
+    return dp / np.sqrt(np.sqrt(dp * dp + dp_lam * dp_lam))
+
+
+@lru_cache(maxsize=64)
+def _consts(p: EHAParams):
+    gamma = 4 * p.bulk_modulus / p.total_volume
+    return (p.supply_pressure, p.flow_gain, p.dp_lam ** 2, p.area, p.mass, p.viscous_friction,
+            p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
+            p.stroke)
+
+
+def rhs(x, u, d, params: EHAParams, friction: bool = True):
+    """State derivative of eqs. (1), (4), (6)-(9), vectorised over columns.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (4, n)
+        States x_p [m], v_p [m/s], P_L [Pa], x_v [-].
+    u : array_like, shape (n,) or scalar
+        Valve command [V] (already saturated if saturation is wanted).
+    d : array_like, shape (n,) or scalar
+        External disturbance force d_u [N] (opposes positive motion, eq. (4)).
+    params : EHAParams
+        Rig parameters.
+    friction : bool
+        Include viscous and Coulomb friction.
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, n)
+        Derivatives [m/s, m/s^2, Pa/s, 1/s].
+    """
+    ps, kq, lam2, area, mass, b, fc, inv_vs, gamma, ct, inv_umax, inv_tau, stroke = _consts(params)
+    xp, vp, pl, xv = x[0], x[1], x[2], x[3]
+    out = np.empty(np.shape(x))
+    dp = ps - np.sign(xv) * pl
+    q = (kq * xv) * dp / np.sqrt(np.sqrt(dp * dp + lam2))      # orifice_sqrt, eq. (7)
+    force = area * pl - d
+    if friction:
+        force = force - b * vp - fc * np.tanh(vp * inv_vs)
+    out[0] = vp
+    out[1] = force / mass
+    # contact: against a stop and pushed into it, the stop takes the force (no acceleration)
+    blocked = ((xp >= stroke) & (vp >= 0) & (force > 0)) | ((xp <= 0) & (vp <= 0) & (force < 0))
+    if blocked.any():
+        out[1][blocked] = 0.0
+    out[2] = gamma * (q - ct * pl - area * vp)
+    out[3] = (np.multiply(u, inv_umax) - xv) * inv_tau
+    return out
+
+
+def fastest_eigenvalue(params: EHAParams, friction: bool = True) -> float:
+    """Largest Jacobian eigenvalue modulus of :func:`rhs` over the operating envelope [1/s].
+
+    The Jacobian is taken by central differences at v_p in {0, +-0.5 m/s},
+    P_L in {0, +-0.5 P_s, +-0.99 P_s}, x_v in {0, +-0.5, +-1}.
+    """
+    p = params
+    grid = np.array(np.meshgrid([0.0], [0.0, 0.5, -0.5],
+                                p.supply_pressure * np.array([0, 0.5, -0.5, 0.99, -0.99]),
+                                [0.0, 0.5, -0.5, 1.0, -1.0], indexing="ij")).reshape(4, -1)
+    grid[0] = p.stroke / 2
+    scale = np.array([1e-6, 1e-6, 1.0, 1e-6])
+    n = grid.shape[1]
+    jac = np.empty((n, 4, 4))
+    for j in range(4):
+        dx = np.zeros((4, 1))
+        dx[j] = scale[j]
+        u = grid[3] * p.u_max
+        jac[:, :, j] = ((rhs(grid + dx, u, 0.0, p, friction) - rhs(grid - dx, u, 0.0, p, friction))
+                        / (2 * scale[j])).T
+    return float(np.abs(np.linalg.eigvals(jac)).max())
+
+
+@lru_cache(maxsize=64)
+def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: float = 2.0) -> int:
+    """Number of RK4 substeps per sample interval so that ``h |lambda|max <= h_lambda``.
+
+    Parameters
+    ----------
+    params : EHAParams
+    Ts : float
+        Sample interval [s].
+    friction : bool
+        Whether friction is in the model (it sets the fastest mode).
+    h_lambda : float
+        Target step times the fastest eigenvalue modulus [-].
+
+    Returns
+    -------
+    int
+    """
+    return max(1, math.ceil(Ts * fastest_eigenvalue(params, friction) / h_lambda))
+
+
+def _project(x, p: EHAParams):
+    xp, vp, pl = x[0], x[1], x[2]
+    low, high = xp <= 0.0, xp >= p.stroke
+    if low.any() or high.any():
+        x[0] = np.clip(xp, 0.0, p.stroke)
+        x[1] = np.where((low & (vp < 0)) | (high & (vp > 0)), 0.0, vp)
+    np.clip(pl, -p.supply_pressure, p.supply_pressure, out=x[2])
+    return x
+
+
+def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, valve_lag=True):
+    """Advance the rig over one sample interval with the command held (ZOH).
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (4, n)
+        States x_p [m], v_p [m/s], P_L [Pa], x_v [-] at the start of the interval.
+    u : array_like, shape (n,) or scalar
+        Valve command held over the interval [V].
+    Ts : float
+        Sample interval [s].
+    params : EHAParams
+    d : array_like, shape (n,) or scalar
+        Disturbance force held over the interval [N].
+    n_sub : int, optional
+        RK4 substeps; default :func:`substeps`.
+    friction : bool
+        Include friction.
+    valve_lag : bool
+        If False the spool follows the command instantly (``x_v = u/u_max``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, n)
+        States at the end of the interval (a new array).
+    """
+    p = params
+    if n_sub is None:
+        n_sub = substeps(p, Ts, friction)
+    h = Ts / n_sub
+    x = np.array(x, dtype=float, copy=True)
+    u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
+    if not valve_lag:
+        x[3] = u / p.u_max
+    for _ in range(n_sub):
+        k1 = rhs(x, u, d, p, friction)
+        k2 = rhs(x + 0.5 * h * k1, u, d, p, friction)
+        k3 = rhs(x + 0.5 * h * k2, u, d, p, friction)
+        k4 = rhs(x + h * k3, u, d, p, friction)
+        x += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if not valve_lag:
+            x[3] = u / p.u_max
+        _project(x, p)
+    return x
+
+
+def dac(u, params: EHAParams, saturate=True, quantise=True):
+    """Command path: saturation at +-u_max and DAC quantisation.
+
+    Parameters
+    ----------
+    u : array_like
+        Requested valve command [V].
+    params : EHAParams
+    saturate, quantise : bool
+        Switch the two effects.
+
+    Returns
+    -------
+    numpy.ndarray
+        Command applied to the valve [V].
+    """
+    u = np.asarray(u, dtype=float)
+    if saturate:
+        u = np.clip(u, -params.u_max, params.u_max)
+    if quantise:
+        codes = np.rint(u / params.lsb)
+        if saturate:
+            half = 2 ** (int(params.daq_bits) - 1)
+            codes = np.clip(codes, -half, half - 1)
+        u = codes * params.lsb
+    return u
+
+
+def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True):
+    """Position measurement: draw-wire voltage, noise, ADC quantisation, in cm.
+
+    Parameters
+    ----------
+    x_p : array_like
+        True piston position [m].
+    params : EHAParams
+    rng : numpy.random.Generator, optional
+        Source of the sensor noise (required if ``noise``).
+    noise, quantise : bool
+        Switch sensor noise and ADC quantisation.
+
+    Returns
+    -------
+    numpy.ndarray
+        Measured position [cm].
+    """
+    p = params
+    gain = p.sensor_span / p.stroke                       # [V/m]
+    volts = np.asarray(x_p, dtype=float) * gain
+    if noise and p.sensor_noise > 0:
+        volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=volts.shape)
+    if quantise:
+        half = 2 ** (int(p.daq_bits) - 1)
+        volts = np.clip(np.rint(volts / p.lsb), -half, half - 1) * p.lsb
+    return volts / gain * M_TO_CM
+
+
+def _x0_array(x0, n, p: EHAParams):
+    if x0 is None:
+        x0 = (p.stroke / 2, 0.0, 0.0, 0.0)
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape[0] != 4:
+        raise ValueError(f"x0 must have 4 states (x_p, v_p, P_L, x_v), got shape {x0.shape}")
+    x = np.broadcast_to(x0.reshape(4, -1), (4, n)).copy()
+    if np.any(x[0] < 0) or np.any(x[0] > p.stroke):
+        raise ValueError(f"x0: position must lie in [0, {p.stroke}] m")
+    return x
+
+
+@dataclass(frozen=True)
+class EmulatorRun:
+    """Sampled record of an emulator run; arrays are (N,) or (N, n) for n configurations.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample instants [s].
+    u_cmd : numpy.ndarray
+        Requested command [V].
+    u : numpy.ndarray
+        Command applied over [t_k, t_k+Ts) after saturation and DAC [V].
+    x_p, v_p, P_L, x_v : numpy.ndarray
+        True states at t_k [m, m/s, Pa, -].
+    y : numpy.ndarray
+        Measured position at t_k [cm].
+    r : numpy.ndarray or None
+        Reference [cm] (closed loop only).
+    x_end : numpy.ndarray, shape (4, n)
+        State after the last interval.
+    """
+
+    t: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    x_p: np.ndarray
+    v_p: np.ndarray
+    P_L: np.ndarray
+    x_v: np.ndarray
+    y: np.ndarray
+    r: np.ndarray | None
+    x_end: np.ndarray
+
+
+def _per_sample(arr, N, n, name):
+    if arr is None:
+        return np.zeros((N, n))
+    a = np.asarray(arr, dtype=float)
+    if a.ndim == 0:
+        return np.full((N, n), float(a))
+    if a.ndim == 1 and a.shape[0] == N:
+        return np.repeat(a[:, None], n, axis=1)
+    if a.shape == (N, n):
+        return a
+    raise ValueError(f"{name} must be a scalar, shape ({N},) or ({N}, {n}); got {a.shape}")
+
+
+def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, disturbance=None,
+             noise=True, quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
+             n_sub=None):
+    """Sampled feedback loop on the emulator for n configurations at once.
+
+    At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k));
+    the state is advanced over one interval with ``u_k`` and the disturbance held.
+
+    Parameters
+    ----------
+    controller : callable or None
+        ``controller(e) -> u`` with e of shape (n,) [cm] and u [V]; ``None`` means open
+        loop, in which case ``r`` is the command [V] itself.
+    r : array_like, shape (N,) or (N, n)
+        Reference position [cm] (or open-loop command [V]).
+    Ts : float
+        Sample interval [s].
+    params : EHAParams
+    n : int
+        Number of configurations (columns).
+    x0 : array_like, shape (4,) or (4, n), optional
+        Initial state [m, m/s, Pa, -]; default mid-stroke at rest.
+    disturbance : array_like, optional
+        d_u [N], scalar, (N,) or (N, n), held over each interval.
+    noise, quantise, saturate, friction, valve_lag : bool
+        Switch sensor noise, ADC/DAC quantisation, command saturation, friction, valve lag.
+    seed : int
+        Seed of the sensor noise.
+    n_sub : int, optional
+        RK4 substeps per interval.
+
+    Returns
+    -------
+    EmulatorRun
+        Arrays of shape (N, n).
+    """
+    p = params
+    if not (isinstance(Ts, (int, float)) and Ts > 0):
+        raise ValueError(f"Ts must be a positive number of seconds, got {Ts!r}")
+    r = np.asarray(r, dtype=float)
+    N = r.shape[0]
+    r = _per_sample(r, N, n, "r")
+    d = _per_sample(disturbance, N, n, "disturbance")
+    if n_sub is None:
+        n_sub = substeps(p, Ts, friction)
+    rng = np.random.default_rng(seed)
+    x = _x0_array(x0, n, p)
+    rec = {k: np.empty((N, n)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
+    for k in range(N):
+        y = sensor(x[0], p, rng, noise, quantise)
+        u_cmd = r[k] if controller is None else np.broadcast_to(controller(r[k] - y), (n,))
+        u = dac(u_cmd, p, saturate, quantise)
+        for i, name in enumerate(_STATE_NAMES):
+            rec[name][k] = x[i]
+        rec["y"][k], rec["u_cmd"][k], rec["u"][k] = y, u_cmd, u
+        x = step_batch(x, u, Ts, p, d[k], n_sub, friction, valve_lag)
+    return EmulatorRun(t=np.arange(N) * Ts, r=None if controller is None else r, x_end=x, **rec)
+
+
+def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
+             saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None) -> EmulatorRun:
+    """Open-loop run with a zero-order-held command.
+
+    Parameters
+    ----------
+    params : EHAParams
+    u : array_like, shape (N,) or (N, n)
+        Requested valve command at the sample instants [V].
+    Ts : float
+        Sample interval [s].
+    x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub
+        As in :func:`run_loop`.
+
+    Returns
+    -------
+    EmulatorRun
+        Arrays of shape (N,) for a 1-D ``u``, else (N, n); ``r`` is None.
+    """
+    u = np.asarray(u, dtype=float)
+    n = 1 if u.ndim == 1 else u.shape[1]
+    run = run_loop(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction,
+                   valve_lag, seed, n_sub)
+    if u.ndim == 1:
+        run = EmulatorRun(**{k: (v[:, 0] if isinstance(v, np.ndarray) and v.ndim == 2 and k != "x_end"
+                                 else v) for k, v in run.__dict__.items()})
+    return run

@@ -1,0 +1,268 @@
+"""The identification experiment that makes ``data/eha_multisine.csv``.
+
+As on the paper's rig, the piston is held around mid-stroke by a stabilising
+proportional loop (the plant integrates, so open-loop data would drift into a
+stop), and the reference carries a multisine:
+
+    r(t) = r0 + a * sum_i sin(2 pi f_i t + phi_i)          [cm]
+    u_k  = dac(K_stab (r_k - y_k))                          [V]
+
+with the phases ``phi_i`` drawn uniformly from [0, 2 pi); the phases and the
+sensor noise use the two children of ``numpy.random.SeedSequence(seed).spawn(2)``.  The record keeps the command actually
+applied to the valve (after saturation and DAC quantisation), the measured
+position and the reference.  The emulator is :mod:`ehatools.emulator`.
+
+Regenerate the shipped file (byte for byte) with::
+
+    python -m ehatools.experiment --out data/eha_multisine.csv --force
+
+By default the command writes ``build/eha_multisine.csv`` and refuses to
+overwrite an existing file unless ``--force`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
+
+__all__ = ["MultisineDesign", "Experiment", "multisine", "run_experiment", "format_csv",
+           "write_experiment", "main", "REGENERATE"]
+
+REGENERATE = "python -m ehatools.experiment --out data/eha_multisine.csv --force"
+_FREQS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.3, 1.6, 2.0)
+
+
+@dataclass(frozen=True)
+class MultisineDesign:
+    """Settings of the identification experiment.
+
+    Attributes
+    ----------
+    frequencies : tuple of float
+        Multisine frequencies [Hz] (0.05-2 Hz, all multiples of 0.05 Hz, so the
+        signal has a period of 20 s and the 100 s record holds 5 periods).
+    amplitude : float
+        Amplitude of each sine [cm].
+    k_stab : float
+        Gain of the stabilising P loop [V/cm].
+    n_samples : int
+        Record length [samples].
+    Ts : float
+        Sample interval [s].
+    offset : float or None
+        Operating point r0 [cm]; None means mid-stroke.
+    seed : int
+        Seed of the phases and of the sensor noise.
+    """
+
+    frequencies: tuple = _FREQS
+    amplitude: float = 1.5
+    k_stab: float = 1.0
+    n_samples: int = 2000
+    Ts: float = 0.05
+    offset: float | None = None
+    seed: int = 0
+
+    def __post_init__(self):
+        f = np.asarray(self.frequencies, dtype=float)
+        if f.ndim != 1 or f.size == 0 or np.any(f <= 0) or np.any(f >= 0.5 / self.Ts):
+            raise ValueError(f"MultisineDesign.frequencies must be in (0, Nyquist) Hz, got {self.frequencies}")
+        for name in ("amplitude", "k_stab", "Ts"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"MultisineDesign.{name} must be > 0, got {getattr(self, name)!r}")
+        if int(self.n_samples) != self.n_samples or self.n_samples < 2:
+            raise ValueError(f"MultisineDesign.n_samples must be an integer >= 2, got {self.n_samples!r}")
+
+
+def multisine(t, frequencies, amplitude, seed=0):
+    """Sum of sines with seeded random phases.
+
+    Parameters
+    ----------
+    t : array_like
+        Time [s].
+    frequencies : sequence of float
+        Frequencies [Hz].
+    amplitude : float
+        Amplitude of each component [same unit as the result].
+    seed : int or numpy.random.SeedSequence
+        Seed of the phases (uniform on [0, 2 pi)).
+
+    Returns
+    -------
+    numpy.ndarray
+        The signal at ``t``.
+    """
+    f = np.asarray(frequencies, dtype=float)
+    phases = np.random.default_rng(seed).uniform(0.0, 2 * np.pi, f.size)
+    t = np.asarray(t, dtype=float)
+    return amplitude * np.sin(2 * np.pi * f[:, None] * t[None, :] + phases[:, None]).sum(axis=0)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """Result of :func:`run_experiment`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Time [s].
+    u : numpy.ndarray
+        Valve command applied (after saturation and DAC) [V].
+    y : numpy.ndarray
+        Measured position [cm].
+    r : numpy.ndarray
+        Reference [cm].
+    run : EmulatorRun
+        The full emulator record (true states included).
+    design : MultisineDesign
+    params : EHAParams
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    r: np.ndarray
+    run: EmulatorRun = field(repr=False)
+    design: MultisineDesign
+    params: EHAParams
+
+    def metadata(self) -> dict:
+        """The provenance written into the CSV header and the JSON sidecar."""
+        d = self.design
+        return {
+            "title": "EHA identification experiment on the ehatools emulator (not measured data)",
+            "Ts": d.Ts, "n_samples": int(d.n_samples),
+            "columns": ["time [s]", "u [V]", "y [cm]", "r [cm]"],
+            "units": {"time": "s", "u": "V", "y": "cm", "r": "cm"},
+            "input": "multisine reference around the operating point, stabilising P loop u = k_stab (r - y)",
+            "frequencies_Hz": list(d.frequencies), "amplitude_cm": d.amplitude,
+            "k_stab_V_per_cm": d.k_stab, "operating_point_cm": float(self.r_offset),
+            "seed": int(d.seed), "regenerate": REGENERATE,
+            "emulator": "ehatools.emulator (RK4, ZOH, noise, 16-bit DAC/ADC quantisation, saturation)",
+            "params": {row["name"]: {"value": row["value"], "unit": row["unit"], "source": row["source"]}
+                       for row in self.params.table()},
+        }
+
+    @property
+    def r_offset(self) -> float:
+        """Operating point r0 [cm]."""
+        if self.design.offset is None:
+            return self.params.stroke / 2 * M_TO_CM
+        return float(self.design.offset)
+
+
+def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams()) -> Experiment:
+    """Run the identification experiment on the emulator.
+
+    Parameters
+    ----------
+    design : MultisineDesign
+        Excitation and loop settings.
+    params : EHAParams
+        Rig parameters.
+
+    Returns
+    -------
+    Experiment
+    """
+    r0 = params.stroke / 2 * M_TO_CM if design.offset is None else float(design.offset)
+    t = np.arange(design.n_samples) * design.Ts
+    phase_seed, noise_seed = np.random.SeedSequence(design.seed).spawn(2)
+    r = r0 + multisine(t, design.frequencies, design.amplitude, phase_seed)
+    x0 = (r0 / M_TO_CM, 0.0, 0.0, 0.0)
+    run = run_loop(lambda e: design.k_stab * e, r, design.Ts, params, n=1, x0=x0, seed=noise_seed)
+    return Experiment(t=t, u=run.u[:, 0], y=run.y[:, 0], r=r, run=run, design=design, params=params)
+
+
+def format_csv(exp: Experiment) -> str:
+    """The CSV text: ``# key: value`` comment lines, a header, fixed-decimal rows.
+
+    Time is printed with 2 decimals, u, y and r with 6 (finer than one DAC/ADC
+    code, 0.305 mV and 9.2e-4 cm, so the quantised values are kept exactly).
+    """
+    md = exp.metadata()
+    lines = []
+    for key, val in md.items():
+        if key == "params":
+            for name, row in val.items():
+                lines.append(f"# param.{name}: {row['value']!r} [{row['unit']}] ({row['source']})")
+        else:
+            lines.append(f"# {key}: {val if isinstance(val, str) else json.dumps(val)}")
+    lines.append("time [s],u [V],y [cm],r [cm]")
+    for row in zip(exp.t, exp.u, exp.y, exp.r):
+        lines.append("%.2f,%.6f,%.6f,%.6f" % tuple(0.0 if abs(v) < 5e-7 else v for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def write_experiment(exp: Experiment, path, force: bool = False) -> tuple[Path, Path]:
+    """Write the CSV and its JSON sidecar (same name, ``.json``).
+
+    Parameters
+    ----------
+    exp : Experiment
+    path : str or pathlib.Path
+        CSV path; parent directories are created.
+    force : bool
+        Overwrite existing files.
+
+    Returns
+    -------
+    (pathlib.Path, pathlib.Path)
+        The CSV and JSON paths.
+
+    Raises
+    ------
+    FileExistsError
+        If a target exists and ``force`` is False.
+    """
+    csv_path = Path(path)
+    json_path = csv_path.with_suffix(".json")
+    _check_free(csv_path, force)
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    csv_path.write_bytes(format_csv(exp).encode("utf-8"))
+    json_path.write_bytes((json.dumps(exp.metadata(), indent=2) + "\n").encode("utf-8"))
+    return csv_path, json_path
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m ehatools.experiment", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="build/eha_multisine.csv", help="CSV path (default %(default)s)")
+    ap.add_argument("--force", action="store_true", help="overwrite existing files")
+    return ap
+
+
+def _check_free(csv_path: Path, force: bool):
+    for p in (csv_path, csv_path.with_suffix(".json")):
+        if p.exists() and not force:
+            raise FileExistsError(f"{p} exists; pass --force (force=True) to overwrite it")
+
+
+def main(argv=None) -> int:
+    """Command line: ``python -m ehatools.experiment [--out PATH] [--force]``.
+
+    Returns
+    -------
+    int
+        0 on success, 2 if a target file exists and ``--force`` was not given.
+    """
+    args = _parser().parse_args(argv)
+    try:
+        _check_free(Path(args.out), args.force)            # before the (5 s) experiment runs
+        csv_path, json_path = write_experiment(run_experiment(), args.out, args.force)
+    except FileExistsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {csv_path} and {json_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

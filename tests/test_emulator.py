@@ -1,0 +1,150 @@
+"""Tests of ehatools.emulator: accuracy against scipy, physics, limits, measurement chain."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ehatools.emulator import (EHAParams, dac, fastest_eigenvalue, orifice_sqrt, rhs, sensor,
+                               simulate, step_batch, substeps)
+
+P = EHAParams()
+TS = 0.05
+
+
+def _reference(u, x0, params=P, d=0.0, friction=True):
+    """solve_ivp (LSODA, rtol 1e-10) per ZOH interval with the emulator's RHS, no projections."""
+    f = lambda t, x, uk: rhs(x.reshape(4, 1), uk, d, params, friction).ravel()
+    x = np.asarray(x0, dtype=float)
+    out = [x]
+    for uk in u:
+        sol = solve_ivp(f, (0.0, TS), x, method="LSODA", rtol=1e-10,
+                        atol=[1e-12, 1e-10, 1e-3, 1e-12], args=(uk,))
+        assert sol.success
+        x = sol.y[:, -1]
+        out.append(x)
+    return np.array(out)
+
+
+def test_random_commands_match_solve_ivp():
+    u = np.random.default_rng(1).uniform(-10.0, 10.0, 200)          # 10 s, ZOH at Ts
+    x0 = (P.stroke / 2, 0.0, 0.0, 0.0)
+    ref = _reference(u, x0)
+    # the reference has no stops or pressure bound: it must stay where they are inactive
+    assert ref[:, 0].min() > 0.01 and ref[:, 0].max() < P.stroke - 0.01
+    assert ref[:, 1].max() > 0.15 and ref[:, 1].min() < -0.15       # substantial speeds both ways [m/s]
+    assert np.abs(ref[:, 2]).max() < P.supply_pressure
+    run = simulate(P, u, TS, x0=x0, noise=False, quantise=False)
+    err = np.abs(run.x_p - ref[:-1, 0]).max()
+    assert err <= 1e-3 * P.stroke                                     # 0.1 % of stroke = 0.3 mm
+    assert abs(run.x_end[0, 0] - ref[-1, 0]) <= 1e-3 * P.stroke
+
+
+def test_valve_calibration_and_no_load_speed():
+    # full command at the rated drop gives the rated flow, with the model's own orifice formula
+    assert P.flow_gain * orifice_sqrt(P.rated_dp, P.dp_lam) == pytest.approx(P.rated_flow, rel=1e-12)
+    assert P.flow_gain == pytest.approx(P.rated_flow / np.sqrt(P.rated_dp), rel=1e-4)   # NOTES: 2.52e-7
+    # the regularised root is the signed square root away from zero and finite-sloped at zero
+    dp = np.array([-5e6, -1e6, 1e6, 5e6])
+    np.testing.assert_allclose(orifice_sqrt(dp, P.dp_lam), np.sign(dp) * np.sqrt(np.abs(dp)), rtol=1e-2)
+    # no friction, no leakage, no load: steady speed is K sqrt(P_s) / A_p at full command
+    p = dataclasses.replace(P, leakage=0.0)
+    run = simulate(p, np.full(6, 10.0), TS, x0=(0.02, 0, 0, 0), noise=False, quantise=False,
+                   saturate=False, friction=False)
+    v_expected = p.flow_gain * orifice_sqrt(p.supply_pressure, p.dp_lam) / p.area
+    assert run.v_p[-1] == pytest.approx(v_expected, rel=1e-3)
+
+
+def test_end_stops_hold_piston_and_bound_pressure():
+    u = np.r_[np.full(60, 10.0), np.full(80, -10.0), np.full(20, 10.0)]
+    run = simulate(P, u, TS, noise=False, quantise=False)
+    assert run.x_p.min() >= 0.0 and run.x_p.max() <= P.stroke
+    assert np.abs(run.P_L).max() <= P.supply_pressure
+    assert np.abs(run.x_v).max() <= 1.0
+    top, bottom = 59, 139                       # last samples of the +10 V and -10 V phases
+    assert run.x_p[top] == P.stroke and run.v_p[top] == 0.0
+    assert run.x_p[bottom] == 0.0 and run.v_p[bottom] == 0.0
+    # held against the stop the load pressure rises to (nearly) supply, in the pushing direction
+    assert run.P_L[top] > 0.95 * P.supply_pressure
+    assert run.P_L[bottom] < -0.95 * P.supply_pressure
+    assert run.v_p[-1] > 0.1                    # and the piston leaves the stop again
+
+
+@pytest.mark.parametrize("name, value", [
+    ("mass", -1.0), ("mass", 0.0), ("stroke", 0.0), ("bulk_modulus", 0.0), ("bulk_modulus", -1e9),
+    ("valve_tau", 0.0), ("hose_volume", -1e-4), ("supply_pressure", 0.0), ("rod", 0.07),
+    ("coulomb_friction", -1.0), ("leakage", float("nan")), ("daq_bits", 16.5), ("sensor_span", 12.0),
+])
+def test_bad_parameters_raise_naming_the_field(name, value):
+    with pytest.raises(ValueError, match=name):
+        EHAParams(**{name: value})
+
+
+def test_every_field_has_unit_and_source():
+    for row in P.table():
+        assert row["unit"] and row["source"], row["name"]
+    assert P.area_bore == pytest.approx(3.117e-3, rel=1e-3)
+    assert P.area_rod_side == pytest.approx(2.410e-3, rel=1e-3)
+    assert P.total_volume - P.hose_volume == pytest.approx(0.935e-3 + 0.723e-3, rel=2e-3)
+    assert 2 * np.pi * 100 < P.hydraulic_frequency < 2 * np.pi * 400
+
+
+def test_substeps_resolve_the_fastest_mode():
+    lam = fastest_eigenvalue(P, friction=False)
+    assert lam == pytest.approx(P.hydraulic_frequency, rel=0.05)      # undamped hydraulic mode
+    n = substeps(P, TS)
+    assert TS / n * fastest_eigenvalue(P) <= 2.0
+
+
+def test_seeded_noise_is_deterministic():
+    u = np.random.default_rng(3).uniform(-2, 2, 40)
+    a, b = simulate(P, u, TS, seed=7), simulate(P, u, TS, seed=7)
+    c = simulate(P, u, TS, seed=8)
+    np.testing.assert_array_equal(a.y, b.y)
+    assert not np.array_equal(a.y, c.y)
+    np.testing.assert_array_equal(a.x_p, c.x_p)       # noise does not touch the plant in open loop
+
+
+def test_measurement_switches():
+    lsb_cm = P.lsb * P.stroke / P.sensor_span * 100                 # 9.2e-4 cm
+    x = np.linspace(0.0, P.stroke - 1e-5, 1001)
+    np.testing.assert_allclose(sensor(x, P, noise=False, quantise=False), 100 * x, rtol=1e-14)
+    yq = sensor(x, P, noise=False, quantise=True)
+    np.testing.assert_allclose(yq / lsb_cm, np.rint(yq / lsb_cm), atol=1e-9)
+    assert np.abs(yq - 100 * x).max() <= 0.5 * lsb_cm * (1 + 1e-9)
+    # 10 V (full stroke) is one code above the ADC's top code 32767
+    assert sensor(P.stroke, P, noise=False) == pytest.approx(100 * P.stroke - lsb_cm, rel=1e-12)
+    rng = np.random.default_rng(0)
+    yn = sensor(np.full(20000, 0.1), P, rng, noise=True, quantise=False)
+    assert np.std(yn - 10.0) == pytest.approx(100 * P.sensor_noise, rel=0.03)
+    u = np.array([-12.0, -3.21, 0.0, 4.4444, 12.0])
+    np.testing.assert_array_equal(dac(u, P, saturate=False, quantise=False), u)
+    us = dac(u, P, saturate=True, quantise=False)
+    assert us[0] == -10.0 and us[-1] == 10.0
+    uq = dac(u, P, saturate=True, quantise=True)
+    np.testing.assert_array_equal(uq / P.lsb, np.rint(uq / P.lsb))
+    assert uq.max() <= 10.0 - P.lsb / 2 and np.abs(uq - us).max() <= P.lsb
+
+
+def test_plant_switches_change_the_response():
+    u = np.r_[np.full(10, 4.0), np.full(10, -4.0)]
+    base = simulate(P, u, TS, noise=False, quantise=False)
+    nofric = simulate(P, u, TS, noise=False, quantise=False, friction=False)
+    nolag = simulate(P, u, TS, noise=False, quantise=False, valve_lag=False)
+    assert np.abs(nofric.x_p - base.x_p).max() > 2e-4
+    assert np.abs(nolag.x_p - base.x_p).max() > 1e-3
+    np.testing.assert_allclose(nolag.x_v[1:], u[:-1] / P.u_max)   # spool = previous held command
+    over = simulate(P, np.full(5, 15.0), TS, noise=False, quantise=False, saturate=False)
+    assert over.x_v[-1] > 1.2                       # an unsaturated command overdrives the spool
+
+
+def test_batch_columns_equal_single_runs():
+    rng = np.random.default_rng(5)
+    x = np.array([[0.1, 0.15, 0.2], [0.0, 0.1, -0.1], [0.0, 1e6, -2e6], [0.0, 0.3, -0.2]])
+    u = rng.uniform(-10, 10, 3)
+    d = np.array([0.0, 500.0, -300.0])
+    xb = step_batch(x, u, TS, P, d)
+    for j in range(3):
+        xs = step_batch(x[:, [j]], u[j], TS, P, d[j])
+        np.testing.assert_allclose(xb[:, j], xs[:, 0], rtol=1e-13, atol=1e-12)
