@@ -1,0 +1,330 @@
+"""Radial basis function network trained like MATLAB's ``newrb`` (paper eqs. 11-15).
+
+Model (eq. 11 with a bias)::
+
+    eta(x) = sum_k w_k exp(-(b ||x - c_k||)^2) + w_0,      b = sqrt(ln 2)/spread
+
+so a unit's output is 0.5 at a distance of one ``spread`` (the paper's
+``exp(-x^2/beta^2)`` with ``beta = spread/sqrt(ln 2)``).  Training as
+``newrb`` does it:
+
+1. candidate centres are all training inputs; P[i, j] = unit j at input i;
+2. the first neuron is the candidate with the largest error-reduction ratio
+   ``(P_j' d)^2 / ((d' d)(P_j' P_j))`` (Chen-Cowan-Grant orthogonal least squares);
+3. after each pick the remaining columns are orthogonalised against the picked
+   (orthogonalised) column and the next pick uses the same score;
+4. after each addition the output weights and bias are the least-squares fit on
+   ``[A_1, 1]`` and the MSE is recomputed (here: through an incrementally
+   orthogonalised basis of ``[1, A_1]``, which gives the same residual);
+5. stop when the MSE (or, as some older releases, the sum of squared errors) is
+   strictly below ``goal`` or at ``max_neurons``.
+
+Conditioning.  MATLAB does not scale the inputs.  With the paper's settings
+(raw gains of size ~0.01-1 and spread 200) every unit is ~1 - 1e-6 over the
+data: the columns of ``[A_1, 1]`` are nearly collinear.  The final weights are
+solved by SVD least squares with a rank tolerance; the condition number and the
+numerical rank are stored (``condition_number_``, ``rank_``) and a
+:class:`RBFConditioningWarning` is issued when the design is numerically rank
+deficient -- the fit is then the minimum-norm solution of a truncated problem,
+not garbage returned silently.
+
+A better default, :meth:`RBFNetwork.scaled`, scales the inputs to [0, 1]
+("minmax", fitted on the training inputs) and chooses the spread and the
+number of neurons together by leave-one-out (PRESS) error along the OLS path.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+__all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
+
+_LN2 = np.log(2.0)
+
+
+class RBFConditioningWarning(UserWarning):
+    """The RBF design matrix [A_1, 1] is numerically rank deficient (see ``condition_number_``)."""
+
+
+@dataclass(frozen=True)
+class RBFHistory:
+    """Training record of one OLS path.
+
+    Attributes
+    ----------
+    centres : numpy.ndarray of int
+        Indices (into the training inputs) of the chosen centres, in order.
+    mse : numpy.ndarray
+        MSE of the least-squares fit after each addition [target unit^2].
+    err_ratio : numpy.ndarray
+        Error-reduction score of each pick (dimensionless, 0..1).
+    loo_mse : numpy.ndarray
+        Leave-one-out (PRESS) MSE after each addition [target unit^2] (inf where a
+        training point is interpolated exactly).
+    """
+
+    centres: np.ndarray
+    mse: np.ndarray
+    err_ratio: np.ndarray
+    loo_mse: np.ndarray
+
+
+def _ols_path(Z, y, spread, goal, max_neurons, error, stop_tol=None):
+    """Greedy OLS selection (newrb) on scaled inputs Z; returns RBFHistory and stop reason.
+
+    ``stop_tol``: stop (before adding it) when a picked unit's component orthogonal to the
+    span of [1, A_1] is below ``stop_tol`` times its norm (design condition ~ 1/stop_tol).
+    """
+    Q = Z.shape[0]
+    b = np.sqrt(_LN2) / spread
+    P = np.exp(-(b * cdist(Z, Z)) ** 2)          # P[i, j]: candidate j at input i
+    d = y
+    dd = float(d @ d)
+    pp0 = np.einsum("ij,ij->j", P, P)
+    used = np.zeros(Q, dtype=bool)
+    basis = [np.full(Q, 1.0 / np.sqrt(Q))]         # orthonormal basis of span{1, a_1..a_k}
+    resid = d - basis[0] * (basis[0] @ d)
+    lev = basis[0] ** 2                             # hat-matrix diagonal
+    picks, mses, ratios, loos = [], [], [], []
+    tiny = (Q * np.finfo(float).eps) ** 2          # below: the column is round-off only
+    reason = "max_neurons"
+    for k in range(max_neurons):
+        if k > 0:
+            wj = P[:, picks[-1]].copy()             # the picked, orthogonalised column
+            P -= np.outer(wj, (wj @ P) / (wj @ wj))
+        pp = np.einsum("ij,ij->j", P, P)
+        ok = (~used) & (pp > tiny * pp0)
+        if not ok.any():
+            reason = "no linearly independent candidate left"
+            break
+        num = (P.T @ d) ** 2
+        score = np.zeros(Q)
+        if dd > 0:
+            score[ok] = num[ok] / (dd * pp[ok])
+        else:
+            score[ok] = 1.0
+        j = int(np.argmax(np.where(ok, score, -1.0)))
+        # least-squares residual of [A_1, 1] via the orthonormal basis (two Gram-Schmidt passes)
+        a = np.exp(-(b * np.linalg.norm(Z - Z[j], axis=1)) ** 2)
+        v = a.copy()
+        for _ in range(2):
+            for q in basis:
+                v -= q * (q @ v)
+        nv = np.linalg.norm(v)
+        if stop_tol is not None and nv <= stop_tol * np.linalg.norm(a):
+            reason = "ill-conditioned"
+            break
+        picks.append(j)
+        ratios.append(score[j])
+        used[j] = True
+        if nv > 1e-12 * np.linalg.norm(a):
+            q = v / nv
+            basis.append(q)
+            resid = resid - q * (q @ resid)
+            lev = lev + q * q
+        sse = float(resid @ resid)
+        mses.append(sse / Q)
+        with np.errstate(divide="ignore", invalid="ignore"):   # handled: h = 1 -> inf
+            loo = resid / (1.0 - lev)
+        loos.append(float(np.mean(loo ** 2)) if np.all(lev < 1 - 1e-10) else np.inf)
+        err = sse if error == "sse" else sse / Q
+        if err < goal:
+            reason = "goal"
+            break
+    hist = RBFHistory(np.array(picks, dtype=int), np.array(mses), np.array(ratios), np.array(loos))
+    return hist, reason
+
+
+class RBFNetwork:
+    """Gaussian RBF network with newrb training (orthogonal least squares).
+
+    Parameters
+    ----------
+    spread : float or "loo"
+        Distance at which a unit's output is 0.5 [input units, after scaling if
+        ``scale`` is set].  MATLAB's default is 1.0.  ``"loo"``: choose the spread
+        from ``spread_grid`` and the number of neurons (<= ``max_neurons``) together,
+        by the least leave-one-out (PRESS) MSE along each OLS path.
+    goal : float
+        Error goal [target unit^2]; training stops when the error is strictly below it.
+    max_neurons : int, optional
+        Maximum number of neurons; default: the number of training samples (MATLAB),
+        or min(Q - 1, 50) with ``spread="loo"``.
+    scale : {None, "minmax", "standard"}
+        Input scaling fitted on the training inputs: None (MATLAB), "minmax" to
+        [0, 1] per input, or "standard" (zero mean, unit standard deviation).
+    error : {"mse", "sse"}
+        Whether ``goal`` applies to the mean or (older releases) the sum of squared errors.
+    rcond : float, optional
+        Relative singular-value tolerance of the final least squares; default
+        ``max(Q, k+1) * eps`` (numpy's ``lstsq`` default).
+    spread_grid : array_like, optional
+        Candidate spreads for ``spread="loo"`` [scaled input units]; default
+        ``geomspace(0.05, 3, 16)``.
+    loo_tol : float
+        With ``spread="loo"``, a path ends before a unit whose part orthogonal to the
+        units already chosen (and the bias) is below ``loo_tol`` of its norm, so that the
+        selected design stays well conditioned (condition number ~ 1/loo_tol or less).
+
+    Attributes
+    ----------
+    centres_ : numpy.ndarray, shape (s1, R)
+        Centres in the original input units.
+    weights_ : numpy.ndarray, shape (s1,)
+        Output weights [target unit].
+    bias_ : float
+        Output bias [target unit].
+    spread_ : float
+        Spread used [scaled input units].
+    history_ : RBFHistory
+        OLS path (chosen centre indices, MSE and LOO MSE per neuron).
+    mse_ : float
+        Training MSE of the final network [target unit^2].
+    condition_number_ : float
+        2-norm condition number of the final design matrix ``[A_1, 1]``.
+    rank_ : int
+        Its numerical rank under ``rcond``.
+    rank_deficient_ : bool
+        ``rank_ < min(Q, s1 + 1)``; a :class:`RBFConditioningWarning` was issued.
+    stop_reason_ : str
+        "goal", "max_neurons", "no linearly independent candidate left" or "loo".
+        (A fixed spread follows MATLAB: units are added while they are not pure round-off,
+        however ill-conditioned; the final solve then reports the rank.)
+    loo_table_ : numpy.ndarray or None
+        For ``spread="loo"``: rows (spread, best neuron count, its LOO MSE).
+    """
+
+    def __init__(self, spread=1.0, goal=0.0, max_neurons=None, scale=None, error="mse", rcond=None,
+                 spread_grid=None, loo_tol=1e-6):
+        if not (spread == "loo" or (np.isscalar(spread) and np.isfinite(spread) and spread > 0)):
+            raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
+        if scale not in (None, "minmax", "standard"):
+            raise ValueError(f"scale must be None, 'minmax' or 'standard', got {scale!r}")
+        if error not in ("mse", "sse"):
+            raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
+        if not (np.isfinite(goal) and goal >= 0):
+            raise ValueError(f"goal must be >= 0, got {goal!r}")
+        if max_neurons is not None and int(max_neurons) < 1:
+            raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")
+        self.spread, self.goal, self.max_neurons = spread, float(goal), max_neurons
+        self.scale, self.error, self.rcond = scale, error, rcond
+        self.spread_grid = spread_grid
+        self.loo_tol = loo_tol
+
+    @classmethod
+    def paper(cls, error="mse"):
+        """The paper's settings: raw gains, spread 200, goal 0.1, at most 30 centres."""
+        from . import paper as _paper
+
+        return cls(spread=_paper.RBF_SPREAD, goal=_paper.RBF_GOAL, max_neurons=_paper.RBF_CENTRES,
+                   scale=None, error=error)
+
+    @classmethod
+    def scaled(cls, max_neurons=50):
+        """The recommended network: min-max scaled inputs, spread and size by leave-one-out."""
+        return cls(spread="loo", goal=0.0, max_neurons=max_neurons, scale="minmax")
+
+    def __repr__(self):
+        return (f"RBFNetwork(spread={self.spread!r}, goal={self.goal!r}, max_neurons={self.max_neurons!r}, "
+                f"scale={self.scale!r}, error={self.error!r})")
+
+    # ------------------------------------------------------------------ scaling
+    def _fit_scaler(self, X):
+        if self.scale is None:
+            self._offset, self._scale = np.zeros(X.shape[1]), np.ones(X.shape[1])
+        elif self.scale == "minmax":
+            lo, hi = X.min(axis=0), X.max(axis=0)
+            self._offset, self._scale = lo, np.where(hi > lo, hi - lo, 1.0)
+        else:
+            mu, sd = X.mean(axis=0), X.std(axis=0)
+            self._offset, self._scale = mu, np.where(sd > 0, sd, 1.0)
+
+    def _transform(self, X):
+        return (X - self._offset) / self._scale
+
+    @staticmethod
+    def _check_X(X, name="X"):
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[:, None]
+        if X.ndim != 2 or X.shape[0] == 0:
+            raise ValueError(f"{name} must be a 2-D array (samples x inputs), got shape {X.shape}")
+        if not np.all(np.isfinite(X)):
+            r, c = np.argwhere(~np.isfinite(X))[0]
+            raise ValueError(f"{name} row {r}, column {c} is not finite: {X[r, c]}")
+        return X
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, X, y):
+        """Train on inputs X (Q, R) [input units] and targets y (Q,) [target unit]; returns self."""
+        X = self._check_X(X)
+        y = np.asarray(y, dtype=float).ravel()
+        if y.size != X.shape[0]:
+            raise ValueError(f"y has {y.size} values, X has {X.shape[0]} rows")
+        if not np.all(np.isfinite(y)):
+            raise ValueError(f"y row {int(np.argmax(~np.isfinite(y)))} is not finite (drop unstable configurations first)")
+        Q = X.shape[0]
+        self._fit_scaler(X)
+        Z = self._transform(X)
+        self.loo_table_ = None
+        if self.spread == "loo":
+            mn = min(Q - 1, 50) if self.max_neurons is None else min(int(self.max_neurons), Q - 1)
+            grid = np.geomspace(0.05, 3.0, 16) if self.spread_grid is None else np.asarray(self.spread_grid, float)
+            best, rows = None, []
+            for s in grid:
+                hist, reason = _ols_path(Z, y, s, self.goal, max(mn, 1), self.error, stop_tol=self.loo_tol)
+                k = int(np.argmin(hist.loo_mse))
+                rows.append((s, k + 1, hist.loo_mse[k]))
+                if best is None or hist.loo_mse[k] < best[0]:
+                    best = (hist.loo_mse[k], s, k + 1, hist)
+            self.loo_table_ = np.array(rows)
+            _, s, k, hist = best
+            hist = RBFHistory(hist.centres[:k], hist.mse[:k], hist.err_ratio[:k], hist.loo_mse[:k])
+            self.spread_, self.history_, self.stop_reason_ = float(s), hist, "loo"
+        else:
+            mn = Q if self.max_neurons is None else min(int(self.max_neurons), Q)
+            self.history_, self.stop_reason_ = _ols_path(Z, y, float(self.spread), self.goal, mn, self.error)
+            self.spread_ = float(self.spread)
+        idx = self.history_.centres
+        self._zc = Z[idx]
+        self.centres_ = X[idx].copy()
+        M = np.column_stack([self._design(Z), np.ones(Q)])
+        u, sv, vt = np.linalg.svd(M, full_matrices=False)
+        rcond = max(M.shape) * np.finfo(float).eps if self.rcond is None else float(self.rcond)
+        keep = sv > rcond * sv[0]
+        self.rank_ = int(keep.sum())
+        self.condition_number_ = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+        coef = vt[keep].T @ ((u[:, keep].T @ y) / sv[keep])
+        self.weights_, self.bias_ = coef[:-1], float(coef[-1])
+        self.rank_deficient_ = self.rank_ < min(M.shape)
+        self.mse_ = float(np.mean((M @ coef - y) ** 2))
+        if self.rank_deficient_:
+            warnings.warn(
+                f"RBF design [A_1, 1] with {M.shape[1] - 1} neurons is numerically rank deficient: rank "
+                f"{self.rank_}, condition number {self.condition_number_:.3g} (spread {self.spread_:g} in "
+                f"{'raw' if self.scale is None else self.scale + '-scaled'} input units); the weights are the "
+                f"minimum-norm truncated least-squares solution. Scaled inputs (scale='minmax') with a spread of order 1, or fewer neurons, avoid this.",
+                RBFConditioningWarning, stacklevel=2)
+        return self
+
+    def _design(self, Z):
+        b = np.sqrt(_LN2) / self.spread_
+        return np.exp(-(b * cdist(Z, self._zc)) ** 2)
+
+    @property
+    def n_neurons(self) -> int:
+        """Number of hidden neurons of the trained network."""
+        return int(self.history_.centres.size)
+
+    def predict(self, X):
+        """Network output for inputs X (m, R) [input units]; returns (m,) [target unit]."""
+        if not hasattr(self, "weights_"):
+            raise ValueError("RBFNetwork.predict: call fit() first")
+        X = self._check_X(X)
+        if X.shape[1] != self.centres_.shape[1]:
+            raise ValueError(f"X has {X.shape[1]} inputs, the network was trained with {self.centres_.shape[1]}")
+        return self._design(self._transform(X)) @ self.weights_ + self.bias_
