@@ -382,7 +382,7 @@ def dac(u, params: EHAParams, saturate=True, quantise=True):
     return u
 
 
-def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True):
+def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_noise=False):
     """Position measurement: draw-wire voltage, noise, ADC quantisation, in cm.
 
     Parameters
@@ -394,6 +394,9 @@ def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True):
         Source of the sensor noise (required if ``noise``).
     noise, quantise : bool
         Switch sensor noise and ADC quantisation.
+    common_noise : bool
+        Draw one noise value shared by all elements (the same sensor noise for
+        every configuration of a batch) instead of one per element.
 
     Returns
     -------
@@ -404,7 +407,7 @@ def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True):
     gain = p.sensor_span / p.stroke                       # [V/m]
     volts = np.asarray(x_p, dtype=float) * gain
     if noise and p.sensor_noise > 0:
-        volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=volts.shape)
+        volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=1 if common_noise else volts.shape)
     if quantise:
         half = 2 ** (int(p.daq_bits) - 1)
         volts = np.clip(np.rint(volts / p.lsb), -half, half - 1) * p.lsb
@@ -497,7 +500,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     noise, quantise, saturate, friction, valve_lag : bool
         Switch sensor noise, ADC/DAC quantisation, command saturation, friction, valve lag.
     seed : int
-        Seed of the sensor noise.
+        Seed of the sensor noise.  All n configurations see the same noise
+        sequence (common random numbers: differences between configurations
+        come from the configurations, and a batch column equals a single run).
     n_sub : int, optional
         RK4 substeps per interval.
 
@@ -519,7 +524,7 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     x = _x0_array(x0, n, p)
     rec = {k: np.empty((N, n)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
     for k in range(N):
-        y = sensor(x[0], p, rng, noise, quantise)
+        y = sensor(x[0], p, rng, noise, quantise, common_noise=True)
         u_cmd = r[k] if controller is None else np.broadcast_to(controller(r[k] - y), (n,))
         u = dac(u_cmd, p, saturate, quantise)
         for i, name in enumerate(_STATE_NAMES):

@@ -1,0 +1,188 @@
+"""Closed-loop PID "experiments" on the nonlinear rig emulator, many gain sets at once.
+
+The loop is the paper's Fig. 11 on the emulated rig: at every sample the
+position is measured (draw-wire sensor, noise, 16-bit ADC), the PID law of
+:class:`ehatools.pid.PIDBank` -- the same law as in the linear simulation of
+:mod:`ehatools.closedloop` -- computes the command, which is saturated at
++-10 V (with the PIDBank's clamping anti-windup), quantised by the DAC and held
+over the sample interval while :func:`ehatools.emulator.step_batch` integrates
+the nonlinear plant.
+
+Positions are deviations from the operating point ``x0`` (default mid-stroke)
+in centimetres, so that a response is comparable with the linear model's
+(eq. (18) starts from 0).  Every nonlinearity can be switched off on its own
+(``noise``, ``quantise``, ``saturate``, ``friction``, ``valve_lag``); see
+:func:`effects_study`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .closedloop import ErrorIntegrals, StepMetrics, error_integrals, make_reference, step_metrics
+from .design import DesignSpace
+from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
+from .pid import PIDBank
+
+__all__ = ["RigResponse", "run_closed_loop", "effects_study", "EFFECTS"]
+
+EFFECTS = ("noise", "quantise", "saturate", "friction", "valve_lag")
+
+
+@dataclass(frozen=True)
+class RigResponse:
+    """Closed-loop responses of n gain sets on the emulated rig.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (nt,)
+        Sample times [s].
+    r : numpy.ndarray, shape (nt,)
+        Reference, deviation from the operating point [cm].
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    y : numpy.ndarray, shape (n, nt)
+        Measured position, deviation from the operating point [cm].
+    x_p : numpy.ndarray, shape (n, nt)
+        True piston position, deviation from the operating point [cm].
+    u : numpy.ndarray, shape (n, nt)
+        Valve command applied (saturated, DAC-quantised) [V].
+    e : numpy.ndarray, shape (n, nt)
+        Error r - y [cm].
+    integrals : ErrorIntegrals
+        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] over k = 0 .. duration/Ts - 1.
+    step : StepMetrics or None
+        Step metrics of y with final value = the step amplitude (step reference only).
+    operating_point : float
+        x0 position [cm].
+    settings : dict
+        The switches and reference settings used.
+    run : EmulatorRun
+        The raw emulator record (absolute states in SI units, arrays (nt, n)).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    gains: np.ndarray
+    y: np.ndarray
+    x_p: np.ndarray
+    u: np.ndarray
+    e: np.ndarray
+    integrals: ErrorIntegrals
+    step: StepMetrics | None
+    operating_point: float
+    settings: dict
+    run: EmulatorRun = field(repr=False)
+
+    @property
+    def ise(self) -> np.ndarray:
+        """ISE = sum e^2 Ts per gain set [cm^2 s] (eq. (19))."""
+        return self.integrals.ise
+
+
+def _gains(gains) -> np.ndarray:
+    if isinstance(gains, DesignSpace):
+        return gains.gains
+    g = np.atleast_2d(np.asarray(gains, dtype=float))
+    if g.ndim != 2 or g.shape[1] != 3:
+        raise ValueError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
+    return g
+
+
+def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
+                    x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
+                    quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
+                    derivative="backward", N=None, n_sub=None) -> RigResponse:
+    """Run the PID loop on the emulated rig for n gain sets at once.
+
+    Parameters
+    ----------
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
+    reference : {"step", "sine"} or array_like
+        Reference deviation from the operating point [cm]
+        (:func:`ehatools.closedloop.make_reference`).
+    duration : float
+        Horizon [s]; samples k = 0 .. duration/Ts - 1.
+    params : EHAParams
+        Rig parameters.
+    Ts : float
+        Sample interval [s].
+    x0 : array_like, shape (4,), optional
+        Operating point (x_p [m], v_p [m/s], P_L [Pa], x_v [-]); default mid-stroke at rest.
+    amplitude, frequency, phase : float
+        Reference step height / sine amplitude [cm], sine frequency [Hz], phase [rad].
+    disturbance : array_like, optional
+        Disturbance force d_u [N]: scalar, (nt,) or (n, nt), held over each interval.
+    noise, quantise, saturate, friction, valve_lag : bool
+        Sensor noise, ADC/DAC quantisation, +-u_max saturation (with the PID's clamping
+        anti-windup), friction, valve lag.
+    seed : int
+        Seed of the sensor noise (the same noise sequence for every gain set).
+    derivative, N
+        PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
+    n_sub : int, optional
+        RK4 substeps per sample (default from the fastest eigenvalue).
+
+    Returns
+    -------
+    RigResponse
+    """
+    g = _gains(gains)
+    n = g.shape[0]
+    nt = int(round(duration / Ts))
+    if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
+    t = np.arange(nt) * Ts
+    r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
+    if x0.shape != (4,):
+        raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
+    op = x0[0] * M_TO_CM
+    if disturbance is not None and np.ndim(disturbance) == 2:
+        disturbance = np.asarray(disturbance, dtype=float).T           # (n, nt) -> (nt, n)
+    bank = PIDBank(g, Ts, derivative=derivative, N=N,
+                   u_limits=(-params.u_max, params.u_max) if saturate else None)
+    run = run_loop(bank.step, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
+                   quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
+                   seed=seed, n_sub=n_sub)
+    y = run.y.T - op
+    e = r[None, :] - y
+    integ = error_integrals(t, e)
+    step = None
+    if isinstance(reference, str) and reference == "step":
+        step = step_metrics(t, y, final_value=np.full(n, amplitude), reference=amplitude)
+    settings = dict(reference=reference if isinstance(reference, str) else "array", duration=duration,
+                    Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase, noise=noise,
+                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
+                    seed=seed, derivative=derivative, N=N, disturbance=disturbance is not None)
+    return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p.T * M_TO_CM - op, u=run.u.T, e=e,
+                       integrals=integ, step=step, operating_point=op, settings=settings, run=run)
+
+
+def effects_study(gains, effects=EFFECTS, **kw) -> dict:
+    """The loop with all effects, then with each effect switched off alone.
+
+    Parameters
+    ----------
+    gains : array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    effects : sequence of str
+        Switch names from :data:`EFFECTS`.
+    **kw
+        Further arguments of :func:`run_closed_loop` (reference, amplitude, ...).
+
+    Returns
+    -------
+    dict
+        ``{"all": RigResponse, "no <effect>": RigResponse, ...}``.
+    """
+    bad = [e for e in effects if e not in EFFECTS]
+    if bad:
+        raise ValueError(f"unknown effects {bad}; choose from {EFFECTS}")
+    out = {"all": run_closed_loop(gains, **kw)}
+    for name in effects:
+        out[f"no {name}"] = run_closed_loop(gains, **{**kw, name: False})
+    return out

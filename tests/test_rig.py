@@ -1,0 +1,117 @@
+"""Tests of ehatools.rig: the PID loop on the emulator against scipy, batching, seeds, switches."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ehatools import paper
+from ehatools.emulator import EHAParams, dac, rhs
+from ehatools.pid import PIDBank
+from ehatools.rig import EFFECTS, effects_study, run_closed_loop
+
+P = EHAParams()
+TS = 0.05
+
+
+def _reference_loop(gains, r, x0, d=0.0):
+    """Per-sample loop: the same PIDBank and DAC, the plant by solve_ivp (LSODA, rtol 1e-10)."""
+    bank = PIDBank([gains], TS, u_limits=(-P.u_max, P.u_max))
+    f = lambda t, x, uk: rhs(x.reshape(4, 1), uk, d, P).ravel()
+    x = np.asarray(x0, dtype=float)
+    op = x[0] * 100
+    xs = []
+    for rk in r:
+        xs.append(x)
+        u = dac(bank.step([rk - (x[0] * 100 - op)]), P, saturate=True, quantise=False)[0]
+        sol = solve_ivp(f, (0.0, TS), x, method="LSODA", rtol=1e-10,
+                        atol=[1e-12, 1e-10, 1e-3, 1e-12], args=(u,))
+        assert sol.success
+        x = sol.y[:, -1]
+    return np.array(xs)
+
+
+CASES = [  # gains, reference kind, amplitude [cm], x0 position [m], disturbance [N]
+    (paper.TABLE2["step"], "step", 5.0, 0.15, 0.0),
+    (paper.TABLE2["sine"], "sine", 4.0, 0.15, 300.0),
+    ((0.97, 0.08, 0.0001), "step", 18.0, 0.05, -200.0),       # saturates at +10 V for ~1 s
+]
+
+
+@pytest.mark.parametrize("gains, kind, amp, x0p, d", CASES)
+def test_closed_loop_matches_solve_ivp(gains, kind, amp, x0p, d):
+    x0 = (x0p, 0.0, 0.0, 0.0)
+    res = run_closed_loop([gains], reference=kind, amplitude=amp, frequency=0.2, x0=x0, disturbance=d,
+                          noise=False, quantise=False)
+    ref = _reference_loop(gains, res.r, x0, d)
+    assert ref[:, 0].min() > 0.005 and ref[:, 0].max() < P.stroke - 0.005     # no stop contact
+    assert np.abs(ref[:, 2]).max() < P.supply_pressure
+    err_m = np.abs(res.x_p[0] / 100 + x0p - ref[:, 0]).max()
+    assert err_m <= 1e-3 * P.stroke                                           # 0.3 mm
+    if amp == 18.0:
+        assert np.abs(res.u).max() == P.u_max                                 # saturation exercised
+
+
+def test_table2_step_gains_track_without_large_overshoot():
+    res = run_closed_loop([paper.TABLE2["step"]], amplitude=1.0)
+    assert res.step.overshoot[0] < 10.0
+    assert abs(res.e[0, -20:].mean()) < 0.05                                  # cm, near zero at 9-10 s
+
+
+def test_ise_is_the_rectangle_sum_of_the_error():
+    res = run_closed_loop([(0.6, 0.05, 0.001), (0.9, 0.07, 0.005)], duration=5.0, seed=2)
+    e = res.r[None, :] - res.y
+    np.testing.assert_allclose(res.ise, (e ** 2).sum(axis=1) * TS, rtol=1e-12)
+    assert res.y.shape == (2, 100) and res.t[-1] == pytest.approx(4.95)
+    assert res.y[:, 0] == pytest.approx(0.0, abs=0.02)                        # starts at the operating point
+
+
+def test_seed_determinism():
+    g = [(0.7, 0.06, 0.003)]
+    a, b = run_closed_loop(g, duration=3.0, seed=4), run_closed_loop(g, duration=3.0, seed=4)
+    c = run_closed_loop(g, duration=3.0, seed=5)
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.u, b.u)
+    assert not np.array_equal(a.y, c.y)
+
+
+def test_batch_equals_single_configurations():
+    g = np.array([(0.55, 0.04, 0.0001), (0.709, 0.07, 0.0091), (0.968, 0.04, 0.0091), (0.8, 0.062, 0.005)])
+    kw = dict(reference="sine", amplitude=3.0, frequency=0.3, duration=4.0, seed=11, disturbance=100.0)
+    batch = run_closed_loop(g, **kw)
+    for i in range(len(g)):
+        one = run_closed_loop(g[[i]], **kw)
+        np.testing.assert_allclose(batch.y[i], one.y[0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(batch.u[i], one.u[0], rtol=0, atol=1e-9)
+        assert batch.ise[i] == pytest.approx(one.ise[0], rel=1e-9)
+
+
+def test_each_effect_switches_something():
+    study = effects_study([(0.97, 0.08, 0.0091)], amplitude=12.0, duration=3.0)
+    assert set(study) == {"all"} | {f"no {e}" for e in EFFECTS}
+    full = study["all"]
+    assert np.abs(full.u).max() == pytest.approx(P.u_max, abs=P.lsb)       # saturated
+    for name in EFFECTS:
+        other = study[f"no {name}"]
+        assert np.abs(other.y - full.y).max() > 1e-4, name
+    assert np.abs(study["no saturate"].u).max() > 11.0
+    quiet = study["no noise"]
+    lsb_cm = P.lsb * P.stroke / P.sensor_span * 100
+    np.testing.assert_allclose((quiet.y + 15) / lsb_cm, np.rint((quiet.y + 15) / lsb_cm), atol=1e-6)
+
+
+def test_reference_beyond_the_stroke_stops_at_the_end():
+    res = run_closed_loop([(0.97, 0.08, 0.0091)], amplitude=20.0, duration=4.0)      # 15 + 20 > 30 cm
+    assert res.x_p.max() + res.operating_point <= 30.0
+    assert res.x_p[0, -1] + res.operating_point == pytest.approx(30.0)
+    assert np.abs(res.run.P_L).max() <= P.supply_pressure
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="duration"):
+        run_closed_loop([(0.5, 0.05, 0.001)], duration=0.07)
+    with pytest.raises(ValueError, match="gains"):
+        run_closed_loop([(0.5, 0.05)])
+    with pytest.raises(ValueError, match="x0"):
+        run_closed_loop([(0.5, 0.05, 0.001)], x0=(0.1, 0.0))
+    with pytest.raises(ValueError, match="effects"):
+        effects_study([(0.5, 0.05, 0.001)], effects=("gravity",))
