@@ -187,6 +187,16 @@ class EHAParams:
                  "source": f.metadata["source"]} for f in fields(self)]
 
 
+def _document_fields(cls):
+    rows = "\n".join(f"    {f.name} : {f.type}, default {f.default!r}\n        [{f.metadata['unit']}] "
+                     f"{f.metadata['source']}." for f in fields(cls))
+    cls.__doc__ += "\n    Attributes\n    ----------\n" + rows + "\n"
+    return cls
+
+
+_document_fields(EHAParams)
+
+
 def orifice_sqrt(dp, dp_lam):
     """Regularised signed square root ``dp / (dp**2 + dp_lam**2)**(1/4)``.
 
@@ -209,7 +219,7 @@ def orifice_sqrt(dp, dp_lam):
 @lru_cache(maxsize=64)
 def _consts(p: EHAParams):
     gamma = 4 * p.bulk_modulus / p.total_volume
-    return (p.supply_pressure, p.flow_gain, p.dp_lam ** 2, p.area, p.mass, p.viscous_friction,
+    return (p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass, p.viscous_friction,
             p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
             p.stroke)
 
@@ -235,11 +245,11 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
     numpy.ndarray, shape (4, n)
         Derivatives [m/s, m/s^2, Pa/s, 1/s].
     """
-    ps, kq, lam2, area, mass, b, fc, inv_vs, gamma, ct, inv_umax, inv_tau, stroke = _consts(params)
+    ps, kq, dp_lam, area, mass, b, fc, inv_vs, gamma, ct, inv_umax, inv_tau, stroke = _consts(params)
     xp, vp, pl, xv = x[0], x[1], x[2], x[3]
     out = np.empty(np.shape(x))
     dp = ps - np.sign(xv) * pl
-    q = (kq * xv) * dp / np.sqrt(np.sqrt(dp * dp + lam2))      # orifice_sqrt, eq. (7)
+    q = (kq * xv) * orifice_sqrt(dp, dp_lam)                    # eq. (7)
     force = area * pl - d
     if friction:
         force = force - b * vp - fc * np.tanh(vp * inv_vs)
@@ -255,10 +265,22 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
 
 
 def fastest_eigenvalue(params: EHAParams, friction: bool = True) -> float:
-    """Largest Jacobian eigenvalue modulus of :func:`rhs` over the operating envelope [1/s].
+    """Largest Jacobian eigenvalue modulus of :func:`rhs` over the operating envelope.
 
-    The Jacobian is taken by central differences at v_p in {0, +-0.5 m/s},
-    P_L in {0, +-0.5 P_s, +-0.99 P_s}, x_v in {0, +-0.5, +-1}.
+    The Jacobian is taken by central differences at mid-stroke, v_p in
+    {0, +-0.5 m/s}, P_L in {0, +-0.5 P_s, +-0.99 P_s}, x_v in {0, +-0.5, +-1}
+    (with the matching steady command u = x_v u_max).
+
+    Parameters
+    ----------
+    params : EHAParams
+    friction : bool
+        Include friction (its tanh slope at v = 0 is the fastest mode of the nominal rig).
+
+    Returns
+    -------
+    float
+        max |lambda| [1/s].
     """
     p = params
     grid = np.array(np.meshgrid([0.0], [0.0, 0.5, -0.5],
