@@ -1,0 +1,286 @@
+"""PID tuning with an RBF metamodel: the paper's Steps 1-7.
+
+1. Define the initial design space D (Table 1).
+2-3. Evaluate the ISE of every configuration of D (the target set T').
+4. Fit the RBF network (:class:`ehatools.rbf.RBFNetwork`) to (D, T').
+5. Evaluate the network on the larger space D'.
+6. Take the gains minimising the network output and verify them by a simulation
+   (or an experiment).
+7. Repeat around the best gains found until the verified ISE stops improving.
+
+Step 7 here: both spaces are re-centred on the best verified gains, keeping their
+grid sizes; along an axis where the pick lies inside D' the range is shrunk by
+``shrink``; along an axis where the pick sits on D''s boundary (the optimum may
+lie beyond it) the range keeps its width and moves with the pick.  Gains stay
+>= 0.  The loop stops when a round's verified ISE is not better than the best
+so far by a relative ``tol``, or after ``max_rounds`` rounds.
+
+The plant evaluations are the linear batch simulation of
+:func:`ehatools.closedloop.sweep` by default; ``evaluate(gains) -> ise`` replaces
+it (e.g. the nonlinear rig's batched experiments of :mod:`ehatools.rig`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import paper as _paper
+from .closedloop import sweep
+from .design import DesignSpace
+from .rbf import RBFNetwork
+
+__all__ = ["tune", "TuneResult", "RoundResult", "refine_space", "plot_tuning"]
+
+
+@dataclass(frozen=True)
+class RoundResult:
+    """One pass of Steps 1-6.
+
+    Attributes
+    ----------
+    index : int
+        Round number (0 = the paper's single pass).
+    space, large_space : DesignSpace
+        D and D' of this round.
+    rbf : RBFNetwork
+        The fitted network.
+    pick : numpy.ndarray, shape (3,)
+        Gains minimising the network over D' (Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]).
+    predicted : float
+        The network's ISE at ``pick`` [cm^2 s].
+    verified : float
+        The evaluated ISE at ``pick`` [cm^2 s].
+    train_best, train_best_ise : numpy.ndarray, float
+        Best configuration of D by evaluation and its ISE [cm^2 s].
+    n_unstable : int
+        Configurations of D with infinite ISE (left out of the fit).
+    """
+
+    index: int
+    space: DesignSpace
+    large_space: DesignSpace
+    rbf: RBFNetwork
+    pick: np.ndarray
+    predicted: float
+    verified: float
+    train_best: np.ndarray
+    train_best_ise: float
+    n_unstable: int
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """Outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Tuned gains: the best *evaluated* configuration -- the best verified RBF pick,
+        or a training configuration if one was better (see ``source``).
+    ise : float
+        Its evaluated ISE [cm^2 s].
+    source : str
+        "rbf pick" or "training point".
+    rbf_gains : numpy.ndarray, shape (3,)
+        The best verified RBF pick; ``rbf_ise`` its ISE [cm^2 s].
+    rbf_ise : float
+    rounds : tuple of RoundResult
+    history : pandas.DataFrame
+        Every evaluation, in order: Kp, Ki, Kd, round, role ("train"/"verify"),
+        ise_predicted (network of that round) [cm^2 s], ise_simulated [cm^2 s].
+    n_evaluations : int
+        Plant evaluations spent (rows of ``history``).
+    stop_reason : str
+        "no improvement" or "max_rounds".
+    """
+
+    gains: np.ndarray
+    ise: float
+    source: str
+    rbf_gains: np.ndarray
+    rbf_ise: float
+    rounds: tuple
+    history: object
+    n_evaluations: int
+    stop_reason: str
+
+
+def refine_space(space, centre, shrink=0.5, boundary=None, name=None):
+    """A design space of the same grid size, re-centred on ``centre``.
+
+    Parameters
+    ----------
+    space : DesignSpace
+        Space to refine.
+    centre : array_like, shape (3,)
+        New centre (Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]).
+    shrink : float
+        Width factor (0 < shrink <= 1) for the axes not flagged in ``boundary``.
+    boundary : array_like of bool, shape (3,), optional
+        Axes whose width is kept (the centre lies on the boundary of the space searched).
+    name : str, optional
+        Name of the new space.
+
+    Returns
+    -------
+    DesignSpace
+        Per axis ``linspace(c - w/2, c + w/2, n)`` shifted up if needed so that all gains
+        are >= 0 (an axis with a single value keeps it at ``c``).
+    """
+    if not 0 < shrink <= 1:
+        raise ValueError(f"shrink must be in (0, 1], got {shrink}")
+    c = np.asarray(centre, dtype=float).ravel()
+    if c.size != 3 or not np.all(np.isfinite(c)):
+        raise ValueError(f"centre must be 3 finite gains (Kp, Ki, Kd), got {centre!r}")
+    boundary = np.zeros(3, bool) if boundary is None else np.asarray(boundary, bool)
+    axes = []
+    for j, v in enumerate((space.kp, space.ki, space.kd)):
+        if v.size == 1:
+            axes.append(np.array([max(c[j], 0.0)]))
+            continue
+        w = (v.max() - v.min()) * (1.0 if boundary[j] else shrink)
+        lo = max(c[j] - w / 2, 0.0)
+        axes.append(np.linspace(lo, lo + w, v.size))
+    return DesignSpace(Kp=axes[0], Ki=axes[1], Kd=axes[2], name=name or f"refined {space.name}")
+
+
+def _on_boundary(space, g, rtol=1e-9):
+    out = []
+    for v, x in zip((space.kp, space.ki, space.kd), g):
+        tol = rtol * max(abs(v).max(), 1e-300)
+        out.append(v.size > 1 and (abs(x - v.min()) <= tol or abs(x - v.max()) <= tol))
+    return np.array(out)
+
+
+def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step", rbf=None, refine=True,
+         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, **sim_kw) -> TuneResult:
+    """Tune a PID with the RBF metamodel (Steps 1-7).
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``, optional
+        Discrete plant [V] -> [cm]; needed unless ``evaluate`` is given.
+    space, large_space : DesignSpace
+        Initial space D (simulated) and large space D' (metamodel only); default Table 1.
+    reference : {"step", "sine"} or array_like
+        Reference of the simulations (see :func:`ehatools.closedloop.make_reference`).
+    rbf : RBFNetwork, optional
+        Template network, copied and fitted in each round; default
+        :meth:`RBFNetwork.scaled` (min-max scaled inputs, spread by leave-one-out).
+        ``RBFNetwork.paper()`` gives the paper's settings.
+    refine : bool
+        Do Step 7 (False: the paper's single pass).
+    max_rounds : int
+        Upper bound on the number of rounds.
+    shrink : float
+        Range factor per round for axes where the pick lies inside D' (see module docstring).
+    tol : float
+        Relative improvement of the verified ISE required to go on.
+    evaluate : callable, optional
+        ``evaluate(gains (m, 3)) -> ise (m,)`` [cm^2 s], replacing the linear simulation
+        (inf for an unstable run).
+    **sim_kw
+        Passed to :func:`ehatools.closedloop.sweep` (``duration``, ``u_limits``,
+        ``derivative``, ``N``, ``amplitude``, ``frequency`` ...).
+
+    Returns
+    -------
+    TuneResult
+    """
+    import pandas as pd
+
+    if evaluate is None:
+        if plant is None:
+            raise ValueError("tune: give a plant or an evaluate(gains) callable")
+        sim_kw.setdefault("step_info", False)
+
+        def evaluate(g):
+            return sweep(plant, g, reference=reference, **sim_kw).ise
+    elif sim_kw:
+        raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
+    template = RBFNetwork.scaled() if rbf is None else rbf
+    if int(max_rounds) < 1:
+        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
+
+    def run(g):
+        g = np.atleast_2d(np.asarray(g, dtype=float))
+        out = np.asarray(evaluate(g), dtype=float).ravel()
+        if out.shape != (g.shape[0],):
+            raise ValueError(f"evaluate returned {out.shape} values for {g.shape[0]} gain sets")
+        return np.where(np.isnan(out), np.inf, out)
+
+    rows, rounds = [], []
+    best_v, best_pick = np.inf, None
+    stop = "max_rounds"
+    D, Dl = space, large_space
+    for r in range(int(max_rounds) if refine else 1):
+        G = D.gains
+        ise = run(G)
+        ok = np.isfinite(ise)
+        if ok.sum() < 2:
+            raise ValueError(f"round {r}: fewer than 2 configurations of {D.name!r} have a finite ISE")
+        net = copy.deepcopy(template).fit(G[ok], ise[ok])
+        pred_large = net.predict(Dl.gains)
+        k = int(np.argmin(pred_large))
+        pick = Dl.gains[k].copy()
+        v = float(run(pick)[0])
+        pred_train = net.predict(G)
+        ib = int(np.argmin(ise))
+        rounds.append(RoundResult(r, D, Dl, net, pick, float(pred_large[k]), v, G[ib].copy(), float(ise[ib]),
+                                  int((~ok).sum())))
+        rows.append(pd.DataFrame({"Kp": G[:, 0], "Ki": G[:, 1], "Kd": G[:, 2], "round": r, "role": "train",
+                                  "ise_predicted": pred_train, "ise_simulated": ise}))
+        rows.append(pd.DataFrame({"Kp": [pick[0]], "Ki": [pick[1]], "Kd": [pick[2]], "round": [r],
+                                  "role": ["verify"], "ise_predicted": [pred_large[k]], "ise_simulated": [v]}))
+        improved = v < best_v * (1 - tol) if np.isfinite(best_v) else np.isfinite(v)
+        if v < best_v:
+            best_v, best_pick = v, pick
+        if r > 0 and not improved:
+            stop = "no improvement"
+            break
+        if best_pick is None:
+            stop = "no stable pick"
+            break
+        edge = _on_boundary(Dl, best_pick)
+        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 1}")
+        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 1}")
+    if not refine:
+        stop = "single pass"
+    history = pd.concat(rows, ignore_index=True)
+    i = int(np.argmin(history["ise_simulated"].to_numpy()))
+    gains = history.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(dtype=float)
+    source = "rbf pick" if history.loc[i, "role"] == "verify" else "training point"
+    if best_pick is None:
+        best_pick = rounds[0].pick
+    return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(best_pick, float),
+                      float(best_v), tuple(rounds), history, int(len(history)), stop)
+
+
+def plot_tuning(result, ax=None):
+    """Verified ISE of the RBF pick and best training ISE per round.
+
+    Parameters
+    ----------
+    result : TuneResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.2))
+    idx = [rr.index for rr in result.rounds]
+    ax.plot(idx, [rr.verified for rr in result.rounds], "o-", label="RBF pick (verified)")
+    ax.plot(idx, [rr.predicted for rr in result.rounds], "x--", label="RBF pick (predicted)")
+    ax.plot(idx, [rr.train_best_ise for rr in result.rounds], "s:", label="best of D (simulated)")
+    ax.set_xlabel("round [-]")
+    ax.set_ylabel("ISE [cm² s]")
+    ax.set_xticks(idx)
+    ax.legend(fontsize="small")
+    return ax

@@ -1,0 +1,95 @@
+"""Tests of ehatools.tuning (Steps 1-7) on eq. (18)."""
+
+import matplotlib
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.closedloop import simulate_batch, sweep
+from ehatools.rbf import RBFNetwork
+from ehatools.tuning import plot_tuning, refine_space, tune
+
+matplotlib.use("Agg")
+G = paper.eq18_tf()
+
+
+@pytest.fixture(scope="module")
+def brute_step():
+    return sweep(G, paper.D_LARGE, "step")
+
+
+def _check_history(res):
+    h = res.history
+    assert len(h) == res.n_evaluations
+    expect = sum(len(r.space) + 1 for r in res.rounds)
+    assert res.n_evaluations == expect
+    assert list(h["role"]).count("verify") == len(res.rounds)
+    for r in res.rounds:
+        rows = h[h["round"] == r.index]
+        assert (rows["role"] == "train").sum() == len(r.space)
+        v = rows[rows["role"] == "verify"].iloc[0]
+        np.testing.assert_allclose(v[["Kp", "Ki", "Kd"]].to_numpy(float), r.pick)
+        assert v["ise_simulated"] == r.verified and v["ise_predicted"] == pytest.approx(r.predicted)
+        assert r.large_space.contains([r.pick]).all()
+    i = int(np.argmin(h["ise_simulated"]))
+    assert res.ise == h["ise_simulated"].iloc[i] == h["ise_simulated"].min()
+
+
+def test_single_pass_scaled_default_near_brute_force(brute_step):
+    res = tune(G, refine=False)
+    best = brute_step.ise.min()
+    assert res.n_evaluations == 540 + 1 and len(res.rounds) == 1 and res.stop_reason == "single pass"
+    r0 = res.rounds[0]
+    assert r0.verified <= 1.03 * best                       # regret of the RBF pick within 3 %
+    np.testing.assert_allclose(r0.verified, simulate_batch(G, [r0.pick]).ise[0], rtol=1e-12)
+    assert res.ise <= r0.verified
+    _check_history(res)
+
+
+def test_refinement_improves_and_never_worsens(brute_step):
+    res = tune(G, rbf=RBFNetwork.paper(), max_rounds=8)
+    _check_history(res)
+    v = np.array([r.verified for r in res.rounds])
+    best_so_far = np.minimum.accumulate(v)
+    assert res.rbf_ise == best_so_far[-1] and res.ise <= res.rbf_ise
+    assert res.ise <= v[0] and res.ise < 0.8 * brute_step.ise.min()  # the optimum lies beyond D'
+    assert len(res.rounds) >= 2
+    if res.stop_reason == "no improvement":
+        assert v[-1] >= best_so_far[-2] * (1 - 1e-3)
+    # the tuned loop is stable and its ISE is what a fresh simulation gives
+    np.testing.assert_allclose(simulate_batch(G, [res.gains]).ise, res.ise, rtol=1e-12)
+    ax = plot_tuning(res)
+    assert ax.get_ylabel().startswith("ISE")
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def test_custom_evaluate_counts_and_plugs_in():
+    calls = []
+
+    def evaluate(g):
+        calls.append(len(g))
+        return sweep(G, g, "sine").ise
+
+    res = tune(None, evaluate=evaluate, rbf=RBFNetwork.paper(), max_rounds=3)
+    assert sum(calls) == res.n_evaluations
+    ref = tune(G, reference="sine", rbf=RBFNetwork.paper(), max_rounds=3)
+    np.testing.assert_allclose(res.gains, ref.gains)
+    assert res.ise == ref.ise
+    with pytest.raises(ValueError, match="plant"):
+        tune()
+    with pytest.raises(ValueError, match="no effect"):
+        tune(None, evaluate=evaluate, duration=5.0)
+
+
+def test_refine_space():
+    s = refine_space(paper.D_LARGE, (0.968, 0.04, 0.0091), shrink=0.5, boundary=[True, True, False])
+    assert s.shape == paper.D_LARGE.shape
+    assert s.kp.max() - s.kp.min() == pytest.approx(0.968 - 0.55)          # boundary axis: width kept
+    assert s.kd.max() - s.kd.min() == pytest.approx(0.5 * 0.009)           # interior axis: shrunk
+    assert s.ki.min() == pytest.approx(0.04 - 0.033 / 2)
+    assert refine_space(paper.D_LARGE, (0.968, 0.005, 0.0)).ki.min() == 0.0  # shifted up to Ki >= 0
+    assert refine_space(paper.D_LARGE, (0.968, 0.005, 0.0)).kd.min() == 0.0
+    assert s.kd.mean() == pytest.approx(0.0091)
+    with pytest.raises(ValueError):
+        refine_space(paper.D, (1, 1, 1), shrink=0)
