@@ -26,7 +26,7 @@ sample of delay), as every sampled physical plant is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -316,20 +316,9 @@ class BatchResponse:
         return self.integrals.ise
 
 
-def _controller_polys(bank):
-    """Numerator (n, 3) and fixed denominator (3,) of C(z), descending powers of z."""
-    a = float(bank.a_d)
-    den = np.array([1.0, -(1.0 + a), a])                       # (z - 1)(z - a_d)
-    Dc, ki_ts, cb = bank.feedthrough, bank.ki_ts, bank.c_d * bank.b_d
-    num = (Dc[:, None] * den[None, :]
-           + ki_ts[:, None] * np.array([0.0, 1.0, -a])[None, :]   # Ki Ts (z - a_d)
-           + cb[:, None] * np.array([0.0, 1.0, -1.0])[None, :])   # c_d b_d (z - 1)
-    return num, den
-
-
 def _char_poly(num_g, den_g, bank):
     """Closed-loop characteristic polynomials den_G den_C + num_G num_C, rows (n, m+1), monic."""
-    num_c, den_c = _controller_polys(bank)
+    num_c, den_c = bank.polynomials()
     pd = np.convolve(den_g, den_c)
     pn = np.zeros((bank.n, pd.size))
     for j in range(3):
@@ -414,7 +403,7 @@ def _linear_rows(p, bank, char, r, rows, want_u):
     """
     from scipy.signal import lfilter
 
-    num_c, den_c = _controller_polys(bank)
+    num_c, den_c = bank.polynomials()
     P = char[rows]
     m = P.shape[1] - 1
     nt, ns = r.size, P.shape[0]
@@ -546,7 +535,7 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     integ = ErrorIntegrals(*(np.where(stable, v, np.inf) for v in (raw.ise, raw.iae, raw.itae)))
 
     dc = np.full(n, np.nan)
-    num_c1 = _deflate_unused_integrator(_controller_polys(bank)[0], bank).sum(axis=1)
+    num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
     Y = None

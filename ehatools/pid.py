@@ -229,22 +229,21 @@ class PIDBank:
         self.x_i = self.x_i + np.where(clamp, 0.0, di)
         return u
 
-    def state_space(self):
-        """Linear controller matrices per gain set (saturation ignored).
+    def polynomials(self):
+        """C(z) of every gain set as polynomials in z (descending powers), saturation ignored.
 
         Returns
         -------
-        Ac : numpy.ndarray, shape (n, 2, 2)
-        Bc : numpy.ndarray, shape (n, 2)
-        Cc : numpy.ndarray, shape (n, 2)
-        Dc : numpy.ndarray, shape (n,)
-            States (x_i [V], x_d); input e [cm]; output u [V]:
-            ``xc(k+1) = Ac xc + Bc e``, ``u = Cc xc + Dc e``.
+        num : numpy.ndarray, shape (n, 3)
+            Numerators [V/cm]: ``d(z-1)(z-a_d) + Ki Ts (z-a_d) + c_d b_d (z-1)``
+            with ``d`` the direct term ``Kp + d_d``.
+        den : numpy.ndarray, shape (3,)
+            The common denominator ``(z - 1)(z - a_d)``.
         """
-        n = self.n
-        Ac = np.zeros((n, 2, 2))
-        Ac[:, 0, 0] = 1.0
-        Ac[:, 1, 1] = self.a_d
-        Bc = np.column_stack([self.ki_ts, self.b_d])
-        Cc = np.column_stack([np.ones(n), self.c_d])
-        return Ac, Bc, Cc, self.feedthrough.copy()
+        a = float(self.a_d)
+        den = np.array([1.0, -(1.0 + a), a])
+        cb = self.c_d * self.b_d
+        num = (self.feedthrough[:, None] * den[None, :]
+               + self.ki_ts[:, None] * np.array([0.0, 1.0, -a])[None, :]
+               + cb[:, None] * np.array([0.0, 1.0, -1.0])[None, :])
+        return num, den

@@ -105,3 +105,13 @@ def test_pid_bank_roundtrip():
     b = pid.bank()
     assert b.n == 1 and b.u_limits == (-10.0, 10.0)
     np.testing.assert_allclose(b.gains, [[0.7, 0.07, 0.0091]])
+
+
+def test_bank_polynomials_equal_to_tf():
+    gains = np.array([[0.7, 0.07, 0.0091], [1.5, 0.0, 0.03]])
+    for derivative, N in [("backward", None), ("filtered", 12.0)]:
+        num, den = PIDBank(gains, TS, derivative, N).polynomials()
+        w = np.linspace(0.1, 0.99 * np.pi / TS, 9)
+        for row, g in zip(num, gains):
+            mine = ct.tf(row, den, TS)
+            np.testing.assert_allclose(_freq(mine, w), _freq(PID(*g, TS, derivative, N).to_tf(), w), rtol=1e-12)
