@@ -2,20 +2,33 @@
 
 The loop is the paper's Fig. 8: unity feedback, the PID (:mod:`ehatools.pid`)
 in the forward path, ``e = r - y``, ``u = C(z) e``, ``y = G(z) u``.  All gain
-configurations are simulated at once: a time loop over the samples and numpy
-over configurations, with the plant in state space shared by all of them.
-The controller law is :class:`ehatools.pid.PIDBank` itself.
+configurations are simulated at once, a time loop over the samples and numpy
+over the configurations, in one of two exact ways that share the controller
+definition of :class:`ehatools.pid.PIDBank`:
+
+* with saturation (or ``method="loop"``): the plant in state space, shared by
+  all configurations, driven by ``PIDBank.step`` (clamping anti-windup);
+* linear loop (default): the closed-loop difference equation
+  ``char(q) e = den_G(q) den_C(q) r`` per configuration, with ``C(z)`` from
+  ``PIDBank.polynomials()``; ~3x faster, equal to the loop to ~1e-12.
 
 Horizon and sums: samples ``k = 0 .. nt-1`` with ``nt = duration/Ts`` and
 ``t = k*Ts``; ISE (eq. 19) is ``sum_k e(k)^2 Ts``, IAE ``sum_k |e(k)| Ts``,
 ITAE ``sum_k t_k |e(k)| Ts``.
 
-Stability: for the linear loop without saturation the closed-loop poles are
-computed for every configuration (batched eigenvalues); a configuration is
-``stable`` when all poles lie strictly inside the unit circle and the
-simulated output stayed bounded.  Diverging rows are frozen at the first
-sample where ``|y|`` exceeds a bound (no overflow), and get ISE = IAE =
-ITAE = inf and NaN step metrics.
+Stability: exact for the linear loop, by a batched Schur-Cohn test of the
+closed-loop characteristic polynomial (all roots strictly inside the unit
+circle; with Ki = 0 the integrator's uncontrollable mode z = 1 is removed).
+A configuration is ``stable`` when that holds and the simulated output stayed
+bounded: rows whose ``|y|`` exceeds 1e12 times the reference are frozen (no
+overflow; NaN from there on in the kept arrays).  Unstable rows get
+ISE = IAE = ITAE = inf and NaN step metrics.  With saturation the linear test is
+the local (small-signal) criterion.
+
+Step metrics follow ``control.step_info``; the final value is the exact
+closed-loop DC gain times the step (as ``step_info(sys)``), while
+:func:`step_metrics` on bare arrays defaults to the last sample (as
+``step_info(y, T)``).
 
 Plants: a discrete SISO ``control.TransferFunction``/``StateSpace`` with a
 numeric ``dt`` [s], or any object with ``.to_tf()`` returning one (e.g.
@@ -484,7 +497,7 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         ``"loop"``: every row through the :class:`~ehatools.pid.PIDBank` time loop
         (always used with ``u_limits``).  ``"auto"`` without saturation: the stable rows
         through the closed-loop difference equations built from the same PIDBank
-        coefficients (exact, ~5x faster), the unstable rows through the guarded loop.
+        coefficients (exact, ~3x faster), the unstable rows through the guarded loop.
     step_info : bool
         Compute :class:`StepMetrics` for a step reference (final value = the exact
         closed-loop DC gain times the amplitude, as ``control.step_info(sys)``).
