@@ -160,7 +160,7 @@ class SIMCProposal:
     large_space: DesignSpace
 
 
-def _integrating_fit(plant):
+def _integrating_fit(plant, integrator_tol):
     """(k', T_ar, Ts): integrating gain and first moment of the remaining dynamics."""
     sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
     Ts = sys.dt
@@ -168,10 +168,14 @@ def _integrating_fit(plant):
         raise ValueError(f"plant must be discrete with a numeric dt [s], got dt={Ts!r}")
     num = np.trim_zeros(np.asarray(sys.num[0][0], dtype=float).ravel(), "f")
     den = np.trim_zeros(np.asarray(sys.den[0][0], dtype=float).ravel(), "f")
-    if abs(np.polyval(den, 1.0)) > 1e-6 * np.abs(den).sum():
-        raise ValueError("propose_space: the plant has no integrator (its denominator is not zero at z = 1); "
-                         "the SIMC rule used here is for integrating plants such as position control")
-    den0, _ = np.polydiv(den, [1.0, -1.0])
+    poles = np.roots(den)
+    real = poles[np.abs(poles.imag) < 1e-9].real
+    if real.size == 0 or np.min(np.abs(real - 1.0)) > integrator_tol:
+        raise ValueError(
+            "propose_space: the plant has no integrator (no real pole within "
+            f"{integrator_tol} of z = 1); the SIMC rule used here is for integrating plants such as position control")
+    p_int = real[np.argmin(np.abs(real - 1.0))]    # an identified model's integrator is only near z = 1
+    den0, _ = np.polydiv(den, [1.0, -p_int])
     n1, d1 = np.polyval(num, 1.0), np.polyval(den0, 1.0)
     if n1 == 0 or d1 == 0:
         raise ValueError("propose_space: the plant has more than one integrator or a zero at z = 1")
@@ -182,14 +186,18 @@ def _integrating_fit(plant):
 
 
 def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0),
-                  n=(27, 2, 10), n_large=(39, 4, 10), name="SIMC proposal"):
+                  n=(27, 2, 10), n_large=(39, 4, 10), name="SIMC proposal", integrator_tol=0.02):
     """Propose a PID design space for an integrating plant around Skogestad's SIMC tuning.
 
     Reasoning.  A position servo at Ts = 50 ms looks like an integrator plus fast lags,
     ``G(s) ~ k' e^{-theta s}/s``.  From the discrete model ``G(z)``:
 
-    * ``k' = lim_{z->1} (z - 1) G(z) / Ts`` -- the integrating gain (velocity per volt);
-    * the remaining dynamics ``H(z) = (z - 1) G(z)/(k' Ts)`` has ``H(1) = 1``; its first
+    * ``k' = lim_{z->1} (z - p) G(z) / Ts`` -- the integrating gain (velocity per volt),
+      with ``p`` the real pole nearest to 1 (exactly 1 in eq. 18; an identified model's
+      integrator lands only near 1, so ``|p - 1| <= integrator_tol`` is accepted: a time
+      constant of at least ``Ts/integrator_tol``, 2.5 s by default, acts as an integrator
+      on the time scale of the loop);
+    * the remaining dynamics ``H(z) = (z - p) G(z)/(k' Ts)`` has ``H(1) = 1``; its first
       time moment ``T_ar = Ts (D'(1)/D(1) - N'(1)/N(1))`` (``H = N/D``) is the sum of its
       lag time constants and delays minus its lead time constants -- the "effective delay"
       the half rule approximates, valid also for complex poles and for near pole/zero
@@ -218,12 +226,14 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
         Values along (Kp, Ki, Kd) of ``space`` and ``large_space`` (defaults: Table 1's sizes).
     name : str
         Label for the spaces.
+    integrator_tol : float
+        Largest ``|p - 1|`` of the pole taken as the integrator [-].
 
     Returns
     -------
     SIMCProposal
     """
-    k_prime, t_ar, Ts = _integrating_fit(plant)
+    k_prime, t_ar, Ts = _integrating_fit(plant, integrator_tol)
     if k_prime <= 0:
         raise ValueError(f"propose_space: integrating gain k' = {k_prime:g} is not positive (reverse-acting plant)")
     theta = max(t_ar, 0.0) + Ts / 2

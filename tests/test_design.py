@@ -76,3 +76,12 @@ def test_propose_space_eq18():
 def test_propose_space_rejects_non_integrating():
     with pytest.raises(ValueError, match="integrator"):
         propose_space(ct.tf([0.1], [1, -0.9], 0.05))
+
+
+def test_propose_space_near_integrator():
+    # an identified model's integrator is only near z = 1: move eq. 18's pole to 0.999
+    den = np.convolve([1.0, -0.999], np.polydiv(paper.A, [1.0, -1.0])[0])
+    near = propose_space(ct.tf(paper.B, den, paper.TS))
+    exact = propose_space(paper.eq18_tf())
+    assert near.k_prime == pytest.approx(exact.k_prime, rel=1e-12)
+    assert near.theta == pytest.approx(exact.theta, rel=1e-12)
