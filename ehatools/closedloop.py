@@ -221,10 +221,10 @@ class StepMetrics:
     steady_state_error: np.ndarray
 
 
-def _first_true(mask):
-    """Index of the first True per row, -1 where none."""
-    idx = mask.argmax(axis=-1)
-    return np.where(mask.any(axis=-1), idx, -1)
+def _first_true_tm(mask):
+    """Index of the first True along time (axis 0), -1 where none."""
+    idx = mask.argmax(axis=0)
+    return np.where(mask[idx, np.arange(mask.shape[1])], idx, -1)
 
 
 def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9)):
@@ -259,30 +259,38 @@ def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02
     y2 = np.atleast_2d(np.asarray(y, dtype=float))
     if y2.shape[-1] != t.size:
         raise ValueError(f"y has {y2.shape[-1]} samples per row, t has {t.size}")
-    n, nt = y2.shape
-    yinf = y2[:, -1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
-    ok = np.isfinite(yinf) & (yinf != 0) & np.isfinite(y2).all(axis=1)
+    out = _step_metrics_tm(t, y2.T, final_value, reference, settling_threshold, rise_limits)
+    if np.ndim(y) == 1:
+        out = StepMetrics(*(np.asarray(v)[0] for v in (out.rise_time, out.settling_time, out.overshoot,
+                                                       out.peak, out.final_value, out.steady_state_error)))
+    return out
+
+
+def _step_metrics_tm(t, Y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9)):
+    """step_metrics on a time-major array Y (nt, n); the formulas of control.step_info."""
+    nt, n = Y.shape
+    yinf = Y[-1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
+    ok = np.isfinite(yinf) & (yinf != 0)
+    ok &= np.isfinite(Y).all(axis=0) if ok.any() else ok
     yinf_s = np.where(ok, yinf, 1.0)
-    ys = np.where(ok[:, None], y2, 0.0)
-    sgn = np.sign(yinf_s)[:, None]
-    i_lo = _first_true(sgn * (ys - rise_limits[0] * yinf_s[:, None]) >= 0)
-    i_hi = _first_true(sgn * (ys - rise_limits[1] * yinf_s[:, None]) >= 0)
-    rise_ok = ok & (i_lo >= 0) & (i_hi >= 0)
-    rise = np.where(rise_ok, t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
-    outside = np.abs(ys / yinf_s[:, None] - 1) >= settling_threshold
-    last_out = np.where(outside.any(axis=1), nt - 1 - outside[:, ::-1].argmax(axis=1), -1)
+    ys = Y if ok.all() else np.where(ok[None, :], Y, 0.0)
+    sgn = np.sign(yinf_s)
+    sy = ys * sgn                                   # sign-corrected response
+    ay = np.abs(yinf_s)
+    i_lo = _first_true_tm(sy >= rise_limits[0] * ay)
+    i_hi = _first_true_tm(sy >= rise_limits[1] * ay)
+    rise = np.where(ok & (i_lo >= 0) & (i_hi >= 0), t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
+    outside = np.abs(ys / yinf_s - 1) >= settling_threshold
+    rev = outside[::-1]
+    last_out = np.where(rev.any(axis=0), nt - 1 - rev.argmax(axis=0), -1)
     settled = last_out + 1
     settle = np.where(ok & (settled < nt), t[np.minimum(settled, nt - 1)], np.nan)
-    y_os = (sgn * ys).max(axis=1)
-    dy = np.abs(y_os) - np.abs(yinf_s)
+    dy = np.abs(sy.max(axis=0)) - ay
     over = np.where(ok, np.where(dy > 0, np.abs(100.0 * dy / yinf_s), 0.0), np.nan)
-    peak = np.where(ok, np.abs(ys).max(axis=1), np.nan)
+    peak = np.where(ok, np.abs(ys).max(axis=0), np.nan)
     ref = yinf if reference is None else np.broadcast_to(np.asarray(reference, float), (n,))
-    sse = np.where(ok, ref - ys[:, -1], np.nan)
-    out = StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
-    if np.ndim(y) == 1:
-        out = StepMetrics(*(np.asarray(v)[0] for v in (rise, settle, over, peak, out.final_value, sse)))
-    return out
+    sse = np.where(ok, ref - ys[-1], np.nan)
+    return StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -551,17 +559,15 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
-    Y = None
-    if keep or step_info:
-        Y = (r[:, None] - E).T
-        U = U.T if keep else None
     step = None
     if step_info and isinstance(reference, str) and reference == "step":
-        yy = np.where(stable[:, None], Y, 0.0)
-        step = step_metrics(t, yy, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1])
+        Ytm = r[:, None] - E
+        if not stable.all():
+            Ytm = np.where(stable[None, :], Ytm, 0.0)
+        step = _step_metrics_tm(t, Ytm, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1])
     if not keep:
         return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step)
-    return BatchResponse(t, r, g, Y, U, E.T, stable, dc, integ, step)
+    return BatchResponse(t, r, g, (r[:, None] - E).T, U.T, E.T, stable, dc, integ, step)
 
 
 # ----------------------------------------------------------------------------- sweep
