@@ -1,4 +1,4 @@
-"""Batch closed-loop simulation of a discrete plant under PID control, metrics and sweeps.
+"""Batch closed-loop simulation of a discrete plant under PID control, and sweeps.
 
 The loop is the paper's Fig. 8: unity feedback, the PID (:mod:`ehatools.pid`)
 in the forward path, ``e = r - y``, ``u = C(z) e``, ``y = G(z) u``.  All gain
@@ -25,10 +25,11 @@ overflow; NaN from there on in the kept arrays).  Unstable rows get
 ISE = IAE = ITAE = inf and NaN step metrics.  With saturation the linear test is
 the local (small-signal) criterion.
 
-Step metrics follow ``control.step_info``; the final value is the exact
-closed-loop DC gain times the step (as ``step_info(sys)``), while
-:func:`step_metrics` on bare arrays defaults to the last sample (as
-``step_info(y, T)``).
+Error integrals and step metrics are those of :mod:`ehatools.metrics`.  Step
+metrics follow ``control.step_info``; the final value is the exact closed-loop
+DC gain times the step (as ``step_info(sys)``), while
+:func:`ehatools.metrics.step_metrics` on bare arrays defaults to the last sample
+(as ``step_info(y, T)``).  Plots of the results: :mod:`ehatools.plots`.
 
 Plants: a discrete SISO ``control.TransferFunction``/``StateSpace`` with a
 numeric ``dt`` [s], or any object with ``.to_tf()`` returning one (e.g.
@@ -43,12 +44,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
 __all__ = [
-    "make_reference", "simulate_batch", "step_metrics", "error_integrals",
-    "sweep", "BatchResponse", "StepMetrics", "ErrorIntegrals", "SweepResult",
-    "plot_ise_maps", "plot_response", "schur_stable", "closed_loop_poles",
+    "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
+    "schur_stable", "closed_loop_poles",
 ]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
@@ -142,155 +143,6 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
     if kind == "sine":
         return offset + amplitude * np.sin(2 * np.pi * frequency * t + phase)
     raise ValueError(f"reference kind must be 'step', 'sine' or an array, got {kind!r}")
-
-
-# ----------------------------------------------------------------------------- metrics
-
-@dataclass(frozen=True)
-class ErrorIntegrals:
-    """Error integrals per configuration (rows). Units: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2]."""
-
-    ise: np.ndarray
-    iae: np.ndarray
-    itae: np.ndarray
-
-
-def error_integrals(t, e):
-    """ISE, IAE and ITAE of error rows as rectangle sums over the samples.
-
-    Parameters
-    ----------
-    t : array_like, shape (nt,)
-        Equally spaced sample times [s] (``Ts = t[1] - t[0]``).
-    e : array_like, shape (nt,) or (n, nt)
-        Error r - y [position unit, e.g. cm]; rows are configurations.  Rows
-        with non-finite values get inf.
-
-    Returns
-    -------
-    ErrorIntegrals
-        ``ise = sum e^2 Ts`` [cm^2 s] (eq. 19), ``iae = sum |e| Ts`` [cm s],
-        ``itae = sum t |e| Ts`` [cm s^2]; arrays of shape (n,) (scalars' shape () for 1-D e).
-    """
-    t = np.asarray(t, dtype=float)
-    e = np.asarray(e, dtype=float)
-    if t.ndim != 1 or t.size < 2 or e.shape[-1] != t.size:
-        raise ValueError(f"t must be 1-D with >= 2 samples matching e's last axis; got t {t.shape}, e {e.shape}")
-    return _integrals(t, e, axis=-1)
-
-
-def _integrals(t, e, axis):
-    Ts = t[1] - t[0]
-    sub = "...k,...k->..." if axis == -1 else "k...,k...->..."
-    ae = np.abs(e)
-    with np.errstate(over="ignore", invalid="ignore"):   # handled: non-finite sums -> inf
-        ise = np.einsum(sub, e, e) * Ts
-        iae = ae.sum(axis=axis) * Ts
-        itae = np.tensordot(ae, t, axes=([axis], [0])) * Ts
-    bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
-    ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
-    return ErrorIntegrals(ise, iae, itae)
-
-
-@dataclass(frozen=True)
-class StepMetrics:
-    """Step-response characteristics per configuration, defined as ``control.step_info``.
-
-    Attributes
-    ----------
-    rise_time : numpy.ndarray
-        Time from first reaching 10 % to first reaching 90 % of the final value [s].
-    settling_time : numpy.ndarray
-        First time after which ``|y/final - 1| < 2 %`` for the rest of the record [s];
-        NaN if the last sample is still outside the band.
-    overshoot : numpy.ndarray
-        Peak above the final value, in [%] of the final value (0 if none).
-    peak : numpy.ndarray
-        Largest ``|y|`` sign-corrected as step_info does [position unit].
-    final_value : numpy.ndarray
-        The final value used [position unit].
-    steady_state_error : numpy.ndarray
-        ``r_end - y`` at the last sample [position unit] (None-reference: ``final - y_end``).
-    """
-
-    rise_time: np.ndarray
-    settling_time: np.ndarray
-    overshoot: np.ndarray
-    peak: np.ndarray
-    final_value: np.ndarray
-    steady_state_error: np.ndarray
-
-
-def _first_true_tm(mask):
-    """Index of the first True along time (axis 0), -1 where none."""
-    idx = mask.argmax(axis=0)
-    return np.where(mask[idx, np.arange(mask.shape[1])], idx, -1)
-
-
-def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9)):
-    """Vectorised step-response metrics, row by row identical to ``control.step_info``.
-
-    Parameters
-    ----------
-    t : array_like, shape (nt,)
-        Sample times [s].
-    y : array_like, shape (nt,) or (n, nt)
-        Step responses [position unit]; rows are configurations.
-    final_value : float or array_like, optional
-        The steady-state value per row [position unit].  Default: the last
-        sample of each row -- what ``control.step_info(y, T)`` uses for response
-        arrays.  For a linear loop pass the exact DC gain times the amplitude
-        (what ``step_info(sys)`` uses); :func:`simulate_batch` does.
-    reference : float or array_like, optional
-        Reference at the last sample [position unit], for ``steady_state_error``;
-        default: the final value.
-    settling_threshold : float
-        Settling band as a fraction of the final value (default 0.02 = 2 %).
-    rise_limits : (float, float)
-        Rise-time thresholds as fractions of the final value (default 10 %, 90 %).
-
-    Returns
-    -------
-    StepMetrics
-        Arrays of shape (n,); a row whose final value is 0 or not finite, or
-        that never reaches a threshold, gets NaN there (as step_info).
-    """
-    t = np.asarray(t, dtype=float)
-    y2 = np.atleast_2d(np.asarray(y, dtype=float))
-    if y2.shape[-1] != t.size:
-        raise ValueError(f"y has {y2.shape[-1]} samples per row, t has {t.size}")
-    out = _step_metrics_tm(t, y2.T, final_value, reference, settling_threshold, rise_limits)
-    if np.ndim(y) == 1:
-        out = StepMetrics(*(np.asarray(v)[0] for v in (out.rise_time, out.settling_time, out.overshoot,
-                                                       out.peak, out.final_value, out.steady_state_error)))
-    return out
-
-
-def _step_metrics_tm(t, Y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9)):
-    """step_metrics on a time-major array Y (nt, n); the formulas of control.step_info."""
-    nt, n = Y.shape
-    yinf = Y[-1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
-    ok = np.isfinite(yinf) & (yinf != 0)
-    ok &= np.isfinite(Y).all(axis=0) if ok.any() else ok
-    yinf_s = np.where(ok, yinf, 1.0)
-    ys = Y if ok.all() else np.where(ok[None, :], Y, 0.0)
-    sgn = np.sign(yinf_s)
-    sy = ys * sgn                                   # sign-corrected response
-    ay = np.abs(yinf_s)
-    i_lo = _first_true_tm(sy >= rise_limits[0] * ay)
-    i_hi = _first_true_tm(sy >= rise_limits[1] * ay)
-    rise = np.where(ok & (i_lo >= 0) & (i_hi >= 0), t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
-    outside = np.abs(ys / yinf_s - 1) >= settling_threshold
-    rev = outside[::-1]
-    last_out = np.where(rev.any(axis=0), nt - 1 - rev.argmax(axis=0), -1)
-    settled = last_out + 1
-    settle = np.where(ok & (settled < nt), t[np.minimum(settled, nt - 1)], np.nan)
-    dy = np.abs(sy.max(axis=0)) - ay
-    over = np.where(ok, np.where(dy > 0, np.abs(100.0 * dy / yinf_s), 0.0), np.nan)
-    peak = np.where(ok, np.abs(ys).max(axis=0), np.nan)
-    ref = yinf if reference is None else np.broadcast_to(np.asarray(reference, float), (n,))
-    sse = np.where(ok, ref - ys[-1], np.nan)
-    return StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -552,7 +404,7 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     # With saturation the linear poles are a local criterion (around the equilibrium the
     # saturation is inactive); boundedness is the numerical guard in both cases.
     stable = lin_stable & alive
-    raw = _integrals(t, np.where(alive[None, :], E, 0.0) if not alive.all() else E, axis=0)
+    raw = error_integrals(t, np.where(alive[None, :], E, 0.0) if not alive.all() else E, axis=0)
     integ = ErrorIntegrals(*(np.where(stable, v, np.inf) for v in (raw.ise, raw.iae, raw.itae)))
 
     dc = np.full(n, np.nan)
@@ -564,7 +416,8 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         Ytm = r[:, None] - E
         if not stable.all():
             Ytm = np.where(stable[None, :], Ytm, 0.0)
-        step = _step_metrics_tm(t, Ytm, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1])
+        step = step_metrics(t, Ytm, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1],
+                            axis=0)
     if not keep:
         return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step)
     return BatchResponse(t, r, g, (r[:, None] - E).T, U.T, E.T, stable, dc, integ, step)
@@ -661,112 +514,3 @@ def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
         reference if isinstance(reference, str) else "array", float(duration), elapsed)
-
-
-# ----------------------------------------------------------------------------- plots
-
-def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
-    """ISE heat maps over Kp x Kd, one panel per Ki value.
-
-    Parameters
-    ----------
-    result : SweepResult or array_like
-        Sweep of ``space`` (or its ISE vector [cm^2 s] aligned with ``space.gains``).
-    space : DesignSpace
-        The grid the sweep ran on.
-    axes : sequence of matplotlib Axes, optional
-        One per Ki value; created if None.
-    log : bool
-        Colour by log10(ISE) (default) or ISE.
-    cmap : str
-        Matplotlib colour map.
-
-    Returns
-    -------
-    numpy.ndarray of matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    ise = np.asarray(result.ise if hasattr(result, "ise") else result, dtype=float)
-    grid = space.reshape(ise)  # (nKp, nKi, nKd)
-    nki = space.shape[1]
-    if axes is None:
-        fig, axes = plt.subplots(1, nki, figsize=(3.2 * nki + 1, 3.2), squeeze=False, sharey=True)
-        axes = axes[0]
-    axes = np.atleast_1d(np.asarray(axes, dtype=object))
-    if axes.size != nki:
-        raise ValueError(f"axes: need {nki} axes (one per Ki value), got {axes.size}")
-    finite = grid[np.isfinite(grid)]
-    vals = np.log10(finite) if log else finite
-    vmin, vmax = (vals.min(), vals.max()) if vals.size else (0, 1)
-    best = np.unravel_index(np.argmin(np.where(np.isfinite(grid), grid, np.inf)), grid.shape) if vals.size else None
-    for j, ax in enumerate(axes):
-        g = grid[:, j, :].T  # rows Kd, cols Kp
-        with np.errstate(divide="ignore"):
-            img = np.where(np.isfinite(g), np.log10(np.where(np.isfinite(g), g, 1.0)) if log else g, np.nan)
-        im = ax.pcolormesh(space.kp, space.kd, np.ma.masked_invalid(img), shading="nearest",
-                           vmin=vmin, vmax=vmax, cmap=cmap)
-        if best is not None and best[1] == j:
-            ax.plot(space.kp[best[0]], space.kd[best[2]], "r*", ms=12, label="least ISE")
-            ax.legend(loc="upper right", fontsize="small")
-        ax.set_title(f"Ki = {space.ki[j]:.4g} V/(cm s)")
-        ax.set_xlabel("Kp [V/cm]")
-        if j == 0:
-            ax.set_ylabel("Kd [V s/cm]")
-    axes[0].figure.colorbar(im, ax=list(axes), label="log10 ISE [cm² s]" if log else "ISE [cm² s]")
-    return axes
-
-
-def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", u_limits=None):
-    """Closed-loop response: reference and output (top), command (bottom).
-
-    Parameters
-    ----------
-    t : array_like, shape (nt,)
-        Time [s].
-    y : array_like, shape (nt,) or (m, nt)
-        Output(s) [position unit].
-    r : array_like, shape (nt,), optional
-        Reference [position unit].
-    u : array_like, shape (nt,) or (m, nt), optional
-        Command(s) [V].
-    ax : pair of matplotlib Axes, optional
-        (output axes, command axes); created if None.
-    label : str or list of str
-        Legend label(s) of the output row(s).
-    position_unit : str
-        Unit shown on the output axis.
-    u_limits : (float, float), optional
-        Command limits [V], drawn as dashed lines.
-
-    Returns
-    -------
-    numpy.ndarray of two matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5), gridspec_kw={"height_ratios": [2, 1]})
-    ax = np.asarray(ax, dtype=object).ravel()
-    if ax.size != 2:
-        raise ValueError("ax: give two axes (output, command)")
-    t = np.asarray(t, dtype=float)
-    ys = np.atleast_2d(y)
-    labels = [label] if isinstance(label, str) else list(label)
-    if len(labels) != ys.shape[0]:
-        labels = [f"{labels[0]} {i}" for i in range(ys.shape[0])]
-    if r is not None:
-        ax[0].step(t, r, "k--", where="post", label="reference")
-    for yi, lab in zip(ys, labels):
-        ax[0].step(t, yi, where="post", label=lab)
-    ax[0].set_ylabel(f"position [{position_unit}]")
-    ax[0].legend(fontsize="small")
-    if u is not None:
-        for ui in np.atleast_2d(u):
-            ax[1].step(t, ui, where="post")
-    if u_limits is not None:
-        for v in u_limits:
-            ax[1].axhline(v, color="gray", ls=":")
-    ax[1].set_ylabel("command [V]")
-    ax[1].set_xlabel("time [s]")
-    return ax

@@ -21,9 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import ErrorIntegrals, StepMetrics, error_integrals, make_reference, step_metrics
+from .closedloop import make_reference
 from .design import DesignSpace
 from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
+from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
 __all__ = ["RigResponse", "run_closed_loop", "effects_study", "EFFECTS"]

@@ -18,6 +18,7 @@ so far by a relative ``tol``, or after ``max_rounds`` rounds.
 The plant evaluations are the linear batch simulation of
 :func:`ehatools.closedloop.sweep` by default; ``evaluate(gains) -> ise`` replaces
 it (e.g. the nonlinear rig's batched experiments of :mod:`ehatools.rig`).
+The rounds are plotted by :func:`ehatools.plots.plot_tuning`.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from .closedloop import sweep
 from .design import DesignSpace
 from .rbf import RBFNetwork
 
-__all__ = ["tune", "TuneResult", "RoundResult", "refine_space", "plot_tuning"]
+__all__ = ["tune", "TuneResult", "RoundResult", "refine_space"]
 
 
 @dataclass(frozen=True)
@@ -257,30 +258,3 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         best_pick = rounds[0].pick
     return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(best_pick, float),
                       float(best_v), tuple(rounds), history, int(len(history)), stop)
-
-
-def plot_tuning(result, ax=None):
-    """Verified ISE of the RBF pick and best training ISE per round.
-
-    Parameters
-    ----------
-    result : TuneResult
-    ax : matplotlib Axes, optional
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5, 3.2))
-    idx = [rr.index for rr in result.rounds]
-    ax.plot(idx, [rr.verified for rr in result.rounds], "o-", label="RBF pick (verified)")
-    ax.plot(idx, [rr.predicted for rr in result.rounds], "x--", label="RBF pick (predicted)")
-    ax.plot(idx, [rr.train_best_ise for rr in result.rounds], "s:", label="best of D (simulated)")
-    ax.set_xlabel("round [-]")
-    ax.set_ylabel("ISE [cm² s]")
-    ax.set_xticks(idx)
-    ax.legend(fontsize="small")
-    return ax

@@ -7,8 +7,9 @@
   cross-correlation with 99 % bands (MATLAB ``resid``).
 * :func:`arxstruc` / :func:`selstruc` -- order selection on validation data.
 * :func:`model_facts` -- poles, zeros, integrator, stability, minimum phase.
-* Plot helpers ``plot_io``, ``plot_compare``, ``plot_resid``, ``plot_pzmap``
-  (matplotlib is imported inside them).
+
+Their plots (``plot_io``, ``plot_compare``, ``plot_resid``, ``plot_pzmap``) live in
+:mod:`ehatools.plots`.
 """
 
 from dataclasses import dataclass
@@ -20,14 +21,9 @@ from .arx import ARXModel, arx, nmax_of, fpe_paper
 from .iodata import IOData
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
-           "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts",
-           "plot_io", "plot_compare", "plot_resid", "plot_pzmap"]
+           "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts"]
 
 Z99 = 2.58  # two-sided 99 % point of the normal distribution (MATLAB resid)
-
-
-def _label(name, unit):
-    return f"{name} [{unit}]" if unit else name
 
 
 # ====================================================================== compare
@@ -434,131 +430,3 @@ def model_facts(model, tol=1e-3):
                       marginally_stable=marg, minimum_phase=bool(np.all(zr < 1 - tol)),
                       max_pole_radius=float(r.max()) if r.size else 0.0,
                       max_zero_radius=float(zr.max()) if zr.size else 0.0, tol=float(tol))
-
-
-# ====================================================================== plots
-def plot_io(data, axes=None):
-    """Plot input and output against time on two stacked axes (paper Fig. 4).
-
-    Parameters
-    ----------
-    data : IOData
-        Record to show.
-    axes : sequence of 2 matplotlib Axes, optional
-        Output axes first, input second; created if None.
-
-    Returns
-    -------
-    numpy.ndarray of Axes
-        ``[ax_y, ax_u]``.
-    """
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        _, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
-    axes = np.asarray(axes)
-    t = data.t
-    axes[0].plot(t, data.y, lw=0.8)
-    axes[0].set_ylabel(_label(data.output_name, data.output_unit))
-    axes[0].set_title("Input and output signals")
-    axes[1].step(t, data.u, where="post", lw=0.8)
-    axes[1].set_ylabel(_label(data.input_name, data.input_unit))
-    axes[1].set_xlabel(f"time [{data.time_unit}]")
-    return axes
-
-
-def plot_compare(result, ax=None):
-    """Plot measured vs simulated output, fit in the legend (paper Fig. 6).
-
-    Parameters
-    ----------
-    result : CompareResult
-        From :func:`compare`.
-    ax : matplotlib Axes, optional
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(result.t, result.y, color="0.5", lw=1.2, label="measured")
-    ax.plot(result.t, result.yhat, lw=0.9,
-            label=f"simulated (IC: {result.initial}), fit {result.fit:.2f} %")
-    ax.set_xlabel(f"time [{result.time_unit}]")
-    ax.set_ylabel(_label(result.output_name, result.output_unit))
-    ax.legend(loc="best")
-    return ax
-
-
-def plot_resid(result, axes=None):
-    """Plot residual auto- and input-residual cross-correlation with bands (Fig. 5).
-
-    Parameters
-    ----------
-    result : ResidResult
-        From :func:`resid`.
-    axes : sequence of 2 matplotlib Axes, optional
-
-    Returns
-    -------
-    numpy.ndarray of Axes
-        ``[ax_auto, ax_cross]``.
-    """
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(7, 5))
-    axes = np.asarray(axes)
-    for ax, lags, c, band, title in (
-            (axes[0], result.lags, result.auto, result.auto_band,
-             f"Autocorrelation of residuals for output {result.output_name}"),
-            (axes[1], result.cross_lags, result.cross, result.cross_band,
-             f"Cross-correlation of input {result.input_name} and residuals")):
-        ax.stem(lags, c, basefmt=" ")
-        ax.axhspan(-band, band, color="C1", alpha=0.2, label="99 % confidence band")
-        ax.set_title(title)
-        ax.set_xlabel("lag [samples]")
-        ax.set_ylabel("normalised correlation [-]")
-        ax.legend(loc="upper right")
-    return axes
-
-
-def plot_pzmap(models, labels=None, ax=None):
-    """Overlay pole-zero maps (poles x, zeros o) with the unit circle (Fig. 7).
-
-    Parameters
-    ----------
-    models : ARXModel, control.TransferFunction, or a list of them
-    labels : list of str, optional
-        Legend labels, one per model.
-    ax : matplotlib Axes, optional
-
-    Returns
-    -------
-    matplotlib Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if not isinstance(models, (list, tuple)):
-        models = [models]
-    labels = labels or [f"model {i + 1}" for i in range(len(models))]
-    if len(labels) != len(models):
-        raise ValueError(f"{len(labels)} labels for {len(models)} models")
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5, 5))
-    th = np.linspace(0, 2 * np.pi, 400)
-    ax.plot(np.cos(th), np.sin(th), "k:", lw=0.8)
-    for i, (m, lab) in enumerate(zip(models, labels)):
-        f = model_facts(m)
-        ax.plot(f.poles.real, f.poles.imag, "x", color=f"C{i}", ms=8, label=f"{lab} poles")
-        ax.plot(f.zeros.real, f.zeros.imag, "o", mfc="none", color=f"C{i}", ms=8,
-                label=f"{lab} zeros")
-    ax.set_aspect("equal")
-    ax.set_xlabel("Re(z) [-]")
-    ax.set_ylabel("Im(z) [-]")
-    ax.set_title("Pole-zero map")
-    ax.legend(loc="best", fontsize="small")
-    return ax

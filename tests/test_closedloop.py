@@ -1,16 +1,13 @@
 """Tests of ehatools.closedloop against python-control and plain scalar loops."""
 
 import control as ct
-import matplotlib
 import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.closedloop import (closed_loop_poles, error_integrals, make_reference, schur_stable,
-                                 simulate_batch, step_metrics, sweep)
+from ehatools.closedloop import closed_loop_poles, make_reference, schur_stable, simulate_batch, sweep
 from ehatools.pid import PID
 
-matplotlib.use("Agg")
 G = paper.eq18_tf()
 TS = paper.TS
 GAINS = np.array([[0.709, 0.07, 0.0091], [0.968, 0.04, 0.0091], [0.5, 0.05, 0.0001],
@@ -35,25 +32,6 @@ def test_batch_equals_python_control(reference, derivative, N, method):
         np.testing.assert_allclose(res.e[i], r - y, atol=1e-9)
         assert res.ise[i] == pytest.approx(np.sum((r - y) ** 2) * TS, rel=1e-9, abs=1e-12)
     assert res.stable.all()
-
-
-def test_step_metrics_match_step_info_on_arrays_and_systems():
-    res = simulate_batch(G, GAINS, "step")
-    t = res.t
-    sm_last = step_metrics(t, res.y)       # default final value: last sample, as step_info(y, T)
-    for i, g in enumerate(GAINS):
-        info = ct.step_info(res.y[i], T=t)
-        cl = ct.feedback(PID(*g, TS).to_tf() * G, 1)
-        info_sys = ct.step_info(cl, T=t)   # final value = dcgain
-        for mine, ref in [(sm_last, info), (res.step, info_sys)]:
-            np.testing.assert_allclose(mine.rise_time[i], ref["RiseTime"], atol=1e-12)
-            np.testing.assert_allclose(mine.settling_time[i], ref["SettlingTime"], atol=1e-12)
-            np.testing.assert_allclose(mine.overshoot[i], ref["Overshoot"], atol=1e-9)
-            np.testing.assert_allclose(mine.peak[i], ref["Peak"], atol=1e-12)
-            np.testing.assert_allclose(mine.final_value[i], ref["SteadyStateValue"], atol=1e-12)
-    np.testing.assert_allclose(res.step.steady_state_error, 1.0 - res.y[:, -1])
-    one = step_metrics(t, res.y[0])
-    assert np.ndim(one.rise_time) == 0 and one.rise_time == sm_last.rise_time[0]
 
 
 def test_unstable_loops_flagged_without_warnings():
@@ -120,19 +98,6 @@ def test_saturation_clamping_against_plain_loop():
     assert over_wind > 2 * over_clamp and over_wind > 0.05  # clamping removes most of the windup overshoot
 
 
-def test_error_integrals():
-    t = np.arange(5) * 0.1
-    e = np.array([[1.0, -1.0, 0.5, 0.0, 2.0], [np.inf, 0, 0, 0, 0]])
-    out = error_integrals(t, e)
-    assert out.ise[0] == pytest.approx((1 + 1 + 0.25 + 4) * 0.1)
-    assert out.iae[0] == pytest.approx(4.5 * 0.1)
-    assert out.itae[0] == pytest.approx((0.1 * 1 + 0.2 * 0.5 + 0.4 * 2) * 0.1)
-    assert np.isinf([out.ise[1], out.iae[1], out.itae[1]]).all()
-    assert np.isinf(error_integrals(t, np.full(5, 1e200)).ise)  # overflow handled, no warning
-    with pytest.raises(ValueError):
-        error_integrals(t, e[:, :3])
-
-
 def test_reference_and_input_checks():
     t = np.arange(10) * TS
     np.testing.assert_allclose(make_reference("step", t, 3.0), 3.0)
@@ -163,16 +128,3 @@ def test_sweep_result():
     df = res.to_frame()
     assert len(df) == 540 and "ISE [cm^2 s]" in df and res.elapsed > 0
     assert res.rise_time is not None and sweep(G, paper.D, "sine").rise_time is None
-
-
-def test_plots():
-    from ehatools.closedloop import plot_ise_maps, plot_response
-
-    res = sweep(G, paper.D)
-    axes = plot_ise_maps(res, paper.D)
-    assert len(axes) == 2 and "Kp [V/cm]" in axes[0].get_xlabel() and "Kd" in axes[0].get_ylabel()
-    b = simulate_batch(G, GAINS[:2])
-    ax = plot_response(b.t, b.y, b.r, b.u, label=["a", "b"], u_limits=(-10, 10))
-    assert ax[1].get_xlabel() == "time [s]" and "[V]" in ax[1].get_ylabel()
-    import matplotlib.pyplot as plt
-    plt.close("all")

@@ -7,7 +7,8 @@ import pytest
 from ehatools import paper
 from ehatools.closedloop import simulate_batch, sweep
 from ehatools.rbf import RBFNetwork
-from ehatools.tuning import plot_tuning, refine_space, tune
+from ehatools.plots import plot_tuning
+from ehatools.tuning import refine_space, tune
 
 matplotlib.use("Agg")
 G = paper.eq18_tf()

@@ -1,8 +1,7 @@
-"""Tests for ehatools.validation: compare, resid, arxstruc/selstruc, model facts, plots."""
+"""Tests for ehatools.validation: compare, resid, arxstruc/selstruc, model facts (plots: test_plots)."""
 
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 import pytest
 from scipy import signal
@@ -10,10 +9,8 @@ from scipy import signal
 from ehatools import paper
 from ehatools.arx import ARXModel, arx
 from ehatools.iodata import IOData
-from ehatools.validation import (arxstruc, compare, model_facts, plot_compare, plot_io,
-                                 plot_pzmap, plot_resid, resid, selstruc, xcorr_biased)
+from ehatools.validation import arxstruc, compare, model_facts, resid, selstruc, xcorr_biased
 
-matplotlib.use("Agg")
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 A_INT = np.convolve([1, -1], [1, -1.2, 0.5])      # integrator * stable pair
@@ -188,28 +185,6 @@ def test_model_facts_tolerance_parameter():
     m = ARXModel([1, -0.9995], [0, 1.0], 0.1)
     assert not model_facts(m, tol=1e-4).integrator
     assert model_facts(m, tol=1e-4).stable
-
-
-# ------------------------------------------------------------------ plots
-def test_plots_return_axes_with_units():
-    import matplotlib.pyplot as plt
-
-    d = arx_data(A_INT, B_INT, 200, noise=0.05, seed=11)
-    m = arx(d, 3, 3, 1)
-    axes = plot_io(d)
-    assert axes.shape == (2,) and axes[0].get_ylabel() == "y [cm]" and axes[1].get_ylabel() == "u [V]"
-    assert axes[1].get_xlabel() == "time [s]"
-    ax = plot_compare(compare(m, d))
-    assert ax.get_ylabel() == "y [cm]" and "fit" in ax.get_legend().get_texts()[1].get_text()
-    axes = plot_resid(resid(m, d))
-    assert len(axes) == 2 and "lag" in axes[0].get_xlabel()
-    ax = plot_pzmap([m, paper.eq18_tf()], ["estimated", "eq. (18)"])
-    assert ax.get_aspect() == 1.0 and len(ax.get_legend().get_texts()) == 4
-    fig, ax2 = plt.subplots()
-    assert plot_pzmap(m, ax=ax2) is ax2
-    with pytest.raises(ValueError, match="labels"):
-        plot_pzmap([m], ["a", "b"])
-    plt.close("all")
 
 
 def test_dryer_validation_pipeline():

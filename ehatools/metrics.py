@@ -1,0 +1,190 @@
+"""Performance metrics of responses: error integrals, step characteristics, relative errors.
+
+* :func:`error_integrals` -- ISE (the paper's eq. 19), IAE and ITAE as rectangle
+  sums over the samples: ``sum_k e(k)^2 Ts``, ``sum_k |e(k)| Ts``,
+  ``sum_k t_k |e(k)| Ts``.
+* :func:`step_metrics` -- rise time, settling time, overshoot, peak, final value
+  and steady-state error, row by row identical to ``control.step_info``.
+
+All of them work on many configurations at once (numpy over the rows); the
+batch simulations of :mod:`ehatools.closedloop` and :mod:`ehatools.rig` call
+them.  Plots of these numbers live in :mod:`ehatools.plots`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics"]
+
+
+def _time_axis(axis):
+    if axis not in (0, -1):
+        raise ValueError(f"axis must be -1 (time along the rows' last axis) or 0 (time-major), got {axis!r}")
+    return axis
+
+
+# ----------------------------------------------------------------------------- error integrals
+
+@dataclass(frozen=True)
+class ErrorIntegrals:
+    """Error integrals per configuration (rows). Units: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2]."""
+
+    ise: np.ndarray
+    iae: np.ndarray
+    itae: np.ndarray
+
+
+def error_integrals(t, e, axis=-1):
+    """ISE, IAE and ITAE of error rows as rectangle sums over the samples.
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Equally spaced sample times [s] (``Ts = t[1] - t[0]``).
+    e : array_like, shape (nt,), (n, nt) or, with ``axis=0``, (nt, n)
+        Error r - y [position unit, e.g. cm]; one series per configuration.
+        Series with non-finite values get inf.
+    axis : {-1, 0}
+        The time axis of ``e``: -1 (default, rows are configurations) or 0
+        (time-major, as the batch simulation keeps its arrays).
+
+    Returns
+    -------
+    ErrorIntegrals
+        ``ise = sum e^2 Ts`` [cm^2 s] (eq. 19), ``iae = sum |e| Ts`` [cm s],
+        ``itae = sum t |e| Ts`` [cm s^2]; arrays of shape (n,) (scalars' shape () for 1-D e).
+    """
+    axis = _time_axis(axis)
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(e, dtype=float)
+    if t.ndim != 1 or t.size < 2 or e.ndim < 1 or e.shape[axis] != t.size:
+        raise ValueError(f"t must be 1-D with >= 2 samples matching e's time axis {axis}; "
+                         f"got t {t.shape}, e {e.shape}")
+    Ts = t[1] - t[0]
+    sub = "...k,...k->..." if axis == -1 else "k...,k...->..."
+    ae = np.abs(e)
+    with np.errstate(over="ignore", invalid="ignore"):   # handled: non-finite sums -> inf
+        ise = np.einsum(sub, e, e) * Ts
+        iae = ae.sum(axis=axis) * Ts
+        itae = np.tensordot(ae, t, axes=([axis], [0])) * Ts
+    bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
+    ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
+    return ErrorIntegrals(ise, iae, itae)
+
+
+# ----------------------------------------------------------------------------- step metrics
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """Step-response characteristics per configuration, defined as ``control.step_info``.
+
+    Attributes
+    ----------
+    rise_time : numpy.ndarray
+        Time from first reaching 10 % to first reaching 90 % of the final value [s].
+    settling_time : numpy.ndarray
+        First time after which ``|y/final - 1| < 2 %`` for the rest of the record [s];
+        NaN if the last sample is still outside the band.
+    overshoot : numpy.ndarray
+        Peak above the final value, in [%] of the final value (0 if none).
+    peak : numpy.ndarray
+        Largest ``|y|`` sign-corrected as step_info does [position unit].
+    final_value : numpy.ndarray
+        The final value used [position unit].
+    steady_state_error : numpy.ndarray
+        ``r_end - y`` at the last sample [position unit] (None-reference: ``final - y_end``).
+    """
+
+    rise_time: np.ndarray
+    settling_time: np.ndarray
+    overshoot: np.ndarray
+    peak: np.ndarray
+    final_value: np.ndarray
+    steady_state_error: np.ndarray
+
+
+def _first_true_tm(mask):
+    """Index of the first True along time (axis 0), -1 where none."""
+    idx = mask.argmax(axis=0)
+    return np.where(mask[idx, np.arange(mask.shape[1])], idx, -1)
+
+
+def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9),
+                 axis=-1):
+    """Vectorised step-response metrics, row by row identical to ``control.step_info``.
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Sample times [s].
+    y : array_like, shape (nt,), (n, nt) or, with ``axis=0``, (nt, n)
+        Step responses [position unit]; one series per configuration.
+    final_value : float or array_like, optional
+        The steady-state value per row [position unit].  Default: the last
+        sample of each row -- what ``control.step_info(y, T)`` uses for response
+        arrays.  For a linear loop pass the exact DC gain times the amplitude
+        (what ``step_info(sys)`` uses); :func:`ehatools.closedloop.simulate_batch` does.
+    reference : float or array_like, optional
+        Reference at the last sample [position unit], for ``steady_state_error``;
+        default: the final value.
+    settling_threshold : float
+        Settling band as a fraction of the final value (default 0.02 = 2 %) [-].
+    rise_limits : (float, float)
+        Rise-time thresholds as fractions of the final value (default 10 %, 90 %) [-].
+    axis : {-1, 0}
+        The time axis of a 2-D ``y``: -1 (default, rows are configurations) or 0
+        (time-major, as the batch simulation keeps its arrays; no copy is made).
+
+    Returns
+    -------
+    StepMetrics
+        Arrays of shape (n,) (scalars for 1-D y); a row whose final value is 0 or
+        not finite, or that never reaches a threshold, gets NaN there (as step_info).
+    """
+    axis = _time_axis(axis)
+    t = np.asarray(t, dtype=float)
+    ya = np.asarray(y, dtype=float)
+    if ya.ndim == 1:
+        Y = ya[:, None]
+    elif ya.ndim == 2:
+        Y = ya if axis == 0 else ya.T
+    else:
+        raise ValueError(f"y must be 1-D or 2-D, got shape {ya.shape}")
+    if Y.shape[0] != t.size:
+        raise ValueError(f"y has {Y.shape[0]} samples per response, t has {t.size}")
+    out = _step_metrics_tm(t, Y, final_value, reference, settling_threshold, rise_limits)
+    if ya.ndim == 1:
+        out = StepMetrics(*(np.asarray(v)[0] for v in (out.rise_time, out.settling_time, out.overshoot,
+                                                       out.peak, out.final_value, out.steady_state_error)))
+    return out
+
+
+def _step_metrics_tm(t, Y, final_value, reference, settling_threshold, rise_limits):
+    """step_metrics on a time-major array Y (nt, n); the formulas of control.step_info."""
+    nt, n = Y.shape
+    yinf = Y[-1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
+    ok = np.isfinite(yinf) & (yinf != 0)
+    ok &= np.isfinite(Y).all(axis=0) if ok.any() else ok
+    yinf_s = np.where(ok, yinf, 1.0)
+    ys = Y if ok.all() else np.where(ok[None, :], Y, 0.0)
+    sgn = np.sign(yinf_s)
+    sy = ys * sgn                                   # sign-corrected response
+    ay = np.abs(yinf_s)
+    i_lo = _first_true_tm(sy >= rise_limits[0] * ay)
+    i_hi = _first_true_tm(sy >= rise_limits[1] * ay)
+    rise = np.where(ok & (i_lo >= 0) & (i_hi >= 0), t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
+    outside = np.abs(ys / yinf_s - 1) >= settling_threshold
+    rev = outside[::-1]
+    last_out = np.where(rev.any(axis=0), nt - 1 - rev.argmax(axis=0), -1)
+    settled = last_out + 1
+    settle = np.where(ok & (settled < nt), t[np.minimum(settled, nt - 1)], np.nan)
+    dy = np.abs(sy.max(axis=0)) - ay
+    over = np.where(ok, np.where(dy > 0, np.abs(100.0 * dy / yinf_s), 0.0), np.nan)
+    peak = np.where(ok, np.abs(ys).max(axis=0), np.nan)
+    ref = yinf if reference is None else np.broadcast_to(np.asarray(reference, float), (n,))
+    sse = np.where(ok, ref - ys[-1], np.nan)
+    return StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
+

@@ -1,0 +1,302 @@
+"""Plot helpers of the workbook: every figure the package draws.
+
+Each ``plot_xxx(..., ax=None)`` draws on the given axes (or creates a figure),
+labels its axes with units and returns the axes.  matplotlib is imported inside
+the functions, so the compute modules (which never import this one) need no
+display.
+
+* identification (:mod:`ehatools.validation`): :func:`plot_io` (Fig. 4),
+  :func:`plot_compare` (Fig. 6), :func:`plot_resid` (Fig. 5), :func:`plot_pzmap` (Fig. 7);
+* closed loop (:mod:`ehatools.closedloop`, :mod:`ehatools.rig`):
+  :func:`plot_ise_maps`, :func:`plot_response`;
+* tuning (:mod:`ehatools.tuning`): :func:`plot_tuning`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .validation import model_facts
+
+__all__ = ["plot_io", "plot_compare", "plot_resid", "plot_pzmap", "plot_ise_maps", "plot_response",
+           "plot_tuning"]
+
+
+def _label(name, unit):
+    return f"{name} [{unit}]" if unit else name
+
+
+# ====================================================================== identification
+def plot_io(data, axes=None):
+    """Plot input and output against time on two stacked axes (paper Fig. 4).
+
+    Parameters
+    ----------
+    data : IOData
+        Record to show.
+    axes : sequence of 2 matplotlib Axes, optional
+        Output axes first, input second; created if None.
+
+    Returns
+    -------
+    numpy.ndarray of Axes
+        ``[ax_y, ax_u]``.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
+    axes = np.asarray(axes)
+    t = data.t
+    axes[0].plot(t, data.y, lw=0.8)
+    axes[0].set_ylabel(_label(data.output_name, data.output_unit))
+    axes[0].set_title("Input and output signals")
+    axes[1].step(t, data.u, where="post", lw=0.8)
+    axes[1].set_ylabel(_label(data.input_name, data.input_unit))
+    axes[1].set_xlabel(f"time [{data.time_unit}]")
+    return axes
+
+
+def plot_compare(result, ax=None):
+    """Plot measured vs simulated output, fit in the legend (paper Fig. 6).
+
+    Parameters
+    ----------
+    result : CompareResult
+        From :func:`compare`.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(result.t, result.y, color="0.5", lw=1.2, label="measured")
+    ax.plot(result.t, result.yhat, lw=0.9,
+            label=f"simulated (IC: {result.initial}), fit {result.fit:.2f} %")
+    ax.set_xlabel(f"time [{result.time_unit}]")
+    ax.set_ylabel(_label(result.output_name, result.output_unit))
+    ax.legend(loc="best")
+    return ax
+
+
+def plot_resid(result, axes=None):
+    """Plot residual auto- and input-residual cross-correlation with bands (Fig. 5).
+
+    Parameters
+    ----------
+    result : ResidResult
+        From :func:`resid`.
+    axes : sequence of 2 matplotlib Axes, optional
+
+    Returns
+    -------
+    numpy.ndarray of Axes
+        ``[ax_auto, ax_cross]``.
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(2, 1, figsize=(7, 5))
+    axes = np.asarray(axes)
+    for ax, lags, c, band, title in (
+            (axes[0], result.lags, result.auto, result.auto_band,
+             f"Autocorrelation of residuals for output {result.output_name}"),
+            (axes[1], result.cross_lags, result.cross, result.cross_band,
+             f"Cross-correlation of input {result.input_name} and residuals")):
+        ax.stem(lags, c, basefmt=" ")
+        ax.axhspan(-band, band, color="C1", alpha=0.2, label="99 % confidence band")
+        ax.set_title(title)
+        ax.set_xlabel("lag [samples]")
+        ax.set_ylabel("normalised correlation [-]")
+        ax.legend(loc="upper right")
+    return axes
+
+
+def plot_pzmap(models, labels=None, ax=None):
+    """Overlay pole-zero maps (poles x, zeros o) with the unit circle (Fig. 7).
+
+    Parameters
+    ----------
+    models : ARXModel, control.TransferFunction, or a list of them
+    labels : list of str, optional
+        Legend labels, one per model.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(models, (list, tuple)):
+        models = [models]
+    labels = labels or [f"model {i + 1}" for i in range(len(models))]
+    if len(labels) != len(models):
+        raise ValueError(f"{len(labels)} labels for {len(models)} models")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 5))
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), "k:", lw=0.8)
+    for i, (m, lab) in enumerate(zip(models, labels)):
+        f = model_facts(m)
+        ax.plot(f.poles.real, f.poles.imag, "x", color=f"C{i}", ms=8, label=f"{lab} poles")
+        ax.plot(f.zeros.real, f.zeros.imag, "o", mfc="none", color=f"C{i}", ms=8,
+                label=f"{lab} zeros")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re(z) [-]")
+    ax.set_ylabel("Im(z) [-]")
+    ax.set_title("Pole-zero map")
+    ax.legend(loc="best", fontsize="small")
+    return ax
+
+
+# ====================================================================== closed loop
+def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
+    """ISE heat maps over Kp x Kd, one panel per Ki value.
+
+    Parameters
+    ----------
+    result : SweepResult or array_like
+        Sweep of ``space`` (or its ISE vector [cm^2 s] aligned with ``space.gains``).
+    space : DesignSpace
+        The grid the sweep ran on.
+    axes : sequence of matplotlib Axes, optional
+        One per Ki value; created if None.
+    log : bool
+        Colour by log10(ISE) (default) or ISE.
+    cmap : str
+        Matplotlib colour map.
+
+    Returns
+    -------
+    numpy.ndarray of matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    ise = np.asarray(result.ise if hasattr(result, "ise") else result, dtype=float)
+    grid = space.reshape(ise)  # (nKp, nKi, nKd)
+    nki = space.shape[1]
+    if axes is None:
+        fig, axes = plt.subplots(1, nki, figsize=(3.2 * nki + 1, 3.2), squeeze=False, sharey=True)
+        axes = axes[0]
+    axes = np.atleast_1d(np.asarray(axes, dtype=object))
+    if axes.size != nki:
+        raise ValueError(f"axes: need {nki} axes (one per Ki value), got {axes.size}")
+    finite = grid[np.isfinite(grid)]
+    vals = np.log10(finite) if log else finite
+    vmin, vmax = (vals.min(), vals.max()) if vals.size else (0, 1)
+    best = np.unravel_index(np.argmin(np.where(np.isfinite(grid), grid, np.inf)), grid.shape) if vals.size else None
+    for j, ax in enumerate(axes):
+        g = grid[:, j, :].T  # rows Kd, cols Kp
+        with np.errstate(divide="ignore"):
+            img = np.where(np.isfinite(g), np.log10(np.where(np.isfinite(g), g, 1.0)) if log else g, np.nan)
+        im = ax.pcolormesh(space.kp, space.kd, np.ma.masked_invalid(img), shading="nearest",
+                           vmin=vmin, vmax=vmax, cmap=cmap)
+        if best is not None and best[1] == j:
+            ax.plot(space.kp[best[0]], space.kd[best[2]], "r*", ms=12, label="least ISE")
+            ax.legend(loc="upper right", fontsize="small")
+        ax.set_title(f"Ki = {space.ki[j]:.4g} V/(cm s)")
+        ax.set_xlabel("Kp [V/cm]")
+        if j == 0:
+            ax.set_ylabel("Kd [V s/cm]")
+    axes[0].figure.colorbar(im, ax=list(axes), label="log10 ISE [cm² s]" if log else "ISE [cm² s]")
+    return axes
+
+
+def _position_command_axes(ax, name):
+    """The (position, command) axes pair: given, or a new figure with a 2:1 split."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5), gridspec_kw={"height_ratios": [2, 1]})
+    ax = np.asarray(ax, dtype=object).ravel()
+    if ax.size != 2:
+        raise ValueError(f"{name}: give two axes (position, command), got {ax.size}")
+    return ax
+
+
+def _finish_position_command(ax, position_unit, u_limits, ls):
+    """Unit labels of the pair and the command limits [V] as horizontal lines of style ``ls``."""
+    if u_limits is not None:
+        for v in u_limits:
+            ax[1].axhline(v, color="gray", ls=ls)
+    ax[0].set_ylabel(f"position [{position_unit}]")
+    ax[1].set_ylabel("command [V]")
+    ax[1].set_xlabel("time [s]")
+
+
+def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", u_limits=None):
+    """Closed-loop response: reference and output (top), command (bottom).
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Time [s].
+    y : array_like, shape (nt,) or (m, nt)
+        Output(s) [position unit].
+    r : array_like, shape (nt,), optional
+        Reference [position unit].
+    u : array_like, shape (nt,) or (m, nt), optional
+        Command(s) [V].
+    ax : pair of matplotlib Axes, optional
+        (output axes, command axes); created if None.
+    label : str or list of str
+        Legend label(s) of the output row(s).
+    position_unit : str
+        Unit shown on the output axis.
+    u_limits : (float, float), optional
+        Command limits [V], drawn as dotted lines.
+
+    Returns
+    -------
+    numpy.ndarray of two matplotlib Axes
+    """
+    ax = _position_command_axes(ax, "ax")
+    t = np.asarray(t, dtype=float)
+    ys = np.atleast_2d(y)
+    labels = [label] if isinstance(label, str) else list(label)
+    if len(labels) != ys.shape[0]:
+        labels = [f"{labels[0]} {i}" for i in range(ys.shape[0])]
+    if r is not None:
+        ax[0].step(t, r, "k--", where="post", label="reference")
+    for yi, lab in zip(ys, labels):
+        ax[0].step(t, yi, where="post", label=lab)
+    ax[0].legend(fontsize="small")
+    if u is not None:
+        for ui in np.atleast_2d(u):
+            ax[1].step(t, ui, where="post")
+    _finish_position_command(ax, position_unit, u_limits, ":")
+    return ax
+
+
+# ====================================================================== tuning
+def plot_tuning(result, ax=None):
+    """Verified ISE of the RBF pick and best training ISE per round.
+
+    Parameters
+    ----------
+    result : TuneResult
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.2))
+    idx = [rr.index for rr in result.rounds]
+    ax.plot(idx, [rr.verified for rr in result.rounds], "o-", label="RBF pick (verified)")
+    ax.plot(idx, [rr.predicted for rr in result.rounds], "x--", label="RBF pick (predicted)")
+    ax.plot(idx, [rr.train_best_ise for rr in result.rounds], "s:", label="best of D (simulated)")
+    ax.set_xlabel("round [-]")
+    ax.set_ylabel("ISE [cm² s]")
+    ax.set_xticks(idx)
+    ax.legend(fontsize="small")
+    return ax
+

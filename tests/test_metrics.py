@@ -1,0 +1,65 @@
+"""Tests of ehatools.metrics: error integrals and step metrics (vs python-control)."""
+
+import control as ct
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.closedloop import simulate_batch
+from ehatools.metrics import error_integrals, step_metrics
+from ehatools.pid import PID
+
+G = paper.eq18_tf()
+TS = paper.TS
+GAINS = np.array([[0.709, 0.07, 0.0091], [0.968, 0.04, 0.0091], [0.5, 0.05, 0.0001],
+                  [1.2, 0.3, 0.02], [0.3, 0.0, 0.0]])
+
+
+def test_step_metrics_match_step_info_on_arrays_and_systems():
+    res = simulate_batch(G, GAINS, "step")
+    t = res.t
+    sm_last = step_metrics(t, res.y)       # default final value: last sample, as step_info(y, T)
+    for i, g in enumerate(GAINS):
+        info = ct.step_info(res.y[i], T=t)
+        cl = ct.feedback(PID(*g, TS).to_tf() * G, 1)
+        info_sys = ct.step_info(cl, T=t)   # final value = dcgain
+        for mine, ref in [(sm_last, info), (res.step, info_sys)]:
+            np.testing.assert_allclose(mine.rise_time[i], ref["RiseTime"], atol=1e-12)
+            np.testing.assert_allclose(mine.settling_time[i], ref["SettlingTime"], atol=1e-12)
+            np.testing.assert_allclose(mine.overshoot[i], ref["Overshoot"], atol=1e-9)
+            np.testing.assert_allclose(mine.peak[i], ref["Peak"], atol=1e-12)
+            np.testing.assert_allclose(mine.final_value[i], ref["SteadyStateValue"], atol=1e-12)
+    np.testing.assert_allclose(res.step.steady_state_error, 1.0 - res.y[:, -1])
+    one = step_metrics(t, res.y[0])
+    assert np.ndim(one.rise_time) == 0 and one.rise_time == sm_last.rise_time[0]
+
+
+def test_error_integrals():
+    t = np.arange(5) * 0.1
+    e = np.array([[1.0, -1.0, 0.5, 0.0, 2.0], [np.inf, 0, 0, 0, 0]])
+    out = error_integrals(t, e)
+    assert out.ise[0] == pytest.approx((1 + 1 + 0.25 + 4) * 0.1)
+    assert out.iae[0] == pytest.approx(4.5 * 0.1)
+    assert out.itae[0] == pytest.approx((0.1 * 1 + 0.2 * 0.5 + 0.4 * 2) * 0.1)
+    assert np.isinf([out.ise[1], out.iae[1], out.itae[1]]).all()
+    assert np.isinf(error_integrals(t, np.full(5, 1e200)).ise)  # overflow handled, no warning
+    with pytest.raises(ValueError):
+        error_integrals(t, e[:, :3])
+
+
+def test_time_major_axis_gives_the_same_numbers():
+    res = simulate_batch(G, GAINS, "step")
+    rows, tm = step_metrics(res.t, res.y), step_metrics(res.t, res.y.T, axis=0)
+    for f in ("rise_time", "settling_time", "overshoot", "peak", "final_value", "steady_state_error"):
+        np.testing.assert_array_equal(getattr(tm, f), getattr(rows, f))
+    a, b = error_integrals(res.t, res.e), error_integrals(res.t, res.e.T, axis=0)
+    for f in ("ise", "iae", "itae"):
+        np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=1e-14)
+    np.testing.assert_allclose(a.ise, res.ise, rtol=1e-14)
+    with pytest.raises(ValueError, match="axis"):
+        step_metrics(res.t, res.y, axis=1)
+    with pytest.raises(ValueError, match="axis"):
+        error_integrals(res.t, res.e, axis=2)
+    with pytest.raises(ValueError, match="samples"):
+        step_metrics(res.t, res.y, axis=0)                   # (n, nt) read as time-major: wrong length
+
