@@ -25,8 +25,9 @@ from . import paper
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .design import DesignSpace, colon_range
 from .iodata import IOData, read_csv
-from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
-from .plots import plot_compare, plot_io, plot_ise_maps, plot_pzmap, plot_resid, plot_response, plot_tuning
+from .metrics import ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, relative_errors, step_metrics
+from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
+                    plot_response, plot_tuning)
 from .style import use_workbook_style
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
@@ -37,7 +38,8 @@ __all__ = [
     "ARXModel", "arx", "fpe_paper", "fpe_current",
     "CompareResult", "compare", "ResidResult", "resid", "OrderTable", "arxstruc", "selstruc",
     "ModelFacts", "model_facts", "plot_io", "plot_compare", "plot_resid", "plot_pzmap",
-    "StepMetrics", "ErrorIntegrals",
+    "plot_overlay",
+    "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "plot_parity",
     "DesignSpace", "colon_range",
     "use_workbook_style",
 ]

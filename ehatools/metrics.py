@@ -5,6 +5,8 @@
   ``sum_k t_k |e(k)| Ts``.
 * :func:`step_metrics` -- rise time, settling time, overshoot, peak, final value
   and steady-state error, row by row identical to ``control.step_info``.
+* :func:`relative_errors` -- ``|predicted - actual| / |actual|`` per point, with
+  its largest and mean value (e.g. RBF-predicted vs simulated ISE).
 
 All of them work on many configurations at once (numpy over the rows); the
 batch simulations of :mod:`ehatools.closedloop` and :mod:`ehatools.rig` call
@@ -17,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics"]
+__all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics",
+           "RelativeErrors", "relative_errors"]
 
 
 def _time_axis(axis):
@@ -188,3 +191,60 @@ def _step_metrics_tm(t, Y, final_value, reference, settling_threshold, rise_limi
     sse = np.where(ok, ref - ys[-1], np.nan)
     return StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
 
+
+# ----------------------------------------------------------------------------- relative errors
+
+@dataclass(frozen=True, eq=False)
+class RelativeErrors:
+    """Relative errors of predictions against reference values.
+
+    Attributes
+    ----------
+    max : float
+        Largest relative error [-] (multiply by 100 for %).
+    mean : float
+        Mean relative error [-].
+    per_point : numpy.ndarray, shape (n,)
+        ``|predicted - actual| / |actual|`` per point [-].
+    """
+
+    max: float
+    mean: float
+    per_point: np.ndarray
+
+
+def relative_errors(predicted, actual):
+    """Relative errors ``|predicted - actual| / |actual|``, per point, largest and mean.
+
+    Parameters
+    ----------
+    predicted : array_like, shape (n,)
+        Predicted values, e.g. the RBF network's ISE [any unit, e.g. cm^2 s].
+    actual : array_like, shape (n,)
+        Reference values in the same unit, e.g. the simulated ISE; all finite and non-zero.
+
+    Returns
+    -------
+    RelativeErrors
+        ``max`` and ``mean`` [-] and the ``per_point`` array [-].
+
+    Raises
+    ------
+    ValueError
+        If the lengths differ, there are no points, a predicted value is not
+        finite, or an actual value is zero or not finite (the index and value are named).
+    """
+    p = np.asarray(predicted, dtype=float).ravel()
+    a = np.asarray(actual, dtype=float).ravel()
+    if p.size != a.size:
+        raise ValueError(f"predicted has {p.size} values, actual has {a.size}: lengths must match")
+    if a.size == 0:
+        raise ValueError("relative_errors: no points")
+    for name, v, bad in (("predicted", p, ~np.isfinite(p)), ("actual", a, ~np.isfinite(a) | (a == 0))):
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            what = "finite" if name == "predicted" else "finite and non-zero"
+            raise ValueError(f"{name}[{i}] = {float(v[i])!r}: every {name} value must be {what} "
+                             f"({int(bad.sum())} of {v.size} are not)")
+    rel = np.abs(p - a) / np.abs(a)
+    return RelativeErrors(max=float(rel.max()), mean=float(rel.mean()), per_point=rel)

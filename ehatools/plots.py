@@ -8,18 +8,21 @@ display.
 * identification (:mod:`ehatools.validation`): :func:`plot_io` (Fig. 4),
   :func:`plot_compare` (Fig. 6), :func:`plot_resid` (Fig. 5), :func:`plot_pzmap` (Fig. 7);
 * closed loop (:mod:`ehatools.closedloop`, :mod:`ehatools.rig`):
-  :func:`plot_ise_maps`, :func:`plot_response`;
-* tuning (:mod:`ehatools.tuning`): :func:`plot_tuning`.
+  :func:`plot_ise_maps`, :func:`plot_response`, :func:`plot_overlay`
+  (simulation vs experiment, Figs. 12-13);
+* tuning (:mod:`ehatools.tuning`, :mod:`ehatools.metrics`): :func:`plot_tuning`,
+  :func:`plot_parity` (predicted vs simulated, with the relative errors).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .metrics import relative_errors
 from .validation import model_facts
 
 __all__ = ["plot_io", "plot_compare", "plot_resid", "plot_pzmap", "plot_ise_maps", "plot_response",
-           "plot_tuning"]
+           "plot_overlay", "plot_tuning", "plot_parity"]
 
 
 def _label(name, unit):
@@ -273,6 +276,74 @@ def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", 
     return ax
 
 
+def _series(name, values, nt):
+    """A 1-D float series of nt samples, or a ValueError naming it."""
+    v = np.asarray(values, dtype=float)
+    if v.shape != (nt,):
+        raise ValueError(f"{name} has shape {v.shape}, expected ({nt},): one value per sample of t")
+    return v
+
+
+def plot_overlay(t, responses, r=None, u=None, axes=None, position_unit="cm", u_limits=(-10.0, 10.0)):
+    """Overlay of several responses to one reference, e.g. simulation vs experiment (Figs. 12-13).
+
+    Top: the reference (dashed black) and every position response; bottom: the
+    valve commands of the responses that have one, in the same colour, and the
+    command limits (dashed grey).
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Sample times [s], common to all series.
+    responses : dict of str -> array_like, shape (nt,)
+        Position response per legend label [position unit], e.g.
+        ``{"simulation (linear)": y_sim, "experiment (rig)": y_rig}``.
+    r : array_like, shape (nt,), optional
+        Reference [position unit].
+    u : dict of str -> array_like, shape (nt,), optional
+        Valve command per label [V]; its labels must be labels of ``responses``.
+    axes : pair of matplotlib Axes, optional
+        (position axes, command axes); created if None.
+    position_unit : str
+        Unit of the positions, shown on the axis (default cm).
+    u_limits : (float, float) or None
+        Command limits drawn [V]; default the rig's +-10 V, None for none.
+
+    Returns
+    -------
+    numpy.ndarray of two matplotlib Axes
+        (position axes, command axes).
+
+    Raises
+    ------
+    ValueError
+        If a series does not have one value per sample of ``t``, ``responses`` is
+        empty, or ``u`` names a label that is not in ``responses``.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"t must be 1-D with >= 2 samples, got shape {t.shape}")
+    if not isinstance(responses, dict) or not responses:
+        raise ValueError("responses must be a non-empty dict label -> position array")
+    u = {} if u is None else dict(u)
+    unknown = [k for k in u if k not in responses]
+    if unknown:
+        raise ValueError(f"u has labels {unknown} that are not in responses {list(responses)}")
+    ys = {k: _series(f"responses[{k!r}]", v, t.size) for k, v in responses.items()}
+    us = {k: _series(f"u[{k!r}]", v, t.size) for k, v in u.items()}
+    r = None if r is None else _series("r", r, t.size)
+    ax = _position_command_axes(axes, "axes")
+    if r is not None:
+        ax[0].plot(t, r, "k--", lw=1.0, label="reference")
+    for i, (lab, y) in enumerate(ys.items()):
+        ax[0].plot(t, y, color=f"C{i}", label=lab)
+        if lab in us:
+            ax[1].step(t, us[lab], where="post", color=f"C{i}", label=lab)
+    ax[0].legend(fontsize="small")
+    _finish_position_command(ax, position_unit, u_limits, "--")
+    return ax
+
+
 # ====================================================================== tuning
 def plot_tuning(result, ax=None):
     """Verified ISE of the RBF pick and best training ISE per round.
@@ -300,3 +371,61 @@ def plot_tuning(result, ax=None):
     ax.legend(fontsize="small")
     return ax
 
+
+def plot_parity(predicted, actual, ax=None, label="ISE", unit="cm² s", log=False,
+                predicted_name="predicted", actual_name="simulated"):
+    """Parity plot: predicted against actual values with the line y = x.
+
+    The title gives the largest and the mean relative error
+    (:func:`ehatools.metrics.relative_errors`).
+
+    Parameters
+    ----------
+    predicted : array_like, shape (n,)
+        Predicted values, e.g. the RBF network's ISE [unit].
+    actual : array_like, shape (n,)
+        Actual values, e.g. the simulated ISE [unit]; finite and non-zero.
+    ax : matplotlib Axes, optional
+        Created if None.
+    label : str
+        Name of the quantity on the axes (default "ISE").
+    unit : str
+        Its unit, shown on both axes (default cm² s).
+    log : bool
+        Log-log axes (for values spanning decades; all values must then be > 0).
+    predicted_name, actual_name : str
+        Words for the two axes (default "predicted", "simulated").
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Raises
+    ------
+    ValueError
+        From :func:`~ehatools.metrics.relative_errors` (lengths differ, non-finite or
+        zero actual values), or if ``log`` and a value is <= 0.
+    """
+    import matplotlib.pyplot as plt
+
+    err = relative_errors(predicted, actual)
+    p = np.asarray(predicted, dtype=float).ravel()
+    a = np.asarray(actual, dtype=float).ravel()
+    if log:
+        for name, v in ((predicted_name, p), (actual_name, a)):
+            if np.any(v <= 0):
+                i = int(np.flatnonzero(v <= 0)[0])
+                raise ValueError(f"log=True needs positive values; {name} value [{i}] = {float(v[i])!r}")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.scatter(a, p, s=14, alpha=0.7, label=f"{p.size} points")
+    lo, hi = min(a.min(), p.min()), max(a.max(), p.max())
+    ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="y = x")
+    if log:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel(f"{actual_name} {label} [{unit}]")
+    ax.set_ylabel(f"{predicted_name} {label} [{unit}]")
+    ax.set_title(f"relative error: max {100 * err.max:.3g} %, mean {100 * err.mean:.3g} %")
+    ax.legend(loc="upper left", fontsize="small")
+    return ax

@@ -1,4 +1,4 @@
-"""Tests of ehatools.metrics: error integrals and step metrics (vs python-control)."""
+"""Tests of ehatools.metrics: error integrals and step metrics (vs python-control), relative errors."""
 
 import control as ct
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 from ehatools import paper
 from ehatools.closedloop import simulate_batch
-from ehatools.metrics import error_integrals, step_metrics
+from ehatools.metrics import error_integrals, relative_errors, step_metrics
 from ehatools.pid import PID
 
 G = paper.eq18_tf()
@@ -63,3 +63,21 @@ def test_time_major_axis_gives_the_same_numbers():
     with pytest.raises(ValueError, match="samples"):
         step_metrics(res.t, res.y, axis=0)                   # (n, nt) read as time-major: wrong length
 
+
+def test_relative_errors():
+    pred, act = np.array([1.1, 1.8, -3.0]), np.array([1.0, 2.0, -3.0])
+    out = relative_errors(pred, act)
+    np.testing.assert_allclose(out.per_point, [0.1, 0.1, 0.0], atol=1e-15)
+    assert out.max == pytest.approx(0.1) and out.mean == pytest.approx(0.2 / 3)
+    assert isinstance(out.max, float) and isinstance(out.mean, float)
+    with pytest.raises(ValueError, match="lengths"):
+        relative_errors([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError, match=r"actual\[1\] = 0.0"):
+        relative_errors([1.0, 2.0], [1.0, 0.0])
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match=r"actual\[0\]"):
+            relative_errors([1.0], [bad])
+    with pytest.raises(ValueError, match=r"predicted\[0\]"):
+        relative_errors([np.nan], [1.0])
+    with pytest.raises(ValueError, match="no points"):
+        relative_errors([], [])

@@ -10,7 +10,9 @@ from ehatools import paper
 from ehatools.arx import arx
 from ehatools.closedloop import simulate_batch, sweep
 from ehatools.iodata import read_csv
-from ehatools.plots import plot_compare, plot_io, plot_ise_maps, plot_pzmap, plot_resid, plot_response
+from ehatools.metrics import relative_errors
+from ehatools.plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap,
+                            plot_resid, plot_response)
 from ehatools.validation import compare, resid
 
 matplotlib.use("Agg")
@@ -55,3 +57,53 @@ def test_closed_loop_plots():
     with pytest.raises(ValueError, match="two axes"):
         plot_response(b.t, b.y, ax=[ax[0]])
 
+
+def test_plot_overlay():
+    b = simulate_batch(G, GAINS, "sine", amplitude=2.0)
+    y = {"simulation": b.y[0], "experiment": b.y[1]}
+    ax = plot_overlay(b.t, y, r=b.r, u={"simulation": b.u[0], "experiment": b.u[1]})
+    assert ax.shape == (2,) and ax[0].figure is ax[1].figure
+    assert ax[0].get_ylabel() == "position [cm]" and ax[1].get_ylabel() == "command [V]"
+    assert ax[1].get_xlabel() == "time [s]"
+    assert [t.get_text() for t in ax[0].get_legend().get_texts()] == ["reference", "simulation", "experiment"]
+    np.testing.assert_array_equal(ax[0].lines[1].get_ydata(), b.y[0])
+    limits = sorted(ln.get_ydata()[0] for ln in ax[1].lines if ln.get_linestyle() == "--")
+    assert limits == [-10.0, 10.0]                           # the +-10 V valve limits, dashed
+    # given axes are used; the command panel may show a subset of the responses
+    fig, given = plt.subplots(2, 1)
+    out = plot_overlay(b.t, y, u={"experiment": b.u[1]}, axes=given, position_unit="mm")
+    assert out[0] is given[0] and out[0].get_ylabel() == "position [mm]"
+    with pytest.raises(ValueError, match=r"responses\['experiment'\].*\(200,\)"):
+        plot_overlay(b.t, {"simulation": b.y[0], "experiment": b.y[1][:-1]})
+    with pytest.raises(ValueError, match=r"u\['simulation'\]"):
+        plot_overlay(b.t, y, u={"simulation": b.u[0][:10]})
+    with pytest.raises(ValueError, match="r has shape"):
+        plot_overlay(b.t, y, r=b.r[:-3])
+    with pytest.raises(ValueError, match="not in responses"):
+        plot_overlay(b.t, y, u={"rig": b.u[0]})
+    with pytest.raises(ValueError, match="non-empty"):
+        plot_overlay(b.t, {})
+
+
+def test_plot_parity():
+    actual = np.array([1.0, 2.0, 4.0, 10.0])
+    predicted = np.array([1.1, 1.9, 4.0, 12.0])
+    ax = plot_parity(predicted, actual)
+    err = relative_errors(predicted, actual)
+    assert ax.get_xlabel() == "simulated ISE [cm² s]" and ax.get_ylabel() == "predicted ISE [cm² s]"
+    assert f"max {100 * err.max:.3g} %" in ax.get_title() and f"mean {100 * err.mean:.3g} %" in ax.get_title()
+    assert "max 20 %" in ax.get_title()                     # |12 - 10| / 10
+    np.testing.assert_array_equal(ax.collections[0].get_offsets(), np.column_stack([actual, predicted]))
+    line = ax.lines[0]                                       # the y = x line spans all points
+    np.testing.assert_array_equal(line.get_xdata(), line.get_ydata())
+    assert line.get_xdata()[0] == 1.0 and line.get_xdata()[-1] == 12.0
+    fig, given = plt.subplots()
+    out = plot_parity(predicted, actual, ax=given, log=True, label="IAE", unit="cm s")
+    assert out is given and out.get_xscale() == "log" and out.get_yscale() == "log"
+    assert out.get_ylabel() == "predicted IAE [cm s]"
+    with pytest.raises(ValueError, match="lengths"):
+        plot_parity(predicted[:3], actual)
+    with pytest.raises(ValueError, match="actual"):
+        plot_parity(predicted, [1.0, 0.0, 4.0, 10.0])
+    with pytest.raises(ValueError, match="log=True"):
+        plot_parity([-1.0, 2.0], [1.0, 2.0], log=True)
