@@ -12,12 +12,17 @@ sensor noise use the two children of ``numpy.random.SeedSequence(seed).spawn(2)`
 applied to the valve (after saturation and DAC quantisation), the measured
 position and the reference.  The emulator is :mod:`ehatools.emulator`.
 
-Regenerate the shipped file (byte for byte) with::
+Regenerate the shipped file with::
 
-    python -m ehatools.experiment --out data/eha_multisine.csv --force
+    python -m ehatools.experiment --out build/eha_multisine.csv
 
-By default the command writes ``build/eha_multisine.csv`` and refuses to
-overwrite an existing file unless ``--force`` is given.
+which writes ``build/eha_multisine.csv`` (the default ``--out``) and its JSON
+sidecar, byte for byte identical to ``data/eha_multisine.csv`` and
+``data/eha_multisine.json`` (the test suite checks it; compare them with
+``cmp``).  The command refuses to overwrite an existing file unless ``--force``
+is given, and it never writes into the package's own ``data/`` folder, which
+holds the shipped originals, unless a maintainer passes
+``--maintainer-overwrite-data`` (which also allows overwriting them there).
 """
 
 from __future__ import annotations
@@ -33,9 +38,10 @@ import numpy as np
 from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
 
 __all__ = ["MultisineDesign", "Experiment", "multisine", "run_experiment", "format_csv",
-           "write_experiment", "main", "REGENERATE"]
+           "write_experiment", "main", "REGENERATE", "DATA_DIR"]
 
-REGENERATE = "python -m ehatools.experiment --out data/eha_multisine.csv --force"
+REGENERATE = "python -m ehatools.experiment --out build/eha_multisine.csv"
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"   # the shipped originals
 _FREQS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.3, 1.6, 2.0)
 
 
@@ -202,16 +208,20 @@ def format_csv(exp: Experiment) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_experiment(exp: Experiment, path, force: bool = False) -> tuple[Path, Path]:
+def write_experiment(exp: Experiment, path, force: bool = False,
+                     maintainer_overwrite_data: bool = False) -> tuple[Path, Path]:
     """Write the CSV and its JSON sidecar (same name, ``.json``).
 
     Parameters
     ----------
     exp : Experiment
     path : str or pathlib.Path
-        CSV path; parent directories are created.
+        CSV path; parent directories are created.  Not inside :data:`DATA_DIR`
+        (the package's ``data/`` folder) unless ``maintainer_overwrite_data``.
     force : bool
         Overwrite existing files.
+    maintainer_overwrite_data : bool
+        Allow writing into :data:`DATA_DIR` and overwriting the shipped files there.
 
     Returns
     -------
@@ -220,12 +230,14 @@ def write_experiment(exp: Experiment, path, force: bool = False) -> tuple[Path, 
 
     Raises
     ------
+    ValueError
+        If the path lies in :data:`DATA_DIR` and ``maintainer_overwrite_data`` is False.
     FileExistsError
-        If a target exists and ``force`` is False.
+        If a target exists and neither ``force`` nor (in data/) ``maintainer_overwrite_data`` is True.
     """
     csv_path = Path(path)
     json_path = csv_path.with_suffix(".json")
-    _check_free(csv_path, force)
+    force = _check_target(csv_path, force, maintainer_overwrite_data)
     csv_path.parent.mkdir(parents=True, exist_ok=True)
     csv_path.write_bytes(format_csv(exp).encode("utf-8"))
     json_path.write_bytes((json.dumps(exp.metadata(), indent=2) + "\n").encode("utf-8"))
@@ -236,28 +248,44 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m ehatools.experiment", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="build/eha_multisine.csv", help="CSV path (default %(default)s)")
     ap.add_argument("--force", action="store_true", help="overwrite existing files")
+    ap.add_argument("--maintainer-overwrite-data", action="store_true",
+                    help=f"allow writing into (and overwriting in) the shipped data folder {DATA_DIR}")
     return ap
 
 
-def _check_free(csv_path: Path, force: bool):
+def _in_data_dir(csv_path: Path) -> bool:
+    return csv_path.resolve().parent.is_relative_to(DATA_DIR)
+
+
+def _check_target(csv_path: Path, force: bool, maintainer_overwrite_data: bool) -> bool:
+    """Refuse data/ targets (unless the maintainer flag) and existing files (unless forced); the force to use."""
+    if _in_data_dir(csv_path):
+        if not maintainer_overwrite_data:
+            raise ValueError(f"{csv_path} is in the package's data folder {DATA_DIR}, which holds the shipped "
+                             f"originals; write elsewhere (default build/eha_multisine.csv) and compare, or pass "
+                             f"--maintainer-overwrite-data (maintainer_overwrite_data=True) to replace them")
+        force = True
     for p in (csv_path, csv_path.with_suffix(".json")):
         if p.exists() and not force:
             raise FileExistsError(f"{p} exists; pass --force (force=True) to overwrite it")
+    return force
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m ehatools.experiment [--out PATH] [--force]``.
+    """Command line: ``python -m ehatools.experiment [--out PATH] [--force] [--maintainer-overwrite-data]``.
 
     Returns
     -------
     int
-        0 on success, 2 if a target file exists and ``--force`` was not given.
+        0 on success; 2 if a target file exists and ``--force`` was not given, or
+        the target is in the package's data folder without ``--maintainer-overwrite-data``.
     """
     args = _parser().parse_args(argv)
     try:
-        _check_free(Path(args.out), args.force)            # before the (5 s) experiment runs
-        csv_path, json_path = write_experiment(run_experiment(), args.out, args.force)
-    except FileExistsError as exc:
+        _check_target(Path(args.out), args.force, args.maintainer_overwrite_data)  # before the (5 s) experiment
+        csv_path, json_path = write_experiment(run_experiment(), args.out, args.force,
+                                               args.maintainer_overwrite_data)
+    except (FileExistsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {csv_path} and {json_path}")

@@ -39,6 +39,34 @@ def test_default_output_is_not_data():
     from ehatools.experiment import _parser
     args = _parser().parse_args([])
     assert Path(args.out) == Path("build/eha_multisine.csv") and not args.force
+    assert not args.maintainer_overwrite_data
+
+
+def test_documented_command_writes_build_not_data():
+    from ehatools.experiment import REGENERATE, _parser
+    assert REGENERATE == "python -m ehatools.experiment --out build/eha_multisine.csv"
+    assert "--force" not in REGENERATE and "data/" not in REGENERATE
+    meta, _ = _read()
+    assert meta["regenerate"] == REGENERATE and json.loads(JSON.read_text())["regenerate"] == REGENERATE
+    args = _parser().parse_args(REGENERATE.split()[3:])
+    assert Path(args.out) == Path("build/eha_multisine.csv") and not args.maintainer_overwrite_data
+
+
+@pytest.mark.parametrize("extra", [[], ["--force"]])
+def test_refuses_to_write_into_data_without_maintainer_flag(extra, capsys):
+    before = CSV.read_bytes(), JSON.read_bytes()
+    for target in (CSV, DATA / "new.csv", DATA / ".." / "data" / "eha_multisine.csv"):
+        assert main(["--out", str(target)] + extra) == 2
+        assert "--maintainer-overwrite-data" in capsys.readouterr().err
+    assert (CSV.read_bytes(), JSON.read_bytes()) == before
+    assert not (DATA / "new.csv").exists() and not (DATA / "new.json").exists()
+
+
+def test_write_experiment_refuses_data_folder():
+    from ehatools.experiment import DATA_DIR, write_experiment
+    assert DATA_DIR == DATA
+    with pytest.raises(ValueError, match="maintainer_overwrite_data"):
+        write_experiment(None, DATA / "eha_multisine.csv", force=True)  # checked before anything is formatted
 
 
 def test_write_experiment_refuses_existing_json(tmp_path):
