@@ -13,6 +13,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
 - ``rig``         the PID on the nonlinear emulator: batched "experiments"
+- ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
+- ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
 - ``widgets``, ``style``, ``workbook``   sliders, figure style, the headless workbook runner
 
@@ -21,16 +23,23 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import paper
+from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
-from .design import DesignSpace, colon_range
+from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
+from .design import DesignSpace, SIMCProposal, colon_range, propose_space
+from .emulator import EHAParams
 from .iodata import IOData, read_csv
 from .metrics import ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, relative_errors, step_metrics
+from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
+from .rbf import RBFConditioningWarning, RBFNetwork
+from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
+from .tuning import TuneResult, tune
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
+from .widgets import gain_sliders
 
 __all__ = [
     "paper",
@@ -38,8 +47,13 @@ __all__ = [
     "ARXModel", "arx", "fpe_paper", "fpe_current",
     "CompareResult", "compare", "ResidResult", "resid", "OrderTable", "arxstruc", "selstruc",
     "ModelFacts", "model_facts", "plot_io", "plot_compare", "plot_resid", "plot_pzmap",
-    "plot_overlay",
+    "PID", "PIDBank",
+    "make_reference", "simulate_batch", "BatchResponse", "sweep", "SweepResult", "step_metrics", "error_integrals",
+    "plot_ise_maps", "plot_response", "plot_overlay",
     "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "plot_parity",
-    "DesignSpace", "colon_range",
-    "use_workbook_style",
+    "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
+    "RBFNetwork", "RBFConditioningWarning",
+    "tune", "TuneResult", "plot_tuning",
+    "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
+    "gain_sliders", "use_workbook_style",
 ]

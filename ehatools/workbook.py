@@ -32,6 +32,8 @@ class NotebookRun:
     ----------
     source : pathlib.Path
         The notebook that was executed.
+    error : str or None
+        The failing cell's error (name and message), or None if every cell ran.
     executed : pathlib.Path
         The executed copy (``.ipynb``) in the output folder.
     html : pathlib.Path
@@ -44,6 +46,7 @@ class NotebookRun:
     executed: Path
     html: Path
     seconds: float
+    error: str | None = None
 
 
 def find_notebooks(folder: Path = NOTEBOOKS) -> list[Path]:
@@ -74,6 +77,7 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     """
     import nbformat
     from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
     from nbconvert import HTMLExporter
 
     path = Path(path)
@@ -81,7 +85,11 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
-    client.execute()
+    error = None
+    try:
+        client.execute()
+    except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell
+        error = f"{exc.ename}: {exc.evalue}"
     seconds = time.perf_counter() - start
     out_dir.mkdir(parents=True, exist_ok=True)
     executed = out_dir / path.name
@@ -89,9 +97,9 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     body, _ = HTMLExporter().from_notebook_node(nb)
     html = out_dir / (path.stem + ".html")
     html.write_text(body, encoding="utf-8")
-    if update:
+    if update and error is None:
         nbformat.write(nb, path)
-    return NotebookRun(path, executed, html, seconds)
+    return NotebookRun(path, executed, html, seconds, error)
 
 
 def _write_index(out_dir: Path, runs: list[NotebookRun]) -> Path:
@@ -147,9 +155,14 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     runs = run_workbook(args.out, args.notebooks or None, args.jobs, args.timeout, args.update_notebooks)
     for r in runs:
-        print(f"{r.source.name:40s} {r.seconds:6.1f} s  -> {r.html}")
+        status = "ok" if r.error is None else f"FAILED ({r.error})"
+        print(f"{r.source.name:40s} {r.seconds:6.1f} s  {status}  -> {r.html}")
     print(f"rendered {len(runs)} notebooks in {time.perf_counter() - start:.1f} s")
     print(f"workbook written to {Path(args.out).resolve()} (open index.html)")
+    failed = [r.source.name for r in runs if r.error is not None]
+    if failed:
+        print(f"{len(failed)} notebook(s) failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
     return 0
 
 
