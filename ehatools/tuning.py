@@ -11,8 +11,11 @@
 Step 7 here: both spaces are re-centred on the best verified gains, keeping their
 grid sizes; along an axis where the pick lies inside D' the range is shrunk by
 ``shrink``; along an axis where the pick sits on D''s boundary (the optimum may
-lie beyond it) the range keeps its width and moves with the pick.  Gains stay
->= 0.  The loop stops when a round's verified ISE is not better than the best
+lie beyond it) the range keeps its width and moves with the pick -- but only
+within ``bounds``: by default the box of D', so that Step 7 zooms in on the
+engineer's space and never wanders off to gains nobody asked for; ``bounds=None``
+lets it walk out of D' (where, for ISE alone, stiffer loops keep winning).  Gains
+stay >= 0.  The loop stops when a round's verified ISE is not better than the best
 so far by a relative ``tol``, or after ``max_rounds`` rounds.
 
 The plant evaluations are the linear batch simulation of
@@ -109,7 +112,7 @@ class TuneResult:
     stop_reason: str
 
 
-def refine_space(space, centre, shrink=0.5, boundary=None, name=None):
+def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=None):
     """A design space of the same grid size, re-centred on ``centre``.
 
     Parameters
@@ -124,12 +127,15 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None):
         Axes whose width is kept (the centre lies on the boundary of the space searched).
     name : str, optional
         Name of the new space.
+    bounds : array_like, shape (3, 2), optional
+        Lowest and highest allowed value per axis (same units as the gains); each axis is
+        shifted (and, if wider than the bounds, narrowed) to stay inside.
 
     Returns
     -------
     DesignSpace
         Per axis ``linspace(c - w/2, c + w/2, n)`` shifted up if needed so that all gains
-        are >= 0 (an axis with a single value keeps it at ``c``).
+        are >= 0 and inside ``bounds`` (an axis with a single value keeps it at ``c``).
     """
     if not 0 < shrink <= 1:
         raise ValueError(f"shrink must be in (0, 1], got {shrink}")
@@ -137,15 +143,30 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None):
     if c.size != 3 or not np.all(np.isfinite(c)):
         raise ValueError(f"centre must be 3 finite gains (Kp, Ki, Kd), got {centre!r}")
     boundary = np.zeros(3, bool) if boundary is None else np.asarray(boundary, bool)
+    box = _check_bounds(bounds)
     axes = []
     for j, v in enumerate((space.kp, space.ki, space.kd)):
+        bmin, bmax = max(box[j, 0], 0.0), box[j, 1]
         if v.size == 1:
-            axes.append(np.array([max(c[j], 0.0)]))
+            axes.append(np.array([min(max(c[j], bmin), bmax)]))
             continue
-        w = (v.max() - v.min()) * (1.0 if boundary[j] else shrink)
-        lo = max(c[j] - w / 2, 0.0)
+        w = min((v.max() - v.min()) * (1.0 if boundary[j] else shrink), bmax - bmin)
+        lo = min(max(c[j] - w / 2, bmin), bmax - w)
         axes.append(np.linspace(lo, lo + w, v.size))
     return DesignSpace(Kp=axes[0], Ki=axes[1], Kd=axes[2], name=name or f"refined {space.name}")
+
+
+def _check_bounds(bounds):
+    if bounds is None:
+        return np.array([[0.0, np.inf]] * 3)
+    box = np.asarray(bounds, dtype=float)
+    if box.shape != (3, 2) or np.isnan(box).any() or np.any(box[:, 1] < box[:, 0]):
+        raise ValueError(f"bounds must be a (3, 2) array of (low, high) per gain with low <= high, got {bounds!r}")
+    return box
+
+
+def _box(space):
+    return np.array([[v.min(), v.max()] for v in (space.kp, space.ki, space.kd)])
 
 
 def _on_boundary(space, g, rtol=1e-9):
@@ -157,7 +178,7 @@ def _on_boundary(space, g, rtol=1e-9):
 
 
 def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step", rbf=None, refine=True,
-         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, **sim_kw) -> TuneResult:
+         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, bounds="large_space", **sim_kw) -> TuneResult:
     """Tune a PID with the RBF metamodel (Steps 1-7).
 
     Parameters
@@ -183,6 +204,12 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     evaluate : callable, optional
         ``evaluate(gains (m, 3)) -> ise (m,)`` [cm^2 s], replacing the linear simulation
         (inf for an unstable run).
+    bounds : "large_space", None or array_like, shape (3, 2)
+        Where Step 7 may go.  ``"large_space"`` (default): refinement zooms in *inside*
+        the box of D' (the engineer's space; on a real rig nothing should wander off to
+        gains nobody asked for).  None: an axis whose pick lies on the edge of D' moves
+        on with the pick, so the search can leave D' (gains stay >= 0).  An array gives
+        (low, high) per gain.
     **sim_kw
         Passed to :func:`ehatools.closedloop.sweep` (``duration``, ``u_limits``,
         ``derivative``, ``N``, ``amplitude``, ``frequency`` ...).
@@ -203,6 +230,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     elif sim_kw:
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
     template = RBFNetwork.scaled() if rbf is None else rbf
+    box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
     if int(max_rounds) < 1:
         raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
 
@@ -245,9 +273,11 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         if best_pick is None:
             stop = "no stable pick"
             break
-        edge = _on_boundary(Dl, best_pick)
-        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 1}")
-        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 1}")
+        # move along an axis whose pick sits on the edge of D' -- unless that edge is the bound
+        edge = _on_boundary(Dl, best_pick) & ~np.isclose(best_pick, box[:, 0], rtol=1e-9, atol=0) \
+            & ~np.isclose(best_pick, box[:, 1], rtol=1e-9, atol=0)
+        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 1}", bounds=box)
+        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 1}", bounds=box)
     if not refine:
         stop = "single pass"
     history = pd.concat(rows, ignore_index=True)

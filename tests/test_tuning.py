@@ -48,7 +48,7 @@ def test_single_pass_scaled_default_near_brute_force(brute_step):
 
 
 def test_refinement_improves_and_never_worsens(brute_step):
-    res = tune(G, rbf=RBFNetwork.paper(), max_rounds=8)
+    res = tune(G, rbf=RBFNetwork.paper(), max_rounds=8, bounds=None)
     _check_history(res)
     v = np.array([r.verified for r in res.rounds])
     best_so_far = np.minimum.accumulate(v)
@@ -63,6 +63,21 @@ def test_refinement_improves_and_never_worsens(brute_step):
     assert ax.get_ylabel().startswith("ISE")
     import matplotlib.pyplot as plt
     plt.close("all")
+
+
+def test_default_refinement_stays_inside_large_space_and_converges(brute_step):
+    res = tune(G)                                   # bounds="large_space": zoom in inside D'
+    _check_history(res)
+    lo = paper.D_LARGE.gains.min(axis=0)
+    hi = paper.D_LARGE.gains.max(axis=0)
+    h = res.history
+    g = h.loc[(h["round"] >= 1) | (h["role"] == "verify"), ["Kp", "Ki", "Kd"]].to_numpy(float)  # D itself is Table 1's
+    assert len(res.rounds) >= 2 and np.all(g >= lo - 1e-12) and np.all(g <= hi + 1e-12)
+    assert res.stop_reason == "no improvement"
+    assert res.ise <= brute_step.ise.min() * (1 + 1e-3)       # as good as brute force on D' ...
+    assert res.n_evaluations < len(paper.D_LARGE)             # ... with fewer plant evaluations
+    with pytest.raises(ValueError, match="bounds"):
+        tune(G, bounds=[[0, 1], [0, 1]])
 
 
 def test_custom_evaluate_counts_and_plugs_in():
@@ -94,3 +109,7 @@ def test_refine_space():
     assert s.kd.mean() == pytest.approx(0.0091)
     with pytest.raises(ValueError):
         refine_space(paper.D, (1, 1, 1), shrink=0)
+    box = [[0.55, 0.968], [0.04, 0.073], [0.0001, 0.0091]]
+    b = refine_space(paper.D_LARGE, (0.968, 0.04, 0.0091), shrink=0.5, boundary=[True, True, False], bounds=box)
+    assert b.kp.max() == pytest.approx(0.968) and b.kp.min() == pytest.approx(0.55)   # width kept, inside
+    assert b.ki.min() == pytest.approx(0.04) and b.kd.max() == pytest.approx(0.0091)  # shifted inside
