@@ -7,6 +7,11 @@ notebooks and their HTML renderings (figures embedded) to an output folder,
 ``build/workbook/`` by default.  The notebooks in ``notebooks/`` are not
 touched unless ``--update-notebooks`` is given (the maintainers' way to commit
 outputs from a restart-and-run-all).
+
+``-p NAME VALUE`` overrides a setting of the notebooks' ``parameters`` cell the
+way papermill does: a cell ``NAME = VALUE`` is injected right after it (VALUE is
+read as a Python literal, else taken as a string), so the same workbook runs on
+your own rig's CSV without editing a notebook.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["NotebookRun", "find_notebooks", "run_notebook", "run_workbook", "main"]
+__all__ = ["NotebookRun", "find_notebooks", "inject_parameters", "run_notebook", "run_workbook", "main"]
 
 REPO = Path(__file__).resolve().parent.parent
 NOTEBOOKS = REPO / "notebooks"
@@ -57,7 +62,47 @@ def find_notebooks(folder: Path = NOTEBOOKS) -> list[Path]:
     return found
 
 
-def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False) -> NotebookRun:
+def inject_parameters(nb, parameters: dict) -> None:
+    """Insert a cell setting ``parameters`` right after the cell tagged ``parameters``.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+        The notebook, changed in place.
+    parameters : dict
+        ``{name: value}``; each value is written with ``repr``.
+
+    Raises
+    ------
+    ValueError
+        If a name is not an identifier, or the notebook has no cell tagged ``parameters``.
+    """
+    import nbformat
+
+    if not parameters:
+        return
+    bad = [k for k in parameters if not str(k).isidentifier()]
+    if bad:
+        raise ValueError(f"parameter names must be Python identifiers, got {bad}")
+    idx = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
+    if not idx:
+        raise ValueError("the notebook has no cell tagged 'parameters' to override")
+    src = "# Parameters injected by ehatools.workbook\n" + "\n".join(f"{k} = {v!r}" for k, v in parameters.items())
+    cell = nbformat.v4.new_code_cell(src, metadata={"tags": ["injected-parameters"]})
+    nb.cells.insert(idx[0] + 1, cell)
+
+
+def _literal(text: str):
+    import ast
+
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False,
+                 parameters: dict | None = None) -> NotebookRun:
     """Execute one notebook in a fresh kernel and render it.
 
     Parameters
@@ -69,7 +114,9 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     timeout : int
         Per-cell time limit [s].
     update : bool
-        Also write the executed notebook back over ``path``.
+        Also write the executed notebook back over ``path`` (refused with ``parameters``).
+    parameters : dict, optional
+        Overrides of the ``parameters`` cell (see :func:`inject_parameters`).
 
     Returns
     -------
@@ -82,6 +129,9 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
 
     path = Path(path)
     nb = nbformat.read(path, as_version=4)
+    if parameters and update:
+        raise ValueError("--update-notebooks cannot be combined with parameter overrides")
+    inject_parameters(nb, parameters or {})
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
@@ -112,7 +162,7 @@ def _write_index(out_dir: Path, runs: list[NotebookRun]) -> Path:
 
 
 def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=None, jobs: int = 2,
-                 timeout: int = 600, update: bool = False) -> list[NotebookRun]:
+                 timeout: int = 600, update: bool = False, parameters: dict | None = None) -> list[NotebookRun]:
     """Execute and render the workbook's notebooks.
 
     Parameters
@@ -127,6 +177,8 @@ def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=No
         Per-cell time limit [s].
     update : bool
         Write executed outputs back into the source notebooks.
+    parameters : dict, optional
+        Overrides of every notebook's ``parameters`` cell.
 
     Returns
     -------
@@ -137,7 +189,7 @@ def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=No
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update), paths))
+        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, parameters), paths))
     _write_index(out_dir, runs)
     return runs
 
@@ -149,11 +201,14 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(REPO / "build" / "workbook"), help="output folder")
     ap.add_argument("--jobs", type=int, default=2, help="notebooks run at once")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell time limit [s]")
+    ap.add_argument("-p", "--parameter", nargs=2, action="append", metavar=("NAME", "VALUE"), default=[],
+                    help="override a parameters-cell setting, e.g. -p CSV_PATH /data/my_rig.csv")
     ap.add_argument("--update-notebooks", action="store_true",
                     help="write the executed outputs back into the source notebooks")
     args = ap.parse_args(argv)
     start = time.perf_counter()
-    runs = run_workbook(args.out, args.notebooks or None, args.jobs, args.timeout, args.update_notebooks)
+    params = {name: _literal(value) for name, value in args.parameter}
+    runs = run_workbook(args.out, args.notebooks or None, args.jobs, args.timeout, args.update_notebooks, params)
     for r in runs:
         status = "ok" if r.error is None else f"FAILED ({r.error})"
         print(f"{r.source.name:40s} {r.seconds:6.1f} s  {status}  -> {r.html}")
