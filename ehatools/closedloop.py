@@ -131,13 +131,26 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
     -------
     numpy.ndarray
         r at the sample times [position unit].
+
+    Raises
+    ------
+    ValueError
+        Unknown ``kind``, an array of the wrong length, or a non-finite value
+        (a reference parameter, or an array sample -- the first bad one is named).
     """
     t = np.asarray(t, dtype=float)
     if not isinstance(kind, str):
         r = np.asarray(kind, dtype=float)
         if r.shape != t.shape:
             raise ValueError(f"reference array has shape {r.shape}, expected {t.shape} (one value per sample)")
+        bad = np.flatnonzero(~np.isfinite(r))
+        if bad.size:
+            raise ValueError(f"reference array: sample {int(bad[0])} is not finite ({r[bad[0]]!r}); "
+                             f"{bad.size} non-finite value(s) in total")
         return r
+    for name, value in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase), ("offset", offset)):
+        if not np.isfinite(value):
+            raise ValueError(f"reference {name} must be finite, got {value!r}")
     if kind == "step":
         return np.full_like(t, offset + amplitude)
     if kind == "sine":
@@ -369,6 +382,8 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     p = _plant(plant)
     Ts = p.Ts
     g = _gains_array(gains)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a finite positive horizon [s], got {duration!r}")
     nt = int(round(duration / Ts))
     if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")

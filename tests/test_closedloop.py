@@ -128,3 +128,21 @@ def test_sweep_result():
     df = res.to_frame()
     assert len(df) == 540 and "ISE [cm^2 s]" in df and res.elapsed > 0
     assert res.rise_time is not None and sweep(G, paper.D, "sine").rise_time is None
+
+
+def test_non_finite_reference_and_horizon_raise_naming_them():
+    """A NaN reference would otherwise give a "stable" loop with ISE = inf and NaN outputs."""
+    t = np.arange(200) * TS
+    r = np.ones(200)
+    r[50] = np.nan
+    with pytest.raises(ValueError, match=r"reference array: sample 50 is not finite"):
+        simulate_batch(G, GAINS, reference=r)
+    for name, kw in [("amplitude", dict(amplitude=np.nan)), ("amplitude", dict(amplitude=np.inf)),
+                     ("frequency", dict(frequency=np.nan)), ("phase", dict(phase=np.inf))]:
+        with pytest.raises(ValueError, match=f"reference {name} must be finite"):
+            simulate_batch(G, GAINS, "sine", **kw)
+    with pytest.raises(ValueError, match="offset"):
+        make_reference("step", t, offset=np.nan)
+    for bad in (np.nan, np.inf, -1.0, 0.0):
+        with pytest.raises(ValueError, match="duration"):
+            sweep(G, GAINS, duration=bad)
