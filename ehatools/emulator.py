@@ -443,8 +443,14 @@ def _x0_array(x0, n, p: EHAParams):
     if x0.shape[0] != 4:
         raise ValueError(f"x0 must have 4 states (x_p, v_p, P_L, x_v), got shape {x0.shape}")
     x = np.broadcast_to(x0.reshape(4, -1), (4, n)).copy()
+    for i, name in enumerate(_STATE_NAMES):
+        if not np.all(np.isfinite(x[i])):
+            raise ValueError(f"x0: state {name} is not finite ({x0.reshape(4, -1)[i]})")
     if np.any(x[0] < 0) or np.any(x[0] > p.stroke):
         raise ValueError(f"x0: position must lie in [0, {p.stroke}] m")
+    if np.any(np.abs(x[2]) > p.supply_pressure):
+        raise ValueError(f"x0: load pressure P_L must lie in [-P_s, P_s] = +-{p.supply_pressure:g} Pa, "
+                         f"got {x0.reshape(4, -1)[2]}")
     return x
 
 
@@ -486,6 +492,10 @@ def _per_sample(arr, N, n, name):
     if arr is None:
         return np.zeros((N, n))
     a = np.asarray(arr, dtype=float)
+    if not np.all(np.isfinite(a)):
+        k = np.argwhere(~np.isfinite(np.atleast_1d(a)))[0]
+        raise ValueError(f"{name}: sample {int(k[0])} is not finite ({np.atleast_1d(a)[tuple(k)]!r}); "
+                         f"{int(np.sum(~np.isfinite(a)))} non-finite value(s) in total")
     if a.ndim == 0:
         return np.full((N, n), float(a))
     if a.ndim == 1 and a.shape[0] == N:
@@ -532,10 +542,17 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     -------
     EmulatorRun
         Arrays of shape (N, n).
+
+    Raises
+    ------
+    ValueError
+        ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
+        (the first one is named); an ``x0`` that is not finite, outside the stroke, or
+        with ``|P_L| > P_s``.
     """
     p = params
-    if not (isinstance(Ts, (int, float)) and Ts > 0):
-        raise ValueError(f"Ts must be a positive number of seconds, got {Ts!r}")
+    if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0):
+        raise ValueError(f"Ts must be a finite positive number of seconds, got {Ts!r}")
     r = np.asarray(r, dtype=float)
     N = r.shape[0]
     r = _per_sample(r, N, n, "r")

@@ -133,6 +133,9 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     """
     g = _gains(gains)
     n = g.shape[0]
+    for name, value in (("Ts", Ts), ("duration", duration)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite positive time [s], got {value!r}")
     nt = int(round(duration / Ts))
     if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")

@@ -148,3 +148,25 @@ def test_batch_columns_equal_single_runs():
     for j in range(3):
         xs = step_batch(x[:, [j]], u[j], TS, P, d[j])
         np.testing.assert_allclose(xb[:, j], xs[:, 0], rtol=1e-13, atol=1e-12)
+
+
+def test_non_finite_inputs_raise_instead_of_nan_states():
+    u = np.r_[np.zeros(5), np.nan, np.zeros(5)]
+    with pytest.raises(ValueError, match=r"r: sample 5 is not finite"):
+        simulate(P, u, TS, noise=False)
+    with pytest.raises(ValueError, match=r"disturbance: sample 0 is not finite"):
+        simulate(P, np.zeros(5), TS, disturbance=np.nan)
+    d = np.zeros(5)
+    d[3] = np.inf
+    with pytest.raises(ValueError, match=r"disturbance: sample 3 is not finite"):
+        simulate(P, np.zeros(5), TS, disturbance=d)
+    for x0, name in [((np.nan, 0, 0, 0), "x_p"), ((0.1, np.nan, 0, 0), "v_p"), ((0.1, 0, 0, np.inf), "x_v")]:
+        with pytest.raises(ValueError, match=f"x0: state {name} is not finite"):
+            simulate(P, np.zeros(5), TS, x0=x0)
+    with pytest.raises(ValueError, match="x0: position"):
+        simulate(P, np.zeros(5), TS, x0=(0.31, 0, 0, 0))
+    with pytest.raises(ValueError, match=r"x0: load pressure P_L"):
+        simulate(P, np.zeros(5), TS, x0=(0.1, 0, 1.5 * P.supply_pressure, 0))
+    for Ts in (0.0, -0.05, np.inf, np.nan):
+        with pytest.raises(ValueError, match="Ts"):
+            simulate(P, np.zeros(5), Ts)

@@ -115,3 +115,12 @@ def test_bad_arguments():
         run_closed_loop([(0.5, 0.05, 0.001)], x0=(0.1, 0.0))
     with pytest.raises(ValueError, match="effects"):
         effects_study([(0.5, 0.05, 0.001)], effects=("gravity",))
+
+
+def test_non_finite_settings_raise():
+    g = [(0.5, 0.05, 0.001)]
+    for kw, name in [(dict(Ts=0.0), "Ts"), (dict(Ts=np.nan), "Ts"), (dict(duration=np.inf), "duration"),
+                     (dict(amplitude=np.nan), "amplitude"), (dict(disturbance=np.nan), "disturbance"),
+                     (dict(x0=(0.15, 0.0, 0.0, np.nan)), "x_v")]:
+        with pytest.raises(ValueError, match=name):
+            run_closed_loop(g, **{"duration": 1.0, **kw})
