@@ -98,7 +98,8 @@ class TuneResult:
     n_evaluations : int
         Plant evaluations spent (rows of ``history``).
     stop_reason : str
-        "no improvement" or "max_rounds".
+        "no improvement", "max_rounds", "single pass" (``refine=False``) or
+        "no stable pick" (the first pick's verified ISE was inf).
     """
 
     gains: np.ndarray
@@ -203,7 +204,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         Relative improvement of the verified ISE required to go on.
     evaluate : callable, optional
         ``evaluate(gains (m, 3)) -> ise (m,)`` [cm^2 s], replacing the linear simulation
-        (inf for an unstable run).
+        (inf for an unstable run; a NaN raises ValueError).
     bounds : "large_space", None or array_like, shape (3, 2)
         Where Step 7 may go.  ``"large_space"`` (default): refinement zooms in *inside*
         the box of D' (the engineer's space; on a real rig nothing should wander off to
@@ -217,6 +218,13 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     Returns
     -------
     TuneResult
+
+    Raises
+    ------
+    ValueError
+        No plant and no ``evaluate``; simulation options with a custom ``evaluate``;
+        bad ``bounds`` or ``max_rounds``; ``evaluate`` returning the wrong number of values
+        or a NaN (the gain set is named); fewer than 2 finite ISE values in a round.
     """
     import pandas as pd
 
@@ -239,7 +247,11 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         out = np.asarray(evaluate(g), dtype=float).ravel()
         if out.shape != (g.shape[0],):
             raise ValueError(f"evaluate returned {out.shape} values for {g.shape[0]} gain sets")
-        return np.where(np.isnan(out), np.inf, out)
+        bad = np.flatnonzero(np.isnan(out))
+        if bad.size:   # inf marks an unstable run; NaN is a failed evaluation, not an ISE
+            raise ValueError(f"evaluate returned NaN for gain set {g[bad[0]].tolist()} (row {int(bad[0])}; "
+                             f"{bad.size} NaN in total): return inf for an unstable run")
+        return out
 
     rows, rounds = [], []
     best_v, best_pick = np.inf, None

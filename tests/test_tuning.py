@@ -113,3 +113,18 @@ def test_refine_space():
     b = refine_space(paper.D_LARGE, (0.968, 0.04, 0.0091), shrink=0.5, boundary=[True, True, False], bounds=box)
     assert b.kp.max() == pytest.approx(0.968) and b.kp.min() == pytest.approx(0.55)   # width kept, inside
     assert b.ki.min() == pytest.approx(0.04) and b.kd.max() == pytest.approx(0.0091)  # shifted inside
+
+
+def test_evaluate_returning_nan_raises_naming_the_gains():
+    def evaluate(g):
+        out = 1.0 + g[:, 0]
+        out[g[:, 0] > 0.6] = np.nan          # a broken evaluation, not an unstable one
+        return out
+
+    with pytest.raises(ValueError, match=r"evaluate returned NaN for gain set \[0\.6.*return inf"):
+        tune(None, evaluate=evaluate, refine=False)
+    with pytest.raises(ValueError, match="values for 540 gain sets"):
+        tune(None, evaluate=lambda g: np.ones(3), refine=False)
+    # inf (unstable) is allowed and left out of the fit
+    res = tune(None, evaluate=lambda g: np.where(g[:, 0] > 0.8, np.inf, 1.0 + g[:, 0]), refine=False)
+    assert res.rounds[0].n_unstable == int((paper.D.gains[:, 0] > 0.8).sum()) and np.isfinite(res.ise)
