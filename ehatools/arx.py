@@ -30,6 +30,15 @@ __all__ = ["ARXModel", "arx", "check_orders", "check_excitation", "fpe_paper", "
            "nmax_of"]
 
 
+def _check_fpe_args(V, d, N, where):
+    if not (np.isfinite(V) and V >= 0):
+        raise ValueError(f"{where}: loss V must be finite and >= 0, got {V!r}")
+    if not d >= 0:
+        raise ValueError(f"{where}: number of parameters d must be >= 0, got {d!r}")
+    if not N > 0:
+        raise ValueError(f"{where}: number of samples N must be > 0, got {N!r}")
+
+
 def fpe_paper(V, d, N):
     """Paper-era FPE = V(1 + 2d/N) (MATLAB 7.x, iddemo1).
 
@@ -47,6 +56,7 @@ def fpe_paper(V, d, N):
     float
         FPE [output_unit^2].
     """
+    _check_fpe_args(V, d, N, "fpe_paper")
     return V * (1.0 + 2.0 * d / N)
 
 
@@ -66,7 +76,15 @@ def fpe_current(V, d, N):
     -------
     float
         FPE [output_unit^2].
+
+    Raises
+    ------
+    ValueError
+        If ``N <= d`` (the formula has a pole at N = d) or an argument is invalid.
     """
+    _check_fpe_args(V, d, N, "fpe_current")
+    if N <= d:
+        raise ValueError(f"fpe_current: needs N > d, got N = {N}, d = {d}")
     return V * (1.0 + d / N) / (1.0 - d / N)
 
 

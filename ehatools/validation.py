@@ -26,6 +26,12 @@ __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
 Z99 = 2.58  # two-sided 99 % point of the normal distribution (MATLAB resid)
 
 
+def _check_same_ts(what, Ts_a, Ts_b, name_a, name_b, rtol=1e-9):
+    """Raise ValueError if two sampling times [s] differ (MATLAB refuses mixed Ts too)."""
+    if abs(Ts_a - Ts_b) > rtol * max(abs(Ts_a), abs(Ts_b)):
+        raise ValueError(f"{what}: {name_a} has Ts = {Ts_a:g} s but {name_b} has Ts = {Ts_b:g} s")
+
+
 # ====================================================================== compare
 @dataclass(frozen=True, eq=False)
 class CompareResult:
@@ -84,9 +90,15 @@ def compare(model, data, initial="estimate"):
     -------
     CompareResult
         Fit [%], measured and simulated output [output_unit], times [s].
+
+    Raises
+    ------
+    ValueError
+        Unknown ``initial``, model and data with different Ts, or a constant output.
     """
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
+    _check_same_ts("compare", model.Ts, data.Ts, "the model", "the data")
     y = data.y
     dev = float(np.linalg.norm(y - y.mean()))
     if dev == 0:
@@ -200,6 +212,7 @@ def resid(model, data, max_lag=25):
     ResidResult
     """
     max_lag = int(max_lag)
+    _check_same_ts("resid", model.Ts, data.Ts, "the model", "the data")
     start = model.nmax
     e = data.y[start:] - model.predict(data, start=start)
     u = data.u[start:]
@@ -302,6 +315,7 @@ def arxstruc(est, val, na_range, nb_range, nk_range):
     cands = list(itertools.product(na_range, nb_range, nk_range))
     if not cands:
         raise ValueError("no candidate orders")
+    _check_same_ts("arxstruc", est.Ts, val.Ts, "the estimation data", "the validation data")
     nmax = max(nmax_of(int(a), int(b), int(k)) for a, b, k in cands)
     rows = []
     n_val = val.N - nmax

@@ -255,3 +255,14 @@ def test_model_validation():
     assert m.loss is None and m.fpe is None and m.aic is None
     with pytest.raises(AttributeError):
         m.Ts = 1.0
+
+
+def test_fpe_arguments_checked():
+    with pytest.raises(ValueError, match="needs N > d"):
+        fpe_current(1.0, 5, 5)
+    with pytest.raises(ValueError, match="N must be > 0"):
+        fpe_paper(1.0, 5, 0)
+    with pytest.raises(ValueError, match="loss V"):
+        fpe_paper(float("nan"), 6, 1001)
+    with pytest.raises(ValueError, match="d must be >= 0"):
+        fpe_current(1.0, -1, 10)

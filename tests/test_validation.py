@@ -205,3 +205,15 @@ def test_model_facts_summary_of_eq18_is_printable_and_computed():
     assert not s["asymptotically stable"]
     assert s["max |zero|"] == pytest.approx(0.8885, abs=1e-4)
     assert "0.6185+0.4455j" in s["poles (z != 0)"] and "1+0j" in s["poles (z != 0)"]
+
+
+def test_sampling_time_mismatch_is_refused():
+    d = arx_data(A_INT, B_INT, 200, noise=0.1, seed=11)           # Ts = 0.05 s
+    m = ARXModel(A_INT, B_INT, 0.1)
+    with pytest.raises(ValueError, match=r"compare: the model has Ts = 0.1 s but the data has Ts = 0.05 s"):
+        compare(m, d)
+    with pytest.raises(ValueError, match=r"resid: the model has Ts = 0.1 s"):
+        resid(m, d)
+    other = IOData(d.u, d.y, 0.1)
+    with pytest.raises(ValueError, match=r"arxstruc: the estimation data has Ts = 0.05 s but the validation data"):
+        arxstruc(d, other, [1], [1], [1])
