@@ -113,14 +113,43 @@ class DesignSpace:
         return np.column_stack([kp.ravel(), ki.ravel(), kd.ravel()])
 
     def reshape(self, values) -> np.ndarray:
-        """Reshape a per-configuration vector (aligned with :attr:`gains`) to the grid ``(nKp, nKi, nKd)``."""
+        """Reshape a per-configuration vector (aligned with :attr:`gains`) to the grid ``(nKp, nKi, nKd)``.
+
+        Parameters
+        ----------
+        values : array_like, shape (n, ...)
+            One value (or row) per configuration, in any unit (e.g. ISE [cm^2 s]).
+
+        Returns
+        -------
+        numpy.ndarray, shape (nKp, nKi, nKd, ...)
+            The same values on the grid, same unit.
+
+        Raises
+        ------
+        ValueError
+            If ``values`` does not have one entry per configuration.
+        """
         values = np.asarray(values)
         if values.shape[0] != len(self):
             raise ValueError(f"expected {len(self)} values (one per configuration), got {values.shape[0]}")
         return values.reshape(self.shape + values.shape[1:])
 
     def contains(self, gains, rtol: float = 1e-9) -> np.ndarray:
-        """For each row of ``gains`` (shape (m, 3)), whether every gain is a grid value."""
+        """Whether each gain set lies on the grid.
+
+        Parameters
+        ----------
+        gains : array_like, shape (m, 3)
+            Rows of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        rtol : float
+            Relative tolerance of the comparison with the grid values [-].
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (m,)
+            True where all three gains are grid values.
+        """
         g = np.atleast_2d(np.asarray(gains, dtype=float))
         out = np.ones(g.shape[0], dtype=bool)
         for j, axis in enumerate((self.kp, self.ki, self.kd)):

@@ -193,6 +193,16 @@ def format_csv(exp: Experiment) -> str:
 
     Time is printed with 2 decimals, u, y and r with 6 (finer than one DAC/ADC
     code, 0.305 mV and 9.2e-4 cm, so the quantised values are kept exactly).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment to write (time [s], u [V], y [cm], r [cm]).
+
+    Returns
+    -------
+    str
+        The file's text, LF line endings, ending with a newline.
     """
     md = exp.metadata()
     lines = []

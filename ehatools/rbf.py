@@ -217,7 +217,19 @@ class RBFNetwork:
 
     @classmethod
     def paper(cls, error="mse"):
-        """The paper's settings: raw gains, spread 200, goal 0.1, at most 30 centres."""
+        """The paper's settings: raw gains, spread 200, goal 0.1, at most 30 centres.
+
+        Parameters
+        ----------
+        error : {"mse", "sse"}
+            Whether the goal 0.1 [target unit^2] applies to the mean or the sum of squared errors.
+
+        Returns
+        -------
+        RBFNetwork
+            Unfitted network with ``spread=200`` [raw gain units], ``goal=0.1``, ``max_neurons=30``,
+            ``scale=None``.
+        """
         from . import paper as _paper
 
         return cls(spread=_paper.RBF_SPREAD, goal=_paper.RBF_GOAL, max_neurons=_paper.RBF_CENTRES,
@@ -225,7 +237,18 @@ class RBFNetwork:
 
     @classmethod
     def scaled(cls, max_neurons=50):
-        """The recommended network: min-max scaled inputs, spread and size by leave-one-out."""
+        """The recommended network: min-max scaled inputs, spread and size by leave-one-out.
+
+        Parameters
+        ----------
+        max_neurons : int
+            Upper bound on the number of neurons (fewer if the training set is smaller).
+
+        Returns
+        -------
+        RBFNetwork
+            Unfitted network with ``spread="loo"``, ``goal=0``, ``scale="minmax"``.
+        """
         return cls(spread="loo", goal=0.0, max_neurons=max_neurons, scale="minmax")
 
     def __repr__(self):
@@ -260,11 +283,37 @@ class RBFNetwork:
 
     # ------------------------------------------------------------------ fit
     def fit(self, X, y):
-        """Train on inputs X (Q, R) [input units] and targets y (Q,) [target unit]; returns self."""
+        """Train the network by newrb's orthogonal least squares.
+
+        Parameters
+        ----------
+        X : array_like, shape (Q, R)
+            Training inputs [input units, e.g. the gains Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]].
+        y : array_like, shape (Q,)
+            Targets [target unit, e.g. ISE in cm^2 s]; all finite.
+
+        Returns
+        -------
+        RBFNetwork
+            ``self``, with the fitted attributes (``centres_``, ``weights_``, ...).
+
+        Raises
+        ------
+        ValueError
+            Non-finite or mis-shaped X or y (the row is named), or fewer than 2
+            samples with ``spread="loo"``.
+
+        Warns
+        -----
+        RBFConditioningWarning
+            If the final design ``[A_1, 1]`` is numerically rank deficient.
+        """
         X = self._check_X(X)
         y = np.asarray(y, dtype=float).ravel()
         if y.size != X.shape[0]:
             raise ValueError(f"y has {y.size} values, X has {X.shape[0]} rows")
+        if self.spread == "loo" and X.shape[0] < 2:
+            raise ValueError(f"spread='loo' needs at least 2 training samples (leave-one-out), got {X.shape[0]}")
         if not np.all(np.isfinite(y)):
             raise ValueError(f"y row {int(np.argmax(~np.isfinite(y)))} is not finite (drop unstable configurations first)")
         Q = X.shape[0]
@@ -321,7 +370,23 @@ class RBFNetwork:
         return int(self.history_.centres.size)
 
     def predict(self, X):
-        """Network output for inputs X (m, R) [input units]; returns (m,) [target unit]."""
+        """Network output at new inputs.
+
+        Parameters
+        ----------
+        X : array_like, shape (m, R)
+            Inputs [input units, as in :meth:`fit`]; all finite.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+            Predicted targets [target unit].
+
+        Raises
+        ------
+        ValueError
+            If the network is not fitted, or X is not finite or has the wrong number of inputs.
+        """
         if not hasattr(self, "weights_"):
             raise ValueError("RBFNetwork.predict: call fit() first")
         X = self._check_X(X)

@@ -119,3 +119,8 @@ def test_scaling_options_and_errors():
         RBFNetwork().fit(X, np.where(np.arange(30) == 3, np.inf, y))
     with pytest.raises(ValueError, match="fit"):
         RBFNetwork().predict(X)
+
+
+def test_loo_needs_two_samples():
+    with pytest.raises(ValueError, match="at least 2 training samples"):
+        RBFNetwork.scaled().fit(np.array([[0.5, 0.5]]), np.array([1.0]))
