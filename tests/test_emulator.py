@@ -170,3 +170,24 @@ def test_non_finite_inputs_raise_instead_of_nan_states():
     for Ts in (0.0, -0.05, np.inf, np.nan):
         with pytest.raises(ValueError, match="Ts"):
             simulate(P, np.zeros(5), Ts)
+
+
+def test_rhs_terms_leakage_friction_disturbance():
+    """Each term of eqs. (1), (4), (6)-(9) written out by hand at a few states (away from the stops)."""
+    gamma = 4 * P.bulk_modulus / P.total_volume
+    x = np.array([[0.1, 0.2, 0.15], [0.05, -0.02, 0.0], [2e6, -3e6, 1e6], [0.4, -0.7, 0.0]])
+    u = np.array([3.0, -5.0, 1.0])
+    d = np.array([250.0, -100.0, 0.0])
+    xp, vp, pl, xv = x
+    q = P.flow_gain * xv * orifice_sqrt(P.supply_pressure - np.sign(xv) * pl, P.dp_lam)
+    friction = P.viscous_friction * vp + P.coulomb_friction * np.tanh(vp / P.friction_vs)
+    want = np.array([vp,
+                     (P.area * pl - friction - d) / P.mass,
+                     gamma * (q - P.leakage * pl - P.area * vp),
+                     (u / P.u_max - xv) / P.valve_tau])
+    np.testing.assert_allclose(rhs(x, u, d, P), want, rtol=1e-12)
+    # closed valve, piston at rest: the load pressure decays through the leakage C_T alone
+    leak = rhs(np.array([[0.1], [0.0], [2e6], [0.0]]), 0.0, 0.0, P)[2, 0]
+    assert leak == pytest.approx(-gamma * P.leakage * 2e6, rel=1e-12) and leak < 0
+    nofric = rhs(x, u, d, P, friction=False)
+    np.testing.assert_allclose(nofric[1], (P.area * pl - d) / P.mass, rtol=1e-12)
