@@ -30,14 +30,14 @@ def _label(name, unit):
 
 
 # ====================================================================== identification
-def plot_io(data, axes=None):
+def plot_io(data, ax=None):
     """Plot input and output against time on two stacked axes (paper Fig. 4).
 
     Parameters
     ----------
     data : IOData
         Record to show.
-    axes : sequence of 2 matplotlib Axes, optional
+    ax : sequence of 2 matplotlib Axes, optional
         Output axes first, input second; created if None.
 
     Returns
@@ -47,9 +47,9 @@ def plot_io(data, axes=None):
     """
     import matplotlib.pyplot as plt
 
-    if axes is None:
-        _, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
-    axes = np.asarray(axes)
+    if ax is None:
+        _, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
+    axes = np.asarray(ax)
     t = data.t
     axes[0].plot(t, data.y, lw=0.8)
     axes[0].set_ylabel(_label(data.output_name, data.output_unit))
@@ -86,14 +86,15 @@ def plot_compare(result, ax=None):
     return ax
 
 
-def plot_resid(result, axes=None):
+def plot_resid(result, ax=None):
     """Plot residual auto- and input-residual cross-correlation with bands (Fig. 5).
 
     Parameters
     ----------
     result : ResidResult
         From :func:`resid`.
-    axes : sequence of 2 matplotlib Axes, optional
+    ax : sequence of 2 matplotlib Axes, optional
+        Autocorrelation axes first, cross-correlation second; created if None.
 
     Returns
     -------
@@ -102,9 +103,9 @@ def plot_resid(result, axes=None):
     """
     import matplotlib.pyplot as plt
 
-    if axes is None:
-        _, axes = plt.subplots(2, 1, figsize=(7, 5))
-    axes = np.asarray(axes)
+    if ax is None:
+        _, ax = plt.subplots(2, 1, figsize=(7, 5))
+    axes = np.asarray(ax)
     for ax, lags, c, band, title in (
             (axes[0], result.lags, result.auto, result.auto_band,
              f"Autocorrelation of residuals for output {result.output_name}"),
@@ -158,7 +159,7 @@ def plot_pzmap(models, labels=None, ax=None):
 
 
 # ====================================================================== closed loop
-def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
+def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis"):
     """ISE heat maps over Kp x Kd, one panel per Ki value.
 
     Parameters
@@ -167,7 +168,7 @@ def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
         Sweep of ``space`` (or its ISE vector [cm^2 s] aligned with ``space.gains``).
     space : DesignSpace
         The grid the sweep ran on.
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         One per Ki value; created if None.
     log : bool
         Colour by log10(ISE) (default) or ISE.
@@ -183,12 +184,12 @@ def plot_ise_maps(result, space, axes=None, log=True, cmap="viridis"):
     ise = np.asarray(result.ise if hasattr(result, "ise") else result, dtype=float)
     grid = space.reshape(ise)  # (nKp, nKi, nKd)
     nki = space.shape[1]
-    if axes is None:
-        fig, axes = plt.subplots(1, nki, figsize=(3.2 * nki + 1, 3.2), squeeze=False, sharey=True)
-        axes = axes[0]
-    axes = np.atleast_1d(np.asarray(axes, dtype=object))
+    if ax is None:
+        _, ax = plt.subplots(1, nki, figsize=(3.2 * nki + 1, 3.2), squeeze=False, sharey=True)
+        ax = ax[0]
+    axes = np.atleast_1d(np.asarray(ax, dtype=object))
     if axes.size != nki:
-        raise ValueError(f"axes: need {nki} axes (one per Ki value), got {axes.size}")
+        raise ValueError(f"ax: need {nki} axes (one per Ki value), got {axes.size}")
     finite = grid[np.isfinite(grid)]
     vals = np.log10(finite) if log else finite
     vmin, vmax = (vals.min(), vals.max()) if vals.size else (0, 1)
@@ -284,7 +285,7 @@ def _series(name, values, nt):
     return v
 
 
-def plot_overlay(t, responses, r=None, u=None, axes=None, position_unit="cm", u_limits=(-10.0, 10.0)):
+def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=(-10.0, 10.0)):
     """Overlay of several responses to one reference, e.g. simulation vs experiment (Figs. 12-13).
 
     Top: the reference (dashed black) and every position response; bottom: the
@@ -302,7 +303,7 @@ def plot_overlay(t, responses, r=None, u=None, axes=None, position_unit="cm", u_
         Reference [position unit].
     u : dict of str -> array_like, shape (nt,), optional
         Valve command per label [V]; its labels must be labels of ``responses``.
-    axes : pair of matplotlib Axes, optional
+    ax : pair of matplotlib Axes, optional
         (position axes, command axes); created if None.
     position_unit : str
         Unit of the positions, shown on the axis (default cm).
@@ -332,7 +333,7 @@ def plot_overlay(t, responses, r=None, u=None, axes=None, position_unit="cm", u_
     ys = {k: _series(f"responses[{k!r}]", v, t.size) for k, v in responses.items()}
     us = {k: _series(f"u[{k!r}]", v, t.size) for k, v in u.items()}
     r = None if r is None else _series("r", r, t.size)
-    ax = _position_command_axes(axes, "axes")
+    ax = _position_command_axes(ax, "ax")
     if r is not None:
         ax[0].plot(t, r, "k--", lw=1.0, label="reference")
     for i, (lab, y) in enumerate(ys.items()):

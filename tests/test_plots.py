@@ -71,7 +71,7 @@ def test_plot_overlay():
     assert limits == [-10.0, 10.0]                           # the +-10 V valve limits, dashed
     # given axes are used; the command panel may show a subset of the responses
     fig, given = plt.subplots(2, 1)
-    out = plot_overlay(b.t, y, u={"experiment": b.u[1]}, axes=given, position_unit="mm")
+    out = plot_overlay(b.t, y, u={"experiment": b.u[1]}, ax=given, position_unit="mm")
     assert out[0] is given[0] and out[0].get_ylabel() == "position [mm]"
     with pytest.raises(ValueError, match=r"responses\['experiment'\].*\(200,\)"):
         plot_overlay(b.t, {"simulation": b.y[0], "experiment": b.y[1][:-1]})
@@ -107,3 +107,19 @@ def test_plot_parity():
         plot_parity(predicted, [1.0, 0.0, 4.0, 10.0])
     with pytest.raises(ValueError, match="log=True"):
         plot_parity([-1.0, 2.0], [1.0, 2.0], log=True)
+
+
+def test_every_helper_draws_on_given_axes_passed_as_ax():
+    """The convention: plot_xxx(..., ax=None) creates a figure, ax=... is used and returned."""
+    d = read_csv(DATA / "eha_multisine.csv")[:300]
+    m = arx(d, 3, 3, 1)
+    _, two = plt.subplots(2, 1)
+    assert list(plot_io(d, ax=two)) == list(two)
+    _, two = plt.subplots(2, 1)
+    assert list(plot_resid(resid(m, d), ax=two)) == list(two)
+    _, ki = plt.subplots(1, 2)
+    assert list(plot_ise_maps(sweep(G, paper.D), paper.D, ax=ki)) == list(ki)
+    with pytest.raises(ValueError, match="need 2 axes"):
+        plot_ise_maps(sweep(G, paper.D), paper.D, ax=ki[:1])
+    _, one = plt.subplots()
+    assert plot_compare(compare(m, d), ax=one) is one
