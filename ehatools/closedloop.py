@@ -48,7 +48,7 @@ from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
 __all__ = [
-    "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
+    "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
     "schur_stable", "closed_loop_poles",
 ]
 
@@ -106,6 +106,36 @@ def _gains_array(gains):
 
 
 # ----------------------------------------------------------------------------- reference
+
+def sample_times(duration, Ts):
+    """Sample instants of a horizon: ``t = k*Ts`` for ``k = 0 .. duration/Ts - 1``.
+
+    Parameters
+    ----------
+    duration : float
+        Horizon [s]; a whole number (>= 2) of samples.
+    Ts : float
+        Sampling time [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        The sample times [s].
+
+    Raises
+    ------
+    ValueError
+        If ``Ts`` or ``duration`` is not finite and positive, or the horizon is not a
+        whole number (>= 2) of samples.
+    """
+    for name, value in (("Ts", Ts), ("duration", duration)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a finite positive time [s], got {value!r}")
+    nt = int(round(duration / Ts))
+    if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
+    return np.arange(nt) * Ts
+
 
 def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0):
     """Reference signal r(t) for the closed loop.
@@ -382,14 +412,10 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     p = _plant(plant)
     Ts = p.Ts
     g = _gains_array(gains)
-    if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a finite positive horizon [s], got {duration!r}")
-    nt = int(round(duration / Ts))
-    if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
+    t = sample_times(duration, Ts)
+    nt = t.size
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
-    t = np.arange(nt) * Ts
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import make_reference
+from .closedloop import make_reference, sample_times
 from .design import DesignSpace
 from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
@@ -133,13 +133,7 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     """
     g = _gains(gains)
     n = g.shape[0]
-    for name, value in (("Ts", Ts), ("duration", duration)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite positive time [s], got {value!r}")
-    nt = int(round(duration / Ts))
-    if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
-        raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
-    t = np.arange(nt) * Ts
+    t = sample_times(duration, Ts)
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
     x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
     if x0.shape != (4,):
