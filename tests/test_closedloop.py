@@ -146,3 +146,25 @@ def test_non_finite_reference_and_horizon_raise_naming_them():
     for bad in (np.nan, np.inf, -1.0, 0.0):
         with pytest.raises(ValueError, match="duration"):
             sweep(G, GAINS, duration=bad)
+
+
+def test_batch_equals_python_control_on_an_identified_arx_model_with_delay():
+    """A real ARXModel with nk = 3 and nb + nk - 1 > na (dryer.dat, MATLAB's [2 2 3]), not only eq. (18)."""
+    from pathlib import Path
+
+    from ehatools.arx import arx
+    from ehatools.iodata import IOData
+
+    raw = np.loadtxt(Path(__file__).resolve().parents[1] / "data" / "dryer.dat")
+    m = arx(IOData(raw[:, 0], raw[:, 1], 0.08)[:300].detrend(), 2, 2, 3)
+    gains = np.array([[0.5, 0.5, 0.0], [1.0, 1.0, 0.01], [0.2, 2.0, 0.0]])
+    Gm = m.to_tf()
+    for reference in ("step", "sine"):
+        res = simulate_batch(m, gains, reference=reference, duration=8.0, frequency=0.3)
+        assert res.stable.all()
+        t = np.arange(100) * m.Ts
+        for i, g in enumerate(gains):
+            C = PID(*g, m.Ts).to_tf()
+            _, y = ct.forced_response(ct.feedback(C * Gm, 1), T=t, U=res.r)
+            np.testing.assert_allclose(res.y[i], y, atol=1e-9)
+            assert res.ise[i] == pytest.approx(np.sum((res.r - y) ** 2) * m.Ts, rel=1e-9)
