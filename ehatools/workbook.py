@@ -10,8 +10,11 @@ outputs from a restart-and-run-all).
 
 ``-p NAME VALUE`` overrides a setting of the notebooks' ``parameters`` cell the
 way papermill does: a cell ``NAME = VALUE`` is injected right after it (VALUE is
-read as a Python literal, else taken as a string), so the same workbook runs on
-your own rig's CSV without editing a notebook.
+read as a Python literal, else taken as a string; a relative path that exists
+from the current folder is made absolute, since kernels run in ``notebooks/``),
+so the same workbook runs on your own rig's CSV without editing a notebook.  A
+name the parameters cell does not set is an error.  Every output is cleared
+before a notebook runs, so a failing cell leaves no stale results behind it.
 """
 
 from __future__ import annotations
@@ -87,9 +90,27 @@ def inject_parameters(nb, parameters: dict) -> None:
     idx = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
     if not idx:
         raise ValueError("the notebook has no cell tagged 'parameters' to override")
+    known = _assigned_names(nb.cells[idx[0]].source)
+    unknown = [k for k in parameters if k not in known]
+    if unknown:
+        raise ValueError(f"unknown parameter(s) {unknown}: the parameters cell sets {sorted(known)}")
     src = "# Parameters injected by ehatools.workbook\n" + "\n".join(f"{k} = {v!r}" for k, v in parameters.items())
     cell = nbformat.v4.new_code_cell(src, metadata={"tags": ["injected-parameters"]})
     nb.cells.insert(idx[0] + 1, cell)
+
+
+def _assigned_names(source: str) -> set:
+    import ast
+
+    names = set()
+    for node in ast.walk(ast.parse(source)):
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(
+            node, (ast.AnnAssign, ast.AugAssign)) else []
+        for t in targets:
+            for n in ast.walk(t):
+                if isinstance(n, ast.Name):
+                    names.add(n.id)
+    return names
 
 
 def _literal(text: str):
@@ -98,7 +119,8 @@ def _literal(text: str):
     try:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
-        return text
+        # a relative path that exists from the caller's folder is made absolute (kernels run in notebooks/)
+        return str(Path(text).resolve()) if not Path(text).is_absolute() and Path(text).exists() else text
 
 
 def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False,
@@ -132,6 +154,9 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     if parameters and update:
         raise ValueError("--update-notebooks cannot be combined with parameter overrides")
     inject_parameters(nb, parameters or {})
+    for cell in nb.cells:  # a restart-and-run-all: no stale output may survive a failing cell
+        if cell.cell_type == "code":
+            cell.outputs, cell.execution_count = [], None
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
@@ -212,7 +237,7 @@ def main(argv=None) -> int:
     for r in runs:
         status = "ok" if r.error is None else f"FAILED ({r.error})"
         print(f"{r.source.name:40s} {r.seconds:6.1f} s  {status}  -> {r.html}")
-    print(f"rendered {len(runs)} notebooks in {time.perf_counter() - start:.1f} s")
+    print(f"rendered {len(runs)} notebook(s) in {time.perf_counter() - start:.1f} s")
     print(f"workbook written to {Path(args.out).resolve()} (open index.html)")
     failed = [r.source.name for r in runs if r.error is not None]
     if failed:

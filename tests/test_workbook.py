@@ -38,3 +38,32 @@ def test_parameter_override_is_injected_after_the_parameters_cell_and_executed(t
         inject_parameters(nb, {"not a name": 1})
     with pytest.raises(ValueError, match="tagged 'parameters'"):
         inject_parameters(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")]), {"x": 2})
+
+
+def test_unknown_parameter_is_an_error_and_failing_cells_leave_no_stale_output(tmp_path):
+    import nbformat
+
+    from ehatools.workbook import inject_parameters, run_notebook
+
+    params = nbformat.v4.new_code_cell("CSV_PATH = 'x.csv'", metadata={"tags": ["parameters"]})
+    stale = nbformat.v4.new_code_cell("print('never runs')")
+    stale.outputs = [nbformat.v4.new_output("stream", name="stdout", text="shipped result\n")]
+    nb = nbformat.v4.new_notebook(cells=[params, nbformat.v4.new_code_cell("assert False, 'bad data'"), stale])
+    with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['CSV_PAHT'\].*CSV_PATH"):
+        inject_parameters(nb, {"CSV_PAHT": "mine.csv"})
+    src = tmp_path / "02_fails.ipynb"
+    nbformat.write(nb, src)
+    run = run_notebook(src, tmp_path / "out", timeout=60)
+    assert run.error is not None and "bad data" in run.error
+    done = nbformat.read(run.executed, as_version=4)
+    assert done.cells[2].outputs == [] and done.cells[2].execution_count is None
+
+
+def test_parameter_values_are_literals_and_existing_relative_paths_become_absolute(tmp_path, monkeypatch):
+    from ehatools.workbook import _literal
+
+    (tmp_path / "mine.csv").write_text("time,u,y\n")
+    monkeypatch.chdir(tmp_path)
+    assert _literal("(2, 2, 1)") == (2, 2, 1) and _literal("0.05") == 0.05
+    assert _literal("mine.csv") == str(tmp_path / "mine.csv")
+    assert _literal("missing.csv") == "missing.csv"
