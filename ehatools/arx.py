@@ -92,6 +92,28 @@ def _ln(V):
     return math.log(V) if V > 0 else -math.inf
 
 
+def _check_bounded(model, values, where, limit=math.inf):
+    """Raise ValueError if a simulation of ``model`` is non-finite or exceeds ``limit``.
+
+    ``values`` has the sample along axis 0; the first offending sample is named
+    together with the model's largest pole modulus.
+    """
+    values = np.asarray(values)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(values) | (np.abs(values) > limit)
+    if values.ndim > 1:
+        bad = bad.reshape(values.shape[0], -1).any(axis=1)
+    if not bad.any():
+        return
+    k = int(np.flatnonzero(bad)[0])
+    poles = model.poles()
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    what = "overflows (non-finite)" if math.isinf(limit) else f"exceeds {limit:.3g} in magnitude"
+    raise ValueError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
+                     f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
+                     f"of {values.shape[0]}")
+
+
 def nmax_of(na, nb, nk):
     """Number of leading samples without a full regressor, ``max(na, nb+nk-1)``.
 
@@ -201,7 +223,8 @@ class ARXModel:
     nmax : int
         max(na, nb + nk - 1) [samples].
     fpe, fpe_matlab, naic, aic, bic : float or None
-        Criteria (None for a model that was not estimated); ``fpe`` is the
+        Criteria (None for a model that was not estimated, i.e. without both
+        ``loss`` and ``N``); ``fpe`` is the
         paper-era V(1 + 2d/N), ``fpe_matlab`` the current V(1+d/N)/(1-d/N),
         ``naic`` = ln V + 2d/N, ``aic`` = N ln V + 2d + N(ln 2 pi + 1),
         ``bic`` = N ln V + N(ln 2 pi + 1) + d ln N.
@@ -233,8 +256,9 @@ class ARXModel:
         nk = int(nz[0]) if self.nk is None else int(self.nk)
         if nk < 0 or np.any(B[:nk] != 0) or B.size <= nk:
             raise ValueError(f"B = {B} is inconsistent with nk = {nk} (needs nk leading zeros)")
-        if not (np.isfinite(self.Ts) and self.Ts > 0):
-            raise ValueError(f"Ts must be finite and > 0 [s], got {self.Ts!r}")
+        if not (np.ndim(self.Ts) == 0 and np.asarray(self.Ts).dtype.kind in "iuf"
+                and np.isfinite(self.Ts) and self.Ts > 0):
+            raise ValueError(f"Ts must be a finite number > 0 [s], got {self.Ts!r}")
         A.setflags(write=False)
         B.setflags(write=False)
         object.__setattr__(self, "A", A)
@@ -274,32 +298,35 @@ class ARXModel:
         return None if self.cov is None else np.sqrt(np.diag(self.cov))
 
     # ---------------------------------------------------------- criteria
+    def _estimated(self):
+        return self.loss is not None and self.N is not None
+
     @property
     def fpe(self):
         """float or None: paper-era FPE = V(1 + 2d/N) [output_unit^2] (default)."""
-        return None if self.loss is None else fpe_paper(self.loss, self.n_params, self.N)
+        return None if not self._estimated() else fpe_paper(self.loss, self.n_params, self.N)
 
     @property
     def fpe_matlab(self):
         """float or None: current-MATLAB FPE = V(1 + d/N)/(1 - d/N) [output_unit^2]."""
-        return None if self.loss is None else fpe_current(self.loss, self.n_params, self.N)
+        return None if not self._estimated() else fpe_current(self.loss, self.n_params, self.N)
 
     @property
     def naic(self):
         """float or None: normalised AIC = ln V + 2d/N."""
-        return None if self.loss is None else _ln(self.loss) + 2 * self.n_params / self.N
+        return None if not self._estimated() else _ln(self.loss) + 2 * self.n_params / self.N
 
     @property
     def aic(self):
         """float or None: AIC = N ln V + 2d + N(ln 2 pi + 1)."""
-        if self.loss is None:
+        if not self._estimated():
             return None
         return self.N * _ln(self.loss) + 2 * self.n_params + self.N * (math.log(2 * math.pi) + 1)
 
     @property
     def bic(self):
         """float or None: BIC = N ln V + N(ln 2 pi + 1) + d ln N."""
-        if self.loss is None:
+        if not self._estimated():
             return None
         return (self.N * _ln(self.loss) + self.N * (math.log(2 * math.pi) + 1)
                 + self.n_params * math.log(self.N))
@@ -396,6 +423,12 @@ class ARXModel:
         -------
         numpy.ndarray
             Simulated output [output_unit], same length as ``u``.
+
+        Raises
+        ------
+        ValueError
+            If the simulation diverges to a non-finite value (an unstable model over
+            a long record); the message names the largest pole modulus and the sample.
         """
         u = np.asarray(u.u if isinstance(u, IOData) else u, dtype=float)
         zi = None
@@ -403,8 +436,10 @@ class ARXModel:
             zi = signal.lfiltic(self.B, self.A, np.zeros(0) if y_past is None else y_past,
                                 np.zeros(0) if u_past is None else u_past)
             y, _ = signal.lfilter(self.B, self.A, u, zi=zi)
-            return y
-        return signal.lfilter(self.B, self.A, u)
+        else:
+            y = signal.lfilter(self.B, self.A, u)
+        _check_bounded(self, y, "ARXModel.simulate")
+        return y
 
     def free_response(self, n):
         """Output from each unit initial state of the filter, with zero input.
@@ -422,6 +457,11 @@ class ARXModel:
         -------
         numpy.ndarray
             Shape ``(n, nx)`` [output_unit per unit state].
+
+        Raises
+        ------
+        ValueError
+            If the free response diverges to a non-finite value (see :meth:`simulate`).
         """
         L = max(self.A.size, self.B.size)
         nx = L - 1
@@ -430,6 +470,7 @@ class ARXModel:
             zi = np.zeros(nx)
             zi[j] = 1.0
             F[:, j], _ = signal.lfilter(self.B, self.A, np.zeros(n), zi=zi)
+        _check_bounded(self, F, "ARXModel.free_response")
         return F
 
     # ---------------------------------------------------------- display
@@ -451,7 +492,7 @@ class ARXModel:
                  "A(q)y(t) = B(q)u(t) + e(t)",
                  poly("A", self.A, True), poly("B", self.B, False),
                  f"  Sample time: {self.Ts:g} {self.time_unit}"]
-        if self.loss is not None:
+        if self._estimated():
             lines.append(f"  Loss function {self.loss:.6g} and FPE {self.fpe:.6g} "
                          f"(paper-era FPE = V(1+2d/N); current MATLAB FPE {self.fpe_matlab:.6g})")
         return "\n".join(lines)

@@ -17,7 +17,7 @@ import itertools
 
 import numpy as np
 
-from .arx import ARXModel, arx, nmax_of, fpe_paper
+from .arx import ARXModel, arx, nmax_of, fpe_paper, _check_bounded
 from .iodata import IOData
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
@@ -94,7 +94,9 @@ def compare(model, data, initial="estimate"):
     Raises
     ------
     ValueError
-        Unknown ``initial``, model and data with different Ts, or a constant output.
+        Unknown ``initial``, model and data with different Ts, a constant output, or a
+        model whose simulation diverges over the record (the message names the largest
+        pole modulus and the first sample whose magnitude overflows the fit).
     """
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
@@ -105,6 +107,10 @@ def compare(model, data, initial="estimate"):
         raise ValueError(f"output '{data.output_name}' is constant: the fit is undefined")
     yf = model.simulate(data.u)
     F = model.free_response(data.N)
+    # beyond this magnitude the squared norms of the fit overflow: the simulation has diverged
+    big = np.sqrt(np.finfo(float).max / (4.0 * data.N))
+    _check_bounded(model, yf, "compare", big)
+    _check_bounded(model, F, "compare (free response)", big)
     if initial == "estimate" and F.shape[1]:
         x0, *_ = np.linalg.lstsq(F, y - yf, rcond=None)
     else:
@@ -394,6 +400,15 @@ class ModelFacts:
         ----------
         digits : int
             Decimals kept for pole and zero positions and radii.
+
+        Returns
+        -------
+        dict
+            ``"poles (z != 0)"``, ``"zeros"`` (str, comma-separated complex positions in z,
+            dimensionless, ``"-"`` if none); ``"poles at z = 0 (delay)"`` (int, number of delay
+            poles [samples]); ``"max |pole|"``, ``"max |zero|"`` (float, radii in z [-]);
+            ``"integrator (pole at z = 1)"``, ``"asymptotically stable"``, ``"marginally stable"``,
+            ``"minimum phase"`` (bool).
         """
         def fmt(values):
             nz = values[np.abs(values) > 10.0 ** -digits]  # delay poles at z = 0 are listed separately

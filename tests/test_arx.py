@@ -266,3 +266,32 @@ def test_fpe_arguments_checked():
         fpe_paper(float("nan"), 6, 1001)
     with pytest.raises(ValueError, match="d must be >= 0"):
         fpe_current(1.0, -1, 10)
+
+
+# ------------------------------------------------------------------ divergence and argument types
+def test_simulate_of_a_diverging_model_raises_naming_pole_and_sample():
+    m = ARXModel(A=[1, -1.5], B=[0, 1], Ts=0.05)
+    u = np.random.default_rng(0).normal(size=2000)
+    with np.errstate(over="ignore", invalid="ignore"):
+        first_bad = int(np.flatnonzero(~np.isfinite(signal.lfilter(m.B, m.A, u)))[0])   # scipy reference
+    with pytest.raises(ValueError, match=rf"diverges \(largest \|pole\| = 1\.5 .*sample {first_bad} of 2000"):
+        m.simulate(u)
+    with pytest.raises(ValueError, match=r"diverges \(largest \|pole\| = 1\.5"):
+        m.simulate(u, y_past=[1.0])
+    with pytest.raises(ValueError, match="free_response: the model's simulation diverges"):
+        m.free_response(2000)
+    np.testing.assert_array_equal(m.simulate(u[:100]), signal.lfilter(m.B, m.A, u[:100]))  # finite: unchanged
+
+
+@pytest.mark.parametrize("Ts", ["a", None, True, [0.05], complex(0.05, 0)])
+def test_non_numeric_sampling_time_is_a_value_error_naming_ts(Ts):
+    with pytest.raises(ValueError, match="Ts must be a finite number"):
+        ARXModel(A=[1, -0.5], B=[0, 1], Ts=Ts)
+
+
+def test_criteria_are_none_without_n_or_loss():
+    m = ARXModel(A=[1, -0.5], B=[0, 1], Ts=0.05, loss=0.1)           # N missing: not estimated
+    assert (m.fpe, m.fpe_matlab, m.naic, m.aic, m.bic) == (None,) * 5
+    assert "FPE" not in str(m)
+    m = ARXModel(A=[1, -0.5], B=[0, 1], Ts=0.05, loss=0.1, N=100)
+    assert m.fpe == pytest.approx(0.1 * (1 + 2 * 2 / 100), rel=1e-15)

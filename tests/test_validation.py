@@ -217,3 +217,27 @@ def test_sampling_time_mismatch_is_refused():
     other = IOData(d.u, d.y, 0.1)
     with pytest.raises(ValueError, match=r"arxstruc: the estimation data has Ts = 0.05 s but the validation data"):
         arxstruc(d, other, [1], [1], [1])
+
+
+def test_compare_on_a_diverging_model_raises_without_warning():
+    import warnings
+
+    m = ARXModel(A=[1, -1.5], B=[0, 1], Ts=0.05)
+    data = arx_data([1, -0.5], [0, 1], 2000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"diverges \(largest \|pole\| = 1\.5 .*at sample \d+ of 2000"):
+            compare(m, data)
+        # 1700 samples: the output stays finite (1.5**1700 ~ 1e299) but its squared norm overflows
+        short = arx_data([1, -0.5], [0, 1], 1700)
+        with pytest.raises(ValueError, match=r"compare: the model's simulation diverges .*exceeds"):
+            compare(m, short)
+    # a slowly unstable model whose simulation stays representable is still compared
+    assert np.isfinite(compare(ARXModel(A=[1, -1.001], B=[0, 1], Ts=0.05), data).fit)
+
+
+def test_model_facts_summary_documents_its_return():
+    from ehatools.validation import ModelFacts
+
+    ret = ModelFacts.summary.__doc__.split("Returns\n")[1].split("\n\n")[0]
+    assert "dict" in ret and "[samples]" in ret and "[-]" in ret
