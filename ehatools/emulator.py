@@ -72,10 +72,11 @@ import numpy as np
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
     "step_batch", "dac", "sensor", "simulate", "run_loop", "EmulatorRun",
-    "M_TO_CM",
+    "M_TO_CM", "MAX_SUBSTEPS",
 ]
 
 M_TO_CM = 100.0
+MAX_SUBSTEPS = 20000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
 _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
 
@@ -122,8 +123,10 @@ class EHAParams:
     def __post_init__(self):
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-                raise ValueError(f"EHAParams.{f.name} must be a finite number, got {v!r}")
+            if (isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating))
+                    or not math.isfinite(v)):
+                raise ValueError(f"EHAParams.{f.name} must be a finite number (int or float, not bool), "
+                                 f"got {v!r} of type {type(v).__name__}")
         positive = ("bore", "stroke", "mass", "supply_pressure", "rated_flow", "rated_dp", "dp_lam",
                     "bulk_modulus", "density", "friction_vs", "valve_tau", "u_max", "daq_range",
                     "sensor_span")
@@ -182,7 +185,15 @@ class EHAParams:
         return 2 * self.daq_range / 2 ** int(self.daq_bits)
 
     def table(self) -> list[dict]:
-        """All fields as rows ``{"name", "value", "unit", "source"}`` (for notebooks and sidecars)."""
+        """All fields as rows ``{"name", "value", "unit", "source"}`` (for notebooks and sidecars).
+
+        Returns
+        -------
+        list of dict
+            One dict per field, in field order: ``name`` (str), ``value`` (float or int, in the
+            field's unit), ``unit`` (str, e.g. ``"m"``, ``"kg"``, ``"Pa"``, ``"m^3/s"``) and
+            ``source`` (str, where the value comes from).
+        """
         return [{"name": f.name, "value": getattr(self, f.name), "unit": f.metadata["unit"],
                  "source": f.metadata["source"]} for f in fields(self)]
 
@@ -300,7 +311,8 @@ def fastest_eigenvalue(params: EHAParams, friction: bool = True) -> float:
 
 
 @lru_cache(maxsize=64)
-def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: float = 2.0) -> int:
+def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: float = 2.0,
+             max_substeps: int = MAX_SUBSTEPS) -> int:
     """Number of RK4 substeps per sample interval so that ``h |lambda|max <= h_lambda``.
 
     Parameters
@@ -312,12 +324,31 @@ def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: floa
         Whether friction is in the model (it sets the fastest mode).
     h_lambda : float
         Target step times the fastest eigenvalue modulus [-].
+    max_substeps : int
+        Largest accepted number of substeps per sample [-] (default :data:`MAX_SUBSTEPS`).
 
     Returns
     -------
     int
+        Substeps per sample interval [-] (the nominal rig at Ts = 0.05 s: 42).
+
+    Raises
+    ------
+    ValueError
+        If more than ``max_substeps`` substeps would be needed: the parameters make the
+        ODE too stiff for the explicit integrator (the message names the fastest
+        eigenvalue and the substep count).
     """
-    return max(1, math.ceil(Ts * fastest_eigenvalue(params, friction) / h_lambda))
+    lam = fastest_eigenvalue(params, friction)
+    n = max(1, math.ceil(Ts * lam / h_lambda))
+    if n > max_substeps:
+        raise ValueError(
+            f"the parameters make the ODE too stiff for the RK4 integrator: the fastest eigenvalue "
+            f"|lambda| = {lam:.4g} 1/s needs {n} substeps per sample (Ts = {Ts:g} s, h |lambda| <= "
+            f"{h_lambda:g}), more than max_substeps = {max_substeps}; choose physical values (e.g. mass "
+            f"= {params.mass!r} kg, valve_tau = {params.valve_tau!r} s, friction_vs = "
+            f"{params.friction_vs!r} m/s, bulk_modulus/total_volume) or a smaller Ts")
+    return n
 
 
 def _project(x, p: EHAParams):

@@ -191,3 +191,26 @@ def test_rhs_terms_leakage_friction_disturbance():
     assert leak == pytest.approx(-gamma * P.leakage * 2e6, rel=1e-12) and leak < 0
     nofric = rhs(x, u, d, P, friction=False)
     np.testing.assert_allclose(nofric[1], (P.area * pl - d) / P.mass, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name, value", [("mass", True), ("daq_bits", False), ("mass", "10"), ("bore", None),
+                                         ("valve_tau", 1j)])
+def test_bools_and_non_numbers_raise_naming_the_field(name, value):
+    with pytest.raises(ValueError, match=rf"EHAParams\.{name} must be a finite number"):
+        EHAParams(**{name: value})
+
+
+def test_too_stiff_parameters_raise_naming_eigenvalue_and_substeps():
+    stiff = EHAParams(mass=1e-6)
+    need = int(np.ceil(TS * fastest_eigenvalue(stiff) / 2.0))     # h |lambda| <= 2, computed here
+    assert need > 20000
+    with pytest.raises(ValueError, match=rf"too stiff.*\|lambda\| = .* 1/s needs {need} substeps"):
+        substeps(stiff, TS)
+    with pytest.raises(ValueError, match="too stiff"):
+        simulate(stiff, np.zeros(3), TS)                            # refused before integrating
+    assert substeps(P, TS) == int(np.ceil(TS * fastest_eigenvalue(P) / 2.0)) <= 20000
+
+
+def test_table_documents_its_return_with_units():
+    ret = EHAParams.table.__doc__.split("Returns\n")[1]
+    assert "list of dict" in ret and "unit" in ret and '"m"' in ret
