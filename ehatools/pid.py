@@ -44,8 +44,13 @@ __all__ = ["PID", "PIDBank"]
 _DERIVATIVES = ("backward", "filtered")
 
 
+def _finite_real(value):
+    """True for a finite real scalar (int, float, numpy number; not bool, str, complex)."""
+    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf" and bool(np.isfinite(value))
+
+
 def _check_common(Ts, derivative, N, u_limits):
-    if not (np.isfinite(Ts) and Ts > 0):
+    if not (_finite_real(Ts) and Ts > 0):
         raise ValueError(f"Ts must be a positive sampling time [s], got {Ts!r}")
     if derivative not in _DERIVATIVES:
         raise ValueError(f"derivative must be one of {_DERIVATIVES}, got {derivative!r}")
@@ -109,8 +114,8 @@ class PID:
 
     def __post_init__(self):
         for name in ("Kp", "Ki", "Kd"):
-            if not np.isfinite(getattr(self, name)):
-                raise ValueError(f"PID gain {name} must be finite, got {getattr(self, name)!r}")
+            if not _finite_real(getattr(self, name)):
+                raise ValueError(f"PID gain {name} must be a finite number, got {getattr(self, name)!r}")
         lim = _check_common(self.Ts, self.derivative, self.N, self.u_limits)
         object.__setattr__(self, "u_limits", lim)
 
@@ -130,7 +135,14 @@ class PID:
         return integ + deriv + self.Kp
 
     def bank(self) -> "PIDBank":
-        """A one-row :class:`PIDBank` with this controller's settings."""
+        """A one-row :class:`PIDBank` with this controller's settings.
+
+        Returns
+        -------
+        PIDBank
+            ``n = 1`` bank with gains ``[[Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]]]``, the same
+            ``Ts`` [s], derivative form, ``N`` [1/s] and ``u_limits`` [V]; zero states.
+        """
         return PIDBank([[self.Kp, self.Ki, self.Kd]], self.Ts, self.derivative, self.N, self.u_limits)
 
 

@@ -200,14 +200,18 @@ class RBFNetwork:
 
     def __init__(self, spread=1.0, goal=0.0, max_neurons=None, scale=None, error="mse", rcond=None,
                  spread_grid=None, loo_tol=1e-6):
-        if not (spread == "loo" or (np.isscalar(spread) and np.isfinite(spread) and spread > 0)):
+        if isinstance(spread, str):
+            if spread != "loo":
+                raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
+        elif not (np.ndim(spread) == 0 and np.asarray(spread).dtype.kind in "iuf"
+                  and np.isfinite(spread) and spread > 0):
             raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
         if scale not in (None, "minmax", "standard"):
             raise ValueError(f"scale must be None, 'minmax' or 'standard', got {scale!r}")
         if error not in ("mse", "sse"):
             raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
-        if not (np.isfinite(goal) and goal >= 0):
-            raise ValueError(f"goal must be >= 0, got {goal!r}")
+        if not (np.ndim(goal) == 0 and np.asarray(goal).dtype.kind in "iuf" and np.isfinite(goal) and goal >= 0):
+            raise ValueError(f"goal must be a finite number >= 0, got {goal!r}")
         if max_neurons is not None and int(max_neurons) < 1:
             raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")
         self.spread, self.goal, self.max_neurons = spread, float(goal), max_neurons

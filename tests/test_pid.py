@@ -115,3 +115,20 @@ def test_bank_polynomials_equal_to_tf():
         for row, g in zip(num, gains):
             mine = ct.tf(row, den, TS)
             np.testing.assert_allclose(_freq(mine, w), _freq(PID(*g, TS, derivative, N).to_tf(), w), rtol=1e-12)
+
+
+@pytest.mark.parametrize("args, name", [
+    (("a", 0.1, 0.01, 0.05), "Kp"), ((1.0, "b", 0.01, 0.05), "Ki"), ((1.0, 0.1, None, 0.05), "Kd"),
+    ((1.0, 0.1, 0.01, "a"), "Ts"), ((True, 0.1, 0.01, 0.05), "Kp"),
+])
+def test_non_numeric_arguments_are_value_errors_naming_them(args, name):
+    with pytest.raises(ValueError, match=name):
+        PID(*args)
+    if name == "Ts":
+        with pytest.raises(ValueError, match="Ts"):
+            PIDBank([[1.0, 0.1, 0.01]], "a")
+
+
+def test_bank_documents_its_return_with_units():
+    ret = PID.bank.__doc__.split("Returns\n")[1]
+    assert "PIDBank" in ret and "[V/cm]" in ret and "[s]" in ret

@@ -124,3 +124,10 @@ def test_scaling_options_and_errors():
 def test_loo_needs_two_samples():
     with pytest.raises(ValueError, match="at least 2 training samples"):
         RBFNetwork.scaled().fit(np.array([[0.5, 0.5]]), np.array([1.0]))
+
+
+@pytest.mark.parametrize("kw, name", [(dict(spread="x"), "spread"), (dict(spread=None), "spread"),
+                                      (dict(spread=[1.0, 2.0]), "spread"), (dict(goal="x"), "goal")])
+def test_non_numeric_settings_are_value_errors_naming_them(kw, name):
+    with pytest.raises(ValueError, match=name):
+        RBFNetwork(**kw)
