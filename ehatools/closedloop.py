@@ -72,28 +72,37 @@ class _Plant:
         return (np.asarray(s.A, float), np.asarray(s.B, float)[:, 0], np.asarray(s.C, float)[0, :])
 
 
-def _plant(plant):
-    """Check and normalise a strictly proper discrete SISO plant."""
+def _discrete_siso(plant, where="plant"):
+    """(sys, num, den, dt) of a discrete SISO plant: polynomials in z (descending, leading zeros
+    trimmed, not normalised) and the sampling time [s]; ValueError naming ``where`` otherwise.
+    Also used by :func:`ehatools.design.propose_space`."""
     import control as ct
 
     sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
     if not isinstance(sys, (ct.TransferFunction, ct.StateSpace)):
-        raise ValueError(f"plant must be a control.TransferFunction/StateSpace or have .to_tf(), got {type(plant)}")
+        raise ValueError(f"{where}: plant must be a control.TransferFunction/StateSpace or have .to_tf(), "
+                         f"got {type(plant)}")
     if not sys.issiso():
-        raise ValueError("plant must be SISO")
+        raise ValueError(f"{where}: plant must be SISO")
     dt = sys.dt
     if dt is None or isinstance(dt, bool) or not dt > 0:
-        raise ValueError(f"plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
+        raise ValueError(f"{where}: plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
     tf = sys if isinstance(sys, ct.TransferFunction) else ct.tf(sys)
     num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).ravel(), "f")
     den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).ravel(), "f")
     if num.size == 0:
-        raise ValueError("plant has a zero numerator")
+        raise ValueError(f"{where}: plant has a zero numerator")
+    return sys, num, den, float(dt)
+
+
+def _plant(plant):
+    """Check and normalise a strictly proper discrete SISO plant."""
+    sys, num, den, dt = _discrete_siso(plant)
     if num.size >= den.size:
         raise ValueError(f"plant must be strictly proper (at least one sample delay): numerator degree "
                          f"{num.size - 1} >= denominator degree {den.size - 1}")
     num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
-    return _Plant(num, den / den[0], float(dt), sys)
+    return _Plant(num, den / den[0], dt, sys)
 
 
 def _gains_array(gains):
@@ -513,7 +522,16 @@ class SweepResult:
         return self.gains[self.best_index].copy()
 
     def to_frame(self):
-        """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names)."""
+        """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per gain set with columns ``Kp [V/cm]``, ``Ki [V/(cm s)]``, ``Kd [V s/cm]``,
+            ``ISE [cm^2 s]``, ``IAE [cm s]``, ``ITAE [cm s^2]``, ``stable`` (bool) and, when step
+            metrics were computed, ``rise time [s]``, ``settling time [s]``, ``overshoot [%]`` and
+            ``steady-state error [cm]``.
+        """
         import pandas as pd
 
         cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],

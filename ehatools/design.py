@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .closedloop import _discrete_siso
+
 __all__ = ["colon_range", "DesignSpace", "SIMCProposal", "propose_space"]
 
 _COLON_TOL = 1e-10
@@ -191,12 +193,7 @@ class SIMCProposal:
 
 def _integrating_fit(plant, integrator_tol):
     """(k', T_ar, Ts): integrating gain and first moment of the remaining dynamics."""
-    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
-    Ts = sys.dt
-    if Ts is None or isinstance(Ts, bool) or not Ts > 0:
-        raise ValueError(f"plant must be discrete with a numeric dt [s], got dt={Ts!r}")
-    num = np.trim_zeros(np.asarray(sys.num[0][0], dtype=float).ravel(), "f")
-    den = np.trim_zeros(np.asarray(sys.den[0][0], dtype=float).ravel(), "f")
+    _, num, den, Ts = _discrete_siso(plant, "propose_space")
     poles = np.roots(den)
     real = poles[np.abs(poles.imag) < 1e-9].real
     if real.size == 0 or np.min(np.abs(real - 1.0)) > integrator_tol:

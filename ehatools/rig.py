@@ -21,8 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import make_reference, sample_times
-from .design import DesignSpace
+from .closedloop import _gains_array, make_reference, sample_times
 from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
@@ -83,15 +82,6 @@ class RigResponse:
         return self.integrals.ise
 
 
-def _gains(gains) -> np.ndarray:
-    if isinstance(gains, DesignSpace):
-        return gains.gains
-    g = np.atleast_2d(np.asarray(gains, dtype=float))
-    if g.ndim != 2 or g.shape[1] != 3:
-        raise ValueError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
-    return g
-
-
 def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
@@ -131,7 +121,7 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     -------
     RigResponse
     """
-    g = _gains(gains)
+    g = _gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)

@@ -85,3 +85,15 @@ def test_propose_space_near_integrator():
     exact = propose_space(paper.eq18_tf())
     assert near.k_prime == pytest.approx(exact.k_prime, rel=1e-12)
     assert near.theta == pytest.approx(exact.theta, rel=1e-12)
+
+
+def test_propose_space_shares_closedloops_plant_checks():
+    G = paper.eq18_tf()
+    ss = propose_space(ct.ss(G))                                 # before: AttributeError on .num
+    assert ss.centre == pytest.approx(propose_space(G).centre, rel=1e-9)
+    with pytest.raises(ValueError, match="propose_space: plant must be discrete"):
+        propose_space(ct.tf([1.0], [1.0, 1.0, 0.0]))
+    with pytest.raises(ValueError, match="propose_space: plant must be SISO"):
+        propose_space(ct.tf([[[0.1], [0.2]]], [[[1, -1], [1, -1]]], 0.05))
+    with pytest.raises(ValueError, match="propose_space: plant must be a control"):
+        propose_space([1.0, 2.0])

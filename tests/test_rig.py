@@ -124,3 +124,17 @@ def test_non_finite_settings_raise():
                      (dict(x0=(0.15, 0.0, 0.0, np.nan)), "x_v")]:
         with pytest.raises(ValueError, match=name):
             run_closed_loop(g, **{"duration": 1.0, **kw})
+
+
+def test_gains_are_read_like_closedloop():
+    from ehatools.closedloop import simulate_batch
+
+    g = [(0.7, 0.06, 0.003)]
+    first = run_closed_loop(g, duration=1.0, seed=3)
+    again = run_closed_loop(first, duration=1.0, seed=3)         # any object with .gains, as simulate_batch
+    np.testing.assert_array_equal(again.y, first.y)
+    with pytest.raises(ValueError) as rig_err:
+        run_closed_loop([[1.0, 2.0]], duration=1.0)
+    with pytest.raises(ValueError) as lin_err:
+        simulate_batch(paper.eq18_tf(), [[1.0, 2.0]])
+    assert str(rig_err.value) == str(lin_err.value) and "(n, 3)" in str(rig_err.value)
