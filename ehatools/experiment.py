@@ -141,7 +141,18 @@ class Experiment:
     params: EHAParams
 
     def metadata(self) -> dict:
-        """The provenance written into the CSV header and the JSON sidecar."""
+        """The provenance written into the CSV header and the JSON sidecar.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable provenance: ``title``; ``Ts`` [s]; ``n_samples``; ``columns``
+            (time [s], u [V], y [cm], r [cm]) and ``units``; ``input`` (description);
+            ``frequencies_Hz`` [Hz]; ``amplitude_cm`` [cm]; ``k_stab_V_per_cm`` [V/cm];
+            ``operating_point_cm`` [cm]; ``seed``; ``regenerate`` (command); ``emulator``
+            (description); ``params``: ``{name: {"value", "unit", "source"}}`` from
+            :meth:`ehatools.emulator.EHAParams.table` (values in the stated units).
+        """
         d = self.design
         return {
             "title": "EHA identification experiment on the ehatools emulator (not measured data)",

@@ -58,7 +58,23 @@ class NotebookRun:
 
 
 def find_notebooks(folder: Path = NOTEBOOKS) -> list[Path]:
-    """The numbered notebooks (``NN_*.ipynb``) in ``folder``, in order."""
+    """The numbered notebooks (``NN_*.ipynb``) in ``folder``, in order.
+
+    Parameters
+    ----------
+    folder : pathlib.Path or str
+        Folder to search (default: the repository's ``notebooks/``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        Paths of the ``NN_*.ipynb`` files, sorted by name (file paths, no unit).
+
+    Raises
+    ------
+    ValueError
+        If ``folder`` holds no numbered notebook.
+    """
     found = sorted(p for p in Path(folder).glob("[0-9][0-9]_*.ipynb"))
     if not found:
         raise ValueError(f"no numbered notebooks (NN_*.ipynb) found in {folder}")
@@ -220,7 +236,18 @@ def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=No
 
 
 def main(argv=None) -> int:
-    """Command-line entry point (``python -m ehatools.workbook --help``)."""
+    """Command-line entry point (``python -m ehatools.workbook --help``).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Process exit status [-]: 0 if every notebook ran, 1 if any failed.
+    """
     ap = argparse.ArgumentParser(prog="python -m ehatools.workbook", description=__doc__.split("\n\n")[0])
     ap.add_argument("notebooks", nargs="*", help="notebooks to run (default: all numbered ones)")
     ap.add_argument("--out", default=str(REPO / "build" / "workbook"), help="output folder")
