@@ -53,12 +53,11 @@ The substep is sized from the fastest eigenvalue of the Jacobian over the
 operating envelope (:func:`fastest_eigenvalue`), ``h |lambda|max <= 2``,
 inside RK4's stability region (2.78 on the real axis, 2.83 on the imaginary).
 
-Measurement chain at the sample instants (each part switchable):
-zero-order hold on the command; saturation at ``+-u_max``; 16-bit DAC
-quantisation of the command; the draw-wire sensor maps 0..stroke onto
-0..``sensor_span`` volts; Gaussian sensor noise (seeded); 16-bit ADC
-quantisation over +-10 V (NI PCI-6221, LSB = 20 V / 2**16 = 0.305 mV, i.e.
-9.2 um of stroke).  Measured positions are returned in centimetres [cm].
+Sampling: the command is held over each sample interval (zero-order hold).
+The measurement chain at the sample instants -- saturation and 16-bit DAC on
+the command, the draw-wire sensor with noise and 16-bit ADC on the position,
+measured positions in centimetres [cm] -- is :mod:`ehatools.measurement`;
+:func:`run_loop` closes the loop through it.
 """
 
 from __future__ import annotations
@@ -69,13 +68,13 @@ import math
 
 import numpy as np
 
+from .measurement import dac, sensor
+
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
-    "step_batch", "dac", "sensor", "simulate", "run_loop", "EmulatorRun",
-    "M_TO_CM", "MAX_SUBSTEPS",
+    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS",
 ]
 
-M_TO_CM = 100.0
 MAX_SUBSTEPS = 20000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
 _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
@@ -407,66 +406,6 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     return x
 
 
-def dac(u, params: EHAParams, saturate=True, quantise=True):
-    """Command path: saturation at +-u_max and DAC quantisation.
-
-    Parameters
-    ----------
-    u : array_like
-        Requested valve command [V].
-    params : EHAParams
-    saturate, quantise : bool
-        Switch the two effects.
-
-    Returns
-    -------
-    numpy.ndarray
-        Command applied to the valve [V].
-    """
-    u = np.asarray(u, dtype=float)
-    if saturate:
-        u = np.clip(u, -params.u_max, params.u_max)
-    if quantise:
-        codes = np.rint(u / params.lsb)
-        if saturate:
-            half = 2 ** (int(params.daq_bits) - 1)
-            codes = np.clip(codes, -half, half - 1)
-        u = codes * params.lsb
-    return u
-
-
-def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_noise=False):
-    """Position measurement: draw-wire voltage, noise, ADC quantisation, in cm.
-
-    Parameters
-    ----------
-    x_p : array_like
-        True piston position [m].
-    params : EHAParams
-    rng : numpy.random.Generator, optional
-        Source of the sensor noise (required if ``noise``).
-    noise, quantise : bool
-        Switch sensor noise and ADC quantisation.
-    common_noise : bool
-        Draw one noise value shared by all elements (the same sensor noise for
-        every configuration of a batch) instead of one per element.
-
-    Returns
-    -------
-    numpy.ndarray
-        Measured position [cm].
-    """
-    p = params
-    gain = p.sensor_span / p.stroke                       # [V/m]
-    volts = np.asarray(x_p, dtype=float) * gain
-    if noise and p.sensor_noise > 0:
-        volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=1 if common_noise else volts.shape)
-    if quantise:
-        half = 2 ** (int(p.daq_bits) - 1)
-        volts = np.clip(np.rint(volts / p.lsb), -half, half - 1) * p.lsb
-    return volts / gain * M_TO_CM
-
-
 def _x0_array(x0, n, p: EHAParams):
     if x0 is None:
         x0 = (p.stroke / 2, 0.0, 0.0, 0.0)
@@ -541,7 +480,8 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
              n_sub=None):
     """Sampled feedback loop on the emulator for n configurations at once.
 
-    At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k));
+    At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k))
+    (:func:`ehatools.measurement.sensor`, :func:`ehatools.measurement.dac`);
     the state is advanced over one interval with ``u_k`` and the disturbance held.
 
     Parameters

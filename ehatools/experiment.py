@@ -35,7 +35,8 @@ import sys
 
 import numpy as np
 
-from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
+from .emulator import EHAParams, EmulatorRun, run_loop
+from .measurement import M_TO_CM
 
 __all__ = ["MultisineDesign", "Experiment", "multisine", "run_experiment", "format_csv",
            "write_experiment", "main", "REGENERATE", "DATA_DIR"]

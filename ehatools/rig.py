@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .closedloop import _gains_array, make_reference, sample_times
-from .emulator import EHAParams, EmulatorRun, M_TO_CM, run_loop
+from .emulator import EHAParams, EmulatorRun, run_loop
+from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 

@@ -5,7 +5,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ehatools import paper
-from ehatools.emulator import EHAParams, dac, rhs
+from ehatools.emulator import EHAParams, rhs
+from ehatools.measurement import dac
 from ehatools.pid import PIDBank
 from ehatools.rig import EFFECTS, effects_study, run_closed_loop
 

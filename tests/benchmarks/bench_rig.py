@@ -21,7 +21,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ehatools import paper
-from ehatools.emulator import EHAParams, dac, rhs, sensor
+from ehatools.emulator import EHAParams, rhs
+from ehatools.measurement import dac, sensor
 from ehatools.pid import PIDBank
 from ehatools.rig import run_closed_loop
 
