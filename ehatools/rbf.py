@@ -41,6 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from .pid import _finite_real
+
 __all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
 
 _LN2 = np.log(2.0)
@@ -203,14 +205,13 @@ class RBFNetwork:
         if isinstance(spread, str):
             if spread != "loo":
                 raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
-        elif not (np.ndim(spread) == 0 and np.asarray(spread).dtype.kind in "iuf"
-                  and np.isfinite(spread) and spread > 0):
+        elif not (_finite_real(spread) and spread > 0):
             raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
         if scale not in (None, "minmax", "standard"):
             raise ValueError(f"scale must be None, 'minmax' or 'standard', got {scale!r}")
         if error not in ("mse", "sse"):
             raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
-        if not (np.ndim(goal) == 0 and np.asarray(goal).dtype.kind in "iuf" and np.isfinite(goal) and goal >= 0):
+        if not (_finite_real(goal) and goal >= 0):
             raise ValueError(f"goal must be a finite number >= 0, got {goal!r}")
         if max_neurons is not None and int(max_neurons) < 1:
             raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")
