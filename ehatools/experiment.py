@@ -172,9 +172,12 @@ class Experiment:
     @property
     def r_offset(self) -> float:
         """Operating point r0 [cm]."""
-        if self.design.offset is None:
-            return self.params.stroke / 2 * M_TO_CM
-        return float(self.design.offset)
+        return _operating_point(self.design, self.params)
+
+
+def _operating_point(design: MultisineDesign, params: EHAParams) -> float:
+    """r0 [cm]: ``design.offset``, or mid-stroke if it is None."""
+    return params.stroke / 2 * M_TO_CM if design.offset is None else float(design.offset)
 
 
 def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams()) -> Experiment:
@@ -191,7 +194,7 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     -------
     Experiment
     """
-    r0 = params.stroke / 2 * M_TO_CM if design.offset is None else float(design.offset)
+    r0 = _operating_point(design, params)
     t = np.arange(design.n_samples) * design.Ts
     phase_seed, noise_seed = np.random.SeedSequence(design.seed).spawn(2)
     r = r0 + multisine(t, design.frequencies, design.amplitude, phase_seed)
