@@ -300,10 +300,10 @@ def fastest_eigenvalue(params: EHAParams, friction: bool = True) -> float:
     scale = np.array([1e-6, 1e-6, 1.0, 1e-6])
     n = grid.shape[1]
     jac = np.empty((n, 4, 4))
+    u = grid[3] * p.u_max
     for j in range(4):
         dx = np.zeros((4, 1))
         dx[j] = scale[j]
-        u = grid[3] * p.u_max
         jac[:, :, j] = ((rhs(grid + dx, u, 0.0, p, friction) - rhs(grid - dx, u, 0.0, p, friction))
                         / (2 * scale[j])).T
     return float(np.abs(np.linalg.eigvals(jac)).max())
