@@ -5,7 +5,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``iodata``      validated input/output data, ``read_csv``
 - ``arx``         ARX least squares in MATLAB's conventions, ``ARXModel``
 - ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
-- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10) and its measurement chain
+- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10), RK4 batch integrator
+- ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
