@@ -173,6 +173,7 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     for cell in nb.cells:  # a restart-and-run-all: no stale output may survive a failing cell
         if cell.cell_type == "code":
             cell.outputs, cell.execution_count = [], None
+            cell.metadata.pop("execution", None)
     client = NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
                             resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
