@@ -30,7 +30,8 @@ from .closedloop import BatchResponse, SweepResult, make_reference, simulate_bat
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .emulator import EHAParams
 from .iodata import IOData, read_csv
-from .metrics import ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, relative_errors, step_metrics
+from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, nrmse, relative_errors,
+                      step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
@@ -51,7 +52,7 @@ __all__ = [
     "PID", "PIDBank",
     "make_reference", "simulate_batch", "BatchResponse", "sweep", "SweepResult", "step_metrics", "error_integrals",
     "plot_ise_maps", "plot_response", "plot_overlay",
-    "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "plot_parity",
+    "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "RBFNetwork", "RBFConditioningWarning",
     "tune", "TuneResult", "plot_tuning",

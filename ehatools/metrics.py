@@ -7,6 +7,8 @@
   and steady-state error, row by row identical to ``control.step_info``.
 * :func:`relative_errors` -- ``|predicted - actual| / |actual|`` per point, with
   its largest and mean value (e.g. RBF-predicted vs simulated ISE).
+* :func:`nrmse` -- ``||y - yhat|| / ||y - mean(y)||``, the normalised error behind
+  MATLAB's ``compare`` fit ``100 (1 - NRMSE)`` %.
 
 All of them work on many configurations at once (numpy over the rows); the
 batch simulations of :mod:`ehatools.closedloop` and :mod:`ehatools.rig` call
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics",
-           "RelativeErrors", "relative_errors"]
+           "RelativeErrors", "relative_errors", "nrmse"]
 
 
 def _time_axis(axis):
@@ -248,3 +250,42 @@ def relative_errors(predicted, actual):
                              f"({int(bad.sum())} of {v.size} are not)")
     rel = np.abs(p - a) / np.abs(a)
     return RelativeErrors(max=float(rel.max()), mean=float(rel.mean()), per_point=rel)
+
+
+def nrmse(y, yhat, name="y"):
+    """Normalised root-mean-square error ``||y - yhat|| / ||y - mean(y)||``.
+
+    MATLAB's ``compare`` reports ``100 (1 - nrmse)`` as the percent fit.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,)
+        Reference signal (measured output) [signal unit].
+    yhat : array_like, shape (N,)
+        Signal compared with it (simulated output) [signal unit].
+    name : str
+        Name of ``y`` used in error messages.
+
+    Returns
+    -------
+    float
+        NRMSE [-]; 0 for a perfect match.
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ, a value is not finite, or ``y`` is constant (the
+        normalisation is zero).
+    """
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    if y.shape != yhat.shape or y.ndim != 1:
+        raise ValueError(f"nrmse: need two 1-D signals of equal length, got shapes {y.shape} and {yhat.shape}")
+    for label, v in ((name, y), ("the compared signal", yhat)):
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ValueError(f"nrmse: {label} is not finite at sample {bad[0]} ({v[bad[0]]!r})")
+    dev = float(np.linalg.norm(y - y.mean()))
+    if dev == 0:
+        raise ValueError(f"output '{name}' is constant: the fit is undefined")
+    return float(np.linalg.norm(y - yhat)) / dev

@@ -19,6 +19,7 @@ import numpy as np
 
 from .arx import ARXModel, arx, nmax_of, fpe_paper, _check_bounded
 from .iodata import IOData
+from .metrics import nrmse
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
            "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts"]
@@ -102,8 +103,7 @@ def compare(model, data, initial="estimate"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
     _check_same_ts("compare", model.Ts, data.Ts, "the model", "the data")
     y = data.y
-    dev = float(np.linalg.norm(y - y.mean()))
-    if dev == 0:
+    if np.ptp(y) == 0:
         raise ValueError(f"output '{data.output_name}' is constant: the fit is undefined")
     yf = model.simulate(data.u)
     F = model.free_response(data.N)
@@ -116,7 +116,7 @@ def compare(model, data, initial="estimate"):
     else:
         x0 = np.zeros(F.shape[1])
     yhat = yf + F @ x0
-    fit = 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / dev)
+    fit = 100.0 * (1.0 - nrmse(y, yhat, data.output_name))
     return CompareResult(fit=fit, y=y, yhat=yhat, t=data.t, initial=initial, x0=x0,
                          output_name=data.output_name, output_unit=data.output_unit,
                          time_unit=data.time_unit)

@@ -81,3 +81,20 @@ def test_relative_errors():
         relative_errors([np.nan], [1.0])
     with pytest.raises(ValueError, match="no points"):
         relative_errors([], [])
+
+
+def test_nrmse_is_the_compare_fit_and_refuses_bad_signals():
+    import ehatools as eha
+
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal(200)
+    yhat = y + 0.1 * rng.standard_normal(200)
+    expected = np.linalg.norm(y - yhat) / np.linalg.norm(y - y.mean())
+    assert eha.nrmse(y, yhat) == pytest.approx(expected, rel=1e-15)
+    assert eha.nrmse(y, y) == 0.0
+    with pytest.raises(ValueError, match="equal length"):
+        eha.nrmse(y, yhat[:-1])
+    with pytest.raises(ValueError, match="not finite at sample 5"):
+        bad = yhat.copy(); bad[5] = np.nan; eha.nrmse(y, bad)
+    with pytest.raises(ValueError, match="'pos' is constant"):
+        eha.nrmse(np.ones(10), np.zeros(10), name="pos")
