@@ -1,0 +1,142 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 01 · Identification of the EHA: ARX331 from multi-sine data
+#
+# We redo the paper's identification step: a linear discrete ARX model of the electro-hydraulic
+# actuator, estimated by least squares from 2000 samples of multi-sine data at Ts = 0.05 s
+# (samples 1–1001 estimate, 1001–2000 validate). The same code then runs on MATLAB's `dryer`
+# data, where MATLAB's published result is the yardstick.
+
+# %%
+import numpy as np
+import pandas as pd
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+np.random.seed(0)  # nothing below draws random numbers; seeded anyway
+
+# %% tags=["parameters"]
+CSV_PATH = "../data/eha_multisine.csv"   # your rig: columns time [s], u [V], y [position unit]
+ORDERS = (3, 3, 1)                        # na, nb, nk
+ESTIMATION = (1, 1001)                    # 1-based inclusive sample range (the paper's split)
+VALIDATION = (1001, 2000)
+REMOVE_MEANS = False                      # see below: wrong for an integrating plant's input
+NA_RANGE, NB_RANGE, NK_RANGE = range(1, 5), range(1, 5), range(1, 3)   # order-selection grid
+DRYER_PATH = "../data/dryer.dat"
+
+# %% [markdown]
+# ## The data (Fig. 4)
+# The shipped file was made by the nonlinear rig emulator (`python -m ehatools.experiment`, see
+# `data/README.md`); its header records Ts, units, seed and every emulator parameter.
+
+# %%
+data = eha.read_csv(CSV_PATH)
+print(data)
+
+# %%
+eha.plot_io(data);
+
+# %% [markdown]
+# ## ARX331 by least squares
+# $A(q)\,y(t) = B(q)\,u(t-n_k) + e(t)$ with regressor
+# $\varphi(t) = [-y(t-1) \dots -y(t-n_a),\ u(t-n_k) \dots u(t-n_k-n_b+1)]$,
+# rows $t = n_{max}+1 \dots N$ (MATLAB's `arx`).
+#
+# **Means.** MATLAB demos remove the means first. For an integrating plant that is wrong on the
+# *input*: a non-zero mean valve command over a record is real motion (the piston ends elsewhere),
+# and subtracting it injects a fictitious ramp into every simulation. The valve null is 0 V, so we
+# keep the data as measured (`REMOVE_MEANS = False`); the output offset does not matter for a model
+# with a pole at z = 1. Notebook 02 shows the cost of removing them.
+
+# %%
+est = data[ESTIMATION[0] - 1:ESTIMATION[1]]
+val = data[VALIDATION[0] - 1:VALIDATION[1]]
+if REMOVE_MEANS:
+    est, val = est.detrend(), val.detrend()
+model = eha.arx(est, *ORDERS)
+print(model)
+
+# %% [markdown]
+# Our polynomials beside the paper's eq. (18). The paper's rig is real and ours is the emulator,
+# so the numbers differ; the structure (one pole at z = 1, two damped poles) is what to compare.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+coef = pd.DataFrame({
+    "ehatools A": np.round(model.A, 4), "paper A (eq. 18)": paper.A,
+    "ehatools B": np.round(model.B, 4), "paper B (eq. 18)": paper.B,
+}, index=[f"q^-{k}" for k in range(len(model.A))])
+coef
+
+# %% [markdown]
+# ## Loss, FPE and AIC
+# Loss $V = \frac{1}{N}\sum \varepsilon^2$ over the regression rows, $N$ = all estimation samples.
+# FPE in the paper's era is $V(1 + 2d/N)$; current MATLAB documents $V\frac{1+d/N}{1-d/N}$.
+# The paper prints only loss and FPE ("NaN" below: not published). Our loss is in cm², the paper's in
+# its rig's unknown position unit, so only the FPE/loss relation can be compared.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+quality = pd.DataFrame({
+    "ehatools": [model.loss, model.fpe, model.fpe_matlab, model.naic, model.aic, model.bic, model.n_params, model.N],
+    "paper": [paper.LOSS, paper.FPE] + [np.nan] * 4 + [paper.N_PARAMS, paper.N_ESTIMATION],
+}, index=["loss V", "FPE = V(1+2d/N) (paper-era)", "FPE = V(1+d/N)/(1-d/N) (MATLAB now)",
+          "nAIC = ln V + 2d/N", "AIC = N ln V + 2d + N(ln 2pi + 1)", "BIC = N ln V + N(ln 2pi + 1) + d ln N",
+          "d (parameters)", "N (estimation samples)"])
+print(quality.to_string(float_format=lambda v: f"{v:.6g}"))
+
+# %%
+d, N = model.n_params, model.N
+assert np.isclose(model.fpe, model.loss * (1 + 2 * d / N), rtol=1e-12)
+assert np.isclose(paper.FPE, paper.LOSS * (1 + 2 * paper.N_PARAMS / paper.N_ESTIMATION), rtol=1e-6)
+assert model.loss < 1e-3 * np.var(est.y), (
+    f"loss {model.loss:.3g} is not small against var(y) = {np.var(est.y):.3g}: check the orders, the delay nk and the data")
+
+# %% [markdown]
+# ## Order selection (arxstruc / selstruc)
+# Every candidate is fitted on the estimation half and scored by its loss on the validation half,
+# all with the same dropped rows; the pick uses MATLAB's `selstruc` AIC rule $V(1 + 2d/(N - n_{max}))$.
+
+# %%
+orders = eha.arxstruc(est, val, NA_RANGE, NB_RANGE, NK_RANGE)
+orders.table.sort_values("aic").head(8).round(6)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print("selstruc pick (AIC):", orders.best)
+
+# %% [markdown]
+# ## The same code on MATLAB's dryer data
+# MathWorks' `iddemo1` (MATLAB 7.11) estimates `arx(ze, [2 2 3])` on the first 300 samples of
+# `dryer2` with the means removed. Its published result is printed beside ours.
+
+# %%
+raw = np.loadtxt(DRYER_PATH)
+dryer = eha.IOData(u=raw[:, 0], y=raw[:, 1], Ts=0.08, input_unit="V", output_unit="V")
+dryer_model = eha.arx(dryer[:300].detrend(), na=2, nb=2, nk=3)
+print(dryer_model)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+matlab = {"A": [1, -1.274, 0.3935], "B": [0, 0, 0, 0.06662, 0.04448], "loss": 0.00166284, "FPE": 0.00170718}
+print("            ehatools                          MATLAB iddemo1 (published)")
+print(f"A      {np.array2string(dryer_model.A, precision=4):32s}  {matlab['A']}")
+print(f"B      {np.array2string(dryer_model.B, precision=5):32s}  {matlab['B']}")
+print(f"loss   {dryer_model.loss:<32.6g}  {matlab['loss']}")
+print(f"FPE    {dryer_model.fpe:<32.6g}  {matlab['FPE']}")
+
+# %%
+assert np.allclose(dryer_model.A, matlab["A"], atol=5e-4) and np.allclose(dryer_model.B, matlab["B"], atol=5e-6), "dryer: not MATLAB's A, B"
+assert np.isclose(dryer_model.loss, matlab["loss"], rtol=5e-6) and np.isclose(dryer_model.fpe, matlab["FPE"], rtol=5e-6), "dryer: not MATLAB's loss, FPE"

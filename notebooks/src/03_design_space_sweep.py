@@ -1,0 +1,149 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 03 · Design-space sweep: the ISE of every PID gain set
+#
+# The paper's Steps 1–2: put a discrete PID in the unity-feedback loop of Fig. 8, simulate every
+# gain set of Table 1's spaces D (540) and D′ (1560), and compute the ISE of eq. (19). We do it for
+# the model identified in notebook 01 and for the paper's eq. (18), for a step and a sine reference,
+# all configurations at once.
+
+# %%
+import numpy as np
+import pandas as pd
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+np.random.seed(0)
+
+# %% tags=["parameters"]
+CSV_PATH = "../data/eha_multisine.csv"
+ORDERS = (3, 3, 1)
+ESTIMATION = (1, 1001)
+DURATION = 10.0          # simulation horizon [s]
+STEP_AMPLITUDE = 1.0     # step reference [cm]
+SINE = dict(amplitude=1.0, frequency=0.1)   # sine reference [cm], [Hz]
+DERIVATIVE = "backward"  # or "filtered" (then set N with N*Ts < 2)
+TAU_C = 0.2              # SIMC closed-loop time constant [s] for the proposed space (None: tight, tau_c = theta)
+
+# %% [markdown]
+# ## The plants
+# The identified ARX331 (recomputed here exactly as in notebook 01) and the paper's eq. (18).
+# Both map valve command [V] to position; ours in cm.
+
+# %%
+data = eha.read_csv(CSV_PATH)
+model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
+plants = {"identified ARX331": model, "paper eq. (18)": paper.eq18_tf()}
+print(model)
+
+# %% [markdown]
+# ## Table 1, read as MATLAB colon ranges
+# `start:step:end` gives `start + k·step` up to `end`; D has 27·2·10 gain sets, D′ 39·4·10.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for space, count in [(paper.D, paper.D_COUNT), (paper.D_LARGE, paper.D_LARGE_COUNT)]:
+    print(f"{space.name:14s} {len(space):5d} configurations (paper: {count}); "
+          f"Kp {space.kp[0]:.4g}..{space.kp[-1]:.4g}, Ki {np.round(space.ki, 4)}, Kd {space.kd[0]:.4g}..{space.kd[-1]:.4g}")
+assert (len(paper.D), len(paper.D_LARGE)) == (paper.D_COUNT, paper.D_LARGE_COUNT)
+
+# %% [markdown]
+# ## The PID and the loop
+# Parallel form, Forward-Euler integrator (Simulink's default) and a backward-difference derivative:
+# $C(z) = K_p + K_i\,\frac{T_s}{z-1} + K_d\,\frac{z-1}{T_s z}$. (Simulink's filtered derivative with
+# the often-quoted N = 100 has its filter pole at $1 - N T_s = -4$ at Ts = 0.05 s: unstable.)
+
+# %%
+print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE).to_tf())
+
+# %% [markdown]
+# ## The sweep
+# ISE $= \sum_k e(k)^2\,T_s$ for $k = 0 \dots$ DURATION/Ts − 1 (eq. 19), with IAE, ITAE and step metrics.
+
+# %%
+refs = {"step": dict(amplitude=STEP_AMPLITUDE), "sine": SINE}
+sweeps = {}
+for pname, plant in plants.items():
+    for ref, kw in refs.items():
+        for space in (paper.D, paper.D_LARGE):
+            sweeps[pname, ref, space.name] = eha.sweep(plant, space, reference=ref, duration=DURATION,
+                                                       derivative=DERIVATIVE, **kw)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+rows = []
+for (pname, ref, sname), s in sweeps.items():
+    kp, ki, kd = s.best
+    rows.append({"plant": pname, "reference": ref, "space": sname, "stable": f"{s.stable.sum()}/{s.stable.size}",
+                 "least ISE [cm² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
+                 "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
+best_table = pd.DataFrame(rows)
+best_table
+
+# %%
+assert all(s.stable.all() for s in sweeps.values()), (
+    "some of Table 1's gains give unstable loops on this plant: propose a space for it (eha.propose_space, below)")
+
+# %% [markdown]
+# ## The ISE surface over D′ (step reference)
+# One panel per Ki; the red star marks the least ISE.
+
+# %%
+eha.plot_ise_maps(sweeps["identified ARX331", "step", paper.D_LARGE.name], paper.D_LARGE);
+
+# %%
+eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE);
+
+# %% [markdown]
+# Over Table 1's spaces the ISE falls monotonically with Kp and Kd and rises with Ki, on both
+# plants: the least ISE sits at a corner of the grid. The spaces lie in the region where a
+# stiffer loop always tracks better; nothing inside them trades speed against damping.
+# The step metrics of the whole space show how gentle these loops are. Many of them do not settle
+# into the 2 % band within the horizon: the small Ki leaves a slow integral tail.
+
+# %%
+# NBVAL_CHECK_OUTPUT
+s = sweeps["identified ARX331", "step", paper.D_LARGE.name]
+def span(x, unit):  # NaN = the event did not happen within the horizon
+    ok = np.isfinite(x)
+    return f"{x[ok].min():.2f}..{x[ok].max():.2f} {unit} for {ok.sum()} of {ok.size}" if ok.any() else f"none of {ok.size}"
+print(f"identified model over D' ({DURATION:.0f} s horizon): overshoot {span(s.overshoot, '%')}")
+print(f"rise time (10-90 %) {span(s.rise_time, 's')}; settled in the 2 % band {span(s.settling_time, 's')}")
+
+# %% [markdown]
+# ## A design space for a new plant
+# Table 1 fits only the paper's rig. For another plant, `propose_space` centres a space on
+# Skogestad's SIMC tuning of an integrating process $k' e^{-\theta s}/s$ fitted from the model.
+
+# %%
+proposal = eha.propose_space(model, tau_c=TAU_C)
+print(f"k' = {proposal.k_prime:.3f} cm/(V s), theta = {proposal.theta:.3f} s, tau_c = {proposal.tau_c:.3f} s")
+print(f"SIMC centre: Kp = {proposal.centre[0]:.3f} V/cm, Ki = {proposal.centre[1]:.4f} V/(cm s), Kd = {proposal.centre[2]:.4f} V s/cm")
+for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
+    print(f"proposed {name:2s}: {len(sp):4d} configurations; " + ", ".join(
+        f"{g} {v.min():.4g}..{v.max():.4g} ({v.size})" for g, v in zip(("Kp", "Ki", "Kd"), (sp.kp, sp.ki, sp.kd))))
+
+# %%
+s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION)
+print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} cm² s "
+      f"at {np.round(s_new.best, 4)}, overshoot there {s_new.overshoot[s_new.best_index]:.1f} %")
+eha.plot_ise_maps(s_new, proposal.large_space);
+
+# %% [markdown]
+# ## Timing (not compared by the regression tests)
+
+# %%
+for key, s in sweeps.items():
+    print(f"{' / '.join(key):45s} {len(s.ise):5d} configurations in {1e3 * s.elapsed:6.1f} ms")

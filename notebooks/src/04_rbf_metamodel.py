@@ -1,0 +1,226 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 04 · The RBF metamodel: Steps 1–7 and Table 2
+#
+# The paper's contribution: fit a radial-basis-function network (eqs. 11–15, trained as MATLAB's
+# `newrb` does) to the ISE over the 540 gain sets of D, evaluate it on the 1560 of D′, and take the
+# gains with the least predicted ISE. Because the sweep of notebook 03 is cheap, we can also check
+# the metamodel against the brute-force answer on D′, for the identified model and for eq. (18).
+
+# %%
+import warnings
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy.interpolate import RBFInterpolator
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+np.random.seed(0)
+
+# %% tags=["parameters"]
+CSV_PATH = "../data/eha_multisine.csv"
+ORDERS = (3, 3, 1)
+ESTIMATION = (1, 1001)
+DURATION = 10.0                            # [s]
+REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}   # [cm], [Hz]
+MAX_ROUNDS = 10                            # Step 7: refinement rounds at most
+
+# %%
+data = eha.read_csv(CSV_PATH)
+model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
+plants = {"identified ARX331": model, "paper eq. (18)": paper.eq18_tf()}
+D, DL = paper.D, paper.D_LARGE
+
+# %% [markdown]
+# ## Steps 1–4 with the paper's settings
+# 30 centres at most, spread β = 200, error goal 0.1, inputs the raw gains. Each unit is
+# $a = \exp(-(b\lVert x-c\rVert)^2)$ with $b = \sqrt{\ln 2}/\beta$; the next centre is the training
+# point with the largest error reduction (orthogonal least squares), weights and bias by least squares.
+
+# %%
+ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw).ise
+         for p, plant in plants.items() for r, kw in REFERENCES.items()}
+ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw).ise
+          for p, plant in plants.items() for r, kw in REFERENCES.items()}
+key = ("identified ARX331", "step")
+net_paper = eha.RBFNetwork.paper().fit(D.gains, ise_D[key])
+print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} cm² s, variance {ise_D[key].var():.2e} (cm² s)² "
+      f"against the goal {paper.RBF_GOAL} (cm² s)²")
+print(f"paper settings: {net_paper.n_neurons} neuron(s), stop: {net_paper.stop_reason_}, "
+      f"training MSE {net_paper.mse_:.2e} (cm² s)², condition number {net_paper.condition_number_:.2e}")
+
+# %% [markdown]
+# The goal of 0.1 (cm² s)² is met by the first neuron: the variance of the ISE over D (printed above)
+# is far below the goal, so one unit plus the bias already fits "well enough". With spread 200 on gains of order 1, that neuron is almost flat: the
+# network is a bias plus a gentle bowl. Forcing all 30 centres on raw gains shows the conditioning
+# problem: the units are numerically identical.
+
+# %%
+net_30 = eha.RBFNetwork(spread=paper.RBF_SPREAD, goal=0.0, max_neurons=paper.RBF_CENTRES)
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    net_30.fit(D.gains, ise_D[key])
+print(f"30 centres forced: {net_30.n_neurons} neurons kept, rank {net_30.rank_}, "
+      f"condition number {net_30.condition_number_:.1e}, rank deficient: {net_30.rank_deficient_}")
+print("warnings:", [type(w.message).__name__ for w in caught])
+
+# %% [markdown]
+# ## A better default: scaled inputs
+# `RBFNetwork.scaled()` maps each gain to [0, 1] on D and picks the spread and the number of
+# neurons by leave-one-out error, keeping the design well conditioned.
+
+# %%
+net_scaled = eha.RBFNetwork.scaled().fit(D.gains, ise_D[key])
+print(f"scaled: {net_scaled.n_neurons} neurons, spread {net_scaled.spread_:.3f} (scaled units), "
+      f"condition number {net_scaled.condition_number_:.1e}")
+
+# %% [markdown]
+# ## Step 5: predicted vs simulated ISE on D′
+# On the identified model, step reference; scipy's `RBFInterpolator` (thin-plate spline, same scaled
+# inputs) is the reference implementation beside ours.
+
+# %%
+nets = {"paper settings": net_paper, "scaled default": net_scaled}
+preds = {name: net.predict(DL.gains) for name, net in nets.items()}
+preds["scipy thin-plate RBF"] = RBFInterpolator(
+    (D.gains - D.gains.min(0)) / np.ptp(D.gains, 0), ise_D[key])((DL.gains - D.gains.min(0)) / np.ptp(D.gains, 0))
+fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
+for ax, (name, pred) in zip(axes, preds.items()):
+    eha.plot_parity(pred, ise_DL[key], ax=ax, predicted_name=f"{name}: predicted")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for name, pred in preds.items():
+    err = eha.relative_errors(pred, ise_DL[key])
+    print(f"{name:22s} relative error on D': largest {100 * err.max:5.1f} %, mean {100 * err.mean:5.1f} %")
+
+# %% [markdown]
+# No network predicts D′ closely everywhere, and the reason is the design of Table 1: D has only two
+# Ki values (0.05, 0.065) while D′ reaches out to 0.04 and 0.073, and D′'s Kp goes beyond D's 0.89.
+# On those points every fit extrapolates. The scaled default is well conditioned and interpolates D
+# exactly but extrapolates no better than the flat paper network; scipy's thin-plate spline, whose
+# polynomial tail extrapolates linearly, does best. What matters for tuning is where the minimum
+# lands, below.
+
+# %% [markdown]
+# ## Step 6: the picks, beside Table 2 and the brute-force optimum on D′
+# Regret $=$ ISE(pick)/ISE(brute-force best on D′) − 1, with the ISE of the pick simulated.
+
+# %%
+rows = []
+for (pname, ref), ise_large in ise_DL.items():
+    best = int(np.argmin(ise_large))
+    for name, template in [("paper settings", eha.RBFNetwork.paper()), ("scaled default", eha.RBFNetwork.scaled())]:
+        net = template.fit(D.gains, ise_D[pname, ref])
+        i = int(np.argmin(net.predict(DL.gains)))
+        rows.append({"plant": pname, "reference": ref, "network": name,
+                     "Kp": DL.gains[i, 0], "Ki": DL.gains[i, 1], "Kd": DL.gains[i, 2],
+                     "ISE [cm² s]": ise_large[i], "regret [%]": 100 * (ise_large[i] / ise_large[best] - 1)})
+    rows.append({"plant": pname, "reference": ref, "network": "brute force on D'",
+                 "Kp": DL.gains[best, 0], "Ki": DL.gains[best, 1], "Kd": DL.gains[best, 2],
+                 "ISE [cm² s]": ise_large[best], "regret [%]": 0.0})
+    t2 = paper.TABLE2[ref]
+    ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **REFERENCES[ref]).ise[0]
+    rows.append({"plant": pname, "reference": ref, "network": "paper Table 2", "Kp": t2[0], "Ki": t2[1], "Kd": t2[2],
+                 "ISE [cm² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
+picks = pd.DataFrame(rows)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+picks.round({"Kp": 4, "Ki": 4, "Kd": 4, "ISE [cm² s]": 5, "regret [%]": 2})
+
+# %%
+assert (picks.loc[picks.network == "scaled default", "regret [%]"] < 5).all(), "the scaled network's pick is > 5 % off"
+
+# %% [markdown]
+# **Where we differ from the paper, and why.** On both plants the ISE over Table 1's spaces falls
+# monotonically towards the corner (largest Kp, smallest Ki, largest Kd), so the brute-force best on D′
+# is (0.968, 0.04, 0.0091): exactly the paper's *sine* gains of Table 2. The paper's *step* gains
+# (0.709, 0.07, 0.0091) are not all on the D or D′ grids (NOTES: Table 1 read literally); they are
+# worse by the regret shown for every plant here, eq. (18) included. The paper's network, stopped at
+# one nearly flat neuron by the 0.1 goal, behaves like a tilted plane and lands on that corner too,
+# which is why it "works" on D′; the paper does not give the ISE values, the horizon or the
+# reference amplitude, so its step pick cannot be reproduced from what is published.
+
+# %% [markdown]
+# ## Step 7: refine around the best gains until the verified ISE stops improving
+# `eha.tune` runs Steps 1–6, then re-centres both spaces on the best verified gains, shrinks them and
+# repeats. By default it stays inside the box of D′ (the engineer's space). Every plant evaluation is
+# recorded, so the cost of the metamodel can be set against the 1560 simulations of brute force.
+
+# %%
+tuned = {(p, r): eha.tune(plant, D, DL, reference=r, max_rounds=MAX_ROUNDS, duration=DURATION, **kw)
+         for p, plant in plants.items() for r, kw in REFERENCES.items()}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+pd.DataFrame([{"plant": p, "reference": r, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
+               "ISE [cm² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
+               "rounds": len(t.rounds), "plant evaluations": t.n_evaluations, "stop": t.stop_reason}
+              for (p, r), t in tuned.items()]).round(4)
+
+# %%
+assert all(t.ise <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1 % of brute force on D'"
+
+# %% [markdown]
+# The refined metamodel lands within a fraction of a per cent of the brute-force best of D′ (on its
+# corner or next to it). It is not cheaper here: every round simulates all of D again (540 gain sets)
+# plus one check, so two rounds already cost more than half of brute force's 1560 evaluations (the
+# table's last columns). A metamodel pays off when an
+# evaluation is expensive and D is much smaller than D′: on the rig (notebook 05), not on a linear model.
+
+# %% [markdown]
+# **Beyond Table 1.** With `bounds=None`, an axis whose pick sits on the edge of D′ moves on with
+# the pick. For ISE alone the search then keeps walking towards stiffer loops; here it runs for
+# `MAX_ROUNDS` rounds on the identified model:
+
+# %%
+explore = eha.tune(model, D, DL, reference="step", max_rounds=MAX_ROUNDS, bounds=None, duration=DURATION,
+                   **REFERENCES["step"])
+eha.plot_tuning(explore);
+
+# %%
+# NBVAL_CHECK_OUTPUT
+stiff = eha.simulate_batch(model, np.array([explore.gains]), reference="step", duration=DURATION).step
+print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
+      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} cm² s, overshoot {stiff.overshoot[0]:.1f} %, "
+      f"settling {stiff.settling_time[0]:.2f} s")
+
+# %% [markdown]
+# ISE alone rewards ever stiffer loops: Table 1's spaces stop far short of where it would go. The
+# paper's spaces are therefore a design decision, not an optimum; notebook 05 shows what the rig
+# makes of the gains.
+
+# %% [markdown]
+# ## Responses at the chosen gains (Figs. 9–10)
+# The single-pass (paper's Steps 1–6, scaled network) picks on the identified model.
+
+# %%
+single = {r: eha.tune(model, D, DL, reference=r, refine=False, duration=DURATION, **kw)
+          for r, kw in REFERENCES.items()}
+resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, duration=DURATION, **kw)
+        for r, kw in REFERENCES.items()}
+for r, res in resp.items():
+    eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+m = resp["step"].step
+print(f"step at {np.round(single['step'].gains, 4)}: rise time {m.rise_time[0]:.2f} s, settling time "
+      f"{m.settling_time[0]:.2f} s, overshoot {m.overshoot[0]:.2f} %, steady-state error {m.steady_state_error[0]:.1e} cm")
+print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4f} cm² s, "
+      f"largest tracking error {np.abs(resp['sine'].e[0]).max():.3f} cm")
