@@ -14,6 +14,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
 - ``rig``         the PID on the nonlinear emulator: batched "experiments"
+- ``response``    the one response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
@@ -36,6 +37,7 @@ from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
 from .rbf import RBFConditioningWarning, RBFNetwork
+from .response import Response
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
@@ -50,7 +52,7 @@ __all__ = [
     "CompareResult", "compare", "ResidResult", "resid", "OrderTable", "arxstruc", "selstruc",
     "ModelFacts", "model_facts", "plot_io", "plot_compare", "plot_resid", "plot_pzmap",
     "PID", "PIDBank",
-    "make_reference", "simulate_batch", "BatchResponse", "sweep", "SweepResult", "step_metrics", "error_integrals",
+    "Response", "make_reference", "simulate_batch", "BatchResponse", "sweep", "SweepResult", "step_metrics", "error_integrals",
     "plot_ise_maps", "plot_response", "plot_overlay",
     "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",

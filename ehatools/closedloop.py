@@ -44,8 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
+from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
+from .response import ClosedLoopResponse
 
 __all__ = [
     "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
@@ -199,9 +200,12 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
 
 # ----------------------------------------------------------------------------- simulation
 
-@dataclass(frozen=True)
-class BatchResponse:
-    """Closed-loop responses of n configurations.
+@dataclass(frozen=True, kw_only=True)
+class BatchResponse(ClosedLoopResponse):
+    """Closed-loop responses of n gain sets on the linear plant.
+
+    A :class:`ehatools.response.Response` (time along the last axis, one row per gain
+    set; ``to_frame()`` and ``plot()``).
 
     Attributes
     ----------
@@ -222,23 +226,15 @@ class BatchResponse:
         ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] (inf where not stable).
     step : StepMetrics or None
         Step metrics (final value = DC gain x amplitude), for step references only.
+    position_unit : str
+        The plant's output unit (``output_unit`` of an ARX model), else ``"cm"``.
     """
 
-    t: np.ndarray
-    r: np.ndarray
-    gains: np.ndarray
-    y: np.ndarray | None
-    u: np.ndarray | None
-    e: np.ndarray | None
     stable: np.ndarray
     dc_gain: np.ndarray
-    integrals: ErrorIntegrals
-    step: StepMetrics | None
 
-    @property
-    def ise(self):
-        """ISE per configuration [cm^2 s]."""
-        return self.integrals.ise
+    def _set_columns(self) -> dict:
+        return {**super()._set_columns(), "stable": self.stable}
 
 
 def _char_poly(num_g, den_g, bank):
@@ -468,9 +464,9 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
             Ytm = np.where(stable[None, :], Ytm, 0.0)
         step = step_metrics(t, Ytm, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1],
                             axis=0)
-    if not keep:
-        return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step)
-    return BatchResponse(t, r, g, (r[:, None] - E).T, U.T, E.T, stable, dc, integ, step)
+    y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
+    return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
+                         position_unit=getattr(plant, "output_unit", "") or "cm")
 
 
 # ----------------------------------------------------------------------------- sweep

@@ -48,7 +48,8 @@ Modelling choices (all switchable or documented here):
   full stroke plus the hose volume (eq. (6) at mid-stroke).
 
 Integrator: fixed-step classical Runge-Kutta (RK4) with ``n_sub`` substeps per
-sample interval, vectorised over configurations (state arrays ``(4, n)``).
+sample interval, vectorised over configurations (state arrays ``(4, n)``; the sampled
+record :class:`EmulatorRun` is (n, N), the orientation of :mod:`ehatools.response`).
 The substep is sized from the fastest eigenvalue of the Jacobian over the
 operating envelope (:func:`fastest_eigenvalue`), ``h |lambda|max <= 2``,
 inside RK4's stability region (2.78 on the real axis, 2.83 on the imaginary).
@@ -62,13 +63,15 @@ measured positions in centimetres [cm] -- is :mod:`ehatools.measurement`;
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 import math
 
 import numpy as np
 
 from .measurement import dac, sensor
+from .metrics import error_integrals
+from .response import Response
 
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
@@ -424,55 +427,64 @@ def _x0_array(x0, n, p: EHAParams):
     return x
 
 
-@dataclass(frozen=True)
-class EmulatorRun:
-    """Sampled record of an emulator run; arrays are (N,) or (N, n) for n configurations.
+@dataclass(frozen=True, kw_only=True)
+class EmulatorRun(Response):
+    """Sampled record of an emulator run, a :class:`ehatools.response.Response`.
+
+    Arrays are (n, N) for n configurations (one row per configuration, time along the
+    last axis, the package's one orientation) and (N,) for an open-loop run of a 1-D command.
 
     Attributes
     ----------
-    t : numpy.ndarray
+    t : numpy.ndarray, shape (N,)
         Sample instants [s].
-    u_cmd : numpy.ndarray
-        Requested command [V].
-    u : numpy.ndarray
-        Command applied over [t_k, t_k+Ts) after saturation and DAC [V].
-    x_p, v_p, P_L, x_v : numpy.ndarray
-        True states at t_k [m, m/s, Pa, -].
+    r : numpy.ndarray or None
+        Reference [cm] as given, (N,) or (n, N) (closed loop only).
     y : numpy.ndarray
         Measured position at t_k [cm].
-    r : numpy.ndarray or None
-        Reference [cm] (closed loop only).
+    u : numpy.ndarray
+        Command applied over [t_k, t_k+Ts) after saturation and DAC [V].
+    e : numpy.ndarray or None
+        Error r - y the controller saw [cm] (closed loop only).
+    integrals : ErrorIntegrals or None
+        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] of ``e`` (closed loop only).
+    u_cmd : numpy.ndarray
+        Requested command [V].
+    x_p, v_p, P_L, x_v : numpy.ndarray
+        True states at t_k [m, m/s, Pa, -].
     x_end : numpy.ndarray, shape (4, n)
         State after the last interval.
     """
 
-    t: np.ndarray
     u_cmd: np.ndarray
-    u: np.ndarray
     x_p: np.ndarray
     v_p: np.ndarray
     P_L: np.ndarray
     x_v: np.ndarray
-    y: np.ndarray
-    r: np.ndarray | None
     x_end: np.ndarray
+
+    def _extra_signals(self) -> dict:
+        return {"u_cmd [V]": self.u_cmd, "x_p [m]": self.x_p, "v_p [m/s]": self.v_p, "P_L [Pa]": self.P_L,
+                "x_v [-]": self.x_v}
 
 
 def _per_sample(arr, N, n, name):
+    """``arr`` as an (n, N) array: scalar, (N,) shared by every configuration, or (n, N)."""
     if arr is None:
-        return np.zeros((N, n))
+        return np.zeros((n, N))
     a = np.asarray(arr, dtype=float)
     if not np.all(np.isfinite(a)):
         k = np.argwhere(~np.isfinite(np.atleast_1d(a)))[0]
-        raise ValueError(f"{name}: sample {int(k[0])} is not finite ({np.atleast_1d(a)[tuple(k)]!r}); "
+        raise ValueError(f"{name}: sample {int(k[-1])} is not finite ({np.atleast_1d(a)[tuple(k)]!r}); "
                          f"{int(np.sum(~np.isfinite(a)))} non-finite value(s) in total")
     if a.ndim == 0:
-        return np.full((N, n), float(a))
+        return np.full((n, N), float(a))
     if a.ndim == 1 and a.shape[0] == N:
-        return np.repeat(a[:, None], n, axis=1)
-    if a.shape == (N, n):
+        return np.broadcast_to(a, (n, N))
+    if a.shape == (n, N):
         return a
-    raise ValueError(f"{name} must be a scalar, shape ({N},) or ({N}, {n}); got {a.shape}")
+    raise ValueError(f"{name} must be a scalar, shape ({N},) or ({n}, {N}) (configurations x samples); "
+                     f"got {a.shape}")
 
 
 def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, disturbance=None,
@@ -489,30 +501,30 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     controller : callable or None
         ``controller(e) -> u`` with e of shape (n,) [cm] and u [V]; ``None`` means open
         loop, in which case ``r`` is the command [V] itself.
-    r : array_like, shape (N,) or (N, n)
-        Reference position [cm] (or open-loop command [V]).
+    r : array_like, shape (N,) or (n, N)
+        Reference position [cm] (or open-loop command [V]); (N,) is shared by every configuration.
     Ts : float
         Sample interval [s].
     params : EHAParams
     n : int
-        Number of configurations (columns).
+        Number of configurations (rows of the record).
     x0 : array_like, shape (4,) or (4, n), optional
         Initial state [m, m/s, Pa, -]; default mid-stroke at rest.
     disturbance : array_like, optional
-        d_u [N], scalar, (N,) or (N, n), held over each interval.
+        d_u [N], scalar, (N,) or (n, N), held over each interval.
     noise, quantise, saturate, friction, valve_lag : bool
         Switch sensor noise, ADC/DAC quantisation, command saturation, friction, valve lag.
     seed : int
         Seed of the sensor noise.  All n configurations see the same noise
         sequence (common random numbers: differences between configurations
-        come from the configurations, and a batch column equals a single run).
+        come from the configurations, and a batch row equals a single run).
     n_sub : int, optional
         RK4 substeps per interval.
 
     Returns
     -------
     EmulatorRun
-        Arrays of shape (N, n).
+        Arrays of shape (n, N); ``e = r - y`` and its integrals in closed loop.
 
     Raises
     ------
@@ -524,24 +536,28 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     p = params
     if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0):
         raise ValueError(f"Ts must be a finite positive number of seconds, got {Ts!r}")
-    r = np.asarray(r, dtype=float)
-    N = r.shape[0]
-    r = _per_sample(r, N, n, "r")
+    r_given = np.asarray(r, dtype=float)
+    N = r_given.shape[-1]
+    r = _per_sample(r_given, N, n, "r")
     d = _per_sample(disturbance, N, n, "disturbance")
     if n_sub is None:
         n_sub = substeps(p, Ts, friction)
     rng = np.random.default_rng(seed)
     x = _x0_array(x0, n, p)
-    rec = {k: np.empty((N, n)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
+    rec = {k: np.empty((n, N)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
     for k in range(N):
         y = sensor(x[0], p, rng, noise, quantise, common_noise=True)
-        u_cmd = r[k] if controller is None else np.broadcast_to(controller(r[k] - y), (n,))
+        u_cmd = r[:, k] if controller is None else np.broadcast_to(controller(r[:, k] - y), (n,))
         u = dac(u_cmd, p, saturate, quantise)
         for i, name in enumerate(_STATE_NAMES):
-            rec[name][k] = x[i]
-        rec["y"][k], rec["u_cmd"][k], rec["u"][k] = y, u_cmd, u
-        x = step_batch(x, u, Ts, p, d[k], n_sub, friction, valve_lag)
-    return EmulatorRun(t=np.arange(N) * Ts, r=None if controller is None else r, x_end=x, **rec)
+            rec[name][:, k] = x[i]
+        rec["y"][:, k], rec["u_cmd"][:, k], rec["u"][:, k] = y, u_cmd, u
+        x = step_batch(x, u, Ts, p, d[:, k], n_sub, friction, valve_lag)
+    t = np.arange(N) * Ts
+    if controller is None:
+        return EmulatorRun(t=t, r=None, e=None, x_end=x, **rec)
+    e = r - rec["y"]
+    return EmulatorRun(t=t, r=r_given, e=e, integrals=error_integrals(t, e), x_end=x, **rec)
 
 
 def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
@@ -551,8 +567,8 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
     Parameters
     ----------
     params : EHAParams
-    u : array_like, shape (N,) or (N, n)
-        Requested valve command at the sample instants [V].
+    u : array_like, shape (N,) or (n, N)
+        Requested valve command at the sample instants [V], one row per configuration.
     Ts : float
         Sample interval [s].
     x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub
@@ -561,13 +577,12 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
     Returns
     -------
     EmulatorRun
-        Arrays of shape (N,) for a 1-D ``u``, else (N, n); ``r`` is None.
+        Arrays of shape (N,) for a 1-D ``u``, else (n, N); ``r``, ``e`` and ``integrals`` are None.
     """
     u = np.asarray(u, dtype=float)
-    n = 1 if u.ndim == 1 else u.shape[1]
+    n = 1 if u.ndim == 1 else u.shape[0]
     run = run_loop(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction,
                    valve_lag, seed, n_sub)
     if u.ndim == 1:
-        run = EmulatorRun(**{k: (v[:, 0] if isinstance(v, np.ndarray) and v.ndim == 2 and k != "x_end"
-                                 else v) for k, v in run.__dict__.items()})
+        run = replace(run, **{k: getattr(run, k)[0] for k in ("y", "u", "u_cmd") + _STATE_NAMES})
     return run

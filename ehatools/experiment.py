@@ -200,7 +200,7 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     r = r0 + multisine(t, design.frequencies, design.amplitude, phase_seed)
     x0 = (r0 / M_TO_CM, 0.0, 0.0, 0.0)
     run = run_loop(lambda e: design.k_stab * e, r, design.Ts, params, n=1, x0=x0, seed=noise_seed)
-    return Experiment(t=t, u=run.u[:, 0], y=run.y[:, 0], r=r, run=run, design=design, params=params)
+    return Experiment(t=t, u=run.u[0], y=run.y[0], r=r, run=run, design=design, params=params)
 
 
 def format_csv(exp: Experiment) -> str:

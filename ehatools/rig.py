@@ -24,17 +24,21 @@ import numpy as np
 from .closedloop import _gains_array, make_reference, sample_times
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
-from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
+from .metrics import error_integrals, step_metrics
 from .pid import PIDBank
+from .response import ClosedLoopResponse
 
 __all__ = ["RigResponse", "run_closed_loop", "effects_study", "EFFECTS"]
 
 EFFECTS = ("noise", "quantise", "saturate", "friction", "valve_lag")
 
 
-@dataclass(frozen=True)
-class RigResponse:
+@dataclass(frozen=True, kw_only=True)
+class RigResponse(ClosedLoopResponse):
     """Closed-loop responses of n gain sets on the emulated rig.
+
+    A :class:`ehatools.response.Response` (time along the last axis, one row per gain
+    set; ``to_frame()`` and ``plot()``).
 
     Attributes
     ----------
@@ -46,8 +50,6 @@ class RigResponse:
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     y : numpy.ndarray, shape (n, nt)
         Measured position, deviation from the operating point [cm].
-    x_p : numpy.ndarray, shape (n, nt)
-        True piston position, deviation from the operating point [cm].
     u : numpy.ndarray, shape (n, nt)
         Valve command applied (saturated, DAC-quantised) [V].
     e : numpy.ndarray, shape (n, nt)
@@ -56,31 +58,23 @@ class RigResponse:
         ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] over k = 0 .. duration/Ts - 1.
     step : StepMetrics or None
         Step metrics of y with final value = the step amplitude (step reference only).
+    x_p : numpy.ndarray, shape (n, nt)
+        True piston position, deviation from the operating point [cm].
     operating_point : float
         x0 position [cm].
     settings : dict
         The switches and reference settings used.
     run : EmulatorRun
-        The raw emulator record (absolute states in SI units, arrays (nt, n)).
+        The raw emulator record (absolute positions, states in SI units, arrays (n, nt)).
     """
 
-    t: np.ndarray
-    r: np.ndarray
-    gains: np.ndarray
-    y: np.ndarray
     x_p: np.ndarray
-    u: np.ndarray
-    e: np.ndarray
-    integrals: ErrorIntegrals
-    step: StepMetrics | None
     operating_point: float
     settings: dict
     run: EmulatorRun = field(repr=False)
 
-    @property
-    def ise(self) -> np.ndarray:
-        """ISE = sum e^2 Ts per gain set [cm^2 s] (eq. (19))."""
-        return self.integrals.ise
+    def _extra_signals(self) -> dict:
+        return {f"x_p [{self.position_unit}]": self.x_p}
 
 
 def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
@@ -130,14 +124,12 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
     op = x0[0] * M_TO_CM
-    if disturbance is not None and np.ndim(disturbance) == 2:
-        disturbance = np.asarray(disturbance, dtype=float).T           # (n, nt) -> (nt, n)
     bank = PIDBank(g, Ts, derivative=derivative, N=N,
                    u_limits=(-params.u_max, params.u_max) if saturate else None)
     run = run_loop(bank.step, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
                    seed=seed, n_sub=n_sub)
-    y = run.y.T - op
+    y = run.y - op
     e = r[None, :] - y
     integ = error_integrals(t, e)
     step = None
@@ -147,7 +139,7 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
                     Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase, noise=noise,
                     quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
                     seed=seed, derivative=derivative, N=N, disturbance=disturbance is not None)
-    return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p.T * M_TO_CM - op, u=run.u.T, e=e,
+    return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
                        integrals=integ, step=step, operating_point=op, settings=settings, run=run)
 
 

@@ -1,0 +1,235 @@
+"""One response protocol for every simulated or emulated run.
+
+:class:`Response` is the base of the package's time responses: the linear batch loop
+(:class:`ehatools.closedloop.BatchResponse`), the PID loop on the emulated rig
+(:class:`ehatools.rig.RigResponse`) and the raw emulator record
+(:class:`ehatools.emulator.EmulatorRun`).  Like python-control's ``TimeResponseData``
+they go from a result to a table or a figure in one call: :meth:`Response.to_frame`
+and :meth:`Response.plot`.
+
+Orientation (the one convention, used by every response)
+--------------------------------------------------------
+Time runs along the **last** axis.  A signal (``y``, ``u``, ``e``, and ``r`` when it
+differs per set) has shape ``(..., n_sets, n_samples)``: one row per set (a gain set of
+a batch, a command column of an emulator run), optional leading axes first (e.g.
+scenarios).  A single open-loop run may drop the set axis: shape ``(n_samples,)``.
+``t`` has shape ``(n_samples,)``; a reference common to every set has shape
+``(n_samples,)``.  Per-set results (error integrals, step metrics, flags) have shape
+``(..., n_sets)``.  Gains are ``(n_sets, 3)``: Kp, Ki, Kd.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .metrics import ErrorIntegrals, StepMetrics
+
+__all__ = ["Response", "ClosedLoopResponse"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Response:
+    """Sampled response of one or more sets, time along the last axis (see the module docstring).
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (n_samples,)
+        Sample times [s].
+    r : numpy.ndarray or None
+        Reference [position unit], shape (n_samples,) if common to every set, else like ``y``;
+        None for an open-loop run.
+    y : numpy.ndarray or None, shape (..., n_sets, n_samples)
+        Output (position) [position unit]; None if the signals were not kept.
+    u : numpy.ndarray or None, shape (..., n_sets, n_samples)
+        Command [V].
+    e : numpy.ndarray or None, shape (..., n_sets, n_samples)
+        Error r - y [position unit]; None for an open-loop run.
+    integrals : ErrorIntegrals or None
+        ISE [unit^2 s], IAE [unit s], ITAE [unit s^2] per set, shape (..., n_sets).
+    step : StepMetrics or None
+        Step metrics per set (step references only).
+    position_unit : str
+        Unit of the positions (default ``"cm"``).
+    """
+
+    t: np.ndarray
+    r: np.ndarray | None
+    y: np.ndarray | None
+    u: np.ndarray | None
+    e: np.ndarray | None
+    integrals: ErrorIntegrals | None = None
+    step: StepMetrics | None = None
+    position_unit: str = "cm"
+
+    #: Names of the axes before time, innermost last (``to_frame`` columns); more leading axes
+    #: than names get ``axis0``, ``axis1``, ...
+    axes: ClassVar[tuple] = ("set",)
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def n_samples(self) -> int:
+        """Number of samples [-]."""
+        return int(np.shape(self.t)[0])
+
+    @property
+    def set_shape(self) -> tuple:
+        """Shape of the axes before time, ``(..., n_sets)``; () for a run without a set axis."""
+        kept = [s for s in (self.y, self.u, self.e, self.r) if s is not None and np.ndim(s) > 1]
+        if kept:
+            return tuple(np.shape(kept[0])[:-1])
+        if self.integrals is not None and np.ndim(self.integrals.ise):
+            return tuple(np.shape(self.integrals.ise))
+        return ()
+
+    @property
+    def n_sets(self) -> int:
+        """Number of sets (rows of the innermost axis before time) [-]; 1 without a set axis."""
+        shape = self.set_shape
+        return int(shape[-1]) if shape else 1
+
+    @property
+    def Ts(self) -> float:
+        """Sample interval [s]."""
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def ise(self) -> np.ndarray:
+        """ISE = sum_k e(k)^2 Ts per set [position unit^2 s] (the paper's eq. (19))."""
+        if self.integrals is None:
+            raise ValueError(f"{type(self).__name__}: no error integrals (an open-loop run has no error)")
+        return self.integrals.ise
+
+    # ------------------------------------------------------------------ hooks for subclasses
+    def _set_columns(self) -> dict:
+        """Per-set columns of :meth:`to_frame`: ``{name [unit]: array (n_sets,) or (..., n_sets)}``."""
+        return {}
+
+    def _extra_signals(self) -> dict:
+        """Further signals of :meth:`to_frame`: ``{name [unit]: array shaped like y}``."""
+        return {}
+
+    def _set_labels(self) -> list:
+        """Legend label of each of the n_sets sets."""
+        return [f"set {i}" for i in range(self.n_sets)]
+
+    # ------------------------------------------------------------------ table and figure
+    def _axis_names(self, ndim: int) -> list:
+        names = list(self.axes[-ndim:]) if ndim else []
+        return [f"axis{i}" for i in range(ndim - len(names))] + names
+
+    def _signals(self) -> dict:
+        pu = self.position_unit
+        signals = {f"r [{pu}]": self.r, f"y [{pu}]": self.y, "u [V]": self.u, f"e [{pu}]": self.e,
+                   **self._extra_signals()}
+        return {k: np.asarray(v, dtype=float) for k, v in signals.items() if v is not None}
+
+    def to_frame(self):
+        """The response in long format: one row per sample per set.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns: one integer index column per axis before time (``set``, or e.g.
+            ``scenario`` and ``set``), the per-set columns of the response type (e.g.
+            ``Kp [V/cm]``), ``time [s]``, then the signals with their units in the names:
+            ``r``, ``y``, ``e`` [position unit], ``u`` [V] and the type's further signals.
+            Rows run through the samples of set 0 first.
+
+        Raises
+        ------
+        ValueError
+            If no per-sample signal was kept (e.g. ``simulate_batch(..., keep=False)``).
+        """
+        import pandas as pd
+
+        signals = self._signals()
+        if all(k.startswith("r [") for k in signals):
+            raise ValueError(f"{type(self).__name__}: no signals were kept (simulated with keep=False?)")
+        lead = self.set_shape or (1,)
+        ns, nsets = self.n_samples, int(np.prod(lead))
+        cols = {}
+        index = np.unravel_index(np.arange(nsets), lead)
+        for name, idx in zip(self._axis_names(len(lead)), index):
+            cols[name] = np.repeat(idx, ns)
+        for name, values in self._set_columns().items():
+            cols[name] = np.repeat(np.broadcast_to(np.asarray(values), lead).ravel(), ns)
+        cols["time [s]"] = np.tile(np.asarray(self.t, dtype=float), nsets)
+        for name, values in signals.items():
+            cols[name] = np.broadcast_to(values, lead + (ns,)).ravel()
+        return pd.DataFrame(cols)
+
+    def _rows(self, signal) -> np.ndarray:
+        return np.asarray(signal, dtype=float).reshape(-1, self.n_samples)
+
+    def _labels(self) -> list:
+        """One label per row of :meth:`_rows` (leading axes flattened, set fastest)."""
+        lead = self.set_shape
+        labels = self._set_labels()
+        if len(lead) <= 1:
+            return labels
+        names = self._axis_names(len(lead))[:-1]
+        outer = np.unravel_index(np.arange(int(np.prod(lead[:-1]))), lead[:-1])
+        prefixes = [", ".join(f"{n} {int(i[j])}" for n, i in zip(names, outer)) for j in range(outer[0].size)]
+        return [f"{p}: {lab}" for p in prefixes for lab in labels]
+
+    def plot(self, ax=None, sets=None, u_limits=None):
+        """Reference and outputs (top), commands (bottom), with :func:`ehatools.plots.plot_response`.
+
+        Parameters
+        ----------
+        ax : pair of matplotlib Axes, optional
+            (position axes, command axes); created if None.
+        sets : int or sequence of int, optional
+            Rows to draw (leading axes flattened, the set index fastest); default all.
+        u_limits : (float, float), optional
+            Command limits [V], drawn as dotted lines.
+
+        Returns
+        -------
+        numpy.ndarray of two matplotlib Axes
+
+        Raises
+        ------
+        ValueError
+            If the signals were not kept, or a set index is out of range.
+        """
+        from .plots import plot_response
+
+        if self.y is None:
+            raise ValueError(f"{type(self).__name__}: no signals were kept (simulated with keep=False?)")
+        y = self._rows(self.y)
+        rows = np.arange(y.shape[0]) if sets is None else np.atleast_1d(np.asarray(sets, dtype=int))
+        if rows.size == 0 or rows.min() < -y.shape[0] or rows.max() >= y.shape[0]:
+            raise ValueError(f"sets must index the {y.shape[0]} row(s) of the response, got {sets!r}")
+        r = None
+        if self.r is not None:
+            rr = self._rows(np.broadcast_to(self.r, np.shape(self.y)))[rows]
+            r = rr[0] if np.all(rr == rr[0]) else None          # drawn when common to the rows shown
+        u = None if self.u is None else self._rows(self.u)[rows]
+        labels = self._labels()
+        return plot_response(self.t, y[rows], r=r, u=u, ax=ax, label=[labels[i] for i in rows],
+                             position_unit=self.position_unit, u_limits=u_limits)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ClosedLoopResponse(Response):
+    """Closed-loop responses of the PID loop for n gain sets (the base of the loop responses).
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n_sets, 3)
+        Kp [V/position unit], Ki [V/(position unit s)], Kd [V s/position unit] per set.
+    """
+
+    gains: np.ndarray
+
+    def _set_columns(self) -> dict:
+        pu = self.position_unit
+        g = np.asarray(self.gains, dtype=float)
+        return {f"Kp [V/{pu}]": g[:, 0], f"Ki [V/({pu} s)]": g[:, 1], f"Kd [V s/{pu}]": g[:, 2]}
+
+    def _set_labels(self) -> list:
+        return [f"Kp={kp:.4g}, Ki={ki:.4g}, Kd={kd:.4g}" for kp, ki, kd in np.asarray(self.gains, dtype=float)]
