@@ -191,6 +191,7 @@ def build(names, execute: bool = False) -> list[Path]:
         written.append(target)
     if execute and written:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(HERE.parent), os.environ.get("PYTHONPATH")])))
+        env.pop("MPLBACKEND", None)  # a non-inline backend (e.g. Agg) would leave the committed notebooks without figures
         cmd = [sys.executable, "-m", "ehatools.workbook", "--update-notebooks", *map(str, written)]
         if subprocess.run(cmd, env=env, cwd=HERE.parent).returncode:
             raise SystemExit("executing the notebooks failed (see above); committed outputs not refreshed")
