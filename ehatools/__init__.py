@@ -36,7 +36,7 @@ from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integra
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
-from .rbf import RBFConditioningWarning, RBFNetwork
+from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
 from .response import Response
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
@@ -56,7 +56,7 @@ __all__ = [
     "plot_ise_maps", "plot_response", "plot_overlay",
     "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
-    "RBFNetwork", "RBFConditioningWarning",
+    "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",

@@ -43,9 +43,48 @@ from scipy.spatial.distance import cdist
 
 from .pid import _finite_real
 
-__all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
+__all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory", "minmax_scale"]
 
 _LN2 = np.log(2.0)
+
+
+def _minmax(X):
+    """Per-column offset and span of min-max scaling; a constant column gets span 1 (shift only)."""
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    return lo, np.where(hi > lo, hi - lo, 1.0)
+
+
+def minmax_scale(X, reference=None):
+    """Min-max scaling: each column mapped by the minimum and maximum of ``reference``.
+
+    The scaling of :meth:`RBFNetwork.scaled` (``scale="minmax"``): ``(X - min) / (max - min)``
+    per column, with min and max taken over ``reference`` (the training inputs), so the
+    reference maps onto [0, 1] and other points outside it fall outside [0, 1].
+
+    Parameters
+    ----------
+    X : array_like, shape (m, R)
+        Points to scale [input units, e.g. Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]].
+    reference : array_like, shape (Q, R), optional
+        Points whose per-column range defines the scaling [same units]; default ``X``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, R)
+        Scaled points [-]; a column that is constant over ``reference`` is only shifted.
+
+    Raises
+    ------
+    ValueError
+        If an array is not 2-D or not finite (the row and column are named), or the
+        numbers of columns differ.
+    """
+    X = RBFNetwork._check_X(X)
+    ref = X if reference is None else RBFNetwork._check_X(reference, "reference")
+    if ref.shape[1] != X.shape[1]:
+        raise ValueError(f"X has {X.shape[1]} columns, reference has {ref.shape[1]}")
+    lo, span = _minmax(ref)
+    return (X - lo) / span
 
 
 class RBFConditioningWarning(UserWarning):
@@ -265,8 +304,7 @@ class RBFNetwork:
         if self.scale is None:
             self._offset, self._scale = np.zeros(X.shape[1]), np.ones(X.shape[1])
         elif self.scale == "minmax":
-            lo, hi = X.min(axis=0), X.max(axis=0)
-            self._offset, self._scale = lo, np.where(hi > lo, hi - lo, 1.0)
+            self._offset, self._scale = _minmax(X)
         else:
             mu, sd = X.mean(axis=0), X.std(axis=0)
             self._offset, self._scale = mu, np.where(sd > 0, sd, 1.0)

@@ -131,3 +131,21 @@ def test_loo_needs_two_samples():
 def test_non_numeric_settings_are_value_errors_naming_them(kw, name):
     with pytest.raises(ValueError, match=name):
         RBFNetwork(**kw)
+
+
+def test_minmax_scale_is_the_scaled_networks_input_scaling():
+    from ehatools.rbf import minmax_scale
+
+    rng = np.random.default_rng(4)
+    X, X2 = rng.uniform(0.0, 1.0, (40, 3)) * [1.0, 0.1, 0.01], rng.uniform(-0.5, 1.5, (7, 3)) * [1.0, 0.1, 0.01]
+    net = RBFNetwork.scaled(max_neurons=5).fit(X, X @ [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(minmax_scale(X2, X), net._transform(X2))
+    np.testing.assert_allclose(minmax_scale(X2, X), (X2 - X.min(0)) / np.ptp(X, 0), rtol=1e-15)
+    z = minmax_scale(X)
+    assert z.min() == 0.0 and z.max() == 1.0
+    const = minmax_scale(np.array([[1.0, 2.0], [3.0, 2.0]]))
+    np.testing.assert_array_equal(const, [[0.0, 0.0], [1.0, 0.0]])         # a constant column is only shifted
+    with pytest.raises(ValueError, match="reference row 1, column 0 is not finite"):
+        minmax_scale(X2, np.array([[0.0, 0.0, 0.0], [np.nan, 1.0, 1.0]]))
+    with pytest.raises(ValueError, match="columns"):
+        minmax_scale(X2, X[:, :2])

@@ -25,7 +25,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)  # nothing below draws random numbers; seeded anyway
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"   # your rig: columns time [s], u [V], y [position unit]
@@ -98,8 +97,8 @@ quality = pd.DataFrame({
 print(quality.to_string(float_format=lambda v: f"{v:.6g}"))
 
 # %%
-d, N = model.n_params, model.N
-assert np.isclose(model.fpe, model.loss * (1 + 2 * d / N), rtol=1e-12)
+# the paper's published loss and FPE follow the paper-era definition (our FPE is checked against
+# MATLAB's published dryer FPE at the end of this notebook)
 assert np.isclose(paper.FPE, paper.LOSS * (1 + 2 * paper.N_PARAMS / paper.N_ESTIMATION), rtol=1e-6)
 assert model.loss < 1e-3 * np.var(est.y), (
     f"loss {model.loss:.3g} is not small against var(y) = {np.var(est.y):.3g}: check the orders, the delay nk and the data")

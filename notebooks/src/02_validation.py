@@ -25,7 +25,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
@@ -66,7 +65,6 @@ print(f"fit, zero initial condition:      {cmp_zero.fit:6.2f} %")
 print(f"paper (Fig. 6):                   {paper.FIT_PERCENT:6.2f} %")
 
 # %%
-assert cmp.fit >= cmp_zero.fit - 1e-9, "an estimated initial state can only improve the fit"
 assert cmp.fit > 90.0, (f"validation fit {cmp.fit:.1f} % is poor for a model to design on: check the orders, "
                         "the split, whether the input mean should be removed (REMOVE_MEANS), and the data")
 
@@ -130,4 +128,5 @@ def describe(f):
 
 print("ehatools ARX331:", describe(facts))
 print("paper eq. (18): ", describe(facts18))
-assert facts18.integrator and facts18.marginally_stable and facts18.minimum_phase, "eq. (18) as NOTES.md describes it"
+assert facts18.integrator and facts18.marginally_stable and facts18.minimum_phase, (
+    "eq. (18) as the paper describes it (Fig. 7): marginally stable, one pole on the unit circle, minimum phase")

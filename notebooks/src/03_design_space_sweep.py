@@ -25,7 +25,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"

@@ -29,7 +29,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
@@ -96,8 +95,8 @@ print(f"scaled: {net_scaled.n_neurons} neurons, spread {net_scaled.spread_:.3f} 
 # %%
 nets = {"paper settings": net_paper, "scaled default": net_scaled}
 preds = {name: net.predict(DL.gains) for name, net in nets.items()}
-preds["scipy thin-plate RBF"] = RBFInterpolator(
-    (D.gains - D.gains.min(0)) / np.ptp(D.gains, 0), ise_D[key])((DL.gains - D.gains.min(0)) / np.ptp(D.gains, 0))
+preds["scipy thin-plate RBF"] = RBFInterpolator(eha.minmax_scale(D.gains), ise_D[key])(
+    eha.minmax_scale(DL.gains, reference=D.gains))
 fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
 for ax, (name, pred) in zip(axes, preds.items()):
     eha.plot_parity(pred, ise_DL[key], ax=ax, predicted_name=f"{name}: predicted")
@@ -150,7 +149,7 @@ assert (picks.loc[picks.network == "scaled default", "regret [%]"] < 5).all(), "
 # **Where we differ from the paper, and why.** On both plants the ISE over Table 1's spaces falls
 # monotonically towards the corner (largest Kp, smallest Ki, largest Kd), so the brute-force best on D′
 # is (0.968, 0.04, 0.0091): exactly the paper's *sine* gains of Table 2. The paper's *step* gains
-# (0.709, 0.07, 0.0091) are not all on the D or D′ grids (NOTES: Table 1 read literally); they are
+# (0.709, 0.07, 0.0091) are not all on the D or D′ grids (Table 1's ranges read literally as MATLAB colon ranges); they are
 # worse by the regret shown for every plant here, eq. (18) included. The paper's network, stopped at
 # one nearly flat neuron by the 0.1 goal, behaves like a tilted plane and lands on that corner too,
 # which is why it "works" on D′; the paper does not give the ISE values, the horizon or the

@@ -28,7 +28,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
@@ -93,17 +92,18 @@ def agreement(y_exp, y_sim):
     e = eha.nrmse(y_sim, y_exp)
     return 100 * (1 - e), e
 
-def metrics(res, kind):
+def metrics(res):
     row = {"ISE [cm² s]": res.ise[0], "peak |u| [V]": np.abs(res.u[0]).max()}
     if res.step is not None:
         row.update({"rise time [s]": res.step.rise_time[0], "settling time [s]": res.step.settling_time[0],
-                    "overshoot [%]": res.step.overshoot[0], "steady-state error [cm]": res.e[0, -1]})
+                    "overshoot [%]": res.step.overshoot[0],
+                    "steady-state error [cm]": res.step.steady_state_error[0]})
     return row
 
 rows = {}
 for r in REFERENCES:
-    rows[f"{r}: simulation"] = metrics(sim[r], r)
-    rows[f"{r}: experiment"] = metrics(exp[r], r)
+    rows[f"{r}: simulation"] = metrics(sim[r])
+    rows[f"{r}: experiment"] = metrics(exp[r])
     fit, nrmse = agreement(exp[r].y[0], sim[r].y[0])
     rows[f"{r}: experiment"].update({"agreement [%]": fit, "NRMSE [-]": nrmse})
 side = pd.DataFrame(rows).T
@@ -153,8 +153,9 @@ for r in REFERENCES:
 # A constant load force applied mid-run; the integral action has to push it out.
 
 # %%
-nt = int(round(DURATION / paper.TS))
-d = np.where(np.arange(nt) * paper.TS >= DISTURBANCE_AT, DISTURBANCE_N, 0.0)
+times = exp["step"].t                            # the sample times of the runs [s]
+k = int(np.argmax(times >= DISTURBANCE_AT))      # first sample with the load on
+d = np.where(times >= DISTURBANCE_AT, DISTURBANCE_N, 0.0)
 dist = eha.run_closed_loop(np.atleast_2d(tuned["step"].gains), reference="step", duration=DURATION, seed=SEED,
                            disturbance=d, **REFERENCES["step"])
 eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], f"{DISTURBANCE_N:.0f} N from {DISTURBANCE_AT} s": dist.y[0]},
@@ -162,7 +163,6 @@ eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], f"{DISTURBANCE_N:.0f} N f
 
 # %%
 # NBVAL_CHECK_OUTPUT
-k = int(DISTURBANCE_AT / paper.TS)
 print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} cm; "
       f"error at {DURATION:.0f} s: {dist.e[0, -1]:+.3f} cm")
 
