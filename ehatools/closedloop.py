@@ -204,30 +204,20 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
 class BatchResponse(ClosedLoopResponse):
     """Closed-loop responses of n gain sets on the linear plant.
 
-    A :class:`ehatools.response.Response` (time along the last axis, one row per gain
-    set; ``to_frame()`` and ``plot()``).
+    A :class:`ehatools.response.ClosedLoopResponse` (``to_frame()``, ``plot()``): ``t`` and
+    ``r`` (nt,), ``gains`` (n, 3), ``y``, ``u``, ``e`` (n, nt) -- None if ``keep=False`` --,
+    ``integrals`` (inf where not stable) and ``step`` (final value = DC gain x amplitude,
+    step references only).
 
     Attributes
     ----------
-    t : numpy.ndarray, shape (nt,)
-        Sample times [s].
-    r : numpy.ndarray, shape (nt,)
-        Reference [position unit].
-    gains : numpy.ndarray, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    y, u, e : numpy.ndarray, shape (n, nt) or None
-        Output [position unit], command [V], error [position unit] (None if ``keep=False``).
     stable : numpy.ndarray of bool, shape (n,)
         Linear closed-loop poles strictly inside the unit circle (Schur-Cohn test on
         the characteristic polynomial) and no divergence in the simulation.
     dc_gain : numpy.ndarray, shape (n,)
-        Closed-loop DC gain r -> y (NaN where unstable).
-    integrals : ErrorIntegrals
-        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] (inf where not stable).
-    step : StepMetrics or None
-        Step metrics (final value = DC gain x amplitude), for step references only.
+        Closed-loop DC gain r -> y [-] (NaN where unstable).
     position_unit : str
-        The plant's output unit (``output_unit`` of an ARX model), else ``"cm"``.
+        The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
     """
 
     stable: np.ndarray

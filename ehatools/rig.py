@@ -37,27 +37,14 @@ EFFECTS = ("noise", "quantise", "saturate", "friction", "valve_lag")
 class RigResponse(ClosedLoopResponse):
     """Closed-loop responses of n gain sets on the emulated rig.
 
-    A :class:`ehatools.response.Response` (time along the last axis, one row per gain
-    set; ``to_frame()`` and ``plot()``).
+    A :class:`ehatools.response.ClosedLoopResponse` (``to_frame()``, ``plot()``): ``t`` and
+    ``r`` (nt,), ``gains`` (n, 3), ``y`` (the measured position), ``u`` (the command applied
+    after saturation and DAC [V]) and ``e = r - y`` (n, nt); positions are deviations from
+    the operating point [cm].  ``integrals`` are over k = 0 .. duration/Ts - 1; ``step``
+    (step references only) has final value = the step amplitude.
 
     Attributes
     ----------
-    t : numpy.ndarray, shape (nt,)
-        Sample times [s].
-    r : numpy.ndarray, shape (nt,)
-        Reference, deviation from the operating point [cm].
-    gains : numpy.ndarray, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    y : numpy.ndarray, shape (n, nt)
-        Measured position, deviation from the operating point [cm].
-    u : numpy.ndarray, shape (n, nt)
-        Valve command applied (saturated, DAC-quantised) [V].
-    e : numpy.ndarray, shape (n, nt)
-        Error r - y [cm].
-    integrals : ErrorIntegrals
-        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] over k = 0 .. duration/Ts - 1.
-    step : StepMetrics or None
-        Step metrics of y with final value = the step amplitude (step reference only).
     x_p : numpy.ndarray, shape (n, nt)
         True piston position, deviation from the operating point [cm].
     operating_point : float
