@@ -14,7 +14,8 @@ differs per set) has shape ``(..., n_sets, n_samples)``: one row per set (a gain
 a batch, a command column of an emulator run), optional leading axes first (e.g.
 scenarios).  A single open-loop run may drop the set axis: shape ``(n_samples,)``.
 ``t`` has shape ``(n_samples,)``; a reference common to every set has shape
-``(n_samples,)``.  Per-set results (error integrals, step metrics, flags) have shape
+``(n_samples,)``, any other broadcasts against ``y`` from the right (a reference per
+scenario is ``(n_scenarios, 1, n_samples)``).  Per-set results (error integrals, step metrics, flags) have shape
 ``(..., n_sets)``.  Gains are ``(n_sets, 3)``: Kp, Ki, Kd.
 """
 
@@ -39,8 +40,8 @@ class Response:
     t : numpy.ndarray, shape (n_samples,)
         Sample times [s].
     r : numpy.ndarray or None
-        Reference [position unit], shape (n_samples,) if common to every set, else like ``y``;
-        None for an open-loop run.
+        Reference [position unit], shape (n_samples,) if common to every set, else broadcastable
+        to ``y``'s shape; None for an open-loop run.
     y : numpy.ndarray or None, shape (..., n_sets, n_samples)
         Output (position) [position unit]; None if the signals were not kept.
     u : numpy.ndarray or None, shape (..., n_sets, n_samples)
