@@ -213,6 +213,14 @@ class ARXModel:
         Covariance of ``theta = [a1..a_na, b1..b_nb]``.
     input_name, output_name, input_unit, output_unit, time_unit : str
         Signal labels and units copied from the estimation data.
+    u_offset : float, optional
+        Constant input offset u0 [input_unit] of the model
+        ``A(q) y(t) = B(q) (u(t) - u0) + e(t)`` (default 0: the plain ARX model).
+        Estimated by ``arx(..., input_offset=True)``; :meth:`predict` and
+        :meth:`simulate` subtract it from the input they are given.
+    u_offset_std : float, optional
+        Standard deviation of the estimated ``u_offset`` [input_unit] (first-order
+        propagation of the LS covariance; None if not estimated).
 
     Attributes
     ----------
@@ -242,6 +250,8 @@ class ARXModel:
     input_unit: str = ""
     output_unit: str = ""
     time_unit: str = "s"
+    u_offset: float = 0.0
+    u_offset_std: float = None
 
     def __post_init__(self):
         A = np.array(self.A, dtype=float).ravel()
@@ -265,6 +275,9 @@ class ARXModel:
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "nk", nk)
         object.__setattr__(self, "Ts", float(self.Ts))
+        if not np.isfinite(self.u_offset):
+            raise ValueError(f"u_offset must be finite [{self.input_unit or 'input unit'}], got {self.u_offset!r}")
+        object.__setattr__(self, "u_offset", float(self.u_offset))
 
     # ---------------------------------------------------------- orders
     @property
@@ -402,7 +415,7 @@ class ARXModel:
         if start < self.nmax or start >= data.N:
             raise ValueError(f"start = {start} must lie in [nmax = {self.nmax}, N = {data.N})")
         ar = np.concatenate([[0.0], -self.A[1:]])
-        yhat = signal.lfilter(self.B, [1.0], data.u) + signal.lfilter(ar, [1.0], data.y)
+        yhat = signal.lfilter(self.B, [1.0], data.u - self.u_offset) + signal.lfilter(ar, [1.0], data.y)
         return yhat[start:]
 
     def simulate(self, u, *, y_past=None, u_past=None):
@@ -416,8 +429,8 @@ class ARXModel:
             Outputs before the first sample, ``[y(-1), y(-2), ...]`` [output_unit];
             default zeros (zero initial conditions).
         u_past : array_like, optional
-            Inputs before the first sample, ``[u(-1), u(-2), ...]`` [input_unit];
-            default zeros.
+            Inputs before the first sample, ``[u(-1), u(-2), ...]`` [input_unit],
+            measured from ``u_offset`` like ``u``; default zeros (i.e. ``u = u_offset``).
 
         Returns
         -------
@@ -430,7 +443,7 @@ class ARXModel:
             If the simulation diverges to a non-finite value (an unstable model over
             a long record); the message names the largest pole modulus and the sample.
         """
-        u = np.asarray(u.u if isinstance(u, IOData) else u, dtype=float)
+        u = np.asarray(u.u if isinstance(u, IOData) else u, dtype=float) - self.u_offset
         zi = None
         if y_past is not None or u_past is not None:
             zi = signal.lfiltic(self.B, self.A, np.zeros(0) if y_past is None else y_past,
@@ -495,17 +508,21 @@ class ARXModel:
         if self._estimated():
             lines.append(f"  Loss function {self.loss:.6g} and FPE {self.fpe:.6g} "
                          f"(paper-era FPE = V(1+2d/N); current MATLAB FPE {self.fpe_matlab:.6g})")
+        if self.u_offset != 0.0:
+            lines[0] = lines[0].replace("B(q)u(t)", "B(q)(u(t) - u0)")
+            lines.append(f"  Input offset u0 = {self.u_offset:.6g} {self.input_unit}".rstrip())
         return "\n".join(lines)
 
 
-def arx(data, na, nb, nk=1, *, start=None):
+def arx(data, na, nb, nk=1, *, start=None, input_offset=False):
     """Estimate an ARX model by least squares (MATLAB ``arx(data, [na nb nk])``).
 
     Parameters
     ----------
     data : IOData
         Estimation data: input [input_unit], output [output_unit], Ts [s].
-        Remove means first if wanted (``data.detrend()``); ``arx`` fits no offset.
+        Remove means first if wanted (``data.detrend()``), or estimate an input
+        offset (``input_offset=True``).
     na : int
         Number of A coefficients (poles), >= 0.
     nb : int
@@ -516,6 +533,15 @@ def arx(data, na, nb, nk=1, *, start=None):
         First regression row (0-based), >= nmax.  Default ``nmax``
         (MATLAB: the first nmax samples are dropped, not zero padded).
         :func:`ehatools.validation.arxstruc` passes a common value.
+    input_offset : bool, optional
+        Also estimate a constant input offset u0 [input_unit] of the model
+        ``A(q) y = B(q) (u - u0) + e`` (default False).  This is the steady command an
+        integrating plant needs to hold still, e.g. a cylinder carrying a hanging load.
+        The regression gets one constant regressor whose coefficient is
+        ``c = -B(1) u0``; ``u0 = -c / B(1)`` is returned in ``model.u_offset``.  The
+        parameter count ``d`` of the criteria stays ``na + nb`` (one more estimated
+        constant, as for removed means).  Refused when ``B(1) = 0`` (no static gain,
+        the offset is not identifiable).
 
     Returns
     -------
@@ -539,7 +565,9 @@ def arx(data, na, nb, nk=1, *, start=None):
         raise ValueError(f"start = {start} is below nmax = {nmax} for [na nb nk] = [{na} {nb} {nk}]")
     check_excitation(data, na, nb, nk, start)
     Phi, Y = _regressor(data.y, data.u, na, nb, nk, start)
-    d = na + nb
+    if input_offset:
+        Phi = np.column_stack([Phi, np.ones(Phi.shape[0])])
+    d = Phi.shape[1]
     Q, R = linalg.qr(Phi, mode="economic")
     sv = linalg.svdvals(R)
     tol = max(Phi.shape) * np.finfo(float).eps * sv[0]
@@ -556,8 +584,23 @@ def arx(data, na, nb, nk=1, *, start=None):
     lam = sse / (Phi.shape[0] - d)
     cov = lam * (Rinv @ Rinv.T)
     A = np.concatenate([[1.0], theta[:na]])
-    B = np.concatenate([np.zeros(nk), theta[na:]])
+    B = np.concatenate([np.zeros(nk), theta[na:na + nb]])
+    u0 = 0.0
+    u0_std = None
+    if input_offset:
+        gain_b = float(theta[na:na + nb].sum())                  # B(1)
+        if abs(gain_b) <= 1e-12 * max(1.0, float(np.abs(theta[na:na + nb]).max())):
+            raise ValueError(f"input_offset: B(1) = {gain_b:.3g} for [na nb nk] = [{na} {nb} {nk}]; "
+                             "a model without static gain cannot identify an input offset")
+        c = float(theta[-1])
+        u0 = -c / gain_b
+        # first-order propagation: du0/dc = -1/B(1), du0/db_j = c/B(1)^2
+        grad = np.zeros(d)
+        grad[na:na + nb] = c / gain_b ** 2
+        grad[-1] = -1.0 / gain_b
+        u0_std = float(np.sqrt(max(grad @ cov @ grad, 0.0)))
+        cov = cov[:na + nb, :na + nb]
     return ARXModel(A=A, B=B, Ts=data.Ts, nk=nk, N=data.N, loss=sse / data.N, cov=cov,
                     input_name=data.input_name, output_name=data.output_name,
                     input_unit=data.input_unit, output_unit=data.output_unit,
-                    time_unit=data.time_unit)
+                    time_unit=data.time_unit, u_offset=u0, u_offset_std=u0_std)
