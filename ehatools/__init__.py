@@ -9,6 +9,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
+- ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook), ``compare_closed_loop``
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
@@ -36,6 +37,8 @@ from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
 from .rbf import RBFConditioningWarning, RBFNetwork
+from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
+                     load_record, sample_range)
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
@@ -58,4 +61,6 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
+    "load_record", "sample_range", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
+    "ControllerMismatchWarning",
 ]
