@@ -4,32 +4,55 @@
 ``notebooks/`` on the shipped data, each in a fresh kernel started in the
 ``notebooks/`` folder (so each one runs on its own), and writes the executed
 notebooks and their HTML renderings (figures embedded) to an output folder,
-``build/workbook/`` by default.  The notebooks in ``notebooks/`` are not
-touched unless ``--update-notebooks`` is given (the maintainers' way to commit
-outputs from a restart-and-run-all).
+``build/workbook/`` beside ``notebooks/`` by default.  The notebooks in
+``notebooks/`` are not touched unless ``--update-notebooks`` is given (the
+maintainers' way to commit outputs from a restart-and-run-all).
 
-``-p NAME VALUE`` overrides a setting of the notebooks' ``parameters`` cell the
-way papermill does: a cell ``NAME = VALUE`` is injected right after it (VALUE is
-read as a Python literal, else taken as a string; a relative path that exists
-from the current folder is made absolute, since kernels run in ``notebooks/``),
-so the same workbook runs on your own rig's CSV without editing a notebook.  A
-name the parameters cell does not set is an error.  Every output is cleared
-before a notebook runs, so a failing cell leaves no stale results behind it.
+Parameters.  ``-p NAME VALUE`` overrides a setting of the notebooks'
+``parameters`` cell for the whole workbook: a cell ``NAME = VALUE`` is injected
+right after that cell (as papermill does) in every notebook whose parameters
+cell sets NAME; the others run unchanged.  ``--params FILE`` reads a TOML file of
+such settings (a rig's ``CSV_PATH``, ``COLUMNS``, ``TS``, ``ORDERS``, ...; see
+``examples/``); ``-p`` given alongside overrides the file.  Everything is
+checked before any kernel starts, and a bad setting is one line of error:
+
+* a NAME (or file key) that no notebook's parameters cell sets, or that is not a
+  Python identifier;
+* a VALUE that is not a Python literal (``2``, ``0.05``, ``(3, 3, 1)``,
+  ``{"Kp": 3.0}``, ``None``, ``'text'``).  An unquoted VALUE is taken as a string
+  only where the notebooks set NAME to a string (``-p CSV_PATH my_rig.csv``);
+  elsewhere (``-p ORDERS "(3, 3"``) it is an error naming the parameter;
+* a VALUE of another kind than the notebooks' setting (a number for a tuple, ...;
+  ``None`` is always accepted, and so is anything where the setting is ``None``);
+* a notebook path that does not exist.
+
+Paths: a ``*_PATH`` value given with ``-p`` that exists relative to the current
+folder is made absolute (kernels run in ``notebooks/``); in a params file a
+relative ``*_PATH`` is relative to the file's folder.  TOML arrays become tuples.
+An error while injecting into one notebook is that notebook's FAILED line.
+Every output is cleared before a notebook runs, so a failing cell leaves no
+stale results behind it.  Kernels talk over IPC sockets in a private temporary
+folder (no TCP ports, so ipykernel's "running over TCP without encryption"
+warning does not apply).
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["NotebookRun", "find_notebooks", "inject_parameters", "run_notebook", "run_workbook", "main"]
+__all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_defaults", "read_params",
+           "parse_value", "plan_parameters", "inject_parameters", "run_notebook", "run_workbook", "main"]
 
-REPO = Path(__file__).resolve().parent.parent
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+REPO = PACKAGE_ROOT                # a checkout (or editable install): the package sits beside notebooks/
 NOTEBOOKS = REPO / "notebooks"
+_NOT_LITERAL = object()            # a parameters-cell setting that is not a literal (e.g. range(1, 5))
 
 
 @dataclass(frozen=True)
@@ -41,7 +64,8 @@ class NotebookRun:
     source : pathlib.Path
         The notebook that was executed.
     error : str or None
-        The failing cell's error (name and message), or None if every cell ran.
+        The failing cell's error (name and message), an injection error, or None if every
+        cell ran.
     executed : pathlib.Path
         The executed copy (``.ipynb``) in the output folder.
     html : pathlib.Path
@@ -81,6 +105,234 @@ def find_notebooks(folder: Path = NOTEBOOKS) -> list[Path]:
     return found
 
 
+def default_notebooks_dir(package_root: Path | str = PACKAGE_ROOT, cwd: Path | str | None = None) -> Path:
+    """Where the workbook's notebooks are when none are named on the command line.
+
+    In a checkout (and an editable install) they are ``notebooks/`` beside the package.
+    A normal install puts the package in ``site-packages`` without the notebooks (they
+    need the repository's ``data/`` too), so ``notebooks/`` in the current folder is
+    tried next, i.e. running from a clone works with any install.
+
+    Parameters
+    ----------
+    package_root : path-like
+        The folder holding the ``ehatools`` package (default: this package's parent).
+    cwd : path-like, optional
+        The current folder (default ``Path.cwd()``).
+
+    Returns
+    -------
+    pathlib.Path
+        The first of ``package_root/notebooks`` and ``cwd/notebooks`` that holds numbered
+        notebooks.
+
+    Raises
+    ------
+    ValueError
+        If neither does; the message names both places and what to pass instead.
+    """
+    cwd = Path.cwd() if cwd is None else Path(cwd)
+    tried = []
+    for folder in (Path(package_root) / "notebooks", cwd / "notebooks"):
+        if folder in tried:
+            continue
+        tried.append(folder)
+        if any(folder.glob("[0-9][0-9]_*.ipynb")):
+            return folder
+    raise ValueError(f"no workbook notebooks found (looked in {' and '.join(str(t) for t in tried)}): "
+                     "this ehatools is installed outside a checkout; run from a clone of the repository "
+                     "or name the notebooks, e.g. ehatools-workbook path/to/notebooks/*.ipynb")
+
+
+# ----------------------------------------------------------------------------- parameters
+
+def _parameters_cell(nb):
+    idx = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
+    return idx[0] if idx else None
+
+
+def parameter_defaults(nb) -> dict:
+    """The names a notebook's ``parameters`` cell sets, with their values where they are literals.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+        The notebook.
+
+    Returns
+    -------
+    dict
+        ``{name: value}``; a value that is not a Python literal (``range(1, 5)``) is an internal
+        marker.  Empty if there is no cell tagged ``parameters``.
+    """
+    i = _parameters_cell(nb)
+    if i is None:
+        return {}
+    out = {}
+    for node in ast.walk(ast.parse(nb.cells[i].source)):
+        if isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            for t in targets:
+                if isinstance(t, ast.Name):
+                    try:
+                        out[t.id] = ast.literal_eval(node.value) if node.value is not None else _NOT_LITERAL
+                    except (ValueError, SyntaxError, TypeError):
+                        out[t.id] = _NOT_LITERAL
+                else:
+                    for n in ast.walk(t):
+                        if isinstance(n, ast.Name):
+                            out[n.id] = _NOT_LITERAL
+    return out
+
+
+def _kind(value):
+    if value is None or value is _NOT_LITERAL:
+        return None
+    if isinstance(value, bool):
+        return "a bool"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, (tuple, list)):
+        return "a tuple"
+    if isinstance(value, dict):
+        return "a dict"
+    if isinstance(value, str):
+        return "a string"
+    return None
+
+
+def _tuples(value):
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _tuples(v) for k, v in value.items()}
+    return value
+
+
+def parse_value(name: str, text: str, defaults: dict):
+    """Read a ``-p NAME VALUE`` value as the notebooks expect it.
+
+    Parameters
+    ----------
+    name : str
+        The parameter name.
+    text : str
+        The value as typed.
+    defaults : dict
+        ``{notebook name: value}`` of NAME in the notebooks that set it (see
+        :func:`parameter_defaults`).
+
+    Returns
+    -------
+    object
+        The Python literal; an unquoted non-literal is returned as a string only where a
+        notebook sets NAME to a string.  An existing relative ``*_PATH`` is made absolute.
+
+    Raises
+    ------
+    ValueError
+        A non-literal where no notebook sets NAME to a string, or a literal of another kind
+        than the notebooks' setting (the message names the parameter and the notebook).
+    """
+    try:
+        value = ast.literal_eval(text)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        if not any(isinstance(v, str) for v in defaults.values()):
+            nb, v = next(iter(defaults.items()))
+            shown = "a non-literal expression" if v is _NOT_LITERAL else repr(v)
+            raise ValueError(f"-p {name} {text!r}: not a Python literal (e.g. 2, 0.05, (3, 3, 1), 'text'); "
+                             f"{nb} sets {name} = {shown}") from None
+        value = text
+    value = _check_kind(name, value, defaults, f"-p {name}")
+    if isinstance(value, str) and name.endswith("_PATH") and not Path(value).is_absolute() and Path(value).exists():
+        value = str(Path(value).resolve())     # kernels run in notebooks/
+    return value
+
+
+def _check_kind(name, value, defaults, where):
+    want = {nb: _kind(v) for nb, v in defaults.items() if _kind(v) is not None}
+    got = _kind(value)
+    if got is None or not want or got in want.values():
+        return value
+    nb, kind = next(iter(want.items()))
+    raise ValueError(f"{where}: {value!r} is {got}, but {nb} sets {name} to {kind} ({defaults[nb]!r})")
+
+
+def read_params(path) -> dict:
+    """Read a parameters file (TOML, standard library ``tomllib``).
+
+    Parameters
+    ----------
+    path : path-like
+        The file: top-level ``NAME = value`` pairs and ``[NAME]`` tables (dicts, e.g.
+        ``[COLUMNS]``, ``[CONTROLLER]``).
+
+    Returns
+    -------
+    dict
+        ``{NAME: value}`` with arrays as tuples and relative ``*_PATH`` strings made absolute
+        from the file's folder.
+
+    Raises
+    ------
+    ValueError
+        A missing or malformed file (the file and the parser's message are named).
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            raw = tomllib.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"--params {path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"--params {path}: not valid TOML ({exc})") from None
+    out = {}
+    for k, v in raw.items():
+        v = _tuples(v)
+        if isinstance(v, str) and k.endswith("_PATH") and not Path(v).is_absolute():
+            v = str((path.resolve().parent / v).resolve())
+        out[k] = v
+    return out
+
+
+def plan_parameters(notebooks, parameters: dict, source: dict | None = None) -> dict:
+    """Which notebook gets which override; every name must be set by some notebook.
+
+    Parameters
+    ----------
+    notebooks : dict
+        ``{path: {name: default}}`` (see :func:`parameter_defaults`).
+    parameters : dict
+        ``{name: value}``, all overrides.
+    source : dict, optional
+        ``{name: where}`` (``"-p"`` or the params file) for the messages.
+
+    Returns
+    -------
+    dict
+        ``{path: {name: value}}``: each notebook gets the names its parameters cell sets.
+
+    Raises
+    ------
+    ValueError
+        A name that is not an identifier or that no notebook sets (named with where it came
+        from and the names the notebooks do set).
+    """
+    source = source or {}
+    bad = [k for k in parameters if not str(k).isidentifier()]
+    if bad:
+        raise ValueError(f"{source.get(bad[0], '-p')}: parameter name {bad[0]!r} is not a Python identifier")
+    known = set().union(*[set(d) for d in notebooks.values()]) if notebooks else set()
+    unknown = [k for k in parameters if k not in known]
+    if unknown:
+        where = source.get(unknown[0], "-p")
+        what = f"unknown key {unknown[0]!r} in {where}" if where != "-p" else f"-p {unknown[0]}: unknown parameter"
+        raise ValueError(f"{what}: no notebook's parameters cell sets it (they set {', '.join(sorted(known))})")
+    return {p: {k: v for k, v in parameters.items() if k in d} for p, d in notebooks.items()}
+
+
 def inject_parameters(nb, parameters: dict) -> None:
     """Insert a cell setting ``parameters`` right after the cell tagged ``parameters``.
 
@@ -94,7 +346,8 @@ def inject_parameters(nb, parameters: dict) -> None:
     Raises
     ------
     ValueError
-        If a name is not an identifier, or the notebook has no cell tagged ``parameters``.
+        If a name is not an identifier, the notebook has no cell tagged ``parameters``, or
+        its parameters cell does not set a name.
     """
     import nbformat
 
@@ -103,41 +356,19 @@ def inject_parameters(nb, parameters: dict) -> None:
     bad = [k for k in parameters if not str(k).isidentifier()]
     if bad:
         raise ValueError(f"parameter names must be Python identifiers, got {bad}")
-    idx = [i for i, c in enumerate(nb.cells) if "parameters" in c.get("metadata", {}).get("tags", [])]
-    if not idx:
+    idx = _parameters_cell(nb)
+    if idx is None:
         raise ValueError("the notebook has no cell tagged 'parameters' to override")
-    known = _assigned_names(nb.cells[idx[0]].source)
+    known = parameter_defaults(nb)
     unknown = [k for k in parameters if k not in known]
     if unknown:
         raise ValueError(f"unknown parameter(s) {unknown}: the parameters cell sets {sorted(known)}")
     src = "# Parameters injected by ehatools.workbook\n" + "\n".join(f"{k} = {v!r}" for k, v in parameters.items())
     cell = nbformat.v4.new_code_cell(src, metadata={"tags": ["injected-parameters"]})
-    nb.cells.insert(idx[0] + 1, cell)
+    nb.cells.insert(idx + 1, cell)
 
 
-def _assigned_names(source: str) -> set:
-    import ast
-
-    names = set()
-    for node in ast.walk(ast.parse(source)):
-        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(
-            node, (ast.AnnAssign, ast.AugAssign)) else []
-        for t in targets:
-            for n in ast.walk(t):
-                if isinstance(n, ast.Name):
-                    names.add(n.id)
-    return names
-
-
-def _literal(text: str):
-    import ast
-
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        # a relative path that exists from the caller's folder is made absolute (kernels run in notebooks/)
-        return str(Path(text).resolve()) if not Path(text).is_absolute() and Path(text).exists() else text
-
+# ----------------------------------------------------------------------------- running
 
 def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False,
                  parameters: dict | None = None) -> NotebookRun:
@@ -159,35 +390,51 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     Returns
     -------
     NotebookRun
+        An injection error is the run's ``error`` (no kernel is started then).
     """
+    import os
+    import shutil
+    import tempfile
+
     import nbformat
+    from jupyter_client.manager import KernelManager
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
     from nbconvert import HTMLExporter
 
     path = Path(path)
-    nb = nbformat.read(path, as_version=4)
     if parameters and update:
         raise ValueError("--update-notebooks cannot be combined with parameter overrides")
-    inject_parameters(nb, parameters or {})
+    nb = nbformat.read(path, as_version=4)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    executed = out_dir / path.name
+    html = out_dir / (path.stem + ".html")
+    error = None
+    try:
+        inject_parameters(nb, parameters or {})
+    except ValueError as exc:
+        error = f"parameter injection: {exc}"
     for cell in nb.cells:  # a restart-and-run-all: no stale output may survive a failing cell
         if cell.cell_type == "code":
             cell.outputs, cell.execution_count = [], None
             cell.metadata.pop("execution", None)
-    client = NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
-                            resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
-    error = None
-    try:
-        client.execute()
-    except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell
-        error = f"{exc.ename}: {exc.evalue}"
+    if error is None:
+        sockets = tempfile.mkdtemp(prefix="ehatools-kernel-")
+        km = KernelManager(kernel_name="python3", transport="ipc", ip=os.path.join(sockets, "kernel"))
+        client = NotebookClient(nb, km=km, timeout=timeout, kernel_name="python3", record_timing=False,
+                                resources={"metadata": {"path": str(path.parent)}})
+        try:
+            client.execute()
+        except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell
+            error = f"{exc.ename}: {exc.evalue}"
+        except Exception as exc:            # a dead kernel, a timeout, ...: that notebook's FAILED line
+            error = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+        finally:
+            shutil.rmtree(sockets, ignore_errors=True)
     seconds = time.perf_counter() - start
-    out_dir.mkdir(parents=True, exist_ok=True)
-    executed = out_dir / path.name
     nbformat.write(nb, executed)
     body, _ = HTMLExporter().from_notebook_node(nb)
-    html = out_dir / (path.stem + ".html")
     html.write_text(body, encoding="utf-8")
     if update and error is None:
         nbformat.write(nb, path)
@@ -203,16 +450,27 @@ def _write_index(out_dir: Path, runs: list[NotebookRun]) -> Path:
     return index
 
 
-def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=None, jobs: int = 2,
-                 timeout: int = 600, update: bool = False, parameters: dict | None = None) -> list[NotebookRun]:
+def _resolve_notebooks(notebooks):
+    if not notebooks:
+        return find_notebooks(default_notebooks_dir())
+    paths = [Path(p) for p in notebooks]
+    missing = [str(p) for p in paths if not p.is_file()]
+    if missing:
+        raise ValueError(f"notebook not found: {missing[0]}")
+    return [p.resolve() for p in paths]
+
+
+def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 2, timeout: int = 600,
+                 update: bool = False, parameters: dict | None = None) -> list[NotebookRun]:
     """Execute and render the workbook's notebooks.
 
     Parameters
     ----------
-    out_dir : path-like
-        Output folder [default ``build/workbook``]; an ``index.html`` links the pages.
+    out_dir : path-like, optional
+        Output folder [default ``build/workbook`` beside the notebooks' folder]; an
+        ``index.html`` links the pages.
     notebooks : list of path-like, optional
-        Notebooks to run (default: all numbered notebooks in ``notebooks/``).
+        Notebooks to run (default: all numbered notebooks, see :func:`default_notebooks_dir`).
     jobs : int
         Notebooks executed at once (each in its own kernel) [default 2, one per core here].
     timeout : int
@@ -220,20 +478,60 @@ def run_workbook(out_dir: Path | str = REPO / "build" / "workbook", notebooks=No
     update : bool
         Write executed outputs back into the source notebooks.
     parameters : dict, optional
-        Overrides of every notebook's ``parameters`` cell.
+        Overrides for the workbook: each notebook gets the names its parameters cell sets.
 
     Returns
     -------
     list of NotebookRun
+
+    Raises
+    ------
+    ValueError
+        Before any kernel starts: a missing notebook, a parameter no notebook sets,
+        ``jobs < 1``, or ``update`` with parameters.
     """
-    out_dir = Path(out_dir).resolve()
-    paths = [Path(p).resolve() for p in notebooks] if notebooks else find_notebooks()
+    import nbformat
+
+    paths = _resolve_notebooks(notebooks)
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if parameters and update:
+        raise ValueError("--update-notebooks cannot be combined with parameter overrides")
+    out_dir = (paths[0].parent.parent / "build" / "workbook") if out_dir is None else Path(out_dir)
+    out_dir = out_dir.resolve()
+    plan = {p: {} for p in paths}
+    if parameters:
+        plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, parameters), paths))
+        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p]), paths))
     _write_index(out_dir, runs)
     return runs
+
+
+def _gather_parameters(paths, pairs, params_file):
+    """All overrides, checked: the params file first, then ``-p`` pairs over it."""
+    import nbformat
+
+    defaults = {p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}
+    by_name = {}
+    for p, d in defaults.items():
+        for k, v in d.items():
+            by_name.setdefault(k, {})[p.name] = v
+    params, source = {}, {}
+    if params_file:
+        for k, v in read_params(params_file).items():
+            params[k], source[k] = v, f"{params_file}"
+    for name, text in pairs:
+        if not name.isidentifier():
+            raise ValueError(f"-p {name}: parameter name {name!r} is not a Python identifier")
+        if name not in by_name:
+            plan_parameters(defaults, {name: None}, {name: "-p"})   # raises the unknown-name line
+        params[name], source[name] = parse_value(name, text, by_name[name]), "-p"
+    plan_parameters(defaults, params, source)
+    for k, v in params.items():
+        if source[k] != "-p":
+            _check_kind(k, v, by_name[k], f"{source[k]}: {k}")
+    return params
 
 
 def main(argv=None) -> int:
@@ -247,26 +545,41 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        Process exit status [-]: 0 if every notebook ran, 1 if any failed.
+        Process exit status [-]: 0 if every notebook ran, 1 if any failed, 2 for a bad
+        command line (one line on stderr, no kernel started).
     """
     ap = argparse.ArgumentParser(prog="python -m ehatools.workbook", description=__doc__.split("\n\n")[0])
     ap.add_argument("notebooks", nargs="*", help="notebooks to run (default: all numbered ones)")
-    ap.add_argument("--out", default=str(REPO / "build" / "workbook"), help="output folder")
+    ap.add_argument("--out", default=None, help="output folder (default: build/workbook beside notebooks/)")
     ap.add_argument("--jobs", type=int, default=2, help="notebooks run at once")
     ap.add_argument("--timeout", type=int, default=600, help="per-cell time limit [s]")
     ap.add_argument("-p", "--parameter", nargs=2, action="append", metavar=("NAME", "VALUE"), default=[],
-                    help="override a parameters-cell setting, e.g. -p CSV_PATH /data/my_rig.csv")
+                    help="override a parameters-cell setting in every notebook that has it, "
+                         "e.g. -p CSV_PATH /data/my_rig.csv -p ORDERS '(2, 2, 1)'")
+    ap.add_argument("--params", metavar="FILE", default=None,
+                    help="TOML file of parameter settings (a rig's), e.g. examples/hanging_load.toml; "
+                         "-p overrides it")
     ap.add_argument("--update-notebooks", action="store_true",
                     help="write the executed outputs back into the source notebooks")
     args = ap.parse_args(argv)
     start = time.perf_counter()
-    params = {name: _literal(value) for name, value in args.parameter}
-    runs = run_workbook(args.out, args.notebooks or None, args.jobs, args.timeout, args.update_notebooks, params)
+    try:
+        paths = _resolve_notebooks(args.notebooks)
+        params = _gather_parameters(paths, args.parameter, args.params)
+        if params and args.update_notebooks:
+            raise ValueError("--update-notebooks cannot be combined with parameter overrides")
+        if args.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+    except ValueError as exc:
+        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    runs = run_workbook(args.out, paths, args.jobs, args.timeout, args.update_notebooks, params)
+    out = runs[0].html.parent if runs else Path(args.out or ".")
     for r in runs:
         status = "ok" if r.error is None else f"FAILED ({r.error})"
         print(f"{r.source.name:40s} {r.seconds:6.1f} s  {status}  -> {r.html}")
     print(f"rendered {len(runs)} notebook(s) in {time.perf_counter() - start:.1f} s")
-    print(f"workbook written to {Path(args.out).resolve()} (open index.html)")
+    print(f"workbook written to {out} (open index.html)")
     failed = [r.source.name for r in runs if r.error is not None]
     if failed:
         print(f"{len(failed)} notebook(s) failed: {', '.join(failed)}", file=sys.stderr)

@@ -1,5 +1,7 @@
 """The workbook runner finds the numbered notebooks and refuses an empty folder."""
 
+from pathlib import Path
+
 import pytest
 
 from ehatools.workbook import NOTEBOOKS, find_notebooks
@@ -59,18 +61,158 @@ def test_unknown_parameter_is_an_error_and_failing_cells_leave_no_stale_output(t
     assert done.cells[2].outputs == [] and done.cells[2].execution_count is None
 
 
-def test_parameter_values_are_literals_and_existing_relative_paths_become_absolute(tmp_path, monkeypatch):
-    from ehatools.workbook import _literal
-
-    (tmp_path / "mine.csv").write_text("time,u,y\n")
-    monkeypatch.chdir(tmp_path)
-    assert _literal("(2, 2, 1)") == (2, 2, 1) and _literal("0.05") == 0.05
-    assert _literal("mine.csv") == str(tmp_path / "mine.csv")
-    assert _literal("missing.csv") == "missing.csv"
-
-
 def test_find_notebooks_and_main_document_their_returns():
     from ehatools.workbook import main
 
     assert "list of pathlib.Path" in find_notebooks.__doc__.split("Returns\n")[1]
     assert "exit status" in main.__doc__.split("Returns\n")[1]
+
+
+# ------------------------------------------------------------------ one parameter vocabulary
+
+def _two_notebooks(tmp_path):
+    """01 sets CSV_PATH and ORDERS, 02 sets CSV_PATH and VALIDATION; both print what they got."""
+    import nbformat
+
+    def nb(name, params, body):
+        cells = [nbformat.v4.new_code_cell("import sys"),
+                 nbformat.v4.new_code_cell(params, metadata={"tags": ["parameters"]}),
+                 nbformat.v4.new_code_cell(body)]
+        path = tmp_path / name
+        nbformat.write(nbformat.v4.new_notebook(cells=cells), path)
+        return path
+
+    a = nb("01_a.ipynb", "CSV_PATH = 'x.csv'\nORDERS = (3, 3, 1)\nGRID = range(1, 5)", "print(CSV_PATH, ORDERS)")
+    b = nb("02_b.ipynb", "CSV_PATH = 'x.csv'\nVALIDATION = (1001, 2000)\nCONTROLLER = None",
+           "print(CSV_PATH, VALIDATION, CONTROLLER)")
+    return [a, b]
+
+
+def _main(argv, capsys):
+    from ehatools.workbook import main
+
+    status = main(argv)
+    return status, capsys.readouterr()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["-p", "FOO", "1"], "-p FOO: unknown parameter: no notebook's parameters cell sets it"),
+    (["-p", "1BAD", "2"], "parameter name '1BAD' is not a Python identifier"),
+    (["-p", "ORDERS", "(3, 3"], "-p ORDERS '(3, 3': not a Python literal"),
+    (["-p", "ORDERS", "3"], "3 is a number, but 01_a.ipynb sets ORDERS to a tuple"),
+    (["-p", "GRID", "range(1, 3)"], "-p GRID 'range(1, 3)': not a Python literal"),
+])
+def test_bad_command_lines_are_one_line_errors_before_any_kernel(tmp_path, capsys, monkeypatch, argv, message):
+    import ehatools.workbook as wb
+
+    paths = _two_notebooks(tmp_path)
+    monkeypatch.setattr(wb, "run_notebook", lambda *a, **k: pytest.fail("a kernel was started"))
+    status, out = _main([str(p) for p in paths] + argv, capsys)
+    assert status == 2 and out.out == ""
+    lines = out.err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in out.err
+
+
+def test_missing_notebook_is_one_line(tmp_path, capsys):
+    status, out = _main([str(tmp_path / "09_nope.ipynb")], capsys)
+    assert status == 2 and out.err.strip().splitlines() == [
+        f"python -m ehatools.workbook: error: notebook not found: {tmp_path / '09_nope.ipynb'}"]
+
+
+def test_a_name_only_some_notebooks_set_goes_to_those(tmp_path, capsys):
+    import nbformat
+
+    paths = _two_notebooks(tmp_path)
+    out_dir = tmp_path / "out"
+    status, out = _main([str(p) for p in paths] + ["--out", str(out_dir), "-p", "ORDERS", "(2, 2, 1)",
+                                                    "-p", "VALIDATION", "(1, 10)", "-p", "CSV_PATH", "mine.csv",
+                                                    "-p", "CONTROLLER", "{'Kp': 3.0}"], capsys)
+    assert status == 0, out.err
+    texts = {}
+    for p in paths:
+        done = nbformat.read(out_dir / p.name, as_version=4)
+        texts[p.name] = "".join(done.cells[3].outputs[0]["text"]).strip()
+    assert texts == {"01_a.ipynb": "mine.csv (2, 2, 1)", "02_b.ipynb": "mine.csv (1, 10) {'Kp': 3.0}"}
+    assert "TCP without encryption" not in out.err + out.out
+
+
+def test_params_file_is_read_and_p_overrides_it(tmp_path, capsys):
+    from ehatools.workbook import read_params
+
+    paths = _two_notebooks(tmp_path)
+    (tmp_path / "rig").mkdir()
+    f = tmp_path / "rig" / "rig.toml"
+    f.write_text('CSV_PATH = "../data/rig.csv"\nORDERS = [2, 2, 1]\n[CONTROLLER]\nKp = 3.0\n')
+    params = read_params(f)
+    assert params == {"CSV_PATH": str(tmp_path / "data" / "rig.csv"), "ORDERS": (2, 2, 1),
+                      "CONTROLLER": {"Kp": 3.0}}
+    import ehatools.workbook as wb
+    got = wb._gather_parameters(paths, [("ORDERS", "(4, 4, 1)")], str(f))
+    assert got["ORDERS"] == (4, 4, 1) and got["CONTROLLER"] == {"Kp": 3.0}
+
+    f.write_text('CSV_PATH = "x.csv"\nORDRES = [2, 2, 1]\n')
+    status, out = _main([str(p) for p in paths] + ["--params", str(f)], capsys)
+    assert status == 2 and len(out.err.strip().splitlines()) == 1
+    assert f"unknown key 'ORDRES' in {f}" in out.err
+    f.write_text('ORDERS = [2, 2, 1\n')
+    status, out = _main([str(p) for p in paths] + ["--params", str(f)], capsys)
+    assert status == 2 and f"--params {f}: not valid TOML" in out.err and len(out.err.strip().splitlines()) == 1
+    f.write_text('ORDERS = "2 2 1"\n')
+    status, out = _main([str(p) for p in paths] + ["--params", str(f)], capsys)
+    assert status == 2 and "ORDERS" in out.err and "a tuple" in out.err
+
+
+def test_an_injection_error_is_that_notebooks_failed_line(tmp_path):
+    import nbformat
+
+    from ehatools.workbook import run_notebook
+
+    src = tmp_path / "03_noparams.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")]), src)
+    run = run_notebook(src, tmp_path / "out", timeout=60, parameters={"x": 2})
+    assert run.error.startswith("parameter injection:") and "tagged 'parameters'" in run.error
+    assert run.html.exists()
+
+
+def test_default_notebooks_dir_outside_a_checkout(tmp_path):
+    """A non-editable install has no notebooks/ beside the package: ./notebooks, else a clear error."""
+    from ehatools.workbook import default_notebooks_dir
+
+    site = tmp_path / "site-packages"
+    site.mkdir()
+    clone = tmp_path / "clone"
+    (clone / "notebooks").mkdir(parents=True)
+    (clone / "notebooks" / "01_x.ipynb").write_text("{}")
+    assert default_notebooks_dir(site, cwd=clone) == clone / "notebooks"
+    with pytest.raises(ValueError, match="installed outside a checkout.*name the notebooks"):
+        default_notebooks_dir(site, cwd=tmp_path)
+    assert default_notebooks_dir() == NOTEBOOKS                  # this checkout
+
+
+def test_parse_value_rules(tmp_path, monkeypatch):
+    from ehatools.workbook import parse_value
+
+    (tmp_path / "mine.csv").write_text("time,u,y\n")
+    monkeypatch.chdir(tmp_path)
+    path_default = {"01_a.ipynb": "../data/x.csv"}
+    assert parse_value("CSV_PATH", "mine.csv", path_default) == str(tmp_path / "mine.csv")
+    assert parse_value("CSV_PATH", "missing.csv", path_default) == "missing.csv"
+    assert parse_value("ORDERS", "(2, 2, 1)", {"01_a.ipynb": (3, 3, 1)}) == (2, 2, 1)
+    assert parse_value("TS", "0.02", {"01_a.ipynb": None}) == 0.02
+    assert parse_value("ESTIMATION", "None", {"01_a.ipynb": (1, 1001)}) is None
+    assert parse_value("OFFSET", "estimate", {"01_a.ipynb": "keep"}) == "estimate"
+    with pytest.raises(ValueError, match="-p REMOVE_MEANS: 0 is a number, but 01_a.ipynb sets REMOVE_MEANS to a bool"):
+        parse_value("REMOVE_MEANS", "0", {"01_a.ipynb": False})
+
+
+def test_example_params_file_uses_the_workbook_vocabulary():
+    """examples/hanging_load.toml reads, points at the shipped record and uses only the agreed names."""
+    from ehatools.workbook import read_params
+
+    params = read_params(NOTEBOOKS.parent / "examples" / "hanging_load.toml")
+    assert Path(params["CSV_PATH"]) == (NOTEBOOKS.parent / "data" / "HangingLoad.csv").resolve()
+    assert Path(params["CSV_PATH"]).exists()
+    assert set(params) <= {"CSV_PATH", "COLUMNS", "TS", "ESTIMATION", "VALIDATION", "ORDERS", "OFFSET",
+                           "POSITION_UNIT", "CONTROLLER"}
+    assert params["COLUMNS"] == {"time": 0, "reference": 1, "output": 2, "input": 3}
+    assert params["CONTROLLER"] == {"Kp": 3.0}
