@@ -521,24 +521,33 @@ class SweepResult:
         """Gains (Kp, Ki, Kd) with the least ISE."""
         return self.gains[self.best_index].copy()
 
-    def to_frame(self):
+    def to_frame(self, position_unit="cm", input_unit="V"):
         """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names).
+
+        Parameters
+        ----------
+        position_unit : str
+            The plant output's unit, as the data's (default ``"cm"``).
+        input_unit : str
+            The command's unit (default ``"V"``).
 
         Returns
         -------
         pandas.DataFrame
             One row per gain set with columns ``Kp [V/cm]``, ``Ki [V/(cm s)]``, ``Kd [V s/cm]``,
-            ``ISE [cm^2 s]``, ``IAE [cm s]``, ``ITAE [cm s^2]``, ``stable`` (bool) and, when step
+            ``ISE [cm² s]``, ``IAE [cm s]``, ``ITAE [cm s²]``, ``stable`` (bool) and, when step
             metrics were computed, ``rise time [s]``, ``settling time [s]``, ``overshoot [%]`` and
-            ``steady-state error [cm]``.
+            ``steady-state error [cm]`` (shown for the defaults; the units follow the arguments).
         """
         import pandas as pd
 
-        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],
-                "ISE [cm^2 s]": self.ise, "IAE [cm s]": self.iae, "ITAE [cm s^2]": self.itae, "stable": self.stable}
+        x, c = position_unit, input_unit
+        cols = {f"Kp [{c}/{x}]": self.gains[:, 0], f"Ki [{c}/({x} s)]": self.gains[:, 1],
+                f"Kd [{c} s/{x}]": self.gains[:, 2], f"ISE [{x}² s]": self.ise, f"IAE [{x} s]": self.iae,
+                f"ITAE [{x} s²]": self.itae, "stable": self.stable}
         if self.rise_time is not None:
             cols.update({"rise time [s]": self.rise_time, "settling time [s]": self.settling_time,
-                         "overshoot [%]": self.overshoot, "steady-state error [cm]": self.steady_state_error})
+                         "overshoot [%]": self.overshoot, f"steady-state error [{x}]": self.steady_state_error})
         return pd.DataFrame(cols)
 
 

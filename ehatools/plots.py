@@ -159,7 +159,7 @@ def plot_pzmap(models, labels=None, ax=None):
 
 
 # ====================================================================== closed loop
-def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis"):
+def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis", position_unit="cm", input_unit="V"):
     """ISE heat maps over Kp x Kd, one panel per Ki value.
 
     Parameters
@@ -174,6 +174,9 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis"):
         Colour by log10(ISE) (default) or ISE.
     cmap : str
         Matplotlib colour map.
+    position_unit, input_unit : str
+        Units of the plant output and the command, for the gain and ISE labels
+        (default ``"cm"``, ``"V"``).
 
     Returns
     -------
@@ -203,11 +206,12 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis"):
         if best is not None and best[1] == j:
             ax.plot(space.kp[best[0]], space.kd[best[2]], "r*", ms=12, label="least ISE")
             ax.legend(loc="upper right", fontsize="small")
-        ax.set_title(f"Ki = {space.ki[j]:.4g} V/(cm s)")
-        ax.set_xlabel("Kp [V/cm]")
+        ax.set_title(f"Ki = {space.ki[j]:.4g} {input_unit}/({position_unit} s)")
+        ax.set_xlabel(f"Kp [{input_unit}/{position_unit}]")
         if j == 0:
-            ax.set_ylabel("Kd [V s/cm]")
-    axes[0].figure.colorbar(im, ax=list(axes), label="log10 ISE [cm² s]" if log else "ISE [cm² s]")
+            ax.set_ylabel(f"Kd [{input_unit} s/{position_unit}]")
+    ise_label = f"ISE [{position_unit}² s]"
+    axes[0].figure.colorbar(im, ax=list(axes), label=f"log10 {ise_label}" if log else ise_label)
     return axes
 
 
@@ -346,13 +350,15 @@ def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_li
 
 
 # ====================================================================== tuning
-def plot_tuning(result, ax=None):
+def plot_tuning(result, ax=None, position_unit="cm"):
     """Verified ISE of the RBF pick and best training ISE per round.
 
     Parameters
     ----------
     result : TuneResult
     ax : matplotlib Axes, optional
+    position_unit : str
+        The plant output's unit, for the ISE label (default ``"cm"``: ISE in cm² s).
 
     Returns
     -------
@@ -367,7 +373,7 @@ def plot_tuning(result, ax=None):
     ax.plot(idx, [rr.predicted for rr in result.rounds], "x--", label="RBF pick (predicted)")
     ax.plot(idx, [rr.train_best_ise for rr in result.rounds], "s:", label="best of D (simulated)")
     ax.set_xlabel("round [-]")
-    ax.set_ylabel("ISE [cm² s]")
+    ax.set_ylabel(f"ISE [{position_unit}² s]")
     ax.set_xticks(idx)
     ax.legend(fontsize="small")
     return ax

@@ -126,7 +126,7 @@ def test_sweep_result():
     one = simulate_batch(G, paper.D.gains[[i, 17]], keep=False)
     np.testing.assert_allclose(one.ise, res.ise[[i, 17]], rtol=1e-12)
     df = res.to_frame()
-    assert len(df) == 540 and "ISE [cm^2 s]" in df and res.elapsed > 0
+    assert len(df) == 540 and "ISE [cm² s]" in df and res.elapsed > 0
     assert res.rise_time is not None and sweep(G, paper.D, "sine").rise_time is None
 
 
@@ -174,4 +174,4 @@ def test_to_frame_documents_its_return_with_units():
     from ehatools.closedloop import SweepResult
 
     ret = SweepResult.to_frame.__doc__.split("Returns\n")[1]
-    assert "pandas.DataFrame" in ret and "[cm^2 s]" in ret and "[V/cm]" in ret
+    assert "pandas.DataFrame" in ret and "[cm² s]" in ret and "[V/cm]" in ret
