@@ -548,7 +548,8 @@ def main(argv=None) -> int:
         Process exit status [-]: 0 if every notebook ran, 1 if any failed, 2 for a bad
         command line (one line on stderr, no kernel started).
     """
-    ap = argparse.ArgumentParser(prog="python -m ehatools.workbook", description=__doc__.split("\n\n")[0])
+    prog = "ehatools-workbook" if Path(sys.argv[0]).name.startswith("ehatools-workbook") else "python -m ehatools.workbook"
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.split("\n\n")[0])
     ap.add_argument("notebooks", nargs="*", help="notebooks to run (default: all numbered ones)")
     ap.add_argument("--out", default=None, help="output folder (default: build/workbook beside notebooks/)")
     ap.add_argument("--jobs", type=int, default=2, help="notebooks run at once")
