@@ -421,9 +421,14 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     start = time.perf_counter()
     if error is None:
         sockets = tempfile.mkdtemp(prefix="ehatools-kernel-")
-        km = KernelManager(kernel_name="python3", transport="ipc", ip=os.path.join(sockets, "kernel"))
-        client = NotebookClient(nb, km=km, timeout=timeout, kernel_name="python3", record_timing=False,
-                                resources={"metadata": {"path": str(path.parent)}})
+        ip = os.path.join(sockets, "kernel")
+
+        class IPCKernelManager(KernelManager):   # nbclient owns (and shuts down) the kernel it makes
+            def __init__(self, **kw):
+                super().__init__(transport="ipc", ip=ip, **kw)
+
+        client = NotebookClient(nb, kernel_manager_class=IPCKernelManager, timeout=timeout, kernel_name="python3",
+                                record_timing=False, resources={"metadata": {"path": str(path.parent)}})
         try:
             client.execute()
         except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell

@@ -119,14 +119,15 @@ def test_missing_notebook_is_one_line(tmp_path, capsys):
         f"python -m ehatools.workbook: error: notebook not found: {tmp_path / '09_nope.ipynb'}"]
 
 
-def test_a_name_only_some_notebooks_set_goes_to_those(tmp_path, capsys):
+def test_a_name_only_some_notebooks_set_goes_to_those(tmp_path, capfd):
+    """Also: the kernels' own stderr (captured at the file descriptor) has no TCP warning."""
     import nbformat
 
     paths = _two_notebooks(tmp_path)
     out_dir = tmp_path / "out"
     status, out = _main([str(p) for p in paths] + ["--out", str(out_dir), "-p", "ORDERS", "(2, 2, 1)",
                                                     "-p", "VALIDATION", "(1, 10)", "-p", "CSV_PATH", "mine.csv",
-                                                    "-p", "CONTROLLER", "{'Kp': 3.0}"], capsys)
+                                                    "-p", "CONTROLLER", "{'Kp': 3.0}"], capfd)
     assert status == 0, out.err
     texts = {}
     for p in paths:
