@@ -54,7 +54,7 @@ from .iodata import IOData, read_csv
 from .metrics import nrmse
 from .pid import PID
 
-__all__ = ["OFFSETS", "Identification", "load_record", "sample_range", "identify", "controller_tf",
+__all__ = ["OFFSETS", "Identification", "load_record", "reference_signal", "sample_range", "identify", "controller_tf",
            "ControllerMismatchWarning", "ClosedLoopCompare", "check_controller", "compare_closed_loop"]
 
 OFFSETS = ("keep", "remove", "estimate")
@@ -67,7 +67,7 @@ class ControllerMismatchWarning(UserWarning):
 
 # ---------------------------------------------------------------------------------- loading
 
-def load_record(path, columns=None, Ts=None, **csv_kw):
+def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
     """Read a rig record with the workbook's column mapping.
 
     Parameters
@@ -83,6 +83,9 @@ def load_record(path, columns=None, Ts=None, **csv_kw):
         means no time column (then give ``Ts``).
     Ts : float, optional
         Sampling time [s] of a file without a time column.
+    position_unit : str, optional
+        Unit of the output (and the reference) where the file gives none, e.g. a headerless
+        file (``POSITION_UNIT``).  A file whose header names another unit is refused.
     **csv_kw
         Further :func:`~ehatools.iodata.read_csv` arguments (``sep``, ``decimal``, ...).
 
@@ -93,14 +96,25 @@ def load_record(path, columns=None, Ts=None, **csv_kw):
     Raises
     ------
     ValueError
-        An unknown key in ``columns`` (the known keys are listed), or any read_csv error.
+        An unknown key in ``columns`` (the known keys are listed), a ``position_unit`` that
+        contradicts the file's header, or any read_csv error.
     """
     columns = dict(columns or {})
     unknown = sorted(set(columns) - set(_COLUMN_KEYS))
     if unknown:
         raise ValueError(f"COLUMNS: unknown key(s) {unknown}; known keys are {list(_COLUMN_KEYS)}")
     kw = {k: columns[k] for k in ("time", "input", "output") if k in columns}
-    return read_csv(path, Ts=Ts, **kw, **csv_kw)
+    data = read_csv(path, Ts=Ts, **kw, **csv_kw)
+    if position_unit is not None:
+        if data.output_unit and data.output_unit != position_unit:
+            raise ValueError(f"{path}: POSITION_UNIT = {position_unit!r} but the file's output column is in "
+                             f"{data.output_unit!r}")
+        data.output_unit = data.output_unit or str(position_unit)
+        if "reference" in columns:
+            name = _extra_key(data, columns["reference"])
+            if name is not None and not data.extra_units.get(name):
+                data.extra_units[name] = str(position_unit)
+    return data
 
 
 def reference_signal(data, reference="r"):
@@ -112,7 +126,7 @@ def reference_signal(data, reference="r"):
         The record.
     reference : str or int
         Name of the reference column (case-insensitive), or the 0-based index it had in a
-        headerless file (looked up as read_csv names such columns).
+        headerless file (read_csv keeps it in ``extra`` as ``"column <index>"``).
 
     Returns
     -------
@@ -124,17 +138,20 @@ def reference_signal(data, reference="r"):
     ValueError
         If ``data.extra`` holds no such signal (the signals it does hold are listed).
     """
-    keys = {k.lower(): k for k in data.extra}
-    if isinstance(reference, numbers.Integral) and not isinstance(reference, bool):
-        candidates = [str(reference), f"col{reference}", f"column{reference}", f"column {reference}",
-                      f"x{reference}", f"c{reference}"]
-    else:
-        candidates = [str(reference)]
-    for c in candidates:
-        if c.lower() in keys:
-            return data.extra[keys[c.lower()]]
+    name = _extra_key(data, reference)
+    if name is not None:
+        return data.extra[name]
     raise ValueError(f"reference column {reference!r} not found in the record; its extra signals are "
                      f"{list(data.extra)} (set COLUMNS['reference'] to one of them)")
+
+
+def _extra_key(data, reference):
+    """The ``data.extra`` key of a column given by name or by its 0-based index in a headerless
+    file (read_csv names such columns ``"column <index>"``), or None."""
+    keys = {k.lower(): k for k in data.extra}
+    if isinstance(reference, numbers.Integral) and not isinstance(reference, bool):
+        return keys.get(f"column {int(reference)}")
+    return keys.get(str(reference).lower())
 
 
 def sample_range(data, rng, name="range"):

@@ -156,3 +156,37 @@ def test_hanging_load_closed_loop_fit_and_offset():
     # the recorded command column is not 3 (r - y): the check reports it instead of using it silently
     assert not cl.controller_consistent and any(issubclass(w.category, ControllerMismatchWarning) for w in caught)
     assert eha.compare(idn.model, idn.validation).fit < 0      # open loop, the integrator drifts
+
+
+def _read_csv_maps_by_index():
+    import ehatools.iodata as io
+    return "0-based column positions" in (io.read_csv.__doc__ or "")
+
+
+@pytest.mark.skipif(not _read_csv_maps_by_index(), reason="read_csv without column mapping by index (issue 11, "
+                                                            "helper i11a) is not on this branch yet")
+def test_hanging_load_through_load_record_as_the_example_params_say():
+    import pathlib
+
+    from ehatools.workbook import read_params
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    p = read_params(root / "examples" / "hanging_load.toml")
+    data = load_record(p["CSV_PATH"], p["COLUMNS"], position_unit=p["POSITION_UNIT"])
+    assert data.N == 16060 and data.Ts == pytest.approx(0.02) and data.output_unit == "cm"
+    idn = identify(data, p["ORDERS"], p["ESTIMATION"], p["VALIDATION"], offset=p["OFFSET"])
+    with pytest.warns(ControllerMismatchWarning):
+        cl = compare_closed_loop(idn, sample_range(data, p["VALIDATION"]), p["CONTROLLER"],
+                                 reference=p["COLUMNS"]["reference"])
+    assert cl.fit >= 90.0
+
+
+def test_position_unit_fills_a_missing_unit_and_refuses_a_contradiction(tmp_path):
+    f = tmp_path / "rig.csv"
+    f.write_text("time [s],u [V],y,r\n" + "\n".join(f"{0.1 * k:.1f},{np.sin(k)},{0.1 * k},1" for k in range(20)))
+    data = load_record(f, {"reference": "r"}, position_unit="mm")
+    assert data.output_unit == "mm" and data.extra_units["r"] == "mm"
+    g = tmp_path / "rig2.csv"
+    g.write_text("time [s],u [V],y [cm]\n" + "\n".join(f"{0.1 * k:.1f},{np.sin(k)},{0.1 * k}" for k in range(20)))
+    with pytest.raises(ValueError, match="POSITION_UNIT = 'mm' but the file's output column is in 'cm'"):
+        load_record(g, position_unit="mm")
