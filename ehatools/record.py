@@ -279,6 +279,8 @@ def controller_tf(controller, Ts):
         ``{"Kp": ..., "Ki": ..., "Kd": ...}`` (missing gains are 0; optional
         ``"derivative"`` and ``"N"`` as :class:`ehatools.pid.PID`), gains in
         [input_unit/output_unit], [input_unit/(output_unit s)], [input_unit s/output_unit];
+        ``{"num": [...], "den": [...]}``, C(z) by its coefficients in descending powers of z at
+        the record's Ts (the form a TOML params file can hold);
         a :class:`~ehatools.pid.PID`; or a discrete SISO transfer function with ``dt = Ts``.
     Ts : float
         Sampling time of the record [s].
@@ -296,6 +298,22 @@ def controller_tf(controller, Ts):
     """
     import control as ct
 
+    if isinstance(controller, dict) and {"num", "den"} & set(controller):
+        unknown = sorted(set(controller) - {"num", "den"})
+        if unknown or not {"num", "den"} <= set(controller):
+            raise ValueError(f"CONTROLLER: a transfer function needs exactly the keys 'num' and 'den' "
+                             f"(coefficients in descending powers of z), got {sorted(controller)}")
+        try:
+            num, den = (np.atleast_1d(np.asarray(controller[k], dtype=float)) for k in ("num", "den"))
+        except (TypeError, ValueError):
+            raise ValueError(f"CONTROLLER: num and den must be lists of numbers, got {controller!r}") from None
+        if num.ndim != 1 or den.ndim != 1 or not (np.isfinite(num).all() and np.isfinite(den).all()) \
+                or not np.any(den):
+            raise ValueError(f"CONTROLLER: num and den must be finite 1-D coefficient lists, den not all 0; "
+                             f"got {controller!r}")
+        if np.trim_zeros(num, "f").size > np.trim_zeros(den, "f").size:
+            raise ValueError(f"CONTROLLER: C(z) = num/den is improper (numerator degree above the denominator's)")
+        return ct.tf(num, den, Ts)
     if isinstance(controller, dict):
         unknown = sorted(set(controller) - {"Kp", "Ki", "Kd", "derivative", "N"})
         if unknown:
@@ -479,6 +497,9 @@ def compare_closed_loop(model, data, controller, reference="r", initial="estimat
         raise ValueError(f"compare_closed_loop: the model has Ts = {model.Ts:g} s but the data Ts = {data.Ts:g} s")
     if np.ptp(data.y) == 0:
         raise ValueError(f"output '{data.output_name}' is constant: the fit is undefined")
+    if model.nk < 1:
+        raise ValueError(f"compare_closed_loop: the model has no input delay (nk = {model.nk}); a loop around a "
+                         "plant with direct feedthrough is algebraic, use nk >= 1")
     u0 = model.u_offset if input_level is None else float(input_level)
     y0 = float(output_level)
     r = reference_signal(data, reference)

@@ -132,6 +132,16 @@ def test_discrete_transfer_function_controller():
     true = eha.ARXModel(A, B, 0.05, u_offset=0.4)
     res = compare_closed_loop(true, data, ct.tf([2.0], [1.0], 0.05), initial="zero")
     assert res.fit == pytest.approx(100.0, abs=1e-6)
+    same = compare_closed_loop(true, data, {"num": [2.0], "den": [1.0]}, initial="zero")   # as in a TOML file
+    np.testing.assert_allclose(same.yhat, res.yhat, atol=1e-12)
+    pi = controller_tf({"num": [2.5, -2.0], "den": [1.0, -1.0]}, 0.05)
+    assert pi.dt == 0.05 and np.allclose(pi.den[0][0], [1.0, -1.0])
+    with pytest.raises(ValueError, match="improper"):
+        controller_tf({"num": [1.0, 0.0, 0.0], "den": [1.0, 0.5]}, 0.05)
+    with pytest.raises(ValueError, match="exactly the keys 'num' and 'den'"):
+        controller_tf({"num": [1.0]}, 0.05)
+    with pytest.raises(ValueError, match="nk = 0"):
+        compare_closed_loop(eha.ARXModel([1.0, -0.5], [0.1, 0.2], 0.05), data, {"Kp": 2.0})
 
 
 def test_load_record_passes_the_column_mapping_to_read_csv(tmp_path):
