@@ -24,6 +24,7 @@ import numbers
 import numpy as np
 from scipy import linalg, signal
 
+from ._checks import check_bounded, positive_ts
 from .iodata import IOData
 
 __all__ = ["ARXModel", "arx", "check_orders", "check_excitation", "fpe_paper", "fpe_current",
@@ -90,28 +91,6 @@ def fpe_current(V, d, N):
 
 def _ln(V):
     return math.log(V) if V > 0 else -math.inf
-
-
-def _check_bounded(model, values, where, limit=math.inf):
-    """Raise ValueError if a simulation of ``model`` is non-finite or exceeds ``limit``.
-
-    ``values`` has the sample along axis 0; the first offending sample is named
-    together with the model's largest pole modulus.
-    """
-    values = np.asarray(values)
-    with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(values) | (np.abs(values) > limit)
-    if values.ndim > 1:
-        bad = bad.reshape(values.shape[0], -1).any(axis=1)
-    if not bad.any():
-        return
-    k = int(np.flatnonzero(bad)[0])
-    poles = model.poles()
-    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
-    what = "overflows (non-finite)" if math.isinf(limit) else f"exceeds {limit:.3g} in magnitude"
-    raise ValueError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
-                     f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
-                     f"of {values.shape[0]}")
 
 
 def nmax_of(na, nb, nk):
@@ -256,9 +235,7 @@ class ARXModel:
         nk = int(nz[0]) if self.nk is None else int(self.nk)
         if nk < 0 or np.any(B[:nk] != 0) or B.size <= nk:
             raise ValueError(f"B = {B} is inconsistent with nk = {nk} (needs nk leading zeros)")
-        if not (np.ndim(self.Ts) == 0 and np.asarray(self.Ts).dtype.kind in "iuf"
-                and np.isfinite(self.Ts) and self.Ts > 0):
-            raise ValueError(f"Ts must be a finite number > 0 [s], got {self.Ts!r}")
+        positive_ts(self.Ts)
         A.setflags(write=False)
         B.setflags(write=False)
         object.__setattr__(self, "A", A)
@@ -438,7 +415,7 @@ class ARXModel:
             y, _ = signal.lfilter(self.B, self.A, u, zi=zi)
         else:
             y = signal.lfilter(self.B, self.A, u)
-        _check_bounded(self, y, "ARXModel.simulate")
+        check_bounded(self, y, "ARXModel.simulate")
         return y
 
     def free_response(self, n):
@@ -470,7 +447,7 @@ class ARXModel:
             zi = np.zeros(nx)
             zi[j] = 1.0
             F[:, j], _ = signal.lfilter(self.B, self.A, np.zeros(n), zi=zi)
-        _check_bounded(self, F, "ARXModel.free_response")
+        check_bounded(self, F, "ARXModel.free_response")
         return F
 
     # ---------------------------------------------------------- display

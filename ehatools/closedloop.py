@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_finite, discrete_siso, gains_array, positive_ts
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
@@ -72,46 +73,14 @@ class _Plant:
         return (np.asarray(s.A, float), np.asarray(s.B, float)[:, 0], np.asarray(s.C, float)[0, :])
 
 
-def _discrete_siso(plant, where="plant"):
-    """(sys, num, den, dt) of a discrete SISO plant: polynomials in z (descending, leading zeros
-    trimmed, not normalised) and the sampling time [s]; ValueError naming ``where`` otherwise.
-    Also used by :func:`ehatools.design.propose_space`."""
-    import control as ct
-
-    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
-    if not isinstance(sys, (ct.TransferFunction, ct.StateSpace)):
-        raise ValueError(f"{where}: plant must be a control.TransferFunction/StateSpace or have .to_tf(), "
-                         f"got {type(plant)}")
-    if not sys.issiso():
-        raise ValueError(f"{where}: plant must be SISO")
-    dt = sys.dt
-    if dt is None or isinstance(dt, bool) or not dt > 0:
-        raise ValueError(f"{where}: plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
-    tf = sys if isinstance(sys, ct.TransferFunction) else ct.tf(sys)
-    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).ravel(), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).ravel(), "f")
-    if num.size == 0:
-        raise ValueError(f"{where}: plant has a zero numerator")
-    return sys, num, den, float(dt)
-
-
 def _plant(plant):
     """Check and normalise a strictly proper discrete SISO plant."""
-    sys, num, den, dt = _discrete_siso(plant)
+    sys, num, den, dt = discrete_siso(plant)
     if num.size >= den.size:
         raise ValueError(f"plant must be strictly proper (at least one sample delay): numerator degree "
                          f"{num.size - 1} >= denominator degree {den.size - 1}")
     num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
     return _Plant(num, den / den[0], dt, sys)
-
-
-def _gains_array(gains):
-    if hasattr(gains, "gains") and not isinstance(gains, np.ndarray):
-        gains = gains.gains
-    g = np.atleast_2d(np.asarray(gains, dtype=float))
-    if g.ndim != 2 or g.shape[1] != 3:
-        raise ValueError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
-    return g
 
 
 # ----------------------------------------------------------------------------- reference
@@ -137,9 +106,8 @@ def sample_times(duration, Ts):
         If ``Ts`` or ``duration`` is not finite and positive, or the horizon is not a
         whole number (>= 2) of samples.
     """
-    for name, value in (("Ts", Ts), ("duration", duration)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite positive time [s], got {value!r}")
+    Ts = positive_ts(Ts)
+    duration = positive_ts(duration, "duration")
     nt = int(round(duration / Ts))
     if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
@@ -182,11 +150,7 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
         r = np.asarray(kind, dtype=float)
         if r.shape != t.shape:
             raise ValueError(f"reference array has shape {r.shape}, expected {t.shape} (one value per sample)")
-        bad = np.flatnonzero(~np.isfinite(r))
-        if bad.size:
-            raise ValueError(f"reference array: sample {int(bad[0])} is not finite ({r[bad[0]]!r}); "
-                             f"{bad.size} non-finite value(s) in total")
-        return r
+        return check_finite(r, "reference array")
     for name, value in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase), ("offset", offset)):
         if not np.isfinite(value):
             raise ValueError(f"reference {name} must be finite, got {value!r}")
@@ -314,7 +278,7 @@ def closed_loop_poles(plant, gains, derivative="backward", N=None):
         integrator's cancelled mode z = 1 is replaced by a placeholder root z = 0.
     """
     p = _plant(plant)
-    bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+    bank = PIDBank(gains_array(gains), p.Ts, derivative=derivative, N=N)
     char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
     return np.array([np.roots(row) for row in char])
 
@@ -420,7 +384,7 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     """
     p = _plant(plant)
     Ts = p.Ts
-    g = _gains_array(gains)
+    g = gains_array(gains)
     t = sample_times(duration, Ts)
     nt = t.size
     if method not in ("auto", "loop"):

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import _discrete_siso
+from ._checks import discrete_siso
 
 __all__ = ["colon_range", "DesignSpace", "SIMCProposal", "propose_space"]
 
@@ -193,7 +193,7 @@ class SIMCProposal:
 
 def _integrating_fit(plant, integrator_tol):
     """(k', T_ar, Ts): integrating gain and first moment of the remaining dynamics."""
-    _, num, den, Ts = _discrete_siso(plant, "propose_space")
+    _, num, den, Ts = discrete_siso(plant, "propose_space")
     poles = np.roots(den)
     real = poles[np.abs(poles.imag) < 1e-9].real
     if real.size == 0 or np.min(np.abs(real - 1.0)) > integrator_tol:

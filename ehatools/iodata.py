@@ -20,11 +20,12 @@ Leading ``# key: value`` lines become ``meta``; units in brackets are kept;
 columns other than time, input and output are kept in ``extra``.
 """
 
-import io
 import re
 from pathlib import Path
 
 import numpy as np
+
+from ._checks import DataError, check_finite, positive_ts, real_array
 
 __all__ = ["IOData", "read_csv", "parse_column_name"]
 
@@ -53,30 +54,13 @@ def parse_column_name(label):
 
 
 def _as_signal(x, name):
-    """Return ``x`` as a 1-D float array or raise ValueError naming ``name``."""
-    try:
-        a = np.array(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"column '{name}': values are not numeric ({exc})") from None
+    """Return ``x`` as a read-only 1-D float array or raise ValueError naming ``name``."""
+    a = np.array(real_array(x, f"column '{name}'"), dtype=float)
     if a.ndim != 1:
-        raise ValueError(f"column '{name}': expected a 1-D signal, got shape {a.shape}")
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        i = int(bad[0])
-        raise ValueError(f"column '{name}': row {i} is not a finite number ({float(a[i])}); "
-                         f"{bad.size} non-finite value(s) in total")
+        raise DataError(f"column '{name}': expected a 1-D signal, got shape {a.shape}", column=name)
+    check_finite(a, f"column '{name}'", "row {}", column=name)
     a.setflags(write=False)
     return a
-
-
-def _check_ts(Ts):
-    try:
-        Ts = float(Ts)
-    except (TypeError, ValueError):
-        raise ValueError(f"Ts must be a number [s], got {Ts!r}") from None
-    if not np.isfinite(Ts) or Ts <= 0:
-        raise ValueError(f"Ts must be a finite positive sampling time [s], got {Ts!r}")
-    return Ts
 
 
 class IOData:
@@ -138,7 +122,7 @@ class IOData:
                              f"'{self.output_name}' has {self.y.size}; lengths must be equal")
         if self.u.size < 2:
             raise ValueError(f"at least 2 samples are needed, got {self.u.size}")
-        self.Ts = _check_ts(Ts)
+        self.Ts = positive_ts(Ts)
         t0 = float(t0)
         if not np.isfinite(t0):
             raise ValueError(f"t0 must be finite [{time_unit}], got {t0!r}")
@@ -159,25 +143,6 @@ class IOData:
 
     # ------------------------------------------------------------ constructors
     @classmethod
-    def from_arrays(cls, u, y, Ts, **kw):
-        """Build from arrays; same arguments as :class:`IOData`.
-
-        Parameters
-        ----------
-        u, y : array_like
-            Input [input_unit] and output [output_unit] samples.
-        Ts : float
-            Sampling time [s].
-        **kw
-            Keyword arguments of :class:`IOData`.
-
-        Returns
-        -------
-        IOData
-        """
-        return cls(u, y, Ts, **kw)
-
-    @classmethod
     def from_frame(cls, df, input="u", output="y", time="time", Ts=None, rtol=1e-6, meta=None):
         """Build from a pandas DataFrame whose labels may carry ``[unit]``.
 
@@ -186,17 +151,21 @@ class IOData:
         df : pandas.DataFrame
             One column per signal.  Labels are matched by the name before the
             bracket, case-insensitively (``"U [V]"`` matches ``input="u"``).
-        input, output : str
-            Names of the input and output columns.
-        time : str or None
-            Name of the time column [s].  If the frame has no such column (or
-            ``time`` is None), ``Ts`` must be given.
+        input, output : str or int
+            Names of the input and output columns, or their 0-based positions
+            in ``df`` (an int; a column found by position is named ``u`` / ``y``
+            if its label is a number, as in a headerless file).
+        time : str, int or None
+            Name or position of the time column [s].  If the frame has no such
+            column name (or ``time`` is None), ``Ts`` must be given.
         Ts : float, optional
             Sampling time [s].  With a time column it is only checked against
             the mean step (relative tolerance ``rtol``).
         rtol : float
-            Uniform-sampling tolerance: every time step must lie within
-            ``rtol * Ts`` of the median step.
+            Uniform-sampling tolerance [-]: every time step must lie within
+            ``rtol * Ts`` of the median step, plus the rounding of the time
+            values themselves (a few ulp of ``max |t|``, so Unix timestamps at
+            1 ms pass).
         meta : dict, optional
             Metadata to attach.
 
@@ -208,50 +177,63 @@ class IOData:
         Raises
         ------
         ValueError
-            Missing column (the columns found are listed), non-numeric cell
-            (row and column named), non-uniform or non-increasing time (the
-            first offending row and its step are named), missing ``Ts``.
+            Missing column (the columns found are listed), a column position out
+            of range (the position and the column count are named), non-numeric
+            cell (row and column named), non-uniform or non-increasing time (the
+            first offending row and its step are named), missing ``Ts``.  The
+            error is a :class:`ehatools._checks.DataError` carrying ``row``.
         """
-        import pandas as pd
-
         cols = {}
-        for label in df.columns:
+        labels = list(df.columns)
+        for label in labels:
             name, unit = parse_column_name(label)
             key = name.lower()
             if key in cols:
-                raise ValueError(f"column name '{name}' appears twice (labels {cols[key][0]!r} and {label!r})")
+                raise DataError(f"column name '{name}' appears twice (labels {cols[key][0]!r} and {label!r})")
             cols[key] = (label, name, unit)
-        found = [str(c) for c in df.columns]
+        found = [str(c) for c in labels]
 
-        def column(name):
-            key = str(name).lower()
+        def key_of(spec, role, default_name):
+            """Key into ``cols`` of a column given by name or 0-based position."""
+            if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool):
+                if not 0 <= spec < len(labels):
+                    raise DataError(f"{role}={spec}: column index out of range; the data have "
+                                    f"{len(labels)} columns (indices 0..{len(labels) - 1})")
+                key = parse_column_name(labels[spec])[0].lower()
+                label, nm, unit = cols[key]
+                if isinstance(label, (int, np.integer)):      # headerless: name it by its role
+                    cols[key] = (label, default_name, unit)
+                return key
+            key = str(spec).lower()
             if key not in cols:
-                raise ValueError(f"column '{name}' not found; columns found: {found}")
-            label, nm, unit = cols[key]
-            values = pd.to_numeric(df[label], errors="coerce").to_numpy(dtype=float)
-            raw = df[label].to_numpy()
-            bad = np.flatnonzero(np.isnan(values) & pd.notna(raw))
-            if bad.size:
-                i = int(bad[0])
-                raise ValueError(f"column '{nm}': row {i} is not numeric ({raw[i]!r})")
-            return nm, unit, values
+                raise DataError(f"column '{spec}' not found; columns found: {found}")
+            return key
 
-        in_name, in_unit, u = column(input)
-        out_name, out_unit, y = column(output)
-        used = {str(input).lower(), str(output).lower()}
+        def column(key):
+            label, nm, unit = cols[key]
+            return nm, unit, _numeric_column(df[label], nm)
+
+        kin = key_of(input, "input", "u")
+        kout = key_of(output, "output", "y")
+        in_name, in_unit, u = column(kin)
+        out_name, out_unit, y = column(kout)
+        used = {kin, kout}
         time_unit, t0 = "s", 0.0
-        if time is not None and str(time).lower() in cols:
-            used.add(str(time).lower())
-            t_name, t_unit, t = column(time)
+        has_time = time is not None and (not isinstance(time, str) or str(time).lower() in cols)
+        if has_time:
+            kt = key_of(time, "time", "time")
+            used.add(kt)
+            t_name, t_unit, t = column(kt)
             time_unit = t_unit or "s"
             Ts = _uniform_step(t, t_name, Ts, rtol)
             t0 = float(t[0])
         elif Ts is None:
-            raise ValueError(f"no time column '{time}' among {found}: give Ts [s] explicitly")
+            raise DataError(f"no time column '{time}' among {found}: give Ts [s] explicitly")
         extra, extra_units = {}, {}
         for key, (label, nm, unit) in cols.items():
             if key not in used:
-                _, _, extra[nm] = column(nm)
+                nm = f"column {label}" if isinstance(label, (int, np.integer)) else nm
+                _, _, extra[nm] = column(key)
                 extra_units[nm] = unit
         return cls(u, y, Ts, t0=t0, input_name=in_name, output_name=out_name,
                    input_unit=in_unit, output_unit=out_unit, time_unit=time_unit,
@@ -314,45 +296,94 @@ class IOData:
         return self._copy_with(self.u - mu, self.y - my, self.t0, self.extra, mu, my)
 
 
+def _numeric_column(col, name, decimal="."):
+    """Float values of a DataFrame column; DataError naming the first non-numeric cell."""
+    import pandas as pd
+
+    if col.dtype.kind in "fiu":
+        return col.to_numpy(dtype=float)
+    raw = col.to_numpy()
+    text = col.astype(str).str.strip()
+    if decimal != ".":
+        text = text.str.replace(decimal, ".", regex=False)
+    values = pd.to_numeric(text.where(pd.notna(raw) & (text != ""), None), errors="coerce").to_numpy(dtype=float)
+    bad = np.flatnonzero(np.isnan(values) & pd.notna(raw) & (text != "").to_numpy())
+    if bad.size:
+        i = int(bad[0])
+        hint = ""
+        if decimal == "." and re.fullmatch(r"\s*[-+]?\d*,\d+\s*", str(raw[i])):
+            hint = "; a decimal comma? pass decimal=','"
+        raise DataError(f"column '{name}': row {i} is not numeric ({raw[i]!r}){hint}", row=i, column=name)
+    return values
+
+
 def _uniform_step(t, name, Ts, rtol):
     """Check that ``t`` [s] is uniformly sampled and return the mean step [s]."""
     if t.size < 2:
-        raise ValueError(f"time column '{name}' needs at least 2 samples, got {t.size}")
+        raise DataError(f"time column '{name}' needs at least 2 samples, got {t.size}", column=name)
     dt = np.diff(t)
     med = float(np.median(dt))
     if not med > 0:
-        raise ValueError(f"time column '{name}' is not increasing (median step {med:.6g})")
-    off = np.flatnonzero(np.abs(dt - med) > rtol * med)
+        raise DataError(f"time column '{name}' is not increasing (median step {med:.6g})", column=name)
+    # float rounding of the time values themselves (e.g. Unix times ~1.7e9 s): a few ulp of max |t|
+    rounding = 4 * np.finfo(float).eps * max(abs(float(t[0])), abs(float(t[-1])))
+    tol = rtol * med + rounding
+    off = np.flatnonzero(np.abs(dt - med) > tol)
     if off.size:
         i = int(off[0]) + 1
-        raise ValueError(f"time column '{name}' is not uniformly sampled: row {i} has step "
-                         f"dt = {dt[i - 1]:.6g} (t = {t[i - 1]:.6g} -> {t[i]:.6g}), median step {med:.6g}, "
-                         f"tolerance rtol*Ts = {rtol * med:.3g}")
+        raise DataError(f"time column '{name}' is not uniformly sampled: row {i} has step "
+                        f"dt = {dt[i - 1]:.6g} (t = {t[i - 1]:.6g} -> {t[i]:.6g}), median step {med:.6g}, "
+                        f"tolerance rtol*Ts = {tol:.3g}", row=i, column=name)
     mean = float((t[-1] - t[0]) / (t.size - 1))
     if Ts is not None:
-        Ts = _check_ts(Ts)
-        if abs(Ts - mean) > rtol * mean:
-            raise ValueError(f"Ts = {Ts:g} given but the time column '{name}' has step {mean:.6g}")
+        Ts = positive_ts(Ts)
+        if abs(Ts - mean) > rtol * mean + rounding / (t.size - 1):
+            raise DataError(f"Ts = {Ts:g} given but the time column '{name}' has step {mean:.6g}", column=name)
     return mean
 
 
-def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, **kw):
+def _is_number(text, decimal):
+    try:
+        float(text.strip().replace(decimal, ".") if decimal != "." else text.strip())
+    except ValueError:
+        return False
+    return True
+
+
+def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, *, sep=",", decimal=".",
+             header="infer", encoding="utf-8", **kw):
     """Read an identification record from a CSV file (the file is never modified).
 
     Parameters
     ----------
     path : str or path-like
         CSV file: optional leading ``#`` comment lines (``# key: value`` pairs
-        are kept in ``meta``), then a header row such as
-        ``time [s],u [V],y [cm],r [cm]``, then numeric rows.
-    input, output, time : str
-        Column names (matched case-insensitively before any ``[unit]``).
+        are kept in ``meta``; a UTF-8 byte-order mark before them is fine), then
+        a header row such as ``time [s],u [V],y [cm],r [cm]`` (or none), then
+        numeric rows.
+    input, output, time : str or int
+        Column names (matched case-insensitively before any ``[unit]``), or
+        0-based column positions (``time=0, input=3, output=2``) -- the way to
+        map a headerless file.  ``time=None``: no time column (give ``Ts``).
     Ts : float, optional
         Sampling time [s]; required only if there is no time column.
     rtol : float
-        Uniform-sampling tolerance (see :meth:`IOData.from_frame`).
+        Uniform-sampling tolerance [-] (see :meth:`IOData.from_frame`).
+    sep : str
+        Field separator, e.g. ``";"`` or ``"\t"``.  A file that reads as one
+        column but contains ``;`` or a tab is refused with the ``sep=`` to pass.
+    decimal : str
+        Decimal mark, ``"."`` or ``","``.  A cell such as ``0,5`` read with
+        ``decimal="."`` is refused with a hint to pass ``decimal=","``.
+    header : "infer" or None
+        ``"infer"``: the first line after the comments is a header unless all
+        its fields are numbers (then the file is headerless).  ``None``: no
+        header.  Headerless columns are named ``column 0``, ``column 1``, ...;
+        the ones mapped by position are named ``time``, ``u`` and ``y``.
+    encoding : str
+        Text encoding of the file (e.g. ``"latin-1"``); default UTF-8.
     **kw
-        Passed to :func:`pandas.read_csv` (e.g. ``sep``).
+        Passed to :func:`pandas.read_csv` (e.g. ``names``).
 
     Returns
     -------
@@ -361,41 +392,66 @@ def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, **kw)
     Raises
     ------
     ValueError
-        Empty file, no header, unparsable CSV, or any error of
-        :meth:`IOData.from_frame` (rows are counted from 0 after the header;
-        the message also gives the line number in the file).
+        Empty file, no header, unparsable CSV, a file that is not valid text in
+        ``encoding`` (the file is named), a likely wrong ``sep``/``decimal``, or
+        any error of :meth:`IOData.from_frame` (rows are counted from 0 after
+        the header; the message also gives the line number in the file).
+
+    Examples
+    --------
+    >>> import ehatools as eha
+    >>> data = eha.read_csv("data/HangingLoad.csv", time=0, input=3, output=2)
+    >>> data.N, round(data.Ts, 4), list(data.extra)
+    (16060, 0.02, ['column 1'])
     """
     import pandas as pd
 
-    text = Path(path).read_text(encoding="utf-8")
-    lines = text.splitlines(keepends=True)
-    meta, n_comment = {}, 0
-    for line in lines:
-        s = line.strip()
-        if s.startswith("#"):
-            n_comment += 1
-            body = s[1:].strip()
-            if ":" in body:
-                k, v = body.split(":", 1)
-                meta[k.strip()] = v.strip()
-        elif not s:
-            n_comment += 1
-        else:
-            break
-    body = "".join(lines[n_comment:])
-    if not body.strip():
-        raise ValueError(f"{path}: no header row and no data (empty file)")
+    enc = "utf-8-sig" if str(encoding).lower().replace("_", "-") in ("utf-8", "utf8") else encoding
+    meta, n_comment, first = {}, 0, None
     try:
-        df = pd.read_csv(io.StringIO(body), dtype=str, keep_default_na=False, **kw)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise ValueError(f"{path}: malformed CSV ({exc})") from None
-    df = df.apply(lambda c: c.str.strip().replace("", np.nan))
+        with open(path, encoding=enc, newline="") as fh:
+            for line in fh:
+                s = line.strip()
+                if s.startswith("#"):
+                    n_comment += 1
+                    body = s[1:].strip()
+                    if ":" in body:
+                        k, v = body.split(":", 1)
+                        meta[k.strip()] = v.strip()
+                elif not s:
+                    n_comment += 1
+                else:
+                    first = s
+                    break
+        if first is None:
+            raise ValueError(f"{path}: no header row and no data (empty file)")
+        if header == "infer" and "names" not in kw:
+            header = None if all(_is_number(f, decimal) for f in first.split(sep)) else 0
+        elif "names" in kw:
+            header = None
+        try:
+            df = pd.read_csv(path, sep=sep, decimal=decimal, header=header, skiprows=n_comment,
+                             encoding=enc, keep_default_na=False, na_values=[""], skipinitialspace=True,
+                             **kw)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise ValueError(f"{path}: malformed CSV ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: the file is not valid {encoding} text ({exc.reason} at byte "
+                         f"{exc.start}); pass its encoding, e.g. read_csv(..., encoding='latin-1')") from None
+    if df.shape[1] == 1:
+        for cand, shown in ((";", "';'"), ("\t", "'\\t'")):
+            if cand != sep and cand in first:
+                raise ValueError(f"{path}: only one column was found with sep={sep!r}, but the lines contain "
+                                 f"{shown}: pass sep={shown}")
+    if decimal != ".":
+        for c in df.columns:
+            if df[c].dtype.kind not in "fiu":
+                df[c] = _numeric_column(df[c], parse_column_name(c)[0], decimal)
     try:
         return IOData.from_frame(df, input=input, output=output, time=time, Ts=Ts,
                                  rtol=rtol, meta=meta)
-    except ValueError as exc:
+    except DataError as exc:
         msg = str(exc)
-        m = re.search(r"row (\d+)", msg)
-        if m:
-            msg += f" (file line {int(m.group(1)) + n_comment + 2})"
-        raise ValueError(f"{path}: {msg}") from None
+        if exc.row is not None:
+            msg += f" (file line {exc.row + n_comment + (2 if header is not None else 1)})"
+        raise DataError(f"{path}: {msg}", row=exc.row, column=exc.column) from None

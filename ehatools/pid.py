@@ -39,19 +39,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import is_finite_real, positive_ts, real_array
+
 __all__ = ["PID", "PIDBank"]
 
 _DERIVATIVES = ("backward", "filtered")
 
 
-def _finite_real(value):
-    """True for a finite real scalar (int, float, numpy number; not bool, str, complex)."""
-    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf" and bool(np.isfinite(value))
-
-
 def _check_common(Ts, derivative, N, u_limits):
-    if not (_finite_real(Ts) and Ts > 0):
-        raise ValueError(f"Ts must be a positive sampling time [s], got {Ts!r}")
+    positive_ts(Ts)
     if derivative not in _DERIVATIVES:
         raise ValueError(f"derivative must be one of {_DERIVATIVES}, got {derivative!r}")
     if derivative == "filtered":
@@ -114,7 +110,7 @@ class PID:
 
     def __post_init__(self):
         for name in ("Kp", "Ki", "Kd"):
-            if not _finite_real(getattr(self, name)):
+            if not is_finite_real(getattr(self, name)):
                 raise ValueError(f"PID gain {name} must be a finite number, got {getattr(self, name)!r}")
         lim = _check_common(self.Ts, self.derivative, self.N, self.u_limits)
         object.__setattr__(self, "u_limits", lim)
@@ -189,7 +185,7 @@ class PIDBank:
     """
 
     def __init__(self, gains, Ts, derivative="backward", N=None, u_limits=None):
-        g = np.atleast_2d(np.asarray(gains, dtype=float))
+        g = np.atleast_2d(real_array(gains, "gains (Kp, Ki, Kd)"))
         if g.ndim != 2 or g.shape[1] != 3:
             raise ValueError(f"gains must have shape (n, 3) (Kp, Ki, Kd), got {np.shape(gains)}")
         bad = ~np.isfinite(g)

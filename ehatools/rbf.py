@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from .pid import _finite_real
+from ._checks import is_finite_real
 
 __all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
 
@@ -205,13 +205,13 @@ class RBFNetwork:
         if isinstance(spread, str):
             if spread != "loo":
                 raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
-        elif not (_finite_real(spread) and spread > 0):
+        elif not (is_finite_real(spread) and spread > 0):
             raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
         if scale not in (None, "minmax", "standard"):
             raise ValueError(f"scale must be None, 'minmax' or 'standard', got {scale!r}")
         if error not in ("mse", "sse"):
             raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
-        if not (_finite_real(goal) and goal >= 0):
+        if not (is_finite_real(goal) and goal >= 0):
             raise ValueError(f"goal must be a finite number >= 0, got {goal!r}")
         if max_neurons is not None and int(max_neurons) < 1:
             raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")

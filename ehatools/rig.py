@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import _gains_array, make_reference, sample_times
+from ._checks import gains_array
+from .closedloop import make_reference, sample_times
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
@@ -122,7 +123,7 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     -------
     RigResponse
     """
-    g = _gains_array(gains)
+    g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)

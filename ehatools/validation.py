@@ -17,8 +17,8 @@ import itertools
 
 import numpy as np
 
-from .arx import ARXModel, arx, nmax_of, fpe_paper, _check_bounded
-from .iodata import IOData
+from ._checks import check_bounded, integer
+from .arx import ARXModel, arx, nmax_of, fpe_paper
 from .metrics import nrmse
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
@@ -109,8 +109,8 @@ def compare(model, data, initial="estimate"):
     F = model.free_response(data.N)
     # beyond this magnitude the squared norms of the fit overflow: the simulation has diverged
     big = np.sqrt(np.finfo(float).max / (4.0 * data.N))
-    _check_bounded(model, yf, "compare", big)
-    _check_bounded(model, F, "compare (free response)", big)
+    check_bounded(model, yf, "compare", big)
+    check_bounded(model, F, "compare (free response)", big)
     if initial == "estimate" and F.shape[1]:
         x0, *_ = np.linalg.lstsq(F, y - yf, rcond=None)
     else:
@@ -217,7 +217,7 @@ def resid(model, data, max_lag=25):
     -------
     ResidResult
     """
-    max_lag = int(max_lag)
+    max_lag = integer(max_lag, "max_lag")
     _check_same_ts("resid", model.Ts, data.Ts, "the model", "the data")
     start = model.nmax
     e = data.y[start:] - model.predict(data, start=start)

@@ -34,15 +34,15 @@ def digest(p):
 
 
 # ------------------------------------------------------------------ construction
-def test_from_arrays_basic():
-    d = IOData.from_arrays([1, 2, 3], [4, 5, 6], 0.1, t0=1.0, input_unit="V", output_unit="cm")
+def test_constructor_basic():
+    d = IOData([1, 2, 3], [4, 5, 6], 0.1, t0=1.0, input_unit="V", output_unit="cm")
     assert len(d) == d.N == 3
     np.testing.assert_allclose(d.t, [1.0, 1.1, 1.2], rtol=0, atol=1e-15)
     assert d.u.dtype == float and not d.u.flags.writeable
 
 
 def test_nan_row_named():
-    with pytest.raises(ValueError, match=r"column 'y': row 2 is not a finite"):
+    with pytest.raises(ValueError, match=r"column 'y': row 2 is not finite"):
         IOData([1, 2, 3, 4], [1, 2, np.nan, 4], 0.1)
     with pytest.raises(ValueError, match=r"column 'u': row 0 .*inf"):
         IOData([np.inf, 2, 3], [1, 2, 3], 0.1)
@@ -170,7 +170,7 @@ def test_read_csv_non_numeric_cell(tmp_path):
 
 def test_read_csv_empty_cell_is_reported(tmp_path):
     p = write(tmp_path, "time,u,y\n0,1,1\n0.1,2,\n0.2,1,3\n")
-    with pytest.raises(ValueError, match=r"column 'y': row 1 is not a finite"):
+    with pytest.raises(ValueError, match=r"column 'y': row 1 is not finite"):
         read_csv(p)
 
 

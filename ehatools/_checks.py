@@ -1,0 +1,279 @@
+"""Shared input checks of the ehatools package (private).
+
+This is the one module whose private helpers other ehatools modules may
+import (``tests/test_imports.py`` enforces it).  It sits at the bottom of the
+import order (data checks -> models/metrics -> simulation -> tuning -> plots):
+it imports numpy only, at module level.
+
+Every check raises :class:`DataError`, a :class:`ValueError` that may carry
+the row and column of the offending value, so callers (e.g.
+:func:`ehatools.iodata.read_csv`, which turns a row into a file line) never
+have to parse a message.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import operator
+
+import numpy as np
+
+__all__ = [
+    "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
+    "gains_array", "discrete_siso", "check_bounded",
+]
+
+
+class DataError(ValueError):
+    """A ValueError that knows where the bad value is.
+
+    Parameters
+    ----------
+    message : str
+        The user-facing message (names the problem and where it is).
+    row : int, optional
+        0-based row (sample) of the bad value.
+    column : str, optional
+        Column (signal) name of the bad value.
+    """
+
+    def __init__(self, message, row=None, column=None):
+        super().__init__(message)
+        self.row = row
+        self.column = column
+
+
+def is_finite_real(value) -> bool:
+    """True for a finite real scalar (int, float, numpy int/float incl. float32; not bool, str, complex).
+
+    Parameters
+    ----------
+    value : object
+        Anything.
+
+    Returns
+    -------
+    bool
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf" and bool(np.isfinite(value))
+
+
+def finite_real(value, name, unit=""):
+    """``value`` as a float, or DataError if it is not a finite real scalar.
+
+    Parameters
+    ----------
+    value : object
+        The value to check.
+    name : str
+        Its name in the message.
+    unit : str, optional
+        Its unit in the message (e.g. ``"s"``).
+
+    Returns
+    -------
+    float
+    """
+    if not is_finite_real(value):
+        u = f" [{unit}]" if unit else ""
+        raise DataError(f"{name} must be a finite real number{u} (not bool, complex or text), "
+                        f"got {value!r} of type {type(value).__name__}")
+    return float(value)
+
+
+def positive_ts(Ts, name="Ts"):
+    """The package's one sampling-time check: a finite real scalar > 0 [s].
+
+    Parameters
+    ----------
+    Ts : object
+        Sampling time to check [s].
+    name : str
+        Its name in the message.
+
+    Returns
+    -------
+    float
+        ``Ts`` as a float [s] (numpy float32 and integers are accepted; bool, complex and
+        text are refused).
+    """
+    if not (is_finite_real(Ts) and Ts > 0):
+        raise DataError(f"{name} must be a finite number > 0 [s] (real, not bool, complex or text), got {Ts!r}")
+    return float(Ts)
+
+
+def integer(value, name, minimum=None):
+    """``value`` as an int, or DataError if it is not a whole number (bool refused, 3.0 accepted).
+
+    Parameters
+    ----------
+    value : object
+        The value to check.
+    name : str
+        Its name in the message (e.g. ``"max_lag"``).
+    minimum : int, optional
+        Smallest accepted value.
+
+    Returns
+    -------
+    int
+    """
+    if isinstance(value, (bool, np.bool_)):
+        ok = False
+    elif isinstance(value, numbers.Integral):
+        ok = True
+    else:
+        ok = is_finite_real(value) and float(value).is_integer()
+    if not ok:
+        raise DataError(f"{name} must be a whole number, got {value!r}")
+    n = operator.index(value) if isinstance(value, numbers.Integral) else int(value)
+    if minimum is not None and n < minimum:
+        raise DataError(f"{name} must be >= {minimum}, got {n}")
+    return n
+
+
+def check_finite(values, where, index="sample {}", column=None):
+    """Raise the package's one non-finite report, or return ``values`` as a float array.
+
+    The message names the first non-finite entry and how many there are in total:
+    ``"<where>: sample 5 is not finite (nan); 3 non-finite value(s) in total"``.
+
+    Parameters
+    ----------
+    values : array_like
+        Real values (any shape).  Complex values are refused (not truncated).
+    where : str
+        What the values are (e.g. ``"column 'y'"``, ``"reference array"``).
+    index : str
+        Format of the position in the message, ``{}`` standing for the index
+        (``"sample {}"``, ``"row {}"``, ``"predicted[{}]"``).
+    column : str, optional
+        Column name carried by the :class:`DataError`.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``values`` as float.
+    """
+    a = real_array(values, where)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        pos = tuple(int(p) for p in np.argwhere(np.atleast_1d(bad))[0])
+        v = np.atleast_1d(a)[pos]
+        loc = ", ".join(map(str, pos))
+        raise DataError(f"{where}: {index.format(loc)} is not finite ({float(v)!r}); "
+                        f"{int(bad.sum())} non-finite value(s) in total", row=pos[0], column=column)
+    return a
+
+
+def real_array(values, where):
+    """``values`` as a float array; DataError for complex or non-numeric values (no ComplexWarning).
+
+    Parameters
+    ----------
+    values : array_like
+        Values to convert.
+    where : str
+        What they are, for the message.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    if np.iscomplexobj(values):
+        raise DataError(f"{where}: values must be real, got complex values")
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise DataError(f"{where}: values are not numeric ({exc})") from None
+
+
+def gains_array(gains):
+    """An ``(n, 3)`` float array of PID gains Kp, Ki, Kd from a DesignSpace or array.
+
+    Parameters
+    ----------
+    gains : DesignSpace or array_like, shape (3,) or (n, 3)
+        Kp [V/position unit], Ki [V/(position unit s)], Kd [V s/position unit].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, 3)
+    """
+    if hasattr(gains, "gains") and not isinstance(gains, np.ndarray):
+        gains = gains.gains
+    g = real_array(gains, "gains (Kp, Ki, Kd)")
+    g = np.atleast_2d(g)
+    if g.ndim != 2 or g.shape[1] != 3:
+        raise DataError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
+    return g
+
+
+def discrete_siso(plant, where="plant"):
+    """(sys, num, den, dt) of a discrete SISO plant.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
+        The plant.
+    where : str
+        Caller's name, for the message.
+
+    Returns
+    -------
+    sys : control.TransferFunction or control.StateSpace
+    num, den : numpy.ndarray
+        Polynomials in z (descending, leading zeros trimmed, not normalised).
+    dt : float
+        Sampling time [s].
+    """
+    import control as ct
+
+    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
+    if not isinstance(sys, (ct.TransferFunction, ct.StateSpace)):
+        raise DataError(f"{where}: plant must be a control.TransferFunction/StateSpace or have .to_tf(), "
+                        f"got {type(plant)}")
+    if not sys.issiso():
+        raise DataError(f"{where}: plant must be SISO")
+    dt = sys.dt
+    if dt is None or isinstance(dt, bool) or not dt > 0:
+        raise DataError(f"{where}: plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
+    tf = sys if isinstance(sys, ct.TransferFunction) else ct.tf(sys)
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).ravel(), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).ravel(), "f")
+    if num.size == 0:
+        raise DataError(f"{where}: plant has a zero numerator")
+    return sys, num, den, float(dt)
+
+
+def check_bounded(model, values, where, limit=math.inf):
+    """Raise DataError if a simulation of ``model`` is non-finite or exceeds ``limit``.
+
+    Parameters
+    ----------
+    model : object with ``poles()``
+        The simulated model (its largest pole modulus is named in the message).
+    values : array_like
+        Simulated values, the sample along axis 0 [output unit].
+    where : str
+        Caller's name, for the message.
+    limit : float
+        Largest accepted magnitude [output unit]; default: only non-finite values are refused.
+    """
+    values = np.asarray(values)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(values) | (np.abs(values) > limit)
+    if values.ndim > 1:
+        bad = bad.reshape(values.shape[0], -1).any(axis=1)
+    if not bad.any():
+        return
+    k = int(np.flatnonzero(bad)[0])
+    poles = model.poles()
+    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+    what = "overflows (non-finite)" if math.isinf(limit) else f"exceeds {limit:.3g} in magnitude"
+    raise DataError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
+                    f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
+                    f"of {values.shape[0]}", row=k)
