@@ -28,7 +28,7 @@ from . import emulator, paper, rig  # ehatools.experiment is run as a script: im
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
-from .emulator import EHAParams
+from .params import EHAParams
 from .iodata import IOData, read_csv
 from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, nrmse, relative_errors,
                       step_metrics)

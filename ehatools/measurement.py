@@ -11,11 +11,11 @@ At every sample instant of :func:`ehatools.emulator.run_loop`:
   [cm] (:data:`M_TO_CM`).
 
 Each effect is switchable.  Both converters use the same code grid: one LSB
-is :attr:`ehatools.emulator.EHAParams.lsb` [V], and a converter that clips
+is :attr:`ehatools.params.EHAParams.lsb` [V], and a converter that clips
 holds the codes ``-2**(daq_bits-1) .. 2**(daq_bits-1) - 1`` (so +10 V itself is
 one code above the top).  The converter and sensor settings (``u_max``,
 ``daq_range``, ``daq_bits``, ``sensor_span``, ``sensor_noise``) are fields of
-:class:`ehatools.emulator.EHAParams`.
+:class:`ehatools.params.EHAParams`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from .emulator import EHAParams
+    from .params import EHAParams
 
 __all__ = ["dac", "sensor", "M_TO_CM"]
 

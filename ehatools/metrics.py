@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import DataError, check_finite
+
 __all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics",
            "RelativeErrors", "relative_errors", "nrmse"]
 
@@ -242,12 +244,12 @@ def relative_errors(predicted, actual):
         raise ValueError(f"predicted has {p.size} values, actual has {a.size}: lengths must match")
     if a.size == 0:
         raise ValueError("relative_errors: no points")
-    for name, v, bad in (("predicted", p, ~np.isfinite(p)), ("actual", a, ~np.isfinite(a) | (a == 0))):
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            what = "finite" if name == "predicted" else "finite and non-zero"
-            raise ValueError(f"{name}[{i}] = {float(v[i])!r}: every {name} value must be {what} "
-                             f"({int(bad.sum())} of {v.size} are not)")
+    check_finite(p, "relative_errors", "predicted[{}]")
+    check_finite(a, "relative_errors", "actual[{}]")
+    zero = np.flatnonzero(a == 0)
+    if zero.size:
+        raise DataError(f"actual[{int(zero[0])}] = 0.0: every actual value must be non-zero "
+                        f"({zero.size} of {a.size} are zero)", row=int(zero[0]))
     rel = np.abs(p - a) / np.abs(a)
     return RelativeErrors(max=float(rel.max()), mean=float(rel.mean()), per_point=rel)
 
@@ -281,10 +283,8 @@ def nrmse(y, yhat, name="y"):
     yhat = np.asarray(yhat, dtype=float)
     if y.shape != yhat.shape or y.ndim != 1:
         raise ValueError(f"nrmse: need two 1-D signals of equal length, got shapes {y.shape} and {yhat.shape}")
-    for label, v in ((name, y), ("the compared signal", yhat)):
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            raise ValueError(f"nrmse: {label} is not finite at sample {bad[0]} ({v[bad[0]]!r})")
+    check_finite(y, f"nrmse: {name}")
+    check_finite(yhat, "nrmse: the compared signal")
     dev = float(np.linalg.norm(y - y.mean()))
     if dev == 0:
         raise ValueError(f"output '{name}' is constant: the fit is undefined")

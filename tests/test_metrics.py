@@ -94,7 +94,7 @@ def test_nrmse_is_the_compare_fit_and_refuses_bad_signals():
     assert eha.nrmse(y, y) == 0.0
     with pytest.raises(ValueError, match="equal length"):
         eha.nrmse(y, yhat[:-1])
-    with pytest.raises(ValueError, match="not finite at sample 5"):
+    with pytest.raises(ValueError, match="sample 5 is not finite"):
         bad = yhat.copy(); bad[5] = np.nan; eha.nrmse(y, bad)
     with pytest.raises(ValueError, match="'pos' is constant"):
         eha.nrmse(np.ones(10), np.zeros(10), name="pos")

@@ -1,0 +1,94 @@
+"""The package's imports run one way: no cycles, and no private helper imported across modules
+except from ``ehatools/_checks.py``.
+
+The imports are read from the source with :mod:`ast` (module level, function level and
+``if TYPE_CHECKING:`` blocks alike), so a cycle hidden behind a lazy import is found too.
+"""
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "ehatools"
+
+
+def package_imports(package=PACKAGE):
+    """{module: [(imported module, [names])]} of the package's relative and absolute self-imports."""
+    out = {}
+    for path in sorted(package.glob("*.py")):
+        mod = path.stem
+        edges = []
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                if node.level == 1:
+                    target = node.module
+                    if target is None:                        # from . import a, b
+                        edges += [(a.name, []) for a in node.names]
+                        continue
+                elif node.level == 0 and (node.module or "").startswith("ehatools."):
+                    target = node.module.split(".", 1)[1]
+                else:
+                    continue
+                edges.append((target.split(".")[0], [a.name for a in node.names]))
+            elif isinstance(node, ast.Import):
+                edges += [(a.name.split(".")[1], []) for a in node.names if a.name.startswith("ehatools.")]
+        out[mod] = edges
+    return out
+
+
+def find_cycle(graph):
+    """One cycle of ``graph`` ({node: set of nodes}) as a list, or None."""
+    state = {}
+
+    def visit(node, stack):
+        state[node] = "open"
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == "open":
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt, stack)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = "done"
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node, [])
+            if found:
+                return found
+    return None
+
+
+def test_no_import_cycles():
+    imports = package_imports()
+    graph = {m: {t for t, _ in edges if t != m} for m, edges in imports.items()}
+    graph.pop("__init__", None)                                 # the package namespace imports everything
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_private_names_only_from_checks():
+    offenders = [f"{m}.py imports {name} from {t}"
+                 for m, edges in package_imports().items() for t, names in edges
+                 for name in names if name.startswith("_") and t != "_checks"]
+    assert offenders == []
+
+
+def test_the_walker_finds_a_cycle_and_a_private_import(tmp_path):
+    """The checks above can fail: a two-module cycle and a private import are found."""
+    (tmp_path / "a.py").write_text("from .b import _helper\n")
+    (tmp_path / "b.py").write_text("def f():\n    from .a import x\n")
+    imports = package_imports(tmp_path)
+    graph = {m: {t for t, _ in e} for m, e in imports.items()}
+    assert find_cycle(graph) in (["a", "b", "a"], ["b", "a", "b"])
+    assert imports["a"] == [("b", ["_helper"])]
+
+
+@pytest.mark.parametrize("module", sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"))
+def test_every_module_imports(module):
+    importlib.import_module(f"ehatools.{module}")
