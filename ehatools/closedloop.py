@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import check_finite, discrete_siso, gains_array, positive_ts
+from .defaults import HORIZON
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
@@ -345,7 +346,7 @@ def _loop_rows(p, bank, r, bound):
     return E, U, alive
 
 
-def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None, derivative="backward",
+def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=None, derivative="backward",
                    N=None, keep=True, amplitude=1.0, frequency=0.1, phase=0.0, step_info=True,
                    method="auto"):
     """Simulate the unity-feedback PID loop for many gain sets at once.
@@ -506,7 +507,7 @@ class SweepResult:
         return pd.DataFrame(cols)
 
 
-def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
+def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult:
     """Simulate every configuration of a design space and collect ISE and metrics.
 
     Parameters

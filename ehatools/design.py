@@ -72,10 +72,12 @@ class DesignSpace:
 
     Parameters
     ----------
-    Kp, Ki, Kd : tuple or array_like
-        Either a MATLAB colon triple ``(start, step, end)`` or an explicit
-        1-D list of values.  Units: Kp in [V per position unit], Ki in
-        [V per position unit per s], Kd in [V s per position unit].
+    kp_spec, ki_spec, kd_spec : tuple or array_like
+        The specification of each gain axis: either a MATLAB colon triple
+        ``(start, step, end)`` or an explicit 1-D list of values.  Units: Kp in
+        [V per position unit], Ki in [V per position unit per s], Kd in
+        [V s per position unit].  (Named ``*_spec`` so that they cannot be
+        confused with the value arrays ``kp``, ``ki``, ``kd``.)
     name : str, optional
         A label shown in tables and plots.
 
@@ -87,18 +89,18 @@ class DesignSpace:
         All configurations, columns Kp, Ki, Kd, Kp varying slowest.
     """
 
-    Kp: object
-    Ki: object
-    Kd: object
+    kp_spec: object
+    ki_spec: object
+    kd_spec: object
     name: str = ""
     kp: np.ndarray = field(init=False, repr=False)
     ki: np.ndarray = field(init=False, repr=False)
     kd: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "kp", _as_values("Kp", self.Kp))
-        object.__setattr__(self, "ki", _as_values("Ki", self.Ki))
-        object.__setattr__(self, "kd", _as_values("Kd", self.Kd))
+        object.__setattr__(self, "kp", _as_values("kp_spec", self.kp_spec))
+        object.__setattr__(self, "ki", _as_values("ki_spec", self.ki_spec))
+        object.__setattr__(self, "kd", _as_values("kd_spec", self.kd_spec))
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -275,9 +277,9 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
 
     def grid(sizes, label):
         kd_hi = 2 * centre[2] if centre[2] > 0 else 0.0
-        return DesignSpace(Kp=np.linspace(kp_span[0] * kc, kp_span[1] * kc, sizes[0]),
-                           Ki=np.linspace(0.0, centre[1], sizes[1]),
-                           Kd=np.linspace(0.0, kd_hi, sizes[2]) if kd_hi > 0 else [0.0],
+        return DesignSpace(kp_spec=np.linspace(kp_span[0] * kc, kp_span[1] * kc, sizes[0]),
+                           ki_spec=np.linspace(0.0, centre[1], sizes[1]),
+                           kd_spec=np.linspace(0.0, kd_hi, sizes[2]) if kd_hi > 0 else [0.0],
                            name=f"{name} ({label})")
 
     return SIMCProposal(k_prime, theta, tau_c, kc, tau_i, tau_d, centre,

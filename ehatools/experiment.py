@@ -35,6 +35,7 @@ import sys
 
 import numpy as np
 
+from .defaults import TS
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
 
@@ -73,7 +74,7 @@ class MultisineDesign:
     amplitude: float = 1.5
     k_stab: float = 1.0
     n_samples: int = 2000
-    Ts: float = 0.05
+    Ts: float = TS
     offset: float | None = None
     seed: int = 0
 

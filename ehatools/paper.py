@@ -37,6 +37,7 @@ RBF_CENTRES, RBF_SPREAD, RBF_GOAL : int, float, float
 
 import numpy as np
 
+from . import defaults as _defaults
 from .design import DesignSpace
 
 __all__ = [
@@ -46,7 +47,7 @@ __all__ = [
     "RBF_CENTRES", "RBF_SPREAD", "RBF_GOAL", "eq18_tf",
 ]
 
-TS = 0.05
+TS = _defaults.TS
 N_SAMPLES = 2000
 ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
@@ -61,8 +62,8 @@ N_PARAMS = 6
 N_ESTIMATION = 1001
 FIT_PERCENT = 96.75
 
-D = DesignSpace(Kp=(0.5, 0.015, 0.9), Ki=(0.05, 0.015, 0.07), Kd=(0.0001, 0.001, 0.01), name="D (Table 1)")
-D_LARGE = DesignSpace(Kp=(0.55, 0.011, 0.97), Ki=(0.04, 0.011, 0.08), Kd=(0.0001, 0.001, 0.01), name="D' (Table 1)")
+D = DesignSpace(kp_spec=(0.5, 0.015, 0.9), ki_spec=(0.05, 0.015, 0.07), kd_spec=(0.0001, 0.001, 0.01), name="D (Table 1)")
+D_LARGE = DesignSpace(kp_spec=(0.55, 0.011, 0.97), ki_spec=(0.04, 0.011, 0.08), kd_spec=(0.0001, 0.001, 0.01), name="D' (Table 1)")
 D_COUNT = 540
 D_LARGE_COUNT = 1560
 

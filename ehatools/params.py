@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from .defaults import U_MAX
+
 __all__ = ["EHAParams", "orifice_sqrt"]
 
 
@@ -51,7 +53,7 @@ class EHAParams:
     coulomb_friction: float = _f(200.0, "N", "Jelali & Kroll 2003, Hydraulic Servo-systems: Coulomb friction 100-400 N")
     friction_vs: float = _f(0.01, "m/s", "modelling choice: tanh smoothing velocity of Coulomb friction")
     valve_tau: float = _f(0.015, "s", "Bosch Rexroth data sheet RE 29105: 4WREE6 step response tens of ms; assumed tau_v 10-20 ms (Jelali & Kroll 2003: first-order valve model)")
-    u_max: float = _f(10.0, "V", "RE 29105: command +-10 V")
+    u_max: float = _f(U_MAX, "V", "RE 29105: command +-10 V")
     daq_range: float = _f(10.0, "V", "NI PCI-6221: +-10 V input and output range")
     daq_bits: int = _f(16, "bit", "NI PCI-6221: 16-bit ADC and DAC (LSB 0.305 mV)")
     sensor_span: float = _f(10.0, "V", "choice: draw-wire sensor output 0..10 V over 0..stroke")

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .defaults import U_LIMITS
 from .metrics import relative_errors
 from .validation import model_facts
 
@@ -285,7 +286,7 @@ def _series(name, values, nt):
     return v
 
 
-def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=(-10.0, 10.0)):
+def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=U_LIMITS):
     """Overlay of several responses to one reference, e.g. simulation vs experiment (Figs. 12-13).
 
     Top: the reference (dashed black) and every position response; bottom: the

@@ -23,6 +23,7 @@ import numpy as np
 
 from ._checks import gains_array
 from .closedloop import make_reference, sample_times
+from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
@@ -84,7 +85,7 @@ class RigResponse:
         return self.integrals.ise
 
 
-def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
+def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
                     derivative="backward", N=None, n_sub=None) -> RigResponse:

@@ -154,7 +154,7 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=Non
         w = min((v.max() - v.min()) * (1.0 if boundary[j] else shrink), bmax - bmin)
         lo = min(max(c[j] - w / 2, bmin), bmax - w)
         axes.append(np.linspace(lo, lo + w, v.size))
-    return DesignSpace(Kp=axes[0], Ki=axes[1], Kd=axes[2], name=name or f"refined {space.name}")
+    return DesignSpace(kp_spec=axes[0], ki_spec=axes[1], kd_spec=axes[2], name=name or f"refined {space.name}")
 
 
 def _check_bounds(bounds):

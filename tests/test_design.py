@@ -39,7 +39,7 @@ def test_colon_range_like_matlab():
 
 
 def test_design_space_gains_order_and_reshape():
-    s = DesignSpace(Kp=(1, 1, 3), Ki=[0.1, 0.2], Kd=[0.0])
+    s = DesignSpace(kp_spec=(1, 1, 3), ki_spec=[0.1, 0.2], kd_spec=[0.0])
     g = s.gains
     assert g.shape == (6, 3) and np.array_equal(g[:2, 0], [1, 1]) and np.array_equal(g[:2, 1], [0.1, 0.2])
     vals = np.arange(6)
@@ -47,7 +47,7 @@ def test_design_space_gains_order_and_reshape():
     with pytest.raises(ValueError):
         s.reshape(np.arange(5))
     with pytest.raises(ValueError):
-        DesignSpace(Kp=[[1, 2]], Ki=[0], Kd=[0])
+        DesignSpace(kp_spec=[[1, 2]], ki_spec=[0], kd_spec=[0])
 
 
 def test_propose_space_eq18():
