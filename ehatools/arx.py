@@ -147,8 +147,9 @@ def check_excitation(data, na, nb, nk, start=None):
     Raises
     ------
     ValueError
-        If the input is constant, or there are fewer than
-        ``start + na + nb + 1`` samples (more equations than parameters).
+        If the input or the output is constant, a signal is so large that its
+        sums of squares overflow, or there are fewer than ``start + na + nb + 1``
+        samples (more equations than parameters).
     """
     na, nb, nk = check_orders(na, nb, nk)
     d = na + nb
@@ -160,6 +161,16 @@ def check_excitation(data, na, nb, nk, start=None):
     if np.ptp(data.u) == 0:
         raise ValueError(f"input '{data.input_name}' is constant (std = 0) and does not "
                          "excite the system")
+    if np.ptp(data.y) == 0:
+        raise ValueError(f"output '{data.output_name}' is constant (every sample = {float(data.y[0])!r}): "
+                         "it carries no response to identify (check the output column and sensor)")
+    big = math.sqrt(np.finfo(float).max / (4 * data.N * max(d, 1)))   # squares and sums stay finite
+    for name, v in ((data.input_name, data.u), (data.output_name, data.y)):
+        peak = float(np.max(np.abs(v)))
+        if peak > big:
+            raise ValueError(f"signal '{name}' reaches |{peak:.3g}|: the least-squares sums of squares would "
+                             f"overflow float64 (limit about {big:.3g} for N = {data.N}); rescale the data "
+                             "(e.g. another unit)")
 
 
 def _regressor(y, u, na, nb, nk, start):

@@ -382,6 +382,13 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     Returns
     -------
     BatchResponse
+
+    Raises
+    ------
+    ValueError
+        A plant that is not discrete, SISO and strictly proper; gains not (n, 3) real
+        numbers; a horizon that is not a whole number of samples; a reference that is
+        zero at every sample (nothing would move).
     """
     p = _plant(plant)
     Ts = p.Ts
@@ -391,6 +398,10 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    if not np.any(r):
+        raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
+                         "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
+                         "amplitude or reference array [position unit]")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n
     char = _char_poly(p.num, p.den, bank)

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from ._checks import is_finite_real
+from ._checks import integer, is_finite_real
 
 __all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
 
@@ -213,8 +213,14 @@ class RBFNetwork:
             raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
         if not (is_finite_real(goal) and goal >= 0):
             raise ValueError(f"goal must be a finite number >= 0, got {goal!r}")
-        if max_neurons is not None and int(max_neurons) < 1:
-            raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")
+        if max_neurons is not None:
+            max_neurons = integer(max_neurons, "max_neurons", minimum=1)
+        if spread_grid is not None:
+            g = np.asarray(spread_grid, dtype=float) if not np.iscomplexobj(spread_grid) else None
+            if g is None or g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or not np.all(g > 0):
+                raise ValueError(f"spread_grid must be a non-empty 1-D list of finite spreads > 0 "
+                                 f"[scaled input units], got {spread_grid!r}")
+            spread_grid = g
         self.spread, self.goal, self.max_neurons = spread, float(goal), max_neurons
         self.scale, self.error, self.rcond = scale, error, rcond
         self.spread_grid = spread_grid
@@ -319,6 +325,12 @@ class RBFNetwork:
             raise ValueError(f"y has {y.size} values, X has {X.shape[0]} rows")
         if self.spread == "loo" and X.shape[0] < 2:
             raise ValueError(f"spread='loo' needs at least 2 training samples (leave-one-out), got {X.shape[0]}")
+        if X.shape[0] < 2:
+            raise ValueError(f"RBFNetwork.fit needs at least 2 training samples (one sample cannot determine "
+                             f"both a weight and the bias), got {X.shape[0]}")
+        if np.unique(X, axis=0).shape[0] < 2:
+            raise ValueError(f"all {X.shape[0]} rows of X are the same input {X[0].tolist()}: an RBF network "
+                             "needs at least 2 distinct training inputs")
         if not np.all(np.isfinite(y)):
             raise ValueError(f"y row {int(np.argmax(~np.isfinite(y)))} is not finite (drop unstable configurations first)")
         Q = X.shape[0]
@@ -331,11 +343,16 @@ class RBFNetwork:
             best, rows = None, []
             for s in grid:
                 hist, reason = _ols_path(Z, y, s, self.goal, max(mn, 1), self.error, stop_tol=self.loo_tol)
+                if hist.loo_mse.size == 0:
+                    continue
                 k = int(np.argmin(hist.loo_mse))
                 rows.append((s, k + 1, hist.loo_mse[k]))
                 if best is None or hist.loo_mse[k] < best[0]:
                     best = (hist.loo_mse[k], s, k + 1, hist)
             self.loo_table_ = np.array(rows)
+            if best is None:
+                raise ValueError(f"spread='loo': no spread in spread_grid {np.asarray(grid).tolist()} gives a "
+                                 "well-conditioned first unit (inputs too close together for these spreads)")
             _, s, k, hist = best
             hist = RBFHistory(hist.centres[:k], hist.mse[:k], hist.err_ratio[:k], hist.loo_mse[:k])
             self.spread_, self.history_, self.stop_reason_ = float(s), hist, "loo"

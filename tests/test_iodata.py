@@ -215,3 +215,44 @@ def test_dryer_file_loads():
     raw = np.loadtxt(DATA / "dryer.dat")
     d = IOData(raw[:, 0], raw[:, 1], 0.08)
     assert d.N == 1000
+
+
+# ------------------------------------------------------------------ real files (issue 10, item 2)
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_read_hanging_load_by_column_index():
+    """data/HangingLoad.csv has no header: t [s], reference, position, valve command; Ts = 0.02 s."""
+    raw = np.loadtxt(DATA / "HangingLoad.csv", delimiter=",")
+    d = read_csv(DATA / "HangingLoad.csv", time=0, input=3, output=2)
+    assert d.Ts == pytest.approx(0.02, rel=1e-9) and d.N == raw.shape[0]
+    np.testing.assert_array_equal(d.u, raw[:, 3])
+    np.testing.assert_array_equal(d.y, raw[:, 2])
+    assert (d.input_name, d.output_name) == ("u", "y")
+    np.testing.assert_array_equal(d.extra["column 1"], raw[:, 1])          # the reference is kept
+    assert read_csv(DATA / "HangingLoad.csv", time=0, input=3, output=2, header=None).N == d.N
+
+
+def test_headerless_with_names(tmp_path):
+    p = write(tmp_path, "0,1,5,9\n0.1,2,6,8\n0.2,3,7,7\n")
+    d = read_csv(p, names=["time [s]", "r [cm]", "y [cm]", "u [V]"])
+    assert d.output_unit == "cm" and d.extra_units == {"r": "cm"}
+    np.testing.assert_array_equal(d.extra["r"], [1, 2, 3])
+
+
+def test_column_index_out_of_range_names_index_and_count(tmp_path):
+    p = write(tmp_path, "0,1,5,9\n0.1,2,6,8\n0.2,3,7,7\n")
+    with pytest.raises(ValueError, match=r"input=4: column index out of range; the data have 4 columns \(indices 0\.\.3\)"):
+        read_csv(p, time=0, input=4, output=2)
+
+
+def test_index_mapping_with_a_header_keeps_the_names(tmp_path):
+    p = write(tmp_path, "t [s],cmd [V],pos [mm]\n0,1,5\n0.1,2,6\n0.2,3,7\n")
+    d = read_csv(p, time=0, input=1, output=2)
+    assert (d.input_name, d.input_unit, d.output_name, d.output_unit) == ("cmd", "V", "pos", "mm")
+
+
+def test_headerless_error_line_numbers(tmp_path):
+    p = write(tmp_path, "# a: b\n0,1,5\n0.1,x,6\n0.2,3,7\n")
+    with pytest.raises(ValueError, match=r"row 1 is not numeric \('x'\) \(file line 3\)"):
+        read_csv(p, time=0, input=1, output=2, header=None)
