@@ -300,6 +300,11 @@ def _check_target(csv_path: Path, force: bool, maintainer_overwrite_data: bool) 
 def main(argv=None) -> int:
     """Command line: ``python -m ehatools.experiment [--out PATH] [--force] [--maintainer-overwrite-data]``.
 
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default: ``sys.argv[1:]``).
+
     Returns
     -------
     int

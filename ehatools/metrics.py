@@ -37,7 +37,17 @@ def _time_axis(axis):
 
 @dataclass(frozen=True)
 class ErrorIntegrals:
-    """Error integrals per configuration (rows). Units: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2]."""
+    """Error integrals per configuration (rows).
+
+    Attributes
+    ----------
+    ise : numpy.ndarray
+        Integral of the squared error [position unit^2 s, e.g. cm^2 s].
+    iae : numpy.ndarray
+        Integral of the absolute error [position unit s].
+    itae : numpy.ndarray
+        Integral of time times the absolute error [position unit s^2].
+    """
 
     ise: np.ndarray
     iae: np.ndarray

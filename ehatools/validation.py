@@ -176,6 +176,10 @@ class ResidResult:
         / (sqrt(N) sqrt(R_ee(0)R_uu(0))).
     auto_inside, cross_inside : float
         Fraction of lags inside the band (auto: lags 1..max_lag; cross: all).
+    output_name, input_name : str
+        Signal names, for labels.
+    time_unit : str
+        Unit of ``t`` (default ``"s"``).
     """
 
     residuals: np.ndarray

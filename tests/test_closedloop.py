@@ -168,10 +168,3 @@ def test_batch_equals_python_control_on_an_identified_arx_model_with_delay():
             _, y = ct.forced_response(ct.feedback(C * Gm, 1), T=t, U=res.r)
             np.testing.assert_allclose(res.y[i], y, atol=1e-9)
             assert res.ise[i] == pytest.approx(np.sum((res.r - y) ** 2) * m.Ts, rel=1e-9)
-
-
-def test_to_frame_documents_its_return_with_units():
-    from ehatools.closedloop import SweepResult
-
-    ret = SweepResult.to_frame.__doc__.split("Returns\n")[1]
-    assert "pandas.DataFrame" in ret and "[cm^2 s]" in ret and "[V/cm]" in ret

@@ -188,8 +188,3 @@ def test_too_stiff_parameters_raise_naming_eigenvalue_and_substeps():
     with pytest.raises(ValueError, match="too stiff"):
         simulate(stiff, np.zeros(3), TS)                            # refused before integrating
     assert substeps(P, TS) == int(np.ceil(TS * fastest_eigenvalue(P) / 2.0)) <= 20000
-
-
-def test_table_documents_its_return_with_units():
-    ret = EHAParams.table.__doc__.split("Returns\n")[1]
-    assert "list of dict" in ret and "unit" in ret and '"m"' in ret

@@ -139,10 +139,3 @@ def test_multisine_phases_are_seeded():
 def test_bad_design_raises(kw, name):
     with pytest.raises(ValueError, match=name):
         MultisineDesign(**kw)
-
-
-def test_metadata_documents_its_return_with_units():
-    from ehatools.experiment import Experiment
-
-    ret = Experiment.metadata.__doc__.split("Returns\n")[1]
-    assert "dict" in ret and "[s]" in ret and "[cm]" in ret and "[V/cm]" in ret

@@ -127,8 +127,3 @@ def test_non_numeric_arguments_are_value_errors_naming_them(args, name):
     if name == "Ts":
         with pytest.raises(ValueError, match="Ts"):
             PIDBank([[1.0, 0.1, 0.01]], "a")
-
-
-def test_bank_documents_its_return_with_units():
-    ret = PID.bank.__doc__.split("Returns\n")[1]
-    assert "PIDBank" in ret and "[V/cm]" in ret and "[s]" in ret

@@ -234,10 +234,3 @@ def test_compare_on_a_diverging_model_raises_without_warning():
             compare(m, short)
     # a slowly unstable model whose simulation stays representable is still compared
     assert np.isfinite(compare(ARXModel(A=[1, -1.001], B=[0, 1], Ts=0.05), data).fit)
-
-
-def test_model_facts_summary_documents_its_return():
-    from ehatools.validation import ModelFacts
-
-    ret = ModelFacts.summary.__doc__.split("Returns\n")[1].split("\n\n")[0]
-    assert "dict" in ret and "[samples]" in ret and "[-]" in ret

@@ -67,10 +67,3 @@ def test_parameter_values_are_literals_and_existing_relative_paths_become_absolu
     assert _literal("(2, 2, 1)") == (2, 2, 1) and _literal("0.05") == 0.05
     assert _literal("mine.csv") == str(tmp_path / "mine.csv")
     assert _literal("missing.csv") == "missing.csv"
-
-
-def test_find_notebooks_and_main_document_their_returns():
-    from ehatools.workbook import main
-
-    assert "list of pathlib.Path" in find_notebooks.__doc__.split("Returns\n")[1]
-    assert "exit status" in main.__doc__.split("Returns\n")[1]

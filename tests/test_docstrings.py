@@ -1,0 +1,145 @@
+"""Every public function, method and class of every ehatools module documents each of its parameters.
+
+A generic check in the spirit of python-control's ``control/tests/docstrings_test.py``: for each
+public callable (listed in a module's ``__all__``, plus the public methods and properties of the
+public classes) the numpydoc ``Parameters`` section (a class: its own docstring) must name every
+parameter of the signature, and a callable that returns something documents it under ``Returns``
+(or ``Yields``).  Shared entries such as ``a, b : float`` count for each name; ``*args`` and
+``**kw`` are matched with or without their stars.
+"""
+
+import importlib
+import inspect
+import pkgutil
+import re
+
+import pytest
+
+import ehatools
+
+MODULES = sorted(m.name for m in pkgutil.iter_modules(ehatools.__path__) if not m.name.startswith("_"))
+SECTION = re.compile(r"^\s*([A-Z][A-Za-z ]+)\n\s*-{3,}\s*$", re.M)
+
+
+def sections(doc):
+    """{section title: body} of a numpydoc docstring."""
+    doc = inspect.cleandoc(doc or "")
+    heads = list(SECTION.finditer(doc))
+    out = {}
+    for h, nxt in zip(heads, heads[1:] + [None]):
+        out[h.group(1).strip()] = doc[h.end():nxt.start() if nxt else len(doc)]
+    return out
+
+
+def documented_names(body):
+    """Parameter names of a Parameters section: the unindented ``name : type`` / ``a, b`` lines."""
+    names = set()
+    for line in body.splitlines():
+        if line and not line[0].isspace():
+            head = line.split(" : ", 1)[0]
+            names.update(n.strip().lstrip("*") for n in head.split(","))
+    return names
+
+
+def public_callables():
+    for modname in MODULES:
+        mod = importlib.import_module(f"ehatools.{modname}")
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if inspect.isfunction(obj):
+                yield f"{modname}.{name}", obj, False
+            elif inspect.isclass(obj) and obj.__module__ == mod.__name__:
+                yield f"{modname}.{name}", obj, True
+                for attr, member in vars(obj).items():
+                    if attr.startswith("_"):
+                        continue
+                    if isinstance(member, (staticmethod, classmethod)):
+                        member = member.__func__
+                    if inspect.isfunction(member):
+                        yield f"{modname}.{name}.{attr}", member, False
+
+
+CALLABLES = list(public_callables())
+
+
+def signature_params(obj, is_class):
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return []
+    return [p.name for p in sig.parameters.values() if p.name not in ("self", "cls")]
+
+
+def inner_returns(func):
+    """True if ``func`` itself (not a nested function) has a ``return <value>`` or yields."""
+    import ast
+    import textwrap
+
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(func)))
+    except (OSError, TypeError):
+        return False
+    fn = tree.body[0]
+    stack = list(ast.iter_child_nodes(fn))
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+            continue
+        if isinstance(node, ast.Return) and node.value is not None and not (
+                isinstance(node.value, ast.Constant) and node.value.value is None):
+            return True
+        if isinstance(node, (ast.Yield, ast.YieldFrom)):
+            return True
+        stack.extend(ast.iter_child_nodes(node))
+    return False
+
+
+def test_the_walk_finds_the_public_api():
+    names = {n for n, _, _ in CALLABLES}
+    for expected in ("iodata.read_csv", "arx.arx", "validation.compare", "design.DesignSpace",
+                     "closedloop.sweep", "rbf.RBFNetwork", "rbf.RBFNetwork.fit", "tuning.tune",
+                     "rig.run_closed_loop", "params.EHAParams.table", "pid.PID.bank"):
+        assert expected in names
+    assert len(names) > 80
+
+
+@pytest.mark.parametrize("name, obj, is_class", CALLABLES, ids=[c[0] for c in CALLABLES])
+def test_every_parameter_is_documented(name, obj, is_class):
+    params = signature_params(obj, is_class)
+    if is_class and params and getattr(obj, "__dataclass_fields__", None):
+        # dataclass fields may be documented as Parameters or as Attributes
+        secs = sections(obj.__doc__)
+        body = secs.get("Parameters", "") + "\n" + secs.get("Attributes", "")
+    else:
+        body = sections(obj.__doc__).get("Parameters", "")
+    assert obj.__doc__, f"{name} has no docstring"
+    missing = [p for p in params if p not in documented_names(body)]
+    assert not missing, f"{name}: parameters not documented under 'Parameters': {missing}"
+
+
+@pytest.mark.parametrize("name, obj, is_class", [c for c in CALLABLES if not c[2]],
+                         ids=[c[0] for c in CALLABLES if not c[2]])
+def test_every_return_value_is_documented(name, obj, is_class):
+    if obj.__name__.startswith("__") or not inner_returns(obj):
+        return
+    secs = sections(obj.__doc__)
+    assert secs.get("Returns", "").strip() or secs.get("Yields", "").strip(), \
+        f"{name} returns a value but has no 'Returns' section"
+
+
+def test_the_checks_can_fail():
+    def f(a, b, *args, **kw):
+        """Do.
+
+        Parameters
+        ----------
+        a, b : float
+            Values [m].
+        *args
+            More.
+        """
+        return a
+
+    assert documented_names(sections(f.__doc__)["Parameters"]) == {"a", "b", "args"}
+    assert "kw" not in documented_names(sections(f.__doc__)["Parameters"])
+    assert inner_returns(f) and "Returns" not in sections(f.__doc__)
