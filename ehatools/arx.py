@@ -517,6 +517,16 @@ def arx(data, na, nb, nk=1, *, start=None):
     ValueError
         Bad orders, too few samples, constant input, or a rank-deficient
         regressor (input not persistently exciting for these orders).
+
+    Examples
+    --------
+    The paper's ARX221 from the shipped record (samples 1-1001 estimate, MATLAB's ``arx``):
+
+    >>> import ehatools as eha
+    >>> data = eha.read_csv("data/eha_multisine.csv")
+    >>> model = eha.arx(data[:1001], 2, 2, 1)
+    >>> print(model.A.round(4), model.B.round(4))
+    [ 1.     -0.9234 -0.0766] [0.     0.0804 0.0477]
     """
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData, got {type(data).__name__}")

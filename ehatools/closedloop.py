@@ -538,6 +538,20 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
     Returns
     -------
     SweepResult
+
+    Examples
+    --------
+    ISE of 20 gain sets on the paper's eq. (18) plant, unit step, 10 s:
+
+    >>> import numpy as np
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> result = eha.sweep(eha.paper.eq18_tf(), space)
+    >>> best = int(np.argmin(result.ise))
+    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm^2 s]
+    ([0.9, 0.05, 0.005], 0.1026)
+    >>> bool(result.stable.all())
+    True
     """
     t0 = time.perf_counter()
     kw.setdefault("keep", False)

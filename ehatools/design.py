@@ -87,6 +87,17 @@ class DesignSpace:
         The values along each axis.
     gains : numpy.ndarray, shape (n, 3)
         All configurations, columns Kp, Ki, Kd, Kp varying slowest.
+
+    Examples
+    --------
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> space.shape, len(space)
+    ((5, 2, 2), 20)
+    >>> space.kp.round(3).tolist()                    # Kp [V/cm] from the colon spec 0.5:0.1:0.9
+    [0.5, 0.6, 0.7, 0.8, 0.9]
+    >>> space.gains[:2].tolist()                      # Kp, Ki, Kd per configuration, Kd fastest
+    [[0.5, 0.05, 0.001], [0.5, 0.05, 0.005]]
     """
 
     kp_spec: object

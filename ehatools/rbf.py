@@ -198,6 +198,19 @@ class RBFNetwork:
         however ill-conditioned; the final solve then reports the rank.)
     loo_table_ : numpy.ndarray or None
         For ``spread="loo"``: rows (spread, best neuron count, its LOO MSE).
+
+    Examples
+    --------
+    A metamodel of the ISE over a small design space:
+
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> ise = eha.sweep(eha.paper.eq18_tf(), space).ise                   # [cm^2 s]
+    >>> net = eha.RBFNetwork.scaled().fit(space.gains, ise)
+    >>> net.n_neurons
+    16
+    >>> round(float(net.predict([[0.7, 0.06, 0.003]])[0]), 4)             # predicted ISE [cm^2 s]
+    0.1233
     """
 
     def __init__(self, spread=1.0, goal=0.0, max_neurons=None, scale=None, error="mse", rcond=None,

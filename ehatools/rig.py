@@ -123,6 +123,17 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     Returns
     -------
     RigResponse
+
+    Examples
+    --------
+    One gain set on the emulated rig, a 1 cm step for 2 s (40 samples of Ts = 0.05 s):
+
+    >>> import ehatools as eha
+    >>> run = eha.run_closed_loop([0.6, 0.05, 0.001], duration=2.0)
+    >>> run.y.shape                                   # (gain sets, samples)
+    (1, 40)
+    >>> round(float(run.integrals.ise[0]), 4)         # [cm^2 s]
+    0.3544
     """
     g = gains_array(gains)
     n = g.shape[0]

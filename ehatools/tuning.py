@@ -225,6 +225,18 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         No plant and no ``evaluate``; simulation options with a custom ``evaluate``;
         bad ``bounds`` or ``max_rounds``; ``evaluate`` returning the wrong number of values
         or a NaN (the gain set is named); fewer than 2 finite ISE values in a round.
+
+    Examples
+    --------
+    The paper's single pass (Steps 1-6) on small spaces:
+
+    >>> import ehatools as eha
+    >>> small = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> large = eha.DesignSpace(kp_spec=(0.5, 0.05, 0.9), ki_spec=(0.05, 0.01, 0.07),
+    ...                         kd_spec=(0.001, 0.002, 0.005))
+    >>> result = eha.tune(eha.paper.eq18_tf(), space=small, large_space=large, refine=False)
+    >>> result.gains.round(4).tolist(), round(result.ise, 4), result.source
+    ([0.9, 0.05, 0.005], 0.1026, 'training point')
     """
     import pandas as pd
 

@@ -98,6 +98,15 @@ def compare(model, data, initial="estimate"):
         Unknown ``initial``, model and data with different Ts, a constant output, or a
         model whose simulation diverges over the record (the message names the largest
         pole modulus and the first sample whose magnitude overflows the fit).
+
+    Examples
+    --------
+    >>> import ehatools as eha
+    >>> data = eha.read_csv("data/eha_multisine.csv")
+    >>> model = eha.arx(data[:1001], 2, 2, 1)
+    >>> result = eha.compare(model, data[1000:])     # validation samples 1001-2000
+    >>> round(result.fit, 1)                          # percent fit [%], MATLAB's compare
+    99.1
     """
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
