@@ -135,7 +135,7 @@ def integer(value, name, minimum=None):
     return n
 
 
-def check_finite(values, where, index="sample {}", column=None):
+def check_finite(values, where, index="sample {}", column=None, columns=None):
     """Raise the package's one non-finite report, or return ``values`` as a float array.
 
     The message names the first non-finite entry and how many there are in total:
@@ -152,6 +152,9 @@ def check_finite(values, where, index="sample {}", column=None):
         (``"sample {}"``, ``"row {}"``, ``"predicted[{}]"``).
     column : str, optional
         Column name carried by the :class:`DataError`.
+    columns : sequence of str, optional
+        For 2-D values: names of the columns, so that the message reads
+        ``"<where>: row 0, column Ki is not finite ..."``.
 
     Returns
     -------
@@ -163,7 +166,11 @@ def check_finite(values, where, index="sample {}", column=None):
     if bad.any():
         pos = tuple(int(p) for p in np.argwhere(np.atleast_1d(bad))[0])
         v = np.atleast_1d(a)[pos]
-        loc = ", ".join(map(str, pos))
+        if columns is not None and len(pos) == 2:
+            column = str(columns[pos[1]])
+            loc = f"{pos[0]}, column {column}"
+        else:
+            loc = ", ".join(map(str, pos))
         raise DataError(f"{where}: {index.format(loc)} is not finite ({float(v)!r}); "
                         f"{int(bad.sum())} non-finite value(s) in total", row=pos[0], column=column)
     return a

@@ -35,6 +35,7 @@ import sys
 
 import numpy as np
 
+from ._checks import integer, positive_ts
 from .defaults import TS
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
@@ -79,14 +80,14 @@ class MultisineDesign:
     seed: int = 0
 
     def __post_init__(self):
+        positive_ts(self.Ts, "MultisineDesign.Ts")
         f = np.asarray(self.frequencies, dtype=float)
         if f.ndim != 1 or f.size == 0 or np.any(f <= 0) or np.any(f >= 0.5 / self.Ts):
             raise ValueError(f"MultisineDesign.frequencies must be in (0, Nyquist) Hz, got {self.frequencies}")
-        for name in ("amplitude", "k_stab", "Ts"):
+        for name in ("amplitude", "k_stab"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"MultisineDesign.{name} must be > 0, got {getattr(self, name)!r}")
-        if int(self.n_samples) != self.n_samples or self.n_samples < 2:
-            raise ValueError(f"MultisineDesign.n_samples must be an integer >= 2, got {self.n_samples!r}")
+        integer(self.n_samples, "MultisineDesign.n_samples", minimum=2)
 
 
 def multisine(t, frequencies, amplitude, seed=0):

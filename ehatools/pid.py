@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import is_finite_real, positive_ts, real_array
+from ._checks import check_finite, is_finite_real, positive_ts, real_array
 
 __all__ = ["PID", "PIDBank"]
 
@@ -188,10 +188,7 @@ class PIDBank:
         g = np.atleast_2d(real_array(gains, "gains (Kp, Ki, Kd)"))
         if g.ndim != 2 or g.shape[1] != 3:
             raise ValueError(f"gains must have shape (n, 3) (Kp, Ki, Kd), got {np.shape(gains)}")
-        bad = ~np.isfinite(g)
-        if bad.any():
-            r, c = np.argwhere(bad)[0]
-            raise ValueError(f"gains row {r}, column {'Kp Ki Kd'.split()[c]} is not finite: {g[r, c]}")
+        check_finite(g, "gains", "row {}", columns=("Kp", "Ki", "Kd"))
         self.u_limits = _check_common(Ts, derivative, N, u_limits)
         self.gains = g
         self.n = g.shape[0]

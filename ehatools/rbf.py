@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from ._checks import integer, is_finite_real
+from ._checks import check_finite, integer, is_finite_real, real_array
 
 __all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory"]
 
@@ -229,8 +229,8 @@ class RBFNetwork:
         if max_neurons is not None:
             max_neurons = integer(max_neurons, "max_neurons", minimum=1)
         if spread_grid is not None:
-            g = np.asarray(spread_grid, dtype=float) if not np.iscomplexobj(spread_grid) else None
-            if g is None or g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or not np.all(g > 0):
+            g = real_array(spread_grid, "spread_grid")
+            if g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or not np.all(g > 0):
                 raise ValueError(f"spread_grid must be a non-empty 1-D list of finite spreads > 0 "
                                  f"[scaled input units], got {spread_grid!r}")
             spread_grid = g
@@ -295,14 +295,12 @@ class RBFNetwork:
 
     @staticmethod
     def _check_X(X, name="X"):
-        X = np.asarray(X, dtype=float)
+        X = real_array(X, name)
         if X.ndim == 1:
             X = X[:, None]
         if X.ndim != 2 or X.shape[0] == 0:
             raise ValueError(f"{name} must be a 2-D array (samples x inputs), got shape {X.shape}")
-        if not np.all(np.isfinite(X)):
-            r, c = np.argwhere(~np.isfinite(X))[0]
-            raise ValueError(f"{name} row {r}, column {c} is not finite: {X[r, c]}")
+        check_finite(X, name, "row {}")
         return X
 
     # ------------------------------------------------------------------ fit
@@ -333,7 +331,7 @@ class RBFNetwork:
             If the final design ``[A_1, 1]`` is numerically rank deficient.
         """
         X = self._check_X(X)
-        y = np.asarray(y, dtype=float).ravel()
+        y = real_array(y, "y").ravel()
         if y.size != X.shape[0]:
             raise ValueError(f"y has {y.size} values, X has {X.shape[0]} rows")
         if self.spread == "loo" and X.shape[0] < 2:
@@ -344,8 +342,7 @@ class RBFNetwork:
         if np.unique(X, axis=0).shape[0] < 2:
             raise ValueError(f"all {X.shape[0]} rows of X are the same input {X[0].tolist()}: an RBF network "
                              "needs at least 2 distinct training inputs")
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"y row {int(np.argmax(~np.isfinite(y)))} is not finite (drop unstable configurations first)")
+        check_finite(y, "y (drop unstable configurations first)", "row {}")
         Q = X.shape[0]
         self._fit_scaler(X)
         Z = self._transform(X)
