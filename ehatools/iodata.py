@@ -426,7 +426,8 @@ def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, *, se
         if first is None:
             raise ValueError(f"{path}: no header row and no data (empty file)")
         if header == "infer" and "names" not in kw:
-            header = None if all(_is_number(f, decimal) for f in first.split(sep)) else 0
+            fields = re.split(sep, first) if len(sep) > 1 else first.split(sep)
+            header = None if all(_is_number(f, decimal) for f in fields) else 0
         elif "names" in kw:
             header = None
         try:
@@ -443,11 +444,11 @@ def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, *, se
             if cand != sep and cand in first:
                 raise ValueError(f"{path}: only one column was found with sep={sep!r}, but the lines contain "
                                  f"{shown}: pass sep={shown}")
-    if decimal != ".":
-        for c in df.columns:
-            if df[c].dtype.kind not in "fiu":
-                df[c] = _numeric_column(df[c], parse_column_name(c)[0], decimal)
     try:
+        if decimal != ".":          # cells pandas left as text: parse them with the decimal mark
+            for c in df.columns:
+                if df[c].dtype.kind not in "fiu":
+                    df[c] = _numeric_column(df[c], parse_column_name(c)[0], decimal)
         return IOData.from_frame(df, input=input, output=output, time=time, Ts=Ts,
                                  rtol=rtol, meta=meta)
     except DataError as exc:

@@ -256,3 +256,15 @@ def test_headerless_error_line_numbers(tmp_path):
     p = write(tmp_path, "# a: b\n0,1,5\n0.1,x,6\n0.2,3,7\n")
     with pytest.raises(ValueError, match=r"row 1 is not numeric \('x'\) \(file line 3\)"):
         read_csv(p, time=0, input=1, output=2, header=None)
+
+
+def test_decimal_comma_bad_cell_names_row_and_file_line(tmp_path):
+    p = write(tmp_path, "time;u;y\n0;1,5;2\n0,1;x;3\n0,2;3;4\n")
+    with pytest.raises(ValueError, match=r"d\.csv: column 'u': row 1 is not numeric \('x'\) \(file line 3\)"):
+        read_csv(p, sep=";", decimal=",")
+
+
+def test_whitespace_separated_headerless(tmp_path):
+    p = write(tmp_path, "0 1 2\n0.1 2 3\n0.2 3 4\n")
+    d = read_csv(p, sep=r"\s+", time=0, input=1, output=2)
+    assert d.N == 3 and d.Ts == pytest.approx(0.1)
