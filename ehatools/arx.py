@@ -66,17 +66,14 @@ def fpe_current(V, d, N):
 
     Parameters
     ----------
-    V : float
-        Loss function [output_unit^2].
-    d : int
-        Number of estimated parameters.
-    N : int
-        Number of estimation samples (> d).
+    V, d, N : float, int, int
+        Loss function [output_unit^2], number of estimated parameters and number of
+        estimation samples (here N > d), as in :func:`fpe_paper`.
 
     Returns
     -------
     float
-        FPE [output_unit^2].
+        The current FPE [output_unit^2].
 
     Raises
     ------
