@@ -24,7 +24,7 @@ import numbers
 import numpy as np
 from scipy import linalg, signal
 
-from ._checks import check_bounded, positive_ts
+from ._checks import check_bounded, integer, positive_ts
 from .iodata import IOData
 
 __all__ = ["ARXModel", "arx", "check_orders", "check_excitation", "fpe_paper", "fpe_current",
@@ -150,7 +150,7 @@ def check_excitation(data, na, nb, nk, start=None):
     """
     na, nb, nk = check_orders(na, nb, nk)
     d = na + nb
-    start = nmax_of(na, nb, nk) if start is None else int(start)
+    start = nmax_of(na, nb, nk) if start is None else integer(start, "start")
     need = start + d + 1
     if data.N < need:
         raise ValueError(f"too few samples: N = {data.N} for na = {na}, nb = {nb}, nk = {nk} "
@@ -529,7 +529,7 @@ def arx(data, na, nb, nk=1, *, start=None):
         raise ValueError(f"data must be an IOData, got {type(data).__name__}")
     na, nb, nk = check_orders(na, nb, nk)
     nmax = nmax_of(na, nb, nk)
-    start = nmax if start is None else int(start)
+    start = nmax if start is None else integer(start, "start")
     if start < nmax:
         raise ValueError(f"start = {start} is below nmax = {nmax} for [na nb nk] = [{na} {nb} {nk}]")
     check_excitation(data, na, nb, nk, start)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import discrete_siso
+from ._checks import check_finite, discrete_siso, real_array
 
 __all__ = ["colon_range", "DesignSpace", "SIMCProposal", "propose_space"]
 
@@ -58,12 +58,10 @@ def colon_range(start: float, step: float, stop: float) -> np.ndarray:
 def _as_values(name: str, spec) -> np.ndarray:
     if isinstance(spec, tuple) and len(spec) == 3:
         return colon_range(*spec)
-    arr = np.atleast_1d(np.asarray(spec, dtype=float))
+    arr = np.atleast_1d(real_array(spec, name))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name}: give a (start, step, end) tuple or a 1-D list of values")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: values must be finite, got {arr}")
-    return arr
+    return check_finite(arr, name, "value {}")
 
 
 @dataclass(frozen=True)

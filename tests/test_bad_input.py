@@ -188,3 +188,17 @@ def test_integer_check():
             integer(bad, "n")
     with pytest.raises(ValueError, match="n must be >= 1"):
         integer(0, "n", minimum=1)
+
+
+def test_complex_design_space_refused_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="kp_spec: values must be real"):
+            eha.DesignSpace(kp_spec=[0.5 + 1j], ki_spec=[0.05], kd_spec=[0.0])
+    with pytest.raises(ValueError, match="ki_spec: value 1 is not finite"):
+        eha.DesignSpace(kp_spec=[0.5], ki_spec=[0.05, np.inf], kd_spec=[0.0])
+
+
+def test_non_integer_start_refused():
+    with pytest.raises(ValueError, match="start must be a whole number, got 2.5"):
+        eha.arx(data(), 2, 2, 1, start=2.5)
