@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import paper as _paper
+from ._checks import integer
 from .closedloop import sweep
 from .design import DesignSpace
 from .rbf import RBFNetwork
@@ -251,8 +252,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
     template = RBFNetwork.scaled() if rbf is None else rbf
     box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
-    if int(max_rounds) < 1:
-        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
+    max_rounds = integer(max_rounds, "max_rounds", minimum=1)
 
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))

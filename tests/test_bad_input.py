@@ -202,3 +202,9 @@ def test_complex_design_space_refused_without_warning():
 def test_non_integer_start_refused():
     with pytest.raises(ValueError, match="start must be a whole number, got 2.5"):
         eha.arx(data(), 2, 2, 1, start=2.5)
+
+
+@pytest.mark.parametrize("value, message", [(2.5, "max_rounds must be a whole number"), (0, "max_rounds must be >= 1")])
+def test_max_rounds_checked(value, message):
+    with pytest.raises(ValueError, match=message):
+        eha.tune(None, evaluate=lambda g: np.ones(len(g)), max_rounds=value)
