@@ -24,6 +24,7 @@ import numbers
 import numpy as np
 from scipy import linalg, signal
 
+from ._checks import check_bounded, integer, positive_ts
 from .iodata import IOData
 
 __all__ = ["ARXModel", "arx", "check_orders", "check_excitation", "fpe_paper", "fpe_current",
@@ -65,17 +66,14 @@ def fpe_current(V, d, N):
 
     Parameters
     ----------
-    V : float
-        Loss function [output_unit^2].
-    d : int
-        Number of estimated parameters.
-    N : int
-        Number of estimation samples (> d).
+    V, d, N : float, int, int
+        Loss function [output_unit^2], number of estimated parameters and number of
+        estimation samples (here N > d), as in :func:`fpe_paper`.
 
     Returns
     -------
     float
-        FPE [output_unit^2].
+        The current FPE [output_unit^2].
 
     Raises
     ------
@@ -90,28 +88,6 @@ def fpe_current(V, d, N):
 
 def _ln(V):
     return math.log(V) if V > 0 else -math.inf
-
-
-def _check_bounded(model, values, where, limit=math.inf):
-    """Raise ValueError if a simulation of ``model`` is non-finite or exceeds ``limit``.
-
-    ``values`` has the sample along axis 0; the first offending sample is named
-    together with the model's largest pole modulus.
-    """
-    values = np.asarray(values)
-    with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(values) | (np.abs(values) > limit)
-    if values.ndim > 1:
-        bad = bad.reshape(values.shape[0], -1).any(axis=1)
-    if not bad.any():
-        return
-    k = int(np.flatnonzero(bad)[0])
-    poles = model.poles()
-    rho = float(np.max(np.abs(poles))) if poles.size else 0.0
-    what = "overflows (non-finite)" if math.isinf(limit) else f"exceeds {limit:.3g} in magnitude"
-    raise ValueError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
-                     f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
-                     f"of {values.shape[0]}")
 
 
 def nmax_of(na, nb, nk):
@@ -168,12 +144,13 @@ def check_excitation(data, na, nb, nk, start=None):
     Raises
     ------
     ValueError
-        If the input is constant, or there are fewer than
-        ``start + na + nb + 1`` samples (more equations than parameters).
+        If the input or the output is constant, a signal is so large that its
+        sums of squares overflow, or there are fewer than ``start + na + nb + 1``
+        samples (more equations than parameters).
     """
     na, nb, nk = check_orders(na, nb, nk)
     d = na + nb
-    start = nmax_of(na, nb, nk) if start is None else int(start)
+    start = nmax_of(na, nb, nk) if start is None else integer(start, "start")
     need = start + d + 1
     if data.N < need:
         raise ValueError(f"too few samples: N = {data.N} for na = {na}, nb = {nb}, nk = {nk} "
@@ -181,6 +158,16 @@ def check_excitation(data, na, nb, nk, start=None):
     if np.ptp(data.u) == 0:
         raise ValueError(f"input '{data.input_name}' is constant (std = 0) and does not "
                          "excite the system")
+    if np.ptp(data.y) == 0:
+        raise ValueError(f"output '{data.output_name}' is constant (every sample = {float(data.y[0])!r}): "
+                         "it carries no response to identify (check the output column and sensor)")
+    big = math.sqrt(np.finfo(float).max / (4 * data.N * max(d, 1)))   # squares and sums stay finite
+    for name, v in ((data.input_name, data.u), (data.output_name, data.y)):
+        peak = float(np.max(np.abs(v)))
+        if peak > big:
+            raise ValueError(f"signal '{name}' reaches |{peak:.3g}|: the least-squares sums of squares would "
+                             f"overflow float64 (limit about {big:.3g} for N = {data.N}); rescale the data "
+                             "(e.g. another unit)")
 
 
 def _regressor(y, u, na, nb, nk, start):
@@ -266,9 +253,7 @@ class ARXModel:
         nk = int(nz[0]) if self.nk is None else int(self.nk)
         if nk < 0 or np.any(B[:nk] != 0) or B.size <= nk:
             raise ValueError(f"B = {B} is inconsistent with nk = {nk} (needs nk leading zeros)")
-        if not (np.ndim(self.Ts) == 0 and np.asarray(self.Ts).dtype.kind in "iuf"
-                and np.isfinite(self.Ts) and self.Ts > 0):
-            raise ValueError(f"Ts must be a finite number > 0 [s], got {self.Ts!r}")
+        positive_ts(self.Ts)
         A.setflags(write=False)
         B.setflags(write=False)
         object.__setattr__(self, "A", A)
@@ -451,7 +436,7 @@ class ARXModel:
             y, _ = signal.lfilter(self.B, self.A, u, zi=zi)
         else:
             y = signal.lfilter(self.B, self.A, u)
-        _check_bounded(self, y, "ARXModel.simulate")
+        check_bounded(self, y, "ARXModel.simulate")
         return y
 
     def free_response(self, n):
@@ -483,7 +468,7 @@ class ARXModel:
             zi = np.zeros(nx)
             zi[j] = 1.0
             F[:, j], _ = signal.lfilter(self.B, self.A, np.zeros(n), zi=zi)
-        _check_bounded(self, F, "ARXModel.free_response")
+        check_bounded(self, F, "ARXModel.free_response")
         return F
 
     # ---------------------------------------------------------- display
@@ -555,12 +540,22 @@ def arx(data, na, nb, nk=1, *, start=None, input_offset=False):
     ValueError
         Bad orders, too few samples, constant input, or a rank-deficient
         regressor (input not persistently exciting for these orders).
+
+    Examples
+    --------
+    The paper's ARX221 from the shipped record (samples 1-1001 estimate, MATLAB's ``arx``):
+
+    >>> import ehatools as eha
+    >>> data = eha.read_csv("data/eha_multisine.csv")
+    >>> model = eha.arx(data[:1001], 2, 2, 1)
+    >>> print(model.A.round(4), model.B.round(4))
+    [ 1.     -0.9234 -0.0766] [0.     0.0804 0.0477]
     """
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData, got {type(data).__name__}")
     na, nb, nk = check_orders(na, nb, nk)
     nmax = nmax_of(na, nb, nk)
-    start = nmax if start is None else int(start)
+    start = nmax if start is None else integer(start, "start")
     if start < nmax:
         raise ValueError(f"start = {start} is below nmax = {nmax} for [na nb nk] = [{na} {nb} {nk}]")
     check_excitation(data, na, nb, nk, start)

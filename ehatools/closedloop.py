@@ -44,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import check_finite, discrete_siso, gains_array, positive_ts
+from .defaults import HORIZON
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse
@@ -73,46 +75,14 @@ class _Plant:
         return (np.asarray(s.A, float), np.asarray(s.B, float)[:, 0], np.asarray(s.C, float)[0, :])
 
 
-def _discrete_siso(plant, where="plant"):
-    """(sys, num, den, dt) of a discrete SISO plant: polynomials in z (descending, leading zeros
-    trimmed, not normalised) and the sampling time [s]; ValueError naming ``where`` otherwise.
-    Also used by :func:`ehatools.design.propose_space`."""
-    import control as ct
-
-    sys = plant.to_tf() if hasattr(plant, "to_tf") else plant
-    if not isinstance(sys, (ct.TransferFunction, ct.StateSpace)):
-        raise ValueError(f"{where}: plant must be a control.TransferFunction/StateSpace or have .to_tf(), "
-                         f"got {type(plant)}")
-    if not sys.issiso():
-        raise ValueError(f"{where}: plant must be SISO")
-    dt = sys.dt
-    if dt is None or isinstance(dt, bool) or not dt > 0:
-        raise ValueError(f"{where}: plant must be discrete with a numeric sampling time dt [s], got dt={dt!r}")
-    tf = sys if isinstance(sys, ct.TransferFunction) else ct.tf(sys)
-    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], dtype=float)).ravel(), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], dtype=float)).ravel(), "f")
-    if num.size == 0:
-        raise ValueError(f"{where}: plant has a zero numerator")
-    return sys, num, den, float(dt)
-
-
 def _plant(plant):
     """Check and normalise a strictly proper discrete SISO plant."""
-    sys, num, den, dt = _discrete_siso(plant)
+    sys, num, den, dt = discrete_siso(plant)
     if num.size >= den.size:
         raise ValueError(f"plant must be strictly proper (at least one sample delay): numerator degree "
                          f"{num.size - 1} >= denominator degree {den.size - 1}")
     num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
     return _Plant(num, den / den[0], dt, sys)
-
-
-def _gains_array(gains):
-    if hasattr(gains, "gains") and not isinstance(gains, np.ndarray):
-        gains = gains.gains
-    g = np.atleast_2d(np.asarray(gains, dtype=float))
-    if g.ndim != 2 or g.shape[1] != 3:
-        raise ValueError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
-    return g
 
 
 # ----------------------------------------------------------------------------- reference
@@ -138,9 +108,8 @@ def sample_times(duration, Ts):
         If ``Ts`` or ``duration`` is not finite and positive, or the horizon is not a
         whole number (>= 2) of samples.
     """
-    for name, value in (("Ts", Ts), ("duration", duration)):
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite positive time [s], got {value!r}")
+    Ts = positive_ts(Ts)
+    duration = positive_ts(duration, "duration")
     nt = int(round(duration / Ts))
     if nt < 2 or abs(nt * Ts - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration={duration} s must be a whole number (>= 2) of samples Ts={Ts} s")
@@ -183,11 +152,7 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
         r = np.asarray(kind, dtype=float)
         if r.shape != t.shape:
             raise ValueError(f"reference array has shape {r.shape}, expected {t.shape} (one value per sample)")
-        bad = np.flatnonzero(~np.isfinite(r))
-        if bad.size:
-            raise ValueError(f"reference array: sample {int(bad[0])} is not finite ({r[bad[0]]!r}); "
-                             f"{bad.size} non-finite value(s) in total")
-        return r
+        return check_finite(r, "reference array")
     for name, value in (("amplitude", amplitude), ("frequency", frequency), ("phase", phase), ("offset", offset)):
         if not np.isfinite(value):
             raise ValueError(f"reference {name} must be finite, got {value!r}")
@@ -300,7 +265,7 @@ def closed_loop_poles(plant, gains, derivative="backward", N=None):
         integrator's cancelled mode z = 1 is replaced by a placeholder root z = 0.
     """
     p = _plant(plant)
-    bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+    bank = PIDBank(gains_array(gains), p.Ts, derivative=derivative, N=N)
     char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
     return np.array([np.roots(row) for row in char])
 
@@ -367,7 +332,7 @@ def _loop_rows(p, bank, r, bound):
     return E, U, alive
 
 
-def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None, derivative="backward",
+def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=None, derivative="backward",
                    N=None, keep=True, amplitude=1.0, frequency=0.1, phase=0.0, step_info=True,
                    method="auto"):
     """Simulate the unity-feedback PID loop for many gain sets at once.
@@ -403,15 +368,26 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     Returns
     -------
     BatchResponse
+
+    Raises
+    ------
+    ValueError
+        A plant that is not discrete, SISO and strictly proper; gains not (n, 3) real
+        numbers; a horizon that is not a whole number of samples; a reference that is
+        zero at every sample (nothing would move).
     """
     p = _plant(plant)
     Ts = p.Ts
-    g = _gains_array(gains)
+    g = gains_array(gains)
     t = sample_times(duration, Ts)
     nt = t.size
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    if not np.any(r):
+        raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
+                         "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
+                         "amplitude or reference array [position unit]")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n
     char = _char_poly(p.num, p.den, bank)
@@ -537,7 +513,7 @@ class SweepResult:
         return pd.DataFrame(cols)
 
 
-def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
+def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult:
     """Simulate every configuration of a design space and collect ISE and metrics.
 
     Parameters
@@ -557,6 +533,20 @@ def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
     Returns
     -------
     SweepResult
+
+    Examples
+    --------
+    ISE of 20 gain sets on the paper's eq. (18) plant, unit step, 10 s:
+
+    >>> import numpy as np
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> result = eha.sweep(eha.paper.eq18_tf(), space)
+    >>> best = int(np.argmin(result.ise))
+    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm^2 s]
+    ([0.9, 0.05, 0.005], 0.1026)
+    >>> bool(result.stable.all())
+    True
     """
     t0 = time.perf_counter()
     kw.setdefault("keep", False)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import _discrete_siso
+from ._checks import check_finite, discrete_siso, real_array
 
 __all__ = ["colon_range", "DesignSpace", "SIMCProposal", "propose_space"]
 
@@ -58,12 +58,10 @@ def colon_range(start: float, step: float, stop: float) -> np.ndarray:
 def _as_values(name: str, spec) -> np.ndarray:
     if isinstance(spec, tuple) and len(spec) == 3:
         return colon_range(*spec)
-    arr = np.atleast_1d(np.asarray(spec, dtype=float))
+    arr = np.atleast_1d(real_array(spec, name))
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name}: give a (start, step, end) tuple or a 1-D list of values")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: values must be finite, got {arr}")
-    return arr
+    return check_finite(arr, name, "value {}")
 
 
 @dataclass(frozen=True)
@@ -72,10 +70,12 @@ class DesignSpace:
 
     Parameters
     ----------
-    Kp, Ki, Kd : tuple or array_like
-        Either a MATLAB colon triple ``(start, step, end)`` or an explicit
-        1-D list of values.  Units: Kp in [V per position unit], Ki in
-        [V per position unit per s], Kd in [V s per position unit].
+    kp_spec, ki_spec, kd_spec : tuple or array_like
+        The specification of each gain axis: either a MATLAB colon triple
+        ``(start, step, end)`` or an explicit 1-D list of values.  Units: Kp in
+        [V per position unit], Ki in [V per position unit per s], Kd in
+        [V s per position unit].  (Named ``*_spec`` so that they cannot be
+        confused with the value arrays ``kp``, ``ki``, ``kd``.)
     name : str, optional
         A label shown in tables and plots.
 
@@ -85,20 +85,31 @@ class DesignSpace:
         The values along each axis.
     gains : numpy.ndarray, shape (n, 3)
         All configurations, columns Kp, Ki, Kd, Kp varying slowest.
+
+    Examples
+    --------
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> space.shape, len(space)
+    ((5, 2, 2), 20)
+    >>> space.kp.round(3).tolist()                    # Kp [V/cm] from the colon spec 0.5:0.1:0.9
+    [0.5, 0.6, 0.7, 0.8, 0.9]
+    >>> space.gains[:2].tolist()                      # Kp, Ki, Kd per configuration, Kd fastest
+    [[0.5, 0.05, 0.001], [0.5, 0.05, 0.005]]
     """
 
-    Kp: object
-    Ki: object
-    Kd: object
+    kp_spec: object
+    ki_spec: object
+    kd_spec: object
     name: str = ""
     kp: np.ndarray = field(init=False, repr=False)
     ki: np.ndarray = field(init=False, repr=False)
     kd: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "kp", _as_values("Kp", self.Kp))
-        object.__setattr__(self, "ki", _as_values("Ki", self.Ki))
-        object.__setattr__(self, "kd", _as_values("Kd", self.Kd))
+        object.__setattr__(self, "kp", _as_values("kp_spec", self.kp_spec))
+        object.__setattr__(self, "ki", _as_values("ki_spec", self.ki_spec))
+        object.__setattr__(self, "kd", _as_values("kd_spec", self.kd_spec))
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -193,7 +204,7 @@ class SIMCProposal:
 
 def _integrating_fit(plant, integrator_tol):
     """(k', T_ar, Ts): integrating gain and first moment of the remaining dynamics."""
-    _, num, den, Ts = _discrete_siso(plant, "propose_space")
+    _, num, den, Ts = discrete_siso(plant, "propose_space")
     poles = np.roots(den)
     real = poles[np.abs(poles.imag) < 1e-9].real
     if real.size == 0 or np.min(np.abs(real - 1.0)) > integrator_tol:
@@ -275,9 +286,9 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
 
     def grid(sizes, label):
         kd_hi = 2 * centre[2] if centre[2] > 0 else 0.0
-        return DesignSpace(Kp=np.linspace(kp_span[0] * kc, kp_span[1] * kc, sizes[0]),
-                           Ki=np.linspace(0.0, centre[1], sizes[1]),
-                           Kd=np.linspace(0.0, kd_hi, sizes[2]) if kd_hi > 0 else [0.0],
+        return DesignSpace(kp_spec=np.linspace(kp_span[0] * kc, kp_span[1] * kc, sizes[0]),
+                           ki_spec=np.linspace(0.0, centre[1], sizes[1]),
+                           kd_spec=np.linspace(0.0, kd_hi, sizes[2]) if kd_hi > 0 else [0.0],
                            name=f"{name} ({label})")
 
     return SIMCProposal(k_prime, theta, tau_c, kc, tau_i, tau_d, centre,

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.distance import cdist
 
-from .pid import _finite_real
+from ._checks import check_finite, integer, is_finite_real, real_array
 
 __all__ = ["RBFNetwork", "RBFConditioningWarning", "RBFHistory", "minmax_scale"]
 
@@ -237,6 +237,19 @@ class RBFNetwork:
         however ill-conditioned; the final solve then reports the rank.)
     loo_table_ : numpy.ndarray or None
         For ``spread="loo"``: rows (spread, best neuron count, its LOO MSE).
+
+    Examples
+    --------
+    A metamodel of the ISE over a small design space:
+
+    >>> import ehatools as eha
+    >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> ise = eha.sweep(eha.paper.eq18_tf(), space).ise                   # [cm^2 s]
+    >>> net = eha.RBFNetwork.scaled().fit(space.gains, ise)
+    >>> net.n_neurons
+    16
+    >>> round(float(net.predict([[0.7, 0.06, 0.003]])[0]), 4)             # predicted ISE [cm^2 s]
+    0.1233
     """
 
     def __init__(self, spread=1.0, goal=0.0, max_neurons=None, scale=None, error="mse", rcond=None,
@@ -244,16 +257,22 @@ class RBFNetwork:
         if isinstance(spread, str):
             if spread != "loo":
                 raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
-        elif not (_finite_real(spread) and spread > 0):
+        elif not (is_finite_real(spread) and spread > 0):
             raise ValueError(f"spread must be a positive number or 'loo', got {spread!r}")
         if scale not in (None, "minmax", "standard"):
             raise ValueError(f"scale must be None, 'minmax' or 'standard', got {scale!r}")
         if error not in ("mse", "sse"):
             raise ValueError(f"error must be 'mse' or 'sse', got {error!r}")
-        if not (_finite_real(goal) and goal >= 0):
+        if not (is_finite_real(goal) and goal >= 0):
             raise ValueError(f"goal must be a finite number >= 0, got {goal!r}")
-        if max_neurons is not None and int(max_neurons) < 1:
-            raise ValueError(f"max_neurons must be >= 1, got {max_neurons!r}")
+        if max_neurons is not None:
+            max_neurons = integer(max_neurons, "max_neurons", minimum=1)
+        if spread_grid is not None:
+            g = real_array(spread_grid, "spread_grid")
+            if g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or not np.all(g > 0):
+                raise ValueError(f"spread_grid must be a non-empty 1-D list of finite spreads > 0 "
+                                 f"[scaled input units], got {spread_grid!r}")
+            spread_grid = g
         self.spread, self.goal, self.max_neurons = spread, float(goal), max_neurons
         self.scale, self.error, self.rcond = scale, error, rcond
         self.spread_grid = spread_grid
@@ -314,14 +333,12 @@ class RBFNetwork:
 
     @staticmethod
     def _check_X(X, name="X"):
-        X = np.asarray(X, dtype=float)
+        X = real_array(X, name)
         if X.ndim == 1:
             X = X[:, None]
         if X.ndim != 2 or X.shape[0] == 0:
             raise ValueError(f"{name} must be a 2-D array (samples x inputs), got shape {X.shape}")
-        if not np.all(np.isfinite(X)):
-            r, c = np.argwhere(~np.isfinite(X))[0]
-            raise ValueError(f"{name} row {r}, column {c} is not finite: {X[r, c]}")
+        check_finite(X, name, "row {}")
         return X
 
     # ------------------------------------------------------------------ fit
@@ -352,13 +369,18 @@ class RBFNetwork:
             If the final design ``[A_1, 1]`` is numerically rank deficient.
         """
         X = self._check_X(X)
-        y = np.asarray(y, dtype=float).ravel()
+        y = real_array(y, "y").ravel()
         if y.size != X.shape[0]:
             raise ValueError(f"y has {y.size} values, X has {X.shape[0]} rows")
         if self.spread == "loo" and X.shape[0] < 2:
             raise ValueError(f"spread='loo' needs at least 2 training samples (leave-one-out), got {X.shape[0]}")
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"y row {int(np.argmax(~np.isfinite(y)))} is not finite (drop unstable configurations first)")
+        if X.shape[0] < 2:
+            raise ValueError(f"RBFNetwork.fit needs at least 2 training samples (one sample cannot determine "
+                             f"both a weight and the bias), got {X.shape[0]}")
+        if np.unique(X, axis=0).shape[0] < 2:
+            raise ValueError(f"all {X.shape[0]} rows of X are the same input {X[0].tolist()}: an RBF network "
+                             "needs at least 2 distinct training inputs")
+        check_finite(y, "y (drop unstable configurations first)", "row {}")
         Q = X.shape[0]
         self._fit_scaler(X)
         Z = self._transform(X)
@@ -369,11 +391,16 @@ class RBFNetwork:
             best, rows = None, []
             for s in grid:
                 hist, reason = _ols_path(Z, y, s, self.goal, max(mn, 1), self.error, stop_tol=self.loo_tol)
+                if hist.loo_mse.size == 0:
+                    continue
                 k = int(np.argmin(hist.loo_mse))
                 rows.append((s, k + 1, hist.loo_mse[k]))
                 if best is None or hist.loo_mse[k] < best[0]:
                     best = (hist.loo_mse[k], s, k + 1, hist)
             self.loo_table_ = np.array(rows)
+            if best is None:
+                raise ValueError(f"spread='loo': no spread in spread_grid {np.asarray(grid).tolist()} gives a "
+                                 "well-conditioned first unit (inputs too close together for these spreads)")
             _, s, k, hist = best
             hist = RBFHistory(hist.centres[:k], hist.mse[:k], hist.err_ratio[:k], hist.loo_mse[:k])
             self.spread_, self.history_, self.stop_reason_ = float(s), hist, "loo"

@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .closedloop import _gains_array, make_reference, sample_times
+from ._checks import gains_array
+from .closedloop import make_reference, sample_times
+from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, run_loop
 from .measurement import M_TO_CM
 from .metrics import error_integrals, step_metrics
@@ -64,7 +66,7 @@ class RigResponse(ClosedLoopResponse):
         return {f"x_p [{self.position_unit}]": self.x_p}
 
 
-def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
+def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
                     derivative="backward", N=None, n_sub=None) -> RigResponse:
@@ -102,8 +104,19 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
     Returns
     -------
     RigResponse
+
+    Examples
+    --------
+    One gain set on the emulated rig, a 1 cm step for 2 s (40 samples of Ts = 0.05 s):
+
+    >>> import ehatools as eha
+    >>> run = eha.run_closed_loop([0.6, 0.05, 0.001], duration=2.0)
+    >>> run.y.shape                                   # (gain sets, samples)
+    (1, 40)
+    >>> round(float(run.integrals.ise[0]), 4)         # [cm^2 s]
+    0.3544
     """
-    g = _gains_array(gains)
+    g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import paper as _paper
+from ._checks import integer
 from .closedloop import sweep
 from .design import DesignSpace
 from .rbf import RBFNetwork
@@ -154,7 +155,7 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=Non
         w = min((v.max() - v.min()) * (1.0 if boundary[j] else shrink), bmax - bmin)
         lo = min(max(c[j] - w / 2, bmin), bmax - w)
         axes.append(np.linspace(lo, lo + w, v.size))
-    return DesignSpace(Kp=axes[0], Ki=axes[1], Kd=axes[2], name=name or f"refined {space.name}")
+    return DesignSpace(kp_spec=axes[0], ki_spec=axes[1], kd_spec=axes[2], name=name or f"refined {space.name}")
 
 
 def _check_bounds(bounds):
@@ -225,6 +226,18 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         No plant and no ``evaluate``; simulation options with a custom ``evaluate``;
         bad ``bounds`` or ``max_rounds``; ``evaluate`` returning the wrong number of values
         or a NaN (the gain set is named); fewer than 2 finite ISE values in a round.
+
+    Examples
+    --------
+    The paper's single pass (Steps 1-6) on small spaces:
+
+    >>> import ehatools as eha
+    >>> small = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
+    >>> large = eha.DesignSpace(kp_spec=(0.5, 0.05, 0.9), ki_spec=(0.05, 0.01, 0.07),
+    ...                         kd_spec=(0.001, 0.002, 0.005))
+    >>> result = eha.tune(eha.paper.eq18_tf(), space=small, large_space=large, refine=False)
+    >>> result.gains.round(4).tolist(), round(result.ise, 4), result.source
+    ([0.9, 0.05, 0.005], 0.1026, 'training point')
     """
     import pandas as pd
 
@@ -239,8 +252,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
     template = RBFNetwork.scaled() if rbf is None else rbf
     box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
-    if int(max_rounds) < 1:
-        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
+    max_rounds = integer(max_rounds, "max_rounds", minimum=1)
 
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))

@@ -17,8 +17,8 @@ import itertools
 
 import numpy as np
 
-from .arx import ARXModel, arx, nmax_of, fpe_paper, _check_bounded
-from .iodata import IOData
+from ._checks import check_bounded, integer
+from .arx import ARXModel, arx, nmax_of, fpe_paper
 from .metrics import nrmse
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
@@ -98,6 +98,15 @@ def compare(model, data, initial="estimate"):
         Unknown ``initial``, model and data with different Ts, a constant output, or a
         model whose simulation diverges over the record (the message names the largest
         pole modulus and the first sample whose magnitude overflows the fit).
+
+    Examples
+    --------
+    >>> import ehatools as eha
+    >>> data = eha.read_csv("data/eha_multisine.csv")
+    >>> model = eha.arx(data[:1001], 2, 2, 1)
+    >>> result = eha.compare(model, data[1000:])     # validation samples 1001-2000
+    >>> round(result.fit, 1)                          # percent fit [%], MATLAB's compare
+    99.1
     """
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
@@ -109,8 +118,8 @@ def compare(model, data, initial="estimate"):
     F = model.free_response(data.N)
     # beyond this magnitude the squared norms of the fit overflow: the simulation has diverged
     big = np.sqrt(np.finfo(float).max / (4.0 * data.N))
-    _check_bounded(model, yf, "compare", big)
-    _check_bounded(model, F, "compare (free response)", big)
+    check_bounded(model, yf, "compare", big)
+    check_bounded(model, F, "compare (free response)", big)
     if initial == "estimate" and F.shape[1]:
         x0, *_ = np.linalg.lstsq(F, y - yf, rcond=None)
     else:
@@ -176,6 +185,10 @@ class ResidResult:
         / (sqrt(N) sqrt(R_ee(0)R_uu(0))).
     auto_inside, cross_inside : float
         Fraction of lags inside the band (auto: lags 1..max_lag; cross: all).
+    output_name, input_name : str
+        Signal names, for labels.
+    time_unit : str
+        Unit of ``t`` (default ``"s"``).
     """
 
     residuals: np.ndarray
@@ -217,7 +230,7 @@ def resid(model, data, max_lag=25):
     -------
     ResidResult
     """
-    max_lag = int(max_lag)
+    max_lag = integer(max_lag, "max_lag")
     _check_same_ts("resid", model.Ts, data.Ts, "the model", "the data")
     start = model.nmax
     e = data.y[start:] - model.predict(data, start=start)

@@ -34,15 +34,15 @@ def digest(p):
 
 
 # ------------------------------------------------------------------ construction
-def test_from_arrays_basic():
-    d = IOData.from_arrays([1, 2, 3], [4, 5, 6], 0.1, t0=1.0, input_unit="V", output_unit="cm")
+def test_constructor_basic():
+    d = IOData([1, 2, 3], [4, 5, 6], 0.1, t0=1.0, input_unit="V", output_unit="cm")
     assert len(d) == d.N == 3
     np.testing.assert_allclose(d.t, [1.0, 1.1, 1.2], rtol=0, atol=1e-15)
     assert d.u.dtype == float and not d.u.flags.writeable
 
 
 def test_nan_row_named():
-    with pytest.raises(ValueError, match=r"column 'y': row 2 is not a finite"):
+    with pytest.raises(ValueError, match=r"column 'y': row 2 is not finite"):
         IOData([1, 2, 3, 4], [1, 2, np.nan, 4], 0.1)
     with pytest.raises(ValueError, match=r"column 'u': row 0 .*inf"):
         IOData([np.inf, 2, 3], [1, 2, 3], 0.1)
@@ -170,7 +170,7 @@ def test_read_csv_non_numeric_cell(tmp_path):
 
 def test_read_csv_empty_cell_is_reported(tmp_path):
     p = write(tmp_path, "time,u,y\n0,1,1\n0.1,2,\n0.2,1,3\n")
-    with pytest.raises(ValueError, match=r"column 'y': row 1 is not a finite"):
+    with pytest.raises(ValueError, match=r"column 'y': row 1 is not finite"):
         read_csv(p)
 
 
@@ -215,3 +215,56 @@ def test_dryer_file_loads():
     raw = np.loadtxt(DATA / "dryer.dat")
     d = IOData(raw[:, 0], raw[:, 1], 0.08)
     assert d.N == 1000
+
+
+# ------------------------------------------------------------------ real files (issue 10, item 2)
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_read_hanging_load_by_column_index():
+    """data/HangingLoad.csv has no header: t [s], reference, position, valve command; Ts = 0.02 s."""
+    raw = np.loadtxt(DATA / "HangingLoad.csv", delimiter=",")
+    d = read_csv(DATA / "HangingLoad.csv", time=0, input=3, output=2)
+    assert d.Ts == pytest.approx(0.02, rel=1e-9) and d.N == raw.shape[0]
+    np.testing.assert_array_equal(d.u, raw[:, 3])
+    np.testing.assert_array_equal(d.y, raw[:, 2])
+    assert (d.input_name, d.output_name) == ("u", "y")
+    np.testing.assert_array_equal(d.extra["column 1"], raw[:, 1])          # the reference is kept
+    assert read_csv(DATA / "HangingLoad.csv", time=0, input=3, output=2, header=None).N == d.N
+
+
+def test_headerless_with_names(tmp_path):
+    p = write(tmp_path, "0,1,5,9\n0.1,2,6,8\n0.2,3,7,7\n")
+    d = read_csv(p, names=["time [s]", "r [cm]", "y [cm]", "u [V]"])
+    assert d.output_unit == "cm" and d.extra_units == {"r": "cm"}
+    np.testing.assert_array_equal(d.extra["r"], [1, 2, 3])
+
+
+def test_column_index_out_of_range_names_index_and_count(tmp_path):
+    p = write(tmp_path, "0,1,5,9\n0.1,2,6,8\n0.2,3,7,7\n")
+    with pytest.raises(ValueError, match=r"input=4: column index out of range; the data have 4 columns \(indices 0\.\.3\)"):
+        read_csv(p, time=0, input=4, output=2)
+
+
+def test_index_mapping_with_a_header_keeps_the_names(tmp_path):
+    p = write(tmp_path, "t [s],cmd [V],pos [mm]\n0,1,5\n0.1,2,6\n0.2,3,7\n")
+    d = read_csv(p, time=0, input=1, output=2)
+    assert (d.input_name, d.input_unit, d.output_name, d.output_unit) == ("cmd", "V", "pos", "mm")
+
+
+def test_headerless_error_line_numbers(tmp_path):
+    p = write(tmp_path, "# a: b\n0,1,5\n0.1,x,6\n0.2,3,7\n")
+    with pytest.raises(ValueError, match=r"row 1 is not numeric \('x'\) \(file line 3\)"):
+        read_csv(p, time=0, input=1, output=2, header=None)
+
+
+def test_decimal_comma_bad_cell_names_row_and_file_line(tmp_path):
+    p = write(tmp_path, "time;u;y\n0;1,5;2\n0,1;x;3\n0,2;3;4\n")
+    with pytest.raises(ValueError, match=r"d\.csv: column 'u': row 1 is not numeric \('x'\) \(file line 3\)"):
+        read_csv(p, sep=";", decimal=",")
+
+
+def test_whitespace_separated_headerless(tmp_path):
+    p = write(tmp_path, "0 1 2\n0.1 2 3\n0.2 3 4\n")
+    d = read_csv(p, sep=r"\s+", time=0, input=1, output=2)
+    assert d.N == 3 and d.Ts == pytest.approx(0.1)

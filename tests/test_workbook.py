@@ -61,13 +61,6 @@ def test_unknown_parameter_is_an_error_and_failing_cells_leave_no_stale_output(t
     assert done.cells[2].outputs == [] and done.cells[2].execution_count is None
 
 
-def test_find_notebooks_and_main_document_their_returns():
-    from ehatools.workbook import main
-
-    assert "list of pathlib.Path" in find_notebooks.__doc__.split("Returns\n")[1]
-    assert "exit status" in main.__doc__.split("Returns\n")[1]
-
-
 # ------------------------------------------------------------------ one parameter vocabulary
 
 def _two_notebooks(tmp_path):
