@@ -169,6 +169,8 @@ def check_finite(values, where, index="sample {}", column=None, columns=None):
         if columns is not None and len(pos) == 2:
             column = str(columns[pos[1]])
             loc = f"{pos[0]}, column {column}"
+        elif len(pos) == 2 and index.startswith("row"):
+            loc = f"{pos[0]}, column {pos[1]}"
         else:
             loc = ", ".join(map(str, pos))
         raise DataError(f"{where}: {index.format(loc)} is not finite ({float(v)!r}); "

@@ -107,9 +107,13 @@ def test_the_walk_finds_the_public_api():
 def test_every_parameter_is_documented(name, obj, is_class):
     params = signature_params(obj, is_class)
     if is_class and params and getattr(obj, "__dataclass_fields__", None):
-        # dataclass fields may be documented as Parameters or as Attributes
-        secs = sections(obj.__doc__)
-        body = secs.get("Parameters", "") + "\n" + secs.get("Attributes", "")
+        # dataclass fields may be documented as Parameters or as Attributes, a field inherited from
+        # a base dataclass in that base's docstring (shared fields are documented once)
+        body = ""
+        for klass in obj.__mro__:
+            if getattr(klass, "__dataclass_fields__", None):
+                secs = sections(klass.__doc__)
+                body += "\n" + secs.get("Parameters", "") + "\n" + secs.get("Attributes", "")
     else:
         body = sections(obj.__doc__).get("Parameters", "")
     assert obj.__doc__, f"{name} has no docstring"

@@ -145,7 +145,7 @@ def test_minmax_scale_is_the_scaled_networks_input_scaling():
     assert z.min() == 0.0 and z.max() == 1.0
     const = minmax_scale(np.array([[1.0, 2.0], [3.0, 2.0]]))
     np.testing.assert_array_equal(const, [[0.0, 0.0], [1.0, 0.0]])         # a constant column is only shifted
-    with pytest.raises(ValueError, match="reference row 1, column 0 is not finite"):
+    with pytest.raises(ValueError, match="reference: row 1, column 0 is not finite"):
         minmax_scale(X2, np.array([[0.0, 0.0, 0.0], [np.nan, 1.0, 1.0]]))
     with pytest.raises(ValueError, match="columns"):
         minmax_scale(X2, X[:, :2])
