@@ -10,6 +10,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
+- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain (``margins``)
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
@@ -27,6 +28,7 @@ __version__ = "0.1.0"
 from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
+from .criteria import Margins, margins
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .emulator import EHAParams
 from .iodata import IOData, read_csv
@@ -58,4 +60,5 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
+    "margins", "Margins",
 ]

@@ -49,7 +49,7 @@ from .pid import PIDBank
 
 __all__ = [
     "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
-    "schur_stable", "closed_loop_poles",
+    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials",
 ]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
@@ -573,3 +573,81 @@ def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
         reference if isinstance(reference, str) else "array", float(duration), elapsed)
+
+
+# ----------------------------------------------------------------------------- loop polynomials
+
+@dataclass(frozen=True)
+class LoopPolynomials:
+    """The polynomials of the discrete loop C(z) P(z) that :func:`simulate_batch` simulates.
+
+    Attributes
+    ----------
+    plant_num, plant_den : numpy.ndarray
+        P(z) in descending powers of z, ``plant_den[0] = 1``, ``plant_num`` aligned to its length
+        (position unit per V).
+    controller_num : numpy.ndarray, shape (n, 3)
+        C(z) numerators [V per position unit] (:meth:`ehatools.pid.PIDBank.polynomials`).
+    controller_den : numpy.ndarray, shape (3,)
+        The common C(z) denominator ``(z - 1)(z - a_d)``.
+    char : numpy.ndarray, shape (n, m+1)
+        Closed-loop characteristic polynomials ``den_P den_C + num_P num_C``; for Ki = 0 the
+        integrator's cancelled root z = 1 is replaced by z = 0 (see :func:`closed_loop_poles`).
+    ki_zero : numpy.ndarray of bool, shape (n,)
+        Rows with Ki = 0 (their C(z) numerator and denominator share the factor z - 1).
+    stable : numpy.ndarray of bool, shape (n,)
+        Schur-Cohn test of ``char``: all closed-loop poles strictly inside the unit circle.
+    Ts : float
+        Sampling time [s].
+    bank : PIDBank
+        The controller bank the coefficients come from.
+    """
+
+    plant_num: np.ndarray
+    plant_den: np.ndarray
+    controller_num: np.ndarray
+    controller_den: np.ndarray
+    char: np.ndarray
+    ki_zero: np.ndarray
+    stable: np.ndarray
+    Ts: float
+    bank: PIDBank
+
+
+def loop_polynomials(plant, gains, derivative="backward", N=None) -> LoopPolynomials:
+    """Plant, controller and closed-loop polynomials of the PID loop for every gain set.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
+        Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
+    gains : DesignSpace, array_like of shape (n, 3), PID or PIDBank
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A :class:`~ehatools.pid.PID` or
+        :class:`~ehatools.pid.PIDBank` brings its own ``Ts`` [s], derivative form and ``N``
+        [1/s] (then ``derivative``/``N`` are ignored); its Ts must equal the plant's.
+    derivative, N
+        Derivative form and filter coefficient [1/s], see :mod:`ehatools.pid`.
+
+    Returns
+    -------
+    LoopPolynomials
+
+    Raises
+    ------
+    ValueError
+        A continuous-time, MIMO or not strictly proper plant (names ``plant``); gains of the wrong
+        shape or non-finite; a PID/PIDBank whose Ts differs from the plant's (names ``gains``).
+    """
+    from .pid import PID
+
+    p = _plant(plant)
+    if isinstance(gains, (PID, PIDBank)):
+        ctrl = gains.bank() if isinstance(gains, PID) else gains
+        if abs(ctrl.Ts - p.Ts) > 1e-12 * p.Ts:
+            raise ValueError(f"gains: the PID's Ts = {ctrl.Ts} s differs from the plant's Ts = {p.Ts} s")
+        bank = PIDBank(ctrl.gains, p.Ts, derivative=ctrl.derivative, N=ctrl.N)
+    else:
+        bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+    num_c, den_c = bank.polynomials()
+    char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
+    return LoopPolynomials(p.num, p.den, num_c, den_c, char, bank.ki_ts == 0, schur_stable(char), p.Ts, bank)
