@@ -222,6 +222,8 @@ class BatchResponse:
         ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] (inf where not stable).
     step : StepMetrics or None
         Step metrics (final value = DC gain x amplitude), for step references only.
+    peak_u : numpy.ndarray, shape (n,) or None
+        Peak controller command max_k |u(k)| [V] (inf where not stable).
     """
 
     t: np.ndarray
@@ -234,6 +236,7 @@ class BatchResponse:
     dc_gain: np.ndarray
     integrals: ErrorIntegrals
     step: StepMetrics | None
+    peak_u: np.ndarray | None = None
 
     @property
     def ise(self):
@@ -319,7 +322,7 @@ def closed_loop_poles(plant, gains, derivative="backward", N=None):
     return np.array([np.roots(row) for row in char])
 
 
-def _linear_rows(p, bank, char, r, rows, want_u):
+def _linear_rows(p, bank, char, r, rows, want_u, load=None):
     """Exact linear loop for (stable) rows via the closed-loop difference equations, time-major.
 
     e = S(z) r with S = den_G den_C / char; den_C = (z-1)(z-a_d) is common to all rows, so
@@ -333,6 +336,8 @@ def _linear_rows(p, bank, char, r, rows, want_u):
     m = P.shape[1] - 1
     nt, ns = r.size, P.shape[0]
     F = lfilter(np.convolve(p.den, den_c), [1.0], r)   # S numerator applied to r, (nt,)
+    if load is not None:                               # e = -P S d for a load d at the plant input
+        F = F - lfilter(np.convolve(p.num, den_c), [1.0], load)
     coef = np.ascontiguousarray(P[:, m:0:-1].T)        # row i multiplies e(k - m + i)
     Ep = np.zeros((nt + m, ns))
     tmp = np.empty((m, ns))
@@ -349,7 +354,7 @@ def _linear_rows(p, bank, char, r, rows, want_u):
     return E, lfilter([1.0], den_c, w, axis=0)
 
 
-def _loop_rows(p, bank, r, bound):
+def _loop_rows(p, bank, r, bound, load=None):
     """Time loop with PIDBank.step (saturation, anti-windup), plant in state space shared by all rows.
 
     Rows whose |y| exceeds ``bound`` are frozen from that sample on (their E, U there are NaN).
@@ -374,7 +379,7 @@ def _loop_rows(p, bank, r, bound):
         np.subtract(r[k], yk, out=E[k])
         U[k] = bank.step(E[k])
         x = x @ At
-        x += np.multiply.outer(U[k], B)
+        x += np.multiply.outer(U[k] if load is None else U[k] + load[k], B)
         if not alive.all():
             E[k, ~alive] = np.nan
             U[k, ~alive] = np.nan
@@ -392,8 +397,11 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
     gains : DesignSpace or array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per configuration.
-    reference : {"step", "sine"} or array_like
+    reference : {"step", "sine", "load"} or array_like
         Reference kind (see :func:`make_reference`) or an explicit array of nt values [cm].
+        ``"load"``: r = 0 and a step load disturbance of ``amplitude`` [V] at the plant input
+        from k = 0 on, ``y = P (u + d)`` (the hanging-load case); e = -y, so ISE/IAE/ITAE are
+        those of y; no step metrics.
     duration : float
         Horizon [s]; samples k = 0 .. duration/Ts - 1.
     u_limits : (float, float), optional
@@ -404,7 +412,8 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         Return the y, u, e arrays (n, nt); a row that diverged (|y| beyond 1e12 times the
         reference) is NaN from that sample on (and flagged in ``stable``).  False saves memory in large sweeps.
     amplitude, frequency, phase
-        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`).
+        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`); for
+        ``reference="load"`` the load step [V].
     method : {"auto", "loop"}
         ``"loop"``: every row through the :class:`~ehatools.pid.PIDBank` time loop
         (always used with ``u_limits``).  ``"auto"`` without saturation: the stable rows
@@ -425,13 +434,20 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     nt = t.size
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
-    r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    is_load = isinstance(reference, str) and reference == "load"
+    if is_load:
+        if not np.isfinite(amplitude):
+            raise ValueError(f"load amplitude must be finite [V], got {amplitude!r}")
+        r, load = np.zeros(nt), np.full(nt, float(amplitude))
+    else:
+        r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+        load = None
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n
     char = _char_poly(p.num, p.den, bank)
     char_red = _deflate_unused_integrator(char, bank)
     lin_stable = schur_stable(char_red)
-    bound = _DIVERGE * max(1.0, np.abs(r).max())
+    bound = _DIVERGE * max(1.0, np.abs(r).max(), abs(float(amplitude)) if is_load else 0.0)
 
     if u_limits is None and method == "auto":
         # exact linear loop: stable rows by the closed-loop difference equations; unstable rows,
@@ -439,18 +455,17 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         E = np.zeros((nt, n))
         U = np.zeros((nt, n)) if keep else None
         alive = np.ones(n, dtype=bool)
+        U = np.zeros((nt, n))
         if lin_stable.all():
-            E, U = _linear_rows(p, bank, char, r, lin_stable, keep)
+            E, U = _linear_rows(p, bank, char, r, lin_stable, True, load)
         elif lin_stable.any():
-            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, keep)
-            if keep:
-                U[:, lin_stable] = u_s
+            E[:, lin_stable], U[:, lin_stable] = _linear_rows(p, bank, char, r, lin_stable, True, load)
         bad = ~lin_stable
         if keep and bad.any():
             sub = PIDBank(g[bad], Ts, derivative=derivative, N=N)
-            E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound)
+            E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound, load)
     else:
-        E, U, alive = _loop_rows(p, bank, r, bound)
+        E, U, alive = _loop_rows(p, bank, r, bound, load)
     # With saturation the linear poles are a local criterion (around the equilibrium the
     # saturation is inactive); boundedness is the numerical guard in both cases.
     stable = lin_stable & alive
@@ -461,6 +476,9 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
+    with np.errstate(invalid="ignore"):
+        peak_u = np.where(stable, np.abs(U).max(axis=0) if nt else 0.0, np.inf)
+
     step = None
     if step_info and isinstance(reference, str) and reference == "step":
         Ytm = r[:, None] - E
@@ -469,8 +487,8 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         step = step_metrics(t, Ytm, final_value=np.where(stable, dc * amplitude, np.nan), reference=r[-1],
                             axis=0)
     if not keep:
-        return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step)
-    return BatchResponse(t, r, g, (r[:, None] - E).T, U.T, E.T, stable, dc, integ, step)
+        return BatchResponse(t, r, g, None, None, None, stable, dc, integ, step, peak_u)
+    return BatchResponse(t, r, g, (r[:, None] - E).T, U.T, E.T, stable, dc, integ, step, peak_u)
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -494,6 +512,8 @@ class SweepResult:
         Horizon [s].
     elapsed : float
         Wall-clock time of the simulation [s].
+    peak_u : numpy.ndarray or None
+        Peak controller command max_k |u(k)| [V] per configuration (inf where not stable).
     """
 
     gains: np.ndarray
@@ -508,6 +528,7 @@ class SweepResult:
     reference: str
     duration: float
     elapsed: float
+    peak_u: np.ndarray | None = None
 
     @property
     def best_index(self) -> int:
@@ -530,7 +551,7 @@ class SweepResult:
             One row per gain set with columns ``Kp [V/cm]``, ``Ki [V/(cm s)]``, ``Kd [V s/cm]``,
             ``ISE [cm^2 s]``, ``IAE [cm s]``, ``ITAE [cm s^2]``, ``stable`` (bool) and, when step
             metrics were computed, ``rise time [s]``, ``settling time [s]``, ``overshoot [%]`` and
-            ``steady-state error [cm]``.
+            ``steady-state error [cm]``; ``peak |u| [V]`` when known.
         """
         import pandas as pd
 
@@ -539,6 +560,8 @@ class SweepResult:
         if self.rise_time is not None:
             cols.update({"rise time [s]": self.rise_time, "settling time [s]": self.settling_time,
                          "overshoot [%]": self.overshoot, "steady-state error [cm]": self.steady_state_error})
+        if self.peak_u is not None:
+            cols["peak |u| [V]"] = self.peak_u
         return pd.DataFrame(cols)
 
 
@@ -551,8 +574,9 @@ def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
         Discrete plant, [V] -> [cm].
     space : DesignSpace or array_like, shape (n, 3)
         Gain sets Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    reference : {"step", "sine"} or array_like
-        See :func:`make_reference`.
+    reference : {"step", "sine", "load"} or array_like
+        See :func:`make_reference`; ``"load"``: r = 0 and a step load of ``amplitude`` [V]
+        (default 1 V) at the plant input from k = 0 (see :func:`simulate_batch`).
     duration : float
         Horizon [s].
     **kw
@@ -572,7 +596,7 @@ def sweep(plant, space, reference="step", duration=10.0, **kw) -> SweepResult:
         res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
-        reference if isinstance(reference, str) else "array", float(duration), elapsed)
+        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u)
 
 
 # ----------------------------------------------------------------------------- loop polynomials
