@@ -17,8 +17,9 @@ Every number here is exact for the discrete loop of the paper's Fig. 8, the same
   (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small solve per gain set).
 
 Frequency search (refinement, not an error bound): the loop is evaluated on a fixed grid of
-400 frequencies on ``[1e-3 pi/Ts, pi/Ts]`` (200 log-spaced, 200 linear, merged; relative
-spacing <= 3.5 %).  EVERY grid local maximum of ``|S|`` and of ``|T|`` is then refined on the
+~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear, merged; relative
+spacing <= 6 %), scanned in float32 (it only picks the brackets), plus the limit ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator).  Every grid local maximum of ``|S|`` and of ``|T|`` within 20 % (in ``|.|^2``) of the
+row's largest is then refined (in float64) on the
 bracket of its neighbouring grid points, and so is a bracket of +-3 "widths" ``-ln|p|/Ts``
 around the angle of every closed-loop pole p whose width is below 5 grid spacings (a peak narrower than the grid
 spacing can only come from a pole that close to the unit circle, and sits near its angle) (two 5x zoom levels of an 11-point grid and a
@@ -27,7 +28,7 @@ parabola through the final bracket of 1/25 the grid bracket; the tests check the
 and of ``Im L`` (kept where ``Re L < 0``) likewise, finished by linear interpolation.  The
 Nyquist frequency ``pi/Ts``, where L is real, counts as a phase crossover when ``L(-1) < 0``
 (python-control 0.10's polynomial method does not list it; the tests add it).  What can still
-be missed: a pair of crossovers closer than the grid spacing (no sign change on the grid), and crossovers below ``1e-3 pi/Ts`` (for an integrating plant
+be missed: a pair of crossovers closer than the grid spacing (no sign change on the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant
 with an integrator, a phase crossover at a very low frequency where |L| >> 1; its gain margin
 << 1 would lose against the upper one under the |log GM| rule anyway).
 
@@ -42,11 +43,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closedloop import loop_polynomials
+from .closedloop import loop_polynomials, schur_stable
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm"]
 
 _ZOOM_POINTS = 11
+_KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
+_RHO = np.exp(-5 * np.pi / 140)   # poles inside this radius are wider than 5 linear grid spacings
 _ZOOM_LEVELS = 2
 
 
@@ -59,9 +62,9 @@ class Margins:
     gains : numpy.ndarray, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     Ms, Mt : numpy.ndarray
-        Peaks of |S| and |T| over (0, pi/Ts] (dimensionless; inf where not stable).
+        Peaks (suprema) of |S| and |T| over (0, pi/Ts] (dimensionless; inf where not stable).
     w_Ms, w_Mt : numpy.ndarray
-        Frequencies of the peaks [rad/s].
+        Frequencies of the peaks [rad/s]; 0 where the supremum is the limit w -> 0.
     gain_margin : numpy.ndarray
         Absolute gain margin (not dB); inf where there is no phase crossover.
     phase_margin : numpy.ndarray
@@ -107,7 +110,7 @@ class Margins:
             "stable": self.stable})
 
 
-def frequency_grid(Ts, n_log=200, n_lin=200):
+def frequency_grid(Ts, n_log=160, n_lin=140):
     """The base frequency grid of :func:`margins` on (0, pi/Ts].
 
     Parameters
@@ -115,7 +118,7 @@ def frequency_grid(Ts, n_log=200, n_lin=200):
     Ts : float
         Sampling time [s].
     n_log, n_lin : int
-        Log-spaced points from 1e-3 pi/Ts and linearly spaced points up to pi/Ts.
+        Log-spaced points from 1e-4 pi/Ts and linearly spaced points up to pi/Ts.
 
     Returns
     -------
@@ -123,7 +126,7 @@ def frequency_grid(Ts, n_log=200, n_lin=200):
         Sorted unique frequencies [rad/s], the last one pi/Ts.
     """
     wn = np.pi / Ts
-    return wn * np.unique(np.concatenate([np.logspace(-3, 0, n_log), np.linspace(0, 1, n_lin + 1)[1:]]))
+    return wn * np.unique(np.concatenate([np.logspace(-4, 0, n_log), np.linspace(0, 1, n_lin + 1)[1:]]))
 
 
 class _Loop:
@@ -193,14 +196,16 @@ def _zoom_root(f, rows, a, b):
 
 
 def _peaks(values, w, f, n, extra=None):
-    """Refined maxima of values (n, nw) on the grid w: every grid local maximum, plus the
-    brackets ``extra = (rows, a, b)``, refined by :func:`_zoom_max`.  Returns (wmax, fmax), (n,)."""
+    """Refined maxima of values (n, nw) on the grid w: every grid local maximum within _KEEP
+    (relative) of the row's grid maximum, plus the brackets ``extra = (rows, a, b)``, refined by
+    :func:`_zoom_max`.  Returns (wmax, fmax), (n,)."""
     nw = w.size
     v = values
     loc = np.empty_like(v, dtype=bool)
     loc[:, 1:-1] = (v[:, 1:-1] >= v[:, :-2]) & (v[:, 1:-1] > v[:, 2:])
     loc[:, 0] = v[:, 0] > v[:, 1]
     loc[:, -1] = v[:, -1] >= v[:, -2]
+    loc &= v >= v.max(axis=1, keepdims=True) - _KEEP * np.abs(v.max(axis=1, keepdims=True))
     rows, idx = np.nonzero(loc)
     a = w[np.maximum(idx - 1, 0)]
     b = w[np.minimum(idx + 1, nw - 1)]
@@ -208,7 +213,7 @@ def _peaks(values, w, f, n, extra=None):
         rows, a, b = (np.concatenate([x, y]) for x, y in zip((rows, a, b), extra))
     wr, fr = _zoom_max(f, rows, a, b)
     gi = np.argmax(v, axis=1)
-    best_f = v[np.arange(n), gi]
+    best_f = np.full(n, -np.inf)
     best_w = w[gi]
     order = np.lexsort((fr, rows))
     last = np.r_[rows[order][1:] != rows[order][:-1], True]
@@ -223,8 +228,11 @@ def _resonance_brackets(char, rows_ok, Ts, w):
     """Brackets around the angles of lightly damped closed-loop poles (|p| > 0.5, Im p >= 0,
     "width" ``-ln|p|/Ts`` below 5 local grid spacings): ``[theta - 3 d, theta + 3 d]`` with
     ``d = max(width, local grid spacing)`` [rad/s], clipped to the grid.  A peak of |S| or |T| narrower than the grid comes from such a pole."""
+    m = char.shape[1] - 1
+    # only rows with a pole outside radius _RHO can have a resonance narrower than 5 grid spacings
+    if m:
+        rows_ok = rows_ok & ~schur_stable(char * (_RHO ** -np.arange(m + 1.0))[None, :])
     P = char[rows_ok]
-    m = P.shape[1] - 1
     if m == 0 or P.shape[0] == 0:
         e = np.zeros(0)
         return np.zeros(0, int), e, e
@@ -325,10 +333,11 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     nw = w.size
     W = loop.pieces(w)                                   # (3, nw)
     c = lp.controller_num
-    Lr = c @ W.real
-    Li = c @ W.imag
+    # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
+    Lr = c.astype(np.float32) @ W.real.astype(np.float32)
+    Li = c.astype(np.float32) @ W.imag.astype(np.float32)
     L2 = Lr * Lr + Li * Li
-    D2 = (1.0 + Lr) ** 2 + Li * Li                       # |1 + L|^2 = 1/|S|^2
+    D2 = L2 + 2.0 * Lr + 1.0                             # |1 + L|^2 = 1/|S|^2
 
     def negd2(rows, ww):
         L = loop.at(rows, ww)
@@ -343,6 +352,16 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     w_ms, negd = _peaks(-D2, w, negd2, n, extra)
     w_mt, mt2 = _peaks(L2 / D2, w, t2, n, extra)
     Ms, Mt = 1.0 / np.sqrt(-negd), np.sqrt(mt2)
+    # the limit w -> 0 (z = 1): S(1), T(1) from the (deflated) polynomials
+    char1 = lp.char.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = np.abs(_deflate(np.tile(np.convolve(lp.controller_den, lp.plant_den), (n, 1)),
+                             lp.ki_zero).sum(axis=1) / char1)
+        t1 = np.abs(_deflate(_conv_rows(c, lp.plant_num), lp.ki_zero).sum(axis=1) / char1)
+    up = s1 > Ms
+    Ms, w_ms = np.where(up, s1, Ms), np.where(up, 0.0, w_ms)
+    up = t1 > Mt
+    Mt, w_mt = np.where(up, t1, Mt), np.where(up, 0.0, w_mt)
 
     # gain crossovers: sign changes of |L|^2 - 1
     fg = L2 - 1.0
@@ -359,11 +378,12 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     Lp = loop.at(rows, wp)
     neg = Lp.real < 0
     rows, wp, Lp = rows[neg], wp[neg], Lp[neg]
-    nyq = Lr[:, -1] < 0
+    Lnyq = loop.at(np.arange(n), np.full(n, w[-1])).real       # L(-1) is real
+    nyq = Lnyq < 0
     rows = np.concatenate([rows, np.flatnonzero(nyq)])
     wp = np.concatenate([wp, np.full(nyq.sum(), w[-1])])
     with np.errstate(divide="ignore"):
-        gm_all = 1.0 / np.abs(np.concatenate([Lp, Lr[nyq, -1]]))
+        gm_all = 1.0 / np.abs(np.concatenate([Lp, Lnyq[nyq]]))
         gm, w_pc = _pick(rows, gm_all, wp, np.abs(np.log(gm_all)), n)
     gm = np.where(np.isnan(gm), np.inf, gm)
 

@@ -1,0 +1,210 @@
+"""ehatools.criteria.margins and the load sweep against python-control, on eq. (18) and an ARX with nk = 3."""
+
+import warnings
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from ehatools import paper
+from ehatools.closedloop import simulate_batch, sweep
+from ehatools.criteria import frequency_grid, h2_norm, margins
+from ehatools.pid import PID, PIDBank
+
+
+def _dryer():
+    from ehatools.arx import arx
+    from ehatools.iodata import IOData
+
+    raw = np.loadtxt(Path(__file__).resolve().parents[1] / "data" / "dryer.dat")
+    return arx(IOData(raw[:, 0], raw[:, 1], 0.08)[:300].detrend(), 2, 2, 3).to_tf()
+
+
+PLANTS = {
+    "eq18": (paper.eq18_tf(), np.array([[0.1, 2.0], [0.0, 1.0], [0.0, 0.05]])),
+    "dryer223": (_dryer(), np.array([[0.05, 2.0], [0.0, 2.0], [0.0, 0.1]])),
+}
+DERIVATIVES = [("backward", None), ("filtered", 10.0)]
+
+
+def _random_gains(box, n, seed):
+    rng = np.random.default_rng(seed)
+    g = box[:, 0] + (box[:, 1] - box[:, 0]) * rng.random((n, 3))
+    g[:5, 1] = 0.0      # some PD loops (the integrator's z = 1 cancels)
+    return g
+
+
+def _peak(sys, Ts, fun):
+    """max over (0, pi/Ts] of fun(sys(e^{jwTs})) by a dense python-control frequency response and a
+    bounded scalar refinement around the grid maximum."""
+    w = np.unique(np.r_[np.geomspace(1e-6, 1.0, 2000), np.linspace(1e-4, np.pi / Ts, 20001)])
+    v = fun(ct.frequency_response(sys, w).complex.ravel())
+    i = int(np.argmax(v))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    res = minimize_scalar(lambda x: -fun(sys(np.exp(1j * x * Ts))), bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-12})
+    return max(v[i], -res.fun)
+
+
+def _reference_margins(L, Ts, wmin):
+    """python-control's margins (all crossings), with the Nyquist point added when L(-1) < 0 and the
+    phase crossovers restricted to w >= wmin (the range margins searches); control's selection rule."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm, pm, sm, wpc, wgc, wms = ct.stability_margins(L, returnall=True, method="poly")
+    gm, wpc = np.asarray(gm, float), np.asarray(wpc, float)
+    keep = (wpc >= wmin) & (wpc < np.pi / Ts * (1 - 1e-9))
+    gm, wpc = gm[keep], wpc[keep]
+    Lnyq = complex(L(-1.0))
+    if Lnyq.real < 0:
+        gm = np.append(gm, 1 / abs(Lnyq))
+        wpc = np.append(wpc, np.pi / Ts)
+    GM = gm[np.argmin(np.abs(np.log(gm)))] if gm.size else np.inf
+    pm = np.asarray(pm, float)
+    PM = pm[np.argmin(np.abs(pm))] if pm.size else np.inf
+    return GM, PM
+
+
+@pytest.mark.parametrize("plant_name", list(PLANTS))
+@pytest.mark.parametrize("derivative,N", DERIVATIVES)
+def test_margins_against_python_control(plant_name, derivative, N):
+    P, box = PLANTS[plant_name]
+    Ts = P.dt
+    gains = _random_gains(box, 70, seed=7)
+    m = margins(P, gains, derivative=derivative, N=N)
+    assert m.stable.sum() >= 50
+    wmin = frequency_grid(Ts)[0]
+    checked = 0
+    for i in np.flatnonzero(m.stable):
+        C = PID(*gains[i], Ts, derivative, N).to_tf()
+        L = C * P
+        S = ct.feedback(1, L)
+        T = ct.feedback(L, 1)
+        assert m.Ms[i] == pytest.approx(_peak(S, Ts, np.abs), rel=1e-6)
+        assert m.Mt[i] == pytest.approx(_peak(T, Ts, np.abs), rel=1e-6)
+        # the frequencies reported are where the peaks are
+        if m.w_Ms[i] > 0:
+            assert abs(S(np.exp(1j * m.w_Ms[i] * Ts))) == pytest.approx(m.Ms[i], rel=1e-12)
+        GM, PM = _reference_margins(L, Ts, wmin)
+        if np.isinf(GM):
+            assert np.isinf(m.gain_margin[i])
+        else:
+            assert m.gain_margin[i] == pytest.approx(GM, rel=1e-3)
+        assert m.phase_margin[i] == pytest.approx(PM, rel=1e-3)
+        if np.isfinite(m.w_gc[i]):
+            assert abs(L(np.exp(1j * m.w_gc[i] * Ts))) == pytest.approx(1.0, rel=1e-6)
+        checked += 1
+    assert checked >= 50
+
+
+@pytest.mark.parametrize("plant_name", list(PLANTS))
+@pytest.mark.parametrize("derivative,N", DERIVATIVES)
+def test_noise_gain_against_impulse_response(plant_name, derivative, N):
+    P, box = PLANTS[plant_name]
+    Ts = P.dt
+    gains = _random_gains(box, 60, seed=11)
+    m = margins(P, gains, derivative=derivative, N=N)
+    for i in np.flatnonzero(m.stable)[:50]:
+        C = PID(*gains[i], Ts, derivative, N).to_tf()
+        Q = -ct.feedback(C, P)                  # noise at y -> u:  -C/(1 + C P)
+        rho = np.max(np.abs(ct.poles(ct.feedback(C * P, 1))))
+        nt = int(min(60000, max(2000, np.log(1e-18) / np.log(max(rho, 1e-3)))))
+        _, h = ct.impulse_response(Q, T=np.arange(nt) * Ts)
+        ref = np.sqrt(np.sum((np.ravel(h) * Ts) ** 2))   # python-control scales discrete impulses by 1/dt
+        assert m.noise_gain[i] == pytest.approx(ref, rel=1e-6)
+    assert np.isinf(m.noise_gain[~m.stable]).all()
+
+
+def test_h2_norm_of_a_known_filter():
+    # 1/(1 - a q^-1): sum a^{2k} = 1/(1 - a^2)
+    a = 0.9
+    assert h2_norm([[1.0, 0.0]], [[1.0, -a]])[0] == pytest.approx(np.sqrt(1 / (1 - a * a)), rel=1e-12)
+
+
+def test_unstable_loops_flagged_without_warnings():
+    gains = np.array([[0.709, 0.07, 0.0091], [5.0, 0.0, 0.0], [200.0, 50.0, 3.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = margins(paper.eq18_tf(), gains)
+    np.testing.assert_array_equal(m.stable, [True, False, False])
+    assert np.isinf(m.Ms[1:]).all() and np.isinf(m.Mt[1:]).all() and np.isinf(m.noise_gain[1:]).all()
+    np.testing.assert_array_equal(m.stable, simulate_batch(paper.eq18_tf(), gains, duration=20.0).stable)
+
+
+def test_margins_on_table1_large_space_is_vectorised_and_matches_one_by_one():
+    g = paper.D_LARGE.gains
+    m = margins(paper.eq18_tf(), g)
+    assert m.Ms.shape == (1560,) and m.stable.all()
+    for i in (0, 400, 1559):
+        one = margins(paper.eq18_tf(), g[i:i + 1])
+        for f in ("Ms", "Mt", "gain_margin", "phase_margin", "noise_gain"):
+            assert getattr(one, f)[0] == pytest.approx(getattr(m, f)[i], rel=1e-9)
+    df = m.to_frame()
+    assert list(df.columns[:3]) == ["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"] and len(df) == 1560
+
+
+def test_bad_plants_and_ts_mismatch_name_the_argument():
+    g = np.array([[0.7, 0.07, 0.0091]])
+    with pytest.raises(ValueError, match="plant"):
+        margins(ct.tf([1], [1, 1]), g)                       # continuous time
+    with pytest.raises(ValueError, match="plant"):
+        margins(ct.rss(2, 2, 2, dt=0.05), g)                 # MIMO
+    with pytest.raises(ValueError, match="gains"):
+        margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, 0.1))
+    with pytest.raises(ValueError, match="gains"):
+        margins(paper.eq18_tf(), PIDBank(g, 0.01))
+    with pytest.raises(ValueError, match="gains"):
+        margins(paper.eq18_tf(), np.ones((2, 2)))
+    # a PID with the right Ts gives the same numbers as the bare gains
+    a = margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, paper.TS))
+    b = margins(paper.eq18_tf(), g)
+    assert a.Ms[0] == b.Ms[0] and a.noise_gain[0] == b.noise_gain[0]
+
+
+# ----------------------------------------------------------------------------- load sweep
+
+@pytest.mark.parametrize("plant_name", list(PLANTS))
+@pytest.mark.parametrize("derivative,N", DERIVATIVES)
+@pytest.mark.parametrize("method", ["auto", "loop"])
+def test_load_response_against_forced_response(plant_name, derivative, N, method):
+    P, box = PLANTS[plant_name]
+    Ts = P.dt
+    gains = _random_gains(box, 60, seed=3)
+    st = margins(P, gains, derivative=derivative, N=N).stable
+    gains = gains[st][:50]
+    assert gains.shape[0] == 50
+    nt = 150
+    res = simulate_batch(P, gains, reference="load", duration=nt * Ts, derivative=derivative, N=N,
+                         method=method, amplitude=0.5)
+    t = np.arange(nt) * Ts
+    d = np.full(nt, 0.5)
+    np.testing.assert_array_equal(res.r, 0.0)
+    assert res.step is None
+    for i, g in enumerate(gains):
+        C = PID(*g, Ts, derivative, N).to_tf()
+        _, y = ct.forced_response(ct.feedback(P, C), T=t, U=d)
+        _, u = ct.forced_response(-C * ct.feedback(P, C), T=t, U=d)
+        np.testing.assert_allclose(res.y[i], y, atol=1e-9)
+        np.testing.assert_allclose(res.u[i], u, atol=1e-9)
+        assert res.ise[i] == pytest.approx(np.sum(y ** 2) * Ts, rel=1e-9, abs=1e-15)
+        assert res.integrals.iae[i] == pytest.approx(np.sum(np.abs(y)) * Ts, rel=1e-9, abs=1e-15)
+        assert res.peak_u[i] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
+
+
+def test_step_sweep_reports_peak_command():
+    P = paper.eq18_tf()
+    gains = np.array([[0.709, 0.07, 0.0091], [0.968, 0.04, 0.0091], [5.0, 0.0, 0.0]])
+    sw = sweep(P, gains, "step", duration=10.0)
+    t = np.arange(200) * paper.TS
+    for i in range(2):
+        C = PID(*gains[i], paper.TS).to_tf()
+        _, u = ct.forced_response(ct.feedback(C, P), T=t, U=np.ones(200))
+        assert sw.peak_u[i] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
+    assert np.isinf(sw.peak_u[2])
+    assert "peak |u| [V]" in sw.to_frame().columns
+    ld = sweep(P, gains, "load", duration=10.0)
+    assert ld.reference == "load" and ld.overshoot is None and np.isfinite(ld.ise[:2]).all()
+    with pytest.raises(ValueError, match="amplitude"):
+        sweep(P, gains, "load", amplitude=np.nan)
