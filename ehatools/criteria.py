@@ -16,21 +16,26 @@ Every number here is exact for the discrete loop of the paper's Fig. 8, the same
   u [V] per unit standard deviation of the noise [cm]: V/cm.  Exact, from the autocovariance
   (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small solve per gain set).
 
-Frequency search (refinement, not an error bound): the loop is evaluated on a fixed grid of
-~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear, merged; relative
-spacing <= 6 %), scanned in float32 (it only picks the brackets), plus the limit ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator).  Every grid local maximum of ``|S|`` and of ``|T|`` within 20 % (in ``|.|^2``) of the
-row's largest is then refined (in float64) on the
-bracket of its neighbouring grid points, and so is a bracket of +-3 "widths" ``-ln|p|/Ts``
-around the angle of every closed-loop pole p whose width is below 5 grid spacings (a peak narrower than the grid
-spacing can only come from a pole that close to the unit circle, and sits near its angle) (two 5x zoom levels of an 11-point grid and a
-parabola through the final bracket of 1/25 the grid bracket; the tests check the peak value to
-1e-6 relative against a dense python-control frequency response), and every sign change of ``|L| - 1``
-and of ``Im L`` (kept where ``Re L < 0``) likewise, finished by linear interpolation.  The
-Nyquist frequency ``pi/Ts``, where L is real, counts as a phase crossover when ``L(-1) < 0``
-(python-control 0.10's polynomial method does not list it; the tests add it).  What can still
-be missed: a pair of crossovers closer than the grid spacing (no sign change on the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant
-with an integrator, a phase crossover at a very low frequency where |L| >> 1; its gain margin
-<< 1 would lose against the upper one under the |log GM| rule anyway).
+Frequency search (refinement, not an error bound):
+
+1. a fixed grid of ~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear,
+   merged; relative spacing <= 6 %), scanned in float32 (it only picks brackets), plus the limit
+   ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator);
+2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest, and a
+   bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole p whose width
+   is below 5 local grid spacings (a peak narrower than the grid can only come from a pole that
+   close to the unit circle, and sits near its angle), is refined in float64: two 5x zoom levels
+   of an 11-point grid, then a parabola (the tests check the peaks to 1e-6 relative against a
+   dense python-control frequency response);
+3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid is
+   refined the same way, finished by linear interpolation.  The Nyquist frequency ``pi/Ts``,
+   where L is real, counts as a phase crossover when ``L(-1) < 0`` (python-control 0.10's
+   polynomial method does not list it; the tests add it).
+
+What can still be missed: a pair of crossovers closer than the grid spacing (no sign change on
+the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant with an integrator, a
+phase crossover at a very low frequency where ``|L| >> 1``; its gain margin << 1 loses against
+the upper one under the ``|log GM|`` rule anyway).
 
 Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still the
 frequency-response values (a gain margin < 1 then tells that the loop is unstable).  No
