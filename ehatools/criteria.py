@@ -48,9 +48,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closedloop import loop_polynomials, schur_stable
+from .closedloop import loop_polynomials, schur_stable, sweep
 
-__all__ = ["Margins", "margins", "frequency_grid", "h2_norm"]
+__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "criteria", "CRITERIA", "evaluator",
+           "check_constraints"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -331,6 +332,11 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
         PID Ts different from the plant's (names ``gains``); bad ``derivative``/``N``.
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
+        return _margins(lp)
+
+
+def _margins(lp):
     g = lp.bank.gains
     n = g.shape[0]
     loop = _Loop(lp)
@@ -427,3 +433,223 @@ def _pick(rows, values, freqs, key, n):
         out[rows[sel]] = values[sel]
         wout[rows[sel]] = freqs[sel]
     return out, wout
+
+
+# ----------------------------------------------------------------------------- all criteria
+
+#: Criterion name -> (unit, group).  Every one can be a cost or carry an upper bound; a lower
+#: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
+#: ``negative_phase_margin`` (-PM).
+CRITERIA = {
+    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "overshoot": ("%", "step"),
+    "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
+    "sine_ise": ("cm^2 s", "sine"),
+    "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
+    "Ms": ("", "margins"), "Mt": ("", "margins"), "gain_margin": ("", "margins"),
+    "phase_margin": ("deg", "margins"), "inverse_gain_margin": ("", "margins"),
+    "negative_phase_margin": ("deg", "margins"), "noise_gain": ("V/cm", "margins"),
+}
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Every criterion of n gain sets (arrays of shape (n,); the ones not asked for are None).
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    values : dict
+        Criterion name (see :data:`CRITERIA`) -> array (n,).  Unstable loops: inf for every
+        criterion (also overshoot and times), except ``gain_margin``/``phase_margin``, which keep
+        their frequency-response values (their ``inverse_``/``negative_`` forms are inf).
+    stable : numpy.ndarray of bool
+        Closed loop stable (Schur-Cohn test of the characteristic polynomial).
+    settings : dict
+        The simulation settings used (duration [s], amplitudes, sine frequency [Hz], load [V]).
+    """
+
+    gains: np.ndarray
+    values: dict
+    stable: np.ndarray
+    settings: dict
+
+    def __getitem__(self, name):
+        if name not in self.values:
+            raise KeyError(f"criterion {name!r} was not computed; computed: {sorted(self.values)}")
+        return self.values[name]
+
+    def feasible(self, constraints):
+        """Gain sets meeting every upper bound (``{name: bound}``), bool array (n,)."""
+        cons = check_constraints(constraints)
+        ok = self.stable.copy()
+        for k, b in cons.items():
+            ok &= self[k] <= b
+        return ok
+
+    def to_frame(self):
+        """The criteria as a ``pandas.DataFrame`` (units in the column names).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2]}
+        for k, v in self.values.items():
+            unit = CRITERIA[k][0]
+            cols[f"{k} [{unit}]" if unit else k] = v
+        cols["stable"] = self.stable
+        return pd.DataFrame(cols)
+
+
+def _check_names(names, where):
+    bad = [k for k in names if k not in CRITERIA]
+    if bad:
+        raise ValueError(f"{where}: unknown criterion {bad[0]!r}; known: {sorted(CRITERIA)}")
+
+
+def check_constraints(constraints):
+    """Validate ``{criterion name: upper bound}``; returns a dict of floats.
+
+    Parameters
+    ----------
+    constraints : dict or None
+        Upper bounds in the criterion's unit (see :data:`CRITERIA`).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, an unknown criterion name or a bound that is NaN / not a number (the
+        constraint is named).
+    """
+    if constraints is None:
+        return {}
+    if not hasattr(constraints, "items"):
+        raise ValueError(f"constraints must be a dict {{criterion: upper bound}}, got {type(constraints)}")
+    _check_names(list(constraints), "constraints")
+    out = {}
+    for k, b in constraints.items():
+        try:
+            b = float(b)
+        except (TypeError, ValueError):
+            raise ValueError(f"constraints[{k!r}]: bound must be a number, got {b!r}") from None
+        if np.isnan(b):
+            raise ValueError(f"constraints[{k!r}]: bound is NaN")
+        out[k] = b
+    return out
+
+
+def criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
+             sine_frequency=0.1, load=1.0, derivative="backward", N=None) -> Criteria:
+    """Evaluate loop criteria of many gain sets in one batch per experiment.
+
+    Step (r = ``step_amplitude``), sine (``sine_amplitude`` at ``sine_frequency``) and load
+    (r = 0, ``load`` V at the plant input) responses by :func:`ehatools.closedloop.sweep` (the
+    linear discrete loop), and :func:`margins`.  Only the groups needed for ``which`` are run.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    which : iterable of str, optional
+        Criterion names (:data:`CRITERIA`); default all.
+    duration : float
+        Horizon of the simulations [s].
+    step_amplitude, sine_amplitude : float
+        Reference step [cm] and sine amplitude [cm].
+    sine_frequency : float
+        Sine frequency [Hz].
+    load : float
+        Load step at the plant input [V].
+    derivative, N
+        Derivative form and filter coefficient [1/s] (:mod:`ehatools.pid`).
+
+    Returns
+    -------
+    Criteria
+
+    Raises
+    ------
+    ValueError
+        Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
+    """
+    names = list(CRITERIA) if which is None else list(which)
+    _check_names(names, "which")
+    groups = {CRITERIA[k][1] for k in names}
+    pid = dict(derivative=derivative, N=N)
+    lp = loop_polynomials(plant, gains, **pid)
+    g = lp.bank.gains
+    stable = lp.stable
+    v = {}
+    inf = lambda a: np.where(stable, a, np.inf)
+    if "step" in groups:
+        s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
+        v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
+                 settling_time=inf(s.settling_time), peak_u=s.peak_u)
+    if "sine" in groups:
+        v["sine_ise"] = sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
+                              frequency=sine_frequency, step_info=False, **pid).ise
+    if "load" in groups:
+        s = sweep(plant, g, "load", duration=duration, amplitude=load, **pid)
+        v.update(load_ise=s.ise, load_iae=s.iae, load_peak_u=s.peak_u)
+    if "margins" in groups:
+        m = margins(plant, g, **pid)
+        with np.errstate(divide="ignore"):
+            v.update(Ms=m.Ms, Mt=m.Mt, gain_margin=m.gain_margin, phase_margin=m.phase_margin,
+                     inverse_gain_margin=inf(1.0 / m.gain_margin), negative_phase_margin=inf(-m.phase_margin),
+                     noise_gain=m.noise_gain)
+    values = {k: np.asarray(v[k], float) for k in names}
+    settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
+                    sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
+    return Criteria(g.copy(), values, stable.copy(), settings)
+
+
+def evaluator(plant, cost="step_ise", constraints=None, **settings):
+    """An ``evaluate(gains) -> mapping`` for constrained tuners (the shared contract).
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    cost : str
+        Criterion to minimise (:data:`CRITERIA`).
+    constraints : dict, optional
+        ``{criterion: upper bound}`` (criterion units); their values are returned by name.
+    **settings
+        Passed to :func:`criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
+
+    Returns
+    -------
+    callable
+        ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; ``inf`` cost for an
+        unstable loop.  The function has attributes ``cost``, ``constraints`` (the checked
+        bounds) and ``n_calls`` / ``n_evaluations`` (gain sets evaluated so far).
+
+    Raises
+    ------
+    ValueError
+        Unknown cost or constraint name, NaN bound (named).
+    """
+    _check_names([cost], "cost")
+    cons = check_constraints(constraints)
+    which = list(dict.fromkeys([cost, *cons]))
+
+    def evaluate(gains):
+        c = criteria(plant, gains, which=which, **settings)
+        evaluate.n_calls += 1
+        evaluate.n_evaluations += c.gains.shape[0]
+        out = {"cost": np.where(c.stable, c[cost], np.inf)}
+        out.update({k: c[k] for k in cons})
+        return out
+
+    evaluate.cost, evaluate.constraints = cost, cons
+    evaluate.n_calls = evaluate.n_evaluations = 0
+    return evaluate
