@@ -22,6 +22,20 @@ The plant evaluations are the linear batch simulation of
 :func:`ehatools.closedloop.sweep` by default; ``evaluate(gains) -> ise`` replaces
 it (e.g. the nonlinear rig's batched experiments of :mod:`ehatools.rig`).
 The rounds are plotted by :func:`ehatools.plots.plot_tuning`.
+
+Constrained design (``constraints=`` and/or ``cost=``): any criterion of
+:data:`ehatools.criteria.CRITERIA` can be the cost and any can carry an upper bound
+(e.g. step ISE subject to overshoot <= 5 %, Ms <= 1.6, peak |u| <= 10 V).  Each round fits
+one RBF metamodel to the cost AND one per constraint, on the evaluated points of D with
+finite values (a metamodel per constraint, not a penalty: the bounds stay hard).  The pick is
+the least predicted cost among the points of D' *predicted* feasible (all constraint
+metamodels within their bounds); if none is, the point of least predicted relative violation
+is verified instead.  Feasibility is then judged only on EVALUATED values: the result is the
+best evaluated point (training or verified pick) that meets every bound, Step 7 re-centres on
+it, and the rounds stop when its cost stops improving by ``tol``.  ``feasible_fraction`` is
+the share of evaluated gain sets that met every bound.  If no evaluated point is feasible the
+result says so (``feasible=False``, ``stop_reason="no feasible point"``) and returns the least
+violating point -- never a silently infeasible pick.
 """
 
 from __future__ import annotations
@@ -33,6 +47,7 @@ import numpy as np
 
 from . import paper as _paper
 from .closedloop import sweep
+from .criteria import check_constraints, evaluator
 from .design import DesignSpace
 from .rbf import RBFNetwork
 
@@ -99,7 +114,19 @@ class TuneResult:
         Plant evaluations spent (rows of ``history``).
     stop_reason : str
         "no improvement", "max_rounds", "single pass" (``refine=False``) or
-        "no stable pick" (the first pick's verified ISE was inf).
+        "no stable pick" (the first pick's verified ISE was inf); constrained:
+        also "no feasible point".
+    feasible : bool
+        Constrained design: whether ``gains`` meets every bound (by evaluation).  Always True
+        without constraints.
+    feasible_fraction : float
+        Constrained design: share of the evaluated gain sets that met every bound (NaN without
+        constraints).
+    constraints : dict or None
+        The upper bounds used ``{criterion: bound}``.
+    cost : str or None
+        The cost criterion (constrained design; ``ise``, ``rbf_ise`` and the history's
+        ``ise_*`` columns then hold that cost); None for the default ISE.
     """
 
     gains: np.ndarray
@@ -111,6 +138,10 @@ class TuneResult:
     history: object
     n_evaluations: int
     stop_reason: str
+    feasible: bool = True
+    feasible_fraction: float = float("nan")
+    constraints: dict | None = None
+    cost: str | None = None
 
 
 def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=None):
@@ -179,7 +210,8 @@ def _on_boundary(space, g, rtol=1e-9):
 
 
 def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step", rbf=None, refine=True,
-         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, bounds="large_space", **sim_kw) -> TuneResult:
+         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, bounds="large_space", constraints=None, cost=None,
+         **sim_kw) -> TuneResult:
     """Tune a PID with the RBF metamodel (Steps 1-7).
 
     Parameters
@@ -211,9 +243,16 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         gains nobody asked for).  None: an axis whose pick lies on the edge of D' moves
         on with the pick, so the search can leave D' (gains stay >= 0).  An array gives
         (low, high) per gain.
+    constraints : dict, optional
+        Upper bounds ``{criterion: bound}`` (:data:`ehatools.criteria.CRITERIA`, their units),
+        e.g. ``{"overshoot": 5.0, "Ms": 1.6}``; see the module docstring.  With a custom
+        ``evaluate``, it must return ``{"cost": (m,), "<constraint>": (m,), ...}``.
+    cost : str, optional
+        Criterion to minimise in the constrained design (default ``f"{reference}_ise"``).
     **sim_kw
         Passed to :func:`ehatools.closedloop.sweep` (``duration``, ``u_limits``,
-        ``derivative``, ``N``, ``amplitude``, ``frequency`` ...).
+        ``derivative``, ``N``, ``amplitude``, ``frequency`` ...); constrained design:
+        :func:`ehatools.criteria.criteria` settings (``duration``, ``derivative``, ``N``, ...).
 
     Returns
     -------
@@ -228,6 +267,9 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     """
     import pandas as pd
 
+    if constraints is not None or cost is not None:
+        return _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rounds, shrink, tol,
+                                 evaluate, bounds, constraints, cost, sim_kw)
     if evaluate is None:
         if plant is None:
             raise ValueError("tune: give a plant or an evaluate(gains) callable")
@@ -300,3 +342,136 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         best_pick = rounds[0].pick
     return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(best_pick, float),
                       float(best_v), tuple(rounds), history, int(len(history)), stop)
+
+
+def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rounds, shrink, tol, evaluate, bounds,
+                      constraints, cost, sim_kw):
+    """Steps 1-7 with a cost metamodel and one metamodel per constraint (module docstring)."""
+    import pandas as pd
+
+    cons = check_constraints(constraints)
+    if evaluate is None:
+        if plant is None:
+            raise ValueError("tune: give a plant or an evaluate(gains) callable")
+        if not isinstance(reference, str):
+            raise ValueError("tune: constrained design needs reference 'step' or 'sine' (or give cost=)")
+        cost = cost or f"{reference}_ise"
+        evaluate = evaluator(plant, cost=cost, constraints=cons, **sim_kw)
+    elif sim_kw:
+        raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
+    template = RBFNetwork.scaled() if rbf is None else rbf
+    box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
+    if int(max_rounds) < 1:
+        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
+    names = list(cons)
+    bvec = np.array([cons[k] for k in names])
+    scale = np.where(np.abs(bvec) > 0, np.abs(bvec), 1.0)
+
+    def run(g):
+        g = np.atleast_2d(np.asarray(g, dtype=float))
+        out = evaluate(g)
+        if not hasattr(out, "keys"):
+            raise ValueError("evaluate must return a mapping {'cost': ..., '<constraint>': ...} with constraints")
+        missing = [k for k in ["cost", *names] if k not in out]
+        if missing:
+            raise ValueError(f"evaluate returned no {missing[0]!r} (keys: {sorted(out)})")
+        cols = []
+        for k in ["cost", *names]:
+            v = np.asarray(out[k], dtype=float).ravel()
+            if v.shape != (g.shape[0],):
+                raise ValueError(f"evaluate returned {v.shape} values of {k!r} for {g.shape[0]} gain sets")
+            bad = np.flatnonzero(np.isnan(v))
+            if bad.size:
+                raise ValueError(f"evaluate returned NaN {k!r} for gain set {g[bad[0]].tolist()} (row {int(bad[0])})")
+            cols.append(v)
+        c = cols[0]
+        V = np.stack(cols[1:], axis=1) if names else np.zeros((g.shape[0], 0))
+        viol = np.maximum((V - bvec) / scale, 0.0).sum(axis=1) if names else np.zeros(g.shape[0])
+        viol = np.where(np.isfinite(c), viol, np.inf)
+        return c, V, viol
+
+    rows, rounds = [], []
+    best = None          # (cost, gains) of the best feasible evaluated point
+    stop = "max_rounds"
+    D, Dl = space, large_space
+    n_feas = n_eval = 0
+    for r in range(int(max_rounds) if refine else 1):
+        G = D.gains
+        c, V, viol = run(G)
+        ok = np.isfinite(c)
+        if ok.sum() < 2:
+            raise ValueError(f"round {r}: fewer than 2 configurations of {D.name!r} have a finite cost")
+        net = copy.deepcopy(template).fit(G[ok], c[ok])
+        pred_c = net.predict(Dl.gains)
+        pred_v = np.zeros((len(Dl.gains), len(names)))
+        for j in range(len(names)):
+            okj = ok & np.isfinite(V[:, j])
+            if okj.sum() >= 2:
+                pred_v[:, j] = copy.deepcopy(template).fit(G[okj], V[okj, j]).predict(Dl.gains)
+            else:
+                pred_v[:, j] = np.inf
+        pred_feas = (pred_v <= bvec).all(axis=1)
+        if pred_feas.any():
+            k = int(np.argmin(np.where(pred_feas, pred_c, np.inf)))
+        else:
+            k = int(np.argmin(np.maximum((pred_v - bvec) / scale, 0.0).sum(axis=1)))
+        pick = Dl.gains[k].copy()
+        cv, Vv, violv = run(pick)
+        feas_train = ok & (viol == 0)
+        n_feas += int(feas_train.sum()) + int(np.isfinite(cv[0]) and violv[0] == 0)
+        n_eval += G.shape[0] + 1
+        frame = {"Kp": G[:, 0], "Ki": G[:, 1], "Kd": G[:, 2], "round": r, "role": "train",
+                 "ise_predicted": net.predict(G), "ise_simulated": c}
+        frame.update({k_: V[:, j] for j, k_ in enumerate(names)})
+        frame.update(feasible=feas_train, violation=viol)
+        rows.append(pd.DataFrame(frame))
+        vf = {"Kp": [pick[0]], "Ki": [pick[1]], "Kd": [pick[2]], "round": [r], "role": ["verify"],
+              "ise_predicted": [pred_c[k]], "ise_simulated": [cv[0]]}
+        vf.update({k_: [Vv[0, j]] for j, k_ in enumerate(names)})
+        vf.update(feasible=[bool(np.isfinite(cv[0]) and violv[0] == 0)], violation=[violv[0]])
+        rows.append(pd.DataFrame(vf))
+        # best feasible evaluated point of this round
+        cand_c = np.r_[np.where(feas_train, c, np.inf), cv[0] if vf["feasible"][0] else np.inf]
+        cand_g = np.vstack([G, pick])
+        i = int(np.argmin(cand_c))
+        ib = int(np.argmin(np.where(feas_train, c, np.inf)))
+        rounds.append(RoundResult(r, D, Dl, net, pick, float(pred_c[k]), float(cv[0]), G[ib].copy(),
+                                  float(c[ib]) if feas_train[ib] else float("inf"), int((~ok).sum())))
+        prev = np.inf if best is None else best[0]
+        improved = cand_c[i] < prev * (1 - tol) if np.isfinite(prev) else np.isfinite(cand_c[i])
+        if np.isfinite(cand_c[i]) and cand_c[i] < prev:
+            best = (float(cand_c[i]), cand_g[i].copy())
+        if r > 0 and not improved:
+            stop = "no improvement"
+            break
+        if best is None:
+            # no feasible point yet: re-centre on the least violating evaluated point
+            allv = np.r_[viol, violv[0]]
+            centre = cand_g[int(np.argmin(allv))]
+        else:
+            centre = best[1]
+        edge = _on_boundary(Dl, centre) & ~np.isclose(centre, box[:, 0], rtol=1e-9, atol=0) \
+            & ~np.isclose(centre, box[:, 1], rtol=1e-9, atol=0)
+        D = refine_space(D, centre, shrink, edge, name=f"D round {r + 1}", bounds=box)
+        Dl = refine_space(Dl, centre, shrink, edge, name=f"D' round {r + 1}", bounds=box)
+    if not refine and stop == "max_rounds":
+        stop = "single pass"
+    history = pd.concat(rows, ignore_index=True)
+    feas = history["feasible"].to_numpy(bool)
+    if feas.any():
+        i = int(np.argmin(np.where(feas, history["ise_simulated"].to_numpy(), np.inf)))
+        source = "rbf pick" if history.loc[i, "role"] == "verify" else "training point"
+    else:
+        i = int(np.argmin(history["violation"].to_numpy()))
+        source = "least violating"
+        stop = "no feasible point"
+    gains = history.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(dtype=float)
+    ver = history[(history["role"] == "verify") & history["feasible"]]
+    if len(ver):
+        j = int(np.argmin(ver["ise_simulated"].to_numpy()))
+        rbf_g, rbf_v = ver.iloc[j][["Kp", "Ki", "Kd"]].to_numpy(float), float(ver.iloc[j]["ise_simulated"])
+    else:
+        rbf_g, rbf_v = rounds[0].pick, float("inf")
+    return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(rbf_g, float), rbf_v,
+                      tuple(rounds), history, int(len(history)), stop, bool(feas.any()), n_feas / n_eval,
+                      dict(cons), getattr(evaluate, "cost", cost))

@@ -208,3 +208,54 @@ def test_step_sweep_reports_peak_command():
     assert ld.reference == "load" and ld.overshoot is None and np.isfinite(ld.ise[:2]).all()
     with pytest.raises(ValueError, match="amplitude"):
         sweep(P, gains, "load", amplitude=np.nan)
+
+
+# ----------------------------------------------------------------------------- all criteria, evaluate contract
+
+def test_criteria_agree_with_sweep_and_margins():
+    from ehatools.criteria import CRITERIA, criteria
+
+    P = paper.eq18_tf()
+    g = _random_gains(PLANTS["eq18"][1], 40, seed=5)
+    c = criteria(P, g)
+    assert set(c.values) == set(CRITERIA)
+    st = sweep(P, g, "step")
+    np.testing.assert_array_equal(c["step_ise"], st.ise)
+    np.testing.assert_array_equal(c["peak_u"], st.peak_u)
+    np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load").iae)
+    np.testing.assert_array_equal(c["sine_ise"], sweep(P, g, "sine", frequency=0.1).ise)
+    m = margins(P, g)
+    np.testing.assert_array_equal(c["Ms"], m.Ms)
+    np.testing.assert_array_equal(c["noise_gain"], m.noise_gain)
+    # unstable rows: inf everywhere a bound would be checked
+    bad = ~c.stable
+    assert bad.any()
+    for k in ("step_ise", "overshoot", "rise_time", "peak_u", "Ms", "noise_gain", "inverse_gain_margin"):
+        assert np.isinf(c[k][bad]).all(), k
+    feas = c.feasible({"overshoot": 5.0, "Ms": 1.6})
+    np.testing.assert_array_equal(feas, c.stable & (c["overshoot"] <= 5.0) & (c["Ms"] <= 1.6))
+    assert "noise_gain [V/cm]" in c.to_frame().columns
+
+
+def test_evaluator_contract_and_bad_names():
+    from ehatools.criteria import criteria, evaluator
+
+    P = paper.eq18_tf()
+    ev = evaluator(P, cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6, "peak_u": 10.0})
+    g = _random_gains(PLANTS["eq18"][1], 7, seed=1)
+    out = ev(g)
+    assert set(out) == {"cost", "overshoot", "Ms", "peak_u"}
+    assert all(v.shape == (7,) for v in out.values())
+    c = criteria(P, g, which=["step_ise", "overshoot"])
+    np.testing.assert_array_equal(out["cost"], np.where(c.stable, c["step_ise"], np.inf))
+    assert ev.n_evaluations == 7
+    with pytest.raises(ValueError, match="cost"):
+        evaluator(P, cost="ise_of_nothing")
+    with pytest.raises(ValueError, match="constraints.*overshot"):
+        evaluator(P, constraints={"overshot": 5.0})
+    with pytest.raises(ValueError, match="Ms.*NaN"):
+        evaluator(P, constraints={"Ms": np.nan})
+    with pytest.raises(ValueError, match="which"):
+        criteria(P, g, which=["Ms", "nonsense"])
+    with pytest.raises(ValueError, match="plant"):
+        criteria(ct.tf([1], [1, 1, 0]), g)

@@ -1,0 +1,65 @@
+"""eha.tune with constraints: feasibility, the feasible fraction, an infeasible box, bad input."""
+
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.criteria import criteria
+from ehatools.design import DesignSpace
+from ehatools.tuning import tune
+
+P = paper.eq18_tf()
+# a coarse box that includes overshooting, poorly damped loops
+SMALL = DesignSpace(Kp=np.linspace(0.3, 3.0, 6), Ki=np.linspace(0.0, 0.6, 4), Kd=np.linspace(0.0, 0.03, 4),
+                    name="coarse")
+LARGE = DesignSpace(Kp=np.linspace(0.3, 3.0, 12), Ki=np.linspace(0.0, 0.6, 7), Kd=np.linspace(0.0, 0.03, 7),
+                    name="coarse'")
+CONS = {"overshoot": 5.0, "Ms": 1.6}
+
+
+def test_constrained_tune_returns_an_evaluated_feasible_point():
+    res = tune(P, SMALL, LARGE, constraints=CONS, max_rounds=3)
+    assert res.feasible and res.constraints == CONS and res.cost == "step_ise"
+    c = criteria(P, res.gains[None, :], which=["step_ise", "overshoot", "Ms"])
+    assert c["overshoot"][0] <= 5.0 and c["Ms"][0] <= 1.6
+    assert res.ise == pytest.approx(c["step_ise"][0], rel=1e-12)
+    h = res.history
+    assert 0 < res.feasible_fraction < 1
+    assert res.feasible_fraction == pytest.approx(h["feasible"].mean())
+    # the result is the best feasible evaluation, and the unconstrained optimum of the box is infeasible
+    assert res.ise == pytest.approx(h.loc[h["feasible"], "ise_simulated"].min())
+    free = tune(P, SMALL, LARGE, max_rounds=3)
+    assert free.ise < res.ise
+    assert not criteria(P, free.gains[None, :], which=["overshoot", "Ms"]).feasible(CONS)[0]
+
+
+def test_any_criterion_can_be_the_cost():
+    res = tune(P, SMALL, LARGE, cost="load_iae", constraints={"peak_u": 10.0, "Ms": 1.6}, max_rounds=2)
+    assert res.feasible and res.cost == "load_iae"
+    c = criteria(P, res.gains[None, :], which=["load_iae"])
+    assert res.ise == pytest.approx(c["load_iae"][0], rel=1e-12)
+
+
+def test_infeasible_box_says_so():
+    res = tune(P, SMALL, LARGE, constraints={"Ms": 1.0}, max_rounds=2)   # Ms >= 1 for any loop of an integrating plant
+    assert not res.feasible and res.stop_reason == "no feasible point" and res.source == "least violating"
+    assert res.feasible_fraction == 0.0
+
+
+def test_default_behaviour_unchanged():
+    a = tune(P)
+    np.testing.assert_array_equal(a.gains, [0.968, 0.04, 0.0091])
+    assert a.feasible and np.isnan(a.feasible_fraction) and a.constraints is None
+
+
+def test_bad_constraints_name_the_problem():
+    with pytest.raises(ValueError, match="overshot"):
+        tune(P, SMALL, LARGE, constraints={"overshot": 5.0})
+    with pytest.raises(ValueError, match="Ms.*NaN"):
+        tune(P, SMALL, LARGE, constraints={"Ms": float("nan")})
+    with pytest.raises(ValueError, match="cost"):
+        tune(P, SMALL, LARGE, cost="speed")
+    with pytest.raises(ValueError, match="mapping"):
+        tune(space=SMALL, large_space=LARGE, evaluate=lambda g: np.ones(len(g)), constraints=CONS)
+    with pytest.raises(ValueError, match="'overshoot'"):
+        tune(space=SMALL, large_space=LARGE, evaluate=lambda g: {"cost": np.ones(len(g))}, constraints=CONS)
