@@ -216,7 +216,7 @@ def test_criteria_agree_with_sweep_and_margins():
     from ehatools.criteria import CRITERIA, criteria
 
     P = paper.eq18_tf()
-    g = _random_gains(PLANTS["eq18"][1], 40, seed=5)
+    g = np.vstack([_random_gains(PLANTS["eq18"][1], 40, seed=5), [[5.0, 0.0, 0.0], [200.0, 50.0, 3.0]]])
     c = criteria(P, g)
     assert set(c.values) == set(CRITERIA)
     st = sweep(P, g, "step")
