@@ -10,7 +10,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
-- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain (``margins``)
+- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain, all criteria, ``evaluator``
+- ``baselines``   classical PID baselines (SIMC, PM 60 deg, Ziegler-Nichols, ...) and the constrained optimum
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
@@ -28,7 +29,8 @@ __version__ = "0.1.0"
 from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
-from .criteria import Margins, margins
+from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
+from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .emulator import EHAParams
 from .iodata import IOData, read_csv
@@ -60,5 +62,6 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
-    "margins", "Margins",
+    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator",
+    "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
 ]

@@ -50,7 +50,7 @@ import numpy as np
 
 from .closedloop import loop_polynomials, schur_stable, sweep
 
-__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "criteria", "CRITERIA", "evaluator",
+__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
            "check_constraints"]
 
 _ZOOM_POINTS = 11
@@ -545,7 +545,7 @@ def check_constraints(constraints):
     return out
 
 
-def criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
+def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
              sine_frequency=0.1, load=1.0, derivative="backward", N=None) -> Criteria:
     """Evaluate loop criteria of many gain sets in one batch per experiment.
 
@@ -624,7 +624,7 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings):
     constraints : dict, optional
         ``{criterion: upper bound}`` (criterion units); their values are returned by name.
     **settings
-        Passed to :func:`criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
+        Passed to :func:`evaluate_criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
 
     Returns
     -------
@@ -643,7 +643,7 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings):
     which = list(dict.fromkeys([cost, *cons]))
 
     def evaluate(gains):
-        c = criteria(plant, gains, which=which, **settings)
+        c = evaluate_criteria(plant, gains, which=which, **settings)
         evaluate.n_calls += 1
         evaluate.n_evaluations += c.gains.shape[0]
         out = {"cost": np.where(c.stable, c[cost], np.inf)}

@@ -252,7 +252,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     **sim_kw
         Passed to :func:`ehatools.closedloop.sweep` (``duration``, ``u_limits``,
         ``derivative``, ``N``, ``amplitude``, ``frequency`` ...); constrained design:
-        :func:`ehatools.criteria.criteria` settings (``duration``, ``derivative``, ``N``, ...).
+        :func:`ehatools.criteria.evaluate_criteria` settings (``duration``, ``derivative``, ``N``, ...).
 
     Returns
     -------

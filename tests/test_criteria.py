@@ -213,11 +213,11 @@ def test_step_sweep_reports_peak_command():
 # ----------------------------------------------------------------------------- all criteria, evaluate contract
 
 def test_criteria_agree_with_sweep_and_margins():
-    from ehatools.criteria import CRITERIA, criteria
+    from ehatools.criteria import CRITERIA, evaluate_criteria
 
     P = paper.eq18_tf()
     g = np.vstack([_random_gains(PLANTS["eq18"][1], 40, seed=5), [[5.0, 0.0, 0.0], [200.0, 50.0, 3.0]]])
-    c = criteria(P, g)
+    c = evaluate_criteria(P, g)
     assert set(c.values) == set(CRITERIA)
     st = sweep(P, g, "step")
     np.testing.assert_array_equal(c["step_ise"], st.ise)
@@ -238,7 +238,7 @@ def test_criteria_agree_with_sweep_and_margins():
 
 
 def test_evaluator_contract_and_bad_names():
-    from ehatools.criteria import criteria, evaluator
+    from ehatools.criteria import evaluate_criteria, evaluator
 
     P = paper.eq18_tf()
     ev = evaluator(P, cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6, "peak_u": 10.0})
@@ -246,7 +246,7 @@ def test_evaluator_contract_and_bad_names():
     out = ev(g)
     assert set(out) == {"cost", "overshoot", "Ms", "peak_u"}
     assert all(v.shape == (7,) for v in out.values())
-    c = criteria(P, g, which=["step_ise", "overshoot"])
+    c = evaluate_criteria(P, g, which=["step_ise", "overshoot"])
     np.testing.assert_array_equal(out["cost"], np.where(c.stable, c["step_ise"], np.inf))
     assert ev.n_evaluations == 7
     with pytest.raises(ValueError, match="cost"):
@@ -256,6 +256,6 @@ def test_evaluator_contract_and_bad_names():
     with pytest.raises(ValueError, match="Ms.*NaN"):
         evaluator(P, constraints={"Ms": np.nan})
     with pytest.raises(ValueError, match="which"):
-        criteria(P, g, which=["Ms", "nonsense"])
+        evaluate_criteria(P, g, which=["Ms", "nonsense"])
     with pytest.raises(ValueError, match="plant"):
-        criteria(ct.tf([1], [1, 1, 0]), g)
+        evaluate_criteria(ct.tf([1], [1, 1, 0]), g)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.criteria import criteria
+from ehatools.criteria import evaluate_criteria
 from ehatools.design import DesignSpace
 from ehatools.tuning import tune
 
@@ -20,7 +20,7 @@ CONS = {"overshoot": 5.0, "Ms": 1.6}
 def test_constrained_tune_returns_an_evaluated_feasible_point():
     res = tune(P, SMALL, LARGE, constraints=CONS, max_rounds=3)
     assert res.feasible and res.constraints == CONS and res.cost == "step_ise"
-    c = criteria(P, res.gains[None, :], which=["step_ise", "overshoot", "Ms"])
+    c = evaluate_criteria(P, res.gains[None, :], which=["step_ise", "overshoot", "Ms"])
     assert c["overshoot"][0] <= 5.0 and c["Ms"][0] <= 1.6
     assert res.ise == pytest.approx(c["step_ise"][0], rel=1e-12)
     h = res.history
@@ -30,13 +30,13 @@ def test_constrained_tune_returns_an_evaluated_feasible_point():
     assert res.ise == pytest.approx(h.loc[h["feasible"], "ise_simulated"].min())
     free = tune(P, SMALL, LARGE, max_rounds=3)
     assert free.ise < res.ise
-    assert not criteria(P, free.gains[None, :], which=["overshoot", "Ms"]).feasible(CONS)[0]
+    assert not evaluate_criteria(P, free.gains[None, :], which=["overshoot", "Ms"]).feasible(CONS)[0]
 
 
 def test_any_criterion_can_be_the_cost():
     res = tune(P, SMALL, LARGE, cost="load_iae", constraints={"peak_u": 10.0, "Ms": 1.6}, max_rounds=2)
     assert res.feasible and res.cost == "load_iae"
-    c = criteria(P, res.gains[None, :], which=["load_iae"])
+    c = evaluate_criteria(P, res.gains[None, :], which=["load_iae"])
     assert res.ise == pytest.approx(c["load_iae"][0], rel=1e-12)
 
 

@@ -1,0 +1,289 @@
+"""Classical PID baselines for an identified discrete plant, and the constrained optimum of a box.
+
+Every baseline is computed from the plant by a documented rule:
+
+* ``simc``: Skogestad's SIMC rules for an integrating plant with delay (Skogestad 2003), as
+  :func:`ehatools.design.propose_space` computes them (its ``centre``).
+* ``phase_margin``: a design in the spirit of MATLAB ``pidtune``'s default target (phase
+  margin 60 deg).  The rule here (ours, not MathWorks' algorithm, which is not published): for
+  a crossover wc the two real equations ``C(e^{j wc Ts}) P(e^{j wc Ts}) = -e^{j PM}`` are solved
+  exactly for the discrete loop, either as a PID with the integral zero one decade below the
+  crossover (``Ki = Kp wc/10``; unknowns Kp, Kd) or as a PI (Kd = 0; unknowns Kp, Ki); wc is
+  the LARGEST crossover on a log grid up to ``0.5 pi/Ts`` for which one of the two has all gains
+  >= 0, a stable loop, that crossover as the one the margins report, and a gain margin >= 2
+  (6 dB); the PID is preferred at equal wc.
+* ``ziegler_nichols``: the closed-loop (ultimate-gain) rules of Ziegler & Nichols (1942), from
+  the model's ultimate gain Ku (gain margin of P alone) and period Tu = 2 pi/w_pc:
+  ``Kp = 0.6 Ku, Ti = Tu/2, Td = Tu/8`` (Åström & Hägglund 2006, Table 6.1).
+* ``table2``: the paper's Table 2 gains (``paper.TABLE2``, labelled as the paper's).
+* ``steps_1_7``: the paper's method on Table 1 (:func:`ehatools.tuning.tune`).
+* ``constrained_optimum``: the brute-force optimum of a cost subject to upper bounds over a
+  box, in one batch, with an optional local polish (:func:`constrained_optimum`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import paper as _paper
+from .criteria import check_constraints, evaluate_criteria, margins
+from .design import propose_space
+
+__all__ = ["phase_margin_design", "ziegler_nichols", "ConstrainedOptimum", "constrained_optimum", "baselines",
+           "WIDE_BOX"]
+
+#: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
+WIDE_BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
+
+
+def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0, n_grid=400):
+    """PID with phase margin ``pm`` at the largest admissible crossover (module docstring).
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    pm : float
+        Target phase margin [deg].
+    integral_ratio : float
+        ``wc / (Ki/Kp)``: the integral zero this factor below the crossover [-].
+    min_gain_margin : float
+        Least gain margin accepted (absolute).
+    n_grid : int
+        Crossover candidates, log-spaced from ``1e-3 pi/Ts`` to ``0.5 pi/Ts``.
+
+    Returns
+    -------
+    (gains, wc) : (numpy.ndarray of shape (3,), float)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], and the crossover [rad/s].
+
+    Raises
+    ------
+    ValueError
+        If no crossover on the grid satisfies the rule.
+    """
+    from .closedloop import loop_polynomials
+
+    lp = loop_polynomials(plant, [[1.0, 0.0, 0.0]])
+    Ts = lp.Ts
+    wc = np.pi / Ts * np.logspace(-3, np.log10(0.5), n_grid)
+    z = np.exp(1j * wc * Ts)
+    P = np.polyval(lp.plant_num, z) / np.polyval(lp.plant_den, z)
+    target = -np.exp(1j * np.deg2rad(pm)) / P                    # the C(z) needed
+    # C = Kp (1 + (wc/r) Ts/(z-1)) + Kd (z-1)/(Ts z): linear in (Kp, Kd)
+    def solve2(a, b):
+        """Real (x, y) with x a + y b = target (two real equations)."""
+        det = a.real * b.imag - a.imag * b.real
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return ((target.real * b.imag - target.imag * b.real) / det,
+                    (a.real * target.imag - a.imag * target.real) / det)
+
+    # PID with Ki = Kp wc/r:  C = Kp (1 + (wc/r) Ts/(z-1)) + Kd (z-1)/(Ts z)
+    kp, kd = solve2(1 + (wc / integral_ratio) * Ts / (z - 1), (z - 1) / (Ts * z))
+    pid = np.c_[kp, kp * wc / integral_ratio, kd]
+    # PI (Kd = 0):  C = Kp + Ki Ts/(z-1)
+    kp2, ki2 = solve2(np.ones_like(z), Ts / (z - 1))
+    pi = np.c_[kp2, ki2, np.zeros_like(kp2)]
+    g = np.vstack([pid, pi])
+    w2 = np.r_[wc, wc]
+    ok = np.isfinite(g).all(axis=1) & (g >= 0).all(axis=1)
+    if ok.any():
+        m = margins(plant, g[ok])
+        good = m.stable & (m.gain_margin >= min_gain_margin) & np.isclose(m.w_gc, w2[ok], rtol=1e-3) \
+            & np.isclose(m.phase_margin, pm, atol=1e-3)
+        if good.any():
+            cand = np.flatnonzero(ok)[good]
+            i = cand[np.argmax(w2[cand] * (1 + 1e-9 * (cand < n_grid)))]   # largest wc, PID first
+            return g[i].copy(), float(w2[i])
+    raise ValueError(f"phase_margin_design: no crossover up to 0.5 pi/Ts gives PM = {pm} deg with "
+                     f"non-negative gains, a stable loop and GM >= {min_gain_margin}")
+
+
+def ziegler_nichols(plant):
+    """Ziegler-Nichols ultimate-gain PID from the model.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+
+    Returns
+    -------
+    (gains, Ku, Tu) : (numpy.ndarray of shape (3,), float, float)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]; ultimate gain [V/cm] and period [s].
+
+    Raises
+    ------
+    ValueError
+        If P alone has no phase crossover (no finite ultimate gain).
+    """
+    m = margins(plant, [[1.0, 0.0, 0.0]])
+    Ku, wu = float(m.gain_margin[0]), float(m.w_pc[0])
+    if not np.isfinite(Ku) or not np.isfinite(wu) or wu <= 0:
+        raise ValueError("ziegler_nichols: the plant has no phase crossover, so no ultimate gain")
+    Tu = 2 * np.pi / wu
+    kp = 0.6 * Ku
+    return np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu
+
+
+@dataclass(frozen=True)
+class ConstrainedOptimum:
+    """Result of :func:`constrained_optimum`.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (after the polish, if it improved and stayed feasible).
+    cost : float
+        Its cost [cost unit].
+    grid_gains : numpy.ndarray, shape (3,)
+        The brute-force optimum (before the polish); ``grid_cost`` its cost.
+    grid_cost : float
+    feasible : bool
+        Whether any gain set met every bound (else ``gains`` is the least violating one).
+    feasible_fraction : float
+        Share of the brute-force batch meeting every bound.
+    n_evaluations : int
+        Gain sets evaluated (batch plus polish).
+    batch : Criteria
+        The criteria of the whole brute-force batch (for Pareto plots).
+    cost_name : str
+    constraints : dict
+    """
+
+    gains: np.ndarray
+    cost: float
+    grid_gains: np.ndarray
+    grid_cost: float
+    feasible: bool
+    feasible_fraction: float
+    n_evaluations: int
+    batch: object
+    cost_name: str
+    constraints: dict
+
+
+def _box_grid(box, shape):
+    axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(box, shape)]
+    K = np.meshgrid(*axes, indexing="ij")
+    return np.stack([k.ravel() for k in K], axis=1)
+
+
+def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, shape=(36, 11, 31), polish=True,
+                        which=None, **settings) -> ConstrainedOptimum:
+    """Brute-force (one batch) optimum of a criterion subject to upper bounds, plus a local polish.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    box : array_like, shape (3, 2)
+        (low, high) of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    cost : str
+        Criterion to minimise (:data:`ehatools.criteria.CRITERIA`).
+    constraints : dict, optional
+        Upper bounds ``{criterion: bound}``.
+    shape : (int, int, int)
+        Grid points per axis (default 36 x 11 x 31 = 12 276 gain sets, edges included).
+    polish : bool
+        Refine the best feasible grid point with scipy's COBYQA (bounds and the constraints
+        explicit, each evaluation an exact criterion); kept only if feasible and better.
+    which : iterable of str, optional
+        Further criteria to compute on the batch (e.g. for Pareto plots); default all.
+    **settings
+        Passed to :func:`ehatools.criteria.evaluate_criteria`.
+
+    Returns
+    -------
+    ConstrainedOptimum
+
+    Raises
+    ------
+    ValueError
+        Bad box, unknown names, NaN bounds.
+    """
+    from scipy.optimize import NonlinearConstraint, minimize
+
+    cons = check_constraints(constraints)
+    box = np.asarray(box, float)
+    if box.shape != (3, 2) or not np.isfinite(box).all() or np.any(box[:, 1] < box[:, 0]):
+        raise ValueError(f"box must be (3, 2) finite (low, high) per gain, got {box!r}")
+    names = list(dict.fromkeys([cost, *cons, *(which if which is not None else [])])) if which is not None else None
+    G = _box_grid(box, shape)
+    c = evaluate_criteria(plant, G, which=names, **settings)
+    feas = c.feasible(cons)
+    J = np.where(c.stable, c[cost], np.inf)
+    if feas.any():
+        i = int(np.argmin(np.where(feas, J, np.inf)))
+    else:
+        scale = {k: max(abs(b), 1e-12) for k, b in cons.items()}
+        viol = sum(np.maximum((c[k] - b) / scale[k], 0) for k, b in cons.items())
+        i = int(np.argmin(np.where(np.isfinite(J), viol, np.inf)))
+    g0, J0 = G[i].copy(), float(J[i])
+    best_g, best_J = g0, J0
+    n_eval = G.shape[0]
+    if polish and feas.any():
+        lo, span = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
+        keys = [cost, *cons]
+        cache = {}
+
+        def ev(x):
+            key = tuple(np.round(x, 15))
+            if key not in cache:
+                g = lo + span * np.clip(x, 0, 1)
+                cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
+                cache[key] = (float(cc[cost][0]) if cc.stable[0] else 1e6, [float(cc[k][0]) for k in cons])
+            return cache[key]
+
+        nl = [NonlinearConstraint(lambda x, j=j: min(ev(x)[1][j], 1e6), -np.inf, b)
+              for j, b in enumerate(cons.values())]
+        res = minimize(lambda x: ev(x)[0], (g0 - lo) / span, method="COBYQA", bounds=[(0, 1)] * 3,
+                       constraints=nl, options={"maxfev": 300})
+        n_eval += len(cache)
+        for key, (Jx, vx) in cache.items():
+            if Jx < best_J and all(v <= b for v, b in zip(vx, cons.values())):
+                best_J, best_g = Jx, lo + span * np.clip(np.array(key), 0, 1)
+        del res
+    return ConstrainedOptimum(np.asarray(best_g, float), float(best_J), g0, J0, bool(feas.any()),
+                              float(feas.mean()), int(n_eval), c, cost, dict(cons))
+
+
+def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, **settings):
+    """Every baseline's gains for a plant (module docstring), in a fixed order.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm] (integrating, for SIMC).
+    constraints : dict, optional
+        Bounds of the constrained optimum (default overshoot <= 5 %, Ms <= 1.6).
+    box : array_like, shape (3, 2)
+        Box of the constrained optimum (default :data:`WIDE_BOX`).
+    cost : str
+        Cost of the constrained optimum.
+    optimum : ConstrainedOptimum, optional
+        A constrained optimum already computed (skips the brute force).
+    tune_kw : dict, optional
+        Options of :func:`ehatools.tuning.tune` for "Steps 1-7 (Table 1)".
+    **settings
+        Passed to :func:`ehatools.criteria.evaluate_criteria` (``duration`` [s] ...).
+
+    Returns
+    -------
+    dict
+        Name -> numpy.ndarray (3,) of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    """
+    from .tuning import tune
+
+    cons = {"overshoot": 5.0, "Ms": 1.6} if constraints is None else constraints
+    out = {"SIMC": np.array(propose_space(plant).centre, float)}
+    out["PM 60 deg"] = phase_margin_design(plant)[0]
+    out["Ziegler-Nichols"] = ziegler_nichols(plant)[0]
+    out["Table 2 step (paper)"] = np.array(_paper.TABLE2["step"], float)
+    out["Table 2 sine (paper)"] = np.array(_paper.TABLE2["sine"], float)
+    out["Steps 1-7 (Table 1)"] = tune(plant, _paper.D, _paper.D_LARGE, **(tune_kw or {})).gains
+    opt = optimum if optimum is not None else constrained_optimum(plant, box, cost, cons, **settings)
+    out["constrained optimum"] = opt.gains
+    return out
