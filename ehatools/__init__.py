@@ -29,7 +29,7 @@ __version__ = "0.1.0"
 from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
-from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
+from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins, pareto_front
 from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .emulator import EHAParams
@@ -38,7 +38,7 @@ from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integra
                       step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
-                    plot_response, plot_tuning)
+                    plot_response, plot_tuning, plot_pareto)
 from .rbf import RBFConditioningWarning, RBFNetwork
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
@@ -62,6 +62,6 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
-    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator",
+    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
     "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
 ]

@@ -51,7 +51,7 @@ import numpy as np
 from .closedloop import loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
-           "check_constraints"]
+           "check_constraints", "pareto_front"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -653,3 +653,36 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings):
     evaluate.cost, evaluate.constraints = cost, cons
     evaluate.n_calls = evaluate.n_evaluations = 0
     return evaluate
+
+
+def pareto_front(*objectives):
+    """Indices of the non-dominated points of two or more objectives to minimise.
+
+    Parameters
+    ----------
+    *objectives : array_like, shape (n,)
+        Objective values (each in its own unit); non-finite values never belong to the front.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Indices of the Pareto-optimal points, sorted by the first objective.  For two
+        objectives this is exact (a sort and a running minimum); for more, a pairwise check.
+    """
+    F = np.stack([np.asarray(o, float).ravel() for o in objectives], axis=1)
+    if F.shape[1] < 2:
+        raise ValueError("pareto_front needs at least two objectives")
+    idx = np.flatnonzero(np.isfinite(F).all(axis=1))
+    F = F[idx]
+    order = np.lexsort(F.T[::-1])
+    if F.shape[1] == 2:
+        y = F[order, 1]
+        best = np.minimum.accumulate(y)
+        keep = np.r_[True, y[1:] < best[:-1]]
+        return idx[order[keep]]
+    keep = []
+    for i in order:
+        dom = np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1)
+        if not dom.any():
+            keep.append(i)
+    return idx[np.array(keep, int)]

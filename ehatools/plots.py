@@ -11,7 +11,8 @@ display.
   :func:`plot_ise_maps`, :func:`plot_response`, :func:`plot_overlay`
   (simulation vs experiment, Figs. 12-13);
 * tuning (:mod:`ehatools.tuning`, :mod:`ehatools.metrics`): :func:`plot_tuning`,
-  :func:`plot_parity` (predicted vs simulated, with the relative errors).
+  :func:`plot_parity` (predicted vs simulated, with the relative errors);
+* criteria (:mod:`ehatools.criteria`, :mod:`ehatools.baselines`): :func:`plot_pareto`.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from .metrics import relative_errors
 from .validation import model_facts
 
 __all__ = ["plot_io", "plot_compare", "plot_resid", "plot_pzmap", "plot_ise_maps", "plot_response",
-           "plot_overlay", "plot_tuning", "plot_parity"]
+           "plot_overlay", "plot_tuning", "plot_parity", "plot_pareto"]
 
 
 def _label(name, unit):
@@ -429,4 +430,62 @@ def plot_parity(predicted, actual, ax=None, label="ISE", unit="cm² s", log=Fals
     ax.set_ylabel(f"{predicted_name} {label} [{unit}]")
     ax.set_title(f"relative error: max {100 * err.max:.3g} %, mean {100 * err.mean:.3g} %")
     ax.legend(loc="upper left", fontsize="small")
+    return ax
+
+
+def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), ylabel=("step ISE", "cm² s"),
+                logy=True, xlim=None):
+    """A cloud of gain sets in two criteria, its Pareto front, and marked designs.
+
+    Parameters
+    ----------
+    x, y : array_like, shape (n,)
+        The two criteria to minimise (e.g. Ms [-] and step ISE [cm² s]); non-finite points are
+        not drawn.
+    feasible : array_like of bool, shape (n,), optional
+        Points meeting the other constraints, drawn darker; the front is drawn for all points
+        and, dashed, for the feasible ones.
+    marks : dict, optional
+        ``{label: (x, y)}`` designs to mark (baselines, the constrained optimum).
+    ax : matplotlib.axes.Axes, optional
+    xlabel, ylabel : (str, str)
+        Name and unit of each axis.
+    logy : bool
+        Logarithmic y axis.
+    xlim : (float, float), optional
+        x range shown.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    from .criteria import pareto_front
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.6, 3.8))
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    ax.scatter(x[ok], y[ok], s=3, color="0.8", label="gain sets", rasterized=True)
+    f = pareto_front(x, y)
+    ax.plot(x[f], y[f], color="C0", lw=1.5, drawstyle="steps-post", label="Pareto front (all)")
+    if feasible is not None:
+        feas = np.asarray(feasible, bool) & ok
+        ax.scatter(x[feas], y[feas], s=3, color="0.45", label="meets the other bounds", rasterized=True)
+        xf = np.where(feas, x, np.inf)
+        ff = pareto_front(xf, np.where(feas, y, np.inf))
+        ax.plot(x[ff], y[ff], color="C1", lw=1.5, ls="--", drawstyle="steps-post", label="Pareto front (feasible)")
+    markers = "o*sD^vP<>X"
+    for k, (label, (mx, my)) in enumerate((marks or {}).items()):
+        if np.isfinite(mx) and np.isfinite(my):
+            ax.plot(mx, my, markers[k % len(markers)], ms=8 if k else 7, mec="k", label=label, zorder=5)
+    if logy:
+        ax.set_yscale("log")
+    if xlim is not None:
+        ax.set_xlim(*xlim)
+    ax.set_xlabel(_label(*xlabel))
+    ax.set_ylabel(_label(*ylabel))
+    ax.legend(fontsize="x-small", loc="best")
     return ax

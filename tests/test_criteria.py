@@ -259,3 +259,21 @@ def test_evaluator_contract_and_bad_names():
         evaluate_criteria(P, g, which=["Ms", "nonsense"])
     with pytest.raises(ValueError, match="plant"):
         evaluate_criteria(ct.tf([1], [1, 1, 0]), g)
+
+
+def test_pareto_front_against_brute_force_and_plot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ehatools.criteria import pareto_front
+    from ehatools.plots import plot_pareto
+
+    rng = np.random.default_rng(0)
+    x, y = rng.random(300), rng.random(300)
+    x[5] = np.inf
+    dom = np.array([np.any((x <= x[i]) & (y <= y[i]) & ((x < x[i]) | (y < y[i]))) for i in range(300)])
+    expect = set(np.flatnonzero(~dom & np.isfinite(x)))
+    assert set(pareto_front(x, y)) == expect
+    assert set(pareto_front(x, y, np.zeros(300))) == expect
+    ax = plot_pareto(x, y, feasible=x < 0.5, marks={"a design": (0.2, 0.3)})
+    assert ax.get_xlabel() == "Ms" and "cm² s" in ax.get_ylabel()
