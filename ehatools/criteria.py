@@ -24,7 +24,8 @@ Frequency search (refinement, not an error bound):
 2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest, and a
    bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole p whose width
    is below 5 local grid spacings (a peak narrower than the grid can only come from a pole that
-   close to the unit circle, and sits near its angle), is refined in float64: two 5x zoom levels
+   close to the unit circle, and sits near its angle; the poles are computed only for the rows
+   where ``1 + L`` turns by more than 90 deg over two grid steps, which such a pole causes), is refined in float64: two 5x zoom levels
    of an 11-point grid, then a parabola (the tests check the peaks to 1e-6 relative against a
    dense python-control frequency response);
 3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid is
@@ -211,7 +212,8 @@ def _peaks(values, w, f, n, extra=None):
     loc[:, 1:-1] = (v[:, 1:-1] >= v[:, :-2]) & (v[:, 1:-1] > v[:, 2:])
     loc[:, 0] = v[:, 0] > v[:, 1]
     loc[:, -1] = v[:, -1] >= v[:, -2]
-    loc &= v >= v.max(axis=1, keepdims=True) - _KEEP * np.abs(v.max(axis=1, keepdims=True))
+    vmax = v.max(axis=1, keepdims=True)
+    loc &= v >= vmax - _KEEP * np.abs(vmax)
     rows, idx = np.nonzero(loc)
     a = w[np.maximum(idx - 1, 0)]
     b = w[np.minimum(idx + 1, nw - 1)]
@@ -230,14 +232,20 @@ def _peaks(values, w, f, n, extra=None):
     return best_w, best_f
 
 
-def _resonance_brackets(char, rows_ok, Ts, w):
+def _resonance_brackets(char, rows_ok, Ts, w, turning=None):
     """Brackets around the angles of lightly damped closed-loop poles (|p| > 0.5, Im p >= 0,
     "width" ``-ln|p|/Ts`` below 5 local grid spacings): ``[theta - 3 d, theta + 3 d]`` with
-    ``d = max(width, local grid spacing)`` [rad/s], clipped to the grid.  A peak of |S| or |T| narrower than the grid comes from such a pole."""
+    ``d = max(width, local grid spacing)`` [rad/s], clipped to the grid.  A peak of |S| or |T|
+    narrower than the grid comes from such a pole.  ``turning`` (n,) bool: rows where 1 + L turns
+    by more than 90 deg over two grid steps somewhere (a pole narrower than the grid turns the
+    phase of char = den_P den_C (1 + L) by ~180 deg within one or two grid steps); only those
+    rows' poles are computed."""
     m = char.shape[1] - 1
     # only rows with a pole outside radius _RHO can have a resonance narrower than 5 grid spacings
     if m:
         rows_ok = rows_ok & ~schur_stable(char * (_RHO ** -np.arange(m + 1.0))[None, :])
+    if turning is not None:
+        rows_ok = rows_ok & turning
     P = char[rows_ok]
     if m == 0 or P.shape[0] == 0:
         e = np.zeros(0)
@@ -359,7 +367,9 @@ def _margins(lp):
         a2 = L.real ** 2 + L.imag ** 2
         return a2 / ((1.0 + L.real) ** 2 + L.imag ** 2)
 
-    extra = _resonance_brackets(lp.char, lp.stable, lp.Ts, w)
+    a = 1.0 + Lr
+    turning = ((a[:, :-2] * a[:, 2:] + Li[:, :-2] * Li[:, 2:]) < 0).any(axis=1)   # > 90 deg over 2 steps
+    extra = _resonance_brackets(lp.char, lp.stable, lp.Ts, w, turning)
     w_ms, negd = _peaks(-D2, w, negd2, n, extra)
     w_mt, mt2 = _peaks(L2 / D2, w, t2, n, extra)
     Ms, Mt = 1.0 / np.sqrt(-negd), np.sqrt(mt2)
@@ -375,16 +385,16 @@ def _margins(lp):
     Mt, w_mt = np.where(up, t1, Mt), np.where(up, 0.0, w_mt)
 
     # gain crossovers: sign changes of |L|^2 - 1
-    fg = L2 - 1.0
-    rows, idx = np.nonzero(np.signbit(fg[:, :-1]) != np.signbit(fg[:, 1:]))
+    sb = L2 < 1.0
+    rows, idx = np.nonzero(sb[:, :-1] != sb[:, 1:])
     wg = _zoom_root(lambda r, ww: _abs2(loop.at(r, ww)) - 1.0, rows, w[idx], w[idx + 1])
     pm_all = np.remainder(np.angle(loop.at(rows, wg), deg=True), 360.0) - 180.0
     phase_margin, w_gc = _pick(rows, pm_all, wg, np.abs(pm_all), n)
     phase_margin = np.where(np.isnan(phase_margin), np.inf, phase_margin)
 
     # phase crossovers: Im L changes sign with Re L < 0 (grid without the Nyquist point), and pi/Ts
-    li = Li[:, :-1]
-    rows, idx = np.nonzero(np.signbit(li[:, :-1]) != np.signbit(li[:, 1:]))
+    sb = Li[:, :-1] < 0
+    rows, idx = np.nonzero(sb[:, :-1] != sb[:, 1:])
     wp = _zoom_root(lambda r, ww: loop.at(r, ww).imag, rows, w[idx], w[idx + 1])
     Lp = loop.at(rows, wp)
     neg = Lp.real < 0

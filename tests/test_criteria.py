@@ -277,3 +277,29 @@ def test_pareto_front_against_brute_force_and_plot():
     assert set(pareto_front(x, y, np.zeros(300))) == expect
     ax = plot_pareto(x, y, feasible=x < 0.5, marks={"a design": (0.2, 0.3)})
     assert ax.get_xlabel() == "Ms" and "cm² s" in ax.get_ylabel()
+
+
+@pytest.mark.parametrize("plant_name", list(PLANTS))
+def test_narrow_resonances_are_not_missed(plant_name):
+    """Loops with a closed-loop pole very close to the unit circle (a peak narrower than the grid)."""
+    from ehatools.closedloop import closed_loop_poles
+
+    P, box = PLANTS[plant_name]
+    Ts = P.dt
+    g = _random_gains(box * np.array([[1, 4], [1, 4], [1, 4]]), 4000, seed=2)
+    poles = closed_loop_poles(P, g)
+    r = np.abs(poles)
+    ang = np.abs(np.angle(poles))
+    sel = np.flatnonzero((r.max(axis=1) < 1) & np.any((r > 0.99) & (ang > 0.05) & (ang < 3.0), axis=1))[:8]
+    assert sel.size >= 3
+    m = margins(P, g[sel])
+    assert m.stable.all()
+    for k, i in enumerate(sel):
+        S = ct.feedback(1, PID(*g[i], Ts).to_tf() * P)
+        # dense reference around every pole angle as well as the plain dense grid
+        cand = [_peak(S, Ts, np.abs)]
+        for p in poles[i][(r[i] > 0.9) & (poles[i].imag > 0)]:
+            th = np.angle(p) / Ts
+            wd = np.linspace(max(th * 0.98, 1e-4), min(th * 1.02, np.pi / Ts), 20001)
+            cand.append(np.abs(ct.frequency_response(S, wd).complex).max())
+        assert m.Ms[k] == pytest.approx(max(cand), rel=1e-6)
