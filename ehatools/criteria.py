@@ -353,8 +353,10 @@ def _margins(lp):
     W = loop.pieces(w)                                   # (3, nw)
     c = lp.controller_num
     # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
-    Lr = c.astype(np.float32) @ W.real.astype(np.float32)
-    Li = c.astype(np.float32) @ W.imag.astype(np.float32)
+    # (einsum, not BLAS: a (n, 3) x (3, nw) product gains nothing from threads on a shared machine)
+    c32 = c.astype(np.float32)
+    Lr = np.einsum("nk,kw->nw", c32, W.real.astype(np.float32))
+    Li = np.einsum("nk,kw->nw", c32, W.imag.astype(np.float32))
     L2 = Lr * Lr + Li * Li
     D2 = L2 + 2.0 * Lr + 1.0                             # |1 + L|^2 = 1/|S|^2
 

@@ -4,7 +4,7 @@ Run ``python tests/benchmarks/bench_margins.py [n_baseline]``.  Both run in the 
 eq. (18), backward-difference derivative:
 
 * batch: :func:`ehatools.criteria.margins` on all of ``paper.D_LARGE`` at once (Ms, Mt, gain and
-  phase margins with their crossovers, noise gain), best of 7 runs;
+  phase margins with their crossovers, noise gain), best of 21 runs (the machine is shared);
 * baseline: per configuration, ``ct.stability_margins(L)`` (gain/phase margins, polynomial
   method) plus ``ct.frequency_response`` of S and T on the same number of frequencies for Ms and
   Mt, and the noise gain from ``ct.impulse_response`` of -C/(1+CP) -- the loop a user would
@@ -47,7 +47,7 @@ def main(n_baseline=100):
     g = paper.D_LARGE.gains
     margins(P, g)
     times = []
-    for _ in range(7):
+    for _ in range(21):
         t0 = time.perf_counter()
         m = margins(P, g)
         times.append(time.perf_counter() - t0)
@@ -58,7 +58,7 @@ def main(n_baseline=100):
     ref = np.array([baseline(P, g[i], w) for i in idx])
     t_base = (time.perf_counter() - t0) * len(g) / n_baseline
     rel = lambda a, b: np.max(np.abs(a - b) / np.abs(b))
-    print(f"margins on D' (1560 gain sets), eq. (18): {t_batch * 1e3:.1f} ms (best of 7; median "
+    print(f"margins on D' (1560 gain sets), eq. (18): {t_batch * 1e3:.1f} ms (best of 21; median "
           f"{np.median(times) * 1e3:.1f} ms)")
     print(f"python-control loop ({n_baseline} timed, scaled to 1560): {t_base:.2f} s")
     print(f"ratio: {t_base / t_batch:.0f}x")
