@@ -3,7 +3,7 @@
 Every baseline is computed from the plant by a documented rule:
 
 * ``simc``: Skogestad's SIMC rules for an integrating plant with delay (Skogestad 2003), as
-  :func:`ehatools.design.propose_space` computes them (its ``centre``).
+  :func:`ehatools.design.propose_space` computes them (its ``centre``; default tau_c = theta).
 * ``phase_margin``: a design in the spirit of MATLAB ``pidtune``'s default target (phase
   margin 60 deg).  The rule here (ours, not MathWorks' algorithm, which is not published): for
   a crossover wc the two real equations ``C(e^{j wc Ts}) P(e^{j wc Ts}) = -e^{j PM}`` are solved
@@ -250,7 +250,8 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
                               float(feas.mean()), int(n_eval), c, cost, dict(cons))
 
 
-def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, **settings):
+def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
+              **settings):
     """Every baseline's gains for a plant (module docstring), in a fixed order.
 
     Parameters
@@ -267,6 +268,8 @@ def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=No
         A constrained optimum already computed (skips the brute force).
     tune_kw : dict, optional
         Options of :func:`ehatools.tuning.tune` for "Steps 1-7 (Table 1)".
+    simc_tau_c : float, optional
+        SIMC closed-loop time constant [s]; default the tight choice tau_c = theta.
     **settings
         Passed to :func:`ehatools.criteria.evaluate_criteria` (``duration`` [s] ...).
 
@@ -278,7 +281,7 @@ def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=No
     from .tuning import tune
 
     cons = {"overshoot": 5.0, "Ms": 1.6} if constraints is None else constraints
-    out = {"SIMC": np.array(propose_space(plant).centre, float)}
+    out = {"SIMC": np.array(propose_space(plant, tau_c=simc_tau_c).centre, float)}
     out["PM 60 deg"] = phase_margin_design(plant)[0]
     out["Ziegler-Nichols"] = ziegler_nichols(plant)[0]
     out["Table 2 step (paper)"] = np.array(_paper.TABLE2["step"], float)

@@ -472,8 +472,9 @@ class Criteria:
     gains : numpy.ndarray, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     values : dict
-        Criterion name (see :data:`CRITERIA`) -> array (n,).  Unstable loops: inf for every
-        criterion (also overshoot and times), except ``gain_margin``/``phase_margin``, which keep
+        Criterion name (see :data:`CRITERIA`) -> array (n,), never NaN.  Unstable loops: inf for
+        every criterion (also overshoot and times; a rise or settling time not reached within the
+        horizon is inf too), except ``gain_margin``/``phase_margin``, which keep
         their frequency-response values (their ``inverse_``/``negative_`` forms are inf).
     stable : numpy.ndarray of bool
         Closed loop stable (Schur-Cohn test of the characteristic polynomial).
@@ -601,7 +602,10 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     g = lp.bank.gains
     stable = lp.stable
     v = {}
-    inf = lambda a: np.where(stable, a, np.inf)
+    def inf(a):   # unstable rows, and times never reached within the horizon (NaN), count as inf
+        a = np.asarray(a, float)
+        return np.where(stable & ~np.isnan(a), a, np.inf)
+
     if "step" in groups:
         s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
         v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),

@@ -232,6 +232,9 @@ def test_criteria_agree_with_sweep_and_margins():
     assert bad.any()
     for k in ("step_ise", "overshoot", "rise_time", "peak_u", "Ms", "noise_gain", "inverse_gain_margin"):
         assert np.isinf(c[k][bad]).all(), k
+    assert not any(np.isnan(v).any() for v in c.values.values())
+    slow = evaluate_criteria(P, [[0.05, 0.0, 0.0]], which=["settling_time"])   # not settled within 10 s
+    assert np.isinf(slow["settling_time"][0])
     feas = c.feasible({"overshoot": 5.0, "Ms": 1.6})
     np.testing.assert_array_equal(feas, c.stable & (c["overshoot"] <= 5.0) & (c["Ms"] <= 1.6))
     assert "noise_gain [V/cm]" in c.to_frame().columns

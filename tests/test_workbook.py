@@ -5,9 +5,9 @@ import pytest
 from ehatools.workbook import NOTEBOOKS, find_notebooks
 
 
-def test_finds_the_five_numbered_notebooks_in_order():
+def test_finds_the_numbered_notebooks_in_order():
     names = [p.name[:2] for p in find_notebooks(NOTEBOOKS)]
-    assert names == ["01", "02", "03", "04", "05"]
+    assert names == ["01", "02", "03", "04", "05", "06"]
 
 
 def test_empty_folder_is_a_clear_error(tmp_path):

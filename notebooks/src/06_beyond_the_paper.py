@@ -183,27 +183,34 @@ assert not crit.stable[list(base).index("Ziegler-Nichols")] or crit["Ms"][list(b
 #
 # ## Gain sliders across the wide box
 # `show` is a plain function: the sliders call it, and so does the next cell, so a headless run
-# executes exactly what a drag does.
+# executes exactly what a drag does. It draws the response on the model and on the emulator and
+# prints, for the chosen gains, the ISE and the peak command on both beside the model's Ms, margins,
+# noise gain and load IAE: walk along the Pareto front by hand. The button returns to the
+# constrained optimum.
 
 # %%
-def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
+def show(Kp, Ki, Kd, reference="step", plant="both"):
     g = np.array([[Kp, Ki, Kd]])
     c = eha.evaluate_criteria(model, g, duration=DURATION, load=LOAD_V)
-    if plant == "ARX model":
-        res = eha.simulate_batch(model, g, reference=reference, duration=DURATION, u_limits=U_LIMITS,
-                                 **REFERENCES[reference])
-    else:
-        res = eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED, **REFERENCES[reference])
-    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]})
+    runs = {"ARX model": eha.simulate_batch(model, g, reference=reference, duration=DURATION, u_limits=U_LIMITS,
+                                            **REFERENCES[reference]),
+            "emulator": eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED,
+                                            **REFERENCES[reference])}
+    if plant != "both":
+        runs = {plant: runs[plant]}
+    first = next(iter(runs.values()))
+    eha.plot_overlay(first.t, {k: r.y[0] for k, r in runs.items()}, r=first.r, u={k: r.u[0] for k, r in runs.items()})
     plt.show()
-    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} cm² s, peak |u| {np.abs(res.u[0]).max():.2f} V")
+    for k, r in runs.items():
+        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} cm² s, peak |u| {np.abs(r.u[0]).max():.2f} V")
     print(f"model: Ms {c['Ms'][0]:.2f}, GM {c['gain_margin'][0]:.2f}, PM {c['phase_margin'][0]:.1f} deg, "
-          f"noise gain {c['noise_gain'][0]:.2f} V/cm, load IAE {c['load_iae'][0]:.3f} cm s "
-          f"(1 V load), step ISE {c['step_ise'][0]:.4f} cm² s")
-    return res
+          f"noise gain {c['noise_gain'][0]:.2f} V/cm, load IAE {c['load_iae'][0]:.3f} cm s (1 V load), "
+          f"overshoot {c['overshoot'][0]:.1f} %")
+    return runs
 
-_ = show(*opt.gains, reference="step", plant="emulator")
+_ = show(*opt.gains, reference="step")
 
 # %%
 eha.gain_sliders(show, kp=(0.1, 6.0, 0.001), ki=(0.0, 1.0, 0.001), kd=(0.0, 0.3, 0.0001),
+                 plants=("both", "ARX model", "emulator"),
                  tuned={"step": tuple(opt.gains), "sine": tuple(opt.gains)}, initial=tuple(opt.gains))
