@@ -41,6 +41,13 @@ the upper one under the ``|log GM|`` rule anyway).
 Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still the
 frequency-response values (a gain margin < 1 then tells that the loop is unstable).  No
 warnings.
+
+All criteria at once: :func:`evaluate_criteria` runs the step, sine and load sweeps and
+:func:`margins` for many gain sets (:data:`CRITERIA` names them, with units) and returns
+:class:`Criteria`; :func:`evaluator` wraps it in the contract the tuners share,
+``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
+unstable loop; constraints are upper bounds by name); :func:`pareto_front` picks the
+non-dominated gain sets of two or more criteria.
 """
 
 from __future__ import annotations
@@ -656,6 +663,10 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings):
     """
     _check_names([cost], "cost")
     cons = check_constraints(constraints)
+    allowed = {"duration", "step_amplitude", "sine_amplitude", "sine_frequency", "load", "derivative", "N"}
+    bad = sorted(set(settings) - allowed)
+    if bad:
+        raise ValueError(f"evaluator: unknown setting {bad[0]!r}; known: {sorted(allowed)}")
     which = list(dict.fromkeys([cost, *cons]))
 
     def evaluate(gains):

@@ -63,3 +63,8 @@ def test_bad_constraints_name_the_problem():
         tune(space=SMALL, large_space=LARGE, evaluate=lambda g: np.ones(len(g)), constraints=CONS)
     with pytest.raises(ValueError, match="'overshoot'"):
         tune(space=SMALL, large_space=LARGE, evaluate=lambda g: {"cost": np.ones(len(g))}, constraints=CONS)
+
+
+def test_unknown_simulation_setting_is_named():
+    with pytest.raises(ValueError, match="u_limits"):
+        tune(P, SMALL, LARGE, constraints=CONS, u_limits=(-10, 10))
