@@ -223,7 +223,8 @@ class BatchResponse:
     step : StepMetrics or None
         Step metrics (final value = DC gain x amplitude), for step references only.
     peak_u : numpy.ndarray, shape (n,) or None
-        Peak controller command max_k |u(k)| [V] (inf where not stable).
+        Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
+        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).
     """
 
     t: np.ndarray
@@ -455,11 +456,14 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
         E = np.zeros((nt, n))
         U = np.zeros((nt, n)) if keep else None
         alive = np.ones(n, dtype=bool)
-        U = np.zeros((nt, n))
+        want_u = keep or step_info       # the command is needed for u itself or for peak |u|
+        U = np.zeros((nt, n)) if want_u else None
         if lin_stable.all():
-            E, U = _linear_rows(p, bank, char, r, lin_stable, True, load)
+            E, U = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
         elif lin_stable.any():
-            E[:, lin_stable], U[:, lin_stable] = _linear_rows(p, bank, char, r, lin_stable, True, load)
+            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
+            if want_u:
+                U[:, lin_stable] = u_s
         bad = ~lin_stable
         if keep and bad.any():
             sub = PIDBank(g[bad], Ts, derivative=derivative, N=N)
@@ -476,8 +480,10 @@ def simulate_batch(plant, gains, reference="step", duration=10.0, u_limits=None,
     num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
-    with np.errstate(invalid="ignore"):
-        peak_u = np.where(stable, np.abs(U).max(axis=0) if nt else 0.0, np.inf)
+    peak_u = None
+    if U is not None:
+        with np.errstate(invalid="ignore"):
+            peak_u = np.where(stable, np.abs(U).max(axis=0), np.inf)
 
     step = None
     if step_info and isinstance(reference, str) and reference == "step":
@@ -513,7 +519,8 @@ class SweepResult:
     elapsed : float
         Wall-clock time of the simulation [s].
     peak_u : numpy.ndarray or None
-        Peak controller command max_k |u(k)| [V] per configuration (inf where not stable).
+        Peak controller command max_k |u(k)| [V] per configuration (inf where not stable); None
+        with ``step_info=False`` (the ISE-only path).
     """
 
     gains: np.ndarray
