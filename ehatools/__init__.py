@@ -11,6 +11,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook), ``compare_closed_loop``
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
+- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain, all criteria, ``evaluator``
+- ``baselines``   classical PID baselines (SIMC, PM 60 deg, Ziegler-Nichols, ...) and the constrained optimum
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
@@ -29,6 +31,8 @@ __version__ = "0.1.0"
 from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
+from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins, pareto_front
+from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .params import EHAParams
 from .iodata import IOData, read_csv
@@ -36,7 +40,7 @@ from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integra
                       step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
-                    plot_response, plot_tuning)
+                    plot_response, plot_tuning, plot_pareto)
 from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
 from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
                      load_record, sample_range)
@@ -65,4 +69,6 @@ __all__ = [
     "gain_sliders", "use_workbook_style",
     "load_record", "sample_range", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
+    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
+    "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
 ]

@@ -52,7 +52,7 @@ from .response import ClosedLoopResponse
 
 __all__ = [
     "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
-    "schur_stable", "closed_loop_poles",
+    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials",
 ]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
@@ -183,10 +183,14 @@ class BatchResponse(ClosedLoopResponse):
         Closed-loop DC gain r -> y [-] (NaN where unstable).
     position_unit : str
         The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
+    peak_u : numpy.ndarray, shape (n,) or None
+        Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
+        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).
     """
 
     stable: np.ndarray
     dc_gain: np.ndarray
+    peak_u: np.ndarray | None = None
 
     def _set_columns(self) -> dict:
         return {**super()._set_columns(), "stable": self.stable}
@@ -270,7 +274,7 @@ def closed_loop_poles(plant, gains, derivative="backward", N=None):
     return np.array([np.roots(row) for row in char])
 
 
-def _linear_rows(p, bank, char, r, rows, want_u):
+def _linear_rows(p, bank, char, r, rows, want_u, load=None):
     """Exact linear loop for (stable) rows via the closed-loop difference equations, time-major.
 
     e = S(z) r with S = den_G den_C / char; den_C = (z-1)(z-a_d) is common to all rows, so
@@ -284,6 +288,8 @@ def _linear_rows(p, bank, char, r, rows, want_u):
     m = P.shape[1] - 1
     nt, ns = r.size, P.shape[0]
     F = lfilter(np.convolve(p.den, den_c), [1.0], r)   # S numerator applied to r, (nt,)
+    if load is not None:                               # e = -P S d for a load d at the plant input
+        F = F - lfilter(np.convolve(p.num, den_c), [1.0], load)
     coef = np.ascontiguousarray(P[:, m:0:-1].T)        # row i multiplies e(k - m + i)
     Ep = np.zeros((nt + m, ns))
     tmp = np.empty((m, ns))
@@ -300,7 +306,7 @@ def _linear_rows(p, bank, char, r, rows, want_u):
     return E, lfilter([1.0], den_c, w, axis=0)
 
 
-def _loop_rows(p, bank, r, bound):
+def _loop_rows(p, bank, r, bound, load=None):
     """Time loop with PIDBank.step (saturation, anti-windup), plant in state space shared by all rows.
 
     Rows whose |y| exceeds ``bound`` are frozen from that sample on (their E, U there are NaN).
@@ -325,7 +331,7 @@ def _loop_rows(p, bank, r, bound):
         np.subtract(r[k], yk, out=E[k])
         U[k] = bank.step(E[k])
         x = x @ At
-        x += np.multiply.outer(U[k], B)
+        x += np.multiply.outer(U[k] if load is None else U[k] + load[k], B)
         if not alive.all():
             E[k, ~alive] = np.nan
             U[k, ~alive] = np.nan
@@ -343,8 +349,11 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
     gains : DesignSpace or array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per configuration.
-    reference : {"step", "sine"} or array_like
+    reference : {"step", "sine", "load"} or array_like
         Reference kind (see :func:`make_reference`) or an explicit array of nt values [cm].
+        ``"load"``: r = 0 and a step load disturbance of ``amplitude`` [V] at the plant input
+        from k = 0 on, ``y = P (u + d)`` (the hanging-load case); e = -y, so ISE/IAE/ITAE are
+        those of y; no step metrics.
     duration : float
         Horizon [s]; samples k = 0 .. duration/Ts - 1.
     u_limits : (float, float), optional
@@ -355,7 +364,8 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         Return the y, u, e arrays (n, nt); a row that diverged (|y| beyond 1e12 times the
         reference) is NaN from that sample on (and flagged in ``stable``).  False saves memory in large sweeps.
     amplitude, frequency, phase
-        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`).
+        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`); for
+        ``reference="load"`` the load step [V].
     method : {"auto", "loop"}
         ``"loop"``: every row through the :class:`~ehatools.pid.PIDBank` time loop
         (always used with ``u_limits``).  ``"auto"`` without saturation: the stable rows
@@ -383,17 +393,27 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     nt = t.size
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
-    r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
-    if not np.any(r):
-        raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
-                         "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
-                         "amplitude or reference array [position unit]")
+    is_load = isinstance(reference, str) and reference == "load"
+    if is_load:
+        if not np.isfinite(amplitude):
+            raise ValueError(f"load amplitude must be finite [V], got {amplitude!r}")
+        if amplitude == 0:
+            raise ValueError("load amplitude is 0 V: every gain set would give y = 0 and ISE = 0; give a non-zero "
+                             "load step [V]")
+        r, load = np.zeros(nt), np.full(nt, float(amplitude))
+    else:
+        r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+        if not np.any(r):
+            raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
+                             "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
+                             "amplitude or reference array [position unit]")
+        load = None
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n
     char = _char_poly(p.num, p.den, bank)
     char_red = _deflate_unused_integrator(char, bank)
     lin_stable = schur_stable(char_red)
-    bound = _DIVERGE * max(1.0, np.abs(r).max())
+    bound = _DIVERGE * max(1.0, np.abs(r).max(), abs(float(amplitude)) if is_load else 0.0)
 
     if u_limits is None and method == "auto":
         # exact linear loop: stable rows by the closed-loop difference equations; unstable rows,
@@ -401,18 +421,20 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         E = np.zeros((nt, n))
         U = np.zeros((nt, n)) if keep else None
         alive = np.ones(n, dtype=bool)
+        want_u = keep or step_info       # the command is needed for u itself or for peak |u|
+        U = np.zeros((nt, n)) if want_u else None
         if lin_stable.all():
-            E, U = _linear_rows(p, bank, char, r, lin_stable, keep)
+            E, U = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
         elif lin_stable.any():
-            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, keep)
-            if keep:
+            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
+            if want_u:
                 U[:, lin_stable] = u_s
         bad = ~lin_stable
         if keep and bad.any():
             sub = PIDBank(g[bad], Ts, derivative=derivative, N=N)
-            E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound)
+            E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound, load)
     else:
-        E, U, alive = _loop_rows(p, bank, r, bound)
+        E, U, alive = _loop_rows(p, bank, r, bound, load)
     # With saturation the linear poles are a local criterion (around the equilibrium the
     # saturation is inactive); boundedness is the numerical guard in both cases.
     stable = lin_stable & alive
@@ -423,6 +445,11 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
+    peak_u = None
+    if U is not None:
+        with np.errstate(invalid="ignore"):
+            peak_u = np.where(stable, np.abs(U).max(axis=0), np.inf)
+
     step = None
     if step_info and isinstance(reference, str) and reference == "step":
         Ytm = r[:, None] - E
@@ -432,7 +459,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
                             axis=0)
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
-                         position_unit=getattr(plant, "output_unit", "") or "cm")
+                         peak_u=peak_u,                          position_unit=getattr(plant, "output_unit", "") or "cm")
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -456,6 +483,9 @@ class SweepResult:
         Horizon [s].
     elapsed : float
         Wall-clock time of the simulation [s].
+    peak_u : numpy.ndarray or None
+        Peak controller command max_k |u(k)| [V] per configuration (inf where not stable); None
+        with ``step_info=False`` (the ISE-only path).
     """
 
     gains: np.ndarray
@@ -470,6 +500,7 @@ class SweepResult:
     reference: str
     duration: float
     elapsed: float
+    peak_u: np.ndarray | None = None
 
     @property
     def best_index(self) -> int:
@@ -499,7 +530,8 @@ class SweepResult:
             One row per gain set with columns ``Kp [V/cm]``, ``Ki [V/(cm s)]``, ``Kd [V s/cm]``,
             ``ISE [cm² s]``, ``IAE [cm s]``, ``ITAE [cm s²]``, ``stable`` (bool) and, when step
             metrics were computed, ``rise time [s]``, ``settling time [s]``, ``overshoot [%]`` and
-            ``steady-state error [cm]`` (shown for the defaults; the units follow the arguments).
+            ``steady-state error [cm]`` (shown for the defaults; the units follow the arguments);
+            ``peak |u| [V]`` when known.
         """
         import pandas as pd
 
@@ -510,6 +542,8 @@ class SweepResult:
         if self.rise_time is not None:
             cols.update({"rise time [s]": self.rise_time, "settling time [s]": self.settling_time,
                          "overshoot [%]": self.overshoot, f"steady-state error [{x}]": self.steady_state_error})
+        if self.peak_u is not None:
+            cols["peak |u| [V]"] = self.peak_u
         return pd.DataFrame(cols)
 
 
@@ -522,8 +556,9 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
         Discrete plant, [V] -> [cm].
     space : DesignSpace or array_like, shape (n, 3)
         Gain sets Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    reference : {"step", "sine"} or array_like
-        See :func:`make_reference`.
+    reference : {"step", "sine", "load"} or array_like
+        See :func:`make_reference`; ``"load"``: r = 0 and a step load of ``amplitude`` [V]
+        (default 1 V) at the plant input from k = 0 (see :func:`simulate_batch`).
     duration : float
         Horizon [s].
     **kw
@@ -557,4 +592,82 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
         res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
-        reference if isinstance(reference, str) else "array", float(duration), elapsed)
+        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u)
+
+
+# ----------------------------------------------------------------------------- loop polynomials
+
+@dataclass(frozen=True)
+class LoopPolynomials:
+    """The polynomials of the discrete loop C(z) P(z) that :func:`simulate_batch` simulates.
+
+    Attributes
+    ----------
+    plant_num, plant_den : numpy.ndarray
+        P(z) in descending powers of z, ``plant_den[0] = 1``, ``plant_num`` aligned to its length
+        (position unit per V).
+    controller_num : numpy.ndarray, shape (n, 3)
+        C(z) numerators [V per position unit] (:meth:`ehatools.pid.PIDBank.polynomials`).
+    controller_den : numpy.ndarray, shape (3,)
+        The common C(z) denominator ``(z - 1)(z - a_d)``.
+    char : numpy.ndarray, shape (n, m+1)
+        Closed-loop characteristic polynomials ``den_P den_C + num_P num_C``; for Ki = 0 the
+        integrator's cancelled root z = 1 is replaced by z = 0 (see :func:`closed_loop_poles`).
+    ki_zero : numpy.ndarray of bool, shape (n,)
+        Rows with Ki = 0 (their C(z) numerator and denominator share the factor z - 1).
+    stable : numpy.ndarray of bool, shape (n,)
+        Schur-Cohn test of ``char``: all closed-loop poles strictly inside the unit circle.
+    Ts : float
+        Sampling time [s].
+    bank : PIDBank
+        The controller bank the coefficients come from.
+    """
+
+    plant_num: np.ndarray
+    plant_den: np.ndarray
+    controller_num: np.ndarray
+    controller_den: np.ndarray
+    char: np.ndarray
+    ki_zero: np.ndarray
+    stable: np.ndarray
+    Ts: float
+    bank: PIDBank
+
+
+def loop_polynomials(plant, gains, derivative="backward", N=None) -> LoopPolynomials:
+    """Plant, controller and closed-loop polynomials of the PID loop for every gain set.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
+        Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
+    gains : DesignSpace, array_like of shape (n, 3), PID or PIDBank
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A :class:`~ehatools.pid.PID` or
+        :class:`~ehatools.pid.PIDBank` brings its own ``Ts`` [s], derivative form and ``N``
+        [1/s] (then ``derivative``/``N`` are ignored); its Ts must equal the plant's.
+    derivative, N
+        Derivative form and filter coefficient [1/s], see :mod:`ehatools.pid`.
+
+    Returns
+    -------
+    LoopPolynomials
+
+    Raises
+    ------
+    ValueError
+        A continuous-time, MIMO or not strictly proper plant (names ``plant``); gains of the wrong
+        shape or non-finite; a PID/PIDBank whose Ts differs from the plant's (names ``gains``).
+    """
+    from .pid import PID
+
+    p = _plant(plant)
+    if isinstance(gains, (PID, PIDBank)):
+        ctrl = gains.bank() if isinstance(gains, PID) else gains
+        if abs(ctrl.Ts - p.Ts) > 1e-12 * p.Ts:
+            raise ValueError(f"gains: the PID's Ts = {ctrl.Ts} s differs from the plant's Ts = {p.Ts} s")
+        bank = PIDBank(ctrl.gains, p.Ts, derivative=ctrl.derivative, N=ctrl.N)
+    else:
+        bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+    num_c, den_c = bank.polynomials()
+    char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
+    return LoopPolynomials(p.num, p.den, num_c, den_c, char, bank.ki_ts == 0, schur_stable(char), p.Ts, bank)

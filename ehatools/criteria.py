@@ -1,0 +1,715 @@
+"""Loop criteria for many PID gain sets at once: sensitivity peaks, margins, noise gain.
+
+Every number here is exact for the discrete loop of the paper's Fig. 8, the same
+``L(z) = C(z) P(z)`` that :func:`ehatools.closedloop.sweep` simulates: C(z) from
+:meth:`ehatools.pid.PIDBank.polynomials` (both derivative forms), P(z) checked as in
+:mod:`ehatools.closedloop` (discrete, SISO, strictly proper).
+
+* ``Ms = max |S(e^{jwTs})|``, ``S = 1/(1 + L)``, and ``Mt = max |T|``, ``T = L/(1 + L)``,
+  over ``w in (0, pi/Ts]`` (Åström & Hägglund 2006, ch. 4).
+* Gain margin (absolute) ``1/|L|`` at a phase crossover (``angle L = -180 deg``) and phase
+  margin ``angle L + 180 deg`` at a gain crossover (``|L| = 1``); with several crossovers the
+  one ``control.stability_margins`` reports: the gain margin with the least ``|log GM|`` and the
+  phase margin with the least ``|PM|``.  No phase crossover: gain margin ``inf``.
+* Noise gain: the H2 norm ``sqrt(sum_k h_k^2)`` of ``-C/(1 + C P)``, the transfer from white
+  sensor noise (added to y) to the valve command u; i.e. the steady-state standard deviation of
+  u [V] per unit standard deviation of the noise [cm]: V/cm.  Exact, from the autocovariance
+  (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small solve per gain set).
+
+Frequency search (refinement, not an error bound):
+
+1. a fixed grid of ~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear,
+   merged; relative spacing <= 6 %), scanned in float32 (it only picks brackets), plus the limit
+   ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator);
+2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest, and a
+   bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole p whose width
+   is below 5 local grid spacings (a peak narrower than the grid can only come from a pole that
+   close to the unit circle, and sits near its angle; the poles are computed only for the rows
+   where ``1 + L`` turns by more than 90 deg over two grid steps, which such a pole causes), is refined in float64: two 5x zoom levels
+   of an 11-point grid, then a parabola (the tests check the peaks to 1e-6 relative against a
+   dense python-control frequency response);
+3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid is
+   refined the same way, finished by linear interpolation.  The Nyquist frequency ``pi/Ts``,
+   where L is real, counts as a phase crossover when ``L(-1) < 0`` (python-control 0.10's
+   polynomial method does not list it; the tests add it).
+
+What can still be missed: a pair of crossovers closer than the grid spacing (no sign change on
+the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant with an integrator, a
+phase crossover at a very low frequency where ``|L| >> 1``; its gain margin << 1 loses against
+the upper one under the ``|log GM|`` rule anyway).
+
+Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still the
+frequency-response values (a gain margin < 1 then tells that the loop is unstable).  No
+warnings.
+
+All criteria at once: :func:`evaluate_criteria` runs the step, sine and load sweeps and
+:func:`margins` for many gain sets (:data:`CRITERIA` names them, with units) and returns
+:class:`Criteria`; :func:`evaluator` wraps it in the contract the tuners share,
+``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
+unstable loop; constraints are upper bounds by name); :func:`pareto_front` picks the
+non-dominated gain sets of two or more criteria.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .closedloop import loop_polynomials, schur_stable, sweep
+
+__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
+           "check_constraints", "pareto_front"]
+
+_ZOOM_POINTS = 11
+_KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
+_RHO = np.exp(-5 * np.pi / 140)   # poles inside this radius are wider than 5 linear grid spacings
+_ZOOM_LEVELS = 2
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Loop criteria of n gain sets (arrays of shape (n,)).
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    Ms, Mt : numpy.ndarray
+        Peaks (suprema) of |S| and |T| over (0, pi/Ts] (dimensionless; inf where not stable).
+    w_Ms, w_Mt : numpy.ndarray
+        Frequencies of the peaks [rad/s]; 0 where the supremum is the limit w -> 0.
+    gain_margin : numpy.ndarray
+        Absolute gain margin (not dB); inf where there is no phase crossover.
+    phase_margin : numpy.ndarray
+        Phase margin [deg]; inf where there is no gain crossover (|L| never crosses 1), as
+        ``control.stability_margins``.
+    w_pc, w_gc : numpy.ndarray
+        Phase- and gain-crossover frequencies [rad/s] of those margins (NaN where none).
+    noise_gain : numpy.ndarray
+        H2 norm of -C/(1+CP): std of u [V] per unit std of white sensor noise [cm], V/cm
+        (inf where not stable).
+    stable : numpy.ndarray of bool
+        All closed-loop poles strictly inside the unit circle.
+    Ts : float
+        Sampling time [s].
+    """
+
+    gains: np.ndarray
+    Ms: np.ndarray
+    Mt: np.ndarray
+    w_Ms: np.ndarray
+    w_Mt: np.ndarray
+    gain_margin: np.ndarray
+    phase_margin: np.ndarray
+    w_pc: np.ndarray
+    w_gc: np.ndarray
+    noise_gain: np.ndarray
+    stable: np.ndarray
+    Ts: float
+
+    def to_frame(self):
+        """The criteria as a ``pandas.DataFrame``, one row per gain set (units in column names).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        return pd.DataFrame({
+            "Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],
+            "Ms": self.Ms, "Mt": self.Mt, "GM": self.gain_margin, "PM [deg]": self.phase_margin,
+            "w_pc [rad/s]": self.w_pc, "w_gc [rad/s]": self.w_gc, "noise gain [V/cm]": self.noise_gain,
+            "stable": self.stable})
+
+
+def frequency_grid(Ts, n_log=160, n_lin=140):
+    """The base frequency grid of :func:`margins` on (0, pi/Ts].
+
+    Parameters
+    ----------
+    Ts : float
+        Sampling time [s].
+    n_log, n_lin : int
+        Log-spaced points from 1e-4 pi/Ts and linearly spaced points up to pi/Ts.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted unique frequencies [rad/s], the last one pi/Ts.
+    """
+    wn = np.pi / Ts
+    return wn * np.unique(np.concatenate([np.logspace(-4, 0, n_log), np.linspace(0, 1, n_lin + 1)[1:]]))
+
+
+class _Loop:
+    """L(e^{jwTs}) of selected rows at per-row frequencies."""
+
+    def __init__(self, lp):
+        self.lp = lp
+        self.Ts = lp.Ts
+        self.den = np.convolve(lp.plant_den, lp.controller_den)
+
+    def pieces(self, w):
+        """(z^2, z, 1) * P(z)/den_C(z) at frequencies w: complex array (3, *w.shape)."""
+        z = np.exp(1j * w * self.Ts)
+        g = np.polyval(self.lp.plant_num, z) / np.polyval(self.den, z)
+        return np.stack([z * z * g, z * g, g])
+
+    def at(self, rows, w):
+        """L at w (shape (k, ...)) for the rows (k,)."""
+        z = np.exp(1j * w * self.Ts)
+        g = np.polyval(self.lp.plant_num, z) / np.polyval(self.den, z)
+        c = self.lp.controller_num[rows]             # (k, 3)
+        c = c.reshape(c.shape + (1,) * (w.ndim - 1))
+        return ((c[:, 0] * z + c[:, 1]) * z + c[:, 2]) * g
+
+
+def _zoom_max(f, rows, a, b):
+    """Maximise f(rows, w) on [a, b] elementwise: two levels of an 11-point grid, each zooming
+    on +-1 point around the best one (bracket shrinks 5x per level), then a parabola through
+    the best point and its neighbours.  Returns (w, f(w))."""
+    t = np.linspace(0.0, 1.0, _ZOOM_POINTS)
+    for _ in range(_ZOOM_LEVELS):
+        ww = a[:, None] + (b - a)[:, None] * t[None, :]
+        v = f(rows, ww)
+        j = np.clip(np.argmax(v, axis=1), 1, _ZOOM_POINTS - 2)
+        idx = np.arange(rows.size)
+        a, b = ww[idx, j - 1], ww[idx, j + 1]
+    # parabolic vertex through (a, m, b), kept inside [a, b]
+    m = 0.5 * (a + b)
+    fa, fm, fb = f(rows, a), f(rows, m), f(rows, b)
+    den = fa - 2.0 * fm + fb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(den < 0, m + 0.25 * (b - a) * (fa - fb) / den, m)
+    x = np.clip(x, a, b)
+    fx = f(rows, x)
+    cand = np.stack([x, m, a, b])
+    vals = np.stack([fx, fm, fa, fb])
+    k = np.argmax(vals, axis=0)
+    idx = np.arange(rows.size)
+    return cand[k, idx], vals[k, idx]
+
+
+def _zoom_root(f, rows, a, b):
+    """Root of f(rows, w) in [a, b] (a sign change) elementwise: two levels of an 11-point grid
+    zooming on the bracketing pair, then linear interpolation."""
+    t = np.linspace(0.0, 1.0, _ZOOM_POINTS)
+    idx = np.arange(rows.size)
+    for _ in range(_ZOOM_LEVELS):
+        ww = a[:, None] + (b - a)[:, None] * t[None, :]
+        v = f(rows, ww)
+        ch = np.signbit(v[:, :-1]) != np.signbit(v[:, 1:])
+        j = np.where(ch.any(axis=1), np.argmax(ch, axis=1), 0)
+        a, b = ww[idx, j], ww[idx, j + 1]
+        fa, fb = v[idx, j], v[idx, j + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(fa != fb, a - fa * (b - a) / (fb - fa), 0.5 * (a + b))
+    return np.clip(np.where(np.isfinite(x), x, 0.5 * (a + b)), a, b)
+
+
+def _peaks(values, w, f, n, extra=None):
+    """Refined maxima of values (n, nw) on the grid w: every grid local maximum within _KEEP
+    (relative) of the row's grid maximum, plus the brackets ``extra = (rows, a, b)``, refined by
+    :func:`_zoom_max`.  Returns (wmax, fmax), (n,)."""
+    nw = w.size
+    v = values
+    loc = np.empty_like(v, dtype=bool)
+    loc[:, 1:-1] = (v[:, 1:-1] >= v[:, :-2]) & (v[:, 1:-1] > v[:, 2:])
+    loc[:, 0] = v[:, 0] > v[:, 1]
+    loc[:, -1] = v[:, -1] >= v[:, -2]
+    vmax = v.max(axis=1, keepdims=True)
+    loc &= v >= vmax - _KEEP * np.abs(vmax)
+    rows, idx = np.nonzero(loc)
+    a = w[np.maximum(idx - 1, 0)]
+    b = w[np.minimum(idx + 1, nw - 1)]
+    if extra is not None:
+        rows, a, b = (np.concatenate([x, y]) for x, y in zip((rows, a, b), extra))
+    wr, fr = _zoom_max(f, rows, a, b)
+    gi = np.argmax(v, axis=1)
+    best_f = np.full(n, -np.inf)
+    best_w = w[gi]
+    order = np.lexsort((fr, rows))
+    last = np.r_[rows[order][1:] != rows[order][:-1], True]
+    sel = order[last]
+    better = fr[sel] > best_f[rows[sel]]
+    best_f[rows[sel][better]] = fr[sel][better]
+    best_w[rows[sel][better]] = wr[sel][better]
+    return best_w, best_f
+
+
+def _resonance_brackets(char, rows_ok, Ts, w, turning=None):
+    """Brackets around the angles of lightly damped closed-loop poles (|p| > 0.5, Im p >= 0,
+    "width" ``-ln|p|/Ts`` below 5 local grid spacings): ``[theta - 3 d, theta + 3 d]`` with
+    ``d = max(width, local grid spacing)`` [rad/s], clipped to the grid.  A peak of |S| or |T|
+    narrower than the grid comes from such a pole.  ``turning`` (n,) bool: rows where 1 + L turns
+    by more than 90 deg over two grid steps somewhere (a pole narrower than the grid turns the
+    phase of char = den_P den_C (1 + L) by ~180 deg within one or two grid steps); only those
+    rows' poles are computed."""
+    m = char.shape[1] - 1
+    # only rows with a pole outside radius _RHO can have a resonance narrower than 5 grid spacings
+    if m:
+        rows_ok = rows_ok & ~schur_stable(char * (_RHO ** -np.arange(m + 1.0))[None, :])
+    if turning is not None:
+        rows_ok = rows_ok & turning
+    P = char[rows_ok]
+    if m == 0 or P.shape[0] == 0:
+        e = np.zeros(0)
+        return np.zeros(0, int), e, e
+    comp = np.zeros((P.shape[0], m, m))
+    comp[:, 0, :] = -P[:, 1:] / P[:, [0]]
+    comp[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+    poles = np.linalg.eigvals(comp)
+    r, k = np.nonzero((np.abs(poles) > 0.5) & (poles.imag >= 0))
+    p = poles[r, k]
+    theta = np.clip(np.angle(p) / Ts, w[0], w[-1])
+    j = np.clip(np.searchsorted(w, theta), 1, w.size - 1)
+    width = -np.log(np.abs(p)) / Ts
+    narrow = width < 5.0 * (w[j] - w[j - 1])    # wider resonances have a grid local maximum
+    r, p, theta, j, width = r[narrow], p[narrow], theta[narrow], j[narrow], width[narrow]
+    d = np.maximum(width, w[j] - w[j - 1])
+    return np.flatnonzero(rows_ok)[r], np.clip(theta - 3 * d, w[0], w[-1]), np.clip(theta + 3 * d, w[0], w[-1])
+
+
+def h2_norm(num, den):
+    """H2 norms of discrete transfer functions num(z)/den(z), one per row, exactly.
+
+    The variance ``r_0 = sum_k h_k^2`` of the output of ``den(q) y = num(q) e`` for unit white
+    noise ``e`` solves the m+1 autocovariance equations
+    ``sum_i a_i r_|k-i| = sum_{j>=k} b_j h_{j-k}``, k = 0..m (Åström, *Introduction to Stochastic
+    Control Theory*, 1970, ch. 5), with ``h_0..h_m`` the first impulse-response samples: one
+    small linear solve per row, batched.
+
+    Parameters
+    ----------
+    num, den : array_like, shape (n, m+1)
+        Coefficients in descending powers of z; ``den`` with all roots in |z| < 1 (rows where
+        this fails give meaningless numbers: the caller masks them); ``num`` of the same length.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        ``sqrt(sum_k h_k^2)`` [unit of num/den].
+    """
+    num = np.atleast_2d(np.asarray(num, float))
+    den = np.atleast_2d(np.asarray(den, float))
+    b = num / den[:, [0]]
+    a = den / den[:, [0]]
+    n, m1 = a.shape
+    h = np.zeros((n, m1))
+    for l in range(m1):
+        h[:, l] = b[:, l] - np.einsum("ni,ni->n", a[:, 1:l + 1], h[:, l - 1::-1][:, :l]) if l else b[:, 0]
+    M = np.zeros((n, m1, m1))
+    rhs = np.zeros((n, m1))
+    for k in range(m1):
+        for i in range(m1):
+            M[:, k, abs(k - i)] += a[:, i]
+        rhs[:, k] = np.einsum("nj,nj->n", b[:, k:], h[:, :m1 - k])
+    r = np.linalg.solve(M, rhs[:, :, None])[:, 0, 0]
+    return np.sqrt(np.maximum(r, 0.0))
+
+
+def _deflate(p, rows):
+    """Divide rows of p by (z - 1) and multiply by z (same operation as the closed-loop char)."""
+    p = np.array(p, float, copy=True)
+    if rows.any():
+        q = np.cumsum(p[rows], axis=1)[:, :-1]
+        p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
+    return p
+
+
+def margins(plant, gains, derivative="backward", N=None) -> Margins:
+    """Sensitivity peaks, gain/phase margins and noise gain of the PID loop for many gain sets.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
+        Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
+    gains : DesignSpace, array_like of shape (n, 3), PID or PIDBank
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A PID/PIDBank brings its own Ts [s] (which
+        must equal the plant's), derivative form and N.
+    derivative : {"backward", "filtered"}
+        Derivative form, as in :func:`ehatools.closedloop.sweep`.
+    N : float, optional
+        Derivative filter coefficient [1/s] for ``"filtered"``.
+
+    Returns
+    -------
+    Margins
+        Arrays of shape (n,); see the module docstring for the definitions and the frequency
+        search (grid plus refinement of the three largest local maxima and every crossover).
+
+    Raises
+    ------
+    ValueError
+        Continuous-time, MIMO or not strictly proper plant (names ``plant``); bad gains or a
+        PID Ts different from the plant's (names ``gains``); bad ``derivative``/``N``.
+    """
+    lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
+        return _margins(lp)
+
+
+def _margins(lp):
+    g = lp.bank.gains
+    n = g.shape[0]
+    loop = _Loop(lp)
+    w = frequency_grid(lp.Ts)
+    nw = w.size
+    W = loop.pieces(w)                                   # (3, nw)
+    c = lp.controller_num
+    # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
+    # (einsum, not BLAS: a (n, 3) x (3, nw) product gains nothing from threads on a shared machine)
+    c32 = c.astype(np.float32)
+    Lr = np.einsum("nk,kw->nw", c32, W.real.astype(np.float32))
+    Li = np.einsum("nk,kw->nw", c32, W.imag.astype(np.float32))
+    L2 = Lr * Lr + Li * Li
+    D2 = L2 + 2.0 * Lr + 1.0                             # |1 + L|^2 = 1/|S|^2
+
+    def negd2(rows, ww):
+        L = loop.at(rows, ww)
+        return -((1.0 + L.real) ** 2 + L.imag ** 2)
+
+    def t2(rows, ww):
+        L = loop.at(rows, ww)
+        a2 = L.real ** 2 + L.imag ** 2
+        return a2 / ((1.0 + L.real) ** 2 + L.imag ** 2)
+
+    a = 1.0 + Lr
+    turning = ((a[:, :-2] * a[:, 2:] + Li[:, :-2] * Li[:, 2:]) < 0).any(axis=1)   # > 90 deg over 2 steps
+    extra = _resonance_brackets(lp.char, lp.stable, lp.Ts, w, turning)
+    w_ms, negd = _peaks(-D2, w, negd2, n, extra)
+    w_mt, mt2 = _peaks(L2 / D2, w, t2, n, extra)
+    Ms, Mt = 1.0 / np.sqrt(-negd), np.sqrt(mt2)
+    # the limit w -> 0 (z = 1): S(1), T(1) from the (deflated) polynomials
+    char1 = lp.char.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = np.abs(_deflate(np.tile(np.convolve(lp.controller_den, lp.plant_den), (n, 1)),
+                             lp.ki_zero).sum(axis=1) / char1)
+        t1 = np.abs(_deflate(_conv_rows(c, lp.plant_num), lp.ki_zero).sum(axis=1) / char1)
+    up = s1 > Ms
+    Ms, w_ms = np.where(up, s1, Ms), np.where(up, 0.0, w_ms)
+    up = t1 > Mt
+    Mt, w_mt = np.where(up, t1, Mt), np.where(up, 0.0, w_mt)
+
+    # gain crossovers: sign changes of |L|^2 - 1
+    sb = L2 < 1.0
+    rows, idx = np.nonzero(sb[:, :-1] != sb[:, 1:])
+    wg = _zoom_root(lambda r, ww: _abs2(loop.at(r, ww)) - 1.0, rows, w[idx], w[idx + 1])
+    pm_all = np.remainder(np.angle(loop.at(rows, wg), deg=True), 360.0) - 180.0
+    phase_margin, w_gc = _pick(rows, pm_all, wg, np.abs(pm_all), n)
+    phase_margin = np.where(np.isnan(phase_margin), np.inf, phase_margin)
+
+    # phase crossovers: Im L changes sign with Re L < 0 (grid without the Nyquist point), and pi/Ts
+    sb = Li[:, :-1] < 0
+    rows, idx = np.nonzero(sb[:, :-1] != sb[:, 1:])
+    wp = _zoom_root(lambda r, ww: loop.at(r, ww).imag, rows, w[idx], w[idx + 1])
+    Lp = loop.at(rows, wp)
+    neg = Lp.real < 0
+    rows, wp, Lp = rows[neg], wp[neg], Lp[neg]
+    Lnyq = loop.at(np.arange(n), np.full(n, w[-1])).real       # L(-1) is real
+    nyq = Lnyq < 0
+    rows = np.concatenate([rows, np.flatnonzero(nyq)])
+    wp = np.concatenate([wp, np.full(nyq.sum(), w[-1])])
+    with np.errstate(divide="ignore"):
+        gm_all = 1.0 / np.abs(np.concatenate([Lp, Lnyq[nyq]]))
+        gm, w_pc = _pick(rows, gm_all, wp, np.abs(np.log(gm_all)), n)
+    gm = np.where(np.isnan(gm), np.inf, gm)
+
+    # noise gain: H2 norm of -C S = -num_C den_P / char (Ki = 0: the common z - 1 removed)
+    qn = _conv_rows(c, lp.plant_den)
+    qn = _deflate(qn, lp.ki_zero)
+    stable = lp.stable
+    noise = np.full(n, np.inf)
+    if stable.any():
+        noise[stable] = h2_norm(qn[stable], lp.char[stable])
+    Ms = np.where(stable, Ms, np.inf)
+    Mt = np.where(stable, Mt, np.inf)
+    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts)
+
+
+def _abs2(x):
+    return x.real ** 2 + x.imag ** 2
+
+
+def _conv_rows(c, p):
+    """Row-wise convolution of c (n, 3) with the polynomial p."""
+    out = np.zeros((c.shape[0], c.shape[1] + p.size - 1))
+    for j in range(c.shape[1]):
+        out[:, j:j + p.size] += c[:, [j]] * p[None, :]
+    return out
+
+
+def _pick(rows, values, freqs, key, n):
+    """Per row, the value (and frequency) with the least key; NaN for rows without any."""
+    out = np.full(n, np.nan)
+    wout = np.full(n, np.nan)
+    if rows.size:
+        order = np.lexsort((key, rows))
+        first = np.r_[True, rows[order][1:] != rows[order][:-1]]
+        sel = order[first]
+        out[rows[sel]] = values[sel]
+        wout[rows[sel]] = freqs[sel]
+    return out, wout
+
+
+# ----------------------------------------------------------------------------- all criteria
+
+#: Criterion name -> (unit, group).  Every one can be a cost or carry an upper bound; a lower
+#: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
+#: ``negative_phase_margin`` (-PM).
+CRITERIA = {
+    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "overshoot": ("%", "step"),
+    "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
+    "sine_ise": ("cm^2 s", "sine"),
+    "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
+    "Ms": ("", "margins"), "Mt": ("", "margins"), "gain_margin": ("", "margins"),
+    "phase_margin": ("deg", "margins"), "inverse_gain_margin": ("", "margins"),
+    "negative_phase_margin": ("deg", "margins"), "noise_gain": ("V/cm", "margins"),
+}
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Every criterion of n gain sets (arrays of shape (n,); the ones not asked for are None).
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    values : dict
+        Criterion name (see :data:`CRITERIA`) -> array (n,), never NaN.  Unstable loops: inf for
+        every criterion (also overshoot and times; a rise or settling time not reached within the
+        horizon is inf too), except ``gain_margin``/``phase_margin``, which keep
+        their frequency-response values (their ``inverse_``/``negative_`` forms are inf).
+    stable : numpy.ndarray of bool
+        Closed loop stable (Schur-Cohn test of the characteristic polynomial).
+    settings : dict
+        The simulation settings used (duration [s], amplitudes, sine frequency [Hz], load [V]).
+    """
+
+    gains: np.ndarray
+    values: dict
+    stable: np.ndarray
+    settings: dict
+
+    def __getitem__(self, name):
+        if name not in self.values:
+            raise KeyError(f"criterion {name!r} was not computed; computed: {sorted(self.values)}")
+        return self.values[name]
+
+    def feasible(self, constraints):
+        """Gain sets meeting every upper bound (``{name: bound}``), bool array (n,)."""
+        cons = check_constraints(constraints)
+        ok = self.stable.copy()
+        for k, b in cons.items():
+            ok &= self[k] <= b
+        return ok
+
+    def to_frame(self):
+        """The criteria as a ``pandas.DataFrame`` (units in the column names).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2]}
+        for k, v in self.values.items():
+            unit = CRITERIA[k][0]
+            cols[f"{k} [{unit}]" if unit else k] = v
+        cols["stable"] = self.stable
+        return pd.DataFrame(cols)
+
+
+def _check_names(names, where):
+    bad = [k for k in names if k not in CRITERIA]
+    if bad:
+        raise ValueError(f"{where}: unknown criterion {bad[0]!r}; known: {sorted(CRITERIA)}")
+
+
+def check_constraints(constraints):
+    """Validate ``{criterion name: upper bound}``; returns a dict of floats.
+
+    Parameters
+    ----------
+    constraints : dict or None
+        Upper bounds in the criterion's unit (see :data:`CRITERIA`).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, an unknown criterion name or a bound that is NaN / not a number (the
+        constraint is named).
+    """
+    if constraints is None:
+        return {}
+    if not hasattr(constraints, "items"):
+        raise ValueError(f"constraints must be a dict {{criterion: upper bound}}, got {type(constraints)}")
+    _check_names(list(constraints), "constraints")
+    out = {}
+    for k, b in constraints.items():
+        try:
+            b = float(b)
+        except (TypeError, ValueError):
+            raise ValueError(f"constraints[{k!r}]: bound must be a number, got {b!r}") from None
+        if np.isnan(b):
+            raise ValueError(f"constraints[{k!r}]: bound is NaN")
+        out[k] = b
+    return out
+
+
+def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
+             sine_frequency=0.1, load=1.0, derivative="backward", N=None) -> Criteria:
+    """Evaluate loop criteria of many gain sets in one batch per experiment.
+
+    Step (r = ``step_amplitude``), sine (``sine_amplitude`` at ``sine_frequency``) and load
+    (r = 0, ``load`` V at the plant input) responses by :func:`ehatools.closedloop.sweep` (the
+    linear discrete loop), and :func:`margins`.  Only the groups needed for ``which`` are run.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    which : iterable of str, optional
+        Criterion names (:data:`CRITERIA`); default all.
+    duration : float
+        Horizon of the simulations [s].
+    step_amplitude, sine_amplitude : float
+        Reference step [cm] and sine amplitude [cm].
+    sine_frequency : float
+        Sine frequency [Hz].
+    load : float
+        Load step at the plant input [V].
+    derivative, N
+        Derivative form and filter coefficient [1/s] (:mod:`ehatools.pid`).
+
+    Returns
+    -------
+    Criteria
+
+    Raises
+    ------
+    ValueError
+        Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
+    """
+    names = list(CRITERIA) if which is None else list(which)
+    _check_names(names, "which")
+    groups = {CRITERIA[k][1] for k in names}
+    pid = dict(derivative=derivative, N=N)
+    lp = loop_polynomials(plant, gains, **pid)
+    g = lp.bank.gains
+    stable = lp.stable
+    v = {}
+    def inf(a):   # unstable rows, and times never reached within the horizon (NaN), count as inf
+        a = np.asarray(a, float)
+        return np.where(stable & ~np.isnan(a), a, np.inf)
+
+    if "step" in groups:
+        s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
+        v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
+                 settling_time=inf(s.settling_time), peak_u=s.peak_u)
+    if "sine" in groups:
+        v["sine_ise"] = sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
+                              frequency=sine_frequency, step_info=False, **pid).ise
+    if "load" in groups:
+        s = sweep(plant, g, "load", duration=duration, amplitude=load, **pid)
+        v.update(load_ise=s.ise, load_iae=s.iae, load_peak_u=s.peak_u)
+    if "margins" in groups:
+        m = margins(plant, g, **pid)
+        with np.errstate(divide="ignore"):
+            v.update(Ms=m.Ms, Mt=m.Mt, gain_margin=m.gain_margin, phase_margin=m.phase_margin,
+                     inverse_gain_margin=inf(1.0 / m.gain_margin), negative_phase_margin=inf(-m.phase_margin),
+                     noise_gain=m.noise_gain)
+    values = {k: np.asarray(v[k], float) for k in names}
+    settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
+                    sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
+    return Criteria(g.copy(), values, stable.copy(), settings)
+
+
+def evaluator(plant, cost="step_ise", constraints=None, **settings):
+    """An ``evaluate(gains) -> mapping`` for constrained tuners (the shared contract).
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    cost : str
+        Criterion to minimise (:data:`CRITERIA`).
+    constraints : dict, optional
+        ``{criterion: upper bound}`` (criterion units); their values are returned by name.
+    **settings
+        Passed to :func:`evaluate_criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
+
+    Returns
+    -------
+    callable
+        ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; ``inf`` cost for an
+        unstable loop.  The function has attributes ``cost``, ``constraints`` (the checked
+        bounds) and ``n_calls`` / ``n_evaluations`` (gain sets evaluated so far).
+
+    Raises
+    ------
+    ValueError
+        Unknown cost or constraint name, NaN bound (named).
+    """
+    _check_names([cost], "cost")
+    cons = check_constraints(constraints)
+    allowed = {"duration", "step_amplitude", "sine_amplitude", "sine_frequency", "load", "derivative", "N"}
+    bad = sorted(set(settings) - allowed)
+    if bad:
+        raise ValueError(f"evaluator: unknown setting {bad[0]!r}; known: {sorted(allowed)}")
+    which = list(dict.fromkeys([cost, *cons]))
+
+    def evaluate(gains):
+        c = evaluate_criteria(plant, gains, which=which, **settings)
+        evaluate.n_calls += 1
+        evaluate.n_evaluations += c.gains.shape[0]
+        out = {"cost": np.where(c.stable, c[cost], np.inf)}
+        out.update({k: c[k] for k in cons})
+        return out
+
+    evaluate.cost, evaluate.constraints = cost, cons
+    evaluate.n_calls = evaluate.n_evaluations = 0
+    return evaluate
+
+
+def pareto_front(*objectives):
+    """Indices of the non-dominated points of two or more objectives to minimise.
+
+    Parameters
+    ----------
+    *objectives : array_like, shape (n,)
+        Objective values (each in its own unit); non-finite values never belong to the front.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Indices of the Pareto-optimal points, sorted by the first objective.  For two
+        objectives this is exact (a sort and a running minimum); for more, a pairwise check.
+    """
+    F = np.stack([np.asarray(o, float).ravel() for o in objectives], axis=1)
+    if F.shape[1] < 2:
+        raise ValueError("pareto_front needs at least two objectives")
+    idx = np.flatnonzero(np.isfinite(F).all(axis=1))
+    F = F[idx]
+    order = np.lexsort(F.T[::-1])
+    if F.shape[1] == 2:
+        y = F[order, 1]
+        best = np.minimum.accumulate(y)
+        keep = np.r_[True, y[1:] < best[:-1]]
+        return idx[order[keep]]
+    keep = []
+    for i in order:
+        dom = np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1)
+        if not dom.any():
+            keep.append(i)
+    return idx[np.array(keep, int)]
