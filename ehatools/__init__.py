@@ -31,13 +31,13 @@ __version__ = "0.1.0"
 from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
-from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins, pareto_front
+from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
 from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .params import EHAParams
 from .iodata import IOData, read_csv
-from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, nrmse, relative_errors,
-                      step_metrics)
+from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, nrmse, pareto_front,
+                      relative_errors, step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning, plot_pareto)

@@ -459,7 +459,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
                             axis=0)
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
-                         peak_u=peak_u,                          position_unit=getattr(plant, "output_unit", "") or "cm")
+                         peak_u=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -667,7 +667,7 @@ def loop_polynomials(plant, gains, derivative="backward", N=None) -> LoopPolynom
             raise ValueError(f"gains: the PID's Ts = {ctrl.Ts} s differs from the plant's Ts = {p.Ts} s")
         bank = PIDBank(ctrl.gains, p.Ts, derivative=ctrl.derivative, N=ctrl.N)
     else:
-        bank = PIDBank(_gains_array(gains), p.Ts, derivative=derivative, N=N)
+        bank = PIDBank(gains_array(gains), p.Ts, derivative=derivative, N=N)
     num_c, den_c = bank.polynomials()
     char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
     return LoopPolynomials(p.num, p.den, num_c, den_c, char, bank.ki_ts == 0, schur_stable(char), p.Ts, bank)

@@ -46,7 +46,7 @@ All criteria at once: :func:`evaluate_criteria` runs the step, sine and load swe
 :func:`margins` for many gain sets (:data:`CRITERIA` names them, with units) and returns
 :class:`Criteria`; :func:`evaluator` wraps it in the contract the tuners share,
 ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
-unstable loop; constraints are upper bounds by name); :func:`pareto_front` picks the
+unstable loop; constraints are upper bounds by name); :func:`ehatools.metrics.pareto_front` picks the
 non-dominated gain sets of two or more criteria.
 """
 
@@ -59,7 +59,7 @@ import numpy as np
 from .closedloop import loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
-           "check_constraints", "pareto_front"]
+           "check_constraints"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -500,7 +500,18 @@ class Criteria:
         return self.values[name]
 
     def feasible(self, constraints):
-        """Gain sets meeting every upper bound (``{name: bound}``), bool array (n,)."""
+        """Gain sets meeting every upper bound.
+
+        Parameters
+        ----------
+        constraints : dict of str -> float
+            Upper bounds by criterion name (``{name: bound}``, each in its criterion's unit).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (n,)
+            True where the loop is stable and every bound holds.
+        """
         cons = check_constraints(constraints)
         ok = self.stable.copy()
         for k, b in cons.items():
@@ -680,36 +691,3 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings):
     evaluate.cost, evaluate.constraints = cost, cons
     evaluate.n_calls = evaluate.n_evaluations = 0
     return evaluate
-
-
-def pareto_front(*objectives):
-    """Indices of the non-dominated points of two or more objectives to minimise.
-
-    Parameters
-    ----------
-    *objectives : array_like, shape (n,)
-        Objective values (each in its own unit); non-finite values never belong to the front.
-
-    Returns
-    -------
-    numpy.ndarray of int
-        Indices of the Pareto-optimal points, sorted by the first objective.  For two
-        objectives this is exact (a sort and a running minimum); for more, a pairwise check.
-    """
-    F = np.stack([np.asarray(o, float).ravel() for o in objectives], axis=1)
-    if F.shape[1] < 2:
-        raise ValueError("pareto_front needs at least two objectives")
-    idx = np.flatnonzero(np.isfinite(F).all(axis=1))
-    F = F[idx]
-    order = np.lexsort(F.T[::-1])
-    if F.shape[1] == 2:
-        y = F[order, 1]
-        best = np.minimum.accumulate(y)
-        keep = np.r_[True, y[1:] < best[:-1]]
-        return idx[order[keep]]
-    keep = []
-    for i in order:
-        dom = np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1)
-        if not dom.any():
-            keep.append(i)
-    return idx[np.array(keep, int)]

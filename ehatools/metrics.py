@@ -24,7 +24,7 @@ import numpy as np
 from ._checks import DataError, check_finite
 
 __all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics",
-           "RelativeErrors", "relative_errors", "nrmse"]
+           "RelativeErrors", "relative_errors", "nrmse", "pareto_front"]
 
 
 def _time_axis(axis):
@@ -299,3 +299,38 @@ def nrmse(y, yhat, name="y"):
     if dev == 0:
         raise ValueError(f"output '{name}' is constant: the fit is undefined")
     return float(np.linalg.norm(y - yhat)) / dev
+
+
+# ----------------------------------------------------------------------------- Pareto front
+
+def pareto_front(*objectives):
+    """Indices of the non-dominated points of two or more objectives to minimise.
+
+    Parameters
+    ----------
+    *objectives : array_like, shape (n,)
+        Objective values (each in its own unit); non-finite values never belong to the front.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        Indices of the Pareto-optimal points, sorted by the first objective.  For two
+        objectives this is exact (a sort and a running minimum); for more, a pairwise check.
+    """
+    F = np.stack([np.asarray(o, float).ravel() for o in objectives], axis=1)
+    if F.shape[1] < 2:
+        raise ValueError("pareto_front needs at least two objectives")
+    idx = np.flatnonzero(np.isfinite(F).all(axis=1))
+    F = F[idx]
+    order = np.lexsort(F.T[::-1])
+    if F.shape[1] == 2:
+        y = F[order, 1]
+        best = np.minimum.accumulate(y)
+        keep = np.r_[True, y[1:] < best[:-1]]
+        return idx[order[keep]]
+    keep = []
+    for i in order:
+        dom = np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1)
+        if not dom.any():
+            keep.append(i)
+    return idx[np.array(keep, int)]

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .defaults import U_LIMITS
-from .metrics import relative_errors
+from .metrics import pareto_front, relative_errors
 from .validation import model_facts
 
 __all__ = ["plot_io", "plot_compare", "plot_resid", "plot_pzmap", "plot_ise_maps", "plot_response",
@@ -468,7 +468,6 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
     """
     import matplotlib.pyplot as plt
 
-    from .criteria import pareto_front
 
     if ax is None:
         _, ax = plt.subplots(figsize=(5.6, 3.8))

@@ -268,7 +268,7 @@ def test_pareto_front_against_brute_force_and_plot():
     import matplotlib
 
     matplotlib.use("Agg")
-    from ehatools.criteria import pareto_front
+    from ehatools.metrics import pareto_front
     from ehatools.plots import plot_pareto
 
     rng = np.random.default_rng(0)

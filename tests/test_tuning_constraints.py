@@ -10,9 +10,9 @@ from ehatools.tuning import tune
 
 P = paper.eq18_tf()
 # a coarse box that includes overshooting, poorly damped loops
-SMALL = DesignSpace(Kp=np.linspace(0.3, 3.0, 6), Ki=np.linspace(0.0, 0.6, 4), Kd=np.linspace(0.0, 0.03, 4),
+SMALL = DesignSpace(kp_spec=np.linspace(0.3, 3.0, 6), ki_spec=np.linspace(0.0, 0.6, 4), kd_spec=np.linspace(0.0, 0.03, 4),
                     name="coarse")
-LARGE = DesignSpace(Kp=np.linspace(0.3, 3.0, 12), Ki=np.linspace(0.0, 0.6, 7), Kd=np.linspace(0.0, 0.03, 7),
+LARGE = DesignSpace(kp_spec=np.linspace(0.3, 3.0, 12), ki_spec=np.linspace(0.0, 0.6, 7), kd_spec=np.linspace(0.0, 0.03, 7),
                     name="coarse'")
 CONS = {"overshoot": 5.0, "Ms": 1.6}
 
