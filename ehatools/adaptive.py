@@ -1,0 +1,644 @@
+"""Sample-efficient constrained PID tuning with adaptive RBF surrogates, ``tune_adaptive``.
+
+The paper (Steps 1-7, :mod:`ehatools.tuning`) fits an RBF metamodel of the ISE over a
+fixed grid of simulated gain sets.  Here the metamodel is *adaptive*: after each round of
+experiments, cubic RBF interpolants with a linear polynomial tail (Gutmann, J. Global
+Optim. 19, 2001; Regis & Shoemaker, INFORMS J. Computing 19, 2007) are refitted to the
+cost and to every constrained criterion, and the next experiment is chosen where the
+surrogates expect the most.  The acquisition is constrained like Regis' COBRA
+(Engineering Optimization 46, 2014):
+
+* **exploitation** -- minimise the cost surrogate subject to every constraint surrogate
+  <= its bound minus a small margin, inside a trust region around the incumbent (SLSQP
+  with analytic gradients, several starts);
+* **exploration** -- stochastic-RBF candidate sampling (Gaussian perturbations of the
+  incumbent with the trust-region radius, plus uniform candidates over the box); among
+  the candidates predicted feasible, the one with the least weighted merit
+  ``w * V + (1 - w) * D`` (V: scaled surrogate value, D: scaled inverse distance to the
+  evaluated points) is taken, the weight cycling through ``_CYCLE``.
+
+The trust region (scaled units, the box mapped to [0, 1]^d) doubles after 3 successive
+improving rounds and halves after 4 failures; below ``1e-3`` it restarts at its initial
+radius (the data are kept).  The constraint margin grows after an infeasible
+exploitation point and shrinks after a feasible one.  The strategy never depends on the
+budget, so the first n evaluations of a long run are those of a run with budget n.
+
+Surrogate data: the cost is modelled as log(cost) when every finite cost is > 0; an
+unstable run (``cost = inf``) enters the cost model at the worst finite value.  A
+constraint ``c <= b`` is modelled as ``g = (c - b) / max(|b|, 1)`` capped at 2 (so
+unstable or wildly infeasible runs do not dominate the fit near the boundary).  With
+``noise=True`` the interpolants are smoothed (the diagonal term chosen by 5-fold
+cross-validation) and the recommendation is the evaluated, observed-feasible gain set
+with the least *smoothed* cost -- not the best noisy observation.
+
+Bad input (documented choices): ``x0`` outside ``bounds`` is a ``ValueError``; an ``x0``
+that turns out unstable or infeasible gives a ``UserWarning`` with its measured
+violations, and the search goes on from the least-violating point.  A budget smaller
+than the initial design is a ``ValueError``.  ``evaluate`` returning missing keys, the
+wrong lengths or a NaN raises a ``ValueError`` naming the gain set (NaN constraint values
+are accepted only where the cost is ``inf``, an unstable run, as
+:func:`ehatools.closedloop.sweep` reports them).  If no evaluated point is feasible the
+result says so (``feasible=False``) and recommends the least-violating point.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
+
+_CYCLE = ("opt", 0.95, "opt", 0.8, 0.5)   # acquisition strategy per proposal, cycled
+_TR0, _TR_MIN, _TR_MAX = 0.1, 1e-3, 0.4     # trust-region radius [scaled units]
+_N_LOCAL, _N_GLOBAL = 600, 200              # candidates per proposal
+_G_CAP = 2.0                                # cap of the scaled constraint value g
+_MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
+
+
+# ----------------------------------------------------------------------------- surrogate
+
+class CubicRBF:
+    """Cubic RBF interpolant with a linear polynomial tail, several outputs at once.
+
+    ``s(x) = sum_i lam_i |x - x_i|^3 + c_0 + c^T x``, with ``sum_i lam_i p(x_i) = 0`` for
+    every linear ``p`` (Gutmann 2001; the same interpolant as
+    ``scipy.interpolate.RBFInterpolator(kernel="cubic", degree=1)``).  ``smoothing`` is
+    added to the kernel matrix's diagonal (as scipy's ``smoothing``).
+
+    Parameters
+    ----------
+    x : array_like, shape (n, d)
+        Centres [the caller's units; ``tune_adaptive`` passes the box scaled to [0, 1]].
+    y : array_like, shape (n,) or (n, k)
+        Values at the centres.
+    smoothing : float
+        Non-negative diagonal term [units of y].
+    """
+
+    def __init__(self, x, y, smoothing=0.0):
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        self._1d = y.ndim == 1
+        y = y[:, None] if self._1d else y
+        n, d = x.shape
+        if n < d + 1:
+            raise ValueError(f"CubicRBF needs at least d + 1 = {d + 1} centres, got {n}")
+        phi = np.linalg.norm(x[:, None, :] - x[None, :, :], axis=-1) ** 3 + float(smoothing) * np.eye(n)
+        P = np.hstack([np.ones((n, 1)), x])
+        A = np.block([[phi, P], [P.T, np.zeros((d + 1, d + 1))]])
+        rhs = np.vstack([y, np.zeros((d + 1, y.shape[1]))])
+        try:
+            coef = np.linalg.solve(A, rhs)
+        except np.linalg.LinAlgError:
+            coef = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        self.x, self.lam, self.poly = x, coef[:n], coef[n:]
+
+    def __call__(self, x):
+        """Values at ``x`` (m, d) -> (m,) or (m, k)."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        r = np.linalg.norm(x[:, None, :] - self.x[None, :, :], axis=-1)
+        out = (r ** 3) @ self.lam + self.poly[0] + x @ self.poly[1:]
+        return out[:, 0] if self._1d else out
+
+    def gradient(self, x):
+        """Gradient at one point ``x`` (d,) -> (d,) or (k, d)."""
+        x = np.asarray(x, dtype=float)
+        diff = x[None, :] - self.x                                  # (n, d)
+        r = np.linalg.norm(diff, axis=1)
+        grad = (3.0 * r[:, None] * diff).T @ self.lam + self.poly[1:]   # (d, k)
+        return grad[:, 0] if self._1d else grad.T
+
+
+def _cv_smoothing(x, y, rng, grid=(0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)):
+    """Smoothing [units of y] with the least 5-fold cross-validated squared error."""
+    n, d = x.shape
+    if n < 3 * (d + 2):
+        return grid[2]
+    folds = np.array_split(rng.permutation(n), 5)
+    best, best_s = np.inf, grid[0]
+    for s in grid:
+        err = 0.0
+        for f in folds:
+            keep = np.setdiff1d(np.arange(n), f)
+            err += float(np.sum((CubicRBF(x[keep], y[keep], s)(x[f]) - y[f]) ** 2))
+        if err < best:
+            best, best_s = err, s
+    return best_s
+
+
+# ----------------------------------------------------------------------------- result
+
+@dataclass(frozen=True)
+class AdaptiveResult:
+    """Outcome of :func:`tune_adaptive`.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (d,)
+        Recommended gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] for a PID.
+    cost : float
+        Observed cost at ``gains`` [the evaluate's units, e.g. cm^2 s for ISE].
+    predicted_cost : float
+        Surrogate mean of the cost at ``gains`` (smoothed with ``noise=True``) [same units].
+    constraints : dict
+        Observed value of every constrained criterion at ``gains`` [their units].
+    feasible : bool
+        Whether ``gains`` met every constraint when evaluated.  False only when no
+        evaluated gain set did; ``gains`` is then the least-violating one.
+    history : pandas.DataFrame
+        One row per evaluation: ``round``, ``kind`` (initial / opt / merit w / ...), gains,
+        ``predicted cost`` and ``predicted <name>`` (NaN for the initial design),
+        ``cost`` and ``<name>`` observed, ``stable`` (finite cost), ``feasible``,
+        ``violation`` (sum of scaled positive violations), ``best row`` and ``best cost``
+        (the recommendation after this evaluation's round and its observed cost).
+    n_evaluations : int
+        Gain sets evaluated (<= budget).
+    n_rounds : int
+        Calls of ``evaluate``.
+    n_unstable : int
+        Evaluations with ``cost = inf`` (unstable or failed runs).
+    n_infeasible : int
+        Stable evaluations that broke at least one constraint.
+    stop_reason : str
+        Why the search stopped.
+    """
+
+    gains: np.ndarray
+    cost: float
+    predicted_cost: float
+    constraints: dict
+    feasible: bool
+    history: object
+    n_evaluations: int
+    n_rounds: int
+    n_unstable: int
+    n_infeasible: int
+    stop_reason: str
+
+    @property
+    def unstable_fraction(self) -> float:
+        """Share of evaluations that were unstable [-]."""
+        return self.n_unstable / max(self.n_evaluations, 1)
+
+
+# ----------------------------------------------------------------------------- checks
+
+def _check_bounds(bounds):
+    b = np.asarray(bounds, dtype=float)
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise ValueError(f"bounds must have shape (d, 2) = (low, high) per gain, got {b.shape}")
+    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
+        raise ValueError(f"bounds must be finite with low < high per gain, got {b.tolist()}")
+    return b
+
+
+def _check_constraints(constraints):
+    out = {}
+    for name, bound in dict(constraints or {}).items():
+        if not isinstance(name, str) or name == "cost":
+            raise ValueError(f"constraint names must be strings other than 'cost', got {name!r}")
+        try:
+            b = float(bound)
+        except (TypeError, ValueError):
+            raise ValueError(f"constraint {name!r}: bound must be a number, got {bound!r}") from None
+        if not np.isfinite(b):
+            raise ValueError(f"constraint {name!r}: bound must be finite, got {bound!r}")
+        out[name] = b
+    return out
+
+
+# ----------------------------------------------------------------------------- tuner
+
+class AdaptiveTuner:
+    """Ask/tell interface of :func:`tune_adaptive` (for running experiments yourself).
+
+    ``ask(k)`` returns the next ``k`` gain sets; ``tell(gains, values)`` records their
+    evaluation; ``result()`` gives the :class:`AdaptiveResult`.  The first ``ask`` returns
+    the initial design (``n_init`` gain sets, x0 first), whatever ``k``.
+
+    Parameters
+    ----------
+    bounds : array_like, shape (d, 2)
+        (low, high) per gain, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    x0 : array_like, shape (d,), optional
+        Safe start (gains the engineer already has), same units; must lie in ``bounds``.
+    constraints : dict, optional
+        Upper bound per criterion name [the criterion's units], e.g.
+        ``{"overshoot": 5.0, "Ms": 1.6}``.
+    seed : int
+        Seed of the random candidates and the initial design.
+    noise : bool
+        Observations are noisy: smoothed surrogates, recommendation by the surrogate mean.
+    """
+
+    def __init__(self, bounds, x0=None, constraints=None, seed=0, noise=False):
+        self.bounds = _check_bounds(bounds)
+        self.d = self.bounds.shape[0]
+        self.constraints = _check_constraints(constraints)
+        self.names = list(self.constraints)
+        self.noise = bool(noise)
+        self.rng = np.random.default_rng(seed)
+        self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float).ravel()
+            if x0.shape != (self.d,) or not np.all(np.isfinite(x0)):
+                raise ValueError(f"x0 must be {self.d} finite gains, got {x0.tolist()}")
+            out = np.flatnonzero((x0 < self.bounds[:, 0]) | (x0 > self.bounds[:, 1]))
+            if out.size:
+                raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
+                                 f"bounds {self.bounds[out].tolist()}")
+        self.x0 = x0
+        self.n_init = self.d + 2 if x0 is not None else 2 * (self.d + 1)
+        self.U = np.empty((0, self.d))
+        self.F = np.empty(0)
+        self.C = np.empty((0, len(self.names)))
+        self.rows = []
+        self.round = 0
+        self.tr, self.margin = _TR0, 0.02
+        self._succ = self._fail = 0
+        self._k = 0                     # position in the strategy cycle
+        self._best_f = np.inf
+        self._pending = []              # proposals' (kind, predictions) awaiting tell
+        self._models = None
+        self._best_row = None
+
+    # ----- scaling
+    def _to_u(self, g):
+        return (np.asarray(g, float) - self._lo) / self._span
+
+    def _to_g(self, u):
+        return self._lo + np.clip(u, 0.0, 1.0) * self._span
+
+    # ----- observed feasibility
+    def _violation(self, F, C):
+        """Sum of scaled positive violations per row (inf for an unstable run)."""
+        if not self.names:
+            return np.where(np.isfinite(F), 0.0, np.inf)
+        b = np.array([self.constraints[n] for n in self.names])
+        s = np.maximum(np.abs(b), 1.0)
+        v = np.nansum(np.maximum((C - b) / s, 0.0), axis=1)
+        return np.where(np.isfinite(F), v, np.inf)
+
+    def _feasible(self):
+        return self._violation(self.F, self.C) == 0.0
+
+    # ----- surrogates
+    def _fit(self):
+        U = self.U
+        F = self.F
+        fin = np.isfinite(F)
+        if fin.sum() == 0:
+            yf = np.zeros(len(F))
+            self._log = False
+        else:
+            self._log = bool(np.all(F[fin] > 0))
+            t = np.log(F[fin]) if self._log else F[fin]
+            yf = np.full(len(F), t.max())
+            yf[fin] = t
+        cols = [yf]
+        if self.names:
+            b = np.array([self.constraints[n] for n in self.names])
+            s = np.maximum(np.abs(b), 1.0)
+            with np.errstate(invalid="ignore"):
+                g = (self.C - b) / s
+            g = np.where(np.isfinite(F)[:, None] & np.isfinite(g), g, _G_CAP)
+            cols.extend(np.minimum(g, _G_CAP).T)
+        Y = np.column_stack(cols)
+        smooth = 0.0
+        if self.noise:
+            smooth = _cv_smoothing(U, Y[:, 0], self.rng)
+        self._models = CubicRBF(U, Y, smooth)
+        self._ymax = float(yf.max())
+
+    def _predict(self, u):
+        """(surrogate cost in the model's space (m,), scaled constraint surrogates (m, k))."""
+        out = self._models(u)
+        return out[:, 0], out[:, 1:]
+
+    def _pred_raw(self, u):
+        f, g = self._predict(u)
+        fr = np.exp(np.minimum(f, 700.0)) if self._log else f
+        b = np.array([self.constraints[n] for n in self.names])
+        s = np.maximum(np.abs(b), 1.0)
+        return fr, g * s + b
+
+    # ----- incumbent and recommendation
+    def _recommend(self):
+        feas = self._feasible()
+        if feas.any():
+            idx = np.flatnonzero(feas)
+            if self.noise and self._models is not None:
+                f, _ = self._predict(self.U[idx])
+                return int(idx[np.argmin(f)]), True
+            return int(idx[np.argmin(self.F[idx])]), True
+        return int(np.argmin(self._violation(self.F, self.C))), False
+
+    # ----- proposals
+    def _initial(self):
+        pts, kinds = [], []
+        if self.x0 is not None:
+            u0 = self._to_u(self.x0)
+            pts.append(u0)
+            kinds.append("x0")
+            m = self.n_init - 1
+            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
+                   + self.rng.random((m, self.d))) / m              # LHS in [0, 1)
+            for p in u0 + _TR0 * (2.0 * lhs - 1.0):
+                pts.append(np.clip(p, 0.0, 1.0))
+                kinds.append("initial")
+        else:
+            m = self.n_init
+            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
+                   + self.rng.random((m, self.d))) / m
+            pts.extend(lhs)
+            kinds.extend(["initial"] * m)
+        return np.array(pts), kinds
+
+    def _candidates(self, centre):
+        local = centre + self.tr * self.rng.standard_normal((_N_LOCAL, self.d))
+        local = np.abs(local)                                     # reflect at 0 ...
+        local = 1.0 - np.abs(1.0 - local)                          # ... and at 1
+        return np.clip(np.vstack([local, self.rng.random((_N_GLOBAL, self.d))]), 0.0, 1.0)
+
+    def _solve_sub(self, centre, starts):
+        """Least cost surrogate with every constraint surrogate <= -margin in the trust region."""
+        from scipy.optimize import minimize
+
+        lo = np.clip(centre - 2 * self.tr, 0.0, 1.0)
+        hi = np.clip(centre + 2 * self.tr, 0.0, 1.0)
+        best, best_f = None, np.inf
+        k = len(self.names)
+
+        def fun(u):
+            return float(self._models(u[None, :])[0, 0])
+
+        def jac(u):
+            return self._models.gradient(u)[0]
+
+        cons = []
+        if k:
+            cons = [{"type": "ineq", "fun": lambda u: -self.margin - self._models(u[None, :])[0, 1:],
+                     "jac": lambda u: -self._models.gradient(u)[1:]}]
+        for s in starts:
+            s = np.clip(s, lo, hi)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = minimize(fun, s, jac=jac, bounds=list(zip(lo, hi)), constraints=cons, method="SLSQP",
+                             options={"maxiter": 100, "ftol": 1e-10})
+            u = np.clip(r.x, lo, hi)
+            f, g = self._predict(u[None, :])
+            if (not k or np.all(g[0] <= 0.0)) and f[0] < best_f:
+                best, best_f = u, f[0]
+        return best
+
+    def _far_enough(self, cand, chosen):
+        pts = np.vstack([self.U] + chosen) if chosen else self.U
+        dist = np.min(np.linalg.norm(cand[:, None, :] - pts[None, :, :], axis=-1), axis=1)
+        return dist, dist > _MIN_DIST
+
+    def _propose(self, k):
+        self._fit()
+        best, _ = self._recommend()
+        centre = self.U[best]
+        chosen, kinds = [], []
+        for _ in range(k):
+            strat = _CYCLE[self._k % len(_CYCLE)]
+            self._k += 1
+            cand = self._candidates(centre)
+            f, g = self._predict(cand)
+            viol = np.sum(np.maximum(g, 0.0), axis=1) if self.names else np.zeros(len(cand))
+            dist, ok = self._far_enough(cand, chosen)
+            pick = None
+            if strat == "opt":
+                order = np.argsort(np.where((viol == 0) & ok, f, np.inf))[:3]
+                u = self._solve_sub(centre, [centre] + [cand[i] for i in order if np.isfinite(f[i])])
+                if u is not None and self._far_enough(u[None, :], chosen)[1][0]:
+                    pick, kind = u, "opt"
+                else:
+                    strat = 0.95
+            if pick is None:
+                w = float(strat)
+                mask = ok & (viol == 0)
+                if not mask.any():               # nothing predicted feasible: least predicted violation
+                    mask = ok & (viol <= np.min(viol[ok]) + 1e-12) if ok.any() else np.ones(len(cand), bool)
+                fm, dm = f[mask], dist[mask]
+                V = (fm - fm.min()) / (np.ptp(fm) or 1.0)
+                D = (dm.max() - dm) / (np.ptp(dm) or 1.0)
+                i = int(np.argmin(w * V + (1 - w) * D))
+                pick, kind = cand[mask][i], f"merit w={w:g}"
+            chosen.append(pick)
+            kinds.append(kind)
+        U = np.array(chosen)
+        fr, gr = self._pred_raw(U)
+        return U, kinds, fr, gr
+
+    # ----- public
+    def ask(self, k=1):
+        """Next gain sets to evaluate, shape (m, d) [gain units]; the initial design first.
+
+        Parameters
+        ----------
+        k : int
+            Number of gain sets wanted (ignored for the first call, which returns the
+            ``n_init`` gain sets of the initial design).
+
+        Returns
+        -------
+        numpy.ndarray, shape (m, d)
+        """
+        if self._pending:
+            raise RuntimeError("ask called twice without tell")
+        if len(self.F) == 0:
+            U, kinds = self._initial()
+            fr = np.full(len(U), np.nan)
+            gr = np.full((len(U), len(self.names)), np.nan)
+        else:
+            U, kinds, fr, gr = self._propose(int(k))
+        self._pending = [U, kinds, fr, gr]
+        return self._to_g(U)
+
+    def tell(self, gains, values):
+        """Record the evaluation of the gain sets returned by the last :meth:`ask`.
+
+        Parameters
+        ----------
+        gains : array_like, shape (m, d)
+            The gain sets asked for [gain units].
+        values : mapping
+            ``"cost"`` -> (m,) and one (m,) array per constraint name [their units];
+            ``inf`` cost marks an unstable or failed run.
+        """
+        U, kinds, fr, gr = self._pending
+        g = np.asarray(gains, float)
+        F, C = _parse(values, g, self.names)
+        self._pending = []
+        self.round += 1
+        if self.round == 1 and self.x0 is not None:
+            v = self._violation(F[:1], C[:1])[0]
+            if v > 0:
+                what = ("unstable (cost inf)" if not np.isfinite(F[0]) else
+                        ", ".join(f"{n} = {C[0, j]:.4g} > {self.constraints[n]:.4g}"
+                                  for j, n in enumerate(self.names) if C[0, j] > self.constraints[n]))
+                warnings.warn(f"tune_adaptive: x0 = {g[0].tolist()} is not feasible: {what}; "
+                              "the search starts from the least-violating point", UserWarning, stacklevel=3)
+        self.U = np.vstack([self.U, U])
+        self.F = np.concatenate([self.F, F])
+        self.C = np.vstack([self.C, C])
+        viol = self._violation(F, C)
+        if self.noise:
+            self._fit()
+        best, feas = self._recommend()
+        for i in range(len(F)):
+            row = {"round": self.round, "kind": kinds[i]}
+            row.update({f"g{j}": g[i, j] for j in range(self.d)})
+            row["predicted cost"] = fr[i]
+            row.update({f"predicted {n}": gr[i, j] for j, n in enumerate(self.names)})
+            row["cost"] = F[i]
+            row.update({n: C[i, j] for j, n in enumerate(self.names)})
+            row.update({"stable": bool(np.isfinite(F[i])), "feasible": bool(viol[i] == 0.0),
+                        "violation": viol[i], "best row": best, "best cost": self.F[best]})
+            self.rows.append(row)
+        # trust region and margin
+        if self.round > 1:
+            fbest = self.F[best] if feas else np.inf
+            if fbest < self._best_f - 1e-3 * abs(self._best_f):
+                self._succ, self._fail = self._succ + 1, 0
+            else:
+                self._succ, self._fail = 0, self._fail + 1
+            if self._succ >= 3:
+                self.tr, self._succ = min(2 * self.tr, _TR_MAX), 0
+            if self._fail >= 4:
+                self.tr, self._fail = self.tr / 2, 0
+                if self.tr < _TR_MIN:
+                    self.tr = _TR0
+            for kind, v in zip(kinds, viol):
+                if kind == "opt":
+                    self.margin = min(2 * self.margin, 0.2) if v > 0 else max(self.margin / 2, 1e-3)
+        self._best_f = self.F[best] if feas else np.inf
+        self._best_row = best
+
+    def result(self, stop_reason="budget", names=None):
+        """The :class:`AdaptiveResult` of the evaluations so far.
+
+        Parameters
+        ----------
+        stop_reason : str
+            Text stored in the result.
+        names : sequence of str, optional
+            Column names of the gains in the history (default Kp [V/cm], Ki [V/(cm s)],
+            Kd [V s/cm] for d = 3, else g0, g1, ...).
+
+        Returns
+        -------
+        AdaptiveResult
+        """
+        import pandas as pd
+
+        if len(self.F) == 0:
+            raise ValueError("no evaluations recorded yet")
+        if names is None and self.d == 3:
+            names = ["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]
+        hist = pd.DataFrame(self.rows)
+        if names is not None:
+            hist = hist.rename(columns={f"g{j}": n for j, n in enumerate(names)})
+        self._fit()
+        best, feas = self._recommend()
+        if not feas:
+            v = self._violation(self.F[best:best + 1], self.C[best:best + 1])[0]
+            stop_reason += (f"; no evaluated gain set was feasible -- recommending the least-violating one "
+                            f"(scaled violation {v:.3g})")
+        pred, _ = self._pred_raw(self.U[best][None, :])
+        stable = np.isfinite(self.F)
+        viol = self._violation(self.F, self.C)
+        return AdaptiveResult(
+            gains=self._to_g(self.U[best]), cost=float(self.F[best]), predicted_cost=float(pred[0]),
+            constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
+            history=hist, n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
+            n_infeasible=int((stable & (viol > 0)).sum()), stop_reason=stop_reason)
+
+
+def _parse(values, g, names):
+    """(cost (m,), constraints (m, k)) from an evaluate's mapping; ValueError naming the gain set."""
+    m = g.shape[0]
+    try:
+        keys = set(values.keys())
+    except AttributeError:
+        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
+                         f"for gain set {g[0].tolist()}") from None
+    missing = [k for k in ["cost"] + names if k not in keys]
+    if missing:
+        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
+                         f"(keys {sorted(map(str, keys))})")
+    cols = {}
+    for k in ["cost"] + names:
+        a = np.asarray(values[k], dtype=float).ravel()
+        if a.shape != (m,):
+            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
+                             f"(starting {g[0].tolist()})")
+        cols[k] = a
+    F = cols["cost"]
+    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
+    if bad.size:
+        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
+                         "return inf for an unstable or failed run")
+    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
+    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
+    return F, C
+
+
+def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,
+                  noise=False) -> AdaptiveResult:
+    """Tune a PID with adaptive RBF surrogates of the cost and the constraints, in few experiments.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(gains (m, d)) -> mapping``: ``"cost"`` -> (m,) [e.g. step ISE, cm^2 s]
+        and one (m,) array per constraint name [its units].  ``inf`` cost marks an
+        unstable or failed run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    bounds : array_like, shape (d, 2)
+        (low, high) per gain [gain units].
+    x0 : array_like, shape (d,), optional
+        Safe start, a stabilising controller the engineer already has [gain units].
+        Outside ``bounds``: ValueError; unstable or infeasible: UserWarning with the
+        measured violations, and the search goes on.
+    budget : int
+        Most gain sets ``evaluate`` is ever called with, in total (>= the initial design:
+        d + 2 gain sets with x0, 2 (d + 1) without).
+    constraints : dict, optional
+        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``.
+    seed : int
+        Seed of the initial design and the random candidates (same seed, same run).
+    batch : int
+        Gain sets proposed per round after the initial design (an emulator runs batches; a
+        rig runs one at a time).  The last round is cut to the remaining budget.
+    noise : bool
+        The observations are noisy: smoothed surrogates, and the recommendation is the
+        observed-feasible gain set with the least surrogate mean.
+
+    Returns
+    -------
+    AdaptiveResult
+
+    Raises
+    ------
+    ValueError
+        Bad ``bounds``, ``x0``, ``budget``, ``batch`` or ``constraints``; ``evaluate``
+        returning missing keys, wrong lengths or NaN (the gain set is named).
+    """
+    tuner = AdaptiveTuner(bounds, x0=x0, constraints=constraints, seed=seed, noise=noise)
+    if int(batch) != batch or batch < 1:
+        raise ValueError(f"batch must be a positive integer, got {batch}")
+    if int(budget) != budget or budget < tuner.n_init:
+        raise ValueError(f"budget = {budget} is smaller than the initial design of {tuner.n_init} gain sets "
+                         f"(d + 2 with x0, 2 (d + 1) without)")
+    budget, batch = int(budget), int(batch)
+    while tuner.F.size < budget:
+        g = tuner.ask(min(batch, budget - tuner.F.size))
+        tuner.tell(g, evaluate(g.copy()))
+    return tuner.result("budget")
