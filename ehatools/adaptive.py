@@ -50,10 +50,11 @@ import numpy as np
 
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
 
-_CYCLE = ("opt", 0.95, "opt", 0.8, 0.5)   # acquisition strategy per proposal, cycled
+_CYCLE = ("opt", 0.95, "opt", 0.8, "opt", 0.6)   # acquisition strategy per proposal, cycled
 _TR0, _TR_MIN, _TR_MAX = 0.1, 1e-3, 0.4     # trust-region radius [scaled units]
-_N_LOCAL, _N_GLOBAL = 600, 200              # candidates per proposal
+_N_LOCAL, _N_GLOBAL = 600, 50              # candidates per proposal
 _G_CAP = 2.0                                # cap of the scaled constraint value g
+_SNAP = 1e-6                                # proposals this close to a bound go onto it [scaled]
 _MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
 
 
@@ -269,7 +270,9 @@ class AdaptiveTuner:
         return (np.asarray(g, float) - self._lo) / self._span
 
     def _to_g(self, u):
-        return self._lo + np.clip(u, 0.0, 1.0) * self._span
+        u = np.clip(u, 0.0, 1.0)
+        u = np.where(u < _SNAP, 0.0, np.where(u > 1.0 - _SNAP, 1.0, u))  # Ki = 1e-20 is Ki = 0
+        return self._lo + u * self._span
 
     # ----- observed feasibility
     def _violation(self, F, C):
@@ -456,6 +459,7 @@ class AdaptiveTuner:
             gr = np.full((len(U), len(self.names)), np.nan)
         else:
             U, kinds, fr, gr = self._propose(int(k))
+        U = self._to_u(self._to_g(U))           # snapped onto the bounds as evaluated
         self._pending = [U, kinds, fr, gr]
         return self._to_g(U)
 
