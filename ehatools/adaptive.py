@@ -55,6 +55,7 @@ _TR0, _TR_MIN, _TR_MAX = 0.1, 1e-3, 0.4     # trust-region radius [scaled units]
 _N_LOCAL, _N_GLOBAL = 600, 50              # candidates per proposal
 _G_CAP = 2.0                                # cap of the scaled constraint value g
 _SNAP = 1e-6                                # proposals this close to a bound go onto it [scaled]
+_N_SUB = 1500                               # candidates per stage of the trust-region subproblem
 _MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
 
 
@@ -99,15 +100,16 @@ class CubicRBF:
     def __call__(self, x):
         """Values at ``x`` (m, d) -> (m,) or (m, k)."""
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        r = np.linalg.norm(x[:, None, :] - self.x[None, :, :], axis=-1)
-        out = (r ** 3) @ self.lam + self.poly[0] + x @ self.poly[1:]
+        diff = x[:, None, :] - self.x[None, :, :]
+        r = np.sqrt(np.einsum("mnd,mnd->mn", diff, diff))
+        out = (r * r * r) @ self.lam + self.poly[0] + x @ self.poly[1:]
         return out[:, 0] if self._1d else out
 
     def gradient(self, x):
         """Gradient at one point ``x`` (d,) -> (d,) or (k, d)."""
         x = np.asarray(x, dtype=float)
         diff = x[None, :] - self.x                                  # (n, d)
-        r = np.linalg.norm(diff, axis=1)
+        r = np.sqrt(np.einsum("nd,nd->n", diff, diff))
         grad = (3.0 * r[:, None] * diff).T @ self.lam + self.poly[1:]   # (d, k)
         return grad[:, 0] if self._1d else grad.T
 
@@ -366,34 +368,26 @@ class AdaptiveTuner:
         return np.clip(np.vstack([local, self.rng.random((_N_GLOBAL, self.d))]), 0.0, 1.0)
 
     def _solve_sub(self, centre, starts):
-        """Least cost surrogate with every constraint surrogate <= -margin in the trust region."""
-        from scipy.optimize import minimize
+        """Least cost surrogate with every constraint surrogate <= -margin in the trust region.
 
+        A staged random search (cheap and robust on the cheap surrogates): uniform
+        candidates in the trust box ``centre +- 2 tr``, then Gaussian clouds of radius
+        ``tr/5`` and ``tr/50`` around the best predicted-feasible one so far."""
         lo = np.clip(centre - 2 * self.tr, 0.0, 1.0)
         hi = np.clip(centre + 2 * self.tr, 0.0, 1.0)
         best, best_f = None, np.inf
-        k = len(self.names)
-
-        def fun(u):
-            return float(self._models(u[None, :])[0, 0])
-
-        def jac(u):
-            return self._models.gradient(u)[0]
-
-        cons = []
-        if k:
-            cons = [{"type": "ineq", "fun": lambda u: -self.margin - self._models(u[None, :])[0, 1:],
-                     "jac": lambda u: -self._models.gradient(u)[1:]}]
-        for s in starts:
-            s = np.clip(s, lo, hi)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                r = minimize(fun, s, jac=jac, bounds=list(zip(lo, hi)), constraints=cons, method="SLSQP",
-                             options={"maxiter": 100, "ftol": 1e-10})
-            u = np.clip(r.x, lo, hi)
-            f, g = self._predict(u[None, :])
-            if (not k or np.all(g[0] <= 0.0)) and f[0] < best_f:
-                best, best_f = u, f[0]
+        pts = np.vstack([lo + (hi - lo) * self.rng.random((_N_SUB, self.d)), np.atleast_2d(starts)])
+        for radius in (None, self.tr / 5, self.tr / 50):
+            if radius is not None:
+                if best is None:
+                    break
+                pts = np.clip(best + radius * self.rng.standard_normal((_N_SUB, self.d)), lo, hi)
+            f, g = self._predict(pts)
+            ok = np.all(g <= -self.margin, axis=1) if self.names else np.ones(len(pts), bool)
+            if ok.any():
+                i = np.flatnonzero(ok)[np.argmin(f[ok])]
+                if f[i] < best_f:
+                    best, best_f = pts[i], f[i]
         return best
 
     def _far_enough(self, cand, chosen):
