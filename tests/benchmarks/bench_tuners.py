@@ -1,0 +1,577 @@
+"""Benchmark: constrained PID tuning in few experiments -- tune_adaptive against its peers.
+
+Problem (issue 8): minimise the step ISE [cm^2 s] (10 s horizon) subject to overshoot <= 5 %
+and Ms <= 1.6 over the box Kp [0.1, 6] V/cm x Ki [0, 1] V/(cm s) x Kd [0, 0.3] V s/cm, from
+the safe start of Table 2 (0.968, 0.04, 0.0091).
+
+Problems
+  a      eq. (18) of the paper (linear loop, ``eha.sweep`` + ``eha.criteria.margins``)
+  b      the ARX331 identified from data/eha_multisine.csv (first 1001 samples)
+  a_noisy, b_noisy   the same, every observed value times (1 + 0.03 N(0, 1)); regret on the
+         noiseless cost of the recommendation
+  c      the emulator rig: ISE and overshoot from ``eha.run_closed_loop`` with sensor noise
+         (and quantisation, saturation, friction); Ms from the identified ARX331.  Regret is
+         against the emulator's own constrained optimum (noise off), found by a dense
+         brute-force batch plus a batched local grid polish.
+
+Regret after n evaluations = (J(recommendation after n) - J*) / J*, J noiseless; inf when
+the method has seen no feasible point.  Peers recommend their best observed feasible point;
+tune_adaptive its own recommendation (surrogate mean with noise).  Each method runs once per
+seed with the largest budget and is read at n = 10, 20, 30, 50, 100: no method's strategy
+depends on the budget (tune_adaptive, COBYQA, Nelder-Mead, DE, random, skopt and optuna with
+a fixed number of initial points), so the prefix is the run with budget n.  On (c) every
+method's seeds run in lockstep in threads; a batching evaluator runs the pending gain sets
+of all seeds in one emulator call (the sensor-noise seed advances per call).
+
+Run:  python tests/benchmarks/bench_tuners.py            (full: 20 seeds, all problems)
+      python tests/benchmarks/bench_tuners.py --quick    (smoke run: 2 seeds, a and b, n <= 30)
+Options: --seeds N, --problems a,b,..., --methods ..., --c-seeds N, --c-budget N.
+Writes tests/benchmarks/results/bench_tuners.csv (regret table) and
+bench_tuners_convergence.csv (median best-feasible regret per evaluation, for notebook 06).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+import time
+import warnings
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
+
+import ehatools as eha
+from ehatools.adaptive import AdaptiveTuner
+from ehatools.criteria import margins
+
+BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
+X0 = np.array(eha.paper.TABLE2["sine"])
+LIMITS = {"overshoot": 5.0, "Ms": 1.6}
+CHECKS = (10, 20, 30, 50, 100)
+NOISE = 0.03
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+
+
+# ----------------------------------------------------------------------------- problems
+
+def arx_model():
+    return eha.arx(eha.read_csv(os.path.join(ROOT, "data", "eha_multisine.csv"))[:1001], 3, 3, 1)
+
+
+def linear_truth(plant):
+    """Noiseless evaluate of the linear loop: cost, overshoot, Ms (inf where unstable)."""
+    def f(g):
+        g = np.atleast_2d(g)
+        r = eha.sweep(plant, g, step_info=True)
+        m = margins(plant, g)
+        ok = r.stable & m.stable
+        return {"cost": np.where(ok, r.ise, np.inf), "overshoot": np.where(ok, r.overshoot, np.inf),
+                "Ms": np.where(ok, m.Ms, np.inf)}
+    return f
+
+
+def emulator_truth(model, noise, seed=0):
+    """Emulator evaluate: ISE and overshoot on the rig emulator, Ms from the identified model."""
+    def f(g, seed=seed):
+        g = np.atleast_2d(g)
+        out = {"cost": [], "overshoot": []}
+        for i in range(0, len(g), 2000):
+            r = eha.run_closed_loop(g[i:i + 2000], "step", duration=10.0, noise=noise, seed=seed)
+            ise = r.integrals.ise
+            ok = np.isfinite(ise) & (np.abs(r.y).max(axis=1) < 1e3)
+            out["cost"].append(np.where(ok, ise, np.inf))
+            out["overshoot"].append(np.where(ok, r.step.overshoot, np.inf))
+        m = margins(model, g)
+        cost = np.concatenate(out["cost"])
+        return {"cost": np.where(m.stable, cost, np.inf), "overshoot": np.concatenate(out["overshoot"]),
+                "Ms": np.where(m.stable, m.Ms, np.inf)}
+    return f
+
+
+def violation(v):
+    s = np.zeros_like(np.asarray(v["cost"], float))
+    for k, b in LIMITS.items():
+        s = s + np.maximum((np.asarray(v[k], float) - b) / b, 0.0)
+    return np.where(np.isfinite(v["cost"]), np.nan_to_num(s, nan=np.inf), np.inf)
+
+
+def ground_truth(truth, n_grid=(40, 11, 41), chunk=20000, cobyqa=True):
+    """Constrained optimum: dense grid brute force, then a batched local grid polish (Ki >= 0)
+    and, for the cheap linear problems, COBYQA polishes from the 5 best grid points."""
+    axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(BOUNDS, n_grid)]
+    G = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    best_g, best_j, n_feas = None, np.inf, 0
+    for i in range(0, len(G), chunk):
+        v = truth(G[i:i + chunk])
+        j = np.where(violation(v) == 0, v["cost"], np.inf)
+        n_feas += int(np.isfinite(j).sum())
+        k = int(np.argmin(j))
+        if j[k] < best_j:
+            best_g, best_j = G[i + k], j[k]
+    step = np.array([a[1] - a[0] for a in axes])
+    for _ in range(6):                      # local polish: 9 x 9 x 9 grid of +-1 step, shrinking
+        loc = [np.clip(np.linspace(c - s, c + s, 9), lo, hi) for c, s, (lo, hi) in zip(best_g, step, BOUNDS)]
+        L = np.stack(np.meshgrid(*loc, indexing="ij"), -1).reshape(-1, 3)
+        v = truth(L)
+        j = np.where(violation(v) == 0, v["cost"], np.inf)
+        k = int(np.argmin(j))
+        if j[k] < best_j:
+            best_g, best_j = L[k], j[k]
+        step = step / 4
+    if cobyqa:
+        v = truth(G)
+        j = np.where(violation(v) == 0, v["cost"], np.inf)
+        starts = [best_g] + list(G[np.argsort(j)[:5]])
+        for x in starts:
+            def f(u):
+                return truth(_unscale(u)[None])
+            con = NonlinearConstraint(lambda u: [min(f(u)["overshoot"][0], 1e3), min(f(u)["Ms"][0], 1e3)],
+                                      -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                r = minimize(lambda u: min(f(u)["cost"][0], 1e3), _scale(x), method="COBYQA",
+                             bounds=[(0, 1)] * 3, constraints=[con],
+                             options={"maxfev": 1500, "initial_tr_radius": 0.02, "final_tr_radius": 1e-10})
+            g = _unscale(r.x)
+            vg = truth(g[None])
+            if violation(vg)[0] == 0 and vg["cost"][0] < best_j:
+                best_g, best_j = g, float(vg["cost"][0])
+    return best_g, float(best_j), n_feas / len(G)
+
+
+# ----------------------------------------------------------------------------- observation
+
+class Observer:
+    """Counts evaluations (stops at the budget), adds multiplicative noise, logs everything."""
+
+    class Budget(Exception):
+        pass
+
+    def __init__(self, evaluate, budget, noise, rng):
+        self.evaluate, self.budget, self.noise, self.rng = evaluate, budget, noise, rng
+        self.X, self.obs = [], []
+
+    def __call__(self, g):
+        g = np.atleast_2d(np.asarray(g, float))
+        room = self.budget - len(self.X)
+        if room <= 0:
+            raise Observer.Budget
+        g = g[:room]
+        v = self.evaluate(g)
+        if self.noise:
+            v = {k: np.asarray(a, float) * (1 + NOISE * self.rng.standard_normal(len(g))) for k, a in v.items()}
+        self.X.extend(g)
+        self.obs.extend({k: float(a[i]) for k, a in v.items()} for i in range(len(g)))
+        return v
+
+    def one(self, x):
+        v = self(x)
+        return {k: float(a[0]) for k, a in v.items()}
+
+    def best_feasible_rows(self):
+        """Index of the best observed feasible evaluation after each evaluation (-1: none yet)."""
+        out, best, bj = [], -1, np.inf
+        for i, o in enumerate(self.obs):
+            if np.isfinite(o["cost"]) and all(o[k] <= b for k, b in LIMITS.items()) and o["cost"] < bj:
+                best, bj = i, o["cost"]
+            out.append(best)
+        return np.array(out)
+
+
+def penalised(o):
+    """Scalar for unconstrained methods: cost if feasible, else 10 + 10 x scaled violation (finite)."""
+    v = violation({k: np.array([x]) for k, x in o.items()})[0]
+    if v == 0:
+        return o["cost"]
+    return 10.0 + 10.0 * min(v, 1e3)
+
+
+def _scale(x):
+    return (np.asarray(x) - BOUNDS[:, 0]) / (BOUNDS[:, 1] - BOUNDS[:, 0])
+
+
+def _unscale(u):
+    return BOUNDS[:, 0] + np.clip(u, 0, 1) * (BOUNDS[:, 1] - BOUNDS[:, 0])
+
+
+# ----------------------------------------------------------------------------- methods
+# each run(obs, seed, budget) drives obs until its budget; recommendation rows per n are
+# obs.best_feasible_rows() unless the method returns its own (tune_adaptive).
+
+def run_adaptive(obs, seed, budget, noise):
+    tuner = AdaptiveTuner(BOUNDS, x0=X0, constraints=LIMITS, seed=seed, noise=noise)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            while len(obs.X) < budget:
+                g = tuner.ask(1)
+                tuner.tell(g, obs(g))
+        except Observer.Budget:
+            pass
+    h = tuner.result().history
+    best = h["best row"].to_numpy()
+    return np.where(h["feasible"].to_numpy()[best], best, -1)
+
+
+def run_cobyqa(obs, seed, budget, noise):
+    cache = {}
+
+    def ev(u):
+        key = tuple(np.round(u, 15))
+        if key not in cache:
+            cache[key] = obs.one(_unscale(u))
+        return cache[key]
+
+    con = NonlinearConstraint(lambda u: [ev(u)["overshoot"] if np.isfinite(ev(u)["cost"]) else 1e3,
+                                         ev(u)["Ms"] if np.isfinite(ev(u)["cost"]) else 1e3],
+                              -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
+    try:
+        minimize(lambda u: min(ev(u)["cost"], 1e3), _scale(X0), method="COBYQA", bounds=[(0, 1)] * 3,
+                 constraints=[con], options={"maxfev": budget, "initial_tr_radius": 0.1,
+                                             "final_tr_radius": 1e-8})
+    except Observer.Budget:
+        pass
+
+
+def run_nelder_mead(obs, seed, budget, noise):
+    try:
+        minimize(lambda u: penalised(obs.one(_unscale(u))), _scale(X0), method="Nelder-Mead",
+                 bounds=[(0, 1)] * 3, options={"maxfev": budget, "xatol": 1e-10, "fatol": 1e-12})
+    except Observer.Budget:
+        pass
+
+
+def run_de(obs, seed, budget, noise):
+    cache = {}
+
+    def ev(u):
+        key = tuple(np.round(u, 15))
+        if key not in cache:
+            cache[key] = obs.one(_unscale(u))
+        return cache[key]
+
+    con = NonlinearConstraint(lambda u: [min(ev(u)["overshoot"], 1e3), min(ev(u)["Ms"], 1e3)],
+                              -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            differential_evolution(lambda u: min(ev(u)["cost"], 1e3), [(0, 1)] * 3, constraints=[con],
+                                   popsize=5, maxiter=10 ** 6, tol=0, seed=seed, x0=_scale(X0), polish=False,
+                                   init="latinhypercube")
+        except Observer.Budget:
+            pass
+
+
+def run_random(obs, seed, budget, noise):
+    rng = np.random.default_rng(10_000 + seed)
+    try:
+        obs(X0)
+        while True:
+            obs(_unscale(rng.random((1, 3))))
+    except Observer.Budget:
+        pass
+
+
+def run_skopt(obs, seed, budget, noise):
+    from skopt import gp_minimize
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            gp_minimize(lambda u: float(penalised(obs.one(_unscale(np.array(u))))), [(0.0, 1.0)] * 3,
+                        x0=[list(_scale(X0))], n_calls=budget, n_initial_points=min(10, budget),
+                        random_state=seed)
+        except Observer.Budget:
+            pass
+
+
+def run_optuna(obs, seed, budget, noise):
+    import optuna
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+    def objective(trial):
+        u = np.array([trial.suggest_float(f"u{i}", 0.0, 1.0) for i in range(3)])
+        o = obs.one(_unscale(u))
+        trial.set_user_attr("c", [min(o["overshoot"] - 5.0, 1e3), min(o["Ms"] - 1.6, 1e3)])
+        return min(o["cost"], 1e3)
+
+    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=10,
+                                         constraints_func=lambda t: t.user_attrs["c"])
+    study = optuna.create_study(sampler=sampler)
+    study.enqueue_trial({f"u{i}": float(v) for i, v in enumerate(_scale(X0))})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            study.optimize(objective, n_trials=budget, catch=())
+        except Observer.Budget:
+            pass
+
+
+METHODS = {"tune_adaptive": run_adaptive, "COBYQA": run_cobyqa, "Nelder-Mead": run_nelder_mead,
+           "diff. evolution": run_de, "random search": run_random, "skopt gp_minimize": run_skopt,
+           "optuna TPE": run_optuna}
+DETERMINISTIC = {"COBYQA", "Nelder-Mead"}     # no seed: one run on noiseless problems
+
+
+def steps_1_7(truth, noise, rng):
+    """The paper's Steps 1-7 (``eha.tune``, Table 1's D and D'), constraints by a feasibility
+    filter (an infeasible gain set's ISE is inf).  Returns (gains, n_evaluations)."""
+    def ev(g):
+        v = truth(g)
+        if noise:
+            v = {k: np.asarray(a, float) * (1 + NOISE * rng.standard_normal(len(g))) for k, a in v.items()}
+        return np.where(violation(v) == 0, v["cost"], np.inf)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = eha.tune(evaluate=ev)
+    return r.gains, r.n_evaluations, r.ise
+
+
+# ----------------------------------------------------------------------------- lockstep batching (c)
+
+class Batcher:
+    """Threads call ``__call__(g)``; when every live thread waits, one emulator call runs them all."""
+
+    def __init__(self, evaluate, n_threads):
+        self.evaluate, self.alive = evaluate, n_threads
+        self.cv = threading.Condition()
+        self.wait, self.results, self.calls = {}, {}, 0
+
+    def _flush(self):
+        ids = list(self.wait)
+        G = np.vstack([self.wait[i] for i in ids])
+        v = self.evaluate(G, seed=self.calls)
+        self.calls += 1
+        a = 0
+        for i in ids:
+            m = len(self.wait[i])
+            self.results[i] = {k: np.asarray(x)[a:a + m] for k, x in v.items()}
+            a += m
+        self.wait.clear()
+        self.cv.notify_all()
+
+    def __call__(self, g):
+        me = threading.get_ident()
+        with self.cv:
+            self.wait[me] = np.atleast_2d(g)
+            if len(self.wait) == self.alive:
+                self._flush()
+            while me not in self.results:
+                self.cv.wait()
+            return self.results.pop(me)
+
+    def done(self):
+        with self.cv:
+            self.alive -= 1
+            if self.wait and len(self.wait) == self.alive:
+                self._flush()
+
+
+# ----------------------------------------------------------------------------- driver
+
+def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None):
+    """Regret arrays {method: (n_seeds, budget)} and wall times [s]."""
+    regret, walls, infeas = {}, {}, {}
+    for mname in method_names:
+        ss = seeds[:1] if (mname in DETERMINISTIC and not noise and batched is None) else seeds
+        t0 = time.perf_counter()
+        runs = []
+        if batched is None:
+            for s in ss:
+                obs = Observer(truth, budget, noise, np.random.default_rng(1000 + s))
+                rows = METHODS[mname](obs, s, budget, noise)
+                runs.append((obs, rows))
+        else:
+            bat = Batcher(batched, len(ss))
+            obss = [Observer(bat, budget, False, None) for _ in ss]
+            out = [None] * len(ss)
+
+            def work(k, s):
+                try:
+                    out[k] = METHODS[mname](obss[k], s, budget, True)
+                finally:
+                    bat.done()
+            th = [threading.Thread(target=work, args=(k, s)) for k, s in enumerate(ss)]
+            [t.start() for t in th]
+            [t.join() for t in th]
+            runs = list(zip(obss, out))
+        walls[mname] = (time.perf_counter() - t0) / len(ss)
+        R, bad = [], []
+        for obs, rows in runs:
+            rows = obs.best_feasible_rows() if rows is None else np.asarray(rows)
+            rows = np.concatenate([rows, np.full(budget - len(rows), rows[-1] if len(rows) else -1)])
+            X = np.array(obs.X)
+            Jt = np.full(budget, np.inf)
+            ok = rows >= 0
+            if ok.any():
+                uniq = np.unique(rows[ok])
+                vt = truth(X[uniq]) if batched is None else truth(X[uniq])
+                jmap = dict(zip(uniq, vt["cost"]))
+                fmap = dict(zip(uniq, violation(vt) == 0))
+                Jt[ok] = [jmap[r] for r in rows[ok]]
+                bad.append(not fmap[rows[-1]] if rows[-1] >= 0 else True)
+            else:
+                bad.append(True)
+            R.append((Jt - J) / J)
+        if len(ss) < len(seeds):
+            R = R * len(seeds)
+            bad = bad * len(seeds)
+        regret[mname], infeas[mname] = np.array(R), float(np.mean(bad))
+    return regret, walls, infeas
+
+
+def fmt(x):
+    return "inf" if not np.isfinite(x) else f"{100 * x:.2f}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--seeds", type=int, default=None)
+    ap.add_argument("--problems", default=None)
+    ap.add_argument("--methods", default=None)
+    ap.add_argument("--budget", type=int, default=None)
+    ap.add_argument("--c-seeds", type=int, default=None)
+    ap.add_argument("--c-budget", type=int, default=50)
+    ap.add_argument("--tag", default=None, help="suffix of the result CSV names")
+    ap.add_argument("--skopt-seeds", type=int, default=3, help="seeds for skopt gp_minimize (slow)")
+    ap.add_argument("--skopt-budget", type=int, default=50, help="budget for skopt gp_minimize (slow)")
+    a = ap.parse_args(argv)
+    n_seeds = a.seeds or (2 if a.quick else 20)
+    budget = a.budget or (30 if a.quick else 100)
+    problems = (a.problems or ("a,b" if a.quick else "a,b,a_noisy,b_noisy,c")).split(",")
+    methods = list(METHODS)
+    if a.methods:
+        methods = [m for m in METHODS if m in a.methods.split(",")]
+    skipped = []
+    for m, mod in (("skopt gp_minimize", "skopt"), ("optuna TPE", "optuna")):
+        try:
+            __import__(mod)
+        except ImportError:
+            skipped.append(m)
+    methods = [m for m in methods if m not in skipped]
+    print(f"bench_tuners: seeds {n_seeds}, budget {budget}, problems {problems}, methods {methods}")
+    print(f"skipped (not installed): {skipped or 'none'}")
+    print("Steps 1-7: eha.tune with a feasibility filter (infeasible ISE = inf); "
+          + ("eha.tune has constraints=" if "constraints" in eha.tune.__code__.co_varnames
+             else "eha.tune has no constraints= on this branch (issue 7 item 4 not merged)"))
+    model = arx_model()
+    checks = [c for c in CHECKS if c <= budget]
+    rows, conv, gt = [], [], {}
+    for p in problems:
+        noise = p.endswith("_noisy")
+        base = p.replace("_noisy", "")
+        t0 = time.perf_counter()
+        if base == "c":
+            truth = emulator_truth(model, noise=False)
+            g_star, J, share = ground_truth(truth, n_grid=(30, 11, 31), chunk=2000, cobyqa=False)
+        else:
+            truth = linear_truth(eha.paper.eq18_tf() if base == "a" else model)
+            if base not in gt:
+                gt[base] = ground_truth(truth)
+            g_star, J, share = gt[base]
+        print(f"\n[{p}] ground truth J* = {J:.6f} cm^2 s at (Kp, Ki, Kd) = {np.round(g_star, 5).tolist()}, "
+              f"feasible share of the grid {100 * share:.2f} %, {time.perf_counter() - t0:.1f} s")
+        if base == "c":
+            ss = list(range(a.c_seeds or (2 if a.quick else 5)))
+            b = min(a.c_budget, budget)
+            noisy = emulator_truth(model, noise=True)
+            ms = [m for m in methods if m not in ("skopt gp_minimize", "optuna TPE")] if not a.methods else methods
+            print(f"[{p}] {len(ss)} seeds in lockstep, budget {b}; methods {ms}")
+            reg, walls, infeas = run_problem(p, truth, J, ms, ss, b, True, batched=noisy)
+        else:
+            ss = list(range(n_seeds))
+            b = budget
+            reg, walls, infeas = {}, {}, {}
+            for m in methods:
+                slow = m == "skopt gp_minimize"
+                s_m = ss[:a.skopt_seeds] if slow else ss
+                b_m = min(b, a.skopt_budget) if slow else b
+                if slow:
+                    print(f"[{p}] skopt gp_minimize: {len(s_m)} seeds, budget {b_m} (GP refits make it slow)")
+                r1, w1, i1 = run_problem(p, truth, J, [m], s_m, b_m, noise)
+                reg.update(r1), walls.update(w1), infeas.update(i1)
+        ch = [c for c in checks if c <= b]
+        for m, R in reg.items():
+            row = {"problem": p, "method": m, "seeds": R.shape[0], "wall per run [s]": round(walls[m], 3),
+                   "infeasible rec. at end [%]": round(100 * infeas[m], 1)}
+            for c in ch:
+                if c > R.shape[1]:
+                    continue
+                row[f"median @{c}"] = np.median(R[:, c - 1])
+                row[f"p90 @{c}"] = np.quantile(R[:, c - 1], 0.9) if np.isfinite(R[:, c - 1]).all() else (
+                    np.inf if np.mean(~np.isfinite(R[:, c - 1])) > 0.1 else np.quantile(
+                        np.where(np.isfinite(R[:, c - 1]), R[:, c - 1], 1e300), 0.9))
+            rows.append(row)
+            med = np.median(R, axis=0)
+            conv.extend({"problem": p, "method": m, "n": k + 1, "median regret": med[k]} for k in range(R.shape[1]))
+        t1 = time.perf_counter()
+        if base == "c":
+            g, n, _ = steps_1_7(noisy, False, None)
+            vt = truth(g[None])
+            print(f"[{p}] Steps 1-7 (emulator, sensor noise on): {n} evaluations, regret "
+                  f"{fmt((vt['cost'][0] - J) / J)} %, feasible {bool(violation(vt)[0] == 0)}, "
+                  f"{time.perf_counter() - t1:.1f} s")
+        else:
+            g, n, _ = steps_1_7(truth, noise, np.random.default_rng(7))
+            vt = truth(g[None])
+            print(f"[{p}] Steps 1-7: {n} evaluations, regret {fmt((vt['cost'][0] - J) / J)} %, "
+                  f"feasible {bool(violation(vt)[0] == 0)}, {time.perf_counter() - t1:.2f} s")
+        rows.append({"problem": p, "method": f"Steps 1-7 ({n} evals)", "seeds": 1,
+                     "wall per run [s]": round(time.perf_counter() - t1, 3),
+                     "infeasible rec. at end [%]": 0.0 if violation(vt)[0] == 0 else 100.0,
+                     "regret at own budget": (vt["cost"][0] - J) / J})
+        df = pd.DataFrame([r for r in rows if r["problem"] == p])
+        show = df.copy()
+        for col in show.columns:
+            if col.startswith(("median", "p90", "regret")):
+                show[col] = show[col].map(lambda x: "" if pd.isna(x) else fmt(x))
+        print(f"[{p}] regret [%] (median and 90th percentile over seeds):")
+        print(show.drop(columns=["problem"]).to_string(index=False))
+    out = os.path.join(HERE, "results")
+    os.makedirs(out, exist_ok=True)
+    tag = a.tag if a.tag is not None else ("_quick" if a.quick else "")
+    pd.DataFrame(rows).to_csv(os.path.join(out, f"bench_tuners{tag}.csv"), index=False)
+    pd.DataFrame(conv).to_csv(os.path.join(out, f"bench_tuners_convergence{tag}.csv"), index=False)
+    print(f"\nwrote {out}/bench_tuners{tag}.csv and bench_tuners_convergence{tag}.csv")
+    targets(pd.DataFrame(rows))
+
+
+def targets(df):
+    """Issue 8's targets, met or missed, from the measured table."""
+    print("\nTargets (issue 8):")
+
+    def get(p, m, col):
+        s = df[(df.problem == p) & (df.method == m)]
+        return float(s[col].iloc[0]) if len(s) and col in s and not pd.isna(s[col].iloc[0]) else None
+
+    def line(text, val, lim):
+        if val is None:
+            print(f"  {text}: not measured")
+        else:
+            print(f"  {text}: {fmt(val)} % (target <= {100 * lim:g} %) -> {'met' if val <= lim else 'MISSED'}")
+    for p in ("a", "b"):
+        line(f"({p}) median @30", get(p, "tune_adaptive", "median @30"), 0.01)
+        line(f"({p}) median @50", get(p, "tune_adaptive", "median @50"), 0.005)
+        line(f"({p}) p90 @50", get(p, "tune_adaptive", "p90 @50"), 0.03)
+    for p in ("a_noisy", "b_noisy", "c"):
+        line(f"({p}) median @50", get(p, "tune_adaptive", "median @50"), 0.02)
+    for p in df.problem.unique():
+        for c in (30, 50):
+            me = get(p, "tune_adaptive", f"median @{c}")
+            if me is None:
+                continue
+            peers = {m: get(p, m, f"median @{c}") for m in df[df.problem == p].method
+                     if m != "tune_adaptive" and not m.startswith("Steps")}
+            peers = {m: v for m, v in peers.items() if v is not None}
+            if peers:
+                best_m = min(peers, key=peers.get)
+                ok = all(me < v for v in peers.values())
+                print(f"  ({p}) median @{c}: tune_adaptive {fmt(me)} % vs best peer {best_m} "
+                      f"{fmt(peers[best_m])} % -> {'met' if ok else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
