@@ -14,6 +14,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
+- ``adaptive``    constrained tuning in few experiments with adaptive RBF surrogates, ``tune_adaptive``
 - ``rig``         the PID on the nonlinear emulator: batched "experiments"
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
@@ -41,6 +42,7 @@ from .rbf import RBFConditioningWarning, RBFNetwork
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
+from .adaptive import AdaptiveResult, AdaptiveTuner, tune_adaptive
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
 from .widgets import gain_sliders
@@ -58,6 +60,7 @@ __all__ = [
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "RBFNetwork", "RBFConditioningWarning",
     "tune", "TuneResult", "plot_tuning",
+    "tune_adaptive", "AdaptiveTuner", "AdaptiveResult",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
     "margins", "Margins",
