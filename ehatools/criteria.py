@@ -16,20 +16,26 @@ Every number here is exact for the discrete loop of the paper's Fig. 8, the same
   u [V] per unit standard deviation of the noise [cm]: V/cm.  Exact, from the autocovariance
   (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small solve per gain set).
 
-Frequency search (refinement, not an error bound): the loop is evaluated on a fixed grid of
-400 frequencies on ``[1e-3 pi/Ts, pi/Ts]`` (200 log-spaced, 200 linear, merged; relative
-spacing <= 3.5 %).  EVERY grid local maximum of ``|S|`` and of ``|T|`` is then refined on the
-bracket of its neighbouring grid points, and so is a bracket of +-3 "widths" ``-ln|p|/Ts``
-around the angle of every closed-loop pole p whose width is below 5 grid spacings (a peak narrower than the grid
-spacing can only come from a pole that close to the unit circle, and sits near its angle) (two 5x zoom levels of an 11-point grid and a
-parabola through the final bracket of 1/25 the grid bracket; the tests check the peak value to
-1e-6 relative against a dense python-control frequency response), and every sign change of ``|L| - 1``
-and of ``Im L`` (kept where ``Re L < 0``) likewise, finished by linear interpolation.  The
-Nyquist frequency ``pi/Ts``, where L is real, counts as a phase crossover when ``L(-1) < 0``
-(python-control 0.10's polynomial method does not list it; the tests add it).  What can still
-be missed: a pair of crossovers closer than the grid spacing (no sign change on the grid), and crossovers below ``1e-3 pi/Ts`` (for an integrating plant
-with an integrator, a phase crossover at a very low frequency where |L| >> 1; its gain margin
-<< 1 would lose against the upper one under the |log GM| rule anyway).
+Frequency search (refinement, not an error bound):
+
+1. a fixed grid of ~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear,
+   merged; relative spacing <= 6 %), scanned in float32 (it only picks brackets), plus the limit
+   ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator);
+2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest, and a
+   bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole p whose width
+   is below 5 local grid spacings (a peak narrower than the grid can only come from a pole that
+   close to the unit circle, and sits near its angle), is refined in float64: two 5x zoom levels
+   of an 11-point grid, then a parabola (the tests check the peaks to 1e-6 relative against a
+   dense python-control frequency response);
+3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid is
+   refined the same way, finished by linear interpolation.  The Nyquist frequency ``pi/Ts``,
+   where L is real, counts as a phase crossover when ``L(-1) < 0`` (python-control 0.10's
+   polynomial method does not list it; the tests add it).
+
+What can still be missed: a pair of crossovers closer than the grid spacing (no sign change on
+the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant with an integrator, a
+phase crossover at a very low frequency where ``|L| >> 1``; its gain margin << 1 loses against
+the upper one under the ``|log GM|`` rule anyway).
 
 Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still the
 frequency-response values (a gain margin < 1 then tells that the loop is unstable).  No
@@ -42,11 +48,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closedloop import loop_polynomials
+from .closedloop import loop_polynomials, schur_stable, sweep
 
-__all__ = ["Margins", "margins", "frequency_grid", "h2_norm"]
+__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
+           "check_constraints"]
 
 _ZOOM_POINTS = 11
+_KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
+_RHO = np.exp(-5 * np.pi / 140)   # poles inside this radius are wider than 5 linear grid spacings
 _ZOOM_LEVELS = 2
 
 
@@ -59,9 +68,9 @@ class Margins:
     gains : numpy.ndarray, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     Ms, Mt : numpy.ndarray
-        Peaks of |S| and |T| over (0, pi/Ts] (dimensionless; inf where not stable).
+        Peaks (suprema) of |S| and |T| over (0, pi/Ts] (dimensionless; inf where not stable).
     w_Ms, w_Mt : numpy.ndarray
-        Frequencies of the peaks [rad/s].
+        Frequencies of the peaks [rad/s]; 0 where the supremum is the limit w -> 0.
     gain_margin : numpy.ndarray
         Absolute gain margin (not dB); inf where there is no phase crossover.
     phase_margin : numpy.ndarray
@@ -107,7 +116,7 @@ class Margins:
             "stable": self.stable})
 
 
-def frequency_grid(Ts, n_log=200, n_lin=200):
+def frequency_grid(Ts, n_log=160, n_lin=140):
     """The base frequency grid of :func:`margins` on (0, pi/Ts].
 
     Parameters
@@ -115,7 +124,7 @@ def frequency_grid(Ts, n_log=200, n_lin=200):
     Ts : float
         Sampling time [s].
     n_log, n_lin : int
-        Log-spaced points from 1e-3 pi/Ts and linearly spaced points up to pi/Ts.
+        Log-spaced points from 1e-4 pi/Ts and linearly spaced points up to pi/Ts.
 
     Returns
     -------
@@ -123,7 +132,7 @@ def frequency_grid(Ts, n_log=200, n_lin=200):
         Sorted unique frequencies [rad/s], the last one pi/Ts.
     """
     wn = np.pi / Ts
-    return wn * np.unique(np.concatenate([np.logspace(-3, 0, n_log), np.linspace(0, 1, n_lin + 1)[1:]]))
+    return wn * np.unique(np.concatenate([np.logspace(-4, 0, n_log), np.linspace(0, 1, n_lin + 1)[1:]]))
 
 
 class _Loop:
@@ -193,14 +202,16 @@ def _zoom_root(f, rows, a, b):
 
 
 def _peaks(values, w, f, n, extra=None):
-    """Refined maxima of values (n, nw) on the grid w: every grid local maximum, plus the
-    brackets ``extra = (rows, a, b)``, refined by :func:`_zoom_max`.  Returns (wmax, fmax), (n,)."""
+    """Refined maxima of values (n, nw) on the grid w: every grid local maximum within _KEEP
+    (relative) of the row's grid maximum, plus the brackets ``extra = (rows, a, b)``, refined by
+    :func:`_zoom_max`.  Returns (wmax, fmax), (n,)."""
     nw = w.size
     v = values
     loc = np.empty_like(v, dtype=bool)
     loc[:, 1:-1] = (v[:, 1:-1] >= v[:, :-2]) & (v[:, 1:-1] > v[:, 2:])
     loc[:, 0] = v[:, 0] > v[:, 1]
     loc[:, -1] = v[:, -1] >= v[:, -2]
+    loc &= v >= v.max(axis=1, keepdims=True) - _KEEP * np.abs(v.max(axis=1, keepdims=True))
     rows, idx = np.nonzero(loc)
     a = w[np.maximum(idx - 1, 0)]
     b = w[np.minimum(idx + 1, nw - 1)]
@@ -208,7 +219,7 @@ def _peaks(values, w, f, n, extra=None):
         rows, a, b = (np.concatenate([x, y]) for x, y in zip((rows, a, b), extra))
     wr, fr = _zoom_max(f, rows, a, b)
     gi = np.argmax(v, axis=1)
-    best_f = v[np.arange(n), gi]
+    best_f = np.full(n, -np.inf)
     best_w = w[gi]
     order = np.lexsort((fr, rows))
     last = np.r_[rows[order][1:] != rows[order][:-1], True]
@@ -223,8 +234,11 @@ def _resonance_brackets(char, rows_ok, Ts, w):
     """Brackets around the angles of lightly damped closed-loop poles (|p| > 0.5, Im p >= 0,
     "width" ``-ln|p|/Ts`` below 5 local grid spacings): ``[theta - 3 d, theta + 3 d]`` with
     ``d = max(width, local grid spacing)`` [rad/s], clipped to the grid.  A peak of |S| or |T| narrower than the grid comes from such a pole."""
+    m = char.shape[1] - 1
+    # only rows with a pole outside radius _RHO can have a resonance narrower than 5 grid spacings
+    if m:
+        rows_ok = rows_ok & ~schur_stable(char * (_RHO ** -np.arange(m + 1.0))[None, :])
     P = char[rows_ok]
-    m = P.shape[1] - 1
     if m == 0 or P.shape[0] == 0:
         e = np.zeros(0)
         return np.zeros(0, int), e, e
@@ -318,6 +332,11 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
         PID Ts different from the plant's (names ``gains``); bad ``derivative``/``N``.
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
+        return _margins(lp)
+
+
+def _margins(lp):
     g = lp.bank.gains
     n = g.shape[0]
     loop = _Loop(lp)
@@ -325,10 +344,11 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     nw = w.size
     W = loop.pieces(w)                                   # (3, nw)
     c = lp.controller_num
-    Lr = c @ W.real
-    Li = c @ W.imag
+    # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
+    Lr = c.astype(np.float32) @ W.real.astype(np.float32)
+    Li = c.astype(np.float32) @ W.imag.astype(np.float32)
     L2 = Lr * Lr + Li * Li
-    D2 = (1.0 + Lr) ** 2 + Li * Li                       # |1 + L|^2 = 1/|S|^2
+    D2 = L2 + 2.0 * Lr + 1.0                             # |1 + L|^2 = 1/|S|^2
 
     def negd2(rows, ww):
         L = loop.at(rows, ww)
@@ -343,6 +363,16 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     w_ms, negd = _peaks(-D2, w, negd2, n, extra)
     w_mt, mt2 = _peaks(L2 / D2, w, t2, n, extra)
     Ms, Mt = 1.0 / np.sqrt(-negd), np.sqrt(mt2)
+    # the limit w -> 0 (z = 1): S(1), T(1) from the (deflated) polynomials
+    char1 = lp.char.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = np.abs(_deflate(np.tile(np.convolve(lp.controller_den, lp.plant_den), (n, 1)),
+                             lp.ki_zero).sum(axis=1) / char1)
+        t1 = np.abs(_deflate(_conv_rows(c, lp.plant_num), lp.ki_zero).sum(axis=1) / char1)
+    up = s1 > Ms
+    Ms, w_ms = np.where(up, s1, Ms), np.where(up, 0.0, w_ms)
+    up = t1 > Mt
+    Mt, w_mt = np.where(up, t1, Mt), np.where(up, 0.0, w_mt)
 
     # gain crossovers: sign changes of |L|^2 - 1
     fg = L2 - 1.0
@@ -359,11 +389,12 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     Lp = loop.at(rows, wp)
     neg = Lp.real < 0
     rows, wp, Lp = rows[neg], wp[neg], Lp[neg]
-    nyq = Lr[:, -1] < 0
+    Lnyq = loop.at(np.arange(n), np.full(n, w[-1])).real       # L(-1) is real
+    nyq = Lnyq < 0
     rows = np.concatenate([rows, np.flatnonzero(nyq)])
     wp = np.concatenate([wp, np.full(nyq.sum(), w[-1])])
     with np.errstate(divide="ignore"):
-        gm_all = 1.0 / np.abs(np.concatenate([Lp, Lr[nyq, -1]]))
+        gm_all = 1.0 / np.abs(np.concatenate([Lp, Lnyq[nyq]]))
         gm, w_pc = _pick(rows, gm_all, wp, np.abs(np.log(gm_all)), n)
     gm = np.where(np.isnan(gm), np.inf, gm)
 
@@ -402,3 +433,223 @@ def _pick(rows, values, freqs, key, n):
         out[rows[sel]] = values[sel]
         wout[rows[sel]] = freqs[sel]
     return out, wout
+
+
+# ----------------------------------------------------------------------------- all criteria
+
+#: Criterion name -> (unit, group).  Every one can be a cost or carry an upper bound; a lower
+#: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
+#: ``negative_phase_margin`` (-PM).
+CRITERIA = {
+    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "overshoot": ("%", "step"),
+    "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
+    "sine_ise": ("cm^2 s", "sine"),
+    "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
+    "Ms": ("", "margins"), "Mt": ("", "margins"), "gain_margin": ("", "margins"),
+    "phase_margin": ("deg", "margins"), "inverse_gain_margin": ("", "margins"),
+    "negative_phase_margin": ("deg", "margins"), "noise_gain": ("V/cm", "margins"),
+}
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """Every criterion of n gain sets (arrays of shape (n,); the ones not asked for are None).
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    values : dict
+        Criterion name (see :data:`CRITERIA`) -> array (n,).  Unstable loops: inf for every
+        criterion (also overshoot and times), except ``gain_margin``/``phase_margin``, which keep
+        their frequency-response values (their ``inverse_``/``negative_`` forms are inf).
+    stable : numpy.ndarray of bool
+        Closed loop stable (Schur-Cohn test of the characteristic polynomial).
+    settings : dict
+        The simulation settings used (duration [s], amplitudes, sine frequency [Hz], load [V]).
+    """
+
+    gains: np.ndarray
+    values: dict
+    stable: np.ndarray
+    settings: dict
+
+    def __getitem__(self, name):
+        if name not in self.values:
+            raise KeyError(f"criterion {name!r} was not computed; computed: {sorted(self.values)}")
+        return self.values[name]
+
+    def feasible(self, constraints):
+        """Gain sets meeting every upper bound (``{name: bound}``), bool array (n,)."""
+        cons = check_constraints(constraints)
+        ok = self.stable.copy()
+        for k, b in cons.items():
+            ok &= self[k] <= b
+        return ok
+
+    def to_frame(self):
+        """The criteria as a ``pandas.DataFrame`` (units in the column names).
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        import pandas as pd
+
+        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2]}
+        for k, v in self.values.items():
+            unit = CRITERIA[k][0]
+            cols[f"{k} [{unit}]" if unit else k] = v
+        cols["stable"] = self.stable
+        return pd.DataFrame(cols)
+
+
+def _check_names(names, where):
+    bad = [k for k in names if k not in CRITERIA]
+    if bad:
+        raise ValueError(f"{where}: unknown criterion {bad[0]!r}; known: {sorted(CRITERIA)}")
+
+
+def check_constraints(constraints):
+    """Validate ``{criterion name: upper bound}``; returns a dict of floats.
+
+    Parameters
+    ----------
+    constraints : dict or None
+        Upper bounds in the criterion's unit (see :data:`CRITERIA`).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, an unknown criterion name or a bound that is NaN / not a number (the
+        constraint is named).
+    """
+    if constraints is None:
+        return {}
+    if not hasattr(constraints, "items"):
+        raise ValueError(f"constraints must be a dict {{criterion: upper bound}}, got {type(constraints)}")
+    _check_names(list(constraints), "constraints")
+    out = {}
+    for k, b in constraints.items():
+        try:
+            b = float(b)
+        except (TypeError, ValueError):
+            raise ValueError(f"constraints[{k!r}]: bound must be a number, got {b!r}") from None
+        if np.isnan(b):
+            raise ValueError(f"constraints[{k!r}]: bound is NaN")
+        out[k] = b
+    return out
+
+
+def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
+             sine_frequency=0.1, load=1.0, derivative="backward", N=None) -> Criteria:
+    """Evaluate loop criteria of many gain sets in one batch per experiment.
+
+    Step (r = ``step_amplitude``), sine (``sine_amplitude`` at ``sine_frequency``) and load
+    (r = 0, ``load`` V at the plant input) responses by :func:`ehatools.closedloop.sweep` (the
+    linear discrete loop), and :func:`margins`.  Only the groups needed for ``which`` are run.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    which : iterable of str, optional
+        Criterion names (:data:`CRITERIA`); default all.
+    duration : float
+        Horizon of the simulations [s].
+    step_amplitude, sine_amplitude : float
+        Reference step [cm] and sine amplitude [cm].
+    sine_frequency : float
+        Sine frequency [Hz].
+    load : float
+        Load step at the plant input [V].
+    derivative, N
+        Derivative form and filter coefficient [1/s] (:mod:`ehatools.pid`).
+
+    Returns
+    -------
+    Criteria
+
+    Raises
+    ------
+    ValueError
+        Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
+    """
+    names = list(CRITERIA) if which is None else list(which)
+    _check_names(names, "which")
+    groups = {CRITERIA[k][1] for k in names}
+    pid = dict(derivative=derivative, N=N)
+    lp = loop_polynomials(plant, gains, **pid)
+    g = lp.bank.gains
+    stable = lp.stable
+    v = {}
+    inf = lambda a: np.where(stable, a, np.inf)
+    if "step" in groups:
+        s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
+        v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
+                 settling_time=inf(s.settling_time), peak_u=s.peak_u)
+    if "sine" in groups:
+        v["sine_ise"] = sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
+                              frequency=sine_frequency, step_info=False, **pid).ise
+    if "load" in groups:
+        s = sweep(plant, g, "load", duration=duration, amplitude=load, **pid)
+        v.update(load_ise=s.ise, load_iae=s.iae, load_peak_u=s.peak_u)
+    if "margins" in groups:
+        m = margins(plant, g, **pid)
+        with np.errstate(divide="ignore"):
+            v.update(Ms=m.Ms, Mt=m.Mt, gain_margin=m.gain_margin, phase_margin=m.phase_margin,
+                     inverse_gain_margin=inf(1.0 / m.gain_margin), negative_phase_margin=inf(-m.phase_margin),
+                     noise_gain=m.noise_gain)
+    values = {k: np.asarray(v[k], float) for k in names}
+    settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
+                    sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
+    return Criteria(g.copy(), values, stable.copy(), settings)
+
+
+def evaluator(plant, cost="step_ise", constraints=None, **settings):
+    """An ``evaluate(gains) -> mapping`` for constrained tuners (the shared contract).
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    cost : str
+        Criterion to minimise (:data:`CRITERIA`).
+    constraints : dict, optional
+        ``{criterion: upper bound}`` (criterion units); their values are returned by name.
+    **settings
+        Passed to :func:`evaluate_criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
+
+    Returns
+    -------
+    callable
+        ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; ``inf`` cost for an
+        unstable loop.  The function has attributes ``cost``, ``constraints`` (the checked
+        bounds) and ``n_calls`` / ``n_evaluations`` (gain sets evaluated so far).
+
+    Raises
+    ------
+    ValueError
+        Unknown cost or constraint name, NaN bound (named).
+    """
+    _check_names([cost], "cost")
+    cons = check_constraints(constraints)
+    which = list(dict.fromkeys([cost, *cons]))
+
+    def evaluate(gains):
+        c = evaluate_criteria(plant, gains, which=which, **settings)
+        evaluate.n_calls += 1
+        evaluate.n_evaluations += c.gains.shape[0]
+        out = {"cost": np.where(c.stable, c[cost], np.inf)}
+        out.update({k: c[k] for k in cons})
+        return out
+
+    evaluate.cost, evaluate.constraints = cost, cons
+    evaluate.n_calls = evaluate.n_evaluations = 0
+    return evaluate
