@@ -315,17 +315,24 @@ METHODS = {"tune_adaptive": run_adaptive, "COBYQA": run_cobyqa, "Nelder-Mead": r
 DETERMINISTIC = {"COBYQA", "Nelder-Mead"}     # no seed: one run on noiseless problems
 
 
+HAS_CONSTRAINED_TUNE = "constraints" in eha.tune.__code__.co_varnames
+
+
 def steps_1_7(truth, noise, rng):
-    """The paper's Steps 1-7 (``eha.tune``, Table 1's D and D'), constraints by a feasibility
-    filter (an infeasible gain set's ISE is inf).  Returns (gains, n_evaluations)."""
+    """The paper's Steps 1-7 (``eha.tune``, Table 1's D and D') with ``constraints=`` (issue 7;
+    a metamodel per constraint) when this ehatools has it, else a feasibility filter (an
+    infeasible gain set's ISE is inf).  Returns (gains, n_evaluations, its ISE)."""
     def ev(g):
         v = truth(g)
         if noise:
             v = {k: np.asarray(a, float) * (1 + NOISE * rng.standard_normal(len(g))) for k, a in v.items()}
-        return np.where(violation(v) == 0, v["cost"], np.inf)
+        return v
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = eha.tune(evaluate=ev)
+        if HAS_CONSTRAINED_TUNE:
+            r = eha.tune(evaluate=ev, constraints=LIMITS)
+        else:
+            r = eha.tune(evaluate=lambda g: (lambda v: np.where(violation(v) == 0, v["cost"], np.inf))(ev(g)))
     return r.gains, r.n_evaluations, r.ise
 
 
@@ -454,9 +461,9 @@ def main(argv=None):
     methods = [m for m in methods if m not in skipped]
     print(f"bench_tuners: seeds {n_seeds}, budget {budget}, problems {problems}, methods {methods}")
     print(f"skipped (not installed): {skipped or 'none'}")
-    print("Steps 1-7: eha.tune with a feasibility filter (infeasible ISE = inf); "
-          + ("eha.tune has constraints=" if "constraints" in eha.tune.__code__.co_varnames
-             else "eha.tune has no constraints= on this branch (issue 7 item 4 not merged)"))
+    print("Steps 1-7: " + ("eha.tune(evaluate, constraints=...) (issue 7's constrained Steps 1-7)"
+                           if HAS_CONSTRAINED_TUNE else "eha.tune has no constraints= on this branch: "
+                           "a feasibility filter (infeasible ISE = inf) stands in"))
     model = arx_model()
     checks = [c for c in CHECKS if c <= budget]
     rows, conv, gt = [], [], {}
