@@ -333,7 +333,10 @@ def steps_1_7(truth, noise, rng):
             r = eha.tune(evaluate=ev, constraints=LIMITS)
         else:
             r = eha.tune(evaluate=lambda g: (lambda v: np.where(violation(v) == 0, v["cost"], np.inf))(ev(g)))
-    return r.gains, r.n_evaluations, r.ise
+    h = r.history
+    feas = h["feasible"].to_numpy(bool) if "feasible" in h else np.isfinite(h["ise_simulated"].to_numpy())
+    trace = np.minimum.accumulate(np.where(feas, h["ise_simulated"].to_numpy(float), np.inf))
+    return r.gains, r.n_evaluations, r.ise, trace
 
 
 # ----------------------------------------------------------------------------- lockstep batching (c)
@@ -514,18 +517,24 @@ def main(argv=None):
             rows.append(row)
             med = np.median(R, axis=0)
             conv.extend({"problem": p, "method": m, "n": k + 1, "median regret": med[k]} for k in range(R.shape[1]))
+        for c_ in conv:
+            c_.setdefault("J*", J)
         t1 = time.perf_counter()
         if base == "c":
-            g, n, _ = steps_1_7(noisy, False, None)
+            g, n, _, trace = steps_1_7(noisy, False, None)
             vt = truth(g[None])
             print(f"[{p}] Steps 1-7 (emulator, sensor noise on): {n} evaluations, regret "
                   f"{fmt((vt['cost'][0] - J) / J)} %, feasible {bool(violation(vt)[0] == 0)}, "
                   f"{time.perf_counter() - t1:.1f} s")
         else:
-            g, n, _ = steps_1_7(truth, noise, np.random.default_rng(7))
+            g, n, _, trace = steps_1_7(truth, noise, np.random.default_rng(7))
             vt = truth(g[None])
             print(f"[{p}] Steps 1-7: {n} evaluations, regret {fmt((vt['cost'][0] - J) / J)} %, "
                   f"feasible {bool(violation(vt)[0] == 0)}, {time.perf_counter() - t1:.2f} s")
+        conv.extend({"problem": p, "method": "Steps 1-7 (observed)", "n": k + 1, "median regret": (t - J) / J}
+                    for k, t in enumerate(trace))
+        for c_ in conv:
+            c_.setdefault("J*", J)
         rows.append({"problem": p, "method": f"Steps 1-7 ({n} evals)", "seeds": 1,
                      "wall per run [s]": round(time.perf_counter() - t1, 3),
                      "infeasible rec. at end [%]": 0.0 if violation(vt)[0] == 0 else 100.0,
