@@ -95,7 +95,8 @@ assert ise_rec < 0.6 * ise_t2
 
 # %% [markdown]
 # ### Convergence: best feasible ISE against experiments
-# This run's best observed-feasible ISE after each experiment, beside the medians of
+# This run's recommendation after each experiment (its observed ISE; with noise the pick is by the
+# smoothed surrogate, so the curve need not fall monotonically), beside the medians of
 # `tests/benchmarks/bench_tuners.py` on the same emulator problem (problem (c), read from its
 # committed CSV, **not recomputed here**: several seeds, one experiment per round) and Steps 1–7's
 # best feasible ISE over its 1000+ evaluations from the same benchmark run. The benchmark's curves
@@ -106,7 +107,7 @@ bench = pd.read_csv(BENCH_CSV)
 fig, ax = plt.subplots(figsize=(6, 3.2))
 h = adaptive.history
 ax.step(np.arange(1, len(h) + 1), np.where(h["feasible"].cummax(), h["best cost"], np.nan), where="post",
-        lw=2, label=f"this run (batch {BATCH})")
+        lw=2, label=f"this run (batch {BATCH}), observed ISE of the pick")
 for method, b in bench.groupby("method", sort=False):
     b = b[np.isfinite(b["median regret"])]
     ax.plot(b["n"], b["J*"] * (1 + b["median regret"]), lw=1, label=f"bench median: {method}")
