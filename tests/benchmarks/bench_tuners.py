@@ -446,6 +446,8 @@ def main(argv=None):
     ap.add_argument("--c-seeds", type=int, default=None)
     ap.add_argument("--c-budget", type=int, default=50)
     ap.add_argument("--tag", default=None, help="suffix of the result CSV names")
+    ap.add_argument("--c-truth", default=None,
+                    help="J*,Kp,Ki,Kd of problem (c) from an earlier run of this script (skips its brute force)")
     ap.add_argument("--skopt-seeds", type=int, default=3, help="seeds for skopt gp_minimize (slow)")
     ap.add_argument("--skopt-budget", type=int, default=50, help="budget for skopt gp_minimize (slow)")
     a = ap.parse_args(argv)
@@ -476,7 +478,12 @@ def main(argv=None):
         t0 = time.perf_counter()
         if base == "c":
             truth = emulator_truth(model, noise=False)
-            g_star, J, share = ground_truth(truth, n_grid=(30, 11, 31), chunk=2000, cobyqa=False)
+            if a.c_truth:
+                J, *g_star = map(float, a.c_truth.split(","))
+                g_star, share = np.array(g_star), float("nan")
+                print(f"[{p}] ground truth taken from --c-truth (an earlier run's brute force + polish)")
+            else:
+                g_star, J, share = ground_truth(truth, n_grid=(30, 11, 31), chunk=2000, cobyqa=False)
         else:
             truth = linear_truth(eha.paper.eq18_tf() if base == "a" else model)
             if base not in gt:
