@@ -313,6 +313,7 @@ METHODS = {"tune_adaptive": run_adaptive, "COBYQA": run_cobyqa, "Nelder-Mead": r
            "diff. evolution": run_de, "random search": run_random, "skopt gp_minimize": run_skopt,
            "optuna TPE": run_optuna}
 DETERMINISTIC = {"COBYQA", "Nelder-Mead"}     # no seed: one run on noiseless problems
+NOT_THREAD_SAFE = {"COBYQA"}    # scipy runs one COBYQA at a time (a module lock): no lockstep on (c)
 
 
 HAS_CONSTRAINED_TUNE = "constraints" in eha.tune.__code__.co_varnames
@@ -381,7 +382,7 @@ class Batcher:
 
 # ----------------------------------------------------------------------------- driver
 
-def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None):
+def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None, cobyqa_seeds=2):
     """Regret arrays {method: (n_seeds, budget)} and wall times [s]."""
     regret, walls, infeas = {}, {}, {}
     for mname in method_names:
@@ -393,6 +394,12 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
                 obs = Observer(truth, budget, noise, np.random.default_rng(1000 + s))
                 rows = METHODS[mname](obs, s, budget, noise)
                 runs.append((obs, rows))
+        elif mname in NOT_THREAD_SAFE:
+            ss = ss[:cobyqa_seeds]
+            for s in ss:
+                bat = Batcher(batched, 1)
+                obs = Observer(bat, budget, False, None)
+                runs.append((obs, METHODS[mname](obs, s, budget, True)))
         else:
             bat = Batcher(batched, len(ss))
             obss = [Observer(bat, budget, False, None) for _ in ss]
@@ -425,7 +432,7 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
             else:
                 bad.append(True)
             R.append((Jt - J) / J)
-        if len(ss) < len(seeds):
+        if mname in DETERMINISTIC and not noise and batched is None:   # one run stands for every seed
             R = R * len(seeds)
             bad = bad * len(seeds)
         regret[mname], infeas[mname] = np.array(R), float(np.mean(bad))
@@ -496,7 +503,8 @@ def main(argv=None):
             b = min(a.c_budget, budget)
             noisy = emulator_truth(model, noise=True)
             ms = [m for m in methods if m not in ("skopt gp_minimize", "optuna TPE")] if not a.methods else methods
-            print(f"[{p}] {len(ss)} seeds in lockstep, budget {b}; methods {ms}")
+            print(f"[{p}] {len(ss)} seeds in lockstep, budget {b}; methods {ms}; COBYQA (not thread-safe in "
+                  f"scipy) runs {min(2, len(ss))} seeds one after another")
             reg, walls, infeas = run_problem(p, truth, J, ms, ss, b, True, batched=noisy)
         else:
             ss = list(range(n_seeds))
