@@ -9,8 +9,9 @@ surrogates expect the most.  The acquisition is constrained like Regis' COBRA
 (Engineering Optimization 46, 2014):
 
 * **exploitation** -- minimise the cost surrogate subject to every constraint surrogate
-  <= its bound minus a small margin, inside a trust region around the incumbent (SLSQP
-  with analytic gradients, several starts);
+  <= its bound minus a small margin, inside a trust region around the incumbent (a
+  staged random search on the cheap surrogates: uniform in the trust box, then two
+  shrinking Gaussian clouds around the best predicted-feasible point);
 * **exploration** -- stochastic-RBF candidate sampling (Gaussian perturbations of the
   incumbent with the trust-region radius, plus uniform candidates over the box); among
   the candidates predicted feasible, the one with the least weighted merit
@@ -29,7 +30,9 @@ constraint ``c <= b`` is modelled as ``g = (c - b) / max(|b|, 1)`` capped at 2 (
 unstable or wildly infeasible runs do not dominate the fit near the boundary).  With
 ``noise=True`` the interpolants are smoothed (the diagonal term chosen by 5-fold
 cross-validation) and the recommendation is the evaluated, observed-feasible gain set
-with the least *smoothed* cost -- not the best noisy observation.
+with the least *smoothed* cost -- not the best noisy observation.  Feasibility is
+still judged on the (noisy) observed constraint values, so with the optimum on a
+constraint boundary the recommendation may break a bound by about the noise level.
 
 Bad input (documented choices): ``x0`` outside ``bounds`` is a ``ValueError``; an ``x0``
 that turns out unstable or infeasible gives a ``UserWarning`` with its measured
