@@ -104,7 +104,7 @@ assert ise_rec < 0.6 * ise_t2
 
 # %%
 bench = pd.read_csv(BENCH_CSV)
-fig, ax = plt.subplots(figsize=(6, 3.2))
+fig, ax = plt.subplots(figsize=(7.5, 3.2))
 h = adaptive.history
 ax.step(np.arange(1, len(h) + 1), np.where(h["feasible"].cummax(), h["best cost"], np.nan), where="post",
         lw=2, label=f"this run (batch {BATCH}), observed ISE of the pick")
@@ -113,7 +113,7 @@ for method, b in bench.groupby("method", sort=False):
     ax.plot(b["n"], b["J*"] * (1 + b["median regret"]), lw=1, label=f"bench median: {method}")
 ax.axhline(bench["J*"].iloc[0], color="k", ls=":", lw=1, label="bench J* (emulator, brute force)")
 ax.set(xscale="log", yscale="log", xlabel="experiments", ylabel="best feasible step ISE [cm$^2$ s]")
-ax.legend(fontsize=6, ncol=2)
+ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
 plt.show()
 
 # %%
