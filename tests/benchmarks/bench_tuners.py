@@ -453,11 +453,16 @@ def main(argv=None):
     ap.add_argument("--c-seeds", type=int, default=None)
     ap.add_argument("--c-budget", type=int, default=50)
     ap.add_argument("--tag", default=None, help="suffix of the result CSV names")
+    ap.add_argument("--plot-only", action="store_true",
+                    help="only draw results/bench_tuners.png from the convergence CSVs in results/")
     ap.add_argument("--c-truth", default=None,
                     help="J*,Kp,Ki,Kd of problem (c) from an earlier run of this script (skips its brute force)")
     ap.add_argument("--skopt-seeds", type=int, default=3, help="seeds for skopt gp_minimize (slow)")
     ap.add_argument("--skopt-budget", type=int, default=50, help="budget for skopt gp_minimize (slow)")
     a = ap.parse_args(argv)
+    if a.plot_only:
+        plot_convergence(os.path.join(HERE, "results", "bench_tuners.png"))
+        return
     n_seeds = a.seeds or (2 if a.quick else 20)
     budget = a.budget or (30 if a.quick else 100)
     problems = (a.problems or ("a,b" if a.quick else "a,b,a_noisy,b_noisy,c")).split(",")
@@ -567,7 +572,37 @@ def main(argv=None):
     pd.DataFrame(rows).to_csv(os.path.join(out, f"bench_tuners{tag}.csv"), index=False)
     pd.DataFrame(conv).to_csv(os.path.join(out, f"bench_tuners_convergence{tag}.csv"), index=False)
     print(f"\nwrote {out}/bench_tuners{tag}.csv and bench_tuners_convergence{tag}.csv")
+    plot_convergence(os.path.join(out, "bench_tuners.png"))
     targets(pd.DataFrame(rows))
+
+
+def plot_convergence(out_png):
+    """Median regret against evaluations, one panel per problem, from every convergence CSV in results/."""
+    import glob
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")))
+    conv = pd.concat([pd.read_csv(f) for f in files if "quick" not in f], ignore_index=True)
+    conv = conv.drop_duplicates(["problem", "method", "n"])
+    probs = [p for p in ("a", "b", "a_noisy", "b_noisy", "c") if p in set(conv.problem)]
+    fig, axes = plt.subplots(1, len(probs), figsize=(3.0 * len(probs), 2.8), sharey=True, squeeze=False)
+    colours = {m: f"C{i}" for i, m in enumerate(list(METHODS) + ["Steps 1-7 (observed)"])}
+    for ax, p in zip(axes[0], probs):
+        for m, c in conv[conv.problem == p].groupby("method", sort=False):
+            y = 100 * np.maximum(c["median regret"].to_numpy(float), 1e-4)
+            ax.plot(c["n"], np.where(np.isfinite(y), y, np.nan), lw=2 if m == "tune_adaptive" else 1,
+                    color=colours.get(m, "k"), label=m)
+        ax.set(xscale="log", yscale="log", title=p, xlabel="evaluations [-]")
+        ax.axhline(1.0, color="k", ls=":", lw=0.8)
+    axes[0][0].set_ylabel("median regret [%] (floored at 1e-4 %)")
+    handles = [plt.Line2D([], [], color=c, lw=2 if m == "tune_adaptive" else 1) for m, c in colours.items()]
+    axes[0][-1].legend(handles, list(colours), fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=80)
+    print(f"wrote {out_png}")
 
 
 def targets(df):
