@@ -33,7 +33,8 @@ BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])   # Kp [V/cm], Ki [V/(cm s)
 LIMITS = {"overshoot": 5.0, "Ms": 1.6}                   # [%], [-]
 BUDGET = 50                                              # experiments
 BATCH = 5          # experiments proposed per round (a rig runs 1; the emulator runs 5 at once, so this renders fast)
-BENCH_CSV = "../tests/benchmarks/results/bench_tuners_convergence_c.csv"
+BENCH_CSVS = ["../tests/benchmarks/results/bench_tuners_convergence_c.csv",    # written by bench_tuners.py
+              "../tests/benchmarks/results/bench_tuners_convergence_c2.csv"]
 
 # %%
 x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
@@ -98,12 +99,12 @@ assert ise_rec < 0.6 * ise_t2
 # This run's recommendation after each experiment (its observed ISE; with noise the pick is by the
 # smoothed surrogate, so the curve need not fall monotonically), beside the medians of
 # `tests/benchmarks/bench_tuners.py` on the same emulator problem (problem (c), read from its
-# committed CSV, **not recomputed here**: several seeds, one experiment per round) and Steps 1–7's
+# committed CSVs, **not recomputed here**: 3 seeds (COBYQA 2), one experiment per round) and Steps 1–7's
 # best feasible ISE over its 1000+ evaluations from the same benchmark run. The benchmark's curves
 # are `J* (1 + median regret)` with its brute-force emulator optimum `J*`.
 
 # %%
-bench = pd.read_csv(BENCH_CSV)
+bench = pd.concat([pd.read_csv(f) for f in BENCH_CSVS]).drop_duplicates(["method", "n"])
 fig, ax = plt.subplots(figsize=(7.5, 3.2))
 h = adaptive.history
 ax.step(np.arange(1, len(h) + 1), np.where(h["feasible"].cummax(), h["best cost"], np.nan), where="post",
