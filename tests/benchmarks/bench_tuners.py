@@ -572,7 +572,8 @@ def main(argv=None):
     pd.DataFrame(rows).to_csv(os.path.join(out, f"bench_tuners{tag}.csv"), index=False)
     pd.DataFrame(conv).to_csv(os.path.join(out, f"bench_tuners_convergence{tag}.csv"), index=False)
     print(f"\nwrote {out}/bench_tuners{tag}.csv and bench_tuners_convergence{tag}.csv")
-    plot_convergence(os.path.join(out, "bench_tuners.png"))
+    if not a.quick:
+        plot_convergence(os.path.join(out, "bench_tuners.png"))
     targets(pd.DataFrame(rows))
 
 
@@ -585,7 +586,7 @@ def plot_convergence(out_png):
     import matplotlib.pyplot as plt
 
     files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")))
-    conv = pd.concat([pd.read_csv(f) for f in files if "quick" not in f], ignore_index=True)
+    conv = pd.concat([pd.read_csv(f) for f in files if "quick" not in f and "smoke" not in f], ignore_index=True)
     conv = conv.drop_duplicates(["problem", "method", "n"])
     probs = [p for p in ("a", "b", "a_noisy", "b_noisy", "c") if p in set(conv.problem)]
     fig, axes = plt.subplots(1, len(probs), figsize=(3.0 * len(probs), 2.8), sharey=True, squeeze=False)
