@@ -109,7 +109,18 @@ class CubicRBF:
         return out[:, 0] if self._1d else out
 
     def gradient(self, x):
-        """Gradient at one point ``x`` (d,) -> (d,) or (k, d)."""
+        """Gradient of the interpolant at one point.
+
+        Parameters
+        ----------
+        x : array_like, shape (d,)
+            The point, in the units of the fitted inputs.
+
+        Returns
+        -------
+        numpy.ndarray, shape (d,) or (k, d)
+            d(value)/dx per input (one row per output for k outputs), in output units per input unit.
+        """
         x = np.asarray(x, dtype=float)
         diff = x[None, :] - self.x                                  # (n, d)
         r = np.sqrt(np.einsum("nd,nd->n", diff, diff))
