@@ -69,7 +69,7 @@ class RigResponse(ClosedLoopResponse):
 def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
-                    derivative="backward", N=None, n_sub=None) -> RigResponse:
+                    derivative="backward", N=None, n_sub=None, u_limits=None) -> RigResponse:
     """Run the PID loop on the emulated rig for n gain sets at once.
 
     Parameters
@@ -100,6 +100,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
     n_sub : int, optional
         RK4 substeps per sample (default from the fastest eigenvalue).
+    u_limits : (float, float), optional
+        Command limits of the PID (clamping anti-windup) [V], within the valve's
+        ``(-params.u_max, params.u_max)`` (the default); ignored with ``saturate=False``.
 
     Returns
     -------
@@ -124,8 +127,13 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
     op = x0[0] * M_TO_CM
-    bank = PIDBank(g, Ts, derivative=derivative, N=N,
-                   u_limits=(-params.u_max, params.u_max) if saturate else None)
+    if u_limits is None:
+        u_limits = (-params.u_max, params.u_max)
+    lo, hi = (float(v) for v in u_limits)
+    if not (-params.u_max <= lo < hi <= params.u_max):
+        raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
+                         f"valve's u_max = {params.u_max:g} V")
+    bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if saturate else None)
     run = run_loop(bank.step, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
                    seed=seed, n_sub=n_sub)

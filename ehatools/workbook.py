@@ -34,6 +34,11 @@ Every output is cleared before a notebook runs, so a failing cell leaves no
 stale results behind it.  Kernels talk over IPC sockets in a private temporary
 folder (no TCP ports, so ipykernel's "running over TCP without encryption"
 warning does not apply).
+
+Kernel environment.  Kernels get the caller's environment without ``MPLBACKEND``
+(:func:`kernel_environment`): a non-inline backend such as ``MPLBACKEND=Agg``, which
+CI scripts export for plain test runs, would silently drop every figure from the
+executed and rendered notebooks.  ``--mpl-backend NAME`` sets one on purpose.
 """
 
 from __future__ import annotations
@@ -47,7 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_defaults", "read_params",
-           "parse_value", "plan_parameters", "inject_parameters", "run_notebook", "run_workbook", "main"]
+           "parse_value", "plan_parameters", "inject_parameters", "kernel_environment", "run_notebook", "run_workbook", "main"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 REPO = PACKAGE_ROOT                # a checkout (or editable install): the package sits beside notebooks/
@@ -370,8 +375,40 @@ def inject_parameters(nb, parameters: dict) -> None:
 
 # ----------------------------------------------------------------------------- running
 
+def kernel_environment(mpl_backend=None, base=None) -> dict:
+    """The environment a notebook kernel starts with.
+
+    Parameters
+    ----------
+    mpl_backend : str, optional
+        Matplotlib backend for the kernels (``MPLBACKEND``); default none, so the notebooks
+        draw with the inline backend and their figures are kept.
+    base : mapping, optional
+        Environment to start from [default ``os.environ``]; it is not changed.
+
+    Returns
+    -------
+    dict
+        ``base`` without ``MPLBACKEND``, or with ``MPLBACKEND = mpl_backend`` if given.
+
+    Examples
+    --------
+    >>> kernel_environment(base={"MPLBACKEND": "Agg", "HOME": "/h"})
+    {'HOME': '/h'}
+    >>> kernel_environment("Agg", base={"HOME": "/h"})["MPLBACKEND"]
+    'Agg'
+    """
+    import os
+
+    env = dict(os.environ if base is None else base)
+    env.pop("MPLBACKEND", None)
+    if mpl_backend is not None:
+        env["MPLBACKEND"] = str(mpl_backend)
+    return env
+
+
 def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False,
-                 parameters: dict | None = None) -> NotebookRun:
+                 parameters: dict | None = None, mpl_backend: str | None = None) -> NotebookRun:
     """Execute one notebook in a fresh kernel and render it.
 
     Parameters
@@ -386,6 +423,9 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
         Also write the executed notebook back over ``path`` (refused with ``parameters``).
     parameters : dict, optional
         Overrides of the ``parameters`` cell (see :func:`inject_parameters`).
+    mpl_backend : str, optional
+        ``MPLBACKEND`` for the kernel; default none, whatever the caller's environment says
+        (see :func:`kernel_environment`).
 
     Returns
     -------
@@ -430,7 +470,7 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
         client = NotebookClient(nb, kernel_manager_class=IPCKernelManager, timeout=timeout, kernel_name="python3",
                                 record_timing=False, resources={"metadata": {"path": str(path.parent)}})
         try:
-            client.execute()
+            client.execute(env=kernel_environment(mpl_backend))
         except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell
             error = f"{exc.ename}: {exc.evalue}"
         except Exception as exc:            # a dead kernel, a timeout, ...: that notebook's FAILED line
@@ -466,7 +506,8 @@ def _resolve_notebooks(notebooks):
 
 
 def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 2, timeout: int = 600,
-                 update: bool = False, parameters: dict | None = None) -> list[NotebookRun]:
+                 update: bool = False, parameters: dict | None = None,
+                 mpl_backend: str | None = None) -> list[NotebookRun]:
     """Execute and render the workbook's notebooks.
 
     Parameters
@@ -484,6 +525,8 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
         Write executed outputs back into the source notebooks.
     parameters : dict, optional
         Overrides for the workbook: each notebook gets the names its parameters cell sets.
+    mpl_backend : str, optional
+        ``MPLBACKEND`` for the kernels; default none (see :func:`kernel_environment`).
 
     Returns
     -------
@@ -508,7 +551,8 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     if parameters:
         plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p]), paths))
+        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend),
+                             paths))
     _write_index(out_dir, runs)
     return runs
 
@@ -565,6 +609,9 @@ def main(argv=None) -> int:
     ap.add_argument("--params", metavar="FILE", default=None,
                     help="TOML file of parameter settings (a rig's), e.g. examples/hanging_load.toml; "
                          "-p overrides it")
+    ap.add_argument("--mpl-backend", metavar="NAME", default=None,
+                    help="MPLBACKEND for the kernels (default: none, whatever the environment says, so "
+                         "figures are kept)")
     ap.add_argument("--update-notebooks", action="store_true",
                     help="write the executed outputs back into the source notebooks")
     args = ap.parse_args(argv)
@@ -579,7 +626,8 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2
-    runs = run_workbook(args.out, paths, args.jobs, args.timeout, args.update_notebooks, params)
+    runs = run_workbook(args.out, paths, args.jobs, args.timeout, args.update_notebooks, params,
+                        args.mpl_backend)
     out = runs[0].html.parent if runs else Path(args.out or ".")
     for r in runs:
         status = "ok" if r.error is None else f"FAILED ({r.error})"

@@ -168,13 +168,6 @@ def test_hanging_load_closed_loop_fit_and_offset():
     assert eha.compare(idn.model, idn.validation).fit < 0      # open loop, the integrator drifts
 
 
-def _read_csv_maps_by_index():
-    import ehatools.iodata as io
-    return "0-based column positions" in (io.read_csv.__doc__ or "")
-
-
-@pytest.mark.skipif(not _read_csv_maps_by_index(), reason="read_csv without column mapping by index (issue 11, "
-                                                            "helper i11a) is not on this branch yet")
 def test_hanging_load_through_load_record_as_the_example_params_say():
     import pathlib
 

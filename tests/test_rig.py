@@ -139,3 +139,19 @@ def test_gains_are_read_like_closedloop():
     with pytest.raises(ValueError) as lin_err:
         simulate_batch(paper.eq18_tf(), [[1.0, 2.0]])
     assert str(rig_err.value) == str(lin_err.value) and "(n, 3)" in str(rig_err.value)
+
+
+def test_u_limits_reach_the_rig_pid_and_are_checked_against_the_valve():
+    """run_closed_loop(u_limits=...) clamps the PID's command (notebook 05's U_LIMITS); the default is the
+    valve's +-u_max, and limits outside it are refused."""
+    import pytest
+
+    from ehatools import run_closed_loop
+
+    free = run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0)
+    tight = run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0, u_limits=(-1.0, 1.0))
+    assert np.abs(free.u).max() > 1.5 and np.abs(tight.u).max() <= 1.0 + 20.0 / 2 ** 16   # + one DAC LSB
+    same = run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0, u_limits=(-10.0, 10.0))
+    assert np.array_equal(same.u, free.u)
+    with pytest.raises(ValueError, match="u_limits"):
+        run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0, u_limits=(-12.0, 12.0))

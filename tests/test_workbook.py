@@ -210,3 +210,29 @@ def test_example_params_file_uses_the_workbook_vocabulary():
                            "POSITION_UNIT", "CONTROLLER"}
     assert params["COLUMNS"] == {"time": 0, "reference": 1, "output": 2, "input": 3}
     assert params["CONTROLLER"] == {"Kp": 3.0}
+
+
+def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
+    """MPLBACKEND=Agg in the caller's environment (as .ci/run exports) must not reach the kernels: the
+    executed notebooks would carry no figures.  --mpl-backend sets one on purpose."""
+    import nbformat
+
+    from ehatools.workbook import kernel_environment, run_notebook
+
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    assert "MPLBACKEND" not in kernel_environment() and kernel_environment("svg")["MPLBACKEND"] == "svg"
+    nb = nbformat.v4.new_notebook(cells=[
+        nbformat.v4.new_code_cell("import os\nprint(os.environ.get('MPLBACKEND', 'unset'))"),
+        nbformat.v4.new_code_cell("import matplotlib.pyplot as plt\nplt.plot([0, 1]);"),
+    ])
+    src = tmp_path / "01_fig.ipynb"
+    nbformat.write(nb, src)
+    run = run_notebook(src, tmp_path / "out", timeout=60)
+    done = nbformat.read(run.executed, as_version=4)
+    backend = "".join(done.cells[0].outputs[0]["text"]).strip()   # ipykernel picks its inline backend itself
+    assert run.error is None and backend in ("unset", "module://matplotlib_inline.backend_inline")
+    assert any("image/png" in o.get("data", {}) for o in done.cells[1].outputs)      # the figure is kept
+    run = run_notebook(src, tmp_path / "agg", timeout=60, mpl_backend="Agg")
+    done = nbformat.read(run.executed, as_version=4)
+    assert "".join(done.cells[0].outputs[0]["text"]).strip() == "Agg"
+    assert not any("image/png" in o.get("data", {}) for o in done.cells[1].outputs)

@@ -27,11 +27,15 @@ from ehatools import paper
 eha.use_workbook_style()
 
 # %% tags=["parameters"]
-CSV_PATH = "../data/eha_multisine.csv"   # your rig: columns time [s], u [V], y [position unit]
+CSV_PATH = "../data/eha_multisine.csv"   # your rig: time [s], valve command, position
+COLUMNS = None          # column mapping: {"time": ..., "input": ..., "output": ..., "reference": ...} by
+                        # name, or by 0-based index for a headerless file; None: time, u, y
+TS = None               # sampling time [s], only for a file without a time column
+POSITION_UNIT = None    # position unit where the file gives none (e.g. "mm"); None: the file's
 ORDERS = (3, 3, 1)                        # na, nb, nk
 ESTIMATION = (1, 1001)                    # 1-based inclusive sample range (the paper's split)
 VALIDATION = (1001, 2000)
-REMOVE_MEANS = False                      # see below: wrong for an integrating plant's input
+OFFSET = "keep"         # "keep" the signals, "remove" the means, or "estimate" an input offset u0
 NA_RANGE, NB_RANGE, NK_RANGE = range(1, 5), range(1, 5), range(1, 3)   # order-selection grid
 DRYER_PATH = "../data/dryer.dat"
 
@@ -41,7 +45,7 @@ DRYER_PATH = "../data/dryer.dat"
 # `data/README.md`); its header records Ts, units, seed and every emulator parameter.
 
 # %%
-data = eha.read_csv(CSV_PATH)
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 print(data)
 
 # %%
@@ -53,19 +57,23 @@ eha.plot_io(data);
 # $\varphi(t) = [-y(t-1) \dots -y(t-n_a),\ u(t-n_k) \dots u(t-n_k-n_b+1)]$,
 # rows $t = n_{max}+1 \dots N$ (MATLAB's `arx`).
 #
-# **Means.** MATLAB demos remove the means first. For an integrating plant that is wrong on the
-# *input*: a non-zero mean valve command over a record is real motion (the piston ends elsewhere),
-# and subtracting it injects a fictitious ramp into every simulation. The valve null is 0 V, so we
-# keep the data as measured (`REMOVE_MEANS = False`); the output offset does not matter for a model
-# with a pole at z = 1. Notebook 02 shows the cost of removing them.
+# **Means and offsets** (`OFFSET`). MATLAB demos remove the means first (`"remove"`). For an
+# integrating plant that is wrong on the *input*: a non-zero mean valve command over a record is
+# real motion (the piston ends elsewhere), and subtracting it injects a fictitious ramp into every
+# simulation. The emulator's valve null is 0 V, so for the shipped data we keep the signals as
+# measured (`"keep"`); the output offset does not matter for a model with a pole at z = 1.
+# A rig holding a load needs a steady command u0 to stand still; `"estimate"` fits it with the
+# model, $A(q)\,y(t) = B(q)\,(u(t-n_k) - u_0) + e(t)$, reported in the input's unit.
+# Notebook 02 shows the cost of removing the means. Every notebook identifies with the same call,
+# `eha.identify`, so these choices cannot differ between notebooks.
 
 # %%
-est = data[ESTIMATION[0] - 1:ESTIMATION[1]]
-val = data[VALIDATION[0] - 1:VALIDATION[1]]
-if REMOVE_MEANS:
-    est, val = est.detrend(), val.detrend()
-model = eha.arx(est, *ORDERS)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model, est, val = idn.model, idn.estimation, idn.validation
 print(model)
+U = data.input_unit or "(command unit)"
+print(f"offset: {OFFSET!r}; input level u0 = {idn.input_level:.4g} {U}, "
+      f"output level y0 = {idn.output_level:.4g} {data.output_unit}")
 
 # %% [markdown]
 # Our polynomials beside the paper's eq. (18). The paper's rig is real and ours is the emulator,
@@ -73,18 +81,19 @@ print(model)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-coef = pd.DataFrame({
-    "ehatools A": np.round(model.A, 4), "paper A (eq. 18)": paper.A,
-    "ehatools B": np.round(model.B, 4), "paper B (eq. 18)": paper.B,
-}, index=[f"q^-{k}" for k in range(len(model.A))])
+coef = pd.DataFrame({   # the paper's ARX331 beside ours, whatever our orders (blank: no such term)
+    "ehatools A": pd.Series(np.round(model.A, 4)), "paper A (eq. 18)": pd.Series(paper.A),
+    "ehatools B": pd.Series(np.round(model.B, 4)), "paper B (eq. 18)": pd.Series(paper.B),
+})
+coef.index = [f"q^-{k}" for k in range(len(coef))]
 coef
 
 # %% [markdown]
 # ## Loss, FPE and AIC
 # Loss $V = \frac{1}{N}\sum \varepsilon^2$ over the regression rows, $N$ = all estimation samples.
 # FPE in the paper's era is $V(1 + 2d/N)$; current MATLAB documents $V\frac{1+d/N}{1-d/N}$.
-# The paper prints only loss and FPE ("NaN" below: not published). Our loss is in cm², the paper's in
-# its rig's unknown position unit, so only the FPE/loss relation can be compared.
+# The paper prints only loss and FPE ("NaN" below: not published). Our loss is in the data's
+# position unit squared, the paper's in its rig's unknown position unit, so only the FPE/loss relation can be compared.
 
 # %%
 # NBVAL_CHECK_OUTPUT

@@ -19,6 +19,8 @@
 # stability, the integrator and minimum phase below is computed, not typed in.
 
 # %%
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import ehatools as eha
@@ -28,20 +30,24 @@ eha.use_workbook_style()
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
 ORDERS = (3, 3, 1)
 ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
-REMOVE_MEANS = False     # as in notebook 01
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
+CONTROLLER = None        # a closed-loop record's controller: {"Kp": ..., "Ki": ..., "Kd": ...} or
+                         # {"num": [...], "den": [...]} (C(z)); None: an open-loop record
 INITIAL = "estimate"     # compare's initial condition: "estimate" (MATLAB's default) or "zero"
 MAX_LAG = 25
 
 # %%
-data = eha.read_csv(CSV_PATH)
-est = data[ESTIMATION[0] - 1:ESTIMATION[1]]
-val = data[VALIDATION[0] - 1:VALIDATION[1]]
-if REMOVE_MEANS:
-    est, val = est.detrend(), val.detrend()
-model = eha.arx(est, *ORDERS)
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model, est, val = idn.model, idn.estimation, idn.validation
+U = data.input_unit or "command unit"
+ident_name = "ehatools ARX" + "".join(map(str, ORDERS))
 print(model)
 
 # %% [markdown]
@@ -50,8 +56,8 @@ print(model)
 # An integrating model is sensitive to the initial condition, so both choices are shown.
 #
 #
-# With zero initial conditions the simulated piston starts at 0 cm while the measured one sits at
-# ~15 cm; an integrator never forgets that offset, hence the large negative fit.
+# With zero initial conditions the simulated piston starts at 0 while the measured one sits at
+# ~15 cm in the shipped data; an integrator never forgets that offset, hence the large negative fit.
 
 # %%
 cmp = eha.compare(model, val, initial=INITIAL)
@@ -64,9 +70,37 @@ print(f"fit, initial condition estimated: {cmp.fit:6.2f} %")
 print(f"fit, zero initial condition:      {cmp_zero.fit:6.2f} %")
 print(f"paper (Fig. 6):                   {paper.FIT_PERCENT:6.2f} %")
 
+# %% [markdown]
+# ## Closed-loop validation (a record taken under a controller)
+# An integrating plant drifts in an open-loop simulation, and a record taken in closed loop is
+# shaped by its controller. With `CONTROLLER` set, the model is simulated in that loop,
+# $y = y_0 + G(q)\,(u - u_0)$, $u = C(q)\,(r - y)$, driven by the recorded reference, and compared
+# with the measured position by the same fit. Before it is used, the controller is checked
+# against the record: $C(r - y)$ from the measured $r$ and $y$ must reproduce the recorded command.
+
 # %%
-assert cmp.fit > 90.0, (f"validation fit {cmp.fit:.1f} % is poor for a model to design on: check the orders, "
-                        "the split, whether the input mean should be removed (REMOVE_MEANS), and the data")
+if CONTROLLER is None:
+    cl = None
+    print("CONTROLLER = None: an open-loop record, validated in open loop only")
+else:
+    reference = (COLUMNS or {}).get("reference", "r")
+    cl = eha.compare_closed_loop(idn, eha.sample_range(data, VALIDATION, "VALIDATION"), CONTROLLER,
+                                 reference=reference, initial=INITIAL)
+    eha.plot_overlay(cl.t, {"measured": cl.y, "model in the loop": cl.yhat}, r=cl.r,
+                     u={"measured": cl.u, "model in the loop": cl.uhat}, position_unit=data.output_unit,
+                     u_limits=None)
+    print(f"closed-loop fit: {cl.fit:6.2f} %   (open loop: {cmp.fit:6.2f} %)")
+    print(f"controller check: C(r - y) fits the recorded command by {cl.command_fit:.1f} % "
+          f"(RMS mismatch {cl.command_rms:.4g} {U}; consistent: {cl.controller_consistent})")
+    k, c = np.polyfit(cl.r - cl.y, cl.u, 1)    # what a P law would have to be to give the recorded command
+    print(f"the recorded command as a P law: u = {k:.4g} (r - y) {c:+.4g} {U}")
+
+# %%
+fits = {"open loop": cmp.fit} | ({} if cl is None else {"closed loop": cl.fit})
+which = max(fits, key=fits.get)
+print(f"the validation that fits this record: {which} ({fits[which]:.2f} %)")
+assert fits[which] > 90.0, (f"validation fit {fits[which]:.1f} % is poor for a model to design on: check the orders, "
+                            "the split, OFFSET, CONTROLLER for a closed-loop record, and the data")
 
 # %% [markdown]
 # **Why the means stay in.** The same estimation and validation with each half's means removed
@@ -75,10 +109,12 @@ assert cmp.fit > 90.0, (f"validation fit {cmp.fit:.1f} % is poor for a model to 
 
 # %%
 # NBVAL_CHECK_OUTPUT
-est_d, val_d = est.detrend(), val.detrend()
-fit_detrended = eha.compare(eha.arx(est_d, *ORDERS), val_d).fit
-print(f"input means removed: estimation {est.u.mean():+.4f} V, validation {val.u.mean():+.4f} V")
-print(f"fit with the means removed: {fit_detrended:6.2f} %   (kept: {cmp.fit:6.2f} %)")
+raw = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="keep")
+removed = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="remove")
+fit_detrended = eha.compare(removed.model, removed.validation).fit
+print(f"input means removed: estimation {raw.estimation.u.mean():+.4f} {U}, "
+      f"validation {raw.validation.u.mean():+.4f} {U}")
+print(f"fit with the means removed: {fit_detrended:6.2f} %   ({'kept' if OFFSET == 'keep' else OFFSET}: {cmp.fit:6.2f} %)")
 
 # %% [markdown]
 # ## Residual analysis (Fig. 5)
@@ -104,19 +140,28 @@ print("cross-correlation outside the band at lags", res.cross_lags[np.abs(res.cr
 # an ARX structure cannot model. That also biases the two fast poles (see the pole-zero map), while
 # the integrator stays at z = 1.
 
+# %% [markdown]
+# On a closed-loop record the cross-correlation test does not apply as it stands: the feedback
+# makes later inputs depend on the noise, so residuals and input correlate at those lags even for
+# the true model (Ljung 1999, *System Identification*, ch. 16, residual analysis). The paper's claim
+# is checked on the shipped data.
+
 # %%
-assert res.auto_inside > 0.5 and res.cross_inside > 0.5, "the paper's claim: mostly within the bands"
+white = res.auto_inside > 0.5 and res.cross_inside > 0.5
+print("residuals mostly within the 99 % bands:", "yes" if white else "no")
+if Path(CSV_PATH).resolve() == Path("../data/eha_multisine.csv").resolve():   # the shipped record
+    assert white, "the paper's claim: mostly within the bands"
 
 # %% [markdown]
 # ## Poles and zeros against the unit circle (Fig. 7)
 
 # %%
-eha.plot_pzmap([model, paper.eq18_tf()], labels=["ehatools ARX331", "paper eq. (18)"]);
+eha.plot_pzmap([model, paper.eq18_tf()], labels=[ident_name, "paper eq. (18)"]);
 
 # %%
 # NBVAL_CHECK_OUTPUT
 facts, facts18 = eha.model_facts(model), eha.model_facts(paper.eq18_tf())
-table = pd.DataFrame({"ehatools ARX331": facts.summary(), "paper eq. (18)": facts18.summary()})
+table = pd.DataFrame({ident_name: facts.summary(), "paper eq. (18)": facts18.summary()})
 table
 
 # %%
@@ -126,7 +171,7 @@ def describe(f):
     return (f"{kind}; {'an integrator at z = 1' if f.integrator else 'no integrator'}; "
             f"{'minimum phase' if f.minimum_phase else 'non-minimum phase'}")
 
-print("ehatools ARX331:", describe(facts))
+print(f"{ident_name}:", describe(facts))
 print("paper eq. (18): ", describe(facts18))
 assert facts18.integrator and facts18.marginally_stable and facts18.minimum_phase, (
     "eq. (18) as the paper describes it (Fig. 7): marginally stable, one pole on the unit circle, minimum phase")

@@ -28,23 +28,31 @@ eha.use_workbook_style()
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
 ORDERS = (3, 3, 1)
 ESTIMATION = (1, 1001)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 DURATION = 10.0          # simulation horizon [s]
-STEP_AMPLITUDE = 1.0     # step reference [cm]
-SINE = dict(amplitude=1.0, frequency=0.1)   # sine reference [cm], [Hz]
-DERIVATIVE = "backward"  # or "filtered" (then set N with N*Ts < 2)
+STEP_AMPLITUDE = 1.0     # step reference [position unit]
+SINE = dict(amplitude=1.0, frequency=0.1)   # sine reference [position unit], [Hz]
+DERIVATIVE = "backward"  # or "filtered" (then set FILTER_N)
+FILTER_N = None          # derivative filter coefficient N [1/s] of "filtered", with N*Ts < 2
 TAU_C = 0.2              # SIMC closed-loop time constant [s] for the proposed space (None: tight, tau_c = theta)
 
 # %% [markdown]
 # ## The plants
-# The identified ARX331 (recomputed here exactly as in notebook 01) and the paper's eq. (18).
-# Both map valve command [V] to position; ours in cm.
+# The identified model (by the same call as notebook 01) and the paper's eq. (18).
+# Both map valve command [V] to position; ours in the data's unit.
 
 # %%
-data = eha.read_csv(CSV_PATH)
-model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
-plants = {"identified ARX331": model, "paper eq. (18)": paper.eq18_tf()}
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+model = eha.identify(data, ORDERS, ESTIMATION, offset=OFFSET).model
+X = data.output_unit or "position unit"     # the units of every label below
+U = data.input_unit or "command unit"
+ident_name = "identified ARX" + "".join(map(str, ORDERS))
+plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
 print(model)
 
 # %% [markdown]
@@ -65,7 +73,7 @@ assert (len(paper.D), len(paper.D_LARGE)) == (paper.D_COUNT, paper.D_LARGE_COUNT
 # the often-quoted N = 100 has its filter pole at $1 - N T_s = -4$ at Ts = 0.05 s: unstable.)
 
 # %%
-print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE).to_tf())
+print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE, N=FILTER_N).to_tf())
 
 # %% [markdown]
 # ## The sweep
@@ -78,7 +86,7 @@ for pname, plant in plants.items():
     for ref, kw in refs.items():
         for space in (paper.D, paper.D_LARGE):
             sweeps[pname, ref, space.name] = eha.sweep(plant, space, reference=ref, duration=DURATION,
-                                                       derivative=DERIVATIVE, **kw)
+                                                       derivative=DERIVATIVE, N=FILTER_N, **kw)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -86,7 +94,7 @@ rows = []
 for (pname, ref, sname), s in sweeps.items():
     kp, ki, kd = s.best
     rows.append({"plant": pname, "reference": ref, "space": sname, "stable": f"{s.stable.sum()}/{s.stable.size}",
-                 "least ISE [cm² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
+                 f"least ISE [{X}² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
                  "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
 best_table = pd.DataFrame(rows)
 best_table
@@ -100,10 +108,10 @@ assert all(s.stable.all() for s in sweeps.values()), (
 # One panel per Ki; the red star marks the least ISE.
 
 # %%
-eha.plot_ise_maps(sweeps["identified ARX331", "step", paper.D_LARGE.name], paper.D_LARGE);
+eha.plot_ise_maps(sweeps[ident_name, "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=X, input_unit=U);
 
 # %%
-eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE);
+eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=X, input_unit=U);
 
 # %% [markdown]
 # Over Table 1's spaces the ISE falls monotonically with Kp and Kd and rises with Ki, on both
@@ -114,7 +122,7 @@ eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_
 
 # %%
 # NBVAL_CHECK_OUTPUT
-s = sweeps["identified ARX331", "step", paper.D_LARGE.name]
+s = sweeps[ident_name, "step", paper.D_LARGE.name]
 def span(x, unit):  # NaN = the event did not happen within the horizon
     ok = np.isfinite(x)
     return f"{x[ok].min():.2f}..{x[ok].max():.2f} {unit} for {ok.sum()} of {ok.size}" if ok.any() else f"none of {ok.size}"
@@ -128,17 +136,19 @@ print(f"rise time (10-90 %) {span(s.rise_time, 's')}; settled in the 2 % band {s
 
 # %%
 proposal = eha.propose_space(model, tau_c=TAU_C)
-print(f"k' = {proposal.k_prime:.3f} cm/(V s), theta = {proposal.theta:.3f} s, tau_c = {proposal.tau_c:.3f} s")
-print(f"SIMC centre: Kp = {proposal.centre[0]:.3f} V/cm, Ki = {proposal.centre[1]:.4f} V/(cm s), Kd = {proposal.centre[2]:.4f} V s/cm")
+print(f"k' = {proposal.k_prime:.3f} {X}/({U} s), theta = {proposal.theta:.3f} s, tau_c = {proposal.tau_c:.3f} s")
+print(f"SIMC centre: Kp = {proposal.centre[0]:.3f} {U}/{X}, Ki = {proposal.centre[1]:.4f} {U}/({X} s), "
+      f"Kd = {proposal.centre[2]:.4f} {U} s/{X}")
 for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
     print(f"proposed {name:2s}: {len(sp):4d} configurations; " + ", ".join(
         f"{g} {v.min():.4g}..{v.max():.4g} ({v.size})" for g, v in zip(("Kp", "Ki", "Kd"), (sp.kp, sp.ki, sp.kd))))
 
 # %%
-s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION)
-print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} cm² s "
+s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, amplitude=STEP_AMPLITUDE,
+                  derivative=DERIVATIVE, N=FILTER_N)
+print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} {X}² s "
       f"at {np.round(s_new.best, 4)}, overshoot there {s_new.overshoot[s_new.best_index]:.1f} %")
-eha.plot_ise_maps(s_new, proposal.large_space);
+eha.plot_ise_maps(s_new, proposal.large_space, position_unit=X, input_unit=U);
 
 # %% [markdown]
 # ## Timing (not compared by the regression tests)

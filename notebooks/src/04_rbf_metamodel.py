@@ -32,16 +32,23 @@ eha.use_workbook_style()
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
 ORDERS = (3, 3, 1)
 ESTIMATION = (1, 1001)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 DURATION = 10.0                            # [s]
-REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}   # [cm], [Hz]
+REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}   # [position unit], [Hz]
 MAX_ROUNDS = 10                            # Step 7: refinement rounds at most
 
 # %%
-data = eha.read_csv(CSV_PATH)
-model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
-plants = {"identified ARX331": model, "paper eq. (18)": paper.eq18_tf()}
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+model = eha.identify(data, ORDERS, ESTIMATION, offset=OFFSET).model
+X = data.output_unit or "position unit"     # the units of every label below
+U = data.input_unit or "command unit"
+ident_name = "identified ARX" + "".join(map(str, ORDERS))
+plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
 D, DL = paper.D, paper.D_LARGE
 
 # %% [markdown]
@@ -55,15 +62,15 @@ ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw).ise
          for p, plant in plants.items() for r, kw in REFERENCES.items()}
 ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw).ise
           for p, plant in plants.items() for r, kw in REFERENCES.items()}
-key = ("identified ARX331", "step")
+key = (ident_name, "step")
 net_paper = eha.RBFNetwork.paper().fit(D.gains, ise_D[key])
-print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} cm² s, variance {ise_D[key].var():.2e} (cm² s)² "
-      f"against the goal {paper.RBF_GOAL} (cm² s)²")
+print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} {X}² s, variance {ise_D[key].var():.2e} ({X}² s)² "
+      f"against the goal {paper.RBF_GOAL} ({X}² s)²")
 print(f"paper settings: {net_paper.n_neurons} neuron(s), stop: {net_paper.stop_reason_}, "
-      f"training MSE {net_paper.mse_:.2e} (cm² s)², condition number {net_paper.condition_number_:.2e}")
+      f"training MSE {net_paper.mse_:.2e} ({X}² s)², condition number {net_paper.condition_number_:.2e}")
 
 # %% [markdown]
-# The goal of 0.1 (cm² s)² is met by the first neuron: the variance of the ISE over D (printed above)
+# The goal of 0.1 (position unit² s)² is met by the first neuron: the variance of the ISE over D (printed above)
 # is far below the goal, so one unit plus the bias already fits "well enough". With spread 200 on gains of order 1, that neuron is almost flat: the
 # network is a bias plus a gentle bowl. Forcing all 30 centres on raw gains shows the conditioning
 # problem: the units are numerically identical.
@@ -99,7 +106,7 @@ preds["scipy thin-plate RBF"] = RBFInterpolator(eha.minmax_scale(D.gains), ise_D
     eha.minmax_scale(DL.gains, reference=D.gains))
 fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
 for ax, (name, pred) in zip(axes, preds.items()):
-    eha.plot_parity(pred, ise_DL[key], ax=ax, predicted_name=f"{name}: predicted")
+    eha.plot_parity(pred, ise_DL[key], ax=ax, unit=f"{X}² s", predicted_name=f"{name}: predicted")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -128,19 +135,19 @@ for (pname, ref), ise_large in ise_DL.items():
         i = int(np.argmin(net.predict(DL.gains)))
         rows.append({"plant": pname, "reference": ref, "network": name,
                      "Kp": DL.gains[i, 0], "Ki": DL.gains[i, 1], "Kd": DL.gains[i, 2],
-                     "ISE [cm² s]": ise_large[i], "regret [%]": 100 * (ise_large[i] / ise_large[best] - 1)})
+                     f"ISE [{X}² s]": ise_large[i], "regret [%]": 100 * (ise_large[i] / ise_large[best] - 1)})
     rows.append({"plant": pname, "reference": ref, "network": "brute force on D'",
                  "Kp": DL.gains[best, 0], "Ki": DL.gains[best, 1], "Kd": DL.gains[best, 2],
-                 "ISE [cm² s]": ise_large[best], "regret [%]": 0.0})
+                 f"ISE [{X}² s]": ise_large[best], "regret [%]": 0.0})
     t2 = paper.TABLE2[ref]
     ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **REFERENCES[ref]).ise[0]
     rows.append({"plant": pname, "reference": ref, "network": "paper Table 2", "Kp": t2[0], "Ki": t2[1], "Kd": t2[2],
-                 "ISE [cm² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
+                 f"ISE [{X}² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
 picks = pd.DataFrame(rows)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-picks.round({"Kp": 4, "Ki": 4, "Kd": 4, "ISE [cm² s]": 5, "regret [%]": 2})
+picks.round({"Kp": 4, "Ki": 4, "Kd": 4, f"ISE [{X}² s]": 5, "regret [%]": 2})
 
 # %%
 assert (picks.loc[picks.network == "scaled default", "regret [%]"] < 5).all(), "the scaled network's pick is > 5 % off"
@@ -168,7 +175,7 @@ tuned = {(p, r): eha.tune(plant, D, DL, reference=r, max_rounds=MAX_ROUNDS, dura
 # %%
 # NBVAL_CHECK_OUTPUT
 pd.DataFrame([{"plant": p, "reference": r, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-               "ISE [cm² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
+               f"ISE [{X}² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
                "rounds": len(t.rounds), "plant evaluations": t.n_evaluations, "stop": t.stop_reason}
               for (p, r), t in tuned.items()]).round(4)
 
@@ -190,13 +197,13 @@ assert all(t.ise <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1
 # %%
 explore = eha.tune(model, D, DL, reference="step", max_rounds=MAX_ROUNDS, bounds=None, duration=DURATION,
                    **REFERENCES["step"])
-eha.plot_tuning(explore);
+eha.plot_tuning(explore, position_unit=X);
 
 # %%
 # NBVAL_CHECK_OUTPUT
 stiff = eha.simulate_batch(model, np.array([explore.gains]), reference="step", duration=DURATION).step
 print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
-      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} cm² s, overshoot {stiff.overshoot[0]:.1f} %, "
+      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} {X}² s, overshoot {stiff.overshoot[0]:.1f} %, "
       f"settling {stiff.settling_time[0]:.2f} s")
 
 # %% [markdown]
@@ -214,12 +221,13 @@ single = {r: eha.tune(model, D, DL, reference=r, refine=False, duration=DURATION
 resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, duration=DURATION, **kw)
         for r, kw in REFERENCES.items()}
 for r, res in resp.items():
-    eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}")
+    eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}",
+                      position_unit=X)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 m = resp["step"].step
 print(f"step at {np.round(single['step'].gains, 4)}: rise time {m.rise_time[0]:.2f} s, settling time "
-      f"{m.settling_time[0]:.2f} s, overshoot {m.overshoot[0]:.2f} %, steady-state error {m.steady_state_error[0]:.1e} cm")
-print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4f} cm² s, "
-      f"largest tracking error {np.abs(resp['sine'].e[0]).max():.3f} cm")
+      f"{m.settling_time[0]:.2f} s, overshoot {m.overshoot[0]:.2f} %, steady-state error {m.steady_state_error[0]:.1e} {X}")
+print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4f} {X}² s, "
+      f"largest tracking error {np.abs(resp['sine'].e[0]).max():.3f} {X}")

@@ -31,10 +31,16 @@ eha.use_workbook_style()
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
 ORDERS = (3, 3, 1)
 ESTIMATION = (1, 1001)
+VALIDATION = (1001, 2000)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
+CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
 DURATION = 10.0                                  # [s]
-REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [cm], [Hz]
+REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
 U_LIMITS = (-10.0, 10.0)                         # valve command range [V]
 SEED = 0                                         # sensor-noise seed of every "experiment"
 DISTURBANCE_N = 3000.0                           # load step for the disturbance run [N]
@@ -42,27 +48,78 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 
 # %% [markdown]
 # ## The model and the tuned gains, recomputed
-# Identification as in notebook 01, tuning as in notebook 04 (Steps 1–7 on the identified model).
+# Identification by the same call as notebook 01, tuning as in notebook 04 (Steps 1–7 on the
+# identified model).
 
 # %%
-data = eha.read_csv(CSV_PATH)
-model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
-if not np.isclose(model.Ts, paper.TS, rtol=1e-6):
-    raise ValueError(f"the emulator is the paper's rig sampled at Ts = {paper.TS} s; this data has Ts = {model.Ts:.6g} s, "
-                     "so simulation and 'experiment' would not be comparable (notebooks 01-04 apply to any rig)")
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model = idn.model
+X = data.output_unit or "position unit"     # the units of every label below
+U = data.input_unit or "command unit"
+EMULATOR = bool(np.isclose(model.Ts, paper.TS, rtol=1e-6))   # the emulator is the paper's rig at Ts = 0.05 s
 tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATION, **kw)
          for r, kw in REFERENCES.items()}
 
 # %%
 # NBVAL_CHECK_OUTPUT
 for r, t in tuned.items():
-    print(f"{r}: Kp = {t.gains[0]:.4f} V/cm, Ki = {t.gains[1]:.4f} V/(cm s), Kd = {t.gains[2]:.4f} V s/cm "
-          f"(model ISE {t.ise:.4f} cm² s)")
+    print(f"{r}: Kp = {t.gains[0]:.4f} {U}/{X}, Ki = {t.gains[1]:.4f} {U}/({X} s), Kd = {t.gains[2]:.4f} {U} s/{X} "
+          f"(model ISE {t.ise:.4f} {X}² s)")
+
+# %% [markdown]
+# ## The model in the recorded loop (Fig. 13 on the rig's own data)
+# For a record taken under a controller (`CONTROLLER`), the paper's comparison of simulation and
+# experiment can be made on the measurement itself: the identified model in the loop with that
+# controller, driven by the recorded reference over the validation range, against the measured
+# position (notebook 02 checks the controller against the recorded command). Then the same
+# model predicts what the tuned gains would do on the same reference.
+
+# %%
+if CONTROLLER is None:
+    print("CONTROLLER = None: not a closed-loop record; the comparison with a recording is skipped")
+else:
+    rec = eha.sample_range(data, VALIDATION, "VALIDATION")
+    cl = eha.compare_closed_loop(idn, rec, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
+    eha.plot_overlay(cl.t, {"measured": cl.y, "model, recorded controller": cl.yhat}, r=cl.r,
+                     u={"measured": cl.u, "model, recorded controller": cl.uhat}, position_unit=X, u_limits=None)
+    print(f"model in the recorded loop: fit {cl.fit:.2f} % to the measured position")
+
+# %% [markdown]
+# The prediction at the tuned gains: the model's loop on the recorded reference, as a deviation
+# from its first value, from rest and without the load's offset, with the command limits
+# `U_LIMITS`. The recorded controller, when it is a PID, is simulated the same way beside it.
+# The tuned gains come from Table 1's spaces, which were drawn for the paper's rig; for another
+# plant, notebook 03's `propose_space` gives a space around its own SIMC tuning.
+
+# %%
+if CONTROLLER is not None:
+    steps = cl.r - cl.r[0]
+    horizon = rec.N * rec.Ts
+    gains = {f"tuned ({r})": t.gains for r, t in tuned.items()}
+    if isinstance(CONTROLLER, dict) and set(CONTROLLER) <= {"Kp", "Ki", "Kd"}:
+        gains = {"recorded controller": [CONTROLLER.get(k, 0.0) for k in ("Kp", "Ki", "Kd")]} | gains
+    pred = {k: eha.simulate_batch(model, np.atleast_2d(g), reference=steps, duration=horizon, u_limits=U_LIMITS)
+            for k, g in gains.items()}
+    eha.plot_overlay(pred[next(iter(pred))].t, {k: p.y[0] for k, p in pred.items()}, r=steps,
+                     u={k: p.u[0] for k, p in pred.items()}, position_unit=X, u_limits=U_LIMITS)
+    print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{X}² s]": pred[k].ise[0],
+                            f"peak |u| [{U}]": np.abs(pred[k].u[0]).max()} for k, g in gains.items()}).T.round(4))
+
+# %% [markdown]
+# ## The emulator
+# The nonlinear emulator is the paper's rig, sampled at Ts = 0.05 s; the rest of this notebook
+# compares the model's loop with it. For data at another sampling time it is skipped.
+
+# %%
+if not EMULATOR:
+    print(f"NOTE: this data has Ts = {model.Ts:.6g} s; the emulator is the paper's rig at Ts = {paper.TS} s, so "
+          "simulation and 'experiment' would not be comparable: the emulator sections below are skipped.")
 
 # %% [markdown]
 # ## Simulation and "experiment" at the tuned gains (Figs. 12–13)
-# The simulation is the linear ARX loop with the same ±10 V saturation and anti-windup; the
-# experiment is the emulator, starting at rest at mid-stroke, with the reference as a deviation from there.
+# The simulation is the linear ARX loop with the command limits `U_LIMITS` and anti-windup; the
+# experiment is the emulator with the same limits, starting at rest at mid-stroke, with the reference as a deviation from there.
 
 # %%
 def simulate(gains, reference):
@@ -71,15 +128,16 @@ def simulate(gains, reference):
 
 def experiment(gains, reference, **effects):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
-                               **REFERENCES[reference], **effects)
+                               u_limits=U_LIMITS, **REFERENCES[reference], **effects)
 
 sim = {r: simulate(t.gains, r) for r, t in tuned.items()}
-exp = {r: experiment(t.gains, r) for r, t in tuned.items()}
+exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 
 # %%
-for r in REFERENCES:
+for r in exp:
     eha.plot_overlay(sim[r].t, {"simulation (ARX331)": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
-                     r=sim[r].r, u={"simulation (ARX331)": sim[r].u[0], "experiment (emulator)": exp[r].u[0]})
+                     r=sim[r].r, u={"simulation (ARX331)": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
+                     position_unit=X, u_limits=U_LIMITS)
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
 # %% [markdown]
@@ -93,15 +151,15 @@ def agreement(y_exp, y_sim):
     return 100 * (1 - e), e
 
 def metrics(res):
-    row = {"ISE [cm² s]": res.ise[0], "peak |u| [V]": np.abs(res.u[0]).max()}
+    row = {f"ISE [{X}² s]": res.ise[0], f"peak |u| [{U}]": np.abs(res.u[0]).max()}
     if res.step is not None:
         row.update({"rise time [s]": res.step.rise_time[0], "settling time [s]": res.step.settling_time[0],
                     "overshoot [%]": res.step.overshoot[0],
-                    "steady-state error [cm]": res.step.steady_state_error[0]})
+                    f"steady-state error [{X}]": res.step.steady_state_error[0]})
     return row
 
 rows = {}
-for r in REFERENCES:
+for r in exp:
     rows[f"{r}: simulation"] = metrics(sim[r])
     rows[f"{r}: experiment"] = metrics(exp[r])
     fit, nrmse = agreement(exp[r].y[0], sim[r].y[0])
@@ -110,10 +168,10 @@ side = pd.DataFrame(rows).T
 
 # %%
 # NBVAL_CHECK_OUTPUT
-side.round(3)
+side.round(3) if EMULATOR else None
 
 # %%
-assert (side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"] > 80).all(), (
+assert not EMULATOR or (side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"] > 80).all(), (
     "simulation and emulator disagree by more than 20 %: see the effects below")
 
 # %% [markdown]
@@ -130,20 +188,20 @@ assert (side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"] > 80
 
 # %%
 effect_rows = []
-for r in REFERENCES:
+for r in exp:
     study = eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
-                              **REFERENCES[r])
+                              u_limits=U_LIMITS, **REFERENCES[r])
     for name, res in study.items():
-        effect_rows.append({"reference": r, "experiment": name, "ISE [cm² s]": res.ise[0],
+        effect_rows.append({"reference": r, "experiment": name, f"ISE [{X}² s]": res.ise[0],
                             "agreement [%]": agreement(res.y[0], sim[r].y[0])[0]})
 effects = pd.DataFrame(effect_rows)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-effects.round(3)
+effects.round(3) if EMULATOR else None
 
 # %%
-for r in REFERENCES:
+for r in exp:
     e = effects[effects.reference == r].set_index("experiment")["agreement [%]"]
     print(f"{r}: all effects {e['all']:.2f} %; biggest gain from switching off "
           f"'{e.drop('all').idxmax()[3:]}' ({e.drop('all').max():.2f} %)")
@@ -153,18 +211,21 @@ for r in REFERENCES:
 # A constant load force applied mid-run; the integral action has to push it out.
 
 # %%
-times = exp["step"].t                            # the sample times of the runs [s]
-k = int(np.argmax(times >= DISTURBANCE_AT))      # first sample with the load on
-d = np.where(times >= DISTURBANCE_AT, DISTURBANCE_N, 0.0)
-dist = eha.run_closed_loop(np.atleast_2d(tuned["step"].gains), reference="step", duration=DURATION, seed=SEED,
-                           disturbance=d, **REFERENCES["step"])
-eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], f"{DISTURBANCE_N:.0f} N from {DISTURBANCE_AT} s": dist.y[0]},
-                 r=dist.r, u={"no load": exp["step"].u[0], f"{DISTURBANCE_N:.0f} N from {DISTURBANCE_AT} s": dist.u[0]});
+if EMULATOR:
+    times = exp["step"].t                            # the sample times of the runs [s]
+    k = int(np.argmax(times >= DISTURBANCE_AT))      # first sample with the load on, used for d and below
+    d = np.zeros(times.size)
+    d[k:] = DISTURBANCE_N
+    dist = experiment(tuned["step"].gains, "step", disturbance=d)
+    label = f"{DISTURBANCE_N:.0f} N from {times[k]:g} s"
+    eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], label: dist.y[0]}, r=dist.r,
+                     u={"no load": exp["step"].u[0], label: dist.u[0]}, position_unit=X, u_limits=U_LIMITS);
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} cm; "
-      f"error at {DURATION:.0f} s: {dist.e[0, -1]:+.3f} cm")
+if EMULATOR:
+    print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} {X}; "
+          f"error at {DURATION:.0f} s: {dist.e[0, -1]:+.3f} {X}")
 
 # %% [markdown]
 # ## Tuning on "experiments" directly
@@ -175,17 +236,17 @@ def rig_ise(reference):
     return lambda gains: experiment(gains, reference).ise
 
 tuned_rig = {r: eha.tune(space=paper.D, large_space=paper.D_LARGE, reference=r, evaluate=rig_ise(r))
-             for r in REFERENCES}
+             for r in exp}
 
 # %%
 # NBVAL_CHECK_OUTPUT
 cmp_rows = []
-for r in REFERENCES:
+for r in tuned_rig:
     for source, t in [("model-based (ARX331)", tuned[r]), ("experiment-based (emulator)", tuned_rig[r])]:
         cmp_rows.append({"reference": r, "tuned on": source, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-                         "rig ISE [cm² s]": experiment(t.gains, r).ise[0], "rig evaluations": tuned_rig[r].n_evaluations
+                         f"rig ISE [{X}² s]": experiment(t.gains, r).ise[0], "rig evaluations": tuned_rig[r].n_evaluations
                          if t is tuned_rig[r] else 0})
-pd.DataFrame(cmp_rows).round(4)
+pd.DataFrame(cmp_rows).round(4) if EMULATOR else None
 
 # %% [markdown]
 # ## Gain sliders
@@ -196,15 +257,16 @@ pd.DataFrame(cmp_rows).round(4)
 def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     gains = np.array([[Kp, Ki, Kd]])
     res = simulate(gains, reference) if plant == "ARX model" else experiment(gains, reference)
-    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]})
+    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]}, position_unit=X, u_limits=U_LIMITS)
     plt.show()
-    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} cm² s" + (
+    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {X}² s" + (
         "" if res.step is None else f", rise {res.step.rise_time[0]:.2f} s, settling {res.step.settling_time[0]:.2f} s, "
         f"overshoot {res.step.overshoot[0]:.1f} %"))
     return res
 
-_ = show(*tuned["step"].gains, reference="step", plant="emulator")
+_ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
 
 # %%
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
+                 plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
                  tuned={r: tuple(t.gains) for r, t in tuned.items()})
