@@ -39,7 +39,7 @@ from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_par
                     plot_response, plot_tuning)
 from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
 from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
-                     load_record, sample_range)
+                     load_record, sample_range, unit_labels)
 from .response import Response
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
@@ -63,6 +63,6 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
-    "load_record", "sample_range", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
+    "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
 ]

@@ -54,7 +54,7 @@ from .iodata import IOData, read_csv
 from .metrics import nrmse
 from .pid import PID
 
-__all__ = ["OFFSETS", "Identification", "load_record", "reference_signal", "sample_range", "identify", "controller_tf",
+__all__ = ["OFFSETS", "Identification", "load_record", "unit_labels", "reference_signal", "sample_range", "identify", "controller_tf",
            "ControllerMismatchWarning", "ClosedLoopCompare", "check_controller", "compare_closed_loop"]
 
 OFFSETS = ("keep", "remove", "estimate")
@@ -115,6 +115,30 @@ def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
             if name is not None and not data.extra_units.get(name):
                 data.extra_units[name] = str(position_unit)
     return data
+
+
+def unit_labels(data):
+    """The position and command units of a record, as the notebooks' labels write them.
+
+    Parameters
+    ----------
+    data : IOData
+        The record (``output_unit``, ``input_unit``; either may be empty for a headerless file).
+
+    Returns
+    -------
+    position : str
+        ``data.output_unit``, or ``"position unit"`` where the record has none.
+    command : str
+        ``data.input_unit``, or ``"command unit"`` where the record has none.
+
+    Examples
+    --------
+    >>> from ehatools import IOData
+    >>> unit_labels(IOData([0.0, 1.0, 0.0], [0.0, 0.1, 0.2], 0.02, output_unit="mm"))
+    ('mm', 'command unit')
+    """
+    return data.output_unit or "position unit", data.input_unit or "command unit"
 
 
 def reference_signal(data, reference="r"):

@@ -71,9 +71,9 @@ eha.plot_io(data);
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model, est, val = idn.model, idn.estimation, idn.validation
 print(model)
-U = data.input_unit or "(command unit)"
+X, U = eha.unit_labels(data)
 print(f"offset: {OFFSET!r}; input level u0 = {idn.input_level:.4g} {U}, "
-      f"output level y0 = {idn.output_level:.4g} {data.output_unit}")
+      f"output level y0 = {idn.output_level:.4g} {X}")
 
 # %% [markdown]
 # Our polynomials beside the paper's eq. (18). The paper's rig is real and ours is the emulator,

@@ -46,7 +46,7 @@ MAX_LAG = 25
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model, est, val = idn.model, idn.estimation, idn.validation
-U = data.input_unit or "command unit"
+X, U = eha.unit_labels(data)
 ident_name = "ehatools ARX" + "".join(map(str, ORDERS))
 print(model)
 

@@ -45,8 +45,7 @@ MAX_ROUNDS = 10                            # Step 7: refinement rounds at most
 # %%
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 model = eha.identify(data, ORDERS, ESTIMATION, offset=OFFSET).model
-X = data.output_unit or "position unit"     # the units of every label below
-U = data.input_unit or "command unit"
+X, U = eha.unit_labels(data)                  # position and command units of every label below
 ident_name = "identified ARX" + "".join(map(str, ORDERS))
 plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
 D, DL = paper.D, paper.D_LARGE

@@ -55,8 +55,7 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
-X = data.output_unit or "position unit"     # the units of every label below
-U = data.input_unit or "command unit"
+X, U = eha.unit_labels(data)                  # position and command units of every label below
 EMULATOR = bool(np.isclose(model.Ts, paper.TS, rtol=1e-6))   # the emulator is the paper's rig at Ts = 0.05 s
 tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATION, **kw)
          for r, kw in REFERENCES.items()}
