@@ -15,8 +15,10 @@
 #
 # Is ARX331 good enough to design a controller on? We simulate it on the validation half
 # (fit %, Fig. 6), look at its residuals against their 99 % bands (Fig. 5), and place its poles
-# and zeros against the unit circle beside the paper's eq. (18) (Fig. 7). Every statement about
-# stability, the integrator and minimum phase below is computed, not typed in.
+# and zeros against the unit circle beside the paper's eq. (18) (Fig. 7). A record taken under a
+# controller (`CONTROLLER`) is also validated in that closed loop, and the notebook says which
+# validation fits the data at hand. Every statement about stability, the integrator and minimum
+# phase below is computed, not typed in.
 
 # %%
 from pathlib import Path

@@ -18,7 +18,9 @@
 # eqs. (1)–(9): valve saturation at ±10 V with anti-windup, orifice flow, friction, a valve lag,
 # stroke end stops, sensor noise and 16-bit quantisation, all at Ts = 0.05 s with a zero-order hold.
 # We measure how far the linear ARX design carries, find which nonlinearity causes the difference,
-# tune directly on "experiments", and end with gain sliders.
+# tune directly on "experiments", and end with gain sliders. On a rig's own closed-loop record
+# (`CONTROLLER` set) the model's loop is compared with the recording itself and the tuned gains are
+# predicted on its reference; the emulator part needs Ts = 0.05 s and is skipped otherwise.
 
 # %%
 import matplotlib.pyplot as plt
