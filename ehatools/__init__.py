@@ -44,7 +44,7 @@ from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_par
                     plot_response, plot_tuning, plot_pareto)
 from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
 from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
-                     load_record, sample_range)
+                     load_record, sample_range, unit_labels)
 from .response import Response
 from .rig import RigResponse, effects_study, run_closed_loop
 from .style import use_workbook_style
@@ -70,7 +70,7 @@ __all__ = [
     "tune_adaptive", "AdaptiveTuner", "AdaptiveResult",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "gain_sliders", "use_workbook_style",
-    "load_record", "sample_range", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
+    "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
     "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
