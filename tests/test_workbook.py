@@ -239,22 +239,24 @@ def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
 
 
 def test_the_shared_vocabulary_means_the_same_in_every_notebook():
-    """The identification settings are set by every notebook 01-05, with one default each, so -p NAME
-    reaches them all and a notebook cannot silently identify another model than its neighbours."""
+    """The identification settings are set by every notebook 01-06, with one default each, so -p NAME
+    reaches them all and a notebook cannot silently identify another model than its neighbours; the
+    run settings (horizon, command limits, seed) have one default wherever they are set."""
     import nbformat
 
     from ehatools.workbook import parameter_defaults
 
     shared = ("CSV_PATH", "COLUMNS", "TS", "POSITION_UNIT", "ORDERS", "ESTIMATION", "OFFSET")
     defaults = {p.name: parameter_defaults(nbformat.read(p, as_version=4))
-                for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04", "05")}
-    assert len(defaults) == 5
+                for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04", "05", "06")}
+    assert len(defaults) == 6
     for name in shared:
         values = {nb: d.get(name, "missing") for nb, d in defaults.items()}
         assert len(set(map(repr, values.values()))) == 1 and "missing" not in values.values(), (name, values)
-    for name in ("VALIDATION", "CONTROLLER"):
+    for name in ("VALIDATION", "CONTROLLER", "DURATION", "U_LIMITS", "SEED"):
         values = {nb: d[name] for nb, d in defaults.items() if name in d}
         assert len(set(map(repr, values.values()))) == 1, (name, values)
+    assert {nb for nb, d in defaults.items() if "VALIDATION" in d} >= {"06_beyond_the_paper.ipynb"}
     assert {nb for nb, d in defaults.items() if "CONTROLLER" in d} == {"02_validation.ipynb",
                                                                       "05_simulation_vs_experiment.ipynb"}
     assert not any("REMOVE_MEANS" in d for d in defaults.values())

@@ -2,7 +2,8 @@
 
 ``python -m ehatools.workbook --params examples/hanging_load.toml`` must run every notebook to the end
 on the measured closed-loop record (P controller, Ts = 0.02 s, no header), and notebook 02 must find the
-model's closed-loop fit of at least 90 % (the issue's author measured 94 %).
+model's closed-loop fit of at least 90 % (the issue's author measured 94 %); notebook 06 runs
+its model parts and skips the emulator parts with a note.
 """
 
 import re
@@ -40,4 +41,8 @@ def test_every_notebook_runs_on_hanging_load(tmp_path, capsys):
     nb05 = _stdout(nbformat.read(tmp_path / "05_simulation_vs_experiment.ipynb", as_version=4))
     assert "model in the recorded loop: fit" in nb05
     assert "NOTE: this data has Ts = 0.02 s" in nb05           # the emulator part skipped, visibly
+    nb06 = _stdout(nbformat.read(tmp_path / "06_beyond_the_paper.ipynb", as_version=4))
+    assert "NOTE: this data has Ts = 0.02 s" in nb06           # the emulator parts skipped, visibly
+    assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", nb06)   # part 1 on the model
+    assert re.search(r"identified model: \d+ experiments", nb06)                  # part 2 tunes on the model
     assert Path(tmp_path / "index.html").exists()

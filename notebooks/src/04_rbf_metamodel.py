@@ -209,6 +209,9 @@ print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_ev
 # ISE alone rewards ever stiffer loops: Table 1's spaces stop far short of where it would go. The
 # paper's spaces are therefore a design decision, not an optimum; notebook 05 shows what the rig
 # makes of the gains.
+#
+# Beyond Table 1's box — sensitivity peak, margins, load rejection, sensor noise and a constrained
+# optimum with classical baselines: see [notebook 06](06_beyond_the_paper.ipynb).
 
 # %% [markdown]
 # ## Responses at the chosen gains (Figs. 9–10)

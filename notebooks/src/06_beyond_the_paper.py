@@ -1,16 +1,39 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
 # %% [markdown]
-# # 06 · Beyond the paper, part 1: margins, load rejection, noise and the Pareto front
+# # 06 · Beyond the paper: engineering criteria, tuning in few experiments
 #
-# Over Table 1's spaces the ISE falls monotonically towards one corner, and Steps 1–7 return that
-# corner: the answer is decided by the box, not by the rig. ISE alone also misleads on an
-# integrating plant (ISE-optimal loops drift towards PD-like controllers with poor load rejection;
-# Ali & Majhi, ISA Transactions 49, 2010). Before gains go on a rig an engineer checks the
-# sensitivity peak Ms, the gain and phase margins, the response to a load, the valve command and
-# how much sensor noise reaches the valve. Here we compute all of them, exactly for the discrete
-# loop of Fig. 8, for more than 10⁴ gain sets of a wide box in one batch; draw the Pareto fronts;
-# find the best step ISE subject to overshoot ≤ 5 % and Ms ≤ 1.6; and compare it with the
-# classical baselines (SIMC, a 60° phase-margin design, Ziegler–Nichols, the paper's Table 2 and
-# Steps 1–7) on the identified model and on the emulated rig.
+# Notebooks 01–05 reproduce the paper; this one asks what an engineer needs before gains go on a rig.
+#
+# **Part 1 · Margins, load rejection, noise and the Pareto front.** Over Table 1's spaces the ISE
+# falls monotonically towards one corner, and Steps 1–7 return that corner: the answer is decided
+# by the box, not by the rig. ISE alone also misleads on an integrating plant (ISE-optimal loops
+# drift towards PD-like controllers with poor load rejection; Ali & Majhi, ISA Transactions 49,
+# 2010). Before gains go on a rig an engineer checks the sensitivity peak Ms, the gain and phase
+# margins, the response to a load, the valve command and how much sensor noise reaches the valve.
+# We compute all of them, exactly for the discrete loop of Fig. 8, for more than 10⁴ gain sets of
+# a wide box in one batch; draw the Pareto fronts; find the best step ISE subject to
+# overshoot ≤ 5 % and Ms ≤ 1.6; and compare it with the classical baselines (SIMC, a 60°
+# phase-margin design, Ziegler–Nichols, the paper's Table 2 and Steps 1–7) on the identified model
+# and on the emulated rig.
+#
+# **Part 2 · Tuning on the rig in ≤ 50 experiments.** The same constrained problem, solved by an
+# adaptive RBF surrogate (`eha.tune_adaptive`) from Table 2's gains, each experiment one noisy
+# step test on the emulated rig, against Steps 1–7's 1000+ evaluations and the benchmark's peers.
+#
+# On a user's record (`CSV_PATH` with another sampling time than the paper's Ts = 0.05 s) the
+# emulator parts are skipped with a visible note; the criteria, Pareto fronts and baselines run on
+# the identified model, and part 2 tunes on that model instead, labelled so.
 
 # %%
 import time
@@ -26,34 +49,50 @@ np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
 ORDERS = (3, 3, 1)
 ESTIMATION = (1, 1001)
+VALIDATION = (1001, 2000)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 DURATION = 10.0                                   # [s]
-REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [cm], [Hz]
+REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
 U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
 SEED = 0                                          # sensor-noise seed of every "experiment"
-BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (data's units)
 GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
-LOAD_V = 1.0                                      # load step at the valve input, model [V]
+LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
 LOAD_N = 3000.0                                   # load force step on the emulator [N]
+BUDGET = 50                                       # part 2: experiments
+BATCH = 5                # part 2: experiments per round (a rig runs 1; the emulator runs 5 at once: fast)
+BENCH_CSVS = ["../tests/benchmarks/results/bench_tuners_convergence_c.csv",    # written by bench_tuners.py
+              "../tests/benchmarks/results/bench_tuners_convergence_c2.csv"]
 
 # %% [markdown]
 # ## The identified model
-# ARX331 on the estimation samples, as in notebook 01.
+# Identification by the same call as notebooks 01–05; the emulator is the paper's rig at
+# Ts = 0.05 s, so it takes part only for data at that sampling time.
 
 # %%
-data = eha.read_csv(CSV_PATH)
-model = eha.arx(data[ESTIMATION[0] - 1:ESTIMATION[1]], *ORDERS)
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model = idn.model
+X, U = eha.unit_labels(data)                  # position and command units of every label below
+EMULATOR = bool(np.isclose(model.Ts, paper.TS, rtol=1e-6))   # the emulator is the paper's rig at Ts = 0.05 s
 print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts} s")
+if not EMULATOR:
+    print(f"NOTE: this data has Ts = {model.Ts:.6g} s; the emulator is the paper's rig at Ts = {paper.TS} s: "
+          "its columns, part 2's rig experiments and the emulator plots are skipped; part 2 tunes on the model.")
 
 # %% [markdown]
-# ## Every criterion for 12 276 gain sets, in one batch
+# ## Part 1 · Every criterion for 12 276 gain sets, in one batch
 # `eha.constrained_optimum` evaluates the whole grid of the wide box with `eha.evaluate_criteria`:
 # the step, sine and load responses of the discrete loop (ISE $=\sum_k e_k^2 T_s$, overshoot,
 # peak $|u|$), and from the frequency response of $L = C(z)P(z)$ on $(0, \pi/T_s]$
 # $M_s=\max|1/(1+L)|$, $M_t=\max|L/(1+L)|$, the gain and phase margins, and the noise gain
-# $\|{-C}/(1+CP)\|_2$ (std of the valve command per unit std of white sensor noise, V/cm).
+# $\|{-C}/(1+CP)\|_2$ (std of the valve command per unit std of white sensor noise).
 # It then minimises the step ISE subject to the bounds: the best feasible grid point, polished by
 # scipy's COBYQA with the bounds as explicit constraints.
 
@@ -68,22 +107,23 @@ free = int(np.argmin(J))
 # %%
 # NBVAL_CHECK_OUTPUT
 print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.feasible_fraction:.1%}")
-print(f"constrained optimum: Kp = {opt.gains[0]:.3f} V/cm, Ki = {opt.gains[1]:.3f} V/(cm s), "
-      f"Kd = {opt.gains[2]:.4f} V s/cm, step ISE {opt.cost:.4f} cm² s")
+print(f"constrained optimum: Kp = {opt.gains[0]:.3f} {U}/{X}, Ki = {opt.gains[1]:.3f} {U}/({X} s), "
+      f"Kd = {opt.gains[2]:.4f} {U} s/{X}, step ISE {opt.cost:.4f} {X}² s")
 print(f"unconstrained best of the grid: Kp = {batch.gains[free, 0]:.2f}, Ki = {batch.gains[free, 1]:.2f}, "
-      f"Kd = {batch.gains[free, 2]:.3f}: ISE {J[free]:.4f} cm² s, Ms {batch['Ms'][free]:.2f}, "
+      f"Kd = {batch.gains[free, 2]:.3f}: ISE {J[free]:.4f} {X}² s, Ms {batch['Ms'][free]:.2f}, "
       f"overshoot {batch['overshoot'][free]:.0f} %")
 
 # %%
 print(f"batch + polish: {opt.n_evaluations} evaluations in {elapsed:.1f} s")
-assert opt.feasible and 0.06 < opt.cost < 0.08, opt.cost
-assert batch["Ms"][free] > CONSTRAINTS["Ms"] and batch["overshoot"][free] > CONSTRAINTS["overshoot"]
+assert opt.feasible and opt.cost >= J[free] - 1e-12
+assert not EMULATOR or 0.06 < opt.cost < 0.08, opt.cost                 # the shipped data
+assert not EMULATOR or (batch["Ms"][free] > CONSTRAINTS["Ms"] and batch["overshoot"][free] > CONSTRAINTS["overshoot"])
 
 # %% [markdown]
-# Unconstrained, the ISE runs to a loop with a large sensitivity peak and double-digit overshoot;
-# the bounds move the optimum inside the box, to a PD-like loop (Ki ≈ 0) with a small derivative.
-# (The issue that asked for this notebook measured the same problem at (4.844, 0, 0.00667) with
-# J* = 0.068388 cm² s.)
+# On the shipped data, unconstrained, the ISE runs to a loop with a large sensitivity peak and
+# double-digit overshoot; the bounds move the optimum inside the box, to a PD-like loop (Ki ≈ 0)
+# with a small derivative. (The issue that asked for this notebook measured the same problem at
+# (4.844, 0, 0.00667) with J* = 0.068388 cm² s.)
 #
 # ## The baselines
 # Computed by the package for this model (`eha.baselines`; rules in `ehatools/baselines.py`):
@@ -97,7 +137,8 @@ base = eha.baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURA
 G = np.array(list(base.values()))
 crit = eha.evaluate_criteria(model, G, duration=DURATION, load=LOAD_V)
 ku = eha.ziegler_nichols(model)
-print(f"ultimate gain Ku = {ku[1]:.2f} V/cm, period Tu = {ku[2]:.3f} s (Tu = 2 Ts: the crossover is at Nyquist)")
+print(f"ultimate gain Ku = {ku[1]:.2f} {U}/{X}, period Tu = {ku[2]:.3f} s = {ku[2] / model.Ts:.1f} Ts"
+      + (" (Tu = 2 Ts: the crossover is at Nyquist)" if np.isclose(ku[2], 2 * model.Ts) else ""))
 
 # %% [markdown]
 # ## Pareto fronts
@@ -107,12 +148,13 @@ print(f"ultimate gain Ku = {ku[1]:.2f} V/cm, period Tu = {ku[2]:.3f} s (Tu = 2 T
 ok_os = batch["overshoot"] <= CONSTRAINTS["overshoot"]
 marks = {k: (crit["Ms"][i], crit["step_ise"][i]) for i, k in enumerate(base)}
 fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
-eha.plot_pareto(batch["Ms"], J, feasible=ok_os, marks=marks, ax=axs[0], xlim=(1.0, 4.0))
+eha.plot_pareto(batch["Ms"], J, feasible=ok_os, marks=marks, ax=axs[0], xlim=(1.0, 4.0),
+                ylabel=("step ISE", f"{X}² s"))
 axs[0].axvline(CONSTRAINTS["Ms"], color="k", lw=0.8, ls=":")
 marks_n = {k: (crit["noise_gain"][i], crit["step_ise"][i]) for i, k in enumerate(base)}
 feas = batch.feasible(CONSTRAINTS)
 eha.plot_pareto(batch["noise_gain"], J, feasible=feas, marks=marks_n, ax=axs[1],
-                xlabel=("noise gain", "V/cm"), xlim=(0, 40))
+                xlabel=("noise gain", f"{U}/{X}"), ylabel=("step ISE", f"{X}² s"), xlim=(0, 40))
 axs[1].get_legend().remove()
 axs[0].set_title("step ISE vs Ms")
 axs[1].set_title("step ISE vs noise gain (dashed: overshoot and Ms bounds met)")
@@ -120,9 +162,9 @@ plt.show()
 
 # %% [markdown]
 # ## The baseline table: model and emulator
-# Model: the linear discrete loop (load = 1 V at the valve input). Emulator: `eha.run_closed_loop`
+# Model: the linear discrete loop (load = `LOAD_V` at the valve input). Emulator: `eha.run_closed_loop`
 # with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
-# step and sine references of notebooks 03–05, and a load force step of 3000 N from t = 0.
+# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0.
 # Ms, the margins and the noise gain are properties of the linear model.
 
 # %%
@@ -140,40 +182,44 @@ def emulate(gains):
     out["load IAE"] = res.integrals.iae
     return out
 
-emu = emulate(G)
-table = pd.DataFrame({
-    "Kp [V/cm]": G[:, 0], "Ki [V/(cm s)]": G[:, 1], "Kd [V s/cm]": G[:, 2],
-    "step ISE [cm² s]": crit["step_ise"], "sine ISE [cm² s]": crit["sine_ise"], "load IAE [cm s]": crit["load_iae"],
-    "overshoot [%]": crit["overshoot"], "Ms": crit["Ms"], "GM": crit["gain_margin"],
-    "PM [deg]": crit["phase_margin"], "peak |u| [V]": crit["peak_u"], "noise gain [V/cm]": crit["noise_gain"],
-    "emu step ISE [cm² s]": emu["step ISE"], "emu sine ISE [cm² s]": emu["sine ISE"],
-    "emu load IAE [cm s]": emu["load IAE"], "emu overshoot [%]": emu["overshoot"], "emu peak |u| [V]": emu["peak |u|"],
-}, index=list(base))
+columns = {
+    f"Kp [{U}/{X}]": G[:, 0], f"Ki [{U}/({X} s)]": G[:, 1], f"Kd [{U} s/{X}]": G[:, 2],
+    f"step ISE [{X}² s]": crit["step_ise"], f"sine ISE [{X}² s]": crit["sine_ise"],
+    f"load IAE [{X} s]": crit["load_iae"], "overshoot [%]": crit["overshoot"], "Ms": crit["Ms"],
+    "GM": crit["gain_margin"], "PM [deg]": crit["phase_margin"], f"peak |u| [{U}]": crit["peak_u"],
+    f"noise gain [{U}/{X}]": crit["noise_gain"]}
+if EMULATOR:
+    emu = emulate(G)
+    columns |= {f"emu step ISE [{X}² s]": emu["step ISE"], f"emu sine ISE [{X}² s]": emu["sine ISE"],
+                f"emu load IAE [{X} s]": emu["load IAE"], "emu overshoot [%]": emu["overshoot"],
+                f"emu peak |u| [{U}]": emu["peak |u|"]}
+table = pd.DataFrame(columns, index=list(base))
 table.round(4)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 for name in ("constrained optimum", "Table 2 sine (paper)", "Steps 1-7 (Table 1)"):
     r = table.loc[name]
-    print(f"{name}: model ISE {r['step ISE [cm² s]']:.3f}, Ms {r['Ms']:.2f}, PM {r['PM [deg]']:.0f} deg; "
-          f"emulator ISE {r['emu step ISE [cm² s]']:.3f} cm² s, overshoot {r['emu overshoot [%]']:.0f} %, "
-          f"peak |u| {r['emu peak |u| [V]']:.1f} V")
+    print(f"{name}: model ISE {r[f'step ISE [{X}² s]']:.3f}, Ms {r['Ms']:.2f}, PM {r['PM [deg]']:.0f} deg"
+          + (f"; emulator ISE {r[f'emu step ISE [{X}² s]']:.3f} {X}² s, overshoot {r['emu overshoot [%]']:.0f} %, "
+             f"peak |u| {r[f'emu peak |u| [{U}]']:.1f} {U}" if EMULATOR else ""))
 
 # %%
 co, t2 = table.loc["constrained optimum"], table.loc["Table 2 sine (paper)"]
 assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
-assert co["emu step ISE [cm² s]"] < 0.5 * t2["emu step ISE [cm² s]"]          # the rig agrees with the model
-assert co["emu peak |u| [V]"] < U_LIMITS[1]
-assert not crit.stable[list(base).index("Ziegler-Nichols")] or crit["Ms"][list(base).index("Ziegler-Nichols")] > 2
+assert not EMULATOR or co[f"emu step ISE [{X}² s]"] < 0.5 * t2[f"emu step ISE [{X}² s]"]   # the rig agrees
+assert not EMULATOR or co[f"emu peak |u| [{U}]"] < U_LIMITS[1]
+zn = list(base).index("Ziegler-Nichols")
+assert not crit.stable[zn] or crit["Ms"][zn] > 2
 
 # %% [markdown]
 # ## Which gains for this rig?
-# Take the constrained optimum. On the model its step ISE is under a third of the tuned Table 1 /
-# Table 2 gains', and the emulator (noise, quantisation, saturation, friction on) confirms the
-# ranking with nearly the same numbers, the overshoot and Ms within the bounds, a phase margin
-# above 60° and a peak command of about 5 V, half the valve's range. The price is sensor noise:
-# its noise gain is about five times that of the Table 2 gains, so check the valve chatter on the
-# rig (the slider panel prints it). It is a PD-like loop (Ki ≈ 0): a constant load leaves an
+# On the shipped data: take the constrained optimum. On the model its step ISE is under a third of
+# the tuned Table 1 / Table 2 gains', and the emulator (noise, quantisation, saturation, friction on)
+# confirms the ranking with nearly the same numbers, the overshoot and Ms within the bounds, a phase
+# margin above 60° and a peak command of about 5 V, half the valve's range. The price is sensor
+# noise: its noise gain is about five times that of the Table 2 gains, so check the valve chatter
+# on the rig (the slider panel prints it). It is a PD-like loop (Ki ≈ 0): a constant load leaves an
 # offset of load/Kp (0.2 cm for 1 V), which the load IAE column shows; where a hanging load must be
 # held exactly, add a small Ki with the sliders and watch Ms and the overshoot. SIMC and the 60°
 # phase-margin design reach a similar ISE with much better load rejection, but SIMC's Ms ≈ 3 and
@@ -193,24 +239,154 @@ def show(Kp, Ki, Kd, reference="step", plant="both"):
     g = np.array([[Kp, Ki, Kd]])
     c = eha.evaluate_criteria(model, g, duration=DURATION, load=LOAD_V)
     runs = {"ARX model": eha.simulate_batch(model, g, reference=reference, duration=DURATION, u_limits=U_LIMITS,
-                                            **REFERENCES[reference]),
-            "emulator": eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED,
                                             **REFERENCES[reference])}
+    if EMULATOR and plant != "ARX model":
+        runs["emulator"] = eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED,
+                                               **REFERENCES[reference])
     if plant != "both":
         runs = {plant: runs[plant]}
     first = next(iter(runs.values()))
-    eha.plot_overlay(first.t, {k: r.y[0] for k, r in runs.items()}, r=first.r, u={k: r.u[0] for k, r in runs.items()})
+    eha.plot_overlay(first.t, {k: r.y[0] for k, r in runs.items()}, r=first.r,
+                     u={k: r.u[0] for k, r in runs.items()}, position_unit=X, u_limits=U_LIMITS)
     plt.show()
     for k, r in runs.items():
-        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} cm² s, peak |u| {np.abs(r.u[0]).max():.2f} V")
+        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} {X}² s, peak |u| {np.abs(r.u[0]).max():.2f} {U}")
     print(f"model: Ms {c['Ms'][0]:.2f}, GM {c['gain_margin'][0]:.2f}, PM {c['phase_margin'][0]:.1f} deg, "
-          f"noise gain {c['noise_gain'][0]:.2f} V/cm, load IAE {c['load_iae'][0]:.3f} cm s (1 V load), "
-          f"overshoot {c['overshoot'][0]:.1f} %")
+          f"noise gain {c['noise_gain'][0]:.2f} {U}/{X}, load IAE {c['load_iae'][0]:.3f} {X} s "
+          f"({LOAD_V:g} {U} load), overshoot {c['overshoot'][0]:.1f} %")
     return runs
 
-_ = show(*opt.gains, reference="step")
+_ = show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
 
 # %%
-eha.gain_sliders(show, kp=(0.1, 6.0, 0.001), ki=(0.0, 1.0, 0.001), kd=(0.0, 0.3, 0.0001),
-                 plants=("both", "ARX model", "emulator"),
+(kp, ki, kd) = BOX
+eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
+                 plants=("both", "ARX model", "emulator") if EMULATOR else ("ARX model",),
                  tuned={"step": tuple(opt.gains), "sine": tuple(opt.gains)}, initial=tuple(opt.gains))
+
+# %% [markdown]
+# ## Part 2 · Tuning on the rig in ≤ 50 experiments
+#
+# Steps 1–7 spend 1000+ closed-loop evaluations: cheap on a model, hours on a rig (10 s per
+# experiment plus a reset). The paper's metamodel idea becomes *adaptive* here
+# (`eha.tune_adaptive`): after each round of experiments, cubic RBF interpolants with a linear
+# tail (Gutmann 2001; Regis & Shoemaker 2007)
+#
+# $$ s(\mathbf{x}) = \sum_{i=1}^{n} \lambda_i \lVert \mathbf{x}-\mathbf{x}_i \rVert^3 + c_0 + \mathbf{c}^\top \mathbf{x} $$
+#
+# are fitted to log ISE **and to every constraint** (overshoot, Ms), over the gains scaled to
+# the unit box. The next experiment minimises the cost surrogate subject to the constraint
+# surrogates inside a trust region around the best feasible experiment (as Regis' COBRA), or,
+# every other round, is the candidate near it with the least merit
+# $w\,V + (1-w)\,D$ (scaled surrogate value $V$, closeness to past experiments $D$). With
+# sensor noise, the recommendation is the observed-feasible experiment with the least
+# *smoothed* surrogate ISE, not the luckiest observation.
+#
+# The problem is part 1's: minimise the step ISE subject to `CONSTRAINTS` over `BOX`, starting
+# from Table 2's gains, within `BUDGET` experiments. Each "experiment" is one step test on the
+# emulator with sensor noise; Ms comes from the identified model (it is not measurable in one
+# step test). Without the emulator (another Ts), each experiment is the identified model's exact
+# criteria instead (`eha.evaluator`), and the result is the model's, labelled so.
+
+# %%
+x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
+RIG = "emulated rig" if EMULATOR else "identified model"
+n_runs = [0]
+
+
+def rig_experiment(gains):
+    """Step tests on the emulated rig (sensor noise on, a new noise draw per call)."""
+    n_runs[0] += 1
+    run = eha.run_closed_loop(gains, "step", duration=DURATION, noise=True, seed=SEED + n_runs[0])
+    m = eha.margins(model, gains)
+    ok = m.stable & np.isfinite(run.integrals.ise)
+    return {"cost": np.where(ok, run.integrals.ise, np.inf),
+            "overshoot": np.where(ok, run.step.overshoot, np.inf), "Ms": np.where(ok, m.Ms, np.inf)}
+
+
+experiment = rig_experiment if EMULATOR else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
+adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS,
+                             seed=SEED, batch=BATCH, noise=EMULATOR)
+adaptive.history.round(4).tail(5)
+
+# %% [markdown]
+# The recommendation and the safety record of the search (unstable trials and trials that broke a
+# constraint, out of all experiments):
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
+print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
+print(f"observed ISE {adaptive.cost:.3f} {X}² s, overshoot {adaptive.constraints['overshoot']:.1f} %, "
+      f"Ms {adaptive.constraints['Ms']:.2f}")
+print(f"unstable trials: {adaptive.n_unstable}, constraint-breaking trials: {adaptive.n_infeasible}")
+assert adaptive.n_evaluations <= BUDGET and adaptive.feasible
+assert all(adaptive.constraints[k] <= b for k, b in CONSTRAINTS.items())
+assert adaptive.unstable_fraction < 0.1
+
+# %% [markdown]
+# ### The recommended gains against Table 2's
+# Both step tests on the emulator with the same sensor-noise draw (`SEED`); without the emulator,
+# on the identified model with the command limits `U_LIMITS`.
+
+# %%
+G2 = np.vstack([adaptive.gains, x_start])
+compare = (eha.run_closed_loop(G2, "step", duration=DURATION, noise=True, seed=SEED) if EMULATOR else
+           eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
+ise_rec, ise_t2 = compare.ise
+fig, ax = plt.subplots(figsize=(6, 3))
+ax.plot(compare.t, compare.r, "k:", label="reference")
+ax.plot(compare.t, compare.y[0], label=f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}")
+ax.plot(compare.t, compare.y[1], label=f"Table 2 {x_start.tolist()}")
+ax.set(xlabel="time [s]", ylabel=f"position deviation [{X}]", title=f"step on the {RIG}")
+ax.legend(fontsize=7)
+plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{RIG} step ISE: tune_adaptive {ise_rec:.3f} {X}² s, Table 2's gains {ise_t2:.3f} {X}² s "
+      f"(ratio {ise_rec / ise_t2:.2f})")
+print(f"overshoot: {compare.step.overshoot[0]:.1f} % vs {compare.step.overshoot[1]:.1f} %; "
+      f"rise time {compare.step.rise_time[0]:.2f} s vs {compare.step.rise_time[1]:.2f} s")
+assert ise_rec < 0.6 * ise_t2
+
+# %% [markdown]
+# ### Convergence: best feasible ISE against experiments
+# This run's recommendation after each experiment (its observed ISE; with noise the pick is by the
+# smoothed surrogate, so the curve need not fall monotonically), beside part 1's brute-force
+# constrained optimum of the model ($J^*$ of 12 000+ exact evaluations). On the emulator also the
+# medians of `tests/benchmarks/bench_tuners.py` on the same problem (problem (c), read from its
+# committed CSVs, **not recomputed here**: 3 seeds (COBYQA 2), one experiment per round) and
+# Steps 1–7's best feasible ISE over its 1000+ evaluations from the same benchmark run, drawn as
+# `J* (1 + median regret)` with the benchmark's brute-force emulator optimum `J*`.
+
+# %%
+bench = pd.concat([pd.read_csv(f) for f in BENCH_CSVS]).drop_duplicates(["method", "n"]) if EMULATOR else None
+fig, ax = plt.subplots(figsize=(7.5, 3.2))
+h = adaptive.history
+ax.step(np.arange(1, len(h) + 1), np.where(h["feasible"].cummax(), h["best cost"], np.nan), where="post",
+        lw=2, label=f"this run (batch {BATCH}), observed ISE of the pick")
+for method, b in (bench.groupby("method", sort=False) if EMULATOR else []):
+    b = b[np.isfinite(b["median regret"])]
+    ax.plot(b["n"], b["J*"] * (1 + b["median regret"]), lw=1, label=f"bench median: {method}")
+if EMULATOR:
+    ax.axhline(bench["J*"].iloc[0], color="k", ls=":", lw=1, label="bench J* (emulator, brute force)")
+ax.axhline(opt.cost, color="C7", ls="--", lw=1, label="part 1 J* (model, brute force + polish)")
+ax.set(xscale="log", yscale="log", xlabel="experiments", ylabel=f"best feasible step ISE [{X}² s]")
+ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"part 1's constrained optimum of the model: J* = {opt.cost:.3f} {X}² s; this run's pick on the {RIG}: "
+      f"{100 * (ise_rec - opt.cost) / opt.cost:+.1f} %" + (" (noisy measurement)" if EMULATOR else ""))
+if EMULATOR:
+    j_star = float(bench["J*"].iloc[0])
+    steps = bench[bench["method"].str.startswith("Steps")]
+    print(f"benchmark J* on the emulator: {j_star:.3f} {X}² s; this run's regret vs J* "
+          f"{100 * (ise_rec - j_star) / j_star:.0f} % (noisy measurement)")
+    print(f"Steps 1-7 (bench): {int(steps['n'].max())} evaluations to a best feasible ISE of "
+          f"{j_star * (1 + steps['median regret'].iloc[-1]):.3f} {X}² s")
+    assert int(steps["n"].max()) > 20 * BUDGET
+else:
+    assert adaptive.cost <= 1.2 * opt.cost            # within 20 % of the brute force, in BUDGET evaluations
