@@ -72,7 +72,8 @@ from .measurement import dac, sensor
 
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
-    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS",
+    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
+    "scenario_substeps", "COMMON_FIELDS",
 ]
 
 MAX_SUBSTEPS = 20000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
@@ -227,11 +228,110 @@ def orifice_sqrt(dp, dp_lam):
 
 
 @lru_cache(maxsize=64)
-def _consts(p: EHAParams):
+def _consts_one(p: EHAParams):
     gamma = 4 * p.bulk_modulus / p.total_volume
     return (p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass, p.viscous_friction,
             p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
             p.stroke)
+
+
+def _consts(p):
+    return p.consts if isinstance(p, ParamColumns) else _consts_one(p)
+
+
+#: Fields every scenario of a :class:`ParamColumns` batch must share: the measurement chain
+#: (sensor, DAC) and the stroke act on all columns at once.
+COMMON_FIELDS = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
+
+
+class ParamColumns:
+    """Rig parameters per state column: column j is integrated with ``scenarios[index[j]]``.
+
+    The scenario batch of :func:`ehatools.rig.run_closed_loop`: the constants of
+    :func:`rhs` become arrays of shape (n,) (one value per column), so gain sets
+    times scenarios run as one state array (4, n).  Column j of a batch gives the
+    same floating-point result as a run with ``scenarios[index[j]]`` alone (the
+    RHS is elementwise).
+
+    Parameters
+    ----------
+    scenarios : sequence of EHAParams
+        The rig scenarios [-].
+    index : array_like of int, shape (n,)
+        Scenario of each column [-].
+
+    Raises
+    ------
+    ValueError
+        If a scenario is not an :class:`EHAParams`, an index is out of range, or the
+        scenarios differ in one of :data:`COMMON_FIELDS` (the field is named).
+    """
+
+    def __init__(self, scenarios, index):
+        scen = tuple(scenarios)
+        if not scen:
+            raise ValueError("scenarios: need at least one EHAParams")
+        for i, s in enumerate(scen):
+            if not isinstance(s, EHAParams):
+                raise ValueError(f"scenarios[{i}] must be an EHAParams, got {type(s).__name__}")
+        for name in COMMON_FIELDS:
+            vals = {getattr(s, name) for s in scen}
+            if len(vals) > 1:
+                raise ValueError(f"scenarios differ in {name} ({sorted(vals)}); the measurement chain and "
+                                 f"the stroke ({', '.join(COMMON_FIELDS)}) must be common to a batch")
+        idx = np.asarray(index)
+        if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) or (idx.size and (
+                idx.min() < 0 or idx.max() >= len(scen))):
+            raise ValueError(f"index must be a 1-D integer array in 0..{len(scen) - 1}, got {index!r}")
+        self.scenarios, self.index = scen, idx
+        per = np.array([_consts_one(s) for s in scen]).T          # (13, n_scenarios)
+        common = {10, 12}                                          # 1/u_max and stroke: scalars
+        self.consts = tuple(float(per[i, 0]) if i in common else per[i][idx] for i in range(per.shape[0]))
+        ref = scen[0]
+        for name in COMMON_FIELDS:
+            setattr(self, name, getattr(ref, name))
+        self.lsb = ref.lsb
+        self.supply_pressure = self.consts[0]
+
+    def __len__(self):
+        return self.index.size
+
+
+def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps: int = MAX_SUBSTEPS) -> int:
+    """RK4 substeps for a batch of scenarios: those of the stiffest one.
+
+    Every column of a scenario batch takes the same substeps, those the stiffest
+    scenario needs (:func:`substeps`); the other scenarios are integrated with a
+    smaller step than they need, never a larger one.
+
+    Parameters
+    ----------
+    scenarios : sequence of EHAParams
+    Ts : float
+        Sample interval [s].
+    friction : bool
+        Whether friction is in the model.
+    max_substeps : int
+        Largest accepted substeps per sample [-].
+
+    Returns
+    -------
+    int
+        Substeps per sample interval [-].
+
+    Raises
+    ------
+    ValueError
+        If a scenario needs more than ``max_substeps``: the message names the
+        scenario's index and its parameters.
+    """
+    n = 1
+    for i, s in enumerate(scenarios):
+        try:
+            n = max(n, substeps(s, Ts, friction, max_substeps=max_substeps))
+        except ValueError as exc:
+            raise ValueError(f"scenario {i} is too stiff: {exc}; scenario {i} = {s!r}") from None
+    return n
 
 
 def rhs(x, u, d, params: EHAParams, friction: bool = True):
@@ -245,8 +345,8 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
         Valve command [V] (already saturated if saturation is wanted).
     d : array_like, shape (n,) or scalar
         External disturbance force d_u [N] (opposes positive motion, eq. (4)).
-    params : EHAParams
-        Rig parameters.
+    params : EHAParams or ParamColumns
+        Rig parameters (a :class:`ParamColumns` gives each column its own scenario).
     friction : bool
         Include viscous and Coulomb friction.
 
@@ -350,6 +450,12 @@ def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: floa
     return n
 
 
+def _default_substeps(p, Ts, friction):
+    if isinstance(p, ParamColumns):
+        return scenario_substeps(p.scenarios, Ts, friction)
+    return substeps(p, Ts, friction)
+
+
 def _project(x, p: EHAParams):
     xp, vp, pl = x[0], x[1], x[2]
     low, high = xp <= 0.0, xp >= p.stroke
@@ -371,7 +477,8 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         Valve command held over the interval [V].
     Ts : float
         Sample interval [s].
-    params : EHAParams
+    params : EHAParams or ParamColumns
+        Rig parameters (one per column with :class:`ParamColumns`).
     d : array_like, shape (n,) or scalar
         Disturbance force held over the interval [N].
     n_sub : int, optional
@@ -388,7 +495,7 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     """
     p = params
     if n_sub is None:
-        n_sub = substeps(p, Ts, friction)
+        n_sub = _default_substeps(p, Ts, friction)
     h = Ts / n_sub
     x = np.array(x, dtype=float, copy=True)
     u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
@@ -493,7 +600,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         Reference position [cm] (or open-loop command [V]).
     Ts : float
         Sample interval [s].
-    params : EHAParams
+    params : EHAParams or ParamColumns
+        Rig parameters; a :class:`ParamColumns` of n columns runs each column on its own
+        scenario (default substeps: the stiffest scenario's, :func:`scenario_substeps`).
     n : int
         Number of configurations (columns).
     x0 : array_like, shape (4,) or (4, n), optional
@@ -528,8 +637,10 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     N = r.shape[0]
     r = _per_sample(r, N, n, "r")
     d = _per_sample(disturbance, N, n, "disturbance")
+    if isinstance(p, ParamColumns) and len(p) != n:
+        raise ValueError(f"params has {len(p)} columns, the loop has n = {n}")
     if n_sub is None:
-        n_sub = substeps(p, Ts, friction)
+        n_sub = _default_substeps(p, Ts, friction)
     rng = np.random.default_rng(seed)
     x = _x0_array(x0, n, p)
     rec = {k: np.empty((N, n)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}

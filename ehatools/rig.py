@@ -17,17 +17,20 @@ in centimetres, so that a response is comparable with the linear model's
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .closedloop import _gains_array, make_reference, sample_times
-from .emulator import EHAParams, EmulatorRun, run_loop
+from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 
-__all__ = ["RigResponse", "run_closed_loop", "effects_study", "EFFECTS"]
+__all__ = ["RigResponse", "ScenarioResponse", "run_closed_loop", "effects_study", "EFFECTS", "CHUNK_COLUMNS"]
+
+CHUNK_COLUMNS = 2048   # default loop columns (gain set x scenario pairs) per chunk of a scenario batch
 
 EFFECTS = ("noise", "quantise", "saturate", "friction", "valve_lag")
 
@@ -86,8 +89,9 @@ class RigResponse:
 def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = EHAParams(), Ts=0.05,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
-                    derivative="backward", N=None, n_sub=None) -> RigResponse:
-    """Run the PID loop on the emulated rig for n gain sets at once.
+                    derivative="backward", N=None, n_sub=None, executor=None, chunk_size=None,
+                    traces=False):
+    """Run the PID loop on the emulated rig for n gain sets at once (on one rig or many).
 
     Parameters
     ----------
@@ -98,8 +102,13 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         (:func:`ehatools.closedloop.make_reference`).
     duration : float
         Horizon [s]; samples k = 0 .. duration/Ts - 1.
-    params : EHAParams
-        Rig parameters.
+    params : EHAParams or sequence of EHAParams
+        Rig parameters.  A sequence of n_s scenarios (e.g. from
+        :func:`ehatools.uncertainty.sample_scenarios`) runs every gain set on every
+        scenario and returns a :class:`ScenarioResponse` with arrays (n_s, n, ...).
+        All columns then take the substeps of the stiffest scenario
+        (:func:`ehatools.emulator.scenario_substeps`), and scenario i's row equals
+        ``run_closed_loop(gains, params=scenarios[i], n_sub=that)`` exactly.
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
@@ -117,11 +126,37 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
     n_sub : int, optional
         RK4 substeps per sample (default from the fastest eigenvalue).
+    executor : concurrent.futures.Executor, optional
+        Scenario batches only: the executor that runs the chunks (e.g.
+        ``ProcessPoolExecutor(2)`` or ``dask.distributed.Client(...).get_executor()``);
+        default: the chunks run one after another here.  The results are bit-identical
+        to the serial run whatever the executor and chunking.
+    chunk_size : int, optional
+        Scenario batches only: loop columns (gain set x scenario pairs) per chunk
+        [-], default :data:`CHUNK_COLUMNS`.
+    traces : bool
+        Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
+        (default False: metrics only, the batch may be large).
 
     Returns
     -------
-    RigResponse
+    RigResponse or ScenarioResponse
+        RigResponse for one ``EHAParams``, ScenarioResponse for a sequence.
+
+    Raises
+    ------
+    ValueError
+        Bad gains, reference or x0; a scenario too stiff for the substep cap (its index and
+        parameters are named).
+    RuntimeError
+        A chunk failed on the executor (the chunk's index is named; no partial result).
     """
+    if not isinstance(params, (EHAParams, ParamColumns)):
+        return _run_scenarios(gains, params, dict(
+            reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude,
+            frequency=frequency, phase=phase, disturbance=disturbance, noise=noise, quantise=quantise,
+            saturate=saturate, friction=friction, valve_lag=valve_lag, seed=seed, derivative=derivative,
+            N=N, n_sub=n_sub), executor, chunk_size, traces)
     g = _gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
@@ -149,6 +184,123 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
                     seed=seed, derivative=derivative, N=N, disturbance=disturbance is not None)
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p.T * M_TO_CM - op, u=run.u.T, e=e,
                        integrals=integ, step=step, operating_point=op, settings=settings, run=run)
+
+
+@dataclass(frozen=True)
+class ScenarioResponse:
+    """Closed-loop metrics of n gain sets on each of n_s rig scenarios.
+
+    Attributes
+    ----------
+    t : numpy.ndarray, shape (nt,)
+        Sample times [s].
+    r : numpy.ndarray, shape (nt,)
+        Reference, deviation from the operating point [cm].
+    gains : numpy.ndarray, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    scenarios : tuple of EHAParams
+        The n_s rig scenarios.
+    integrals : ErrorIntegrals
+        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2], arrays (n_s, n).
+    step : StepMetrics or None
+        Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
+    peak_u : numpy.ndarray, shape (n_s, n)
+        Largest |u| applied [V].
+    n_sub : int
+        RK4 substeps per sample used for every scenario (the stiffest one's) [-].
+    settings : dict
+        The switches and reference settings used.
+    y, u : numpy.ndarray, shape (n_s, n, nt), or None
+        Measured position deviation [cm] and applied command [V] (``traces=True`` only).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    gains: np.ndarray
+    scenarios: tuple
+    integrals: ErrorIntegrals
+    step: StepMetrics | None
+    peak_u: np.ndarray
+    n_sub: int
+    settings: dict
+    y: np.ndarray | None = field(default=None, repr=False)
+    u: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def ise(self) -> np.ndarray:
+        """ISE per scenario and gain set, (n_s, n) [cm^2 s]."""
+        return self.integrals.ise
+
+
+_STEP_FIELDS = ("rise_time", "settling_time", "overshoot", "peak", "final_value", "steady_state_error")
+
+
+def _scenario_chunk(task):
+    """One chunk of a scenario batch: columns (gain set, scenario index) -> flat metric arrays."""
+    g, scenarios, index, kw, traces = task
+    res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
+    out = {"ise": res.integrals.ise, "iae": res.integrals.iae, "itae": res.integrals.itae,
+           "peak_u": np.abs(res.u).max(axis=1)}
+    if res.step is not None:
+        out.update({name: getattr(res.step, name) for name in _STEP_FIELDS})
+    if traces:
+        out.update(y=res.y, u=res.u)
+    return out
+
+
+def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
+    if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
+        raise ValueError(f"params must be an EHAParams or a sequence of EHAParams, got {type(scenarios).__name__}")
+    scen = tuple(scenarios)
+    ParamColumns(scen, np.zeros(0, dtype=int))                 # validates the scenarios
+    g = _gains_array(gains)
+    n_s, n_g = len(scen), g.shape[0]
+    t = sample_times(kw["duration"], kw["Ts"])
+    r = make_reference(kw["reference"], t, amplitude=kw["amplitude"], frequency=kw["frequency"],
+                       phase=kw["phase"])
+    if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
+        raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
+                         f"got shape {np.shape(kw['disturbance'])}")
+    if kw["n_sub"] is None:
+        kw = {**kw, "n_sub": scenario_substeps(scen, kw["Ts"], kw["friction"])}
+    if chunk_size is None:
+        chunk_size = CHUNK_COLUMNS
+    if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
+        raise ValueError(f"chunk_size must be a positive integer of columns, got {chunk_size!r}")
+    total = n_s * n_g
+    g_flat = np.tile(g, (n_s, 1))
+    s_flat = np.repeat(np.arange(n_s), n_g)
+    bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
+    tasks = [(g_flat[a:b], scen, s_flat[a:b], kw, traces) for a, b in bounds]
+    if executor is None:
+        parts = []
+        for i, task in enumerate(tasks):
+            parts.append(_scenario_chunk(task))
+    else:
+        futures = [executor.submit(_scenario_chunk, task) for task in tasks]
+        parts = []
+        for i, fut in enumerate(futures):
+            try:
+                parts.append(fut.result())
+            except Exception as exc:
+                for other in futures[i + 1:]:
+                    other.cancel()
+                a, b = bounds[i]
+                raise RuntimeError(f"scenario batch: chunk {i} of {len(tasks)} (columns {a}..{b - 1}, "
+                                   f"scenarios {s_flat[a]}..{s_flat[b - 1]}) failed: "
+                                   f"{type(exc).__name__}: {exc}") from exc
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    shape = lambda a: a.reshape((n_s, n_g) + a.shape[1:])
+    integ = ErrorIntegrals(shape(cat["ise"]), shape(cat["iae"]), shape(cat["itae"]))
+    step = StepMetrics(*(shape(cat[k]) for k in _STEP_FIELDS)) if "overshoot" in cat else None
+    settings = dict(reference=kw["reference"] if isinstance(kw["reference"], str) else "array",
+                    **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "noise",
+                                          "quantise", "saturate", "friction", "valve_lag", "seed",
+                                          "derivative", "N")},
+                    disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
+    return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, integrals=integ, step=step,
+                            peak_u=shape(cat["peak_u"]), n_sub=int(kw["n_sub"]), settings=settings,
+                            y=shape(cat["y"]) if traces else None, u=shape(cat["u"]) if traces else None)
 
 
 def effects_study(gains, effects=EFFECTS, **kw) -> dict:
