@@ -297,7 +297,8 @@ class ParamColumns:
         return self.index.size
 
 
-def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps: int = MAX_SUBSTEPS) -> int:
+def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps: int = MAX_SUBSTEPS,
+                      index0: int = 0) -> int:
     """RK4 substeps for a batch of scenarios: those of the stiffest one.
 
     Every column of a scenario batch takes the same substeps, those the stiffest
@@ -313,6 +314,8 @@ def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps:
         Whether friction is in the model.
     max_substeps : int
         Largest accepted substeps per sample [-].
+    index0 : int
+        Index of the first scenario in the messages [-] (for a slice of a larger batch).
 
     Returns
     -------
@@ -330,7 +333,7 @@ def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps:
         try:
             n = max(n, substeps(s, Ts, friction, max_substeps=max_substeps))
         except ValueError as exc:
-            raise ValueError(f"scenario {i} is too stiff: {exc}; scenario {i} = {s!r}") from None
+            raise ValueError(f"scenario {index0 + i} is too stiff: {exc}; scenario {index0 + i} = {s!r}") from None
     return n
 
 

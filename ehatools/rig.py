@@ -30,7 +30,7 @@ from .pid import PIDBank
 
 __all__ = ["RigResponse", "ScenarioResponse", "run_closed_loop", "effects_study", "EFFECTS", "CHUNK_COLUMNS"]
 
-CHUNK_COLUMNS = 2048   # default loop columns (gain set x scenario pairs) per chunk of a scenario batch
+CHUNK_COLUMNS = 4096   # default loop columns (gain set x scenario pairs) per chunk of a scenario batch
 
 EFFECTS = ("noise", "quantise", "saturate", "friction", "valve_lag")
 
@@ -106,9 +106,9 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         Rig parameters.  A sequence of n_s scenarios (e.g. from
         :func:`ehatools.uncertainty.sample_scenarios`) runs every gain set on every
         scenario and returns a :class:`ScenarioResponse` with arrays (n_s, n, ...).
-        All columns then take the substeps of the stiffest scenario
-        (:func:`ehatools.emulator.scenario_substeps`), and scenario i's row equals
-        ``run_closed_loop(gains, params=scenarios[i], n_sub=that)`` exactly.
+        Each scenario is integrated with its own substeps (those
+        ``run_closed_loop(gains, params=scenarios[i])`` takes; scenarios with equal
+        substeps share a chunk), so scenario i's row equals that single call exactly.
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
@@ -132,8 +132,9 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         default: the chunks run one after another here.  The results are bit-identical
         to the serial run whatever the executor and chunking.
     chunk_size : int, optional
-        Scenario batches only: loop columns (gain set x scenario pairs) per chunk
-        [-], default :data:`CHUNK_COLUMNS`.
+        Scenario batches only: at most this many loop columns (gain set x scenario
+        pairs) per chunk [-], default :data:`CHUNK_COLUMNS`; a chunk never mixes
+        substep counts.
     traces : bool
         Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
         (default False: metrics only, the batch may be large).
@@ -206,8 +207,9 @@ class ScenarioResponse:
         Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
     peak_u : numpy.ndarray, shape (n_s, n)
         Largest |u| applied [V].
-    n_sub : int
-        RK4 substeps per sample used for every scenario (the stiffest one's) [-].
+    n_sub : numpy.ndarray of int, shape (n_s,)
+        RK4 substeps per sample used for each scenario [-] (its own, :func:`ehatools.emulator.substeps`,
+        unless ``n_sub`` was given).
     settings : dict
         The switches and reference settings used.
     y, u : numpy.ndarray, shape (n_s, n, nt), or None
@@ -261,17 +263,24 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
         raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
                          f"got shape {np.shape(kw['disturbance'])}")
-    if kw["n_sub"] is None:
-        kw = {**kw, "n_sub": scenario_substeps(scen, kw["Ts"], kw["friction"])}
+    if kw["n_sub"] is None:          # each scenario its own substeps (the stiff-scenario check names it)
+        subs = np.array([scenario_substeps([s], kw["Ts"], kw["friction"], index0=i) for i, s in enumerate(scen)])
+    else:
+        subs = np.full(n_s, kw["n_sub"])
     if chunk_size is None:
         chunk_size = CHUNK_COLUMNS
-    if not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
+    if isinstance(chunk_size, bool) or not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be a positive integer of columns, got {chunk_size!r}")
-    total = n_s * n_g
+    # columns (scenario, gain set), scenario-major; a chunk holds scenarios of one substep count only
+    order = np.argsort(subs, kind="stable")
+    s_flat = np.repeat(order, n_g)
     g_flat = np.tile(g, (n_s, 1))
-    s_flat = np.repeat(np.arange(n_s), n_g)
-    bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
-    tasks = [(g_flat[a:b], scen, s_flat[a:b], kw, traces) for a, b in bounds]
+    sub_flat = subs[s_flat]
+    bounds = []
+    for a0 in np.flatnonzero(np.r_[True, sub_flat[1:] != sub_flat[:-1]]):
+        b0 = a0 + np.searchsorted(sub_flat[a0:], sub_flat[a0], side="right")
+        bounds += [(a, min(a + chunk_size, b0)) for a in range(a0, b0, chunk_size)]
+    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": int(sub_flat[a])}, traces) for a, b in bounds]
     if executor is None:
         parts = []
         for i, task in enumerate(tasks):
@@ -289,7 +298,9 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
                 raise RuntimeError(f"scenario batch: chunk {i} of {len(tasks)} (columns {a}..{b - 1}, "
                                    f"scenarios {s_flat[a]}..{s_flat[b - 1]}) failed: "
                                    f"{type(exc).__name__}: {exc}") from exc
-    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    back = np.empty(n_s * n_g, dtype=int)                      # flat position of (scenario, gain set)
+    back[(s_flat * n_g + np.tile(np.arange(n_g), n_s))] = np.arange(n_s * n_g)
+    cat = {k: np.concatenate([p[k] for p in parts])[back] for k in parts[0]}
     shape = lambda a: a.reshape((n_s, n_g) + a.shape[1:])
     integ = ErrorIntegrals(shape(cat["ise"]), shape(cat["iae"]), shape(cat["itae"]))
     step = StepMetrics(*(shape(cat[k]) for k in _STEP_FIELDS)) if "overshoot" in cat else None
@@ -299,7 +310,7 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
                                           "derivative", "N")},
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, integrals=integ, step=step,
-                            peak_u=shape(cat["peak_u"]), n_sub=int(kw["n_sub"]), settings=settings,
+                            peak_u=shape(cat["peak_u"]), n_sub=subs, settings=settings,
                             y=shape(cat["y"]) if traces else None, u=shape(cat["u"]) if traces else None)
 
 
