@@ -241,7 +241,17 @@ def _scenario_chunk(task):
     """One chunk of a scenario batch: columns (gain set, scenario index) -> flat metric arrays."""
     g, scenarios, index, kw, traces = task
     res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
-    out = {"ise": res.integrals.ise, "iae": res.integrals.iae, "itae": res.integrals.itae,
+    # the integrals of eq. (19) as error_integrals defines them, summed row by row over C-ordered
+    # rows (pairwise summation of each row alone): error_integrals' einsum/tensordot (BLAS) round
+    # by the batch size, so the results would depend on the chunking (~1e-16 relative)
+    e = np.ascontiguousarray(res.e)
+    ae = np.abs(e)
+    Ts = kw["Ts"]
+    with np.errstate(over="ignore", invalid="ignore"):
+        ise, iae, itae = (e * e).sum(axis=1) * Ts, ae.sum(axis=1) * Ts, (ae * res.t).sum(axis=1) * Ts
+    bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
+    ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
+    out = {"ise": ise, "iae": iae, "itae": itae,
            "peak_u": np.abs(res.u).max(axis=1)}
     if res.step is not None:
         out.update({name: getattr(res.step, name) for name in _STEP_FIELDS})

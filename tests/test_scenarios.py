@@ -1,0 +1,117 @@
+"""Gains x scenarios in one batch: equal to a per-scenario loop, chunking, executors, bad input."""
+
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.emulator import EHAParams, ParamColumns
+from ehatools.rig import ScenarioResponse, run_closed_loop
+from ehatools.uncertainty import sample_scenarios
+
+GAINS = paper.D_LARGE.gains[::97]                 # 17 gain sets spread over D'
+KW = dict(duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def scenarios():
+    return sample_scenarios(4, seed=11) + (EHAParams(),)
+
+
+@pytest.fixture(scope="module")
+def serial(scenarios):
+    return run_closed_loop(GAINS, params=scenarios, **KW)
+
+
+def _fields(res):
+    out = {"ise": res.ise, "iae": res.integrals.iae, "itae": res.integrals.itae, "peak_u": res.peak_u}
+    out.update({k: getattr(res.step, k) for k in ("overshoot", "rise_time", "settling_time", "peak")})
+    return out
+
+
+def test_batch_equals_per_scenario_loop(scenarios, serial):
+    assert isinstance(serial, ScenarioResponse)
+    assert serial.ise.shape == (len(scenarios), len(GAINS)) and serial.peak_u.shape == serial.ise.shape
+    for i, s in enumerate(scenarios):
+        one = run_closed_loop(GAINS, params=s, **KW)
+        np.testing.assert_allclose(serial.ise[i], one.ise, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(serial.integrals.itae[i], one.integrals.itae, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(serial.step.overshoot[i], one.step.overshoot, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(serial.peak_u[i], np.abs(one.u).max(axis=1), rtol=1e-12, atol=0)
+    # the scenarios really differ (the test could fail if they were ignored)
+    assert np.ptp(serial.ise, axis=0).max() > 1e-3
+    assert serial.n_sub.shape == (len(scenarios),) and len(set(serial.n_sub)) > 1
+
+
+def test_traces_and_sine(scenarios):
+    res = run_closed_loop(GAINS[:3], params=scenarios[:2], reference="sine", traces=True, **KW)
+    one = run_closed_loop(GAINS[:3], params=scenarios[1], reference="sine", **KW)
+    assert res.step is None and res.y.shape == (2, 3, 40)
+    np.testing.assert_array_equal(res.y[1], one.y)
+    np.testing.assert_array_equal(res.u[1], one.u)
+
+
+@pytest.mark.parametrize("chunk_size", [1, 7, 30, 10_000])
+def test_bit_identical_whatever_the_chunking(scenarios, serial, chunk_size):
+    res = run_closed_loop(GAINS, params=scenarios, chunk_size=chunk_size, **KW)
+    for k, v in _fields(serial).items():
+        np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
+
+
+def test_process_pool_bit_identical(scenarios, serial):
+    with ProcessPoolExecutor(2) as ex:
+        res = run_closed_loop(GAINS, params=scenarios, chunk_size=20, executor=ex, **KW)
+    assert res.settings["n_chunks"] > 2
+    for k, v in _fields(serial).items():
+        np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
+
+
+def test_dask_bit_identical(scenarios, serial):
+    distributed = pytest.importorskip("dask.distributed")   # installed by .ci/run (extra "distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        res = run_closed_loop(GAINS, params=scenarios, chunk_size=25, executor=client.get_executor(), **KW)
+    for k, v in _fields(serial).items():
+        np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
+
+
+class _FailOn(ThreadPoolExecutor):
+    """Executor whose k-th submitted chunk raises."""
+
+    def __init__(self, k):
+        super().__init__(2)
+        self.k, self.count = k, 0
+
+    def submit(self, fn, *args, **kw):
+        self.count += 1
+        if self.count - 1 == self.k:
+            def boom(*a, **k):
+                raise MemoryError("worker lost")
+            return super().submit(boom, *args)
+        return super().submit(fn, *args, **kw)
+
+
+def test_failing_chunk_names_its_index(scenarios):
+    with _FailOn(3) as ex, pytest.raises(RuntimeError, match=r"chunk 3 of \d+ .*MemoryError: worker lost"):
+        run_closed_loop(GAINS, params=scenarios, chunk_size=10, executor=ex, **KW)
+
+
+def test_too_stiff_scenario_names_index_and_parameters(scenarios):
+    stiff = replace(EHAParams(), friction_vs=1e-9)
+    with pytest.raises(ValueError, match=r"scenario 2 is too stiff.*friction_vs=1e-09"):
+        run_closed_loop(GAINS[:2], params=[scenarios[0], scenarios[1], stiff], **KW)
+
+
+def test_bad_scenario_batches():
+    with pytest.raises(ValueError, match="scenarios\\[1\\] must be an EHAParams"):
+        run_closed_loop(GAINS[:2], params=[EHAParams(), {"mass": 3}], **KW)
+    with pytest.raises(ValueError, match="differ in sensor_noise"):
+        run_closed_loop(GAINS[:2], params=[EHAParams(), EHAParams(sensor_noise=0.0)], **KW)
+    with pytest.raises(ValueError, match="chunk_size"):
+        run_closed_loop(GAINS[:2], params=[EHAParams()], chunk_size=0, **KW)
+    with pytest.raises(ValueError, match="at least one"):
+        run_closed_loop(GAINS[:2], params=[], **KW)
+    with pytest.raises(ValueError, match="index"):
+        ParamColumns([EHAParams()], [0, 1])
