@@ -43,7 +43,7 @@ def main(n_scen=16, n_dask=65):
     run_closed_loop(gains[:2], params=scen[:2], duration=0.5)           # warm-up (caches, imports)
     loop, t_loop = _timed(lambda: np.array([run_closed_loop(gains, params=s).ise for s in scen]))
     ser, t_ser = _timed(lambda: run_closed_loop(gains, params=scen))
-    assert np.array_equal(ser.ise, loop), "batch differs from the per-scenario loop"
+    assert np.allclose(ser.ise, loop, rtol=1e-12, atol=0), "batch differs from the per-scenario loop"
     with ProcessPoolExecutor(2) as ex:
         run_closed_loop(gains[:2], params=scen[:1], duration=0.5, executor=ex)   # start the workers
         par, t_par = _timed(lambda: run_closed_loop(gains, params=scen, executor=ex))

@@ -1,0 +1,91 @@
+"""Linear models of an emulated rig scenario: Jacobian at the operating point, ZOH at Ts.
+
+For the frequency-domain criteria (Ms, margins, :func:`ehatools.criteria.margins`)
+on each scenario of :mod:`ehatools.uncertainty`, the nonlinear emulator
+(:func:`ehatools.emulator.rhs`) is linearised at an operating point x0
+(default mid-stroke at rest, ``P_L = 0``, ``x_v = 0``, ``u = 0``):
+
+    dx/dt = A dx + B du,   A = d rhs/dx,  B = d rhs/du   (central differences)
+    y = C x,               C = [100, 0, 0, 0]            (metres -> centimetres)
+
+The valve lag is the state ``x_v`` (eq. (9)), so it is inside A and B.  The
+model is then discretised with a zero-order hold at Ts (``control.c2d``,
+method ``"zoh"``): the sampled loop of :func:`ehatools.emulator.run_loop`
+measures ``y_k`` at ``t_k`` and holds the command computed from it over
+``[t_k, t_k + Ts)`` (DAC output at the sample instant, as on the NI PCI-6221
+with software timing): there is no further whole-sample DAQ delay, so the ZOH
+model has the one-sample delay of the sampled loop and nothing more.
+
+Friction: the smoothed Coulomb term ``F_c tanh(v/v_s)`` has the slope
+``F_c/v_s`` at ``v = 0``; ``friction="local"`` keeps it (the local Jacobian),
+``friction="viscous"`` keeps only ``b`` (the slope of the friction law away from
+rest, what a moving piston sees), ``friction=False`` drops both.  Below
+``0.5 pi/Ts`` the three agree to within a few per cent for the default ranges:
+the damping sits on the hydraulic resonance (~1000 rad/s), far above.
+
+Measurement effects (noise, quantisation, saturation) are not in the linear model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import control as ct
+
+from dataclasses import replace
+
+from .emulator import EHAParams, rhs
+from .measurement import M_TO_CM
+
+__all__ = ["linearise", "FRICTION_MODES"]
+
+FRICTION_MODES = ("local", "viscous", False)
+
+
+def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local") -> ct.StateSpace:
+    """Discrete linear model command [V] -> measured position [cm] of one rig scenario.
+
+    Parameters
+    ----------
+    params : EHAParams
+        Rig scenario.
+    Ts : float
+        Sample interval [s].
+    x0 : array_like, shape (4,), optional
+        Operating point x_p [m], v_p [m/s], P_L [Pa], x_v [-] (default mid-stroke at rest);
+        the command there is ``u0 = x_v u_max`` [V] (the spool at rest).
+    friction : {"local", "viscous", False}
+        Friction in the Jacobian (module docstring).
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete (dt = Ts) SISO model, states deviations of x_p [m], v_p [m/s], P_L [Pa],
+        x_v [-]; input [V]; output [cm].
+
+    Raises
+    ------
+    ValueError
+        Ts not finite positive, a bad ``x0`` or ``friction``.
+    """
+    if not (isinstance(Ts, (int, float)) and np.isfinite(Ts) and Ts > 0):
+        raise ValueError(f"Ts must be a finite positive number of seconds, got {Ts!r}")
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
+    p = params if friction != "viscous" else replace(params, coulomb_friction=0.0)
+    x = np.array((p.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
+    if x.shape != (4,) or not np.all(np.isfinite(x)) or not 0 < x[0] < p.stroke:
+        raise ValueError(f"x0 must be 4 finite states with the piston strictly inside the stroke, got {x0!r}")
+    u0 = x[3] * p.u_max
+    scale = np.array([1e-7, 1e-6, 1.0, 1e-7])
+    use_f = friction is not False
+    A = np.empty((4, 4))
+    for j in range(4):
+        dx = np.zeros(4)
+        dx[j] = scale[j]
+        A[:, j] = ((rhs((x + dx)[:, None], u0, 0.0, p, use_f) - rhs((x - dx)[:, None], u0, 0.0, p, use_f))[:, 0]
+                   / (2 * scale[j]))
+    du = 1e-3
+    B = ((rhs(x[:, None], u0 + du, 0.0, p, use_f) - rhs(x[:, None], u0 - du, 0.0, p, use_f)) / (2 * du))
+    C = np.array([[M_TO_CM, 0.0, 0.0, 0.0]])
+    sysc = ct.ss(A, B.reshape(4, 1), C, [[0.0]])
+    return ct.c2d(sysc, Ts, method="zoh")

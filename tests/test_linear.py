@@ -1,0 +1,56 @@
+"""Per-scenario linear models: Jacobian + ZOH against an ARX identified from that scenario's emulated data."""
+
+import numpy as np
+import control as ct
+import pytest
+
+from ehatools.arx import arx
+from ehatools.emulator import EHAParams
+from ehatools.experiment import MultisineDesign, run_experiment
+from ehatools.iodata import IOData
+from ehatools.linear import linearise
+from ehatools.uncertainty import sample_scenarios
+
+TS = 0.05
+W = np.linspace(0.05, 0.5 * np.pi / TS, 200)        # up to 0.5 pi/Ts [rad/s]
+MAG_TOL, PHASE_TOL = 0.15, 8.0                      # relative |H|, degrees
+
+
+@pytest.mark.parametrize("params", [EHAParams()] + list(sample_scenarios(3, seed=4)))
+def test_linear_model_matches_arx_of_the_scenario(params):
+    lin = linearise(params, Ts=TS)
+    assert lin.dt == TS and lin.ninputs == 1 and lin.noutputs == 1
+    exp = run_experiment(MultisineDesign(), params)                 # the shipped experiment on this rig
+    model = arx(IOData(exp.u, exp.y, TS).detrend(), 2, 2, 1)         # integrator + valve lag
+    z = np.exp(1j * W * TS)
+    h_lin, h_arx = lin(z), model.to_tf()(z)
+    ratio = h_arx / h_lin
+    assert np.abs(np.abs(ratio) - 1).max() < MAG_TOL
+    assert np.degrees(np.abs(np.angle(ratio))).max() < PHASE_TOL
+
+
+def test_linear_model_structure():
+    p = EHAParams()
+    lin = linearise(p, Ts=TS)
+    # an integrator (pole at z = 1) and the valve lag exp(-Ts/tau_v)
+    poles = np.sort_complex(lin.poles())
+    assert np.min(np.abs(poles - 1)) < 1e-6
+    assert np.min(np.abs(poles - np.exp(-TS / p.valve_tau))) < 1e-3
+    # low-frequency velocity gain = K sqrt(P_s) / (A_p u_max) [m/s per V] -> cm
+    kv = p.flow_gain * np.sqrt(p.supply_pressure) / (p.area * p.u_max) * 100
+    w = 0.01
+    h = lin(np.exp(1j * w * TS))
+    assert abs(h) * w == pytest.approx(kv, rel=0.01)
+    # friction sits on the hydraulic resonance, far above 0.5 pi/Ts: the three Jacobians agree there
+    z = np.exp(1j * W * TS)
+    for mode in ("viscous", False):
+        np.testing.assert_allclose(linearise(p, Ts=TS, friction=mode)(z), lin(z), rtol=0.05)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="Ts"):
+        linearise(EHAParams(), Ts=0.0)
+    with pytest.raises(ValueError, match="friction"):
+        linearise(EHAParams(), friction="stribeck")
+    with pytest.raises(ValueError, match="x0"):
+        linearise(EHAParams(), x0=(0.0, 0, 0, 0))
