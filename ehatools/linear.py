@@ -19,9 +19,9 @@ model has the one-sample delay of the sampled loop and nothing more.
 Friction: the smoothed Coulomb term ``F_c tanh(v/v_s)`` has the slope
 ``F_c/v_s`` at ``v = 0``; ``friction="local"`` keeps it (the local Jacobian),
 ``friction="viscous"`` keeps only ``b`` (the slope of the friction law away from
-rest, what a moving piston sees), ``friction=False`` drops both.  Below
-``0.5 pi/Ts`` the three agree to within a few per cent for the default ranges:
-the damping sits on the hydraulic resonance (~1000 rad/s), far above.
+rest, what a moving piston sees), ``friction=False`` drops both.  Up to
+``0.5 pi/Ts`` the three agree to within 10 % (nominal rig; tested): the damping
+acts mostly on the hydraulic resonance (~1000 rad/s), far above.
 
 Measurement effects (noise, quantisation, saturation) are not in the linear model.
 """

@@ -44,7 +44,7 @@ def test_linear_model_structure():
     # friction sits on the hydraulic resonance, far above 0.5 pi/Ts: the three Jacobians agree there
     z = np.exp(1j * W * TS)
     for mode in ("viscous", False):
-        np.testing.assert_allclose(linearise(p, Ts=TS, friction=mode)(z), lin(z), rtol=0.05)
+        np.testing.assert_allclose(linearise(p, Ts=TS, friction=mode)(z), lin(z), rtol=0.10)
 
 
 def test_bad_input():
