@@ -1,0 +1,315 @@
+"""Robust PID objectives and constraints over rig scenarios.
+
+A gain set is judged on n_s rig scenarios (:mod:`ehatools.uncertainty`) at once,
+through :func:`ehatools.rig.run_closed_loop` with a sequence of ``EHAParams``
+(time-domain criteria on the nonlinear emulator) and, for ``"Ms"``, through
+:func:`ehatools.criteria.margins` on each scenario's linear model
+(:func:`ehatools.linear.linearise`).
+
+Cost over scenarios (per gain set, on the (n_s,) column of a criterion X):
+
+* ``"mean"``:  (1/n_s) sum_i X_i;
+* ``"worst"``: max_i X_i;
+* ``"cvar"``:  CVaR_alpha = VaR + E[(X - VaR)+] / (1 - alpha) with VaR the
+  alpha-quantile of the empirical distribution (Rockafellar & Uryasev, J. Risk 2,
+  2000): the mean of the worst (1 - alpha) fraction of the scenarios (fractional
+  weight at the boundary); ``alpha = 0`` gives the mean, alpha -> 1 the worst case.
+
+A constraint ``X <= bound`` holds in every scenario (``probability=None``: its
+level is max_i X_i) or with a stated probability p (its level is the empirical
+p-quantile, ``numpy.quantile(..., method="inverted_cdf")``: level <= bound exactly
+when at least a fraction p of the scenarios satisfy the bound).
+
+The same numbers go to a brute-force sweep (:func:`robust_sweep`) and to any
+tuner that takes the ``evaluate(gains (m, 3)) -> {"cost": (m,), "<name>": (m,)}``
+contract (:func:`robust_evaluator`, e.g. the adaptive tuner).  Unstable or failed
+runs count as ``inf`` (never NaN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .closedloop import _gains_array
+from .criteria import margins
+from .linear import linearise
+from .rig import run_closed_loop
+
+__all__ = ["AGGREGATES", "CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
+           "robust_sweep", "RobustSweep"]
+
+AGGREGATES = ("mean", "worst", "cvar")
+#: criteria per (scenario, gain set): time-domain on the emulator, "Ms" on the linear model
+CRITERIA = ("ise", "iae", "itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
+_STEP = ("overshoot", "rise_time", "settling_time")
+
+
+def _values(values, name="values"):
+    v = np.asarray(values, dtype=float)
+    if v.ndim == 1:
+        v = v[:, None]
+    if v.ndim != 2 or v.shape[0] < 1:
+        raise ValueError(f"{name} must be (n_scenarios, n_gains), got shape {np.shape(values)}")
+    if np.isnan(v).any():
+        i, j = np.argwhere(np.isnan(v))[0]
+        raise ValueError(f"{name}: NaN at scenario {i}, gain set {j} (failed runs must be inf, not NaN)")
+    return v
+
+
+def aggregate(values, kind="mean", alpha=0.9):
+    """Cost over scenarios per gain set: mean, worst case or CVaR_alpha.
+
+    Parameters
+    ----------
+    values : array_like, shape (n_s, m)
+        A criterion per scenario (rows) and gain set (columns) [its unit]; inf allowed.
+    kind : {"mean", "worst", "cvar"}
+        The aggregate (module docstring).
+    alpha : float
+        CVaR level in [0, 1) [-] (``kind="cvar"`` only).
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        The aggregate [unit of the criterion].
+    """
+    v = _values(values)
+    if kind == "mean":
+        with np.errstate(invalid="ignore"):
+            return v.mean(axis=0)
+    if kind == "worst":
+        return v.max(axis=0)
+    if kind != "cvar":
+        raise ValueError(f"kind must be one of {AGGREGATES}, got {kind!r}")
+    if not (isinstance(alpha, (int, float)) and 0 <= alpha < 1):
+        raise ValueError(f"alpha must be a number in [0, 1), got {alpha!r}")
+    var = np.quantile(v, alpha, axis=0, method="inverted_cdf")
+    with np.errstate(invalid="ignore"):
+        excess = np.where(v > var, v - var, 0.0).mean(axis=0)
+        out = var + excess / (1 - alpha)
+    return np.where(np.isinf(var), var, out)
+
+
+def constraint_level(values, probability=None):
+    """Level of a constraint ``X <= bound`` over scenarios: worst case or a quantile.
+
+    Parameters
+    ----------
+    values : array_like, shape (n_s, m)
+        The constrained criterion per scenario and gain set [its unit]; inf allowed.
+    probability : float, optional
+        None: the constraint must hold in every scenario (level = max).  Else the
+        probability p in (0, 1] with which it must hold (level = empirical p-quantile).
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        The level; the constraint holds iff level <= bound [unit of the criterion].
+    """
+    v = _values(values)
+    if probability is None:
+        return v.max(axis=0)
+    if not (isinstance(probability, (int, float)) and 0 < probability <= 1):
+        raise ValueError(f"probability must be a number in (0, 1], got {probability!r}")
+    return np.quantile(v, probability, axis=0, method="inverted_cdf")
+
+
+def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
+                      plants=None, **run_kw) -> dict:
+    """Criteria of every gain set on every scenario, arrays (n_s, m).
+
+    Parameters
+    ----------
+    gains : array_like, shape (m, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    scenarios : sequence of EHAParams
+        Rig scenarios.
+    names : sequence of str
+        From :data:`CRITERIA`: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2], overshoot [%],
+        rise and settling time [s], peak |u| [V] on the emulator (step reference), Ms [-]
+        on each scenario's linear model.
+    executor : concurrent.futures.Executor, optional
+        Runs the emulator chunks (:func:`ehatools.rig.run_closed_loop`).
+    chunk_size : int, optional
+        Loop columns per chunk [-].
+    plants : sequence of control systems, optional
+        Linear model per scenario for ``"Ms"`` (default :func:`ehatools.linear.linearise`).
+    **run_kw
+        Further arguments of :func:`ehatools.rig.run_closed_loop` (duration, Ts, amplitude,
+        noise, ...; the reference is the step).
+
+    Returns
+    -------
+    dict
+        ``{name: numpy.ndarray (n_s, m)}``; unstable or failed runs are inf.
+    """
+    names = tuple(names)
+    bad = [n for n in names if n not in CRITERIA]
+    if bad:
+        raise ValueError(f"unknown criteria {bad}; choose from {CRITERIA}")
+    if "reference" in run_kw and run_kw["reference"] != "step":
+        raise ValueError("scenario_criteria uses the step reference (overshoot and the step ISE)")
+    g = _gains_array(gains)
+    scen = tuple(scenarios)
+    out = {}
+    timed = [n for n in names if n != "Ms"]
+    if timed:
+        res = run_closed_loop(g, params=scen, reference="step", executor=executor, chunk_size=chunk_size,
+                              **run_kw)
+        for n in timed:
+            v = res.peak_u if n == "peak_u" else (getattr(res.step, n) if n in _STEP
+                                                  else getattr(res.integrals, n))
+            out[n] = np.where(np.isnan(v), np.inf, v)
+    if "Ms" in names:
+        Ts = run_kw.get("Ts", 0.05)
+        if plants is None:
+            plants = [linearise(s, Ts=Ts) for s in scen]
+        if len(plants) != len(scen):
+            raise ValueError(f"plants: {len(plants)} models for {len(scen)} scenarios")
+        ms = np.empty((len(scen), g.shape[0]))
+        for i, plant in enumerate(plants):
+            m = margins(plant, g, derivative=run_kw.get("derivative", "backward"), N=run_kw.get("N"))
+            ms[i] = np.where(m.stable, m.Ms, np.inf)
+        out["Ms"] = ms
+    return out
+
+
+def _check_objective(cost, aggregate_kind, alpha, constraints, probability):
+    if cost not in CRITERIA:
+        raise ValueError(f"cost {cost!r} is not one of {CRITERIA}")
+    if aggregate_kind not in AGGREGATES:
+        raise ValueError(f"aggregate must be one of {AGGREGATES}, got {aggregate_kind!r}")
+    constraints = dict(constraints or {})
+    for name, bound in constraints.items():
+        if name not in CRITERIA:
+            raise ValueError(f"constraint {name!r} is not one of {CRITERIA}")
+        if not (isinstance(bound, (int, float)) and np.isfinite(bound)):
+            raise ValueError(f"constraint {name!r}: bound must be a finite number, got {bound!r}")
+    if probability is not None and not (isinstance(probability, (int, float)) and 0 < probability <= 1):
+        raise ValueError(f"probability must be None or in (0, 1], got {probability!r}")
+    aggregate(np.zeros((1, 1)), aggregate_kind, alpha)           # checks alpha
+    return constraints
+
+
+def robust_evaluator(scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
+                     probability=None, executor=None, chunk_size=None, **run_kw):
+    """An ``evaluate(gains)`` with a robust cost and robust constraint levels, for any tuner.
+
+    Parameters
+    ----------
+    scenarios : sequence of EHAParams
+        Rig scenarios.
+    cost : str
+        Criterion from :data:`CRITERIA` to minimise [its unit].
+    aggregate_kind : {"mean", "worst", "cvar"}
+        Aggregate of the cost over the scenarios (:func:`aggregate`).
+    alpha : float
+        CVaR level [-].
+    constraints : dict, optional
+        ``{name: upper bound}`` [criterion units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``.
+    probability : float, optional
+        None: every constraint must hold in every scenario; else with this probability
+        (:func:`constraint_level`).
+    executor, chunk_size, **run_kw
+        As in :func:`scenario_criteria`.
+
+    Returns
+    -------
+    callable
+        ``evaluate(gains (m, 3)) -> {"cost": (m,), name: (m,) level, ...}``; compare each
+        level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
+        The callable has the attributes ``constraints`` and ``scenarios``.
+    """
+    constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
+    scen = tuple(scenarios)
+    names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
+    plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen] if "Ms" in names else None
+
+    def evaluate(gains):
+        per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants,
+                                **run_kw)
+        out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
+        for name in constraints:
+            out[name] = constraint_level(per[name], probability)
+        return out
+
+    evaluate.constraints = constraints
+    evaluate.scenarios = scen
+    return evaluate
+
+
+@dataclass(frozen=True)
+class RobustSweep:
+    """Brute-force robust sweep of m gain sets over n_s scenarios.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (m, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    cost : numpy.ndarray, shape (m,)
+        Robust cost [unit of the cost criterion].
+    levels : dict
+        ``{constraint: (m,) level}`` [criterion units].
+    feasible : numpy.ndarray of bool, shape (m,)
+        Every constraint level <= its bound and the cost finite.
+    per_scenario : dict
+        ``{criterion: (n_s, m)}`` the raw values.
+    best_index : int or None
+        Least robust cost among the feasible gain sets; None if none is feasible.
+    settings : dict
+        cost, aggregate, alpha, constraints, probability.
+    """
+
+    gains: np.ndarray
+    cost: np.ndarray
+    levels: dict
+    feasible: np.ndarray
+    per_scenario: dict
+    best_index: int | None
+    settings: dict
+
+    @property
+    def feasible_fraction(self) -> float:
+        """Fraction of the gain sets that are feasible [-]."""
+        return float(self.feasible.mean())
+
+    @property
+    def best(self):
+        """Gains of the robust optimum, (3,) [V/cm, V/(cm s), V s/cm]; None if nothing is feasible."""
+        return None if self.best_index is None else self.gains[self.best_index]
+
+
+def robust_sweep(gains, scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
+                 probability=None, extra=(), executor=None, chunk_size=None, **run_kw) -> RobustSweep:
+    """Evaluate every gain set on every scenario and pick the robust optimum.
+
+    Parameters
+    ----------
+    gains : DesignSpace or array_like, shape (m, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    scenarios, cost, aggregate_kind, alpha, constraints, probability, executor, chunk_size, **run_kw
+        As in :func:`robust_evaluator`.
+    extra : sequence of str
+        Further criteria to keep in ``per_scenario``.
+
+    Returns
+    -------
+    RobustSweep
+        ``best_index`` None (and ``feasible_fraction`` 0) when no gain set meets the
+        constraints -- never a silently infeasible pick.
+    """
+    constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
+    g = _gains_array(gains)
+    names = tuple(dict.fromkeys((cost,) + tuple(constraints) + tuple(extra)))
+    per = scenario_criteria(g, scenarios, names, executor=executor, chunk_size=chunk_size, **run_kw)
+    c = aggregate(per[cost], aggregate_kind, alpha)
+    levels = {n: constraint_level(per[n], probability) for n in constraints}
+    feasible = np.isfinite(c)
+    for n, bound in constraints.items():
+        feasible &= levels[n] <= bound
+    best = int(np.flatnonzero(feasible)[np.argmin(c[feasible])]) if feasible.any() else None
+    return RobustSweep(gains=g, cost=c, levels=levels, feasible=feasible, per_scenario=per, best_index=best,
+                       settings=dict(cost=cost, aggregate=aggregate_kind, alpha=alpha, constraints=constraints,
+                                     probability=probability))

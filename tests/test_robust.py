@@ -1,0 +1,110 @@
+"""Robust objectives and constraints over scenarios; the evaluate contract; the robust sweep."""
+
+import numpy as np
+import pytest
+
+from ehatools import paper
+from ehatools.criteria import margins
+from ehatools.linear import linearise
+from ehatools.rig import run_closed_loop
+from ehatools.robust import aggregate, constraint_level, robust_evaluator, robust_sweep, scenario_criteria
+from ehatools.uncertainty import sample_scenarios
+
+RNG = np.random.default_rng(0)
+
+
+def test_cvar_is_rockafellar_uryasev_minimum():
+    v = RNG.gamma(2.0, size=(37, 5))
+    for alpha in (0.0, 0.5, 0.8, 0.9, 0.97):
+        cv = aggregate(v, "cvar", alpha)
+        # min over c of c + E[(X - c)+]/(1 - alpha): attained at a sample value
+        cand = np.array([[c + np.maximum(v[:, j] - c, 0).mean() / (1 - alpha) for c in v[:, j]]
+                         for j in range(v.shape[1])]).min(axis=1)
+        np.testing.assert_allclose(cv, cand, rtol=1e-12)
+    np.testing.assert_allclose(aggregate(v, "cvar", 0.0), v.mean(axis=0), rtol=1e-12)
+    # alpha = 1 - k/n: the mean of the k worst scenarios
+    w = RNG.normal(size=(20, 3))
+    np.testing.assert_allclose(aggregate(w, "cvar", 0.75), np.sort(w, axis=0)[-5:].mean(axis=0), rtol=1e-12)
+    assert np.all(aggregate(v, "worst") == v.max(axis=0))
+    assert np.all(aggregate(v, "mean") <= aggregate(v, "cvar", 0.9))
+    assert np.all(aggregate(v, "cvar", 0.9) <= aggregate(v, "worst"))
+
+
+def test_constraint_level_matches_fraction():
+    v = RNG.uniform(0, 10, size=(50, 40))
+    bound = 7.0
+    for p in (0.5, 0.8, 0.9, 0.96, 1.0):
+        holds = constraint_level(v, p) <= bound
+        np.testing.assert_array_equal(holds, (v <= bound).mean(axis=0) >= p)
+    np.testing.assert_array_equal(constraint_level(v), v.max(axis=0))
+
+
+def test_inf_and_bad_values():
+    v = np.array([[1.0, 2.0], [np.inf, 3.0]])
+    assert np.isinf(aggregate(v, "mean")[0]) and np.isinf(aggregate(v, "cvar", 0.5)[0])
+    assert aggregate(v, "cvar", 0.5)[1] == 3.0
+    with pytest.raises(ValueError, match="NaN at scenario 1, gain set 0"):
+        aggregate([[1.0], [np.nan]])
+    with pytest.raises(ValueError, match="kind"):
+        aggregate(v, "median")
+    with pytest.raises(ValueError, match="alpha"):
+        aggregate(v, "cvar", 1.0)
+    with pytest.raises(ValueError, match="probability"):
+        constraint_level(v, 0.0)
+
+
+@pytest.fixture(scope="module")
+def scen():
+    return sample_scenarios(6, seed=2)
+
+
+def test_scenario_criteria_and_evaluate_contract(scen):
+    g = paper.D_LARGE.gains[::300]
+    per = scenario_criteria(g, scen, ("ise", "overshoot", "peak_u", "Ms"), duration=3.0)
+    assert all(v.shape == (6, g.shape[0]) for v in per.values())
+    res = run_closed_loop(g, params=scen[3], duration=3.0)
+    np.testing.assert_allclose(per["ise"][3], res.ise, rtol=1e-12)
+    np.testing.assert_allclose(per["overshoot"][3], res.step.overshoot, rtol=1e-12)
+    np.testing.assert_allclose(per["Ms"][3], margins(linearise(scen[3]), g).Ms, rtol=1e-12)
+    ev = robust_evaluator(scen, cost="ise", aggregate_kind="cvar", alpha=0.5,
+                          constraints={"overshoot": 5.0, "Ms": 1.6}, probability=0.8, duration=3.0)
+    out = ev(g)
+    assert set(out) == {"cost", "overshoot", "Ms"} and all(v.shape == (g.shape[0],) for v in out.values())
+    np.testing.assert_allclose(out["cost"], aggregate(per["ise"], "cvar", 0.5), rtol=1e-12)
+    np.testing.assert_allclose(out["Ms"], constraint_level(per["Ms"], 0.8), rtol=1e-12)
+    assert not np.isnan(np.concatenate(list(out.values()))).any()
+
+
+def test_robust_sweep_picks_feasible_and_reports_infeasible(scen):
+    g = paper.D_LARGE.gains[::40]
+    sw = robust_sweep(g, scen, cost="ise", aggregate_kind="worst", constraints={"overshoot": 5.0},
+                      duration=3.0)
+    assert sw.best_index is not None and sw.feasible[sw.best_index]
+    assert np.all(sw.per_scenario["overshoot"][:, sw.best_index] <= 5.0)
+    assert sw.cost[sw.best_index] == sw.cost[sw.feasible].min()
+    assert sw.cost[sw.best_index] == sw.per_scenario["ise"][:, sw.best_index].max()
+    none = robust_sweep(g, scen, constraints={"peak_u": 0.01}, duration=3.0)
+    assert none.best_index is None and none.best is None and none.feasible_fraction == 0.0
+
+
+def test_bad_objectives(scen):
+    with pytest.raises(ValueError, match="cost"):
+        robust_evaluator(scen, cost="H_inf")
+    with pytest.raises(ValueError, match="constraint 'noise'"):
+        robust_evaluator(scen, constraints={"noise": 1.0})
+    with pytest.raises(ValueError, match="constraint 'Ms': bound"):
+        robust_evaluator(scen, constraints={"Ms": float("nan")})
+    with pytest.raises(ValueError, match="probability"):
+        robust_evaluator(scen, constraints={"Ms": 1.6}, probability=1.5)
+
+
+def test_adaptive_tuner_takes_the_robust_evaluate(scen):
+    # the adaptive tuner (ehatools.adaptive, another branch) runs on this contract once merged
+    adaptive = pytest.importorskip("ehatools.adaptive")
+    ev = robust_evaluator(scen[:3], cost="ise", aggregate_kind="cvar", alpha=0.5,
+                          constraints={"overshoot": 10.0}, duration=3.0)
+    res = adaptive.tune_adaptive(ev, [[0.2, 1.5], [0.0, 0.1], [0.0, 0.02]], budget=12, batch=4,
+                                 constraints=ev.constraints, seed=0)
+    best = np.asarray(res.best if hasattr(res, "best") else res.x).reshape(1, 3)
+    out = ev(best)
+    assert np.isfinite(out["cost"][0])
