@@ -14,7 +14,10 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
-- ``rig``         the PID on the nonlinear emulator: batched "experiments"
+- ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
+- ``uncertainty`` rig parameter ranges and seeded scenario sampling
+- ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
+- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
@@ -25,7 +28,7 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
+from . import emulator, paper, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .criteria import Margins, margins
@@ -38,7 +41,10 @@ from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning)
 from .rbf import RBFConditioningWarning, RBFNetwork
-from .rig import RigResponse, effects_study, run_closed_loop
+from .linear import linearise
+from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop
+from .robust import RobustSweep, robust_evaluator, robust_sweep
+from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
@@ -59,6 +65,8 @@ __all__ = [
     "RBFNetwork", "RBFConditioningWarning",
     "tune", "TuneResult", "plot_tuning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
+    "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
+    "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
     "gain_sliders", "use_workbook_style",
     "margins", "Margins",
 ]

@@ -368,10 +368,12 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
         force = force - b * vp - fc * np.tanh(vp * inv_vs)
     out[0] = vp
     out[1] = force / mass
-    # contact: against a stop and pushed into it, the stop takes the force (no acceleration)
-    blocked = ((xp >= stroke) & (vp >= 0) & (force > 0)) | ((xp <= 0) & (vp <= 0) & (force < 0))
-    if blocked.any():
-        out[1][blocked] = 0.0
+    # contact: against a stop and pushed into it, the stop takes the force (no acceleration);
+    # only a column at a stop can be blocked, so the mask is built only when one is there
+    if xp.size and (xp.max() >= stroke or xp.min() <= 0):
+        blocked = ((xp >= stroke) & (vp >= 0) & (force > 0)) | ((xp <= 0) & (vp <= 0) & (force < 0))
+        if blocked.any():
+            out[1][blocked] = 0.0
     out[2] = gamma * (q - ct * pl - area * vp)
     out[3] = (np.multiply(u, inv_umax) - xv) * inv_tau
     return out
