@@ -32,7 +32,8 @@ N_SCENARIOS = 60 if QUICK else 200   # fresh evaluation scenarios [-]
 N_DESIGN = 8 if QUICK else 16        # design scenarios of the robust optimum [-]
 ALPHA = 0.9                     # CVaR level [-]
 LIMITS = {"overshoot": 5.0, "Ms": 1.6}   # [%], [-]
-GRID = dict(Kp=np.geomspace(0.5, 6.0, 8), Ki=(0.0, 0.04), Kd=(0.0, 0.005, 0.01))  # [V/cm], [V/(cm s)], [V s/cm]
+GRID = dict(Kp=np.geomspace(0.5, 8.0, 7 if QUICK else 13), Ki=(0.0, 0.04), Kd=(0.0, 0.005, 0.01, 0.015))
+#           [V/cm], [V/(cm s)], [V s/cm]
 
 # %%
 model_u = eha.UncertaintyModel()
