@@ -108,8 +108,19 @@ print(f"price of robustness: {price:+.1%} nominal ISE")
 assert np.all(np.isfinite(per["ise"])), "a scenario destabilised a candidate"
 assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
 assert nominal_ise[0] <= nominal_ise[1] + 1e-12, "the nominal optimum must win on the nominal rig"
-cvar_eval = eha.robust.aggregate(per["ise"][:, :2], "cvar", ALPHA)
-assert broken["overshoot"][1] <= broken["overshoot"][0] + 0.02 or cvar_eval[1] <= cvar_eval[0]
+if not QUICK:   # the claims of the next markdown cell (full run)
+    assert broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02
+    assert broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0
+    assert 0.05 < price < 0.25
+    assert np.median(per["ise"][:, 2]) > 2.5 * np.median(per["ise"][:, 1])
+
+# %% [markdown]
+# The nominal optimum sits on the constraint boundary of the nominal rig. On fresh rigs it breaks
+# the overshoot bound in about a fifth of the scenarios and Ms ≤ 1.6 in some. The robust optimum
+# (a lower Kp, with integral action) meets both bounds in every evaluation scenario. It costs about
+# 13 % of nominal ISE: that is the price of robustness. Table 2's gains are safe as well, but their
+# ISE is about three times larger on every rig. An engineer who cannot measure the rig's bulk
+# modulus, valve lag and supply pressure should take the robust gains.
 
 # %% [markdown]
 # ### Which parameter hurts most: one at a time
@@ -138,3 +149,15 @@ fig.tight_layout()
 for n, d in zip(names, d_ise[order]):
     print(f"{n:17s} nominal-optimal {d[0]:+7.1f} %   robust-optimal {d[1]:+7.1f} %")
 print(f"hurts most: {names[0]}")
+
+# %%
+if not QUICK:   # the claims of the next markdown cell (full run)
+    assert names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"}
+    assert d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0]
+
+# %% [markdown]
+# The valve time constant hurts the ISE most: a slower valve adds phase lag inside the loop's
+# bandwidth. Next come the supply pressure and the valve flow gain, which both set the loop gain
+# through ``K sqrt(P_s)``. Friction, bulk modulus, leakage and load mass barely move the step ISE.
+# They act on the hydraulic resonance (about 1000 rad/s), far above the loop's crossover. So where
+# the rig's data sheet leaves room, measure the valve's step response and the supply pressure first.

@@ -18,6 +18,7 @@ Ts = 0.05 s), all effects on, scenarios from
 Every parallel result is checked bit-identical to the serial one.
 """
 
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -38,6 +39,7 @@ def _timed(f):
 
 
 def main(n_scen=16, n_dask=65):
+    print(f"load average at start (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
     gains = paper.D_LARGE.gains
     scen = sample_scenarios(n_scen, seed=0)
     run_closed_loop(gains[:2], params=scen[:2], duration=0.5)           # warm-up (caches, imports)
@@ -56,6 +58,7 @@ def main(n_scen=16, n_dask=65):
     print(f"one batch, ProcessPoolExecutor(2)                      : {t_par:7.1f} s  ({t_loop / t_par:.2f} x "
           f"the loop; {t_ser / t_par:.2f} x serial)")
     if n_dask < 1:
+        print(f"load average at end (1, 5, 15 min): {os.getloadavg()}")
         return
     try:
         from dask.distributed import Client, LocalCluster
@@ -74,6 +77,7 @@ def main(n_scen=16, n_dask=65):
     print(f"{runs_d} closed loops of 10 s ({n_dask} scenarios), serial batch : {t_ser_d:7.1f} s")
     print(f"{runs_d} closed loops of 10 s, Dask LocalCluster 2 workers    : {t_das:7.1f} s  "
           f"({t_ser_d / t_das:.2f} x serial)")
+    print(f"load average at end (1, 5, 15 min): {os.getloadavg()}")
 
 
 if __name__ == "__main__":
