@@ -296,6 +296,15 @@ class ParamColumns:
     def __len__(self):
         return self.index.size
 
+    def head(self, k):
+        """The first k columns (a ParamColumns of views) [-]."""
+        new = object.__new__(ParamColumns)
+        new.__dict__.update(self.__dict__)
+        new.index = self.index[:k]
+        new.consts = tuple(c[:k] if isinstance(c, np.ndarray) else c for c in self.consts)
+        new.supply_pressure = new.consts[0]
+        return new
+
 
 def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps: int = MAX_SUBSTEPS,
                       index0: int = 0) -> int:
@@ -486,8 +495,9 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         Rig parameters (one per column with :class:`ParamColumns`).
     d : array_like, shape (n,) or scalar
         Disturbance force held over the interval [N].
-    n_sub : int, optional
-        RK4 substeps; default :func:`substeps`.
+    n_sub : int or array_like of int, shape (n,), optional
+        RK4 substeps; default :func:`substeps`.  An array gives each column its own
+        substeps (sorted non-increasing); column j then equals a run with ``n_sub[j]``.
     friction : bool
         Include friction.
     valve_lag : bool
@@ -501,6 +511,8 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     p = params
     if n_sub is None:
         n_sub = _default_substeps(p, Ts, friction)
+    if np.ndim(n_sub) == 1:
+        return _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag)
     h = Ts / n_sub
     x = np.array(x, dtype=float, copy=True)
     u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
@@ -515,6 +527,42 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         if not valve_lag:
             x[3] = u / p.u_max
         _project(x, p)
+    return x
+
+
+def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
+    """step_batch with substeps per column: column j takes n_sub[j] RK4 steps of Ts/n_sub[j].
+
+    The columns are sorted by non-increasing n_sub, so at substep i the active columns are
+    the prefix of those with n_sub > i (views, no copies); each column goes through exactly
+    the operations of a run with its own scalar n_sub.
+    """
+    n_sub = np.asarray(n_sub)
+    x = np.array(x, dtype=float, copy=True)
+    if (n_sub.shape != x.shape[1:] or not np.issubdtype(n_sub.dtype, np.integer) or n_sub.size == 0
+            or n_sub.min() < 1 or np.any(n_sub[1:] > n_sub[:-1])):
+        raise ValueError(f"n_sub per column must be positive integers of shape {x.shape[1:]}, sorted "
+                         f"non-increasing; got {n_sub!r}")
+    h_all = Ts / n_sub
+    u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
+    d = np.broadcast_to(np.asarray(d, dtype=float), x.shape[1:])
+    if not valve_lag:
+        x[3] = u / p.u_max
+    active = np.searchsorted(-n_sub, -np.arange(int(n_sub[0])), side="left")   # columns with n_sub > i
+    cache = {}
+    for k in active:
+        if k not in cache:
+            cache[k] = (p.head(k) if isinstance(p, ParamColumns) else p, h_all[:k], u[:k], d[:k])
+        pk, h, uk, dk = cache[k]
+        xs = x[:, :k]
+        k1 = rhs(xs, uk, dk, pk, friction)
+        k2 = rhs(xs + 0.5 * h * k1, uk, dk, pk, friction)
+        k3 = rhs(xs + 0.5 * h * k2, uk, dk, pk, friction)
+        k4 = rhs(xs + h * k3, uk, dk, pk, friction)
+        xs += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if not valve_lag:
+            xs[3] = uk / p.u_max
+        _project(xs, pk)
     return x
 
 
@@ -620,8 +668,8 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         Seed of the sensor noise.  All n configurations see the same noise
         sequence (common random numbers: differences between configurations
         come from the configurations, and a batch column equals a single run).
-    n_sub : int, optional
-        RK4 substeps per interval.
+    n_sub : int or array_like of int, shape (n,), optional
+        RK4 substeps per interval (per column, sorted non-increasing, see :func:`step_batch`).
 
     Returns
     -------

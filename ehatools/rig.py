@@ -107,8 +107,8 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         :func:`ehatools.uncertainty.sample_scenarios`) runs every gain set on every
         scenario and returns a :class:`ScenarioResponse` with arrays (n_s, n, ...).
         Each scenario is integrated with its own substeps (those
-        ``run_closed_loop(gains, params=scenarios[i])`` takes; scenarios with equal
-        substeps share a chunk), so scenario i's row equals that single call exactly.
+        ``run_closed_loop(gains, params=scenarios[i])`` takes, per state column in one
+        batch), so scenario i's row equals that single call (to rounding of the sums).
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
@@ -124,8 +124,9 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         Seed of the sensor noise (the same noise sequence for every gain set).
     derivative, N
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
-    n_sub : int, optional
-        RK4 substeps per sample (default from the fastest eigenvalue).
+    n_sub : int or array of int, optional
+        RK4 substeps per sample (default from the fastest eigenvalue; per column: see
+        :func:`ehatools.emulator.step_batch`).
     executor : concurrent.futures.Executor, optional
         Scenario batches only: the executor that runs the chunks (e.g.
         ``ProcessPoolExecutor(2)`` or ``dask.distributed.Client(...).get_executor()``);
@@ -133,8 +134,7 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         to the serial run whatever the executor and chunking.
     chunk_size : int, optional
         Scenario batches only: at most this many loop columns (gain set x scenario
-        pairs) per chunk [-], default :data:`CHUNK_COLUMNS`; a chunk never mixes
-        substep counts.
+        pairs) per chunk [-], default :data:`CHUNK_COLUMNS`.
     traces : bool
         Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
         (default False: metrics only, the batch may be large).
@@ -281,16 +281,15 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
         chunk_size = CHUNK_COLUMNS
     if isinstance(chunk_size, bool) or not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be a positive integer of columns, got {chunk_size!r}")
-    # columns (scenario, gain set), scenario-major; a chunk holds scenarios of one substep count only
-    order = np.argsort(subs, kind="stable")
+    # columns (scenario, gain set), scenario-major, scenarios by non-increasing substeps: in a chunk,
+    # each column takes its own scenario's substeps (emulator.step_batch with per-column n_sub)
+    order = np.argsort(-subs, kind="stable")
     s_flat = np.repeat(order, n_g)
     g_flat = np.tile(g, (n_s, 1))
     sub_flat = subs[s_flat]
-    bounds = []
-    for a0 in np.flatnonzero(np.r_[True, sub_flat[1:] != sub_flat[:-1]]):
-        b0 = a0 + np.searchsorted(sub_flat[a0:], sub_flat[a0], side="right")
-        bounds += [(a, min(a + chunk_size, b0)) for a in range(a0, b0, chunk_size)]
-    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": int(sub_flat[a])}, traces) for a, b in bounds]
+    total = n_s * n_g
+    bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
+    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": sub_flat[a:b]}, traces) for a, b in bounds]
     if executor is None:
         parts = []
         for i, task in enumerate(tasks):
