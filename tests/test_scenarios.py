@@ -115,3 +115,18 @@ def test_bad_scenario_batches():
         run_closed_loop(GAINS[:2], params=[], **KW)
     with pytest.raises(ValueError, match="index"):
         ParamColumns([EHAParams()], [0, 1])
+
+
+def test_step_batch_substeps_per_column():
+    from ehatools.emulator import step_batch
+    scen = [EHAParams(mass=7.0, coulomb_friction=400.0), EHAParams(), EHAParams(mass=20.0)]
+    pc = ParamColumns(scen, [0, 0, 1, 2])
+    x = np.array([[0.15, 0.16, 0.15, 0.14], [0.0, 0.1, -0.05, 0.02], [0.0, 1e6, -2e6, 0.0], [0.0, 0.3, -0.2, 0.5]])
+    u = np.array([1.0, -2.0, 3.0, 0.5])
+    n_sub = np.array([90, 90, 40, 25])
+    out = step_batch(x, u, 0.05, pc, d=0.0, n_sub=n_sub)
+    for j in range(4):
+        one = step_batch(x[:, [j]], u[j], 0.05, scen[pc.index[j]], d=0.0, n_sub=int(n_sub[j]))
+        np.testing.assert_array_equal(out[:, [j]], one)
+    with pytest.raises(ValueError, match="non-increasing"):
+        step_batch(x, u, 0.05, pc, n_sub=n_sub[::-1])
