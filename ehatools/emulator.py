@@ -49,6 +49,9 @@ Modelling choices (all switchable or documented here):
 
 Integrator: fixed-step classical Runge-Kutta (RK4) with ``n_sub`` substeps per
 sample interval, vectorised over configurations (state arrays ``(4, n)``).
+Scenario batches: a :class:`ParamColumns` gives each column its own rig
+parameters (the RHS constants become (n,) arrays) and ``n_sub`` may be an array,
+each column taking its own substeps (:func:`step_batch`).
 The substep is sized from the fastest eigenvalue of the Jacobian over the
 operating envelope (:func:`fastest_eigenvalue`), ``h |lambda|max <= 2``,
 inside RK4's stability region (2.78 on the real axis, 2.83 on the imaginary).
@@ -310,9 +313,11 @@ def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps:
                       index0: int = 0) -> int:
     """RK4 substeps for a batch of scenarios: those of the stiffest one.
 
-    Every column of a scenario batch takes the same substeps, those the stiffest
-    scenario needs (:func:`substeps`); the other scenarios are integrated with a
-    smaller step than they need, never a larger one.
+    The default of :func:`run_loop` on a :class:`ParamColumns` without ``n_sub``: every
+    column then takes the substeps the stiffest scenario needs (:func:`substeps`), a
+    smaller step than the others need, never a larger one.
+    (:func:`ehatools.rig.run_closed_loop` instead passes each column its own
+    scenario's substeps, :func:`step_batch` with an ``n_sub`` array.)
 
     Parameters
     ----------

@@ -42,11 +42,8 @@ for name, rg in model_u.ranges.items():
 design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
 eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
 grid = np.array(np.meshgrid(*GRID.values(), indexing="ij")).reshape(3, -1).T
-# one substep count for a batch (the stiffest scenario's): one chunk instead of one per count
-run_kw = dict(duration=DURATION, seed=SEED)
-n_sub_design = eha.emulator.scenario_substeps(design_scen + (model_u.nominal,), paper.TS)
-print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}; "
-      f"RK4 substeps {n_sub_design} per sample (stiffest design scenario)")
+run_kw = dict(duration=DURATION, seed=SEED)   # every scenario keeps its own RK4 substeps
+print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]
 # ### Nominal and robust optimum on the grid
@@ -55,9 +52,9 @@ print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation sc
 
 # %%
 nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="ise", aggregate_kind="mean",
-                              constraints=LIMITS, n_sub=n_sub_design, **run_kw)
+                              constraints=LIMITS, **run_kw)
 robust_sw = eha.robust_sweep(grid, design_scen, cost="ise", aggregate_kind="cvar", alpha=ALPHA,
-                             constraints=LIMITS, n_sub=n_sub_design, **run_kw)
+                             constraints=LIMITS, **run_kw)
 if nominal_sw.best is None or robust_sw.best is None:
     raise ValueError("no gain set of the grid meets the constraints: widen GRID or relax LIMITS")
 candidates = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best,
@@ -77,9 +74,7 @@ for name, g in candidates.items():
 
 # %%
 G3 = np.array(list(candidates.values()))
-n_sub_eval = eha.emulator.scenario_substeps(eval_scen, paper.TS)
-per = eha.robust.scenario_criteria(G3, eval_scen, ("ise", "overshoot", "peak_u", "Ms"), n_sub=n_sub_eval,
-                                   **run_kw)
+per = eha.robust.scenario_criteria(G3, eval_scen, ("ise", "overshoot", "peak_u", "Ms"), **run_kw)
 nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
 labels = {"ise": "step ISE [cm² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]", "peak_u": "peak |u| [V]"}
 fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
@@ -130,8 +125,7 @@ if not QUICK:   # the claims of the next markdown cell (full run)
 # %%
 oat = eha.uncertainty.one_at_a_time(model_u)
 oat_scen = [s for pair in oat.values() for s in pair]
-oat_res = eha.run_closed_loop(G3[:2], params=oat_scen, n_sub=eha.emulator.scenario_substeps(oat_scen, paper.TS),
-                              **run_kw)
+oat_res = eha.run_closed_loop(G3[:2], params=oat_scen, **run_kw)
 d_ise = (oat_res.ise.reshape(len(oat), 2, 2) / nominal_ise[:2] - 1).max(axis=1) * 100   # (param, gains) [%]
 order = np.argsort(d_ise[:, 0])[::-1]
 names = np.array(list(oat))[order]
