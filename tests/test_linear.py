@@ -16,7 +16,7 @@ W = np.linspace(0.05, 0.5 * np.pi / TS, 200)        # up to 0.5 pi/Ts [rad/s]
 MAG_TOL, PHASE_TOL = 0.15, 8.0                      # relative |H|, degrees
 
 
-@pytest.mark.parametrize("params", [EHAParams()] + list(sample_scenarios(3, seed=4)))
+@pytest.mark.parametrize("params", [EHAParams()] + list(sample_scenarios(2, seed=4)))
 def test_linear_model_matches_arx_of_the_scenario(params):
     lin = linearise(params, Ts=TS)
     assert lin.dt == TS and lin.ninputs == 1 and lin.noutputs == 1

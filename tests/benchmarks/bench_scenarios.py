@@ -15,7 +15,9 @@ Ts = 0.05 s), all effects on, scenarios from
    ``LocalCluster(n_workers=2, threads_per_worker=1)`` through
    ``Client.get_executor()`` against the serial batch.
 
-Every parallel result is checked bit-identical to the serial one.
+Every parallel result is checked bit-identical to the serial one.  Wall-clock times are
+printed with this process's CPU time for the serial runs and the load average: on a
+shared machine the wall-clock ratios move with the other processes' load.
 """
 
 import os
@@ -32,9 +34,13 @@ from ehatools.uncertainty import sample_scenarios
 __all__ = []
 
 
+_CPU = {}
+
+
 def _timed(f):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = f()
+    _CPU[id(out)] = time.process_time() - c0          # CPU time of this process (serial runs)
     return out, time.perf_counter() - t0
 
 
@@ -53,8 +59,10 @@ def main(n_scen=16, n_dask=65):
     runs = len(gains) * n_scen
     print(f"{len(gains)} gain sets x {n_scen} scenarios = {runs} closed loops of 10 s (200 samples), "
           f"substeps {ser.n_sub.min()}..{ser.n_sub.max()} per sample")
-    print(f"per-scenario loop of run_closed_loop(gains, params=s) : {t_loop:7.1f} s")
-    print(f"one batch, serial                                      : {t_ser:7.1f} s  ({t_loop / t_ser:.2f} x)")
+    c_loop, c_ser = _CPU[id(loop)], _CPU[id(ser)]
+    print(f"per-scenario loop of run_closed_loop(gains, params=s) : {t_loop:7.1f} s  (CPU {c_loop:.1f} s)")
+    print(f"one batch, serial                                      : {t_ser:7.1f} s  (CPU {c_ser:.1f} s; "
+          f"{t_loop / t_ser:.2f} x the loop wall, {c_loop / c_ser:.2f} x CPU)")
     print(f"one batch, ProcessPoolExecutor(2)                      : {t_par:7.1f} s  ({t_loop / t_par:.2f} x "
           f"the loop; {t_ser / t_par:.2f} x serial)")
     if n_dask < 1:
