@@ -13,7 +13,10 @@ from ehatools.uncertainty import sample_scenarios
 
 TS = 0.05
 W = np.linspace(0.05, 0.5 * np.pi / TS, 200)        # up to 0.5 pi/Ts [rad/s]
-MAG_TOL, PHASE_TOL = 0.15, 8.0                      # relative |H|, degrees
+# tolerances (relative |H|, degrees): the multisine excites up to 2 Hz (12.6 rad/s); above it the
+# ARX extrapolates and the difference grows with frequency
+MAG_TOL, PHASE_TOL = 0.15, 10.0                     # up to 0.5 pi/Ts = 31.4 rad/s
+BAND_MAG_TOL, BAND_PHASE_TOL = 0.10, 5.0            # inside the excited band (<= 2 Hz)
 
 
 @pytest.mark.parametrize("params", [EHAParams()] + list(sample_scenarios(2, seed=4)))
@@ -25,8 +28,10 @@ def test_linear_model_matches_arx_of_the_scenario(params):
     z = np.exp(1j * W * TS)
     h_lin, h_arx = lin(z), model.to_tf()(z)
     ratio = h_arx / h_lin
-    assert np.abs(np.abs(ratio) - 1).max() < MAG_TOL
-    assert np.degrees(np.abs(np.angle(ratio))).max() < PHASE_TOL
+    mag_err, phase_err = np.abs(np.abs(ratio) - 1), np.degrees(np.abs(np.angle(ratio)))
+    assert mag_err.max() < MAG_TOL and phase_err.max() < PHASE_TOL
+    band = W <= 2 * np.pi * max(MultisineDesign().frequencies)
+    assert mag_err[band].max() < BAND_MAG_TOL and phase_err[band].max() < BAND_PHASE_TOL
 
 
 def test_linear_model_structure():
