@@ -134,7 +134,8 @@ def run_closed_loop(gains, reference="step", duration=10.0, params: EHAParams = 
         to the serial run whatever the executor and chunking.
     chunk_size : int, optional
         Scenario batches only: at most this many loop columns (gain set x scenario
-        pairs) per chunk [-], default :data:`CHUNK_COLUMNS`.
+        pairs) per chunk [-], default :data:`CHUNK_COLUMNS` (with an executor: at least 8
+        chunks, for load balance).
     traces : bool
         Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
         (default False: metrics only, the batch may be large).
@@ -277,8 +278,8 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
         subs = np.array([scenario_substeps([s], kw["Ts"], kw["friction"], index0=i) for i, s in enumerate(scen)])
     else:
         subs = np.full(n_s, kw["n_sub"])
-    if chunk_size is None:
-        chunk_size = CHUNK_COLUMNS
+    if chunk_size is None:   # on an executor at least 8 chunks (load balance), never above CHUNK_COLUMNS
+        chunk_size = CHUNK_COLUMNS if executor is None else max(1, min(CHUNK_COLUMNS, -(-n_s * n_g // 8)))
     if isinstance(chunk_size, bool) or not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
         raise ValueError(f"chunk_size must be a positive integer of columns, got {chunk_size!r}")
     # columns (scenario, gain set), scenario-major, scenarios by non-increasing substeps: in a chunk,
