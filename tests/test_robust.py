@@ -105,6 +105,7 @@ def test_adaptive_tuner_takes_the_robust_evaluate(scen):
                           constraints={"overshoot": 10.0}, duration=3.0)
     res = adaptive.tune_adaptive(ev, [[0.2, 1.5], [0.0, 0.1], [0.0, 0.02]], budget=12, batch=4,
                                  constraints=ev.constraints, seed=0)
-    best = np.asarray(res.best if hasattr(res, "best") else res.x).reshape(1, 3)
-    out = ev(best)
+    out = ev(np.asarray(res.gains).reshape(1, 3))
     assert np.isfinite(out["cost"][0])
+    assert out["cost"][0] == pytest.approx(res.cost, rel=1e-12)      # the tuner saw the robust cost
+    assert res.feasible == (out["overshoot"][0] <= 10.0)
