@@ -17,8 +17,11 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
 - ``adaptive``    constrained tuning in few experiments with adaptive RBF surrogates, ``tune_adaptive``
-- ``rig``         the PID on the nonlinear emulator: batched "experiments"
+- ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
 - ``response``    the one response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
+- ``uncertainty`` rig parameter ranges and seeded scenario sampling
+- ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
+- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
@@ -29,7 +32,7 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import emulator, paper, rig  # ehatools.experiment is run as a script: import it explicitly
+from . import emulator, paper, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
@@ -46,7 +49,10 @@ from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
 from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
                      load_record, sample_range, unit_labels)
 from .response import Response
-from .rig import RigResponse, effects_study, run_closed_loop
+from .linear import linearise
+from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop
+from .robust import RobustSweep, robust_evaluator, robust_sweep
+from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
 from .adaptive import AdaptiveResult, AdaptiveTuner, tune_adaptive
@@ -69,6 +75,8 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "tune_adaptive", "AdaptiveTuner", "AdaptiveResult",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
+    "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
+    "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
     "gain_sliders", "use_workbook_style",
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",

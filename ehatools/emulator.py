@@ -50,6 +50,9 @@ Modelling choices (all switchable or documented here):
 Integrator: fixed-step classical Runge-Kutta (RK4) with ``n_sub`` substeps per
 sample interval, vectorised over configurations (state arrays ``(4, n)``; the sampled
 record :class:`EmulatorRun` is (n, N), the orientation of :mod:`ehatools.response`).
+Scenario batches: a :class:`ParamColumns` gives each column its own rig
+parameters (the RHS constants become (n,) arrays) and ``n_sub`` may be an array,
+each column taking its own substeps (:func:`step_batch`).
 The substep is sized from the fastest eigenvalue of the Jacobian over the
 operating envelope (:func:`fastest_eigenvalue`), ``h |lambda|max <= 2``,
 inside RK4's stability region (2.78 on the real axis, 2.83 on the imaginary).
@@ -77,7 +80,8 @@ from .params import EHAParams, orifice_sqrt  # EHAParams: also importable from h
 
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
-    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS",
+    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
+    "scenario_substeps", "COMMON_FIELDS",
 ]
 
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
@@ -89,11 +93,124 @@ _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
 
 @lru_cache(maxsize=64)
-def _consts(p: EHAParams):
+def _consts_one(p: EHAParams):
     gamma = 4 * p.bulk_modulus / p.total_volume
     return (p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass, p.viscous_friction,
             p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
             p.stroke)
+
+
+def _consts(p):
+    return p.consts if isinstance(p, ParamColumns) else _consts_one(p)
+
+
+#: Fields every scenario of a :class:`ParamColumns` batch must share: the measurement chain
+#: (sensor, DAC) and the stroke act on all columns at once.
+COMMON_FIELDS = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
+
+
+class ParamColumns:
+    """Rig parameters per state column: column j is integrated with ``scenarios[index[j]]``.
+
+    The scenario batch of :func:`ehatools.rig.run_closed_loop`: the constants of
+    :func:`rhs` become arrays of shape (n,) (one value per column), so gain sets
+    times scenarios run as one state array (4, n).  Column j of a batch gives the
+    same floating-point result as a run with ``scenarios[index[j]]`` alone (the
+    RHS is elementwise).
+
+    Parameters
+    ----------
+    scenarios : sequence of EHAParams
+        The rig scenarios [-].
+    index : array_like of int, shape (n,)
+        Scenario of each column [-].
+
+    Raises
+    ------
+    ValueError
+        If a scenario is not an :class:`EHAParams`, an index is out of range, or the
+        scenarios differ in one of :data:`COMMON_FIELDS` (the field is named).
+    """
+
+    def __init__(self, scenarios, index):
+        scen = tuple(scenarios)
+        if not scen:
+            raise ValueError("scenarios: need at least one EHAParams")
+        for i, s in enumerate(scen):
+            if not isinstance(s, EHAParams):
+                raise ValueError(f"scenarios[{i}] must be an EHAParams, got {type(s).__name__}")
+        for name in COMMON_FIELDS:
+            vals = {getattr(s, name) for s in scen}
+            if len(vals) > 1:
+                raise ValueError(f"scenarios differ in {name} ({sorted(vals)}); the measurement chain and "
+                                 f"the stroke ({', '.join(COMMON_FIELDS)}) must be common to a batch")
+        idx = np.asarray(index)
+        if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) or (idx.size and (
+                idx.min() < 0 or idx.max() >= len(scen))):
+            raise ValueError(f"index must be a 1-D integer array in 0..{len(scen) - 1}, got {index!r}")
+        self.scenarios, self.index = scen, idx
+        per = np.array([_consts_one(s) for s in scen]).T          # (13, n_scenarios)
+        common = {10, 12}                                          # 1/u_max and stroke: scalars
+        self.consts = tuple(float(per[i, 0]) if i in common else per[i][idx] for i in range(per.shape[0]))
+        ref = scen[0]
+        for name in COMMON_FIELDS:
+            setattr(self, name, getattr(ref, name))
+        self.lsb = ref.lsb
+        self.supply_pressure = self.consts[0]
+
+    def __len__(self):
+        return self.index.size
+
+    def head(self, k):
+        """The first k columns (a ParamColumns of views) [-]."""
+        new = object.__new__(ParamColumns)
+        new.__dict__.update(self.__dict__)
+        new.index = self.index[:k]
+        new.consts = tuple(c[:k] if isinstance(c, np.ndarray) else c for c in self.consts)
+        new.supply_pressure = new.consts[0]
+        return new
+
+
+def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps: int = MAX_SUBSTEPS,
+                      index0: int = 0) -> int:
+    """RK4 substeps for a batch of scenarios: those of the stiffest one.
+
+    The default of :func:`run_loop` on a :class:`ParamColumns` without ``n_sub``: every
+    column then takes the substeps the stiffest scenario needs (:func:`substeps`), a
+    smaller step than the others need, never a larger one.
+    (:func:`ehatools.rig.run_closed_loop` instead passes each column its own
+    scenario's substeps, :func:`step_batch` with an ``n_sub`` array.)
+
+    Parameters
+    ----------
+    scenarios : sequence of EHAParams
+    Ts : float
+        Sample interval [s].
+    friction : bool
+        Whether friction is in the model.
+    max_substeps : int
+        Largest accepted substeps per sample [-].
+    index0 : int
+        Index of the first scenario in the messages [-] (for a slice of a larger batch).
+
+    Returns
+    -------
+    int
+        Substeps per sample interval [-].
+
+    Raises
+    ------
+    ValueError
+        If a scenario needs more than ``max_substeps``: the message names the
+        scenario's index and its parameters.
+    """
+    n = 1
+    for i, s in enumerate(scenarios):
+        try:
+            n = max(n, substeps(s, Ts, friction, max_substeps=max_substeps))
+        except ValueError as exc:
+            raise ValueError(f"scenario {index0 + i} is too stiff: {exc}; scenario {index0 + i} = {s!r}") from None
+    return n
 
 
 def rhs(x, u, d, params: EHAParams, friction: bool = True):
@@ -107,8 +224,8 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
         Valve command [V] (already saturated if saturation is wanted).
     d : array_like, shape (n,) or scalar
         External disturbance force d_u [N] (opposes positive motion, eq. (4)).
-    params : EHAParams
-        Rig parameters.
+    params : EHAParams or ParamColumns
+        Rig parameters (a :class:`ParamColumns` gives each column its own scenario).
     friction : bool
         Include viscous and Coulomb friction.
 
@@ -127,10 +244,12 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
         force = force - b * vp - fc * np.tanh(vp * inv_vs)
     out[0] = vp
     out[1] = force / mass
-    # contact: against a stop and pushed into it, the stop takes the force (no acceleration)
-    blocked = ((xp >= stroke) & (vp >= 0) & (force > 0)) | ((xp <= 0) & (vp <= 0) & (force < 0))
-    if blocked.any():
-        out[1][blocked] = 0.0
+    # contact: against a stop and pushed into it, the stop takes the force (no acceleration);
+    # only a column at a stop can be blocked, so the mask is built only when one is there
+    if xp.size and (xp.max() >= stroke or xp.min() <= 0):
+        blocked = ((xp >= stroke) & (vp >= 0) & (force > 0)) | ((xp <= 0) & (vp <= 0) & (force < 0))
+        if blocked.any():
+            out[1][blocked] = 0.0
     out[2] = gamma * (q - ct * pl - area * vp)
     out[3] = (np.multiply(u, inv_umax) - xv) * inv_tau
     return out
@@ -213,6 +332,12 @@ def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: floa
     return n
 
 
+def _default_substeps(p, Ts, friction):
+    if isinstance(p, ParamColumns):
+        return scenario_substeps(p.scenarios, Ts, friction)
+    return substeps(p, Ts, friction)
+
+
 def _project(x, p: EHAParams):
     xp, vp, pl = x[0], x[1], x[2]
     low, high = xp <= 0.0, xp >= p.stroke
@@ -234,11 +359,13 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         Valve command held over the interval [V].
     Ts : float
         Sample interval [s].
-    params : EHAParams
+    params : EHAParams or ParamColumns
+        Rig parameters (one per column with :class:`ParamColumns`).
     d : array_like, shape (n,) or scalar
         Disturbance force held over the interval [N].
-    n_sub : int, optional
-        RK4 substeps; default :func:`substeps`.
+    n_sub : int or array_like of int, shape (n,), optional
+        RK4 substeps; default :func:`substeps`.  An array gives each column its own
+        substeps (sorted non-increasing); column j then equals a run with ``n_sub[j]``.
     friction : bool
         Include friction.
     valve_lag : bool
@@ -251,7 +378,9 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     """
     p = params
     if n_sub is None:
-        n_sub = substeps(p, Ts, friction)
+        n_sub = _default_substeps(p, Ts, friction)
+    if np.ndim(n_sub) == 1:
+        return _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag)
     h = Ts / n_sub
     x = np.array(x, dtype=float, copy=True)
     u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
@@ -266,6 +395,42 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         if not valve_lag:
             x[3] = u / p.u_max
         _project(x, p)
+    return x
+
+
+def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
+    """step_batch with substeps per column: column j takes n_sub[j] RK4 steps of Ts/n_sub[j].
+
+    The columns are sorted by non-increasing n_sub, so at substep i the active columns are
+    the prefix of those with n_sub > i (views, no copies); each column goes through exactly
+    the operations of a run with its own scalar n_sub.
+    """
+    n_sub = np.asarray(n_sub)
+    x = np.array(x, dtype=float, copy=True)
+    if (n_sub.shape != x.shape[1:] or not np.issubdtype(n_sub.dtype, np.integer) or n_sub.size == 0
+            or n_sub.min() < 1 or np.any(n_sub[1:] > n_sub[:-1])):
+        raise ValueError(f"n_sub per column must be positive integers of shape {x.shape[1:]}, sorted "
+                         f"non-increasing; got {n_sub!r}")
+    h_all = Ts / n_sub
+    u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
+    d = np.broadcast_to(np.asarray(d, dtype=float), x.shape[1:])
+    if not valve_lag:
+        x[3] = u / p.u_max
+    active = np.searchsorted(-n_sub, -np.arange(int(n_sub[0])), side="left")   # columns with n_sub > i
+    cache = {}
+    for k in active:
+        if k not in cache:
+            cache[k] = (p.head(k) if isinstance(p, ParamColumns) else p, h_all[:k], u[:k], d[:k])
+        pk, h, uk, dk = cache[k]
+        xs = x[:, :k]
+        k1 = rhs(xs, uk, dk, pk, friction)
+        k2 = rhs(xs + 0.5 * h * k1, uk, dk, pk, friction)
+        k3 = rhs(xs + 0.5 * h * k2, uk, dk, pk, friction)
+        k4 = rhs(xs + h * k3, uk, dk, pk, friction)
+        xs += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        if not valve_lag:
+            xs[3] = uk / p.u_max
+        _project(xs, pk)
     return x
 
 
@@ -361,7 +526,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         Reference position [cm] (or open-loop command [V]); (N,) is shared by every configuration.
     Ts : float
         Sample interval [s].
-    params : EHAParams
+    params : EHAParams or ParamColumns
+        Rig parameters; a :class:`ParamColumns` of n columns runs each column on its own
+        scenario (default substeps: the stiffest scenario's, :func:`scenario_substeps`).
     n : int
         Number of configurations (rows of the record).
     x0 : array_like, shape (4,) or (4, n), optional
@@ -374,8 +541,8 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         Seed of the sensor noise.  All n configurations see the same noise
         sequence (common random numbers: differences between configurations
         come from the configurations, and a batch row equals a single run).
-    n_sub : int, optional
-        RK4 substeps per interval.
+    n_sub : int or array_like of int, shape (n,), optional
+        RK4 substeps per interval (per column, sorted non-increasing, see :func:`step_batch`).
 
     Returns
     -------
@@ -395,8 +562,10 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     N = r_given.shape[-1]
     r = _per_sample(r_given, N, n, "r")
     d = _per_sample(disturbance, N, n, "disturbance")
+    if isinstance(p, ParamColumns) and len(p) != n:
+        raise ValueError(f"params has {len(p)} columns, the loop has n = {n}")
     if n_sub is None:
-        n_sub = substeps(p, Ts, friction)
+        n_sub = _default_substeps(p, Ts, friction)
     rng = np.random.default_rng(seed)
     x = _x0_array(x0, n, p)
     rec = {k: np.empty((n, N)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
