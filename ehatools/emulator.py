@@ -162,7 +162,18 @@ class ParamColumns:
         return self.index.size
 
     def head(self, k):
-        """The first k columns (a ParamColumns of views) [-]."""
+        """The first k columns.
+
+        Parameters
+        ----------
+        k : int
+            Number of leading columns to keep [-].
+
+        Returns
+        -------
+        ParamColumns
+            A ParamColumns whose per-column constants are views of this one's.
+        """
         new = object.__new__(ParamColumns)
         new.__dict__.update(self.__dict__)
         new.index = self.index[:k]

@@ -27,7 +27,7 @@ from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
 from .measurement import M_TO_CM
-from .metrics import error_integrals, step_metrics
+from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse
 

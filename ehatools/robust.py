@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closedloop import _gains_array
+from ._checks import gains_array
 from .criteria import margins
 from .linear import linearise
 from .rig import run_closed_loop
@@ -151,7 +151,7 @@ def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), ex
         raise ValueError(f"unknown criteria {bad}; choose from {CRITERIA}")
     if "reference" in run_kw and run_kw["reference"] != "step":
         raise ValueError("scenario_criteria uses the step reference (overshoot and the step ISE)")
-    g = _gains_array(gains)
+    g = gains_array(gains)
     scen = tuple(scenarios)
     out = {}
     timed = [n for n in names if n != "Ms"]
@@ -301,7 +301,7 @@ def robust_sweep(gains, scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9,
         constraints -- never a silently infeasible pick.
     """
     constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
-    g = _gains_array(gains)
+    g = gains_array(gains)
     names = tuple(dict.fromkeys((cost,) + tuple(constraints) + tuple(extra)))
     per = scenario_criteria(g, scenarios, names, executor=executor, chunk_size=chunk_size, **run_kw)
     c = aggregate(per[cost], aggregate_kind, alpha)

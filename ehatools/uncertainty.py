@@ -50,7 +50,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from .emulator import EHAParams
+from .params import EHAParams
 
 __all__ = ["Range", "UncertaintyModel", "DEFAULT_RANGES", "sample_scenarios", "one_at_a_time",
            "DISTRIBUTIONS"]
@@ -202,7 +202,19 @@ class UncertaintyModel:
         return np.column_stack([rg.ppf(q[:, j]) for j, rg in enumerate(self.ranges.values())])
 
     def scenarios(self, values) -> tuple:
-        """EHAParams for rows of parameter values (units of the fields)."""
+        """EHAParams for rows of parameter values.
+
+        Parameters
+        ----------
+        values : array_like, shape (n, len(names)) or (len(names),)
+            One row per scenario, one column per uncertain field in the order of ``names``,
+            each in that field's unit (kg, Pa, m^3/s, s, N s/m, N, m^3/(s Pa)).
+
+        Returns
+        -------
+        tuple of EHAParams
+            The nominal rig with those fields replaced, one per row.
+        """
         return tuple(replace(self.nominal, **{k: float(v) for k, v in zip(self.names, row)})
                      for row in np.atleast_2d(values))
 
