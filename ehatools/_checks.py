@@ -192,6 +192,11 @@ def real_array(values, where):
     -------
     numpy.ndarray
     """
+    if not isinstance(values, np.ndarray):
+        try:   # convert first, so that a list holding one complex number is seen as complex too
+            values = np.asarray(values)
+        except (TypeError, ValueError) as exc:
+            raise DataError(f"{where}: values are not numeric ({exc})") from None
     if np.iscomplexobj(values):
         raise DataError(f"{where}: values must be real, got complex values")
     try:

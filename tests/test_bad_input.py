@@ -45,6 +45,8 @@ def test_complex_signal_refused_without_complex_warning():
         warnings.simplefilter("error")                      # a ComplexWarning would fail here
         with pytest.raises(ValueError, match="column 'u': values must be real"):
             data(u=U + 1j)
+        with pytest.raises(ValueError, match="column 'u': values must be real"):
+            data(u=list(U[:-1]) + [1j])                   # a list holding one complex number
 
 
 @pytest.mark.parametrize("value", [2.5, "3", True, None])
