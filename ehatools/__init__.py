@@ -17,6 +17,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
 - ``adaptive``    constrained tuning in few experiments with adaptive RBF surrogates, ``tune_adaptive``
+- ``peers``       its comparison tuners (COBYQA, Nelder-Mead, differential evolution, random search), budgeted
 - ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
 - ``response``    the one response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
@@ -32,7 +33,7 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import emulator, paper, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
+from . import emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
@@ -56,6 +57,7 @@ from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
 from .adaptive import AdaptiveResult, AdaptiveTuner, tune_adaptive
+from .peers import PeerResult
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
 from .widgets import gain_sliders
@@ -73,7 +75,7 @@ __all__ = [
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
     "tune", "TuneResult", "plot_tuning",
-    "tune_adaptive", "AdaptiveTuner", "AdaptiveResult",
+    "tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "peers", "PeerResult",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",

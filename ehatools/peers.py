@@ -1,0 +1,493 @@
+"""Peer tuners for constrained PID tuning under one budgeted ``evaluate`` contract.
+
+The comparison methods of :func:`ehatools.adaptive.tune_adaptive` (issue 8's benchmark,
+``tests/benchmarks/bench_tuners.py``), written against the same contract:
+``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` with ``inf`` cost for
+an unstable or failed run, ``constraints`` as upper bounds by name, ``bounds`` (d, 2) and a
+safe start ``x0``.  Every method runs in the box scaled to [0, 1]^d:
+
+* :func:`cobyqa` -- scipy ``minimize(method="COBYQA")`` (Ragonneau & Zhang's derivative-free
+  trust-region SQP) from ``x0``, the constraints explicit (``NonlinearConstraint``), initial
+  trust radius 0.1, final 1e-8 (scaled units);
+* :func:`nelder_mead` -- scipy ``minimize(method="Nelder-Mead")`` with the box as bounds on the
+  :func:`penalised` objective, from ``x0``;
+* :func:`differential_evolution` -- scipy ``differential_evolution`` (population 5 d, Latin
+  hypercube start with ``x0`` as one member, no polish, constraints explicit);
+* :func:`random_search` -- ``x0``, then uniform draws over the box.
+
+Budget accounting is strict: a :class:`BudgetedEvaluate` passes at most ``budget`` gain sets
+to ``evaluate`` in total and stops the method when the budget is spent.  COBYQA and
+differential evolution ask for the cost and the constraints in separate calls at the same
+point; one evaluation (cached) answers both.  Values a method sees are capped at
+``CAP`` = 1e3 (cost and each constraint; an unstable run's constraints count as ``CAP``), so
+scipy never meets ``inf``.
+
+Each method recommends its **best observed feasible** evaluation (feasible: finite cost and
+every constraint <= its bound, as observed), and the result carries that recommendation's
+cost after every evaluation (``best_cost``), the convergence trace of a benchmark.  If no
+evaluation was feasible the result says so (``feasible=False``) and recommends the
+least-violating one (violation: the sum of ``max((c - b) / max(|b|, 1), 0)``, as in
+:mod:`ehatools.adaptive`).
+
+Bad input is a ``ValueError`` naming it: bounds not (d, 2) or low >= high, ``x0`` outside
+the bounds, a budget or seed that is not a positive / non-negative whole number, an unknown
+method, and ``evaluate`` returning missing keys, wrong lengths or NaN (the gain set named).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import evaluation, integer, search_box, upper_bounds
+
+__all__ = ["PeerResult", "BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
+           "differential_evolution", "random_search", "PEERS", "run_peer", "CAP"]
+
+CAP = 1e3            # largest cost / constraint value a scipy method sees [their units]
+
+
+class BudgetExhausted(Exception):
+    """Raised by :class:`BudgetedEvaluate` when a method asks for more than its budget."""
+
+
+@dataclass(frozen=True)
+class PeerResult:
+    """Outcome of one peer tuner run.
+
+    Attributes
+    ----------
+    method : str
+        Name of the method (a key of :data:`PEERS`).
+    gains : numpy.ndarray, shape (d,)
+        Recommendation: the best observed feasible gain set [gain units, e.g. Kp V/cm,
+        Ki V/(cm s), Kd V s/cm]; the least-violating one when none was feasible.
+    cost : float
+        Observed cost at ``gains`` [the evaluate's units, e.g. cm^2 s for step ISE].
+    constraints : dict
+        Observed value of each constrained criterion at ``gains`` [their units].
+    feasible : bool
+        Whether ``gains`` met every constraint when evaluated.
+    best_cost : numpy.ndarray, shape (n_evaluations,)
+        Observed cost of the best feasible evaluation after each evaluation (``inf`` before
+        the first feasible one) [cost units]: the convergence trace.
+    best_row : numpy.ndarray of int, shape (n_evaluations,)
+        Row of ``history`` behind ``best_cost`` (-1 before the first feasible evaluation).
+    history : pandas.DataFrame
+        One row per evaluation: ``call`` (1-based call of ``evaluate``), the gains, ``cost``,
+        one column per constraint, ``stable`` (finite cost), ``feasible``, ``violation``,
+        ``best row`` and ``best cost``.
+    n_evaluations : int
+        Gain sets evaluated (<= the budget).
+    n_calls : int
+        Calls of ``evaluate``.
+    n_unstable : int
+        Evaluations with ``cost = inf``.
+    n_infeasible : int
+        Stable evaluations that broke a constraint.
+    stop_reason : str
+        ``"budget"`` or the method's own stop message.
+    """
+
+    method: str
+    gains: np.ndarray
+    cost: float
+    constraints: dict
+    feasible: bool
+    best_cost: np.ndarray
+    best_row: np.ndarray
+    history: object
+    n_evaluations: int
+    n_calls: int
+    n_unstable: int
+    n_infeasible: int
+    stop_reason: str
+
+
+class BudgetedEvaluate:
+    """An ``evaluate`` that counts gain sets, stops at the budget and logs every evaluation.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [cost and
+        constraint units; ``inf`` cost: unstable run].
+    budget : int
+        Most gain sets passed to ``evaluate`` in total (>= 1).
+    constraints : dict, optional
+        Upper bound per criterion name [its units].
+    d : int
+        Number of gains per set.
+    """
+
+    def __init__(self, evaluate, budget, constraints=None, d=3):
+        if not callable(evaluate):
+            raise ValueError(f"evaluate must be callable, got {type(evaluate).__name__}")
+        self.evaluate = evaluate
+        self.budget = integer(budget, "budget", 1)
+        self.constraints = upper_bounds(constraints)
+        self.names = list(self.constraints)
+        self.d = integer(d, "d", 1)
+        self.X = np.empty((0, self.d))
+        self.F = np.empty(0)
+        self.C = np.empty((0, len(self.names)))
+        self.calls = np.empty(0, dtype=int)
+        self.n_calls = 0
+
+    @property
+    def remaining(self) -> int:
+        """Gain sets still allowed by the budget [-]."""
+        return self.budget - self.F.size
+
+    def __call__(self, gains):
+        """Evaluate up to the remaining budget of ``gains``; BudgetExhausted when none is left.
+
+        Parameters
+        ----------
+        gains : array_like, shape (m, d) or (d,)
+            Gain sets [gain units]; only the first ``remaining`` are evaluated.
+
+        Returns
+        -------
+        dict
+            ``"cost"`` and each constraint name -> (k,) float arrays, k = min(m, remaining).
+        """
+        g = np.atleast_2d(np.asarray(gains, dtype=float))
+        if g.ndim != 2 or g.shape[1] != self.d:
+            raise ValueError(f"gains must have shape (m, {self.d}), got {np.shape(gains)}")
+        if self.remaining <= 0:
+            raise BudgetExhausted(f"budget of {self.budget} gain sets spent")
+        g = g[:self.remaining].copy()
+        F, C = evaluation(self.evaluate(g.copy()), g, self.names)
+        self.n_calls += 1
+        self.X = np.vstack([self.X, g])
+        self.F = np.concatenate([self.F, F])
+        self.C = np.vstack([self.C, C])
+        self.calls = np.concatenate([self.calls, np.full(len(F), self.n_calls)])
+        return {"cost": F, **{n: C[:, j] for j, n in enumerate(self.names)}}
+
+    def one(self, x):
+        """Evaluate one gain set.
+
+        Parameters
+        ----------
+        x : array_like, shape (d,)
+            Gains [gain units].
+
+        Returns
+        -------
+        dict
+            ``"cost"`` and each constraint name -> float.
+        """
+        v = self(np.asarray(x, dtype=float)[None, :])
+        return {k: float(a[0]) for k, a in v.items()}
+
+    def violation(self):
+        """Sum of scaled positive constraint violations per evaluation (inf where unstable).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_evaluations,)
+            ``sum max((c - b) / max(|b|, 1), 0)`` [-]; 0 means feasible.
+        """
+        if not self.names:
+            return np.where(np.isfinite(self.F), 0.0, np.inf)
+        b = np.array([self.constraints[n] for n in self.names])
+        v = np.nansum(np.maximum((self.C - b) / np.maximum(np.abs(b), 1.0), 0.0), axis=1)
+        return np.where(np.isfinite(self.F), v, np.inf)
+
+    def best_rows(self):
+        """Row of the best observed feasible evaluation after each evaluation (-1: none yet).
+
+        Returns
+        -------
+        numpy.ndarray of int, shape (n_evaluations,)
+        """
+        feas = self.violation() == 0.0
+        out, best, bj = np.full(self.F.size, -1), -1, np.inf
+        for i in range(self.F.size):
+            if feas[i] and self.F[i] < bj:
+                best, bj = i, self.F[i]
+            out[i] = best
+        return out
+
+    def result(self, method, stop_reason="budget", names=None):
+        """The :class:`PeerResult` of the evaluations so far.
+
+        Parameters
+        ----------
+        method : str
+            Name stored in the result.
+        stop_reason : str
+            Why the method stopped.
+        names : sequence of str, optional
+            Column names of the gains in the history (default Kp [V/cm], Ki [V/(cm s)],
+            Kd [V s/cm] for d = 3, else g0, g1, ...).
+
+        Returns
+        -------
+        PeerResult
+        """
+        import pandas as pd
+
+        if self.F.size == 0:
+            raise ValueError(f"{method}: no evaluations recorded (budget {self.budget})")
+        if names is None:
+            names = ["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"] if self.d == 3 else [f"g{j}" for j in range(self.d)]
+        viol = self.violation()
+        rows = self.best_rows()
+        best_cost = np.where(rows >= 0, self.F[np.maximum(rows, 0)], np.inf)
+        feasible = bool(rows[-1] >= 0)
+        if feasible:
+            best = int(rows[-1])
+        else:
+            best = int(np.argmin(viol)) if np.isfinite(viol).any() else 0
+            stop_reason += (f"; no evaluated gain set was feasible -- recommending the least-violating one "
+                            f"(scaled violation {viol[best]:.3g})")
+        hist = pd.DataFrame({"call": self.calls, **{n: self.X[:, j] for j, n in enumerate(names)},
+                             "cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)},
+                             "stable": np.isfinite(self.F), "feasible": viol == 0.0, "violation": viol,
+                             "best row": rows, "best cost": best_cost})
+        stable = np.isfinite(self.F)
+        return PeerResult(
+            method=method, gains=self.X[best].copy(), cost=float(self.F[best]),
+            constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=feasible,
+            best_cost=best_cost, best_row=rows, history=hist, n_evaluations=int(self.F.size),
+            n_calls=self.n_calls, n_unstable=int((~stable).sum()), n_infeasible=int((stable & (viol > 0)).sum()),
+            stop_reason=stop_reason)
+
+
+def penalised(values, constraints, penalty=10.0):
+    """Scalar objective for unconstrained methods: the cost if feasible, else ``penalty (1 + min(v, CAP))``.
+
+    Parameters
+    ----------
+    values : mapping
+        ``"cost"`` and each constraint name -> float [their units].
+    constraints : dict
+        Upper bound per criterion name [its units].
+    penalty : float
+        Value of a barely infeasible point [cost units]; choose it above every feasible cost
+        of interest (10 cm^2 s for the step ISE of the EHA problems).
+
+    Returns
+    -------
+    float
+        The cost, or the penalty grown with the scaled violation v (``inf`` v: unstable).
+    """
+    cost = float(values["cost"])
+    v = 0.0 if np.isfinite(cost) else np.inf
+    for name, b in constraints.items():
+        c = float(values[name])
+        v += np.inf if np.isnan(c) else max((c - b) / max(abs(b), 1.0), 0.0)
+    if v == 0.0:
+        return cost
+    return float(penalty) * (1.0 + min(v, CAP))
+
+
+# ----------------------------------------------------------------------------- the methods
+
+def _setup(evaluate, bounds, x0, budget, constraints, seed):
+    box = search_box(bounds)
+    d = box.shape[0]
+    integer(seed, "seed", 0)
+    obs = BudgetedEvaluate(evaluate, budget, constraints, d=d)
+    lo, span = box[:, 0], box[:, 1] - box[:, 0]
+    if x0 is not None:
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if x0.shape != (d,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 must be {d} finite gains, got {x0.tolist()}")
+        out = np.flatnonzero((x0 < box[:, 0]) | (x0 > box[:, 1]))
+        if out.size:
+            raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
+                             f"bounds {box[out].tolist()}")
+        u0 = (x0 - lo) / span
+    else:
+        u0 = None
+
+    def unscale(u):
+        return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * span
+
+    return obs, u0, unscale, d
+
+
+def _cached(obs, unscale):
+    """One evaluation per distinct scaled point (scipy asks cost and constraints separately)."""
+    cache = {}
+
+    def ev(u):
+        key = tuple(np.round(np.asarray(u, dtype=float), 15))
+        if key not in cache:
+            cache[key] = obs.one(unscale(u))
+        return cache[key]
+    return ev
+
+
+def _capped_constraints(ev, obs):
+    from scipy.optimize import NonlinearConstraint
+
+    def fun(u):
+        o = ev(u)
+        if not np.isfinite(o["cost"]):
+            return [CAP] * len(obs.names)
+        return [min(o[n], CAP) for n in obs.names]
+    return [NonlinearConstraint(fun, -np.inf, [obs.constraints[n] for n in obs.names])] if obs.names else []
+
+
+_PARAMS = """
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [e.g. step ISE
+        cm^2 s, overshoot %, Ms -]; ``inf`` cost marks an unstable or failed run.  Gains are
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] for a PID.
+    bounds : array_like, shape (d, 2)
+        (low, high) per gain [gain units].
+    x0 : array_like, shape (d,), optional
+        Safe start [gain units], inside ``bounds``; X0_DEFAULT
+    budget : int
+        Most gain sets ``evaluate`` is ever called with, in total (>= 1).
+    constraints : dict, optional
+        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``.
+    seed : int
+        SEED_TEXT
+"""
+
+_RETURNS = """
+    Returns
+    -------
+    PeerResult
+
+    Raises
+    ------
+    ValueError
+        Bad ``bounds``, ``x0``, ``budget``, ``seed`` or ``constraints``; ``evaluate`` returning
+        missing keys, wrong lengths or NaN (the gain set is named).
+"""
+
+
+def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+    """scipy's COBYQA from the safe start, constraints explicit, in the scaled box.
+
+    {params}    {returns}"""
+    from scipy.optimize import minimize
+
+    obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
+    ev = _cached(obs, unscale)
+    stop = "budget"
+    try:
+        r = minimize(lambda u: min(ev(u)["cost"], CAP), np.full(d, 0.5) if u0 is None else u0, method="COBYQA",
+                     bounds=[(0.0, 1.0)] * d, constraints=_capped_constraints(ev, obs),
+                     options={"maxfev": obs.budget, "initial_tr_radius": 0.1, "final_tr_radius": 1e-8})
+        stop = f"COBYQA: {r.message}"
+    except BudgetExhausted:
+        pass
+    return obs.result("COBYQA", stop)
+
+
+def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, penalty=10.0) -> PeerResult:
+    """scipy's Nelder-Mead on the :func:`penalised` objective, the box as bounds, from the safe start.
+
+    {params}    penalty : float
+        See :func:`penalised` [cost units].
+    {returns}"""
+    from scipy.optimize import minimize
+
+    obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
+    stop = "budget"
+    try:
+        r = minimize(lambda u: penalised(obs.one(unscale(u)), obs.constraints, penalty),
+                     np.full(d, 0.5) if u0 is None else u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * d,
+                     options={"maxfev": obs.budget, "xatol": 1e-10, "fatol": 1e-12})
+        stop = f"Nelder-Mead: {r.message}"
+    except BudgetExhausted:
+        pass
+    return obs.result("Nelder-Mead", stop)
+
+
+def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+    """scipy's differential evolution (population 5 d, Latin hypercube, no polish), constraints explicit.
+
+    {params}    {returns}"""
+    from scipy.optimize import differential_evolution as de
+
+    obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
+    ev = _cached(obs, unscale)
+    stop = "budget"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")        # scipy warns about x0 / constraints handling
+        try:
+            r = de(lambda u: min(ev(u)["cost"], CAP), [(0.0, 1.0)] * d, constraints=_capped_constraints(ev, obs),
+                   popsize=5, maxiter=10 ** 6, tol=0, seed=seed, x0=u0, polish=False, init="latinhypercube")
+            stop = f"differential evolution: {r.message}"
+        except BudgetExhausted:
+            pass
+    return obs.result("diff. evolution", stop)
+
+
+def random_search(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1) -> PeerResult:
+    """Random search: ``x0``, then gain sets drawn uniformly over the box.
+
+    {params}    batch : int
+        Gain sets per call of ``evaluate`` (the draws do not depend on it).
+    {returns}"""
+    obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
+    batch = integer(batch, "batch", 1)
+    rng = np.random.default_rng(seed)
+    if u0 is not None:
+        obs(unscale(u0)[None, :])
+    while obs.remaining > 0:
+        obs(unscale(rng.random((min(batch, obs.remaining), d))))
+    return obs.result("random search", "budget")
+
+
+_X0_DEFAULT = {"cobyqa": "default: the box centre.", "nelder_mead": "default: the box centre.",
+               "differential_evolution": "replaces one member of the initial population; default none.",
+               "random_search": "evaluated first; default none."}
+_SEED = {"cobyqa": "Accepted for a uniform signature; COBYQA is deterministic.",
+         "nelder_mead": "Accepted for a uniform signature; Nelder-Mead is deterministic.",
+         "differential_evolution": "Seed of scipy's population (same seed, same run).",
+         "random_search": "Seed of the draws (``numpy.random.default_rng(seed)``)."}
+for _f in (cobyqa, nelder_mead, differential_evolution, random_search):
+    _p = _PARAMS.replace("X0_DEFAULT", _X0_DEFAULT[_f.__name__]).replace("SEED_TEXT", _SEED[_f.__name__])
+    _f.__doc__ = _f.__doc__.replace("{params}", _p.strip() + "\n").replace("{returns}", "\n    " + _RETURNS.strip())
+del _f, _p
+
+PEERS = {"COBYQA": cobyqa, "Nelder-Mead": nelder_mead, "diff. evolution": differential_evolution,
+         "random search": random_search}
+
+
+def run_peer(method, evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+    """Run the peer tuner named ``method`` (a key of :data:`PEERS`).
+
+    Parameters
+    ----------
+    method : str
+        ``"COBYQA"``, ``"Nelder-Mead"``, ``"diff. evolution"`` or ``"random search"``.
+    evaluate : callable
+        ``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [their units].
+    bounds : array_like, shape (d, 2)
+        (low, high) per gain [gain units].
+    x0 : array_like, shape (d,), optional
+        Safe start [gain units].
+    budget : int
+        Most gain sets evaluated in total.
+    constraints : dict, optional
+        Upper bound per criterion name [its units].
+    seed : int
+        Seed of the stochastic methods.
+
+    Returns
+    -------
+    PeerResult
+
+    Raises
+    ------
+    ValueError
+        Unknown ``method`` (the known ones listed), or any of the method's own errors.
+    """
+    if method not in PEERS:
+        raise ValueError(f"unknown peer method {method!r}; known: {list(PEERS)}")
+    return PEERS[method](evaluate, bounds, x0=x0, budget=budget, constraints=constraints, seed=seed)
