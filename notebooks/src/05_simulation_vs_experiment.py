@@ -226,7 +226,7 @@ if EMULATOR:
 # NBVAL_CHECK_OUTPUT
 if EMULATOR:
     print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} {X}; "
-          f"error at {DURATION:.0f} s: {dist.e[0, -1]:+.3f} {X}")
+          f"error at {DURATION:.0f} s: {dist.step.steady_state_error[0]:+.3f} {X}")
 
 # %% [markdown]
 # ## Tuning on "experiments" directly

@@ -29,7 +29,9 @@
 #
 # **Part 2 · Tuning on the rig in ≤ 50 experiments.** The same constrained problem, solved by an
 # adaptive RBF surrogate (`eha.tune_adaptive`) from Table 2's gains, each experiment one noisy
-# step test on the emulated rig, against Steps 1–7's 1000+ evaluations and the benchmark's peers.
+# step test on the emulated rig, against Steps 1–7's 1000+ evaluations on the same rig; and
+# against the peer tuners of `eha.peers` (COBYQA, Nelder–Mead, differential evolution, random
+# search) on the identified model, several seeds, the same budget.
 #
 # **Part 3 · Robust gains over rig uncertainty.** No rig is the nominal one: gains chosen on the
 # nominal emulator and gains chosen for the worst 10 % (CVaR) of 16 sampled rigs (bulk modulus,
@@ -51,7 +53,6 @@ import ehatools as eha
 from ehatools import paper
 
 eha.use_workbook_style()
-np.random.seed(0)
 
 # %% tags=["parameters"]
 CSV_PATH = "../data/eha_multisine.csv"
@@ -73,8 +74,7 @@ LOAD_V = 1.0                                      # load step at the valve input
 LOAD_N = 3000.0                                   # load force step on the emulator [N]
 BUDGET = 50                                       # part 2: experiments
 BATCH = 5                # part 2: experiments per round (a rig runs 1; the emulator runs 5 at once: fast)
-BENCH_CSVS = ["../tests/benchmarks/results/bench_tuners_convergence_c.csv",    # written by bench_tuners.py
-              "../tests/benchmarks/results/bench_tuners_convergence_c2.csv"]
+N_SEEDS = 5              # part 2: seeds of the peer comparison on the identified model
 QUICK = False            # part 3: True runs fewer scenarios and a coarser grid (for CI); the full run is the default
 N_SCENARIOS = 200        # part 3: fresh evaluation scenarios (60 with QUICK)
 N_DESIGN = 16            # part 3: design scenarios of the robust optimum (8 with QUICK)
@@ -365,44 +365,94 @@ assert ise_rec < 0.6 * ise_t2
 
 # %% [markdown]
 # ### Convergence: best feasible ISE against experiments
-# This run's recommendation after each experiment (its observed ISE; with noise the pick is by the
-# smoothed surrogate, so the curve need not fall monotonically), beside part 1's brute-force
-# constrained optimum of the model ($J^*$ of 12 000+ exact evaluations). On the emulator also the
-# medians of `tests/benchmarks/bench_tuners.py` on the same problem (problem (c), read from its
-# committed CSVs, **not recomputed here**: 3 seeds (COBYQA 2), one experiment per round) and
-# Steps 1–7's best feasible ISE over its 1000+ evaluations from the same benchmark run, drawn as
-# `J* (1 + median regret)` with the benchmark's brute-force emulator optimum `J*`.
+# Left: this run's recommendation after each experiment (its observed ISE; with noise the pick is
+# by the smoothed surrogate, so the curve need not fall monotonically) beside Steps 1–7
+# (`eha.tune(evaluate=experiment, constraints=CONSTRAINTS)`, Table 1's D and D′ with a metamodel
+# per constraint) on the same experiments: its best observed-feasible ISE over its 1000+
+# evaluations. Both are computed here, and part 1's brute-force constrained optimum of the model
+# ($J^*$, 12 000+ exact evaluations) is drawn for reference.
 
 # %%
-bench = pd.concat([pd.read_csv(f) for f in BENCH_CSVS]).drop_duplicates(["method", "n"]) if EMULATOR else None
-fig, ax = plt.subplots(figsize=(7.5, 3.2))
+t0 = time.perf_counter()
+steps = eha.tune(evaluate=experiment, constraints=CONSTRAINTS)
+t_steps = time.perf_counter() - t0
+hs = steps.history
+steps_trace = np.minimum.accumulate(np.where(hs["feasible"], hs["ise_simulated"], np.inf))
 h = adaptive.history
-ax.step(np.arange(1, len(h) + 1), np.where(h["feasible"].cummax(), h["best cost"], np.nan), where="post",
-        lw=2, label=f"this run (batch {BATCH}), observed ISE of the pick")
-for method, b in (bench.groupby("method", sort=False) if EMULATOR else []):
-    b = b[np.isfinite(b["median regret"])]
-    ax.plot(b["n"], b["J*"] * (1 + b["median regret"]), lw=1, label=f"bench median: {method}")
-if EMULATOR:
-    ax.axhline(bench["J*"].iloc[0], color="k", ls=":", lw=1, label="bench J* (emulator, brute force)")
-ax.axhline(opt.cost, color="C7", ls="--", lw=1, label="part 1 J* (model, brute force + polish)")
-ax.set(xscale="log", yscale="log", xlabel="experiments", ylabel=f"best feasible step ISE [{X}² s]")
-ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+adaptive_trace = np.where(h["feasible"].cummax(), h["best cost"], np.nan)
+
+# %% [markdown]
+# Right: the peers. Each run of the full comparison on the emulator costs minutes (a single-gain
+# rig run is about 0.6 s), so here every method tunes the **identified model** instead: the same
+# constrained objective through `eha.evaluator(model, "step_ise", CONSTRAINTS)`, the same box,
+# safe start and `BUDGET`, one experiment per round, `N_SEEDS` seeds (COBYQA and Nelder–Mead are
+# deterministic: one run). Each peer (`eha.peers`) recommends its best observed-feasible
+# evaluation; the curve is the median over seeds of that recommendation's ISE, and
+# `tune_adaptive` runs beside them on the same seeds. (The full 20-seed comparison, with
+# observation noise and the emulator problem, is `python tests/benchmarks/bench_tuners.py`; its
+# table is in the README. No number of it is shown here.)
+
+# %%
+model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
+seeds = range(SEED, SEED + N_SEEDS)
+traces = {"tune_adaptive": []}
+for s in seeds:
+    ha = eha.tune_adaptive(model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s).history
+    traces["tune_adaptive"].append(np.where(ha["feasible"].cummax(), ha["best cost"], np.inf))
+for name in eha.peers.PEERS:
+    runs = [eha.peers.run_peer(name, model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s)
+            for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
+    traces[name] = [np.pad(r.best_cost, (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
+median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
+
+# %%
+fig, axs = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
+axs[0].step(np.arange(1, len(h) + 1), adaptive_trace, where="post", lw=2, label=f"tune_adaptive (batch {BATCH})")
+axs[0].step(np.arange(1, len(steps_trace) + 1), steps_trace, where="post", lw=1, label="Steps 1–7")
+axs[0].set_title(f"on the {RIG} (this run)")
+for name, m in median.items():
+    axs[1].plot(np.arange(1, BUDGET + 1), np.where(np.isfinite(m), m, np.nan), lw=2 if name == "tune_adaptive" else 1,
+                label=name)
+axs[1].set_title(f"on the identified model ({N_SEEDS} seeds, median)")
+for ax in axs:
+    ax.axhline(opt.cost, color="k", ls=":", lw=1, label="part 1 J* (model, brute force + polish)")
+    ax.set(xscale="log", yscale="log", xlabel="experiments [-]")
+    ax.legend(fontsize=7)
+axs[0].set_ylabel(f"best feasible step ISE [{X}² s]")
 plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
 print(f"part 1's constrained optimum of the model: J* = {opt.cost:.3f} {X}² s; this run's pick on the {RIG}: "
       f"{100 * (ise_rec - opt.cost) / opt.cost:+.1f} %" + (" (noisy measurement)" if EMULATOR else ""))
-if EMULATOR:
-    j_star = float(bench["J*"].iloc[0])
-    steps = bench[bench["method"].str.startswith("Steps")]
-    print(f"benchmark J* on the emulator: {j_star:.3f} {X}² s; this run's regret vs J* "
-          f"{100 * (ise_rec - j_star) / j_star:.0f} % (noisy measurement)")
-    print(f"Steps 1-7 (bench): {int(steps['n'].max())} evaluations to a best feasible ISE of "
-          f"{j_star * (1 + steps['median regret'].iloc[-1]):.3f} {X}² s")
-    assert int(steps["n"].max()) > 20 * BUDGET
+print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {steps_trace[-1]:.3f} {X}² s "
+      f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: {np.nanmin(adaptive_trace):.3f} {X}² s "
+      f"in {adaptive.n_evaluations}")
+print(f"median regret against part 1's J* on the identified model ({N_SEEDS} seeds) [%]:")
+checks = [n for n in (10, 30, BUDGET) if n <= BUDGET]
+for name, m in median.items():
+    print(f"  {name:16s}" + "".join(f"  @{n}: {100 * (m[n - 1] - opt.cost) / opt.cost:7.2f}" for n in checks))
+
+# %%
+print(f"Steps 1-7: {t_steps:.1f} s; the peer comparison: {sum(len(t) for t in traces.values())} runs")
+assert steps.n_evaluations > 20 * BUDGET and np.isfinite(steps_trace[-1])
+assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
+regret = {name: (m[-1] - opt.cost) / opt.cost for name, m in median.items()}
+assert min(regret.values()) > -0.01           # nothing beats part 1's brute force by more than 1 %
+if EMULATOR:                                   # the shipped data: the claims of the next cell
+    assert np.nanmin(adaptive_trace) < 0.5 * steps_trace[-1]
+    assert regret["tune_adaptive"] < 0.01 and all(regret["tune_adaptive"] < r for k, r in regret.items()
+                                                   if k != "tune_adaptive")
 else:
     assert adaptive.cost <= 1.2 * opt.cost            # within 20 % of the brute force, in BUDGET evaluations
+
+# %% [markdown]
+# On the shipped data Steps 1–7 stay inside Table 1's spaces, which do not reach the constrained
+# optimum of the wide box: after 1000+ rig runs their best feasible ISE is about three times
+# what `tune_adaptive` reaches in `BUDGET` = 50. On the identified model, where the peers run,
+# `tune_adaptive`'s median is within 1 % of the brute-force optimum at 50 evaluations and below
+# every peer's median; COBYQA from the safe start is the closest peer, the global methods
+# (differential evolution, random search) are still far off at 50.
 
 # %% [markdown]
 # ## Part 3 · Robust gains: the same loop on many rigs
@@ -572,7 +622,8 @@ if EMULATOR and not QUICK:   # the claims of the next markdown cell (full run)
 #   design) or destabilise the loop (Ziegler–Nichols). Its price is a larger noise gain.
 # * **Part 2.** The adaptive RBF surrogate reaches that constrained optimum on the noisy emulated
 #   rig within `BUDGET` = 50 experiments from Table 2's gains, without an unstable trial, where
-#   Steps 1–7 spend 1000+ evaluations.
+#   Steps 1–7 spend 1000+ evaluations on the same rig and stay at about three times its ISE; on
+#   the identified model its median over seeds beats every peer tuner at the same budget.
 # * **Part 3.** The nominal optimum sits on the constraint boundary and breaks it on a share of
 #   other rigs; the CVaR-robust gains keep the bounds on every fresh rig at a price in nominal ISE,
 #   and the valve's time constant is the uncertain parameter that matters most.
