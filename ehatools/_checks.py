@@ -22,7 +22,6 @@ import numpy as np
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
     "gains_array", "discrete_siso", "check_bounded",
-    "search_box", "upper_bounds", "evaluation",
 ]
 
 
@@ -292,96 +291,3 @@ def check_bounded(model, values, where, limit=math.inf):
     raise DataError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
                     f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
                     f"of {values.shape[0]}", row=k)
-
-
-def search_box(bounds):
-    """A ``(d, 2)`` float array of (low, high) per gain, or ValueError.
-
-    Parameters
-    ----------
-    bounds : array_like, shape (d, 2)
-        (low, high) per gain [gain units]; finite, low < high.
-
-    Returns
-    -------
-    numpy.ndarray, shape (d, 2)
-    """
-    b = np.asarray(bounds, dtype=float)
-    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise ValueError(f"bounds must have shape (d, 2) = (low, high) per gain, got {b.shape}")
-    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
-        raise ValueError(f"bounds must be finite with low < high per gain, got {b.tolist()}")
-    return b
-
-
-def upper_bounds(constraints):
-    """``{name: float upper bound}`` of a tuner's constraints (any names but ``"cost"``), or ValueError.
-
-    Parameters
-    ----------
-    constraints : dict or None
-        Upper bound per criterion name [the criterion's units].
-
-    Returns
-    -------
-    dict
-    """
-    out = {}
-    for name, bound in dict(constraints or {}).items():
-        if not isinstance(name, str) or name == "cost":
-            raise ValueError(f"constraint names must be strings other than 'cost', got {name!r}")
-        try:
-            b = float(bound)
-        except (TypeError, ValueError):
-            raise ValueError(f"constraint {name!r}: bound must be a number, got {bound!r}") from None
-        if not np.isfinite(b):
-            raise ValueError(f"constraint {name!r}: bound must be finite, got {bound!r}")
-        out[name] = b
-    return out
-
-
-def evaluation(values, g, names):
-    """(cost (m,), constraints (m, k)) from an ``evaluate``'s mapping; ValueError naming the gain set.
-
-    Parameters
-    ----------
-    values : mapping
-        ``"cost"`` -> (m,) and one (m,) array per name [their units]; ``inf`` cost: unstable run.
-    g : numpy.ndarray, shape (m, d)
-        The gain sets evaluated [gain units] (named in the messages).
-    names : list of str
-        Constraint names.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        cost (m,) and constraint values (m, len(names)).
-    """
-    m = g.shape[0]
-    try:
-        keys = set(values.keys())
-    except AttributeError:
-        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
-                         f"for gain set {g[0].tolist()}") from None
-    missing = [k for k in ["cost"] + names if k not in keys]
-    if missing:
-        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
-                         f"(keys {sorted(map(str, keys))})")
-    cols = {}
-    for k in ["cost"] + names:
-        a = np.asarray(values[k], dtype=float).ravel()
-        if a.shape != (m,):
-            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
-                             f"(starting {g[0].tolist()})")
-        cols[k] = a
-    F = cols["cost"]
-    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
-    if bad.size:
-        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
-                         "return inf for an unstable or failed run")
-    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
-    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
-    if bad.size:
-        i, j = bad[0]
-        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
-    return F, C

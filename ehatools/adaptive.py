@@ -51,10 +51,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import evaluation as _parse
-from ._checks import search_box as _check_bounds
-from ._checks import upper_bounds as _check_constraints
-
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
 
 _CYCLE = ("opt", 0.95, "opt", 0.8, "opt", 0.6)   # acquisition strategy per proposal, cycled
@@ -202,6 +198,32 @@ class AdaptiveResult:
     def unstable_fraction(self) -> float:
         """Share of evaluations that were unstable [-]."""
         return self.n_unstable / max(self.n_evaluations, 1)
+
+
+# ----------------------------------------------------------------------------- checks
+
+def _check_bounds(bounds):
+    b = np.asarray(bounds, dtype=float)
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
+        raise ValueError(f"bounds must have shape (d, 2) = (low, high) per gain, got {b.shape}")
+    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
+        raise ValueError(f"bounds must be finite with low < high per gain, got {b.tolist()}")
+    return b
+
+
+def _check_constraints(constraints):
+    out = {}
+    for name, bound in dict(constraints or {}).items():
+        if not isinstance(name, str) or name == "cost":
+            raise ValueError(f"constraint names must be strings other than 'cost', got {name!r}")
+        try:
+            b = float(bound)
+        except (TypeError, ValueError):
+            raise ValueError(f"constraint {name!r}: bound must be a number, got {bound!r}") from None
+        if not np.isfinite(b):
+            raise ValueError(f"constraint {name!r}: bound must be finite, got {bound!r}")
+        out[name] = b
+    return out
 
 
 # ----------------------------------------------------------------------------- tuner
@@ -547,6 +569,38 @@ class AdaptiveTuner:
             constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
             history=hist, n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
             n_infeasible=int((stable & (viol > 0)).sum()), stop_reason=stop_reason)
+
+
+def _parse(values, g, names):
+    """(cost (m,), constraints (m, k)) from an evaluate's mapping; ValueError naming the gain set."""
+    m = g.shape[0]
+    try:
+        keys = set(values.keys())
+    except AttributeError:
+        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
+                         f"for gain set {g[0].tolist()}") from None
+    missing = [k for k in ["cost"] + names if k not in keys]
+    if missing:
+        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
+                         f"(keys {sorted(map(str, keys))})")
+    cols = {}
+    for k in ["cost"] + names:
+        a = np.asarray(values[k], dtype=float).ravel()
+        if a.shape != (m,):
+            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
+                             f"(starting {g[0].tolist()})")
+        cols[k] = a
+    F = cols["cost"]
+    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
+    if bad.size:
+        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
+                         "return inf for an unstable or failed run")
+    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
+    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
+    return F, C
 
 
 def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,
