@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
-    "gains_array", "discrete_siso", "check_bounded",
+    "gains_array", "discrete_siso", "check_bounded", "constraint_bounds", "box_bounds",
 ]
 
 
@@ -291,3 +291,83 @@ def check_bounded(model, values, where, limit=math.inf):
     raise DataError(f"{where}: the model's simulation diverges (largest |pole| = {rho:.6g}"
                     f"{' > 1, unstable' if rho > 1 else ''}): the output {what} at sample {k} "
                     f"of {values.shape[0]}", row=k)
+
+
+def constraint_bounds(constraints, known=None, where="constraints"):
+    """The package's one check of upper bounds ``{constraint name: bound}``.
+
+    The rule (every tuner, evaluator and :meth:`ehatools.criteria.Criteria.feasible` uses it):
+    names are strings other than ``"cost"`` (and, with ``known``, one of those names); a bound
+    is a finite real number -- int, float or numpy int/float incl. float32; bool, text and
+    complex are refused; NaN is refused; an infinite bound is refused with the advice to drop
+    the constraint (it would bound nothing, and its scaled violation would be undefined).
+
+    Parameters
+    ----------
+    constraints : mapping or None
+        ``{name: upper bound}``, each bound in its criterion's unit.
+    known : collection of str, optional
+        Accepted names (e.g. :data:`ehatools.criteria.CRITERIA`); default any string.
+    where : str
+        Name of the argument, for the message.
+
+    Returns
+    -------
+    dict
+        ``{name: float}`` in the given order (empty for None).
+    """
+    if constraints is None:
+        return {}
+    if not hasattr(constraints, "items"):
+        raise DataError(f"{where} must be a dict {{criterion: upper bound}}, got {type(constraints).__name__}")
+    out = {}
+    for name, bound in constraints.items():
+        if not isinstance(name, str) or name == "cost":
+            raise DataError(f"{where}: constraint names must be strings other than 'cost', got {name!r}")
+        if known is not None and name not in known:
+            raise DataError(f"{where}: unknown criterion {name!r}; known: {sorted(known)}")
+        if isinstance(bound, (bool, np.bool_)) or not (np.ndim(bound) == 0
+                                                        and np.asarray(bound).dtype.kind in "iuf"):
+            raise DataError(f"{where}: constraint {name!r}: bound must be a finite real number "
+                            f"(not bool, complex or text), got {bound!r}")
+        b = float(bound)
+        if math.isnan(b):
+            raise DataError(f"{where}: constraint {name!r}: bound must be finite, got NaN")
+        if math.isinf(b):
+            raise DataError(f"{where}: constraint {name!r}: bound must be finite, got {b}; "
+                            f"to leave {name!r} unbounded, drop the constraint")
+        out[name] = b
+    return out
+
+
+def box_bounds(bounds, where="bounds", d=None, open_high=False, strict=False):
+    """The package's one check of a box ``(low, high)`` per gain.
+
+    Parameters
+    ----------
+    bounds : array_like, shape (d, 2)
+        Lowest and highest value per axis [unit of that gain].
+    where : str
+        Name of the argument, for the message.
+    d : int, optional
+        Required number of axes (e.g. 3 for Kp, Ki, Kd); default any d >= 1.
+    open_high : bool
+        Accept ``high = inf`` (a box open above); otherwise every entry must be finite.
+    strict : bool
+        Require ``low < high`` (an axis of positive width); otherwise ``low <= high``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (d, 2)
+    """
+    b = real_array(bounds, where)
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1 or (d is not None and b.shape[0] != d):
+        n = "d" if d is None else str(d)
+        raise DataError(f"{where} must have shape ({n}, 2) = (low, high) per gain, got shape {b.shape}")
+    finite = np.isfinite(b[:, 0]).all() and (~np.isnan(b[:, 1])).all() and (
+        open_high and (b[:, 1] > -np.inf).all() or np.isfinite(b[:, 1]).all())
+    if not finite or np.any(b[:, 1] < b[:, 0]) or (strict and np.any(b[:, 1] == b[:, 0])):
+        rel = "<" if strict else "<="
+        fin = "finite low and high (high may be inf)" if open_high else "finite"
+        raise DataError(f"{where} must be {fin} with low {rel} high per gain, got {b.tolist()}")
+    return b

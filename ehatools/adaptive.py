@@ -51,6 +51,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import box_bounds, constraint_bounds
+from .criteria import parse_evaluation, violation
+
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
 
 _CYCLE = ("opt", 0.95, "opt", 0.8, "opt", 0.6)   # acquisition strategy per proposal, cycled
@@ -202,30 +205,6 @@ class AdaptiveResult:
 
 # ----------------------------------------------------------------------------- checks
 
-def _check_bounds(bounds):
-    b = np.asarray(bounds, dtype=float)
-    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-        raise ValueError(f"bounds must have shape (d, 2) = (low, high) per gain, got {b.shape}")
-    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
-        raise ValueError(f"bounds must be finite with low < high per gain, got {b.tolist()}")
-    return b
-
-
-def _check_constraints(constraints):
-    out = {}
-    for name, bound in dict(constraints or {}).items():
-        if not isinstance(name, str) or name == "cost":
-            raise ValueError(f"constraint names must be strings other than 'cost', got {name!r}")
-        try:
-            b = float(bound)
-        except (TypeError, ValueError):
-            raise ValueError(f"constraint {name!r}: bound must be a number, got {bound!r}") from None
-        if not np.isfinite(b):
-            raise ValueError(f"constraint {name!r}: bound must be finite, got {bound!r}")
-        out[name] = b
-    return out
-
-
 # ----------------------------------------------------------------------------- tuner
 
 class AdaptiveTuner:
@@ -251,9 +230,9 @@ class AdaptiveTuner:
     """
 
     def __init__(self, bounds, x0=None, constraints=None, seed=0, noise=False):
-        self.bounds = _check_bounds(bounds)
+        self.bounds = box_bounds(bounds, "bounds", strict=True)
         self.d = self.bounds.shape[0]
-        self.constraints = _check_constraints(constraints)
+        self.constraints = constraint_bounds(constraints)
         self.names = list(self.constraints)
         self.noise = bool(noise)
         self.rng = np.random.default_rng(seed)
@@ -295,10 +274,7 @@ class AdaptiveTuner:
         """Sum of scaled positive violations per row (inf for an unstable run)."""
         if not self.names:
             return np.where(np.isfinite(F), 0.0, np.inf)
-        b = np.array([self.constraints[n] for n in self.names])
-        s = np.maximum(np.abs(b), 1.0)
-        v = np.nansum(np.maximum((C - b) / s, 0.0), axis=1)
-        return np.where(np.isfinite(F), v, np.inf)
+        return violation({"cost": F, **dict(zip(self.names, np.asarray(C, float).T))}, self.constraints)
 
     def _feasible(self):
         return self._violation(self.F, self.C) == 0.0
@@ -484,7 +460,7 @@ class AdaptiveTuner:
         """
         U, kinds, fr, gr = self._pending
         g = np.asarray(gains, float)
-        F, C = _parse(values, g, self.names)
+        F, C = parse_evaluation(values, g, self.names)
         self._pending = []
         self.round += 1
         if self.round == 1 and self.x0 is not None:
@@ -569,38 +545,6 @@ class AdaptiveTuner:
             constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
             history=hist, n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
             n_infeasible=int((stable & (viol > 0)).sum()), stop_reason=stop_reason)
-
-
-def _parse(values, g, names):
-    """(cost (m,), constraints (m, k)) from an evaluate's mapping; ValueError naming the gain set."""
-    m = g.shape[0]
-    try:
-        keys = set(values.keys())
-    except AttributeError:
-        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
-                         f"for gain set {g[0].tolist()}") from None
-    missing = [k for k in ["cost"] + names if k not in keys]
-    if missing:
-        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
-                         f"(keys {sorted(map(str, keys))})")
-    cols = {}
-    for k in ["cost"] + names:
-        a = np.asarray(values[k], dtype=float).ravel()
-        if a.shape != (m,):
-            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
-                             f"(starting {g[0].tolist()})")
-        cols[k] = a
-    F = cols["cost"]
-    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
-    if bad.size:
-        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
-                         "return inf for an unstable or failed run")
-    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
-    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
-    if bad.size:
-        i, j = bad[0]
-        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
-    return F, C
 
 
 def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,

@@ -28,11 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import paper as _paper
-from .criteria import check_constraints, evaluate_criteria, margins
+from ._checks import box_bounds
+from .criteria import check_constraints, evaluate_criteria, margins, violation
 from .design import propose_space
 
 __all__ = ["phase_margin_design", "ziegler_nichols", "ConstrainedOptimum", "constrained_optimum", "baselines",
-           "WIDE_BOX"]
+           "WIDE_BOX", "RoundedCache", "polish_cobyqa"]
 
 #: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
 WIDE_BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
@@ -165,6 +166,72 @@ class ConstrainedOptimum:
     constraints: dict
 
 
+class RoundedCache:
+    """Memoise ``f(u)`` on ``u`` rounded to 15 decimals (optimisers re-ask the same point).
+
+    Parameters
+    ----------
+    f : callable
+        ``f(u)`` of a point ``u`` (array, shape (d,), scaled to the unit cube [-]); called with
+        the point as asked.
+
+    Attributes
+    ----------
+    cache : dict
+        ``{tuple(round(u, 15)): f(u)}`` of every point evaluated, in order.
+    """
+
+    def __init__(self, f):
+        self.f = f
+        self.cache = {}
+
+    def __call__(self, u):
+        key = tuple(np.round(u, 15))
+        if key not in self.cache:
+            self.cache[key] = self.f(u)
+        return self.cache[key]
+
+
+def polish_cobyqa(f, u0, upper, options=None, cap=1e6):
+    """Minimise ``f(u) -> (cost, [constraint values])`` over the unit cube with scipy's COBYQA.
+
+    Each constraint ``values[j] <= upper[j]`` is explicit (one ``NonlinearConstraint`` each);
+    the cost and the constraint values are capped at ``cap`` (an unstable run counts as ``cap``
+    for both).  Points are evaluated through a :class:`RoundedCache`; an exception raised by
+    ``f`` (e.g. an experiment budget) propagates.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(u) -> (cost, values)`` for u in [0, 1]^d [-]; cost and values in their units.
+    u0 : array_like, shape (d,)
+        Start point, scaled to the unit cube [-].
+    upper : sequence of float
+        Upper bounds of the constraint values [their units].
+    options : dict, optional
+        COBYQA options (``maxfev``, ``initial_tr_radius`` ...).
+    cap : float
+        Value standing for a non-finite cost or constraint [their units].
+
+    Returns
+    -------
+    dict
+        The cache ``{tuple(round(u, 15)): (cost, values)}`` of every point evaluated.
+    """
+    from scipy.optimize import NonlinearConstraint, minimize
+
+    ev = RoundedCache(f)
+
+    def part(u, j):
+        J, v = ev(u)
+        return min(v[j], cap) if np.isfinite(J) else cap
+
+    nl = [NonlinearConstraint(lambda u, j=j: part(u, j), -np.inf, b) for j, b in enumerate(upper)]
+    minimize(lambda u: min(ev(u)[0], cap), np.asarray(u0, float), method="COBYQA",
+             bounds=[(0, 1)] * len(u0), constraints=nl, options=dict(options or {}))
+    return ev.cache
+
+
 def _box_grid(box, shape):
     axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(box, shape)]
     K = np.meshgrid(*axes, indexing="ij")
@@ -204,12 +271,8 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     ValueError
         Bad box, unknown names, NaN bounds.
     """
-    from scipy.optimize import NonlinearConstraint, minimize
-
     cons = check_constraints(constraints)
-    box = np.asarray(box, float)
-    if box.shape != (3, 2) or not np.isfinite(box).all() or np.any(box[:, 1] < box[:, 0]):
-        raise ValueError(f"box must be (3, 2) finite (low, high) per gain, got {box!r}")
+    box = box_bounds(box, "box", d=3)
     names = list(dict.fromkeys([cost, *cons, *(which if which is not None else [])])) if which is not None else None
     G = _box_grid(box, shape)
     c = evaluate_criteria(plant, G, which=names, **settings)
@@ -218,34 +281,24 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     if feas.any():
         i = int(np.argmin(np.where(feas, J, np.inf)))
     else:
-        scale = {k: max(abs(b), 1e-12) for k, b in cons.items()}
-        viol = sum(np.maximum((c[k] - b) / scale[k], 0) for k, b in cons.items())
-        i = int(np.argmin(np.where(np.isfinite(J), viol, np.inf)))
+        i = int(np.argmin(violation({"cost": J, **{k: c[k] for k in cons}}, cons)))
     g0, J0 = G[i].copy(), float(J[i])
     best_g, best_J = g0, J0
     n_eval = G.shape[0]
     if polish and feas.any():
         lo, span = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
         keys = [cost, *cons]
-        cache = {}
 
-        def ev(x):
-            key = tuple(np.round(x, 15))
-            if key not in cache:
-                g = lo + span * np.clip(x, 0, 1)
-                cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
-                cache[key] = (float(cc[cost][0]) if cc.stable[0] else 1e6, [float(cc[k][0]) for k in cons])
-            return cache[key]
+        def f(x):
+            g = lo + span * np.clip(x, 0, 1)
+            cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
+            return float(cc[cost][0]) if cc.stable[0] else 1e6, [float(cc[k][0]) for k in cons]
 
-        nl = [NonlinearConstraint(lambda x, j=j: min(ev(x)[1][j], 1e6), -np.inf, b)
-              for j, b in enumerate(cons.values())]
-        res = minimize(lambda x: ev(x)[0], (g0 - lo) / span, method="COBYQA", bounds=[(0, 1)] * 3,
-                       constraints=nl, options={"maxfev": 300})
+        cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": 300})
         n_eval += len(cache)
         for key, (Jx, vx) in cache.items():
             if Jx < best_J and all(v <= b for v, b in zip(vx, cons.values())):
                 best_J, best_g = Jx, lo + span * np.clip(np.array(key), 0, 1)
-        del res
     return ConstrainedOptimum(np.asarray(best_g, float), float(best_J), g0, J0, bool(feas.any()),
                               float(feas.mean()), int(n_eval), c, cost, dict(cons))
 

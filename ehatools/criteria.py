@@ -56,10 +56,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import constraint_bounds
 from .closedloop import loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
-           "check_constraints"]
+           "check_constraints", "violation", "parse_evaluation"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -544,6 +545,10 @@ def _check_names(names, where):
 def check_constraints(constraints):
     """Validate ``{criterion name: upper bound}``; returns a dict of floats.
 
+    The package's one rule (:func:`ehatools._checks.constraint_bounds`): names from
+    :data:`CRITERIA`; each bound a finite real number (bool and text refused; an infinite
+    bound is refused with the advice to drop the constraint).
+
     Parameters
     ----------
     constraints : dict or None
@@ -556,24 +561,51 @@ def check_constraints(constraints):
     Raises
     ------
     ValueError
-        Not a mapping, an unknown criterion name or a bound that is NaN / not a number (the
-        constraint is named).
+        Not a mapping, an unknown criterion name or a bound that is NaN, infinite or not a
+        real number (the constraint is named).
     """
-    if constraints is None:
-        return {}
-    if not hasattr(constraints, "items"):
-        raise ValueError(f"constraints must be a dict {{criterion: upper bound}}, got {type(constraints)}")
-    _check_names(list(constraints), "constraints")
-    out = {}
+    return constraint_bounds(constraints, known=CRITERIA)
+
+
+def violation(values, constraints):
+    """The package's one scaled violation: ``sum_k max((v_k - b_k) / max(|b_k|, 1), 0)`` per row.
+
+    Every "least violating" choice in ehatools (:func:`ehatools.tuning.tune`,
+    :func:`ehatools.adaptive.tune_adaptive`, :func:`ehatools.baselines.constrained_optimum`)
+    ranks by it.  Dividing by ``max(|b|, 1)`` makes the terms comparable across units while a
+    bound near 0 does not blow them up.  A NaN constraint value counts as an infinite violation,
+    and so does a non-finite ``values["cost"]`` (an unstable or failed run), if present.
+
+    Parameters
+    ----------
+    values : mapping
+        ``{name: array (m,)}`` with every constrained name [criterion units] (and optionally
+        ``"cost"``).
+    constraints : mapping
+        ``{name: upper bound}``, already checked (:func:`check_constraints` or
+        :func:`ehatools._checks.constraint_bounds`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        0 where every bound holds [-].
+
+    Examples
+    --------
+    >>> violation({"overshoot": [4.0, 7.5], "Ms": [1.2, 2.0]}, {"overshoot": 5.0, "Ms": 1.6}).tolist()
+    [0.0, 0.75]
+    """
+    names = list(constraints) + (["cost"] if "cost" in values else [])
+    if not names:
+        raise ValueError("violation: no constraints and no 'cost' to size the result")
+    total = np.zeros(np.asarray(values[names[0]], float).size)
     for k, b in constraints.items():
-        try:
-            b = float(b)
-        except (TypeError, ValueError):
-            raise ValueError(f"constraints[{k!r}]: bound must be a number, got {b!r}") from None
-        if np.isnan(b):
-            raise ValueError(f"constraints[{k!r}]: bound is NaN")
-        out[k] = b
-    return out
+        v = np.asarray(values[k], float).ravel()
+        with np.errstate(invalid="ignore"):
+            total = total + np.where(np.isnan(v), np.inf, np.maximum((v - b) / max(abs(b), 1.0), 0.0))
+    if "cost" in values:
+        total = np.where(np.isfinite(np.asarray(values["cost"], float).ravel()), total, np.inf)
+    return total
 
 
 def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
@@ -644,6 +676,59 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
     return Criteria(g.copy(), values, stable.copy(), settings)
+
+
+def parse_evaluation(values, g, names):
+    """The one parser of the evaluate contract (:func:`evaluator`): ``(cost (m,), constraints (m, k))``.
+
+    ``values`` must be a mapping with ``"cost"`` and every name in ``names``, each of m values.
+    The cost may be ``inf`` (an unstable or failed run), never NaN or ``-inf``; a constraint value
+    may be NaN only where the cost is not finite.  Every ValueError names the gain set.
+
+    Parameters
+    ----------
+    values : mapping
+        What ``evaluate(g)`` returned [criterion units].
+    g : numpy.ndarray, shape (m, d)
+        The gain sets evaluated [gain units].
+    names : list of str
+        Constraint names expected.
+
+    Returns
+    -------
+    F : numpy.ndarray, shape (m,)
+        Cost [its unit].
+    C : numpy.ndarray, shape (m, len(names))
+        Constraint values [their units].
+    """
+    m = g.shape[0]
+    try:
+        keys = set(values.keys())
+    except AttributeError:
+        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
+                         f"for gain set {g[0].tolist()}") from None
+    missing = [k for k in ["cost"] + names if k not in keys]
+    if missing:
+        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
+                         f"(keys {sorted(map(str, keys))})")
+    cols = {}
+    for k in ["cost"] + names:
+        a = np.asarray(values[k], dtype=float).ravel()
+        if a.shape != (m,):
+            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
+                             f"(starting {g[0].tolist()})")
+        cols[k] = a
+    F = cols["cost"]
+    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
+    if bad.size:
+        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
+                         "return inf for an unstable or failed run")
+    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
+    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
+    return F, C
 
 
 def evaluator(plant, cost="step_ise", constraints=None, **settings):

@@ -46,9 +46,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import paper as _paper
-from ._checks import integer
+from ._checks import box_bounds, integer
 from .closedloop import sweep
-from .criteria import check_constraints, evaluator
+from .criteria import check_constraints, evaluator, parse_evaluation, violation
 from .design import DesignSpace
 from .rbf import RBFNetwork
 
@@ -192,10 +192,7 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=Non
 def _check_bounds(bounds):
     if bounds is None:
         return np.array([[0.0, np.inf]] * 3)
-    box = np.asarray(bounds, dtype=float)
-    if box.shape != (3, 2) or np.isnan(box).any() or np.any(box[:, 1] < box[:, 0]):
-        raise ValueError(f"bounds must be a (3, 2) array of (low, high) per gain with low <= high, got {bounds!r}")
-    return box
+    return box_bounds(bounds, "bounds", d=3, open_high=True)
 
 
 def _box(space):
@@ -373,34 +370,14 @@ def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rou
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
     template = RBFNetwork.scaled() if rbf is None else rbf
     box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
-    if int(max_rounds) < 1:
-        raise ValueError(f"max_rounds must be >= 1, got {max_rounds}")
+    max_rounds = integer(max_rounds, "max_rounds", minimum=1)
     names = list(cons)
     bvec = np.array([cons[k] for k in names])
-    scale = np.where(np.abs(bvec) > 0, np.abs(bvec), 1.0)
 
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))
-        out = evaluate(g)
-        if not hasattr(out, "keys"):
-            raise ValueError("evaluate must return a mapping {'cost': ..., '<constraint>': ...} with constraints")
-        missing = [k for k in ["cost", *names] if k not in out]
-        if missing:
-            raise ValueError(f"evaluate returned no {missing[0]!r} (keys: {sorted(out)})")
-        cols = []
-        for k in ["cost", *names]:
-            v = np.asarray(out[k], dtype=float).ravel()
-            if v.shape != (g.shape[0],):
-                raise ValueError(f"evaluate returned {v.shape} values of {k!r} for {g.shape[0]} gain sets")
-            bad = np.flatnonzero(np.isnan(v))
-            if bad.size:
-                raise ValueError(f"evaluate returned NaN {k!r} for gain set {g[bad[0]].tolist()} (row {int(bad[0])})")
-            cols.append(v)
-        c = cols[0]
-        V = np.stack(cols[1:], axis=1) if names else np.zeros((g.shape[0], 0))
-        viol = np.maximum((V - bvec) / scale, 0.0).sum(axis=1) if names else np.zeros(g.shape[0])
-        viol = np.where(np.isfinite(c), viol, np.inf)
-        return c, V, viol
+        c, V = parse_evaluation(evaluate(g), g, names)
+        return c, V, violation({"cost": c, **dict(zip(names, V.T))}, cons)
 
     rows, rounds = [], []
     best = None          # (cost, gains) of the best feasible evaluated point
@@ -426,7 +403,7 @@ def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rou
         if pred_feas.any():
             k = int(np.argmin(np.where(pred_feas, pred_c, np.inf)))
         else:
-            k = int(np.argmin(np.maximum((pred_v - bvec) / scale, 0.0).sum(axis=1)))
+            k = int(np.argmin(violation(dict(zip(names, pred_v.T)), cons)))
         pick = Dl.gains[k].copy()
         cv, Vv, violv = run(pick)
         feas_train = ok & (viol == 0)
