@@ -357,7 +357,6 @@ def _margins(lp):
     n = g.shape[0]
     loop = _Loop(lp)
     w = frequency_grid(lp.Ts)
-    nw = w.size
     W = loop.pieces(w)                                   # (3, nw)
     c = lp.controller_num
     # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
@@ -461,7 +460,8 @@ def _pick(rows, values, freqs, key, n):
 #: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
 #: ``negative_phase_margin`` (-PM).
 CRITERIA = {
-    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "overshoot": ("%", "step"),
+    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "step_itae": ("cm s^2", "step"),
+    "overshoot": ("%", "step"),
     "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
     "sine_ise": ("cm^2 s", "sine"),
     "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
@@ -658,7 +658,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
 
     if "step" in groups:
         s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
-        v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
+        v.update(step_ise=s.ise, step_iae=s.iae, step_itae=s.itae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
                  settling_time=inf(s.settling_time), peak_u=s.peak_u)
     if "sine" in groups:
         v["sine_ise"] = sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,

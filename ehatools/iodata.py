@@ -21,7 +21,6 @@ columns other than time, input and output are kept in ``extra``.
 """
 
 import re
-from pathlib import Path
 
 import numpy as np
 

@@ -336,7 +336,7 @@ def controller_tf(controller, Ts):
             raise ValueError(f"CONTROLLER: num and den must be finite 1-D coefficient lists, den not all 0; "
                              f"got {controller!r}")
         if np.trim_zeros(num, "f").size > np.trim_zeros(den, "f").size:
-            raise ValueError(f"CONTROLLER: C(z) = num/den is improper (numerator degree above the denominator's)")
+            raise ValueError("CONTROLLER: C(z) = num/den is improper (numerator degree above the denominator's)")
         return ct.tf(num, den, Ts)
     if isinstance(controller, dict):
         unknown = sorted(set(controller) - {"Kp", "Ki", "Kd", "derivative", "N"})

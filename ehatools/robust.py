@@ -32,18 +32,48 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import gains_array
+from ._checks import constraint_bounds, gains_array, integer, is_finite_real
 from .criteria import margins
 from .linear import linearise
 from .rig import run_closed_loop
 
-__all__ = ["AGGREGATES", "CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
+__all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
            "robust_sweep", "RobustSweep"]
 
 AGGREGATES = ("mean", "worst", "cvar")
-#: criteria per (scenario, gain set): time-domain on the emulator, "Ms" on the linear model
-CRITERIA = ("ise", "iae", "itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
+#: The criteria per (scenario, gain set), by their :data:`ehatools.criteria.CRITERIA` names (same
+#: units): step-response criteria on the emulator, ``"Ms"`` on each scenario's linear model.
+SCENARIO_CRITERIA = ("step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
 _STEP = ("overshoot", "rise_time", "settling_time")
+_INTEGRALS = {"step_ise": "ise", "step_iae": "iae", "step_itae": "itae"}
+#: run_closed_loop arguments a robust objective fixes itself
+_FIXED = ("gains", "reference", "params", "executor", "chunk_size")
+
+
+def _check_names(names, where):
+    bad = [n for n in names if n not in SCENARIO_CRITERIA]
+    if bad:
+        hint = f" (did you mean {'step_' + bad[0]!r}?)" if "step_" + str(bad[0]) in SCENARIO_CRITERIA else ""
+        raise ValueError(f"{where}: unknown criterion {bad[0]!r}{hint}; choose from {SCENARIO_CRITERIA}")
+
+
+def _check_run_kw(run_kw, where):
+    import inspect
+
+    allowed = set(inspect.signature(run_closed_loop).parameters) - set(_FIXED)
+    bad = sorted(set(run_kw) - allowed - {"reference"})
+    if bad:
+        raise ValueError(f"{where}: unknown setting {bad[0]!r}; known: {sorted(allowed)}")
+    if "reference" in run_kw and not (isinstance(run_kw["reference"], str) and run_kw["reference"] == "step"):
+        raise ValueError(f"{where} uses the step reference (overshoot and the step ISE), got reference="
+                         f"{run_kw['reference']!r}")
+
+
+def _check_scenarios(scenarios, where):
+    scen = tuple(scenarios)
+    if not scen:
+        raise ValueError(f"{where}: scenarios is empty; give at least one EHAParams")
+    return scen
 
 
 def _values(values, name="values"):
@@ -116,7 +146,7 @@ def constraint_level(values, probability=None):
     return np.quantile(v, probability, axis=0, method="inverted_cdf")
 
 
-def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
+def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
                       plants=None, **run_kw) -> dict:
     """Criteria of every gain set on every scenario, arrays (n_s, m).
 
@@ -127,9 +157,10 @@ def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), ex
     scenarios : sequence of EHAParams
         Rig scenarios.
     names : sequence of str
-        From :data:`CRITERIA`: ISE [cm^2 s], IAE [cm s], ITAE [cm s^2], overshoot [%],
-        rise and settling time [s], peak |u| [V] on the emulator (step reference), Ms [-]
-        on each scenario's linear model.
+        From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.criteria.CRITERIA`):
+        ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²], ``overshoot`` [%],
+        ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
+        (step reference), ``Ms`` [-] on each scenario's linear model.
     executor : concurrent.futures.Executor, optional
         Runs the emulator chunks (:func:`ehatools.rig.run_closed_loop`).
     chunk_size : int, optional
@@ -145,14 +176,11 @@ def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), ex
     dict
         ``{name: numpy.ndarray (n_s, m)}``; unstable or failed runs are inf.
     """
-    names = tuple(names)
-    bad = [n for n in names if n not in CRITERIA]
-    if bad:
-        raise ValueError(f"unknown criteria {bad}; choose from {CRITERIA}")
-    if "reference" in run_kw and run_kw["reference"] != "step":
-        raise ValueError("scenario_criteria uses the step reference (overshoot and the step ISE)")
+    names = (names,) if isinstance(names, str) else tuple(names)
+    _check_names(names, "names")
+    _check_run_kw(run_kw, "scenario_criteria")
     g = gains_array(gains)
-    scen = tuple(scenarios)
+    scen = _check_scenarios(scenarios, "scenario_criteria")
     out = {}
     timed = [n for n in names if n != "Ms"]
     if timed:
@@ -160,7 +188,7 @@ def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), ex
                               **run_kw)
         for n in timed:
             v = res.peak_u if n == "peak_u" else (getattr(res.step, n) if n in _STEP
-                                                  else getattr(res.integrals, n))
+                                                  else getattr(res.integrals, _INTEGRALS[n]))
             out[n] = np.where(np.isnan(v), np.inf, v)
     if "Ms" in names:
         Ts = run_kw.get("Ts", 0.05)
@@ -177,24 +205,19 @@ def scenario_criteria(gains, scenarios, names=("ise", "overshoot", "peak_u"), ex
 
 
 def _check_objective(cost, aggregate_kind, alpha, constraints, probability):
-    if cost not in CRITERIA:
-        raise ValueError(f"cost {cost!r} is not one of {CRITERIA}")
+    _check_names([cost], "cost")
     if aggregate_kind not in AGGREGATES:
         raise ValueError(f"aggregate must be one of {AGGREGATES}, got {aggregate_kind!r}")
-    constraints = dict(constraints or {})
-    for name, bound in constraints.items():
-        if name not in CRITERIA:
-            raise ValueError(f"constraint {name!r} is not one of {CRITERIA}")
-        if not (isinstance(bound, (int, float)) and np.isfinite(bound)):
-            raise ValueError(f"constraint {name!r}: bound must be a finite number, got {bound!r}")
-    if probability is not None and not (isinstance(probability, (int, float)) and 0 < probability <= 1):
+    constraints = constraint_bounds(constraints)
+    _check_names(list(constraints), "constraints")
+    if probability is not None and not (is_finite_real(probability) and 0 < probability <= 1):
         raise ValueError(f"probability must be None or in (0, 1], got {probability!r}")
     aggregate(np.zeros((1, 1)), aggregate_kind, alpha)           # checks alpha
     return constraints
 
 
-def robust_evaluator(scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
-                     probability=None, executor=None, chunk_size=None, **run_kw):
+def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
+                     probability=None, executor=None, chunk_size=None, plants=None, **run_kw):
     """An ``evaluate(gains)`` with a robust cost and robust constraint levels, for any tuner.
 
     Parameters
@@ -202,7 +225,7 @@ def robust_evaluator(scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, co
     scenarios : sequence of EHAParams
         Rig scenarios.
     cost : str
-        Criterion from :data:`CRITERIA` to minimise [its unit].
+        Criterion from :data:`SCENARIO_CRITERIA` to minimise [its unit].
     aggregate_kind : {"mean", "worst", "cvar"}
         Aggregate of the cost over the scenarios (:func:`aggregate`).
     alpha : float
@@ -212,24 +235,45 @@ def robust_evaluator(scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, co
     probability : float, optional
         None: every constraint must hold in every scenario; else with this probability
         (:func:`constraint_level`).
-    executor, chunk_size, **run_kw
-        As in :func:`scenario_criteria`.
+    executor, chunk_size, plants, **run_kw
+        As in :func:`scenario_criteria` (``plants``: one linear model per scenario for ``"Ms"``,
+        e.g. an identified ARX model for a rig experiment; default the scenarios' linearisations).
 
     Returns
     -------
     callable
-        ``evaluate(gains (m, 3)) -> {"cost": (m,), name: (m,) level, ...}``; compare each
-        level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
+        ``evaluate(gains (m, 3), seed=None) -> {"cost": (m,), name: (m,) level, ...}``; compare
+        each level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
+        ``seed`` (int) replaces the sensor-noise seed for that call (a new noise draw per
+        experiment, as on a real rig).  A gain set whose loop on a scenario's linear model is
+        unstable has ``Ms = inf`` there (so it is infeasible under an Ms bound) while its
+        emulator criteria keep their values.
+
+    Examples
+    --------
+    The rig "experiment" of notebook 06 (ISE, overshoot and peak |u| of a step test on the
+    emulator, Ms on an identified model ``model``)::
+
+        ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean",
+                                  constraints={"overshoot": 5.0, "Ms": 1.6}, plants=[model],
+                                  duration=10.0, noise=True)
+        values = ev(gains, seed=1)
         The callable has the attributes ``constraints`` and ``scenarios``.
     """
     constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
-    scen = tuple(scenarios)
+    scen = _check_scenarios(scenarios, "robust_evaluator")
+    _check_run_kw(run_kw, "robust_evaluator")
     names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
-    plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen] if "Ms" in names else None
+    if plants is not None:
+        plants = list(plants)
+        if len(plants) != len(scen):
+            raise ValueError(f"robust_evaluator: plants has {len(plants)} models for {len(scen)} scenarios")
+    elif "Ms" in names:
+        plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
 
-    def evaluate(gains):
-        per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants,
-                                **run_kw)
+    def evaluate(gains, seed=None):
+        kw = run_kw if seed is None else {**run_kw, "seed": integer(seed, "seed")}
+        per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
         for name in constraints:
             out[name] = constraint_level(per[name], probability)
@@ -281,7 +325,7 @@ class RobustSweep:
         return None if self.best_index is None else self.gains[self.best_index]
 
 
-def robust_sweep(gains, scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
+def robust_sweep(gains, scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
                  probability=None, extra=(), executor=None, chunk_size=None, **run_kw) -> RobustSweep:
     """Evaluate every gain set on every scenario and pick the robust optimum.
 
@@ -302,7 +346,9 @@ def robust_sweep(gains, scenarios, cost="ise", aggregate_kind="cvar", alpha=0.9,
     """
     constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
     g = gains_array(gains)
-    names = tuple(dict.fromkeys((cost,) + tuple(constraints) + tuple(extra)))
+    extra = (extra,) if isinstance(extra, str) else tuple(extra)
+    _check_names(extra, "extra")
+    names = tuple(dict.fromkeys((cost,) + tuple(constraints) + extra))
     per = scenario_criteria(g, scenarios, names, executor=executor, chunk_size=chunk_size, **run_kw)
     c = aggregate(per[cost], aggregate_kind, alpha)
     levels = {n: constraint_level(per[n], probability) for n in constraints}

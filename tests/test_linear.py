@@ -1,7 +1,6 @@
 """Per-scenario linear models: Jacobian + ZOH against an ARX identified from that scenario's emulated data."""
 
 import numpy as np
-import control as ct
 import pytest
 
 from ehatools.arx import arx

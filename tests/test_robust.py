@@ -60,29 +60,29 @@ def scen():
 
 def test_scenario_criteria_and_evaluate_contract(scen):
     g = paper.D_LARGE.gains[::300]
-    per = scenario_criteria(g, scen, ("ise", "overshoot", "peak_u", "Ms"), duration=3.0)
+    per = scenario_criteria(g, scen, ("step_ise", "overshoot", "peak_u", "Ms"), duration=3.0)
     assert all(v.shape == (6, g.shape[0]) for v in per.values())
     res = run_closed_loop(g, params=scen[3], duration=3.0)
-    np.testing.assert_allclose(per["ise"][3], res.ise, rtol=1e-12)
+    np.testing.assert_allclose(per["step_ise"][3], res.ise, rtol=1e-12)
     np.testing.assert_allclose(per["overshoot"][3], res.step.overshoot, rtol=1e-12)
     np.testing.assert_allclose(per["Ms"][3], margins(linearise(scen[3]), g).Ms, rtol=1e-12)
-    ev = robust_evaluator(scen, cost="ise", aggregate_kind="cvar", alpha=0.5,
+    ev = robust_evaluator(scen, cost="step_ise", aggregate_kind="cvar", alpha=0.5,
                           constraints={"overshoot": 5.0, "Ms": 1.6}, probability=0.8, duration=3.0)
     out = ev(g)
     assert set(out) == {"cost", "overshoot", "Ms"} and all(v.shape == (g.shape[0],) for v in out.values())
-    np.testing.assert_allclose(out["cost"], aggregate(per["ise"], "cvar", 0.5), rtol=1e-12)
+    np.testing.assert_allclose(out["cost"], aggregate(per["step_ise"], "cvar", 0.5), rtol=1e-12)
     np.testing.assert_allclose(out["Ms"], constraint_level(per["Ms"], 0.8), rtol=1e-12)
     assert not np.isnan(np.concatenate(list(out.values()))).any()
 
 
 def test_robust_sweep_picks_feasible_and_reports_infeasible(scen):
     g = paper.D_LARGE.gains[::40]
-    sw = robust_sweep(g, scen, cost="ise", aggregate_kind="worst", constraints={"overshoot": 5.0},
+    sw = robust_sweep(g, scen, cost="step_ise", aggregate_kind="worst", constraints={"overshoot": 5.0},
                       duration=3.0)
     assert sw.best_index is not None and sw.feasible[sw.best_index]
     assert np.all(sw.per_scenario["overshoot"][:, sw.best_index] <= 5.0)
     assert sw.cost[sw.best_index] == sw.cost[sw.feasible].min()
-    assert sw.cost[sw.best_index] == sw.per_scenario["ise"][:, sw.best_index].max()
+    assert sw.cost[sw.best_index] == sw.per_scenario["step_ise"][:, sw.best_index].max()
     none = robust_sweep(g, scen, constraints={"peak_u": 0.01}, duration=3.0)
     assert none.best_index is None and none.best is None and none.feasible_fraction == 0.0
 
@@ -90,8 +90,21 @@ def test_robust_sweep_picks_feasible_and_reports_infeasible(scen):
 def test_bad_objectives(scen):
     with pytest.raises(ValueError, match="cost"):
         robust_evaluator(scen, cost="H_inf")
-    with pytest.raises(ValueError, match="constraint 'noise'"):
+    with pytest.raises(ValueError, match="unknown criterion 'noise'"):
         robust_evaluator(scen, constraints={"noise": 1.0})
+    with pytest.raises(ValueError, match="did you mean 'step_ise'"):
+        robust_evaluator(scen, cost="ise")
+    for bad in (np.inf, True, "1.6"):
+        with pytest.raises(ValueError, match="constraint 'Ms': bound must be"):
+            robust_evaluator(scen, constraints={"Ms": bad})
+    ev = robust_evaluator(scen, constraints={"Ms": np.float32(1.6)})   # the package's one rule
+    assert ev.constraints == {"Ms": float(np.float32(1.6))}
+    with pytest.raises(ValueError, match="unknown setting 'durtion'"):
+        robust_evaluator(scen, durtion=1.0)
+    with pytest.raises(ValueError, match="scenarios is empty"):
+        robust_evaluator([])
+    with pytest.raises(ValueError, match="plants has 1 models for 2 scenarios"):
+        robust_evaluator(scen[:2], plants=[scen[0]])
     with pytest.raises(ValueError, match="constraint 'Ms': bound"):
         robust_evaluator(scen, constraints={"Ms": float("nan")})
     with pytest.raises(ValueError, match="probability"):
@@ -101,7 +114,7 @@ def test_bad_objectives(scen):
 def test_adaptive_tuner_takes_the_robust_evaluate(scen):
     # the adaptive tuner (ehatools.adaptive, another branch) runs on this contract once merged
     adaptive = pytest.importorskip("ehatools.adaptive")
-    ev = robust_evaluator(scen[:3], cost="ise", aggregate_kind="cvar", alpha=0.5,
+    ev = robust_evaluator(scen[:3], cost="step_ise", aggregate_kind="cvar", alpha=0.5,
                           constraints={"overshoot": 10.0}, duration=3.0)
     res = adaptive.tune_adaptive(ev, [[0.2, 1.5], [0.0, 0.1], [0.0, 0.02]], budget=12, batch=4,
                                  constraints=ev.constraints, seed=0)

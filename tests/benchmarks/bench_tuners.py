@@ -44,7 +44,7 @@ from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
 import ehatools as eha
 from ehatools.adaptive import AdaptiveTuner
-from ehatools.criteria import margins
+from ehatools.baselines import RoundedCache, polish_cobyqa
 
 BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
 X0 = np.array(eha.paper.TABLE2["sine"])
@@ -63,39 +63,18 @@ def arx_model():
 
 def linear_truth(plant):
     """Noiseless evaluate of the linear loop: cost, overshoot, Ms (inf where unstable)."""
-    def f(g):
-        g = np.atleast_2d(g)
-        r = eha.sweep(plant, g, step_info=True)
-        m = margins(plant, g)
-        ok = r.stable & m.stable
-        return {"cost": np.where(ok, r.ise, np.inf), "overshoot": np.where(ok, r.overshoot, np.inf),
-                "Ms": np.where(ok, m.Ms, np.inf)}
-    return f
+    return eha.evaluator(plant, cost="step_ise", constraints=LIMITS, duration=10.0)
 
 
 def emulator_truth(model, noise, seed=0):
-    """Emulator evaluate: ISE and overshoot on the rig emulator, Ms from the identified model."""
-    def f(g, seed=seed):
-        g = np.atleast_2d(g)
-        out = {"cost": [], "overshoot": []}
-        for i in range(0, len(g), 2000):
-            r = eha.run_closed_loop(g[i:i + 2000], "step", duration=10.0, noise=noise, seed=seed)
-            ise = r.integrals.ise
-            ok = np.isfinite(ise) & (np.abs(r.y).max(axis=1) < 1e3)
-            out["cost"].append(np.where(ok, ise, np.inf))
-            out["overshoot"].append(np.where(ok, r.step.overshoot, np.inf))
-        m = margins(model, g)
-        cost = np.concatenate(out["cost"])
-        return {"cost": np.where(m.stable, cost, np.inf), "overshoot": np.concatenate(out["overshoot"]),
-                "Ms": np.where(m.stable, m.Ms, np.inf)}
-    return f
+    """Emulator evaluate: ISE and overshoot on the rig emulator, Ms from the identified model
+    (the package's robust evaluate on the one nominal scenario; ``f(g, seed=...)``)."""
+    return eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean", constraints=LIMITS,
+                                plants=[model], duration=10.0, noise=noise, seed=seed)
 
 
 def violation(v):
-    s = np.zeros_like(np.asarray(v["cost"], float))
-    for k, b in LIMITS.items():
-        s = s + np.maximum((np.asarray(v[k], float) - b) / b, 0.0)
-    return np.where(np.isfinite(v["cost"]), np.nan_to_num(s, nan=np.inf), np.inf)
+    return eha.criteria.violation(v, LIMITS)
 
 
 def ground_truth(truth, n_grid=(40, 11, 41), chunk=20000, cobyqa=True):
@@ -127,18 +106,15 @@ def ground_truth(truth, n_grid=(40, 11, 41), chunk=20000, cobyqa=True):
         starts = [best_g] + list(G[np.argsort(j)[:5]])
         for x in starts:
             def f(u):
-                return truth(_unscale(u)[None])
-            con = NonlinearConstraint(lambda u: [min(f(u)["overshoot"][0], 1e3), min(f(u)["Ms"][0], 1e3)],
-                                      -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
+                v = truth(_unscale(u)[None])
+                return float(v["cost"][0]), [float(v["overshoot"][0]), float(v["Ms"][0])]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = minimize(lambda u: min(f(u)["cost"][0], 1e3), _scale(x), method="COBYQA",
-                             bounds=[(0, 1)] * 3, constraints=[con],
-                             options={"maxfev": 1500, "initial_tr_radius": 0.02, "final_tr_radius": 1e-10})
-            g = _unscale(r.x)
-            vg = truth(g[None])
-            if violation(vg)[0] == 0 and vg["cost"][0] < best_j:
-                best_g, best_j = g, float(vg["cost"][0])
+                cache = polish_cobyqa(f, _scale(x), [LIMITS["overshoot"], LIMITS["Ms"]], cap=1e3,
+                                      options={"maxfev": 1500, "initial_tr_radius": 0.02, "final_tr_radius": 1e-10})
+            for key, (jx, vx) in cache.items():
+                if jx < best_j and vx[0] <= LIMITS["overshoot"] and vx[1] <= LIMITS["Ms"]:
+                    best_g, best_j = _unscale(np.array(key)), jx
     return best_g, float(best_j), n_feas / len(G)
 
 
@@ -217,21 +193,12 @@ def run_adaptive(obs, seed, budget, noise):
 
 
 def run_cobyqa(obs, seed, budget, noise):
-    cache = {}
-
-    def ev(u):
-        key = tuple(np.round(u, 15))
-        if key not in cache:
-            cache[key] = obs.one(_unscale(u))
-        return cache[key]
-
-    con = NonlinearConstraint(lambda u: [ev(u)["overshoot"] if np.isfinite(ev(u)["cost"]) else 1e3,
-                                         ev(u)["Ms"] if np.isfinite(ev(u)["cost"]) else 1e3],
-                              -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
+    def f(u):
+        o = obs.one(_unscale(u))
+        return o["cost"], [o["overshoot"], o["Ms"]]
     try:
-        minimize(lambda u: min(ev(u)["cost"], 1e3), _scale(X0), method="COBYQA", bounds=[(0, 1)] * 3,
-                 constraints=[con], options={"maxfev": budget, "initial_tr_radius": 0.1,
-                                             "final_tr_radius": 1e-8})
+        polish_cobyqa(f, _scale(X0), [LIMITS["overshoot"], LIMITS["Ms"]], cap=1e3,
+                      options={"maxfev": budget, "initial_tr_radius": 0.1, "final_tr_radius": 1e-8})
     except Observer.Budget:
         pass
 
@@ -245,14 +212,7 @@ def run_nelder_mead(obs, seed, budget, noise):
 
 
 def run_de(obs, seed, budget, noise):
-    cache = {}
-
-    def ev(u):
-        key = tuple(np.round(u, 15))
-        if key not in cache:
-            cache[key] = obs.one(_unscale(u))
-        return cache[key]
-
+    ev = RoundedCache(lambda u: obs.one(_unscale(u)))
     con = NonlinearConstraint(lambda u: [min(ev(u)["overshoot"], 1e3), min(ev(u)["Ms"], 1e3)],
                               -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
     with warnings.catch_warnings():
