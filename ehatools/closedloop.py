@@ -40,7 +40,7 @@ sample of delay), as every sampled physical plant is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -185,12 +185,21 @@ class BatchResponse(ClosedLoopResponse):
         The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
     peak_u : numpy.ndarray, shape (n,) or None
         Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
-        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).
+        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).  A
+        property reading ``peak_command``, the value stored by the simulation.
     """
 
     stable: np.ndarray
     dc_gain: np.ndarray
-    peak_u: np.ndarray | None = None
+    # stored, not derived from u: the ISE-only and keep=False paths do not keep u (the base
+    # class's peak_u property is replaced by this field's value)
+    peak_command: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def peak_u(self) -> np.ndarray | None:
+        """Peak controller command ``max_k |u(k)|`` [V] per gain set, inf where not stable; None
+        for a ``keep=False, step_info=False`` run (see the class docstring)."""
+        return self.peak_command
 
     def _set_columns(self) -> dict:
         return {**super()._set_columns(), "stable": self.stable}
@@ -459,7 +468,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
                             axis=0)
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
-                         peak_u=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
+                         peak_command=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
 
 
 # ----------------------------------------------------------------------------- sweep

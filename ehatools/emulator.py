@@ -398,15 +398,21 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     if not valve_lag:
         x[3] = u / p.u_max
     for _ in range(n_sub):
-        k1 = rhs(x, u, d, p, friction)
-        k2 = rhs(x + 0.5 * h * k1, u, d, p, friction)
-        k3 = rhs(x + 0.5 * h * k2, u, d, p, friction)
-        k4 = rhs(x + h * k3, u, d, p, friction)
-        x += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if not valve_lag:
-            x[3] = u / p.u_max
-        _project(x, p)
+        _rk4_step(x, u, d, p, h, friction, valve_lag)
     return x
+
+
+def _rk4_step(x, u, d, p, h, friction, valve_lag):
+    """One classical RK4 substep of length h [s] on the states x (4, n), in place; then, without
+    valve lag, the spool set to u/u_max, and the states projected onto their limits."""
+    k1 = rhs(x, u, d, p, friction)
+    k2 = rhs(x + 0.5 * h * k1, u, d, p, friction)
+    k3 = rhs(x + 0.5 * h * k2, u, d, p, friction)
+    k4 = rhs(x + h * k3, u, d, p, friction)
+    x += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    if not valve_lag:
+        x[3] = u / p.u_max
+    _project(x, p)
 
 
 def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
@@ -433,15 +439,7 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
         if k not in cache:
             cache[k] = (p.head(k) if isinstance(p, ParamColumns) else p, h_all[:k], u[:k], d[:k])
         pk, h, uk, dk = cache[k]
-        xs = x[:, :k]
-        k1 = rhs(xs, uk, dk, pk, friction)
-        k2 = rhs(xs + 0.5 * h * k1, uk, dk, pk, friction)
-        k3 = rhs(xs + 0.5 * h * k2, uk, dk, pk, friction)
-        k4 = rhs(xs + h * k3, uk, dk, pk, friction)
-        xs += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if not valve_lag:
-            xs[3] = uk / p.u_max
-        _project(xs, pk)
+        _rk4_step(x[:, :k], uk, dk, pk, h, friction, valve_lag)
     return x
 
 

@@ -103,6 +103,13 @@ class Response:
             raise ValueError(f"{type(self).__name__}: no error integrals (an open-loop run has no error)")
         return self.integrals.ise
 
+    @property
+    def peak_u(self) -> np.ndarray:
+        """Peak command ``max_k |u(k)|`` per set [V], ``np.abs(u).max(axis=-1)``, shape (..., n_sets)."""
+        if self.u is None:
+            raise ValueError(f"{type(self).__name__}: no command u kept, so no peak |u|")
+        return np.abs(self.u).max(axis=-1)
+
     # ------------------------------------------------------------------ hooks for subclasses
     def _set_columns(self) -> dict:
         """Per-set columns of :meth:`to_frame`: ``{name [unit]: array (n_sets,) or (..., n_sets)}``."""

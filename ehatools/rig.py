@@ -253,7 +253,7 @@ def _scenario_chunk(task):
     bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
     ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
     out = {"ise": ise, "iae": iae, "itae": itae,
-           "peak_u": np.abs(res.u).max(axis=1)}
+           "peak_u": res.peak_u}
     if res.step is not None:
         out.update({name: getattr(res.step, name) for name in _STEP_FIELDS})
     if traces:
