@@ -216,6 +216,7 @@ def gains_array(gains):
     Returns
     -------
     numpy.ndarray, shape (n, 3)
+        n >= 1 (an empty set of gains is refused).
     """
     if hasattr(gains, "gains") and not isinstance(gains, np.ndarray):
         gains = gains.gains
@@ -223,6 +224,8 @@ def gains_array(gains):
     g = np.atleast_2d(g)
     if g.ndim != 2 or g.shape[1] != 3:
         raise DataError(f"gains must be a DesignSpace or an (n, 3) array of Kp, Ki, Kd; got shape {np.shape(gains)}")
+    if g.shape[0] == 0:
+        raise DataError("gains: no gain sets (shape (0, 3)); give at least one (Kp, Ki, Kd)")
     return g
 
 

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import box_bounds, constraint_bounds
+from ._checks import box_bounds, constraint_bounds, integer
 from .criteria import parse_evaluation, violation
 
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
@@ -234,8 +234,10 @@ class AdaptiveTuner:
         self.d = self.bounds.shape[0]
         self.constraints = constraint_bounds(constraints)
         self.names = list(self.constraints)
+        if not isinstance(noise, (bool, np.bool_)):
+            raise ValueError(f"noise must be True or False, got {noise!r}")
         self.noise = bool(noise)
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(integer(seed, "seed", minimum=0))
         self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).ravel()
@@ -588,9 +590,10 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         returning missing keys, wrong lengths or NaN (the gain set is named).
     """
     tuner = AdaptiveTuner(bounds, x0=x0, constraints=constraints, seed=seed, noise=noise)
-    if int(batch) != batch or batch < 1:
-        raise ValueError(f"batch must be a positive integer, got {batch}")
-    if int(budget) != budget or budget < tuner.n_init:
+    if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
+        raise ValueError(f"batch must be a positive integer, got {batch!r}")
+    budget = integer(budget, "budget")
+    if budget < tuner.n_init:
         raise ValueError(f"budget = {budget} is smaller than the initial design of {tuner.n_init} gain sets "
                          f"(d + 2 with x0, 2 (d + 1) without)")
     budget, batch = int(budget), int(batch)

@@ -186,7 +186,10 @@ class BatchResponse(ClosedLoopResponse):
     peak_u : numpy.ndarray, shape (n,) or None
         Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
         ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).  A
-        property reading ``peak_command``, the value stored by the simulation.
+        property reading ``peak_command``.
+    peak_command : numpy.ndarray, shape (n,) or None
+        The peak max_k |u(k)| [V] stored by the simulation (``peak_u`` returns it; the base
+        class derives peak_u from u, which a ``keep=False`` run does not keep).
     """
 
     stable: np.ndarray

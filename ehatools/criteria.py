@@ -622,8 +622,8 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
         Discrete plant, [V] -> [cm].
     gains : DesignSpace or array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    which : iterable of str, optional
-        Criterion names (:data:`CRITERIA`); default all.
+    which : str or iterable of str, optional
+        Criterion name or names (:data:`CRITERIA`); default all.
     duration : float
         Horizon of the simulations [s].
     step_amplitude, sine_amplitude : float
@@ -644,7 +644,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     ValueError
         Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
     """
-    names = list(CRITERIA) if which is None else list(which)
+    names = list(CRITERIA) if which is None else [which] if isinstance(which, str) else list(which)
     _check_names(names, "which")
     groups = {CRITERIA[k][1] for k in names}
     pid = dict(derivative=derivative, N=N)

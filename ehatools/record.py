@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import is_finite_real
 from .arx import ARXModel, arx
 from .iodata import IOData, read_csv
 from .metrics import nrmse
@@ -99,6 +100,9 @@ def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
         An unknown key in ``columns`` (the known keys are listed), a ``position_unit`` that
         contradicts the file's header, or any read_csv error.
     """
+    if columns is not None and not hasattr(columns, "items"):
+        raise ValueError(f"columns must be a dict {{key: column name or index}} with keys {sorted(_COLUMN_KEYS)}, "
+                         f"got {type(columns).__name__} {columns!r}")
     columns = dict(columns or {})
     unknown = sorted(set(columns) - set(_COLUMN_KEYS))
     if unknown:
@@ -403,6 +407,8 @@ def check_controller(controller, data, reference="r", initial="estimate"):
     rms : float
         RMS of ``u - C(r - y)`` [input_unit].
     """
+    if not isinstance(data, IOData):
+        raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
     C = controller_tf(controller, data.Ts)
@@ -513,6 +519,10 @@ def compare_closed_loop(model, data, controller, reference="r", initial="estimat
         model = model.model
     if not isinstance(model, ARXModel):
         raise ValueError(f"model must be an ARXModel or Identification, got {type(model).__name__}")
+    if not isinstance(data, IOData):
+        raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
+    if not (is_finite_real(command_tolerance) and 0 <= command_tolerance <= 100):
+        raise ValueError(f"command_tolerance must be a fit in [0, 100] %, got {command_tolerance!r}")
     if initial not in ("estimate", "zero"):
         raise ValueError(f"initial must be 'estimate' or 'zero', got {initial!r}")
     if on_mismatch not in ("warn", "raise"):

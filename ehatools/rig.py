@@ -265,7 +265,12 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"params must be an EHAParams or a sequence of EHAParams, got {type(scenarios).__name__}")
     scen = tuple(scenarios)
+    if not scen:
+        raise ValueError("params: an empty sequence of scenarios; give at least one EHAParams")
     ParamColumns(scen, np.zeros(0, dtype=int))                 # validates the scenarios
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ValueError(f"executor must have a submit() method (a concurrent.futures.Executor or a "
+                         f"Dask client's executor), got {executor!r}")
     g = gains_array(gains)
     n_s, n_g = len(scen), g.shape[0]
     t = sample_times(kw["duration"], kw["Ts"])

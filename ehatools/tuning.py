@@ -120,9 +120,9 @@ class TuneResult:
     feasible : bool
         Constrained design: whether ``gains`` meets every bound (by evaluation).  Always True
         without constraints.
-    feasible_fraction : float
-        Constrained design: share of the evaluated gain sets that met every bound (NaN without
-        constraints).
+    feasible_fraction : float or None
+        Constrained design: share of the evaluated gain sets that met every bound (None without
+        constraints: there is no share to report).
     constraints : dict or None
         The upper bounds used ``{criterion: bound}``.
     cost : str or None
@@ -140,7 +140,7 @@ class TuneResult:
     n_evaluations: int
     stop_reason: str
     feasible: bool = True
-    feasible_fraction: float = float("nan")
+    feasible_fraction: float | None = None
     constraints: dict | None = None
     cost: str | None = None
 

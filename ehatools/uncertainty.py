@@ -50,6 +50,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
+from ._checks import integer
 from .params import EHAParams
 
 __all__ = ["Range", "UncertaintyModel", "DEFAULT_RANGES", "sample_scenarios", "one_at_a_time",
@@ -244,6 +245,9 @@ def sample_scenarios(n, model: UncertaintyModel | None = None, seed=0, method="l
         n not a positive integer (or not a power of 2 for Sobol), an unknown method.
     """
     model = UncertaintyModel() if model is None else model
+    if not isinstance(model, UncertaintyModel):
+        raise ValueError(f"model must be an UncertaintyModel (or None), got {type(model).__name__}")
+    seed = integer(seed, "seed", minimum=0)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be a positive integer number of scenarios, got {n!r}")
     d = len(model.ranges)

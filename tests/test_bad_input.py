@@ -210,3 +210,99 @@ def test_non_integer_start_refused():
 def test_max_rounds_checked(value, message):
     with pytest.raises(ValueError, match=message):
         eha.tune(None, evaluate=lambda g: np.ones(len(g)), max_rounds=value)
+
+
+# ----------------------------------------------------------------------------- review of the merged work (i11a)
+
+P18 = eha.paper.eq18_tf()
+
+
+@pytest.mark.parametrize("call", [
+    lambda: eha.margins(P18, np.zeros((0, 3))),
+    lambda: eha.evaluate_criteria(P18, np.zeros((0, 3))),
+    lambda: eha.run_closed_loop(np.zeros((0, 3)), params=[eha.EHAParams()], duration=1.0),
+    lambda: eha.robust_sweep(np.zeros((0, 3)), [eha.EHAParams()], duration=1.0),
+])
+def test_no_gain_sets_is_named(call):
+    with pytest.raises(ValueError, match=r"gains: no gain sets"):
+        call()
+
+
+def test_bad_executor_is_named():
+    with pytest.raises(ValueError, match="executor must have a submit"):
+        eha.run_closed_loop([0.6, 0.05, 0.001], params=[eha.EHAParams()], duration=1.0, executor="x")
+
+
+def test_empty_scenarios_are_named():
+    with pytest.raises(ValueError, match="empty sequence of scenarios"):
+        eha.run_closed_loop([0.6, 0.05, 0.001], params=[], duration=1.0)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(seed="x"), "seed must be a whole number"),
+    (dict(noise="yes"), "noise must be True or False"),
+    (dict(budget=12.5), "budget must be a whole number"),
+    (dict(constraints={"total": np.inf}), "drop the constraint"),
+    (dict(constraints={"total": "1.5"}), "bound must be a finite real number"),
+])
+def test_tune_adaptive_arguments(kw, match):
+    args = {"budget": 10, **kw}
+    with pytest.raises(ValueError, match=match):
+        eha.tune_adaptive(lambda g: {"cost": g.sum(axis=1), "total": g.sum(axis=1)},
+                          [[0, 1], [0, 1], [0, 1]], **args)
+
+
+def test_sample_scenarios_seed_and_model():
+    with pytest.raises(ValueError, match="seed must be a whole number"):
+        eha.uncertainty.sample_scenarios(4, seed="x")
+    with pytest.raises(ValueError, match="model must be an UncertaintyModel"):
+        eha.uncertainty.sample_scenarios(4, model={"mass": (10, 20)})
+
+
+def test_load_record_columns_must_be_a_mapping(tmp_path):
+    p = tmp_path / "rec.csv"
+    p.write_text("t,u,y\n0,0,0\n0.05,1,0.1\n0.1,1,0.2\n")
+    with pytest.raises(ValueError, match="columns must be a dict"):
+        eha.load_record(p, columns=[0, 1, 2])
+
+
+def test_compare_closed_loop_arguments():
+    import os
+
+    data = eha.read_csv(os.path.join(os.path.dirname(__file__), "..", "data", "eha_multisine.csv"))[:400]
+    idn = eha.arx(data, 2, 2, 1)
+    with pytest.raises(ValueError, match="data must be an IOData"):
+        eha.compare_closed_loop(idn, np.zeros(5), eha.PID(1.0, 0.1, 0.0, data.Ts))
+    with pytest.raises(ValueError, match="command_tolerance"):
+        eha.compare_closed_loop(idn, data, eha.PID(1.0, 0.1, 0.0, data.Ts), command_tolerance=np.nan)
+
+
+def test_evaluate_criteria_takes_one_name():
+    c = eha.evaluate_criteria(P18, [[0.968, 0.04, 0.0091]], which="Ms")
+    assert list(c.values) == ["Ms"]
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.inf, "drop the constraint"), (True, "finite real number"), ("1.6", "finite real number"),
+    (np.nan, "Ms.*NaN"),
+])
+def test_one_constraint_rule_everywhere(bad, match):
+    """tune, evaluator, Criteria.feasible, tune_adaptive and robust share one bound rule."""
+    with pytest.raises(ValueError, match=match):
+        eha.tune(P18, constraints={"Ms": bad})
+    with pytest.raises(ValueError, match=match):
+        eha.evaluator(P18, constraints={"Ms": bad})
+    c = eha.evaluate_criteria(P18, [[0.968, 0.04, 0.0091]], which=["Ms"])
+    with pytest.raises(ValueError, match=match):
+        c.feasible({"Ms": bad})
+    with pytest.raises(ValueError, match=match):
+        eha.robust_evaluator([eha.EHAParams()], constraints={"Ms": bad})
+    with pytest.raises(ValueError, match=match):
+        eha.tune_adaptive(lambda g: {"cost": g.sum(axis=1), "Ms": g.sum(axis=1)}, [[0, 1]] * 3,
+                          constraints={"Ms": bad})
+
+
+def test_float32_bound_accepted_everywhere():
+    b = np.float32(1.6)
+    assert eha.evaluator(P18, constraints={"Ms": b}).constraints == {"Ms": float(b)}
+    assert eha.robust_evaluator([eha.EHAParams()], constraints={"Ms": b}).constraints == {"Ms": float(b)}

@@ -49,7 +49,7 @@ def test_infeasible_box_says_so():
 def test_default_behaviour_unchanged():
     a = tune(P)
     np.testing.assert_array_equal(a.gains, [0.968, 0.04, 0.0091])
-    assert a.feasible and np.isnan(a.feasible_fraction) and a.constraints is None
+    assert a.feasible and a.feasible_fraction is None and a.constraints is None
 
 
 def test_bad_constraints_name_the_problem():
