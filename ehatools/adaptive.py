@@ -159,7 +159,7 @@ class AdaptiveResult:
     gains : numpy.ndarray, shape (d,)
         Recommended gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] for a PID.
     cost : float
-        Observed cost at ``gains`` [the evaluate's units, e.g. cm^2 s for ISE].
+        Observed cost at ``gains`` [the evaluate's units, e.g. cm² s for ISE].
     predicted_cost : float
         Surrogate mean of the cost at ``gains`` (smoothed with ``noise=True``) [same units].
     constraints : dict
@@ -556,7 +556,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     Parameters
     ----------
     evaluate : callable
-        ``evaluate(gains (m, d)) -> mapping``: ``"cost"`` -> (m,) [e.g. step ISE, cm^2 s]
+        ``evaluate(gains (m, d)) -> mapping``: ``"cost"`` -> (m,) [e.g. step ISE, cm² s]
         and one (m,) array per constraint name [its units].  ``inf`` cost marks an
         unstable or failed run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     bounds : array_like, shape (d, 2)

@@ -485,7 +485,7 @@ class SweepResult:
     gains : numpy.ndarray, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], aligned with ``space.gains``.
     ise, iae, itae : numpy.ndarray, shape (n,)
-        [cm^2 s], [cm s], [cm s^2]; inf where not stable.
+        [cm² s], [cm s], [cm s²]; inf where not stable.
     stable : numpy.ndarray of bool, shape (n,)
     rise_time, settling_time, overshoot, steady_state_error : numpy.ndarray or None
         Step metrics [s], [s], [%], [cm] (step reference only; NaN where not stable).
@@ -498,6 +498,8 @@ class SweepResult:
     peak_u : numpy.ndarray or None
         Peak controller command max_k |u(k)| [V] per configuration (inf where not stable); None
         with ``step_info=False`` (the ISE-only path).
+    position_unit : str
+        The swept plant's output unit (an ARX model's ``output_unit``), else ``"cm"``.
     """
 
     gains: np.ndarray
@@ -513,6 +515,7 @@ class SweepResult:
     duration: float
     elapsed: float
     peak_u: np.ndarray | None = None
+    position_unit: str = "cm"
 
     @property
     def best_index(self) -> int:
@@ -526,13 +529,13 @@ class SweepResult:
         """Gains (Kp, Ki, Kd) with the least ISE."""
         return self.gains[self.best_index].copy()
 
-    def to_frame(self, position_unit="cm", input_unit="V"):
+    def to_frame(self, position_unit=None, input_unit="V"):
         """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names).
 
         Parameters
         ----------
-        position_unit : str
-            The plant output's unit, as the data's (default ``"cm"``).
+        position_unit : str, optional
+            The plant output's unit; default the swept plant's (:attr:`position_unit`).
         input_unit : str
             The command's unit (default ``"V"``).
 
@@ -547,7 +550,7 @@ class SweepResult:
         """
         import pandas as pd
 
-        x, c = position_unit, input_unit
+        x, c = self.position_unit if position_unit is None else position_unit, input_unit
         cols = {f"Kp [{c}/{x}]": self.gains[:, 0], f"Ki [{c}/({x} s)]": self.gains[:, 1],
                 f"Kd [{c} s/{x}]": self.gains[:, 2], f"ISE [{x}² s]": self.ise, f"IAE [{x} s]": self.iae,
                 f"ITAE [{x} s²]": self.itae, "stable": self.stable}
@@ -590,7 +593,7 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
     >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
     >>> result = eha.sweep(eha.paper.eq18_tf(), space)
     >>> best = int(np.argmin(result.ise))
-    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm^2 s]
+    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm² s]
     ([0.9, 0.05, 0.005], 0.1026)
     >>> bool(result.stable.all())
     True
@@ -604,7 +607,8 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
         res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
-        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u)
+        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u,
+        res.position_unit)
 
 
 # ----------------------------------------------------------------------------- loop polynomials

@@ -60,7 +60,7 @@ from ._checks import constraint_bounds
 from .closedloop import loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
-           "check_constraints", "violation", "parse_evaluation"]
+           "check_constraints", "violation", "parse_evaluation", "criterion_unit"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -94,6 +94,9 @@ class Margins:
         All closed-loop poles strictly inside the unit circle.
     Ts : float
         Sampling time [s].
+    position_unit : str
+        The plant's output unit (its ``output_unit``, else ``"cm"``): the unit of the gains'
+        and the noise gain's "cm" above.
     """
 
     gains: np.ndarray
@@ -108,6 +111,7 @@ class Margins:
     noise_gain: np.ndarray
     stable: np.ndarray
     Ts: float
+    position_unit: str = "cm"
 
     def to_frame(self):
         """The criteria as a ``pandas.DataFrame``, one row per gain set (units in column names).
@@ -119,9 +123,9 @@ class Margins:
         import pandas as pd
 
         return pd.DataFrame({
-            "Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],
+            **_gain_columns(self.gains, self.position_unit),
             "Ms": self.Ms, "Mt": self.Mt, "GM": self.gain_margin, "PM [deg]": self.phase_margin,
-            "w_pc [rad/s]": self.w_pc, "w_gc [rad/s]": self.w_gc, "noise gain [V/cm]": self.noise_gain,
+            "w_pc [rad/s]": self.w_pc, "w_gc [rad/s]": self.w_gc, f"noise gain [V/{self.position_unit}]": self.noise_gain,
             "stable": self.stable})
 
 
@@ -349,10 +353,10 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
-        return _margins(lp)
+        return _margins(lp, _position_unit(plant))
 
 
-def _margins(lp):
+def _margins(lp, unit="cm"):
     g = lp.bank.gains
     n = g.shape[0]
     loop = _Loop(lp)
@@ -426,7 +430,11 @@ def _margins(lp):
         noise[stable] = h2_norm(qn[stable], lp.char[stable])
     Ms = np.where(stable, Ms, np.inf)
     Mt = np.where(stable, Mt, np.inf)
-    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts)
+    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts, unit)
+
+
+def _position_unit(plant):
+    return getattr(plant, "output_unit", "") or "cm"
 
 
 def _abs2(x):
@@ -460,15 +468,45 @@ def _pick(rows, values, freqs, key, n):
 #: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
 #: ``negative_phase_margin`` (-PM).
 CRITERIA = {
-    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "step_itae": ("cm s^2", "step"),
+    "step_ise": ("cm² s", "step"), "step_iae": ("cm s", "step"), "step_itae": ("cm s²", "step"),
     "overshoot": ("%", "step"),
     "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
-    "sine_ise": ("cm^2 s", "sine"),
-    "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
+    "sine_ise": ("cm² s", "sine"),
+    "load_ise": ("cm² s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
     "Ms": ("", "margins"), "Mt": ("", "margins"), "gain_margin": ("", "margins"),
     "phase_margin": ("deg", "margins"), "inverse_gain_margin": ("", "margins"),
     "negative_phase_margin": ("deg", "margins"), "noise_gain": ("V/cm", "margins"),
 }
+
+
+def criterion_unit(name, position_unit="cm"):
+    """Unit of a criterion for a plant whose position is in ``position_unit``.
+
+    Parameters
+    ----------
+    name : str
+        Criterion name (:data:`CRITERIA`, whose units are given for positions in cm).
+    position_unit : str
+        The plant's output unit (e.g. an ARX model's ``output_unit``).
+
+    Returns
+    -------
+    str
+        E.g. ``criterion_unit("step_ise", "mm") == "mm² s"``, ``criterion_unit("noise_gain", "mm") == "V/mm"``.
+    """
+    return _with_unit(CRITERIA[name][0], position_unit)
+
+
+def _with_unit(unit, position_unit):
+    """A unit written for cm, rewritten for another position unit (whole word ``cm`` only)."""
+    import re
+
+    return re.sub(r"(?<![A-Za-z])cm(?![A-Za-z])", lambda _: position_unit, unit)
+
+
+def _gain_columns(gains, position_unit):
+    x = position_unit
+    return {f"Kp [V/{x}]": gains[:, 0], f"Ki [V/({x} s)]": gains[:, 1], f"Kd [V s/{x}]": gains[:, 2]}
 
 
 @dataclass(frozen=True)
@@ -488,12 +526,16 @@ class Criteria:
         Closed loop stable (Schur-Cohn test of the characteristic polynomial).
     settings : dict
         The simulation settings used (duration [s], amplitudes, sine frequency [Hz], load [V]).
+    position_unit : str
+        The plant's output unit (its ``output_unit``, else ``"cm"``); :func:`criterion_unit`
+        gives each criterion's unit with it.
     """
 
     gains: np.ndarray
     values: dict
     stable: np.ndarray
     settings: dict
+    position_unit: str = "cm"
 
     def __getitem__(self, name):
         if name not in self.values:
@@ -528,9 +570,9 @@ class Criteria:
         """
         import pandas as pd
 
-        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2]}
+        cols = _gain_columns(self.gains, self.position_unit)
         for k, v in self.values.items():
-            unit = CRITERIA[k][0]
+            unit = criterion_unit(k, self.position_unit)
             cols[f"{k} [{unit}]" if unit else k] = v
         cols["stable"] = self.stable
         return pd.DataFrame(cols)
@@ -675,7 +717,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     values = {k: np.asarray(v[k], float) for k in names}
     settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
-    return Criteria(g.copy(), values, stable.copy(), settings)
+    return Criteria(g.copy(), values, stable.copy(), settings, _position_unit(plant))
 
 
 def parse_evaluation(values, g, names):

@@ -131,7 +131,7 @@ class DesignSpace:
         Parameters
         ----------
         values : array_like, shape (n, ...)
-            One value (or row) per configuration, in any unit (e.g. ISE [cm^2 s]).
+            One value (or row) per configuration, in any unit (e.g. ISE [cm² s]).
 
         Returns
         -------

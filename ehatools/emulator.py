@@ -481,7 +481,7 @@ class EmulatorRun(Response):
     e : numpy.ndarray or None
         Error r - y the controller saw [cm] (closed loop only).
     integrals : ErrorIntegrals or None
-        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2] of ``e`` (closed loop only).
+        ISE [cm² s], IAE [cm s], ITAE [cm s²] of ``e`` (closed loop only).
     u_cmd : numpy.ndarray
         Requested command [V].
     x_p, v_p, P_L, x_v : numpy.ndarray

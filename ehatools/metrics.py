@@ -42,11 +42,11 @@ class ErrorIntegrals:
     Attributes
     ----------
     ise : numpy.ndarray
-        Integral of the squared error [position unit^2 s, e.g. cm^2 s].
+        Integral of the squared error [position unit² s, e.g. cm² s].
     iae : numpy.ndarray
         Integral of the absolute error [position unit s].
     itae : numpy.ndarray
-        Integral of time times the absolute error [position unit s^2].
+        Integral of time times the absolute error [position unit s²].
     """
 
     ise: np.ndarray
@@ -71,8 +71,8 @@ def error_integrals(t, e, axis=-1):
     Returns
     -------
     ErrorIntegrals
-        ``ise = sum e^2 Ts`` [cm^2 s] (eq. 19), ``iae = sum |e| Ts`` [cm s],
-        ``itae = sum t |e| Ts`` [cm s^2]; arrays of shape (n,) (scalars' shape () for 1-D e).
+        ``ise = sum e^2 Ts`` [cm² s] (eq. 19), ``iae = sum |e| Ts`` [cm s],
+        ``itae = sum t |e| Ts`` [cm s²]; arrays of shape (n,) (scalars' shape () for 1-D e).
     """
     axis = _time_axis(axis)
     t = np.asarray(t, dtype=float)
@@ -233,7 +233,7 @@ def relative_errors(predicted, actual):
     Parameters
     ----------
     predicted : array_like, shape (n,)
-        Predicted values, e.g. the RBF network's ISE [any unit, e.g. cm^2 s].
+        Predicted values, e.g. the RBF network's ISE [any unit, e.g. cm² s].
     actual : array_like, shape (n,)
         Reference values in the same unit, e.g. the simulated ISE; all finite and non-zero.
 

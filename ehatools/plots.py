@@ -167,7 +167,7 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis", position_uni
     Parameters
     ----------
     result : SweepResult or array_like
-        Sweep of ``space`` (or its ISE vector [cm^2 s] aligned with ``space.gains``).
+        Sweep of ``space`` (or its ISE vector [cm² s] aligned with ``space.gains``).
     space : DesignSpace
         The grid the sweep ran on.
     ax : sequence of matplotlib Axes, optional
@@ -440,8 +440,8 @@ def plot_parity(predicted, actual, ax=None, label="ISE", unit="cm² s", log=Fals
     return ax
 
 
-def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), ylabel=("step ISE", "cm² s"),
-                logy=True, xlim=None):
+def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), ylabel=None,
+                logy=True, xlim=None, position_unit="cm"):
     """A cloud of gain sets in two criteria, its Pareto front, and marked designs.
 
     Parameters
@@ -456,11 +456,13 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
         ``{label: (x, y)}`` designs to mark (baselines, the constrained optimum).
     ax : matplotlib.axes.Axes, optional
     xlabel, ylabel : (str, str)
-        Name and unit of each axis.
+        Name and unit of each axis; ``ylabel`` default ``("step ISE", "<position unit>² s")``.
     logy : bool
         Logarithmic y axis.
     xlim : (float, float), optional
         x range shown.
+    position_unit : str
+        The plant's output unit for the default ``ylabel`` (e.g. ``Criteria.position_unit``).
 
     Returns
     -------
@@ -468,7 +470,8 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
     """
     import matplotlib.pyplot as plt
 
-
+    if ylabel is None:   # the ISE's unit, as ehatools.criteria.criterion_unit("step_ise", position_unit)
+        ylabel = ("step ISE", f"{position_unit}² s")
     if ax is None:
         _, ax = plt.subplots(figsize=(5.6, 3.8))
     x = np.asarray(x, float)

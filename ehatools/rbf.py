@@ -244,11 +244,11 @@ class RBFNetwork:
 
     >>> import ehatools as eha
     >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
-    >>> ise = eha.sweep(eha.paper.eq18_tf(), space).ise                   # [cm^2 s]
+    >>> ise = eha.sweep(eha.paper.eq18_tf(), space).ise                   # [cm² s]
     >>> net = eha.RBFNetwork.scaled().fit(space.gains, ise)
     >>> net.n_neurons
     16
-    >>> round(float(net.predict([[0.7, 0.06, 0.003]])[0]), 4)             # predicted ISE [cm^2 s]
+    >>> round(float(net.predict([[0.7, 0.06, 0.003]])[0]), 4)             # predicted ISE [cm² s]
     0.1233
     """
 
@@ -350,7 +350,7 @@ class RBFNetwork:
         X : array_like, shape (Q, R)
             Training inputs [input units, e.g. the gains Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]].
         y : array_like, shape (Q,)
-            Targets [target unit, e.g. ISE in cm^2 s]; all finite.
+            Targets [target unit, e.g. ISE in cm² s]; all finite.
 
         Returns
         -------

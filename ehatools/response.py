@@ -49,7 +49,7 @@ class Response:
     e : numpy.ndarray or None, shape (..., n_sets, n_samples)
         Error r - y [position unit]; None for an open-loop run.
     integrals : ErrorIntegrals or None
-        ISE [unit^2 s], IAE [unit s], ITAE [unit s^2] per set, shape (..., n_sets).
+        ISE [unit² s], IAE [unit s], ITAE [unit s²] per set, shape (..., n_sets).
     step : StepMetrics or None
         Step metrics per set (step references only).
     position_unit : str
@@ -98,7 +98,7 @@ class Response:
 
     @property
     def ise(self) -> np.ndarray:
-        """ISE = sum_k e(k)^2 Ts per set [position unit^2 s] (the paper's eq. (19))."""
+        """ISE = sum_k e(k)^2 Ts per set [position unit² s] (the paper's eq. (19))."""
         if self.integrals is None:
             raise ValueError(f"{type(self).__name__}: no error integrals (an open-loop run has no error)")
         return self.integrals.ise

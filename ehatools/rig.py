@@ -147,7 +147,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     >>> run = eha.run_closed_loop([0.6, 0.05, 0.001], duration=2.0)
     >>> run.y.shape                                   # (gain sets, samples)
     (1, 40)
-    >>> round(float(run.integrals.ise[0]), 4)         # [cm^2 s]
+    >>> round(float(run.integrals.ise[0]), 4)         # [cm² s]
     0.3544
     """
     if not isinstance(params, (EHAParams, ParamColumns)):
@@ -203,7 +203,7 @@ class ScenarioResponse:
     scenarios : tuple of EHAParams
         The n_s rig scenarios.
     integrals : ErrorIntegrals
-        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2], arrays (n_s, n).
+        ISE [cm² s], IAE [cm s], ITAE [cm s²], arrays (n_s, n).
     step : StepMetrics or None
         Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
     peak_u : numpy.ndarray, shape (n_s, n)
@@ -231,7 +231,7 @@ class ScenarioResponse:
 
     @property
     def ise(self) -> np.ndarray:
-        """ISE per scenario and gain set, (n_s, n) [cm^2 s]."""
+        """ISE per scenario and gain set, (n_s, n) [cm² s]."""
         return self.integrals.ise
 
 

@@ -70,11 +70,11 @@ class RoundResult:
     pick : numpy.ndarray, shape (3,)
         Gains minimising the network over D' (Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]).
     predicted : float
-        The network's ISE at ``pick`` [cm^2 s].
+        The network's ISE at ``pick`` [cm² s].
     verified : float
-        The evaluated ISE at ``pick`` [cm^2 s].
+        The evaluated ISE at ``pick`` [cm² s].
     train_best, train_best_ise : numpy.ndarray, float
-        Best configuration of D by evaluation and its ISE [cm^2 s].
+        Best configuration of D by evaluation and its ISE [cm² s].
     n_unstable : int
         Configurations of D with infinite ISE (left out of the fit).
     """
@@ -101,16 +101,16 @@ class TuneResult:
         Tuned gains: the best *evaluated* configuration -- the best verified RBF pick,
         or a training configuration if one was better (see ``source``).
     ise : float
-        Its evaluated ISE [cm^2 s].
+        Its evaluated ISE [cm² s].
     source : str
         "rbf pick" or "training point".
     rbf_gains : numpy.ndarray, shape (3,)
-        The best verified RBF pick; ``rbf_ise`` its ISE [cm^2 s].
+        The best verified RBF pick; ``rbf_ise`` its ISE [cm² s].
     rbf_ise : float
     rounds : tuple of RoundResult
     history : pandas.DataFrame
         Every evaluation, in order: Kp, Ki, Kd, round, role ("train"/"verify"),
-        ise_predicted (network of that round) [cm^2 s], ise_simulated [cm^2 s].
+        ise_predicted (network of that round) [cm² s], ise_simulated [cm² s].
     n_evaluations : int
         Plant evaluations spent (rows of ``history``).
     stop_reason : str
@@ -233,7 +233,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     tol : float
         Relative improvement of the verified ISE required to go on.
     evaluate : callable, optional
-        ``evaluate(gains (m, 3)) -> ise (m,)`` [cm^2 s], replacing the linear simulation
+        ``evaluate(gains (m, 3)) -> ise (m,)`` [cm² s], replacing the linear simulation
         (inf for an unstable run; a NaN raises ValueError).
     bounds : "large_space", None or array_like, shape (3, 2)
         Where Step 7 may go.  ``"large_space"`` (default): refinement zooms in *inside*

@@ -42,3 +42,40 @@ def test_ise_maps_and_tuning_plot_label_the_given_unit():
 
     assert plot_tuning(_Result(), position_unit="mm").get_ylabel() == "ISE [mm² s]"
     plt.close("all")
+
+
+def _mm_model():
+    """Eq. (18) as an ARX model whose output is in mm (the criteria's units must follow it)."""
+    import dataclasses
+
+    import ehatools as eha
+
+    m = eha.arx(eha.read_csv(__import__("os").path.join(__import__("os").path.dirname(__file__), "..", "data",
+                                                        "eha_multisine.csv"))[:1001], 3, 3, 1)
+    return dataclasses.replace(m, output_unit="mm")
+
+
+def test_criteria_and_sweep_tables_take_the_plant_unit():
+    import ehatools as eha
+    from ehatools.criteria import criterion_unit
+
+    model = _mm_model()
+    g = [[0.968, 0.04, 0.0091]]
+    c = eha.evaluate_criteria(model, g, which=["step_ise", "step_itae", "noise_gain", "Ms"])
+    cols = list(c.to_frame().columns)
+    assert cols == ["Kp [V/mm]", "Ki [V/(mm s)]", "Kd [V s/mm]", "step_ise [mm² s]", "step_itae [mm s²]",
+                    "noise_gain [V/mm]", "Ms", "stable"]
+    assert "noise gain [V/mm]" in eha.margins(model, g).to_frame()
+    assert criterion_unit("load_iae", "m") == "m s" and criterion_unit("overshoot", "mm") == "%"
+    s = sweep(model, paper.D)
+    assert s.position_unit == "mm" and "ISE [mm² s]" in s.to_frame()
+    # the default plant keeps cm
+    assert "step_ise [cm² s]" in eha.evaluate_criteria(G, g, which="step_ise").to_frame()
+
+
+def test_pareto_label_follows_the_unit():
+    from ehatools.plots import plot_pareto
+
+    ax = plot_pareto([1.2, 1.5], [0.2, 0.1], position_unit="mm")
+    assert ax.get_ylabel() == "step ISE [mm² s]"
+    plt.close("all")

@@ -1,6 +1,6 @@
 """Benchmark: constrained PID tuning in few experiments -- tune_adaptive against its peers.
 
-Problem (issue 8): minimise the step ISE [cm^2 s] (10 s horizon) subject to overshoot <= 5 %
+Problem (issue 8): minimise the step ISE [cm² s] (10 s horizon) subject to overshoot <= 5 %
 and Ms <= 1.6 over the box Kp [0.1, 6] V/cm x Ki [0, 1] V/(cm s) x Kd [0, 0.3] V s/cm, from
 the safe start of Table 2 (0.968, 0.04, 0.0091).
 
@@ -461,7 +461,7 @@ def main(argv=None):
             if base not in gt:
                 gt[base] = ground_truth(truth)
             g_star, J, share = gt[base]
-        print(f"\n[{p}] ground truth J* = {J:.6f} cm^2 s at (Kp, Ki, Kd) = {np.round(g_star, 5).tolist()}, "
+        print(f"\n[{p}] ground truth J* = {J:.6f} cm² s at (Kp, Ki, Kd) = {np.round(g_star, 5).tolist()}, "
               f"feasible share of the grid {100 * share:.2f} %, {time.perf_counter() - t0:.1f} s")
         if base == "c":
             ss = list(range(a.c_seeds or (2 if a.quick else 5)))
