@@ -5,6 +5,8 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
+import math
+
 import numpy as np
 import pytest
 
@@ -71,8 +73,12 @@ def test_rig_disturbance_per_gain_set_reaches_its_row():
 def test_closed_loop_record_carries_error_and_integrals(responses):
     _, rig, _ = responses
     run = rig.run
-    np.testing.assert_array_equal(run.e, run.r - run.y)
-    np.testing.assert_allclose(run.integrals.ise, (run.e ** 2).sum(axis=-1) * TS, rtol=1e-12)
+    # the reference is the 1 cm step above the operating point (a known signal), e = r - y on it,
+    # and the ISE of eq. (19) summed here in plain Python (math.fsum), not by the package
+    np.testing.assert_allclose(run.r - rig.operating_point, 1.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(run.e, (rig.operating_point + 1.0) - run.y, rtol=0, atol=1e-12)
+    ise = [math.fsum(float(x) ** 2 for x in row) * TS for row in (1.0 - rig.y)]
+    np.testing.assert_allclose(run.integrals.ise, ise, rtol=1e-9)
     np.testing.assert_allclose(run.y - rig.operating_point, rig.y, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rig.ise, run.ise, rtol=1e-9)       # deviation or absolute: the same error
     closed = run_loop(lambda e: 0.5 * e, np.full(20, 16.0), TS, P, n=1)
@@ -147,3 +153,14 @@ def test_response_base_needs_keywords():
     res = Response(t=np.arange(3.0), r=None, y=np.zeros(3), u=None, e=None,
                    integrals=ErrorIntegrals(0.0, 0.0, 0.0))
     assert res.n_sets == 1 and res.ise == 0.0
+
+
+def test_peak_u_is_the_largest_command_magnitude(responses):
+    lin, rig, emu = responses
+    # the emulator run's commands are known: 2 V, -1 V and a ramp from -3 V to 3 V
+    np.testing.assert_allclose(emu.peak_u, [2.0, 1.0, 3.0], rtol=0, atol=1e-12)
+    for res in (lin, rig.run):
+        np.testing.assert_array_equal(res.peak_u, [max(abs(float(x)) for x in row) for row in res.u])
+    # the linear batch keeps its stored peak without u (keep=False)
+    bare = simulate_batch(paper.eq18_tf(), GAINS, "step", duration=2.0, keep=False)
+    assert bare.u is None and np.array_equal(bare.peak_u, lin.peak_u)

@@ -25,7 +25,9 @@ def test_cvar_is_rockafellar_uryasev_minimum():
     # alpha = 1 - k/n: the mean of the k worst scenarios
     w = RNG.normal(size=(20, 3))
     np.testing.assert_allclose(aggregate(w, "cvar", 0.75), np.sort(w, axis=0)[-5:].mean(axis=0), rtol=1e-12)
-    assert np.all(aggregate(v, "worst") == v.max(axis=0))
+    known = np.array([[1.0, 5.0, -2.0], [3.0, 2.0, -1.0], [2.0, np.inf, -3.0]])   # worst per column: 3, inf, -1
+    np.testing.assert_array_equal(aggregate(known, "worst"), [3.0, np.inf, -1.0])
+    np.testing.assert_array_equal(aggregate(known, "mean")[[0, 2]], [2.0, -2.0])
     assert np.all(aggregate(v, "mean") <= aggregate(v, "cvar", 0.9))
     assert np.all(aggregate(v, "cvar", 0.9) <= aggregate(v, "worst"))
 

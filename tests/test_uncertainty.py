@@ -16,7 +16,18 @@ def test_nominal_inside_and_samples_inside_ranges():
         v = np.array([getattr(s, name) for s in scen])
         assert rg.low <= getattr(nom, name) <= rg.high
         assert v.min() >= rg.low and v.max() <= rg.high
-        assert v.max() - v.min() > 0.8 * (rg.high - rg.low) if rg.distribution == "uniform" else True
+        # Latin hypercube: the values' CDF (computed here from the distribution, not by the
+        # package) puts exactly one of the 64 samples in each stratum [k/64, (k+1)/64)
+        if rg.distribution == "uniform":
+            F = (v - rg.low) / (rg.high - rg.low)
+        elif rg.distribution == "loguniform":
+            F = np.log(v / rg.low) / np.log(rg.high / rg.low)
+        else:
+            from scipy import stats
+
+            from ehatools.uncertainty import _BETA_LOW
+            F = stats.beta.cdf((v - rg.low) / (rg.high - rg.low), *_BETA_LOW)
+        np.testing.assert_array_equal(np.sort(np.floor(F * 64 + 1e-9).astype(int)), np.arange(64), err_msg=name)
     # fields that are not varied stay nominal
     assert {s.bore for s in scen} == {nom.bore} and {s.sensor_noise for s in scen} == {nom.sensor_noise}
 
