@@ -68,3 +68,22 @@ def test_bad_constraints_name_the_problem():
 def test_unknown_simulation_setting_is_named():
     with pytest.raises(ValueError, match="u_limits"):
         tune(P, SMALL, LARGE, constraints=CONS, u_limits=(-10, 10))
+
+
+def test_least_violating_is_ranked_by_the_one_violation():
+    """tune's "least violating" point has the least criteria.violation of every evaluated point,
+    computed here by hand from the history's constraint columns: sum max((v - b)/max(|b|, 1), 0)."""
+    cons = {"overshoot": 0.01, "Ms": 1.0001}
+    res = tune(P, SMALL, LARGE, constraints=cons, max_rounds=2)
+    assert res.source == "least violating"
+    h = res.history
+    by_hand = sum(np.maximum((h[k].to_numpy() - b) / max(abs(b), 1.0), 0.0) for k, b in cons.items())
+    by_hand = np.where(np.isfinite(h["ise_simulated"].to_numpy()), by_hand, np.inf)
+    np.testing.assert_allclose(h["violation"].to_numpy(), by_hand, rtol=1e-12)
+    i = int(np.argmin(by_hand))
+    np.testing.assert_array_equal(res.gains, h.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(float))
+
+
+def test_infinite_bound_is_refused_with_advice():
+    with pytest.raises(ValueError, match="drop the constraint"):
+        tune(P, SMALL, LARGE, constraints={"Ms": np.inf})
