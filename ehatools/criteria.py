@@ -56,10 +56,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import constraint_bounds
 from .closedloop import loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
-           "check_constraints"]
+           "check_constraints", "violation", "parse_evaluation", "criterion_unit"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -93,6 +94,9 @@ class Margins:
         All closed-loop poles strictly inside the unit circle.
     Ts : float
         Sampling time [s].
+    position_unit : str
+        The plant's output unit (its ``output_unit``, else ``"cm"``): the unit of the gains'
+        and the noise gain's "cm" above.
     """
 
     gains: np.ndarray
@@ -107,6 +111,7 @@ class Margins:
     noise_gain: np.ndarray
     stable: np.ndarray
     Ts: float
+    position_unit: str = "cm"
 
     def to_frame(self):
         """The criteria as a ``pandas.DataFrame``, one row per gain set (units in column names).
@@ -118,9 +123,9 @@ class Margins:
         import pandas as pd
 
         return pd.DataFrame({
-            "Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2],
+            **_gain_columns(self.gains, self.position_unit),
             "Ms": self.Ms, "Mt": self.Mt, "GM": self.gain_margin, "PM [deg]": self.phase_margin,
-            "w_pc [rad/s]": self.w_pc, "w_gc [rad/s]": self.w_gc, "noise gain [V/cm]": self.noise_gain,
+            "w_pc [rad/s]": self.w_pc, "w_gc [rad/s]": self.w_gc, f"noise gain [V/{self.position_unit}]": self.noise_gain,
             "stable": self.stable})
 
 
@@ -348,15 +353,14 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
-        return _margins(lp)
+        return _margins(lp, _position_unit(plant))
 
 
-def _margins(lp):
+def _margins(lp, unit="cm"):
     g = lp.bank.gains
     n = g.shape[0]
     loop = _Loop(lp)
     w = frequency_grid(lp.Ts)
-    nw = w.size
     W = loop.pieces(w)                                   # (3, nw)
     c = lp.controller_num
     # the grid scan in float32 (it only picks brackets; all values reported are refined in float64)
@@ -426,7 +430,11 @@ def _margins(lp):
         noise[stable] = h2_norm(qn[stable], lp.char[stable])
     Ms = np.where(stable, Ms, np.inf)
     Mt = np.where(stable, Mt, np.inf)
-    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts)
+    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts, unit)
+
+
+def _position_unit(plant):
+    return getattr(plant, "output_unit", "") or "cm"
 
 
 def _abs2(x):
@@ -460,14 +468,45 @@ def _pick(rows, values, freqs, key, n):
 #: bound on a margin is an upper bound on ``inverse_gain_margin`` (1/GM) or on
 #: ``negative_phase_margin`` (-PM).
 CRITERIA = {
-    "step_ise": ("cm^2 s", "step"), "step_iae": ("cm s", "step"), "overshoot": ("%", "step"),
+    "step_ise": ("cm² s", "step"), "step_iae": ("cm s", "step"), "step_itae": ("cm s²", "step"),
+    "overshoot": ("%", "step"),
     "rise_time": ("s", "step"), "settling_time": ("s", "step"), "peak_u": ("V", "step"),
-    "sine_ise": ("cm^2 s", "sine"),
-    "load_ise": ("cm^2 s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
+    "sine_ise": ("cm² s", "sine"),
+    "load_ise": ("cm² s", "load"), "load_iae": ("cm s", "load"), "load_peak_u": ("V", "load"),
     "Ms": ("", "margins"), "Mt": ("", "margins"), "gain_margin": ("", "margins"),
     "phase_margin": ("deg", "margins"), "inverse_gain_margin": ("", "margins"),
     "negative_phase_margin": ("deg", "margins"), "noise_gain": ("V/cm", "margins"),
 }
+
+
+def criterion_unit(name, position_unit="cm"):
+    """Unit of a criterion for a plant whose position is in ``position_unit``.
+
+    Parameters
+    ----------
+    name : str
+        Criterion name (:data:`CRITERIA`, whose units are given for positions in cm).
+    position_unit : str
+        The plant's output unit (e.g. an ARX model's ``output_unit``).
+
+    Returns
+    -------
+    str
+        E.g. ``criterion_unit("step_ise", "mm") == "mm² s"``, ``criterion_unit("noise_gain", "mm") == "V/mm"``.
+    """
+    return _with_unit(CRITERIA[name][0], position_unit)
+
+
+def _with_unit(unit, position_unit):
+    """A unit written for cm, rewritten for another position unit (whole word ``cm`` only)."""
+    import re
+
+    return re.sub(r"(?<![A-Za-z])cm(?![A-Za-z])", lambda _: position_unit, unit)
+
+
+def _gain_columns(gains, position_unit):
+    x = position_unit
+    return {f"Kp [V/{x}]": gains[:, 0], f"Ki [V/({x} s)]": gains[:, 1], f"Kd [V s/{x}]": gains[:, 2]}
 
 
 @dataclass(frozen=True)
@@ -487,12 +526,16 @@ class Criteria:
         Closed loop stable (Schur-Cohn test of the characteristic polynomial).
     settings : dict
         The simulation settings used (duration [s], amplitudes, sine frequency [Hz], load [V]).
+    position_unit : str
+        The plant's output unit (its ``output_unit``, else ``"cm"``); :func:`criterion_unit`
+        gives each criterion's unit with it.
     """
 
     gains: np.ndarray
     values: dict
     stable: np.ndarray
     settings: dict
+    position_unit: str = "cm"
 
     def __getitem__(self, name):
         if name not in self.values:
@@ -527,9 +570,9 @@ class Criteria:
         """
         import pandas as pd
 
-        cols = {"Kp [V/cm]": self.gains[:, 0], "Ki [V/(cm s)]": self.gains[:, 1], "Kd [V s/cm]": self.gains[:, 2]}
+        cols = _gain_columns(self.gains, self.position_unit)
         for k, v in self.values.items():
-            unit = CRITERIA[k][0]
+            unit = criterion_unit(k, self.position_unit)
             cols[f"{k} [{unit}]" if unit else k] = v
         cols["stable"] = self.stable
         return pd.DataFrame(cols)
@@ -544,6 +587,10 @@ def _check_names(names, where):
 def check_constraints(constraints):
     """Validate ``{criterion name: upper bound}``; returns a dict of floats.
 
+    The package's one rule (:func:`ehatools._checks.constraint_bounds`): names from
+    :data:`CRITERIA`; each bound a finite real number (bool and text refused; an infinite
+    bound is refused with the advice to drop the constraint).
+
     Parameters
     ----------
     constraints : dict or None
@@ -556,24 +603,51 @@ def check_constraints(constraints):
     Raises
     ------
     ValueError
-        Not a mapping, an unknown criterion name or a bound that is NaN / not a number (the
-        constraint is named).
+        Not a mapping, an unknown criterion name or a bound that is NaN, infinite or not a
+        real number (the constraint is named).
     """
-    if constraints is None:
-        return {}
-    if not hasattr(constraints, "items"):
-        raise ValueError(f"constraints must be a dict {{criterion: upper bound}}, got {type(constraints)}")
-    _check_names(list(constraints), "constraints")
-    out = {}
+    return constraint_bounds(constraints, known=CRITERIA)
+
+
+def violation(values, constraints):
+    """The package's one scaled violation: ``sum_k max((v_k - b_k) / max(|b_k|, 1), 0)`` per row.
+
+    Every "least violating" choice in ehatools (:func:`ehatools.tuning.tune`,
+    :func:`ehatools.adaptive.tune_adaptive`, :func:`ehatools.baselines.constrained_optimum`)
+    ranks by it.  Dividing by ``max(|b|, 1)`` makes the terms comparable across units while a
+    bound near 0 does not blow them up.  A NaN constraint value counts as an infinite violation,
+    and so does a non-finite ``values["cost"]`` (an unstable or failed run), if present.
+
+    Parameters
+    ----------
+    values : mapping
+        ``{name: array (m,)}`` with every constrained name [criterion units] (and optionally
+        ``"cost"``).
+    constraints : mapping
+        ``{name: upper bound}``, already checked (:func:`check_constraints` or
+        :func:`ehatools._checks.constraint_bounds`).
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        0 where every bound holds [-].
+
+    Examples
+    --------
+    >>> violation({"overshoot": [4.0, 7.5], "Ms": [1.2, 2.0]}, {"overshoot": 5.0, "Ms": 1.6}).tolist()
+    [0.0, 0.75]
+    """
+    names = list(constraints) + (["cost"] if "cost" in values else [])
+    if not names:
+        raise ValueError("violation: no constraints and no 'cost' to size the result")
+    total = np.zeros(np.asarray(values[names[0]], float).size)
     for k, b in constraints.items():
-        try:
-            b = float(b)
-        except (TypeError, ValueError):
-            raise ValueError(f"constraints[{k!r}]: bound must be a number, got {b!r}") from None
-        if np.isnan(b):
-            raise ValueError(f"constraints[{k!r}]: bound is NaN")
-        out[k] = b
-    return out
+        v = np.asarray(values[k], float).ravel()
+        with np.errstate(invalid="ignore"):
+            total = total + np.where(np.isnan(v), np.inf, np.maximum((v - b) / max(abs(b), 1.0), 0.0))
+    if "cost" in values:
+        total = np.where(np.isfinite(np.asarray(values["cost"], float).ravel()), total, np.inf)
+    return total
 
 
 def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
@@ -590,8 +664,8 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
         Discrete plant, [V] -> [cm].
     gains : DesignSpace or array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    which : iterable of str, optional
-        Criterion names (:data:`CRITERIA`); default all.
+    which : str or iterable of str, optional
+        Criterion name or names (:data:`CRITERIA`); default all.
     duration : float
         Horizon of the simulations [s].
     step_amplitude, sine_amplitude : float
@@ -612,7 +686,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     ValueError
         Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
     """
-    names = list(CRITERIA) if which is None else list(which)
+    names = list(CRITERIA) if which is None else [which] if isinstance(which, str) else list(which)
     _check_names(names, "which")
     groups = {CRITERIA[k][1] for k in names}
     pid = dict(derivative=derivative, N=N)
@@ -626,7 +700,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
 
     if "step" in groups:
         s = sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **pid)
-        v.update(step_ise=s.ise, step_iae=s.iae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
+        v.update(step_ise=s.ise, step_iae=s.iae, step_itae=s.itae, overshoot=inf(s.overshoot), rise_time=inf(s.rise_time),
                  settling_time=inf(s.settling_time), peak_u=s.peak_u)
     if "sine" in groups:
         v["sine_ise"] = sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
@@ -643,7 +717,60 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     values = {k: np.asarray(v[k], float) for k in names}
     settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
-    return Criteria(g.copy(), values, stable.copy(), settings)
+    return Criteria(g.copy(), values, stable.copy(), settings, _position_unit(plant))
+
+
+def parse_evaluation(values, g, names):
+    """The one parser of the evaluate contract (:func:`evaluator`): ``(cost (m,), constraints (m, k))``.
+
+    ``values`` must be a mapping with ``"cost"`` and every name in ``names``, each of m values.
+    The cost may be ``inf`` (an unstable or failed run), never NaN or ``-inf``; a constraint value
+    may be NaN only where the cost is not finite.  Every ValueError names the gain set.
+
+    Parameters
+    ----------
+    values : mapping
+        What ``evaluate(g)`` returned [criterion units].
+    g : numpy.ndarray, shape (m, d)
+        The gain sets evaluated [gain units].
+    names : list of str
+        Constraint names expected.
+
+    Returns
+    -------
+    F : numpy.ndarray, shape (m,)
+        Cost [its unit].
+    C : numpy.ndarray, shape (m, len(names))
+        Constraint values [their units].
+    """
+    m = g.shape[0]
+    try:
+        keys = set(values.keys())
+    except AttributeError:
+        raise ValueError(f"evaluate must return a mapping with 'cost' and {names}, got {type(values).__name__} "
+                         f"for gain set {g[0].tolist()}") from None
+    missing = [k for k in ["cost"] + names if k not in keys]
+    if missing:
+        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
+                         f"(keys {sorted(map(str, keys))})")
+    cols = {}
+    for k in ["cost"] + names:
+        a = np.asarray(values[k], dtype=float).ravel()
+        if a.shape != (m,):
+            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
+                             f"(starting {g[0].tolist()})")
+        cols[k] = a
+    F = cols["cost"]
+    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
+    if bad.size:
+        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
+                         "return inf for an unstable or failed run")
+    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
+    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
+    return F, C
 
 
 def evaluator(plant, cost="step_ise", constraints=None, **settings):
