@@ -52,7 +52,7 @@ from .response import ClosedLoopResponse
 
 __all__ = [
     "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
-    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials",
+    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials", "deflate_integrator",
 ]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
@@ -218,19 +218,36 @@ def _char_poly(num_g, den_g, bank):
     return pd[None, :] + pn
 
 
-def _deflate_unused_integrator(p, bank):
-    """Remove the root z = 1 of rows with Ki = 0 (their integrator state is never driven).
+def deflate_integrator(p, rows):
+    """Remove the root z = 1 of the chosen rows of a polynomial array.
 
     With Ki = 0 the factor (z - 1) of den_C cancels in C(z); it is an uncontrollable mode, not
     a closed-loop pole.  Synthetic division by (z - 1) (a cumulative sum), and a root at z = 0
     appended to keep the shape.
+
+    Parameters
+    ----------
+    p : array_like, shape (n, m+1)
+        Polynomial coefficients per row, descending powers of z (dimensionless).
+    rows : array_like of bool, shape (n,)
+        Rows to deflate (those whose Ki is 0).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m+1)
+        A copy with the chosen rows divided by (z - 1) and multiplied by z.
     """
     p = np.array(p, dtype=float, copy=True)
-    rows = bank.ki_ts == 0
+    rows = np.asarray(rows, dtype=bool)
     if rows.any():
         q = np.cumsum(p[rows], axis=1)[:, :-1]
         p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
     return p
+
+
+def _deflate_unused_integrator(p, bank):
+    """:func:`deflate_integrator` of the rows whose integrator is never driven (Ki = 0)."""
+    return deflate_integrator(p, bank.ki_ts == 0)
 
 
 def schur_stable(p):

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import constraint_bounds
-from .closedloop import loop_polynomials, schur_stable, sweep
+from .closedloop import deflate_integrator, loop_polynomials, schur_stable, sweep
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
            "check_constraints", "violation", "parse_evaluation", "criterion_unit"]
@@ -315,15 +315,6 @@ def h2_norm(num, den):
     return np.sqrt(np.maximum(r, 0.0))
 
 
-def _deflate(p, rows):
-    """Divide rows of p by (z - 1) and multiply by z (same operation as the closed-loop char)."""
-    p = np.array(p, float, copy=True)
-    if rows.any():
-        q = np.cumsum(p[rows], axis=1)[:, :-1]
-        p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
-    return p
-
-
 def margins(plant, gains, derivative="backward", N=None) -> Margins:
     """Sensitivity peaks, gain/phase margins and noise gain of the PID loop for many gain sets.
 
@@ -389,9 +380,9 @@ def _margins(lp, unit="cm"):
     # the limit w -> 0 (z = 1): S(1), T(1) from the (deflated) polynomials
     char1 = lp.char.sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        s1 = np.abs(_deflate(np.tile(np.convolve(lp.controller_den, lp.plant_den), (n, 1)),
+        s1 = np.abs(deflate_integrator(np.tile(np.convolve(lp.controller_den, lp.plant_den), (n, 1)),
                              lp.ki_zero).sum(axis=1) / char1)
-        t1 = np.abs(_deflate(_conv_rows(c, lp.plant_num), lp.ki_zero).sum(axis=1) / char1)
+        t1 = np.abs(deflate_integrator(_conv_rows(c, lp.plant_num), lp.ki_zero).sum(axis=1) / char1)
     up = s1 > Ms
     Ms, w_ms = np.where(up, s1, Ms), np.where(up, 0.0, w_ms)
     up = t1 > Mt
@@ -423,7 +414,7 @@ def _margins(lp, unit="cm"):
 
     # noise gain: H2 norm of -C S = -num_C den_P / char (Ki = 0: the common z - 1 removed)
     qn = _conv_rows(c, lp.plant_den)
-    qn = _deflate(qn, lp.ki_zero)
+    qn = deflate_integrator(qn, lp.ki_zero)
     stable = lp.stable
     noise = np.full(n, np.inf)
     if stable.any():
