@@ -40,7 +40,7 @@ sample of delay), as every sampled physical plant is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,7 +52,7 @@ from .response import ClosedLoopResponse
 
 __all__ = [
     "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
-    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials",
+    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials", "deflate_integrator",
 ]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
@@ -185,12 +185,24 @@ class BatchResponse(ClosedLoopResponse):
         The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
     peak_u : numpy.ndarray, shape (n,) or None
         Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
-        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).
+        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).  A
+        property reading ``peak_command``.
+    peak_command : numpy.ndarray, shape (n,) or None
+        The peak max_k |u(k)| [V] stored by the simulation (``peak_u`` returns it; the base
+        class derives peak_u from u, which a ``keep=False`` run does not keep).
     """
 
     stable: np.ndarray
     dc_gain: np.ndarray
-    peak_u: np.ndarray | None = None
+    # stored, not derived from u: the ISE-only and keep=False paths do not keep u (the base
+    # class's peak_u property is replaced by this field's value)
+    peak_command: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def peak_u(self) -> np.ndarray | None:
+        """Peak controller command ``max_k |u(k)|`` [V] per gain set, inf where not stable; None
+        for a ``keep=False, step_info=False`` run (see the class docstring)."""
+        return self.peak_command
 
     def _set_columns(self) -> dict:
         return {**super()._set_columns(), "stable": self.stable}
@@ -206,19 +218,36 @@ def _char_poly(num_g, den_g, bank):
     return pd[None, :] + pn
 
 
-def _deflate_unused_integrator(p, bank):
-    """Remove the root z = 1 of rows with Ki = 0 (their integrator state is never driven).
+def deflate_integrator(p, rows):
+    """Remove the root z = 1 of the chosen rows of a polynomial array.
 
     With Ki = 0 the factor (z - 1) of den_C cancels in C(z); it is an uncontrollable mode, not
     a closed-loop pole.  Synthetic division by (z - 1) (a cumulative sum), and a root at z = 0
     appended to keep the shape.
+
+    Parameters
+    ----------
+    p : array_like, shape (n, m+1)
+        Polynomial coefficients per row, descending powers of z (dimensionless).
+    rows : array_like of bool, shape (n,)
+        Rows to deflate (those whose Ki is 0).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m+1)
+        A copy with the chosen rows divided by (z - 1) and multiplied by z.
     """
     p = np.array(p, dtype=float, copy=True)
-    rows = bank.ki_ts == 0
+    rows = np.asarray(rows, dtype=bool)
     if rows.any():
         q = np.cumsum(p[rows], axis=1)[:, :-1]
         p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
     return p
+
+
+def _deflate_unused_integrator(p, bank):
+    """:func:`deflate_integrator` of the rows whose integrator is never driven (Ki = 0)."""
+    return deflate_integrator(p, bank.ki_ts == 0)
 
 
 def schur_stable(p):
@@ -459,7 +488,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
                             axis=0)
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
-                         peak_u=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
+                         peak_command=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -473,7 +502,7 @@ class SweepResult:
     gains : numpy.ndarray, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], aligned with ``space.gains``.
     ise, iae, itae : numpy.ndarray, shape (n,)
-        [cm^2 s], [cm s], [cm s^2]; inf where not stable.
+        [cm² s], [cm s], [cm s²]; inf where not stable.
     stable : numpy.ndarray of bool, shape (n,)
     rise_time, settling_time, overshoot, steady_state_error : numpy.ndarray or None
         Step metrics [s], [s], [%], [cm] (step reference only; NaN where not stable).
@@ -486,6 +515,8 @@ class SweepResult:
     peak_u : numpy.ndarray or None
         Peak controller command max_k |u(k)| [V] per configuration (inf where not stable); None
         with ``step_info=False`` (the ISE-only path).
+    position_unit : str
+        The swept plant's output unit (an ARX model's ``output_unit``), else ``"cm"``.
     """
 
     gains: np.ndarray
@@ -501,6 +532,7 @@ class SweepResult:
     duration: float
     elapsed: float
     peak_u: np.ndarray | None = None
+    position_unit: str = "cm"
 
     @property
     def best_index(self) -> int:
@@ -514,13 +546,13 @@ class SweepResult:
         """Gains (Kp, Ki, Kd) with the least ISE."""
         return self.gains[self.best_index].copy()
 
-    def to_frame(self, position_unit="cm", input_unit="V"):
+    def to_frame(self, position_unit=None, input_unit="V"):
         """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names).
 
         Parameters
         ----------
-        position_unit : str
-            The plant output's unit, as the data's (default ``"cm"``).
+        position_unit : str, optional
+            The plant output's unit; default the swept plant's (:attr:`position_unit`).
         input_unit : str
             The command's unit (default ``"V"``).
 
@@ -535,7 +567,7 @@ class SweepResult:
         """
         import pandas as pd
 
-        x, c = position_unit, input_unit
+        x, c = self.position_unit if position_unit is None else position_unit, input_unit
         cols = {f"Kp [{c}/{x}]": self.gains[:, 0], f"Ki [{c}/({x} s)]": self.gains[:, 1],
                 f"Kd [{c} s/{x}]": self.gains[:, 2], f"ISE [{x}² s]": self.ise, f"IAE [{x} s]": self.iae,
                 f"ITAE [{x} s²]": self.itae, "stable": self.stable}
@@ -578,7 +610,7 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
     >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
     >>> result = eha.sweep(eha.paper.eq18_tf(), space)
     >>> best = int(np.argmin(result.ise))
-    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm^2 s]
+    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm² s]
     ([0.9, 0.05, 0.005], 0.1026)
     >>> bool(result.stable.all())
     True
@@ -592,7 +624,8 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
         res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
         None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
         None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
-        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u)
+        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u,
+        res.position_unit)
 
 
 # ----------------------------------------------------------------------------- loop polynomials

@@ -147,7 +147,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     >>> run = eha.run_closed_loop([0.6, 0.05, 0.001], duration=2.0)
     >>> run.y.shape                                   # (gain sets, samples)
     (1, 40)
-    >>> round(float(run.integrals.ise[0]), 4)         # [cm^2 s]
+    >>> round(float(run.integrals.ise[0]), 4)         # [cm² s]
     0.3544
     """
     if not isinstance(params, (EHAParams, ParamColumns)):
@@ -203,7 +203,7 @@ class ScenarioResponse:
     scenarios : tuple of EHAParams
         The n_s rig scenarios.
     integrals : ErrorIntegrals
-        ISE [cm^2 s], IAE [cm s], ITAE [cm s^2], arrays (n_s, n).
+        ISE [cm² s], IAE [cm s], ITAE [cm s²], arrays (n_s, n).
     step : StepMetrics or None
         Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
     peak_u : numpy.ndarray, shape (n_s, n)
@@ -231,7 +231,7 @@ class ScenarioResponse:
 
     @property
     def ise(self) -> np.ndarray:
-        """ISE per scenario and gain set, (n_s, n) [cm^2 s]."""
+        """ISE per scenario and gain set, (n_s, n) [cm² s]."""
         return self.integrals.ise
 
 
@@ -253,7 +253,7 @@ def _scenario_chunk(task):
     bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
     ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
     out = {"ise": ise, "iae": iae, "itae": itae,
-           "peak_u": np.abs(res.u).max(axis=1)}
+           "peak_u": res.peak_u}
     if res.step is not None:
         out.update({name: getattr(res.step, name) for name in _STEP_FIELDS})
     if traces:
@@ -265,7 +265,12 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"params must be an EHAParams or a sequence of EHAParams, got {type(scenarios).__name__}")
     scen = tuple(scenarios)
+    if not scen:
+        raise ValueError("params: an empty sequence of scenarios; give at least one EHAParams")
     ParamColumns(scen, np.zeros(0, dtype=int))                 # validates the scenarios
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ValueError(f"executor must have a submit() method (a concurrent.futures.Executor or a "
+                         f"Dask client's executor), got {executor!r}")
     g = gains_array(gains)
     n_s, n_g = len(scen), g.shape[0]
     t = sample_times(kw["duration"], kw["Ts"])
