@@ -7,8 +7,8 @@ an unstable or failed run, ``constraints`` as upper bounds by name, ``bounds`` (
 safe start ``x0``.  Every method runs in the box scaled to [0, 1]^d:
 
 * :func:`cobyqa` -- scipy ``minimize(method="COBYQA")`` (Ragonneau & Zhang's derivative-free
-  trust-region SQP) from ``x0``, the constraints explicit (``NonlinearConstraint``), initial
-  trust radius 0.1, final 1e-8 (scaled units);
+  trust-region SQP) from ``x0`` through :func:`ehatools.baselines.polish_cobyqa`, the
+  constraints explicit, initial trust radius 0.1, final 1e-8 (scaled units);
 * :func:`nelder_mead` -- scipy ``minimize(method="Nelder-Mead")`` with the box as bounds on the
   :func:`penalised` objective, from ``x0``;
 * :func:`differential_evolution` -- scipy ``differential_evolution`` (population 5 d, Latin
@@ -26,8 +26,7 @@ Each method recommends its **best observed feasible** evaluation (feasible: fini
 every constraint <= its bound, as observed), and the result carries that recommendation's
 cost after every evaluation (``best_cost``), the convergence trace of a benchmark.  If no
 evaluation was feasible the result says so (``feasible=False``) and recommends the
-least-violating one (violation: the sum of ``max((c - b) / max(|b|, 1), 0)``, as in
-:mod:`ehatools.adaptive`).
+least-violating one (:func:`ehatools.criteria.violation`, the package's one scaled violation).
 
 Bad input is a ``ValueError`` naming it: bounds not (d, 2) or low >= high, ``x0`` outside
 the bounds, a budget or seed that is not a positive / non-negative whole number, an unknown
@@ -41,7 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import evaluation, integer, search_box, upper_bounds
+from ._checks import box_bounds, constraint_bounds, integer
+from .baselines import RoundedCache, polish_cobyqa
+from .criteria import parse_evaluation, violation
 
 __all__ = ["PeerResult", "BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP"]
@@ -127,7 +128,7 @@ class BudgetedEvaluate:
             raise ValueError(f"evaluate must be callable, got {type(evaluate).__name__}")
         self.evaluate = evaluate
         self.budget = integer(budget, "budget", 1)
-        self.constraints = upper_bounds(constraints)
+        self.constraints = constraint_bounds(constraints)
         self.names = list(self.constraints)
         self.d = integer(d, "d", 1)
         self.X = np.empty((0, self.d))
@@ -160,7 +161,7 @@ class BudgetedEvaluate:
         if self.remaining <= 0:
             raise BudgetExhausted(f"budget of {self.budget} gain sets spent")
         g = g[:self.remaining].copy()
-        F, C = evaluation(self.evaluate(g.copy()), g, self.names)
+        F, C = parse_evaluation(self.evaluate(g.copy()), g, self.names)
         self.n_calls += 1
         self.X = np.vstack([self.X, g])
         self.F = np.concatenate([self.F, F])
@@ -192,11 +193,7 @@ class BudgetedEvaluate:
         numpy.ndarray, shape (n_evaluations,)
             ``sum max((c - b) / max(|b|, 1), 0)`` [-]; 0 means feasible.
         """
-        if not self.names:
-            return np.where(np.isfinite(self.F), 0.0, np.inf)
-        b = np.array([self.constraints[n] for n in self.names])
-        v = np.nansum(np.maximum((self.C - b) / np.maximum(np.abs(b), 1.0), 0.0), axis=1)
-        return np.where(np.isfinite(self.F), v, np.inf)
+        return violation({"cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)}}, self.constraints)
 
     def best_rows(self):
         """Row of the best observed feasible evaluation after each evaluation (-1: none yet).
@@ -278,10 +275,7 @@ def penalised(values, constraints, penalty=10.0):
         The cost, or the penalty grown with the scaled violation v (``inf`` v: unstable).
     """
     cost = float(values["cost"])
-    v = 0.0 if np.isfinite(cost) else np.inf
-    for name, b in constraints.items():
-        c = float(values[name])
-        v += np.inf if np.isnan(c) else max((c - b) / max(abs(b), 1.0), 0.0)
+    v = float(violation({"cost": [cost], **{n: [values[n]] for n in constraints}}, constraints)[0])
     if v == 0.0:
         return cost
     return float(penalty) * (1.0 + min(v, CAP))
@@ -290,7 +284,7 @@ def penalised(values, constraints, penalty=10.0):
 # ----------------------------------------------------------------------------- the methods
 
 def _setup(evaluate, bounds, x0, budget, constraints, seed):
-    box = search_box(bounds)
+    box = box_bounds(bounds, "bounds", strict=True)
     d = box.shape[0]
     integer(seed, "seed", 0)
     obs = BudgetedEvaluate(evaluate, budget, constraints, d=d)
@@ -315,14 +309,7 @@ def _setup(evaluate, bounds, x0, budget, constraints, seed):
 
 def _cached(obs, unscale):
     """One evaluation per distinct scaled point (scipy asks cost and constraints separately)."""
-    cache = {}
-
-    def ev(u):
-        key = tuple(np.round(np.asarray(u, dtype=float), 15))
-        if key not in cache:
-            cache[key] = obs.one(unscale(u))
-        return cache[key]
-    return ev
+    return RoundedCache(lambda u: obs.one(unscale(u)))
 
 
 def _capped_constraints(ev, obs):
@@ -372,18 +359,19 @@ def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> Pe
     """scipy's COBYQA from the safe start, constraints explicit, in the scaled box.
 
     {params}    {returns}"""
-    from scipy.optimize import minimize
-
     obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
-    ev = _cached(obs, unscale)
-    stop = "budget"
+
+    def f(u):
+        o = obs.one(unscale(u))
+        return o["cost"], [o[n] for n in obs.names]
+    stop = "COBYQA stopped before the budget (final trust-region radius reached)"
     try:
-        r = minimize(lambda u: min(ev(u)["cost"], CAP), np.full(d, 0.5) if u0 is None else u0, method="COBYQA",
-                     bounds=[(0.0, 1.0)] * d, constraints=_capped_constraints(ev, obs),
-                     options={"maxfev": obs.budget, "initial_tr_radius": 0.1, "final_tr_radius": 1e-8})
-        stop = f"COBYQA: {r.message}"
+        polish_cobyqa(f, np.full(d, 0.5) if u0 is None else u0, [obs.constraints[n] for n in obs.names], cap=CAP,
+                      options={"maxfev": obs.budget, "initial_tr_radius": 0.1, "final_tr_radius": 1e-8})
     except BudgetExhausted:
         pass
+    if obs.remaining == 0:
+        stop = "budget"
     return obs.result("COBYQA", stop)
 
 
@@ -401,7 +389,7 @@ def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, 
         r = minimize(lambda u: penalised(obs.one(unscale(u)), obs.constraints, penalty),
                      np.full(d, 0.5) if u0 is None else u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * d,
                      options={"maxfev": obs.budget, "xatol": 1e-10, "fatol": 1e-12})
-        stop = f"Nelder-Mead: {r.message}"
+        stop = "budget" if obs.remaining == 0 else f"Nelder-Mead: {r.message}"
     except BudgetExhausted:
         pass
     return obs.result("Nelder-Mead", stop)
@@ -421,7 +409,7 @@ def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=Non
         try:
             r = de(lambda u: min(ev(u)["cost"], CAP), [(0.0, 1.0)] * d, constraints=_capped_constraints(ev, obs),
                    popsize=5, maxiter=10 ** 6, tol=0, seed=seed, x0=u0, polish=False, init="latinhypercube")
-            stop = f"differential evolution: {r.message}"
+            stop = "budget" if obs.remaining == 0 else f"differential evolution: {r.message}"
         except BudgetExhausted:
             pass
     return obs.result("diff. evolution", stop)
