@@ -500,9 +500,9 @@ if EMULATOR:
 
 # %%
 if EMULATOR:
-    nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="ise", aggregate_kind="mean",
+    nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="step_ise", aggregate_kind="mean",
                                   constraints=CONSTRAINTS, **run_kw)
-    robust_sw = eha.robust_sweep(grid, design_scen, cost="ise", aggregate_kind="cvar", alpha=ALPHA,
+    robust_sw = eha.robust_sweep(grid, design_scen, cost="step_ise", aggregate_kind="cvar", alpha=ALPHA,
                                  constraints=CONSTRAINTS, **run_kw)
     if nominal_sw.best is None or robust_sw.best is None:
         raise ValueError("no gain set of the grid meets the constraints: widen ROBUST_KP/KI/KD or relax CONSTRAINTS")
@@ -525,9 +525,9 @@ if EMULATOR:
 # %%
 if EMULATOR:
     G3 = np.array(list(candidates.values()))
-    per = eha.robust.scenario_criteria(G3, eval_scen, ("ise", "overshoot", "peak_u", "Ms"), **run_kw)
+    per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
     nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
-    labels = {"ise": "step ISE [cm² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]", "peak_u": "peak |u| [V]"}
+    labels = {"step_ise": "step ISE [cm² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]", "peak_u": "peak |u| [V]"}
     fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
     for ax, (key, label) in zip(axes, labels.items()):
         vals = per[key]
@@ -545,7 +545,7 @@ if EMULATOR:
     broken = {k: (per[k] > v).mean(axis=0) for k, v in CONSTRAINTS.items()}
     for j, name in enumerate(candidates):
         print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} cm² s; over scenarios: median ISE "
-              f"{np.median(per['ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
+              f"{np.median(per['step_ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['step_ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
               f"cm² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
               f"Ms <= {CONSTRAINTS['Ms']:g}: {broken['Ms'][j]:.1%}; "
               f"max peak |u| {per['peak_u'][:, j].max():.2f} V")
@@ -554,14 +554,14 @@ if EMULATOR:
 
 # %%
 if EMULATOR:
-    assert np.all(np.isfinite(per["ise"])), "a scenario destabilised a candidate"
+    assert np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate"
     assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
     assert nominal_ise[0] <= nominal_ise[1] + 1e-12, "the nominal optimum must win on the nominal rig"
     if not QUICK:   # the claims of the next markdown cell (full run)
         assert broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02
         assert broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0
         assert 0.05 < price < 0.25
-        assert np.median(per["ise"][:, 2]) > 2.5 * np.median(per["ise"][:, 1])
+        assert np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1])
 
 # %% [markdown]
 # The nominal optimum sits on the constraint boundary of the nominal rig. On fresh rigs it breaks
