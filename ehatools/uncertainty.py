@@ -15,26 +15,24 @@ mass               7 .. 20 kg            uniform       assumption: piston+rod ~3
                                                        16.5 kg of fixture/sensor carriage; the load
                                                        mass changes with the fixture (the rig's
                                                        own value is not published)
-supply_pressure    55 .. 75 bar          uniform       Rexroth RE 29105 (4WREE6): rated valve drop
-                                                       70 bar; sag of the supply under flow and the
-                                                       pressure-compensator band, Jelali & Kroll
-                                                       2003, ch. 3 (supply-pressure variation)
-bulk_modulus       0.3 .. 1.0 GPa        Beta(1.5, 3)  Merritt 1967, sec. 2.6: entrained air lowers
-                                         skewed low    the effective bulk modulus far below the oil's
-                                                       1.4-1.6 GPa; 0.69 GPa (100 000 psi) is his
-                                                       design value; Jelali & Kroll 2003, sec. 3.2
-                                                       (air content model)
-rated_flow         36 .. 44 L/min        uniform       valve flow gain: RE 29105 rated 40 L/min at
-                   (flow gain +-10 %)                  70 bar with a tolerance band on the flow
-                                                       characteristic (+-10 % taken)
-valve_tau          10 .. 25 ms           uniform       RE 29105: step response (0-100 %) of tens of
-                                                       ms, longer at low supply pressure
-viscous_friction   500 .. 3000 N s/m     uniform       Jelali & Kroll 2003, sec. 3.4 (friction of
-                                                       hydraulic cylinders)
-coulomb_friction   100 .. 400 N          uniform       Jelali & Kroll 2003, sec. 3.4; seal wear and
+supply_pressure    55 .. 75 bar          uniform       the paper: 70 bar (the 4WREE6 rated point);
+                                                       sag of the supply under flow (Jelali & Kroll
+                                                       2003); the width is our assumption
+bulk_modulus       0.3 .. 1.0 GPa        Beta(1.5, 3)  Merritt 1967: entrained air lowers the
+                                         skewed low    effective bulk modulus far below the oil's;
+                                                       Jelali & Kroll 2003 (air content); the
+                                                       skew towards low values is our choice
+rated_flow         36 .. 44 L/min        uniform       valve flow gain: the paper's 40 L/min at
+                   (flow gain +-10 %)                  70 bar (4WREE6, Rexroth RE 29105); the
+                                                       +-10 % band is our assumption
+valve_tau          10 .. 25 ms           uniform       RE 29105: step response in the tens of ms;
+                                                       the range is our assumption
+viscous_friction   500 .. 3000 N s/m     uniform       Jelali & Kroll 2003 (friction of hydraulic
+                                                       cylinders)
+coulomb_friction   100 .. 400 N          uniform       Jelali & Kroll 2003; seal wear and
                                                        temperature
-leakage            1e-13 .. 1e-11        log-uniform   Merritt 1967, sec. 6.2 (total leakage
-                   m^3/(s Pa)                          coefficient C_tp); Jelali & Kroll 2003
+leakage            1e-13 .. 1e-11        log-uniform   Merritt 1967 (total leakage coefficient);
+                   m^3/(s Pa)                          Jelali & Kroll 2003
 =================  ====================  ============  ==========================================
 
 The flow gain is varied through ``rated_flow`` (``K = Q_N / s(dp_N)``); the other
@@ -107,15 +105,15 @@ class Range:
 DEFAULT_RANGES = {
     "mass": Range(7.0, 20.0, "uniform", "assumption: fixture changes (piston+rod ~3.5 kg plus fixture)"),
     "supply_pressure": Range(55e5, 75e5, "uniform",
-                             "RE 29105 rated 70 bar; supply sag, Jelali & Kroll 2003 ch. 3"),
+                             "the paper: 70 bar; supply sag, Jelali & Kroll 2003; width assumed"),
     "bulk_modulus": Range(0.3e9, 1.0e9, "beta_low",
-                          "Merritt 1967 sec. 2.6 (entrained air); Jelali & Kroll 2003 sec. 3.2"),
+                          "Merritt 1967 (entrained air); Jelali & Kroll 2003; skew assumed"),
     "rated_flow": Range(36.0 / 60000.0, 44.0 / 60000.0, "uniform",
-                        "RE 29105: 40 L/min at 70 bar, +-10 % flow tolerance taken"),
-    "valve_tau": Range(0.010, 0.025, "uniform", "RE 29105: step response tens of ms"),
-    "viscous_friction": Range(500.0, 3000.0, "uniform", "Jelali & Kroll 2003 sec. 3.4"),
-    "coulomb_friction": Range(100.0, 400.0, "uniform", "Jelali & Kroll 2003 sec. 3.4"),
-    "leakage": Range(1e-13, 1e-11, "loguniform", "Merritt 1967 sec. 6.2; Jelali & Kroll 2003"),
+                        "the paper: 4WREE6 40 L/min at 70 bar; +-10 % assumed"),
+    "valve_tau": Range(0.010, 0.025, "uniform", "RE 29105: step response in the tens of ms; range assumed"),
+    "viscous_friction": Range(500.0, 3000.0, "uniform", "Jelali & Kroll 2003"),
+    "coulomb_friction": Range(100.0, 400.0, "uniform", "Jelali & Kroll 2003"),
+    "leakage": Range(1e-13, 1e-11, "loguniform", "Merritt 1967; Jelali & Kroll 2003"),
 }
 
 
