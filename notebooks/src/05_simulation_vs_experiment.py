@@ -105,7 +105,7 @@ if CONTROLLER is not None:
     eha.plot_overlay(pred[next(iter(pred))].t, {k: p.y[0] for k, p in pred.items()}, r=steps,
                      u={k: p.u[0] for k, p in pred.items()}, position_unit=X, u_limits=U_LIMITS)
     print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{X}² s]": pred[k].ise[0],
-                            f"peak |u| [{U}]": np.abs(pred[k].u[0]).max()} for k, g in gains.items()}).T.round(4))
+                            f"peak |u| [{U}]": pred[k].peak_u[0]} for k, g in gains.items()}).T.round(4))
 
 # %% [markdown]
 # ## The emulator
@@ -152,7 +152,7 @@ def agreement(y_exp, y_sim):
     return 100 * (1 - e), e
 
 def metrics(res):
-    row = {f"ISE [{X}² s]": res.ise[0], f"peak |u| [{U}]": np.abs(res.u[0]).max()}
+    row = {f"ISE [{X}² s]": res.ise[0], f"peak |u| [{U}]": res.peak_u[0]}
     if res.step is not None:
         row.update({"rise time [s]": res.step.rise_time[0], "settling time [s]": res.step.settling_time[0],
                     "overshoot [%]": res.step.overshoot[0],
