@@ -188,7 +188,7 @@ def emulate(gains):
         out[f"{ref} ISE"] = res.ise
         if ref == "step":
             out["overshoot"] = res.step.overshoot
-            out["peak |u|"] = np.abs(res.u).max(axis=1)
+            out["peak |u|"] = res.peak_u
     nt = int(round(DURATION / paper.TS))
     res = eha.run_closed_loop(gains, reference=np.zeros(nt), duration=DURATION, seed=SEED,
                               disturbance=np.full(nt, LOAD_N))
@@ -263,7 +263,7 @@ def show(Kp, Ki, Kd, reference="step", plant="both"):
                      u={k: r.u[0] for k, r in runs.items()}, position_unit=X, u_limits=U_LIMITS)
     plt.show()
     for k, r in runs.items():
-        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} {X}² s, peak |u| {np.abs(r.u[0]).max():.2f} {U}")
+        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} {X}² s, peak |u| {r.peak_u[0]:.2f} {U}")
     print(f"model: Ms {c['Ms'][0]:.2f}, GM {c['gain_margin'][0]:.2f}, PM {c['phase_margin'][0]:.1f} deg, "
           f"noise gain {c['noise_gain'][0]:.2f} {U}/{X}, load IAE {c['load_iae'][0]:.3f} {X} s "
           f"({LOAD_V:g} {U} load), overshoot {c['overshoot'][0]:.1f} %")
@@ -298,8 +298,11 @@ eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
 # The problem is part 1's: minimise the step ISE subject to `CONSTRAINTS` over `BOX`, starting
 # from Table 2's gains, within `BUDGET` experiments. Each "experiment" is one step test on the
 # emulator with sensor noise; Ms comes from the identified model (it is not measurable in one
-# step test). Without the emulator (another Ts), each experiment is the identified model's exact
-# criteria instead (`eha.evaluator`), and the result is the model's, labelled so.
+# step test). `eha.robust_evaluator` with the one nominal scenario and `plants=[model]` is that
+# experiment; a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a
+# constraint-breaking trial (its emulator step test still ran). Without the emulator (another Ts),
+# each experiment is the identified model's exact criteria instead (`eha.evaluator`), and the
+# result is the model's, labelled so.
 
 # %%
 x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
@@ -307,14 +310,14 @@ RIG = "emulated rig" if EMULATOR else "identified model"
 n_runs = [0]
 
 
+rig_ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean", constraints=CONSTRAINTS,
+                              plants=[model], duration=DURATION, noise=True)
+
+
 def rig_experiment(gains):
-    """Step tests on the emulated rig (sensor noise on, a new noise draw per call)."""
+    """One step test on the emulated rig per gain set (sensor noise on, a new noise draw per call)."""
     n_runs[0] += 1
-    run = eha.run_closed_loop(gains, "step", duration=DURATION, noise=True, seed=SEED + n_runs[0])
-    m = eha.margins(model, gains)
-    ok = m.stable & np.isfinite(run.integrals.ise)
-    return {"cost": np.where(ok, run.integrals.ise, np.inf),
-            "overshoot": np.where(ok, run.step.overshoot, np.inf), "Ms": np.where(ok, m.Ms, np.inf)}
+    return rig_ev(gains, seed=SEED + n_runs[0])
 
 
 experiment = rig_experiment if EMULATOR else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
