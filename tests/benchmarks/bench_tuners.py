@@ -40,11 +40,11 @@ import warnings
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import NonlinearConstraint, differential_evolution, minimize
 
 import ehatools as eha
+from ehatools import peers
 from ehatools.adaptive import AdaptiveTuner
-from ehatools.baselines import RoundedCache, polish_cobyqa
+from ehatools.baselines import polish_cobyqa
 
 BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
 X0 = np.array(eha.paper.TABLE2["sine"])
@@ -119,52 +119,18 @@ def ground_truth(truth, n_grid=(40, 11, 41), chunk=20000, cobyqa=True):
 
 
 # ----------------------------------------------------------------------------- observation
+# Budget accounting, logging and the penalised objective are ehatools.peers' (BudgetedEvaluate,
+# BudgetExhausted, penalised); the bench adds only the multiplicative observation noise.
 
-class Observer:
-    """Counts evaluations (stops at the budget), adds multiplicative noise, logs everything."""
-
-    class Budget(Exception):
-        pass
-
-    def __init__(self, evaluate, budget, noise, rng):
-        self.evaluate, self.budget, self.noise, self.rng = evaluate, budget, noise, rng
-        self.X, self.obs = [], []
-
-    def __call__(self, g):
-        g = np.atleast_2d(np.asarray(g, float))
-        room = self.budget - len(self.X)
-        if room <= 0:
-            raise Observer.Budget
-        g = g[:room]
-        v = self.evaluate(g)
-        if self.noise:
-            v = {k: np.asarray(a, float) * (1 + NOISE * self.rng.standard_normal(len(g))) for k, a in v.items()}
-        self.X.extend(g)
-        self.obs.extend({k: float(a[i]) for k, a in v.items()} for i in range(len(g)))
-        return v
-
-    def one(self, x):
-        v = self(x)
-        return {k: float(a[0]) for k, a in v.items()}
-
-    def best_feasible_rows(self):
-        """Index of the best observed feasible evaluation after each evaluation (-1: none yet)."""
-        out, best, bj = [], -1, np.inf
-        for i, o in enumerate(self.obs):
-            if np.isfinite(o["cost"]) and all(o[k] <= b for k, b in LIMITS.items()) and o["cost"] < bj:
-                best, bj = i, o["cost"]
-            out.append(best)
-        return np.array(out)
+def noisy(evaluate, rng):
+    """``evaluate`` with every observed value times (1 + NOISE N(0, 1)) (one draw per value)."""
+    def f(g):
+        v = evaluate(g)
+        return {k: np.asarray(a, float) * (1 + NOISE * rng.standard_normal(len(g))) for k, a in v.items()}
+    return f
 
 
-def penalised(o):
-    """Scalar for unconstrained methods: cost if feasible, else 10 + 10 x scaled violation (finite)."""
-    v = violation({k: np.array([x]) for k, x in o.items()})[0]
-    if v == 0:
-        return o["cost"]
-    return 10.0 + 10.0 * min(v, 1e3)
-
-
+# scaling to the unit box for ground_truth, skopt and optuna (ehatools.peers scales internally)
 def _scale(x):
     return (np.asarray(x) - BOUNDS[:, 0]) / (BOUNDS[:, 1] - BOUNDS[:, 0])
 
@@ -174,81 +140,61 @@ def _unscale(u):
 
 
 # ----------------------------------------------------------------------------- methods
-# each run(obs, seed, budget) drives obs until its budget; recommendation rows per n are
-# obs.best_feasible_rows() unless the method returns its own (tune_adaptive).
+# COBYQA, Nelder-Mead, DE and random search are ehatools.peers' own (same settings as before;
+# peers caps an unstable run's constraints at 1e3 for DE); tune_adaptive, skopt and optuna are
+# driven here through peers.BudgetedEvaluate.  Each run(evaluate, seed, budget, noise) spends at most budget evaluations and returns
+# (X (n, 3) evaluated gains, rows (n,) recommendation row after each evaluation, -1: none).
 
-def run_adaptive(obs, seed, budget, noise):
+def _observed(obs, rows=None):
+    return obs.X, (obs.best_rows() if rows is None else rows)
+
+
+def run_adaptive(evaluate, seed, budget, noise):
+    obs = peers.BudgetedEvaluate(evaluate, budget, LIMITS)
     tuner = AdaptiveTuner(BOUNDS, x0=X0, constraints=LIMITS, seed=seed, noise=noise)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            while len(obs.X) < budget:
+            while obs.remaining > 0:
                 g = tuner.ask(1)
                 tuner.tell(g, obs(g))
-        except Observer.Budget:
+        except peers.BudgetExhausted:
             pass
     h = tuner.result().history
     best = h["best row"].to_numpy()
-    return np.where(h["feasible"].to_numpy()[best], best, -1)
+    return _observed(obs, np.where(h["feasible"].to_numpy()[best], best, -1))
 
 
-def run_cobyqa(obs, seed, budget, noise):
-    def f(u):
-        o = obs.one(_unscale(u))
-        return o["cost"], [o["overshoot"], o["Ms"]]
-    try:
-        polish_cobyqa(f, _scale(X0), [LIMITS["overshoot"], LIMITS["Ms"]], cap=1e3,
-                      options={"maxfev": budget, "initial_tr_radius": 0.1, "final_tr_radius": 1e-8})
-    except Observer.Budget:
-        pass
+def _peer(fn, **kw):
+    def run(evaluate, seed, budget, noise):
+        r = fn(evaluate, BOUNDS, x0=X0, budget=budget, constraints=LIMITS, seed=kw.get("seed", 0) + seed)
+        return r.history[["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]].to_numpy(float), r.best_row
+    return run
 
 
-def run_nelder_mead(obs, seed, budget, noise):
-    try:
-        minimize(lambda u: penalised(obs.one(_unscale(u))), _scale(X0), method="Nelder-Mead",
-                 bounds=[(0, 1)] * 3, options={"maxfev": budget, "xatol": 1e-10, "fatol": 1e-12})
-    except Observer.Budget:
-        pass
+run_cobyqa = _peer(peers.cobyqa)
+run_nelder_mead = _peer(peers.nelder_mead)
+run_de = _peer(peers.differential_evolution)
+run_random = _peer(peers.random_search, seed=10_000)     # the bench's draws: default_rng(10_000 + seed)
 
 
-def run_de(obs, seed, budget, noise):
-    ev = RoundedCache(lambda u: obs.one(_unscale(u)))
-    con = NonlinearConstraint(lambda u: [min(ev(u)["overshoot"], 1e3), min(ev(u)["Ms"], 1e3)],
-                              -np.inf, [LIMITS["overshoot"], LIMITS["Ms"]])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            differential_evolution(lambda u: min(ev(u)["cost"], 1e3), [(0, 1)] * 3, constraints=[con],
-                                   popsize=5, maxiter=10 ** 6, tol=0, seed=seed, x0=_scale(X0), polish=False,
-                                   init="latinhypercube")
-        except Observer.Budget:
-            pass
-
-
-def run_random(obs, seed, budget, noise):
-    rng = np.random.default_rng(10_000 + seed)
-    try:
-        obs(X0)
-        while True:
-            obs(_unscale(rng.random((1, 3))))
-    except Observer.Budget:
-        pass
-
-
-def run_skopt(obs, seed, budget, noise):
+def run_skopt(evaluate, seed, budget, noise):
     from skopt import gp_minimize
+    obs = peers.BudgetedEvaluate(evaluate, budget, LIMITS)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            gp_minimize(lambda u: float(penalised(obs.one(_unscale(np.array(u))))), [(0.0, 1.0)] * 3,
+            gp_minimize(lambda u: peers.penalised(obs.one(_unscale(np.array(u))), LIMITS), [(0.0, 1.0)] * 3,
                         x0=[list(_scale(X0))], n_calls=budget, n_initial_points=min(10, budget),
                         random_state=seed)
-        except Observer.Budget:
+        except peers.BudgetExhausted:
             pass
+    return _observed(obs)
 
 
-def run_optuna(obs, seed, budget, noise):
+def run_optuna(evaluate, seed, budget, noise):
     import optuna
+    obs = peers.BudgetedEvaluate(evaluate, budget, LIMITS)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
 
     def objective(trial):
@@ -265,8 +211,9 @@ def run_optuna(obs, seed, budget, noise):
         warnings.simplefilter("ignore")
         try:
             study.optimize(objective, n_trials=budget, catch=())
-        except Observer.Budget:
+        except peers.BudgetExhausted:
             pass
+    return _observed(obs)
 
 
 METHODS = {"tune_adaptive": run_adaptive, "COBYQA": run_cobyqa, "Nelder-Mead": run_nelder_mead,
@@ -351,35 +298,31 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
         runs = []
         if batched is None:
             for s in ss:
-                obs = Observer(truth, budget, noise, np.random.default_rng(1000 + s))
-                rows = METHODS[mname](obs, s, budget, noise)
-                runs.append((obs, rows))
+                ev = noisy(truth, np.random.default_rng(1000 + s)) if noise else truth
+                runs.append(METHODS[mname](ev, s, budget, noise))
         elif mname in NOT_THREAD_SAFE:
             ss = ss[:cobyqa_seeds]
             for s in ss:
-                bat = Batcher(batched, 1)
-                obs = Observer(bat, budget, False, None)
-                runs.append((obs, METHODS[mname](obs, s, budget, True)))
+                runs.append(METHODS[mname](Batcher(batched, 1), s, budget, True))
         else:
             bat = Batcher(batched, len(ss))
-            obss = [Observer(bat, budget, False, None) for _ in ss]
             out = [None] * len(ss)
 
             def work(k, s):
                 try:
-                    out[k] = METHODS[mname](obss[k], s, budget, True)
+                    out[k] = METHODS[mname](bat, s, budget, True)
                 finally:
                     bat.done()
             th = [threading.Thread(target=work, args=(k, s)) for k, s in enumerate(ss)]
             [t.start() for t in th]
             [t.join() for t in th]
-            runs = list(zip(obss, out))
+            runs = out
         walls[mname] = (time.perf_counter() - t0) / len(ss)
         R, bad = [], []
-        for obs, rows in runs:
-            rows = obs.best_feasible_rows() if rows is None else np.asarray(rows)
+        for X, rows in runs:
+            rows = np.asarray(rows)
             rows = np.concatenate([rows, np.full(budget - len(rows), rows[-1] if len(rows) else -1)])
-            X = np.array(obs.X)
+            X = np.asarray(X)
             Jt = np.full(budget, np.inf)
             ok = rows >= 0
             if ok.any():
