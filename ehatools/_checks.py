@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
-    "gains_array", "discrete_siso", "check_bounded", "constraint_bounds", "box_bounds",
+    "gains_array", "discrete_siso", "check_bounded", "constraint_bounds", "box_bounds", "noise_seeds",
 ]
 
 
@@ -133,6 +133,32 @@ def integer(value, name, minimum=None):
     if minimum is not None and n < minimum:
         raise DataError(f"{name} must be >= {minimum}, got {n}")
     return n
+
+
+def noise_seeds(seed, n, name="seed"):
+    """One sensor-noise seed for every configuration, or one seed per configuration.
+
+    Parameters
+    ----------
+    seed : int, None or sequence of int
+        An int (or None, fresh entropy) seeds one noise sequence shared by all ``n``
+        configurations; a sequence of ``n`` non-negative ints gives each its own.
+    n : int
+        Number of configurations (gain sets) [-].
+    name : str
+        Its name in the message.
+
+    Returns
+    -------
+    int, None or numpy.ndarray of int, shape (n,)
+    """
+    if seed is None:
+        return None
+    if np.ndim(seed) == 0:
+        return integer(seed, name, minimum=0)
+    if isinstance(seed, (str, bytes)) or np.ndim(seed) != 1 or len(seed) != n:
+        raise DataError(f"{name} must be one whole number or one per gain set ({n}), got shape {np.shape(seed)}")
+    return np.array([integer(v, f"{name}[{i}]", minimum=0) for i, v in enumerate(list(seed))], dtype=np.int64)
 
 
 def check_finite(values, where, index="sample {}", column=None, columns=None):

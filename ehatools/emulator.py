@@ -72,7 +72,7 @@ import math
 
 import numpy as np
 
-from ._checks import check_finite, positive_ts
+from ._checks import check_finite, noise_seeds, positive_ts
 from .measurement import dac, sensor
 from .metrics import error_integrals
 from .response import Response
@@ -546,10 +546,12 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         d_u [N], scalar, (N,) or (n, N), held over each interval.
     noise, quantise, saturate, friction, valve_lag : bool
         Switch sensor noise, ADC/DAC quantisation, command saturation, friction, valve lag.
-    seed : int
-        Seed of the sensor noise.  All n configurations see the same noise
-        sequence (common random numbers: differences between configurations
-        come from the configurations, and a batch row equals a single run).
+    seed : int or sequence of int
+        Seed of the sensor noise.  One int: all n configurations see the same noise
+        sequence (common random numbers: differences between configurations come from
+        the configurations, and a batch row equals a single run).  n ints: configuration
+        i sees the sequence of ``seed[i]`` (independent repeated experiments), and its
+        row equals the single run with ``seed=seed[i]``.
     n_sub : int or array_like of int, shape (n,), optional
         RK4 substeps per interval (per column, sorted non-increasing, see :func:`step_batch`).
 
@@ -575,11 +577,17 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         raise ValueError(f"params has {len(p)} columns, the loop has n = {n}")
     if n_sub is None:
         n_sub = _default_substeps(p, Ts, friction)
-    rng = np.random.default_rng(seed)
+    seed = noise_seeds(seed, n)
+    z = None
+    if isinstance(seed, np.ndarray):   # one noise sequence per column: the draws a single run makes
+        rng = None
+        z = np.stack([np.random.default_rng(s).standard_normal(N) for s in seed]) if noise else None
+    else:
+        rng = np.random.default_rng(seed)
     x = _x0_array(x0, n, p)
     rec = {k: np.empty((n, N)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
     for k in range(N):
-        y = sensor(x[0], p, rng, noise, quantise, common_noise=True)
+        y = sensor(x[0], p, rng, noise, quantise, common_noise=True, z=None if z is None else z[:, k])
         u_cmd = r[:, k] if controller is None else np.broadcast_to(controller(r[:, k] - y), (n,))
         u = dac(u_cmd, p, saturate, quantise)
         for i, name in enumerate(_STATE_NAMES):

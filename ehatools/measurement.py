@@ -70,7 +70,7 @@ def dac(u, params: EHAParams, saturate=True, quantise=True):
     return u
 
 
-def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_noise=False):
+def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_noise=False, z=None):
     """Position measurement: draw-wire voltage, noise, ADC quantisation, in cm.
 
     Parameters
@@ -87,6 +87,10 @@ def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_n
     common_noise : bool
         Draw one noise value shared by all elements (the same sensor noise for
         every configuration of a batch) instead of one per element.
+    z : array_like, optional
+        Standard-normal draws [-], one per element of ``x_p``, used instead of ``rng``
+        (each configuration its own noise sequence, as :func:`ehatools.emulator.run_loop`
+        with one seed per configuration draws them).
 
     Returns
     -------
@@ -97,7 +101,10 @@ def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_n
     gain = p.sensor_span / p.stroke                       # [V/m]
     volts = np.asarray(x_p, dtype=float) * gain
     if noise and p.sensor_noise > 0:
-        volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=1 if common_noise else volts.shape)
+        if z is not None:
+            volts = volts + (p.sensor_noise * gain) * np.asarray(z, dtype=float)
+        else:
+            volts = volts + rng.normal(0.0, p.sensor_noise * gain, size=1 if common_noise else volts.shape)
     if quantise:
         volts = _quantise(volts, p)
     return volts / gain * M_TO_CM

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import gains_array
+from ._checks import gains_array, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
@@ -103,8 +103,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     noise, quantise, saturate, friction, valve_lag : bool
         Sensor noise, ADC/DAC quantisation, +-u_max saturation (with the PID's clamping
         anti-windup), friction, valve lag.
-    seed : int
-        Seed of the sensor noise (the same noise sequence for every gain set).
+    seed : int or sequence of int
+        Seed of the sensor noise: one int, the same noise sequence for every gain set (and
+        every scenario); one int per gain set, each gain set its own sequence (repeated
+        experiments; gain set i's row equals the single run with ``seed=seed[i]``).
     derivative, N
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
     n_sub : int or array of int, optional
@@ -183,7 +185,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     settings = dict(reference=reference if isinstance(reference, str) else "array", duration=duration,
                     Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase, noise=noise,
                     quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
-                    seed=seed, derivative=derivative, N=N, disturbance=disturbance is not None)
+                    seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative, N=N,
+                    disturbance=disturbance is not None)
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
                        integrals=integ, step=step, operating_point=op, settings=settings, run=run)
 
@@ -294,8 +297,12 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     g_flat = np.tile(g, (n_s, 1))
     sub_flat = subs[s_flat]
     total = n_s * n_g
+    seeds = noise_seeds(kw["seed"], n_g)
+    seed_of = (lambda a, b: seeds) if not isinstance(seeds, np.ndarray) else (
+        lambda a, b, flat=np.tile(seeds, n_s): flat[a:b])             # gain set j's seed in every scenario
     bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
-    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": sub_flat[a:b]}, traces) for a, b in bounds]
+    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": sub_flat[a:b], "seed": seed_of(a, b)}, traces)
+             for a, b in bounds]
     if executor is None:
         parts = []
         for i, task in enumerate(tasks):
@@ -321,8 +328,9 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     step = StepMetrics(*(shape(cat[k]) for k in _STEP_FIELDS)) if "overshoot" in cat else None
     settings = dict(reference=kw["reference"] if isinstance(kw["reference"], str) else "array",
                     **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "noise",
-                                          "quantise", "saturate", "friction", "valve_lag", "seed",
+                                          "quantise", "saturate", "friction", "valve_lag",
                                           "derivative", "N")},
+                    seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, integrals=integ, step=step,
                             peak_u=shape(cat["peak_u"]), n_sub=subs, settings=settings,

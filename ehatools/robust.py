@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import constraint_bounds, gains_array, integer, is_finite_real
+from ._checks import constraint_bounds, gains_array, integer, is_finite_real, noise_seeds
 from .criteria import margins
 from .linear import linearise
 from .rig import run_closed_loop
@@ -244,8 +244,9 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
     callable
         ``evaluate(gains (m, 3), seed=None) -> {"cost": (m,), name: (m,) level, ...}``; compare
         each level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
-        ``seed`` (int) replaces the sensor-noise seed for that call (a new noise draw per
-        experiment, as on a real rig).  A gain set whose loop on a scenario's linear model is
+        ``seed`` replaces the sensor-noise seed for that call (a new noise draw per
+        experiment, as on a real rig): one int for every gain set, or one int per gain set
+        (each its own draw, as separate experiments; :func:`ehatools.rig.run_closed_loop`).  A gain set whose loop on a scenario's linear model is
         unstable has ``Ms = inf`` there (so it is infeasible under an Ms bound) while its
         emulator criteria keep their values.
 
@@ -272,7 +273,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
 
     def evaluate(gains, seed=None):
-        kw = run_kw if seed is None else {**run_kw, "seed": integer(seed, "seed")}
+        kw = run_kw if seed is None else {**run_kw, "seed": noise_seeds(seed, len(gains_array(gains)))}
         per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
         for name in constraints:

@@ -75,6 +75,29 @@ def test_seed_determinism():
     assert not np.array_equal(a.y, c.y)
 
 
+def test_one_seed_per_gain_set_gives_each_its_own_noise():
+    # one seed per gain set: row i is the single run with seed[i] (repeated experiments in one batch)
+    g = np.array([(0.7, 0.06, 0.003), (0.7, 0.06, 0.003), (0.9, 0.02, 0.0)])
+    seeds = [3, 8, 3]
+    batch = run_closed_loop(g, duration=2.0, seed=seeds)
+    for i, s in enumerate(seeds):
+        one = run_closed_loop(g[[i]], duration=2.0, seed=s)
+        np.testing.assert_allclose(batch.y[i], one.y[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(batch.u[i], one.u[0], rtol=0, atol=1e-12)
+    assert not np.array_equal(batch.y[0], batch.y[1])             # same gains, other noise
+    assert batch.settings["seed"] == seeds
+    # scenario batches: gain set j's seed in every scenario, any chunking
+    scen = [EHAParams(), EHAParams(mass=50.0)]
+    res = run_closed_loop(g, params=scen, duration=2.0, seed=seeds, chunk_size=2)
+    for k, p in enumerate(scen):
+        ref = run_closed_loop(g, params=p, duration=2.0, seed=seeds)
+        np.testing.assert_allclose(res.ise[k], ref.ise, rtol=1e-12)
+    with pytest.raises(ValueError, match=r"seed must be one whole number or one per gain set \(3\)"):
+        run_closed_loop(g, duration=1.0, seed=[1, 2])
+    with pytest.raises(ValueError, match=r"seed\[1\] must be >= 0"):
+        run_closed_loop(g, params=scen, duration=1.0, seed=[1, -2, 3])
+
+
 def test_batch_equals_single_configurations():
     g = np.array([(0.55, 0.04, 0.0001), (0.709, 0.07, 0.0091), (0.968, 0.04, 0.0091), (0.8, 0.062, 0.005)])
     kw = dict(reference="sine", amplitude=3.0, frequency=0.3, duration=4.0, seed=11, disturbance=100.0)

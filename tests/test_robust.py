@@ -77,6 +77,20 @@ def test_scenario_criteria_and_evaluate_contract(scen):
     assert not np.isnan(np.concatenate(list(out.values()))).any()
 
 
+def test_evaluate_takes_one_noise_seed_per_gain_set(scen):
+    ev = robust_evaluator(scen[:2], cost="step_ise", aggregate_kind="mean", constraints={"overshoot": 5.0},
+                          duration=2.0, noise=True)
+    g = np.array([(0.7, 0.06, 0.003), (0.7, 0.06, 0.003)])
+    both = ev(g, seed=[4, 9])
+    for i, s in enumerate((4, 9)):
+        one = ev(g[[i]], seed=s)
+        assert both["cost"][i] == pytest.approx(one["cost"][0], rel=1e-12)
+        assert both["overshoot"][i] == pytest.approx(one["overshoot"][0], rel=1e-12)
+    assert both["cost"][0] != both["cost"][1]                     # the same gains, two experiments
+    with pytest.raises(ValueError, match="one per gain set"):
+        ev(g, seed=[1, 2, 3])
+
+
 def test_robust_sweep_picks_feasible_and_reports_infeasible(scen):
     g = paper.D_LARGE.gains[::40]
     sw = robust_sweep(g, scen, cost="step_ise", aggregate_kind="worst", constraints={"overshoot": 5.0},
