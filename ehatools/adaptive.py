@@ -28,11 +28,13 @@ Surrogate data: the cost is modelled as log(cost) when every finite cost is > 0;
 unstable run (``cost = inf``) enters the cost model at the worst finite value.  A
 constraint ``c <= b`` is modelled as ``g = (c - b) / max(|b|, 1)`` capped at 2 (so
 unstable or wildly infeasible runs do not dominate the fit near the boundary).  With
-``noise=True`` the interpolants are smoothed (the diagonal term chosen by 5-fold
-cross-validation) and the recommendation is the evaluated, observed-feasible gain set
-with the least *smoothed* cost -- not the best noisy observation.  Feasibility is
-still judged on the (noisy) observed constraint values, so with the optimum on a
-constraint boundary the recommendation may break a bound by about the noise level.
+``noise=True`` each surrogate is smoothed on its own (the diagonal term of each output
+chosen by 5-fold cross-validation, so an exact criterion such as Ms from a model stays
+an interpolant while a measured overshoot is smoothed), and the recommendation is the
+evaluated gain set with the least *smoothed* cost among those feasible both as observed
+and by the smoothed constraint surrogates -- not the best noisy observation.  With the
+optimum on a constraint boundary the recommendation may still break a bound by about
+the noise level (``tests/benchmarks/bench_tuners.py`` reports the true violations).
 
 Bad input (documented choices): ``x0`` outside ``bounds`` is a ``ValueError``; an ``x0``
 that turns out unstable or infeasible gives a ``UserWarning`` with its measured
@@ -131,21 +133,24 @@ class CubicRBF:
         return grad[:, 0] if self._1d else grad.T
 
 
-def _cv_smoothing(x, y, rng, grid=(0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)):
-    """Smoothing [units of y] with the least 5-fold cross-validated squared error."""
+_SMOOTHING_GRID = (0.0, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)
+
+
+def _cv_smoothing(x, Y, rng, grid=_SMOOTHING_GRID):
+    """Smoothing per column of ``Y`` (n, k) [units of y] with the least 5-fold cross-validated
+    squared error (the same folds for every column).  Each output gets its own: on the rig an
+    exact criterion (Ms from the model) needs none, a noisy one (measured overshoot) much."""
     n, d = x.shape
+    Y = np.asarray(Y, float).reshape(n, -1)
     if n < 3 * (d + 2):
-        return grid[2]
+        return np.full(Y.shape[1], 1e-3)
     folds = np.array_split(rng.permutation(n), 5)
-    best, best_s = np.inf, grid[0]
-    for s in grid:
-        err = 0.0
+    err = np.zeros((len(grid), Y.shape[1]))
+    for i, s in enumerate(grid):
         for f in folds:
             keep = np.setdiff1d(np.arange(n), f)
-            err += float(np.sum((CubicRBF(x[keep], y[keep], s)(x[f]) - y[f]) ** 2))
-        if err < best:
-            best, best_s = err, s
-    return best_s
+            err[i] += np.sum((CubicRBF(x[keep], Y[keep], s)(x[f]).reshape(len(f), -1) - Y[f]) ** 2, axis=0)
+    return np.asarray(grid)[np.argmin(err, axis=0)]
 
 
 # ----------------------------------------------------------------------------- result
@@ -303,15 +308,16 @@ class AdaptiveTuner:
             g = np.where(np.isfinite(F)[:, None] & np.isfinite(g), g, _G_CAP)
             cols.extend(np.minimum(g, _G_CAP).T)
         Y = np.column_stack(cols)
-        smooth = 0.0
-        if self.noise:
-            smooth = _cv_smoothing(U, Y[:, 0], self.rng)
-        self._models = CubicRBF(U, Y, smooth)
+        if self.noise:                          # one smoothing per output: one model per column
+            smooth = _cv_smoothing(U, Y, self.rng)
+            self._models = [CubicRBF(U, Y[:, j], s) for j, s in enumerate(smooth)]
+        else:
+            self._models = [CubicRBF(U, Y)]
         self._ymax = float(yf.max())
 
     def _predict(self, u):
         """(surrogate cost in the model's space (m,), scaled constraint surrogates (m, k))."""
-        out = self._models(u)
+        out = np.column_stack([m(u) for m in self._models])
         return out[:, 0], out[:, 1:]
 
     def _pred_raw(self, u):
@@ -327,7 +333,10 @@ class AdaptiveTuner:
         if feas.any():
             idx = np.flatnonzero(feas)
             if self.noise and self._models is not None:
-                f, _ = self._predict(self.U[idx])
+                f, g = self._predict(self.U[idx])
+                mean_ok = np.all(g <= 0.0, axis=1)     # feasible as observed *and* by the smoothed mean
+                if mean_ok.any():
+                    idx, f = idx[mean_ok], f[mean_ok]
                 return int(idx[np.argmin(f)]), True
             return int(idx[np.argmin(self.F[idx])]), True
         return int(np.argmin(self._violation(self.F, self.C))), False
@@ -576,8 +585,9 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         Gain sets proposed per round after the initial design (an emulator runs batches; a
         rig runs one at a time).  The last round is cut to the remaining budget.
     noise : bool
-        The observations are noisy: smoothed surrogates, and the recommendation is the
-        observed-feasible gain set with the least surrogate mean.
+        The observations are noisy: smoothed surrogates (one smoothing per criterion), and
+        the recommendation is the gain set with the least surrogate mean among those
+        feasible as observed and by the smoothed constraint surrogates.
 
     Returns
     -------
