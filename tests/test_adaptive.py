@@ -55,6 +55,15 @@ def test_without_x0_uses_a_global_design():
     assert res.feasible and res.cost < 0.3
 
 
+@pytest.mark.parametrize("noise", [False, True])
+def test_strategy_does_not_depend_on_the_budget(noise):
+    # a long run's first n evaluations are those of a run with budget n (bench_tuners relies on it)
+    kw = dict(x0=(0.2, 0.2, 0.2), constraints={"total": 1.5}, seed=1, noise=noise)
+    short = tune_adaptive(Counter(), BOX, budget=18, **kw).history
+    long = tune_adaptive(Counter(), BOX, budget=35, **kw).history
+    assert short.equals(long.iloc[:18])
+
+
 def test_same_seed_same_run_other_seed_other_run():
     kw = dict(x0=(0.2, 0.2, 0.2), budget=20, constraints={"total": 1.5}, batch=2)
     a = tune_adaptive(Counter(), BOX, seed=5, **kw).history

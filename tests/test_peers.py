@@ -49,6 +49,16 @@ def test_random_search_batches_do_not_change_the_draws():
 
 
 @pytest.mark.parametrize("method", list(peers.PEERS))
+def test_strategy_does_not_depend_on_the_budget(method):
+    # bench_tuners reads one long run at n = 10, 20, 30, 50: its first n evaluations must be
+    # those of a run with budget n
+    short, long = run(method, budget=15, seed=2), run(method, budget=40, seed=2)
+    n = short.n_evaluations
+    np.testing.assert_array_equal(short.history.iloc[:, 1:4].to_numpy(), long.history.iloc[:n, 1:4].to_numpy())
+    np.testing.assert_array_equal(short.best_row, long.best_row[:n])
+
+
+@pytest.mark.parametrize("method", list(peers.PEERS))
 def test_determinism_per_seed(method):
     a, b = run(method, seed=3), run(method, seed=3)
     np.testing.assert_array_equal(a.history.iloc[:, 1:4].to_numpy(), b.history.iloc[:, 1:4].to_numpy())
