@@ -225,14 +225,16 @@ def _peaks(values, w, f, n, extra=None):
     loc[:, 0] = v[:, 0] > v[:, 1]
     loc[:, -1] = v[:, -1] >= v[:, -2]
     vmax = v.max(axis=1, keepdims=True)
-    loc &= v >= vmax - _KEEP * np.abs(vmax)
+    with np.errstate(invalid="ignore"):
+        loc &= v >= vmax - _KEEP * np.abs(vmax)
+    gi = np.argmax(v, axis=1)
+    loc[np.arange(n), gi] = True             # the grid maximum always (an inf or NaN scan value keeps no other)
     rows, idx = np.nonzero(loc)
     a = w[np.maximum(idx - 1, 0)]
     b = w[np.minimum(idx + 1, nw - 1)]
     if extra is not None:
         rows, a, b = (np.concatenate([x, y]) for x, y in zip((rows, a, b), extra))
     wr, fr = _zoom_max(f, rows, a, b)
-    gi = np.argmax(v, axis=1)
     best_f = np.full(n, -np.inf)
     best_w = w[gi]
     order = np.lexsort((fr, rows))
@@ -360,7 +362,8 @@ def _margins(lp, unit="cm"):
     Lr = np.einsum("nk,kw->nw", c32, W.real.astype(np.float32))
     Li = np.einsum("nk,kw->nw", c32, W.imag.astype(np.float32))
     L2 = Lr * Lr + Li * Li
-    D2 = L2 + 2.0 * Lr + 1.0                             # |1 + L|^2 = 1/|S|^2
+    a = 1.0 + Lr
+    D2 = a * a + Li * Li                                 # |1 + L|^2 = 1/|S|^2 (no cancellation near L = -1)
 
     def negd2(rows, ww):
         L = loop.at(rows, ww)
@@ -371,7 +374,6 @@ def _margins(lp, unit="cm"):
         a2 = L.real ** 2 + L.imag ** 2
         return a2 / ((1.0 + L.real) ** 2 + L.imag ** 2)
 
-    a = 1.0 + Lr
     turning = ((a[:, :-2] * a[:, 2:] + Li[:, :-2] * Li[:, 2:]) < 0).any(axis=1)   # > 90 deg over 2 steps
     extra = _resonance_brackets(lp.char, lp.stable, lp.Ts, w, turning)
     w_ms, negd = _peaks(-D2, w, negd2, n, extra)

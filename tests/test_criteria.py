@@ -306,3 +306,18 @@ def test_narrow_resonances_are_not_missed(plant_name):
             wd = np.linspace(max(th * 0.98, 1e-4), min(th * 1.02, np.pi / Ts), 20001)
             cand.append(np.abs(ct.frequency_response(S, wd).complex).max())
         assert m.Ms[k] == pytest.approx(max(cand), rel=1e-6)
+
+
+def test_near_critical_loop_on_the_arx331():
+    # (5.756, 0.466, 0.197) on the ARX331 of data/eha_multisine.csv passes within 1.4e-4 of -1:
+    # the float32 scan's |1 + L|^2 = |L|^2 + 2 Re L + 1 cancelled to an inf/NaN |T| row and margins
+    # raised IndexError (found by differential evolution in bench_tuners). Ms, Mt against python-control.
+    from ehatools.arx import arx
+    from ehatools.iodata import read_csv
+    P = arx(read_csv(Path(__file__).resolve().parents[1] / "data" / "eha_multisine.csv")[:1001], 3, 3, 1).to_tf()
+    g = np.array([[5.75556056, 0.46578851, 0.19706388]])
+    m = margins(P, g)
+    assert m.stable[0] and m.Ms[0] > 1000
+    L = PID(*g[0], P.dt).to_tf() * P
+    assert m.Ms[0] == pytest.approx(_peak(ct.feedback(1, L), P.dt, np.abs), rel=1e-6)
+    assert m.Mt[0] == pytest.approx(_peak(ct.feedback(L, 1), P.dt, np.abs), rel=1e-6)
