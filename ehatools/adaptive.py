@@ -20,8 +20,9 @@ surrogates expect the most.  The acquisition is constrained like Regis' COBRA
 
 The trust region (scaled units, the box mapped to [0, 1]^d) doubles after 3 successive
 improving rounds and halves after 4 failures; below ``1e-3`` it restarts at its initial
-radius (the data are kept).  The constraint margin grows after an infeasible
-exploitation point and shrinks after a feasible one.  The strategy never depends on the
+radius (the data are kept).  The constraint margin (in scaled constraint units, see
+below) doubles after an infeasible exploitation point and halves after a feasible one,
+within [1e-4, 0.2], so the search can settle on a constraint boundary.  The strategy never depends on the
 budget, so the first n evaluations of a long run are those of a run with budget n.
 
 Surrogate data: the cost is modelled as log(cost) when every finite cost is > 0; an
@@ -64,6 +65,7 @@ _N_LOCAL, _N_GLOBAL = 600, 50              # candidates per proposal
 _G_CAP = 2.0                                # cap of the scaled constraint value g
 _SNAP = 1e-6                                # proposals this close to a bound go onto it [scaled]
 _N_SUB = 1500                               # candidates per stage of the trust-region subproblem
+_MARGIN_MIN = 1e-4                          # smallest constraint margin [scaled g units]
 _MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
 
 
@@ -514,7 +516,7 @@ class AdaptiveTuner:
                     self.tr = _TR0
             for kind, v in zip(kinds, viol):
                 if kind == "opt":
-                    self.margin = min(2 * self.margin, 0.2) if v > 0 else max(self.margin / 2, 1e-3)
+                    self.margin = min(2 * self.margin, 0.2) if v > 0 else max(self.margin / 2, _MARGIN_MIN)
         self._best_f = self.F[best] if feas else np.inf
         self._best_row = best
 
