@@ -16,18 +16,24 @@ Problems
 
 Regret after n evaluations = (J(recommendation after n) - J*) / J*, J noiseless; inf when
 the method has seen no feasible point.  Peers recommend their best observed feasible point;
-tune_adaptive its own recommendation (surrogate mean with noise).  Each method runs once per
-seed with the largest budget and is read at n = 10, 20, 30, 50, 100: no method's strategy
-depends on the budget (tune_adaptive, COBYQA, Nelder-Mead, DE, random, skopt and optuna with
-a fixed number of initial points), so the prefix is the run with budget n.  On (c) every
-method's seeds run in lockstep in threads; a batching evaluator runs the pending gain sets
-of all seeds in one emulator call (the sensor-noise seed advances per call).
+tune_adaptive its own recommendation (surrogate mean with noise).  With noise a recommendation
+can be truly (noiselessly) infeasible by about the noise level, and then its regret can be
+below zero: the table gives the share of such recommendations at the end and the worst true
+excess over a bound [% of the bound].  Each method runs once per seed with the largest budget
+and is read at n = 10, 20, 30, 50, 100: no method's strategy depends on the budget
+(tests/test_peers.py and tests/test_adaptive.py check that a long run's first n evaluations
+are those of a run with budget n), so the prefix is the run with budget n.  On (c) every
+method's seeds run in lockstep in threads; a batching evaluator runs the pending gain sets of
+all seeds in one emulator call, each experiment with its own sensor-noise seed (seed s's j-th
+experiment: 10 000 (s + 1) + j), so a seed's run is the same alone or batched, and the seeds
+of COBYQA and Nelder-Mead differ by their noise.  skopt's GP refits are slow: it runs
+--skopt-seeds seeds to --skopt-budget on (a), (b) and their noisy versions, not on (c).
 
 Run:  python tests/benchmarks/bench_tuners.py            (full: 20 seeds, all problems)
       python tests/benchmarks/bench_tuners.py --quick    (smoke run: 2 seeds, a and b, n <= 30)
 Options: --seeds N, --problems a,b,..., --methods ..., --c-seeds N, --c-budget N.
 Writes tests/benchmarks/results/bench_tuners.csv (regret table) and
-bench_tuners_convergence.csv (median best-feasible regret per evaluation, for notebook 06).
+bench_tuners_convergence.csv (median best-feasible regret per evaluation, for the README figure).
 """
 
 from __future__ import annotations
@@ -250,35 +256,50 @@ def steps_1_7(truth, noise, rng):
 # ----------------------------------------------------------------------------- lockstep batching (c)
 
 class Batcher:
-    """Threads call ``__call__(g)``; when every live thread waits, one emulator call runs them all."""
+    """Lockstep batching of the emulator rig over the seeds of one method.
 
-    def __init__(self, evaluate, n_threads):
-        self.evaluate, self.alive = evaluate, n_threads
+    Each seed's thread evaluates through its own :meth:`client`; when every live client waits,
+    one emulator call runs all their pending gain sets.  Every experiment has its own sensor
+    noise: client s's j-th gain set gets noise seed ``10_000 (s + 1) + j`` (the emulator's one
+    seed per gain set), so a seed's observations are those of running it alone, whatever else
+    shares the batch -- and the seeds of a deterministic method (COBYQA, Nelder-Mead) see
+    different noise, as repeated tuning runs on a rig would."""
+
+    def __init__(self, evaluate, n_clients):
+        self.evaluate, self.alive = evaluate, n_clients
         self.cv = threading.Condition()
         self.wait, self.results, self.calls = {}, {}, 0
 
     def _flush(self):
-        ids = list(self.wait)
-        G = np.vstack([self.wait[i] for i in ids])
-        v = self.evaluate(G, seed=self.calls)
+        ids = sorted(self.wait)
+        G = np.vstack([self.wait[i][0] for i in ids])
+        seeds = np.concatenate([self.wait[i][1] for i in ids])
+        v = self.evaluate(G, seed=seeds)
         self.calls += 1
         a = 0
         for i in ids:
-            m = len(self.wait[i])
+            m = len(self.wait[i][0])
             self.results[i] = {k: np.asarray(x)[a:a + m] for k, x in v.items()}
             a += m
         self.wait.clear()
         self.cv.notify_all()
 
-    def __call__(self, g):
-        me = threading.get_ident()
-        with self.cv:
-            self.wait[me] = np.atleast_2d(g)
-            if len(self.wait) == self.alive:
-                self._flush()
-            while me not in self.results:
-                self.cv.wait()
-            return self.results.pop(me)
+    def client(self, s):
+        """The evaluate of seed ``s``'s run (one thread per client)."""
+        count = [0]
+
+        def ev(g):
+            g = np.atleast_2d(g)
+            seeds = 10_000 * (s + 1) + count[0] + np.arange(len(g))
+            count[0] += len(g)
+            with self.cv:
+                self.wait[s] = (g, seeds)
+                if len(self.wait) == self.alive:
+                    self._flush()
+                while s not in self.results:
+                    self.cv.wait()
+                return self.results.pop(s)
+        return ev
 
     def done(self):
         with self.cv:
@@ -289,9 +310,9 @@ class Batcher:
 
 # ----------------------------------------------------------------------------- driver
 
-def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None, cobyqa_seeds=2):
+def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None, cobyqa_seeds=None):
     """Regret arrays {method: (n_seeds, budget)} and wall times [s]."""
-    regret, walls, infeas = {}, {}, {}
+    regret, walls, infeas, worst = {}, {}, {}, {}
     for mname in method_names:
         ss = seeds[:1] if (mname in DETERMINISTIC and not noise and batched is None) else seeds
         t0 = time.perf_counter()
@@ -301,16 +322,16 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
                 ev = noisy(truth, np.random.default_rng(1000 + s)) if noise else truth
                 runs.append(METHODS[mname](ev, s, budget, noise))
         elif mname in NOT_THREAD_SAFE:
-            ss = ss[:cobyqa_seeds]
+            ss = ss[:cobyqa_seeds] if cobyqa_seeds else ss
             for s in ss:
-                runs.append(METHODS[mname](Batcher(batched, 1), s, budget, True))
+                runs.append(METHODS[mname](Batcher(batched, 1).client(s), s, budget, True))
         else:
             bat = Batcher(batched, len(ss))
             out = [None] * len(ss)
 
             def work(k, s):
                 try:
-                    out[k] = METHODS[mname](bat, s, budget, True)
+                    out[k] = METHODS[mname](bat.client(s), s, budget, True)
                 finally:
                     bat.done()
             th = [threading.Thread(target=work, args=(k, s)) for k, s in enumerate(ss)]
@@ -318,7 +339,7 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
             [t.join() for t in th]
             runs = out
         walls[mname] = (time.perf_counter() - t0) / len(ss)
-        R, bad = [], []
+        R, bad, excess = [], [], []
         for X, rows in runs:
             rows = np.asarray(rows)
             rows = np.concatenate([rows, np.full(budget - len(rows), rows[-1] if len(rows) else -1)])
@@ -332,6 +353,9 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
                 fmap = dict(zip(uniq, violation(vt) == 0))
                 Jt[ok] = [jmap[r] for r in rows[ok]]
                 bad.append(not fmap[rows[-1]] if rows[-1] >= 0 else True)
+                if rows[-1] >= 0:        # the final recommendation's true excess over its bounds [% of the bound]
+                    k = int(np.flatnonzero(uniq == rows[-1])[0])
+                    excess.append(max(0.0, max(100 * (vt[n][k] - b) / b for n, b in LIMITS.items())))
             else:
                 bad.append(True)
             R.append((Jt - J) / J)
@@ -339,7 +363,8 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
             R = R * len(seeds)
             bad = bad * len(seeds)
         regret[mname], infeas[mname] = np.array(R), float(np.mean(bad))
-    return regret, walls, infeas
+        worst[mname] = max(excess) if excess else float("nan")
+    return regret, walls, infeas, worst
 
 
 def fmt(x):
@@ -407,29 +432,32 @@ def main(argv=None):
         print(f"\n[{p}] ground truth J* = {J:.6f} cm² s at (Kp, Ki, Kd) = {np.round(g_star, 5).tolist()}, "
               f"feasible share of the grid {100 * share:.2f} %, {time.perf_counter() - t0:.1f} s")
         if base == "c":
-            ss = list(range(a.c_seeds or (2 if a.quick else 5)))
+            ss = list(range(a.c_seeds or (2 if a.quick else 20)))
             b = min(a.c_budget, budget)
             noisy = emulator_truth(model, noise=True)
-            ms = [m for m in methods if m not in ("skopt gp_minimize", "optuna TPE")] if not a.methods else methods
+            ms = [m for m in methods if m != "skopt gp_minimize"] if not a.methods else methods
             print(f"[{p}] {len(ss)} seeds in lockstep, budget {b}; methods {ms}; COBYQA (not thread-safe in "
-                  f"scipy) runs {min(2, len(ss))} seeds one after another")
-            reg, walls, infeas = run_problem(p, truth, J, ms, ss, b, True, batched=noisy)
+                  f"scipy) runs its {len(ss)} seeds one after another"
+                  + ("; skopt gp_minimize skipped on (c) (its GP refits are too slow for 20 seeds; "
+                     "--methods with it runs it)" if "skopt gp_minimize" in methods and not a.methods else ""))
+            reg, walls, infeas, worst = run_problem(p, truth, J, ms, ss, b, True, batched=noisy)
         else:
             ss = list(range(n_seeds))
             b = budget
-            reg, walls, infeas = {}, {}, {}
+            reg, walls, infeas, worst = {}, {}, {}, {}
             for m in methods:
                 slow = m == "skopt gp_minimize"
                 s_m = ss[:a.skopt_seeds] if slow else ss
                 b_m = min(b, a.skopt_budget) if slow else b
                 if slow:
                     print(f"[{p}] skopt gp_minimize: {len(s_m)} seeds, budget {b_m} (GP refits make it slow)")
-                r1, w1, i1 = run_problem(p, truth, J, [m], s_m, b_m, noise)
-                reg.update(r1), walls.update(w1), infeas.update(i1)
+                r1, w1, i1, x1 = run_problem(p, truth, J, [m], s_m, b_m, noise)
+                reg.update(r1), walls.update(w1), infeas.update(i1), worst.update(x1)
         ch = [c for c in checks if c <= b]
         for m, R in reg.items():
             row = {"problem": p, "method": m, "seeds": R.shape[0], "wall per run [s]": round(walls[m], 3),
-                   "infeasible rec. at end [%]": round(100 * infeas[m], 1)}
+                   "infeasible rec. at end [%]": round(100 * infeas[m], 1),
+                   "worst true excess at end [% of bound]": round(worst[m], 2)}
             for c in ch:
                 if c > R.shape[1]:
                     continue
@@ -489,7 +517,11 @@ def plot_convergence(out_png):
     import matplotlib.pyplot as plt
 
     files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")))
-    conv = pd.concat([pd.read_csv(f) for f in files if "quick" not in f and "smoke" not in f], ignore_index=True)
+    files = [f for f in files if "quick" not in f and "smoke" not in f]
+    if not files:
+        print("no convergence CSVs of a full run in results/: nothing to plot")
+        return
+    conv = pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
     conv = conv.drop_duplicates(["problem", "method", "n"])
     probs = [p for p in ("a", "b", "a_noisy", "b_noisy", "c") if p in set(conv.problem)]
     fig, axes = plt.subplots(1, len(probs), figsize=(3.0 * len(probs), 2.8), sharey=True, squeeze=False)
