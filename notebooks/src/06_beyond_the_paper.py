@@ -292,12 +292,13 @@ eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
 # surrogates inside a trust region around the best feasible experiment (as Regis' COBRA), or,
 # every other round, is the candidate near it with the least merit
 # $w\,V + (1-w)\,D$ (scaled surrogate value $V$, closeness to past experiments $D$). With
-# sensor noise, the recommendation is the observed-feasible experiment with the least
-# *smoothed* surrogate ISE, not the luckiest observation.
+# sensor noise each surrogate gets its own cross-validated smoothing, and the recommendation is
+# the experiment with the least *smoothed* ISE among those feasible both as measured and by the
+# smoothed constraint surrogates, not the luckiest observation.
 #
 # The problem is part 1's: minimise the step ISE subject to `CONSTRAINTS` over `BOX`, starting
 # from Table 2's gains, within `BUDGET` experiments. Each "experiment" is one step test on the
-# emulator with sensor noise; Ms comes from the identified model (it is not measurable in one
+# emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
 # step test). `eha.robust_evaluator` with the one nominal scenario and `plants=[model]` is that
 # experiment; a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a
 # constraint-breaking trial (its emulator step test still ran). Without the emulator (another Ts),
@@ -315,9 +316,10 @@ rig_ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind
 
 
 def rig_experiment(gains):
-    """One step test on the emulated rig per gain set (sensor noise on, a new noise draw per call)."""
-    n_runs[0] += 1
-    return rig_ev(gains, seed=SEED + n_runs[0])
+    """One step test on the emulated rig per gain set, each with its own sensor-noise draw."""
+    first = SEED + 1 + n_runs[0]
+    n_runs[0] += len(gains)
+    return rig_ev(gains, seed=first + np.arange(len(gains)))
 
 
 experiment = rig_experiment if EMULATOR else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
