@@ -209,8 +209,10 @@ def run_optuna(evaluate, seed, budget, noise):
         trial.set_user_attr("c", [min(o["overshoot"] - 5.0, 1e3), min(o["Ms"] - 1.6, 1e3)])
         return min(o["cost"], 1e3)
 
-    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=10,
-                                         constraints_func=lambda t: t.user_attrs["c"])
+    with warnings.catch_warnings():          # optuna 5 deprecates constraints_func (still supported)
+        warnings.simplefilter("ignore", FutureWarning)
+        sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=10,
+                                             constraints_func=lambda t: t.user_attrs["c"])
     study = optuna.create_study(sampler=sampler)
     study.enqueue_trial({f"u{i}": float(v) for i, v in enumerate(_scale(X0))})
     with warnings.catch_warnings():
@@ -310,9 +312,12 @@ class Batcher:
 
 # ----------------------------------------------------------------------------- driver
 
-def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None, cobyqa_seeds=None):
-    """Regret arrays {method: (n_seeds, budget)} and wall times [s]."""
-    regret, walls, infeas, worst = {}, {}, {}, {}
+def run_problem(name, truth, J, method_names, seeds, budget, noise, plant, batched=None, cobyqa_seeds=None):
+    """Regret arrays {method: (n_seeds, budget)} and per method: wall time per run [s], share of
+    truly infeasible final recommendations, their worst true excess [% of bound], and the share of
+    trials whose loop on ``plant`` (the linear model: eq. (18), or the ARX331 for (b) and (c)) is
+    unstable [-], mean and largest over seeds."""
+    regret, walls, infeas, worst, unstable = {}, {}, {}, {}, {}
     for mname in method_names:
         ss = seeds[:1] if (mname in DETERMINISTIC and not noise and batched is None) else seeds
         t0 = time.perf_counter()
@@ -339,8 +344,9 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
             [t.join() for t in th]
             runs = out
         walls[mname] = (time.perf_counter() - t0) / len(ss)
-        R, bad, excess = [], [], []
+        R, bad, excess, unst = [], [], [], []
         for X, rows in runs:
+            unst.append(float(np.mean(~eha.margins(plant, np.asarray(X)[:budget]).stable)))
             rows = np.asarray(rows)
             rows = np.concatenate([rows, np.full(budget - len(rows), rows[-1] if len(rows) else -1)])
             X = np.asarray(X)
@@ -364,7 +370,8 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, batched=None
             bad = bad * len(seeds)
         regret[mname], infeas[mname] = np.array(R), float(np.mean(bad))
         worst[mname] = max(excess) if excess else float("nan")
-    return regret, walls, infeas, worst
+        unstable[mname] = (float(np.mean(unst)), float(np.max(unst)))
+    return regret, {"wall": walls, "infeasible": infeas, "worst": worst, "unstable": unstable}
 
 
 def fmt(x):
@@ -425,7 +432,8 @@ def main(argv=None):
             else:
                 g_star, J, share = ground_truth(truth, n_grid=(30, 11, 31), chunk=2000, cobyqa=False)
         else:
-            truth = linear_truth(eha.paper.eq18_tf() if base == "a" else model)
+            plant = eha.paper.eq18_tf() if base == "a" else model
+            truth = linear_truth(plant)
             if base not in gt:
                 gt[base] = ground_truth(truth)
             g_star, J, share = gt[base]
@@ -440,24 +448,28 @@ def main(argv=None):
                   f"scipy) runs its {len(ss)} seeds one after another"
                   + ("; skopt gp_minimize skipped on (c) (its GP refits are too slow for 20 seeds; "
                      "--methods with it runs it)" if "skopt gp_minimize" in methods and not a.methods else ""))
-            reg, walls, infeas, worst = run_problem(p, truth, J, ms, ss, b, True, batched=noisy)
+            reg, st = run_problem(p, truth, J, ms, ss, b, True, model, batched=noisy)
         else:
             ss = list(range(n_seeds))
             b = budget
-            reg, walls, infeas, worst = {}, {}, {}, {}
+            reg, st = {}, {"wall": {}, "infeasible": {}, "worst": {}, "unstable": {}}
             for m in methods:
                 slow = m == "skopt gp_minimize"
                 s_m = ss[:a.skopt_seeds] if slow else ss
                 b_m = min(b, a.skopt_budget) if slow else b
                 if slow:
                     print(f"[{p}] skopt gp_minimize: {len(s_m)} seeds, budget {b_m} (GP refits make it slow)")
-                r1, w1, i1, x1 = run_problem(p, truth, J, [m], s_m, b_m, noise)
-                reg.update(r1), walls.update(w1), infeas.update(i1), worst.update(x1)
+                r1, st1 = run_problem(p, truth, J, [m], s_m, b_m, noise, plant)
+                reg.update(r1)
+                for k in st:
+                    st[k].update(st1[k])
         ch = [c for c in checks if c <= b]
         for m, R in reg.items():
-            row = {"problem": p, "method": m, "seeds": R.shape[0], "wall per run [s]": round(walls[m], 3),
-                   "infeasible rec. at end [%]": round(100 * infeas[m], 1),
-                   "worst true excess at end [% of bound]": round(worst[m], 2)}
+            row = {"problem": p, "method": m, "seeds": R.shape[0], "wall per run [s]": round(st["wall"][m], 3),
+                   "unstable trials mean [%]": round(100 * st["unstable"][m][0], 1),
+                   "unstable trials max [%]": round(100 * st["unstable"][m][1], 1),
+                   "infeasible rec. at end [%]": round(100 * st["infeasible"][m], 1),
+                   "worst true excess at end [% of bound]": round(st["worst"][m], 2)}
             for c in ch:
                 if c > R.shape[1]:
                     continue
@@ -560,6 +572,11 @@ def targets(df):
         line(f"({p}) p90 @50", get(p, "tune_adaptive", "p90 @50"), 0.03)
     for p in ("a_noisy", "b_noisy", "c"):
         line(f"({p}) median @50", get(p, "tune_adaptive", "median @50"), 0.02)
+    for p in df.problem.unique():
+        u = get(p, "tune_adaptive", "unstable trials max [%]")
+        if u is not None:
+            print(f"  ({p}) unstable trials (loop on the linear model), worst seed: {u:.1f} % (target < 10 %) -> "
+                  f"{'met' if u < 10 else 'MISSED'}")
     for p in df.problem.unique():
         for c in (30, 50):
             me = get(p, "tune_adaptive", f"median @{c}")
