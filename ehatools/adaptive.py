@@ -180,6 +180,8 @@ class AdaptiveResult:
         ``cost`` and ``<name>`` observed, ``stable`` (finite cost), ``feasible``,
         ``violation`` (sum of scaled positive violations), ``best row`` and ``best cost``
         (the recommendation after this evaluation's round and its observed cost).
+    evaluated : numpy.ndarray, shape (n_evaluations, d)
+        Every evaluated gain set, in order [gain units] (the gains of ``history``).
     n_evaluations : int
         Gain sets evaluated (<= budget).
     n_rounds : int
@@ -198,6 +200,7 @@ class AdaptiveResult:
     constraints: dict
     feasible: bool
     history: object
+    evaluated: np.ndarray
     n_evaluations: int
     n_rounds: int
     n_unstable: int
@@ -556,7 +559,7 @@ class AdaptiveTuner:
         return AdaptiveResult(
             gains=self._to_g(self.U[best]), cost=float(self.F[best]), predicted_cost=float(pred[0]),
             constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
-            history=hist, n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
+            history=hist, evaluated=self._to_g(self.U), n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
             n_infeasible=int((stable & (viol > 0)).sum()), stop_reason=stop_reason)
 
 

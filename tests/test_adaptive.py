@@ -38,6 +38,17 @@ def test_budget_is_never_exceeded(batch, budget):
     assert res.stop_reason.startswith("budget")
 
 
+def test_evaluated_are_the_gain_sets_evaluate_received():
+    seen = []
+
+    def ev(g):
+        seen.append(np.array(g))
+        return Counter()(g)
+    res = tune_adaptive(ev, BOX, x0=(0.2, 0.2, 0.2), budget=14, constraints={"total": 1.5}, batch=3)
+    np.testing.assert_array_equal(res.evaluated, np.vstack(seen))
+    np.testing.assert_array_equal(res.evaluated, res.history[["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]].to_numpy())
+
+
 def test_solves_a_cheap_constrained_problem():
     res = tune_adaptive(Counter(), BOX, x0=(0.2, 0.2, 0.2), budget=40, constraints={"total": 1.5}, seed=3)
     assert res.feasible and res.constraints["total"] <= 1.5

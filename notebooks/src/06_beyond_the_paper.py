@@ -328,8 +328,10 @@ adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, constra
 adaptive.history.round(4).tail(5)
 
 # %% [markdown]
-# The recommendation and the safety record of the search (unstable trials and trials that broke a
-# constraint, out of all experiments):
+# The recommendation and the safety record of the search, out of all experiments: the trials whose
+# loop on the identified model is unstable (the emulator's ±10 V saturation keeps such a step test
+# finite, so the rig's ISE does not flag them), failed runs (infinite cost) and trials that broke
+# a constraint:
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -337,10 +339,12 @@ print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} round
 print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
 print(f"observed ISE {adaptive.cost:.3f} {X}² s, overshoot {adaptive.constraints['overshoot']:.1f} %, "
       f"Ms {adaptive.constraints['Ms']:.2f}")
-print(f"unstable trials: {adaptive.n_unstable}, constraint-breaking trials: {adaptive.n_infeasible}")
+model_unstable = int((~eha.margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
+print(f"trials unstable on the identified model: {model_unstable} (failed runs: {adaptive.n_unstable}); "
+      f"constraint-breaking trials: {adaptive.n_infeasible}")
 assert adaptive.n_evaluations <= BUDGET and adaptive.feasible
 assert all(adaptive.constraints[k] <= b for k, b in CONSTRAINTS.items())
-assert adaptive.unstable_fraction < 0.1
+assert max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations
 
 # %% [markdown]
 # ### The recommended gains against Table 2's
