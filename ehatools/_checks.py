@@ -140,9 +140,10 @@ def noise_seeds(seed, n, name="seed"):
 
     Parameters
     ----------
-    seed : int, None or sequence of int
-        An int (or None, fresh entropy) seeds one noise sequence shared by all ``n``
-        configurations; a sequence of ``n`` non-negative ints gives each its own.
+    seed : int, None, numpy.random.SeedSequence, BitGenerator, Generator or sequence of int
+        An int (or None, fresh entropy; or anything else ``numpy.random.default_rng``
+        takes but a sequence) seeds one noise sequence shared by all ``n`` configurations;
+        a sequence of ``n`` non-negative ints gives each its own.
     n : int
         Number of configurations (gain sets) [-].
     name : str
@@ -150,10 +151,10 @@ def noise_seeds(seed, n, name="seed"):
 
     Returns
     -------
-    int, None or numpy.ndarray of int, shape (n,)
+    int, None, the numpy seed object or numpy.ndarray of int, shape (n,)
     """
-    if seed is None:
-        return None
+    if seed is None or isinstance(seed, (np.random.SeedSequence, np.random.BitGenerator, np.random.Generator)):
+        return seed
     if np.ndim(seed) == 0:
         return integer(seed, name, minimum=0)
     if isinstance(seed, (str, bytes)) or np.ndim(seed) != 1 or len(seed) != n:
