@@ -159,7 +159,11 @@ def noise_seeds(seed, n, name="seed"):
         return integer(seed, name, minimum=0)
     if isinstance(seed, (str, bytes)) or np.ndim(seed) != 1 or len(seed) != n:
         raise DataError(f"{name} must be one whole number or one per gain set ({n}), got shape {np.shape(seed)}")
-    return np.array([integer(v, f"{name}[{i}]", minimum=0) for i, v in enumerate(list(seed))], dtype=np.int64)
+    out = [integer(v, f"{name}[{i}]", minimum=0) for i, v in enumerate(list(seed))]
+    big = [i for i, v in enumerate(out) if v >= 2 ** 64]
+    if big:
+        raise DataError(f"{name}[{big[0]}] must be < 2**64, got {out[big[0]]}")
+    return np.array(out, dtype=np.uint64)
 
 
 def check_finite(values, where, index="sample {}", column=None, columns=None):

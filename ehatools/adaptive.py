@@ -180,8 +180,6 @@ class AdaptiveResult:
         ``cost`` and ``<name>`` observed, ``stable`` (finite cost), ``feasible``,
         ``violation`` (sum of scaled positive violations), ``best row`` and ``best cost``
         (the recommendation after this evaluation's round and its observed cost).
-    evaluated : numpy.ndarray, shape (n_evaluations, d)
-        Every evaluated gain set, in order [gain units] (the gains of ``history``).
     n_evaluations : int
         Gain sets evaluated (<= budget).
     n_rounds : int
@@ -192,6 +190,8 @@ class AdaptiveResult:
         Stable evaluations that broke at least one constraint.
     stop_reason : str
         Why the search stopped.
+    evaluated : numpy.ndarray, shape (n_evaluations, d)
+        Every evaluated gain set, in order [gain units] (the gains of ``history``).
     """
 
     gains: np.ndarray
@@ -200,12 +200,12 @@ class AdaptiveResult:
     constraints: dict
     feasible: bool
     history: object
-    evaluated: np.ndarray
     n_evaluations: int
     n_rounds: int
     n_unstable: int
     n_infeasible: int
     stop_reason: str
+    evaluated: np.ndarray
 
     @property
     def unstable_fraction(self) -> float:

@@ -546,8 +546,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         d_u [N], scalar, (N,) or (n, N), held over each interval.
     noise, quantise, saturate, friction, valve_lag : bool
         Switch sensor noise, ADC/DAC quantisation, command saturation, friction, valve lag.
-    seed : int or sequence of int
-        Seed of the sensor noise.  One int: all n configurations see the same noise
+    seed : int, None, numpy.random.SeedSequence / Generator, or sequence of int
+        Seed of the sensor noise.  One int (or None, or a numpy seed object): all n
+        configurations see the same noise
         sequence (common random numbers: differences between configurations come from
         the configurations, and a batch row equals a single run).  n ints: configuration
         i sees the sequence of ``seed[i]`` (independent repeated experiments), and its
@@ -565,7 +566,7 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     ValueError
         ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
         (the first one is named); an ``x0`` that is not finite, outside the stroke, or
-        with ``|P_L| > P_s``.
+        with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry.
     """
     p = params
     Ts = positive_ts(Ts)

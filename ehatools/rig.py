@@ -103,10 +103,11 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     noise, quantise, saturate, friction, valve_lag : bool
         Sensor noise, ADC/DAC quantisation, +-u_max saturation (with the PID's clamping
         anti-windup), friction, valve lag.
-    seed : int or sequence of int
-        Seed of the sensor noise: one int, the same noise sequence for every gain set (and
-        every scenario); one int per gain set, each gain set its own sequence (repeated
-        experiments; gain set i's row equals the single run with ``seed=seed[i]``).
+    seed : int, None, numpy.random.SeedSequence / Generator, or sequence of int
+        Seed of the sensor noise: one int (or None, or a numpy seed object), the same noise
+        sequence for every gain set (and every scenario); one int per gain set, each gain
+        set its own sequence (repeated experiments; gain set i's row equals the single run
+        with ``seed=seed[i]``).  A list or tuple is always read as one seed per gain set.
     derivative, N
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
     n_sub : int or array of int, optional
@@ -136,8 +137,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     Raises
     ------
     ValueError
-        Bad gains, reference or x0; a scenario too stiff for the substep cap (its index and
-        parameters are named).
+        Bad gains, reference or x0; a seed sequence of the wrong length or with a negative
+        entry (named); a scenario too stiff for the substep cap (its index and parameters
+        are named).
     RuntimeError
         A chunk failed on the executor (the chunk's index is named; no partial result).
 
@@ -298,6 +300,9 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     sub_flat = subs[s_flat]
     total = n_s * n_g
     seeds = noise_seeds(kw["seed"], n_g)
+    if seeds is None or isinstance(seeds, (np.random.Generator, np.random.BitGenerator)):
+        # one draw here, so every chunk (and every scenario) sees the same noise sequence
+        seeds = int(np.random.default_rng(seeds).integers(2 ** 63))
     seed_of = (lambda a, b: seeds) if not isinstance(seeds, np.ndarray) else (
         lambda a, b, flat=np.tile(seeds, n_s): flat[a:b])             # gain set j's seed in every scenario
     bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]

@@ -78,7 +78,7 @@ def test_seed_determinism():
 def test_one_seed_per_gain_set_gives_each_its_own_noise():
     # one seed per gain set: row i is the single run with seed[i] (repeated experiments in one batch)
     g = np.array([(0.7, 0.06, 0.003), (0.7, 0.06, 0.003), (0.9, 0.02, 0.0)])
-    seeds = [3, 8, 3]
+    seeds = [3, 8, 5]
     batch = run_closed_loop(g, duration=2.0, seed=seeds)
     for i, s in enumerate(seeds):
         one = run_closed_loop(g[[i]], duration=2.0, seed=s)
@@ -96,6 +96,17 @@ def test_one_seed_per_gain_set_gives_each_its_own_noise():
         run_closed_loop(g, duration=1.0, seed=[1, 2])
     with pytest.raises(ValueError, match=r"seed\[1\] must be >= 0"):
         run_closed_loop(g, params=scen, duration=1.0, seed=[1, -2, 3])
+    with pytest.raises(ValueError, match=r"seed\[2\] must be < 2\*\*64"):
+        run_closed_loop(g, duration=1.0, seed=[1, 2, 2 ** 64])
+
+
+@pytest.mark.parametrize("seed", [None, "generator"])
+def test_a_shared_seed_object_is_one_noise_sequence_in_every_chunk(seed):
+    # None or a Generator is drawn once: every scenario and chunk sees the same noise
+    seed = np.random.default_rng(1) if seed == "generator" else seed
+    g = [(0.7, 0.06, 0.003), (0.9, 0.02, 0.0)]
+    res = run_closed_loop(g, params=[EHAParams(), EHAParams()], duration=1.0, seed=seed, chunk_size=1)
+    np.testing.assert_array_equal(res.ise[0], res.ise[1])
 
 
 def test_batch_equals_single_configurations():
