@@ -276,13 +276,18 @@ class Batcher:
         ids = sorted(self.wait)
         G = np.vstack([self.wait[i][0] for i in ids])
         seeds = np.concatenate([self.wait[i][1] for i in ids])
-        v = self.evaluate(G, seed=seeds)
+        try:
+            v = self.evaluate(G, seed=seeds)
+        except Exception as exc:         # every waiting client re-raises it (none hangs)
+            for i in ids:
+                self.results[i] = exc
+        else:
+            a = 0
+            for i in ids:
+                m = len(self.wait[i][0])
+                self.results[i] = {k: np.asarray(x)[a:a + m] for k, x in v.items()}
+                a += m
         self.calls += 1
-        a = 0
-        for i in ids:
-            m = len(self.wait[i][0])
-            self.results[i] = {k: np.asarray(x)[a:a + m] for k, x in v.items()}
-            a += m
         self.wait.clear()
         self.cv.notify_all()
 
@@ -300,7 +305,10 @@ class Batcher:
                     self._flush()
                 while s not in self.results:
                     self.cv.wait()
-                return self.results.pop(s)
+                out = self.results.pop(s)
+            if isinstance(out, Exception):
+                raise out
+            return out
         return ev
 
     def done(self):
@@ -390,6 +398,8 @@ def main(argv=None):
     ap.add_argument("--tag", default=None, help="suffix of the result CSV names")
     ap.add_argument("--plot-only", action="store_true",
                     help="only draw results/bench_tuners.png from the convergence CSVs in results/")
+    ap.add_argument("--table", action="store_true",
+                    help="only print the README's Markdown table from the result CSVs in results/")
     ap.add_argument("--c-truth", default=None,
                     help="J*,Kp,Ki,Kd of problem (c) from an earlier run of this script (skips its brute force)")
     ap.add_argument("--skopt-seeds", type=int, default=3, help="seeds for skopt gp_minimize (slow)")
@@ -397,6 +407,9 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.plot_only:
         plot_convergence(os.path.join(HERE, "results", "bench_tuners.png"))
+        return
+    if a.table:
+        print(markdown_table())
         return
     n_seeds = a.seeds or (2 if a.quick else 20)
     budget = a.budget or (30 if a.quick else 100)
@@ -483,8 +496,8 @@ def main(argv=None):
         for c_ in conv:
             c_.setdefault("J*", J)
         t1 = time.perf_counter()
-        if base == "c":
-            g, n, _, trace = steps_1_7(noisy, False, None)
+        if base == "c":          # its own noise per experiment, as the tuners' (client seed 100)
+            g, n, _, trace = steps_1_7(Batcher(noisy, 1).client(100), False, None)
             vt = truth(g[None])
             print(f"[{p}] Steps 1-7 (emulator, sensor noise on): {n} evaluations, regret "
                   f"{fmt((vt['cost'][0] - J) / J)} %, feasible {bool(violation(vt)[0] == 0)}, "
@@ -520,6 +533,48 @@ def main(argv=None):
     targets(pd.DataFrame(rows))
 
 
+PROBLEM_NAMES = {"a": "(a) eq. (18)", "b": "(b) ARX331", "a_noisy": "(a) noisy", "b_noisy": "(b) noisy",
+                 "c": "(c) emulator rig"}
+
+
+def markdown_table():
+    """The README's table from every result CSV of a full run in results/ (median (p90) regret [%])."""
+    import glob
+
+    files = [f for f in sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners*.csv")),
+                               key=os.path.getmtime, reverse=True)       # the newest result of a row wins
+             if "convergence" not in f and "quick" not in f and "smoke" not in f]
+    if not files:
+        return "no result CSVs of a full run in results/"
+    df = pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
+    order = {m: i for i, m in enumerate(METHODS)}
+    key = df.method.where(~df.method.str.startswith("Steps"), "Steps 1-7")     # one Steps 1-7 row per problem
+    df = df.assign(_key=key, _order=key.map(order).fillna(len(order))).drop_duplicates(["problem", "_key"])
+    df = df.sort_values(["_order"], kind="stable")
+    out = ["| problem | method | seeds | n = 10 | n = 20 | n = 30 | n = 50 | n = 100 | unstable trials, mean (worst seed) [%] "
+           "| truly infeasible rec. at the end [%] (worst excess, % of bound) | wall per run [s] |",
+           "|---" * 11 + "|"]
+    for p in PROBLEM_NAMES:
+        for _, r in df[df.problem == p].iterrows():
+            m = str(r.method)
+            if m.startswith("Steps"):
+                out.append(f"| {PROBLEM_NAMES[p]} | Steps 1-7 (`eha.tune`, constrained) | 1 | "
+                           f"{fmt(r['regret at own budget'])} at its {m.split('(')[1].split()[0]} evals | | | | | | "
+                           f"{r['infeasible rec. at end [%]']:.0f} | {r['wall per run [s]']:.2f} |")
+                continue
+            cells = []
+            for c in CHECKS:
+                med, p90 = r.get(f"median @{c}"), r.get(f"p90 @{c}")
+                cells.append("" if med is None or pd.isna(med) else f"{fmt(med)} ({fmt(p90)})")
+            name = f"**{m}**" if m == "tune_adaptive" else m
+            exc = r["worst true excess at end [% of bound]"]
+            out.append(f"| {PROBLEM_NAMES[p]} | {name} | {r.seeds} | " + " | ".join(cells)
+                       + f" | {r['unstable trials mean [%]']:.1f} ({r['unstable trials max [%]']:.1f}) | "
+                       f"{r['infeasible rec. at end [%]']:.0f} ({0.0 if pd.isna(exc) else exc:.2f}) | "
+                       f"{r['wall per run [s]']:.2f} |")
+    return "\n".join(out)
+
+
 def plot_convergence(out_png):
     """Median regret against evaluations, one panel per problem, from every convergence CSV in results/."""
     import glob
@@ -528,7 +583,8 @@ def plot_convergence(out_png):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")))
+    files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")),
+                   key=os.path.getmtime, reverse=True)                    # the newest curve wins
     files = [f for f in files if "quick" not in f and "smoke" not in f]
     if not files:
         print("no convergence CSVs of a full run in results/: nothing to plot")
@@ -543,7 +599,7 @@ def plot_convergence(out_png):
             y = 100 * np.maximum(c["median regret"].to_numpy(float), 1e-4)
             ax.plot(c["n"], np.where(np.isfinite(y), y, np.nan), lw=2 if m == "tune_adaptive" else 1,
                     color=colours.get(m, "k"), label=m)
-        ax.set(xscale="log", yscale="log", title=p, xlabel="evaluations [-]")
+        ax.set(xscale="log", yscale="log", title=PROBLEM_NAMES.get(p, p), xlabel="evaluations [-]")
         ax.axhline(1.0, color="k", ls=":", lw=0.8)
     axes[0][0].set_ylabel("median regret [%] (floored at 1e-4 %)")
     handles = [plt.Line2D([], [], color=c, lw=2 if m == "tune_adaptive" else 1) for m, c in colours.items()]
