@@ -303,10 +303,10 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     if seeds is None or isinstance(seeds, (np.random.Generator, np.random.BitGenerator)):
         # one draw here, so every chunk (and every scenario) sees the same noise sequence
         seeds = int(np.random.default_rng(seeds).integers(2 ** 63))
-    seed_of = (lambda a, b: seeds) if not isinstance(seeds, np.ndarray) else (
-        lambda a, b, flat=np.tile(seeds, n_s): flat[a:b])             # gain set j's seed in every scenario
+    seed_flat = np.tile(seeds, n_s) if isinstance(seeds, np.ndarray) else None   # gain set j's, every scenario
     bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
-    tasks = [(g_flat[a:b], scen, s_flat[a:b], {**kw, "n_sub": sub_flat[a:b], "seed": seed_of(a, b)}, traces)
+    tasks = [(g_flat[a:b], scen, s_flat[a:b],
+              {**kw, "n_sub": sub_flat[a:b], "seed": seeds if seed_flat is None else seed_flat[a:b]}, traces)
              for a, b in bounds]
     if executor is None:
         parts = []

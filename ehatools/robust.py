@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import constraint_bounds, gains_array, integer, is_finite_real, noise_seeds
+from ._checks import constraint_bounds, gains_array, is_finite_real
 from .criteria import margins
 from .linear import linearise
 from .rig import run_closed_loop
@@ -273,7 +273,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
 
     def evaluate(gains, seed=None):
-        kw = run_kw if seed is None else {**run_kw, "seed": noise_seeds(seed, len(gains_array(gains)))}
+        kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_closed_loop
         per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
         for name in constraints:
