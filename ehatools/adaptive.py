@@ -56,6 +56,7 @@ import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, integer
 from .criteria import parse_evaluation, violation
+from .defaults import GAIN_COLUMNS
 
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
 
@@ -543,7 +544,7 @@ class AdaptiveTuner:
         if len(self.F) == 0:
             raise ValueError("no evaluations recorded yet")
         if names is None and self.d == 3:
-            names = ["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]
+            names = list(GAIN_COLUMNS)
         hist = pd.DataFrame(self.rows)
         if names is not None:
             hist = hist.rename(columns={f"g{j}": n for j, n in enumerate(names)})

@@ -43,6 +43,7 @@ import numpy as np
 from ._checks import box_bounds, constraint_bounds, integer
 from .baselines import RoundedCache, polish_cobyqa
 from .criteria import parse_evaluation, violation
+from .defaults import GAIN_COLUMNS
 
 __all__ = ["PeerResult", "BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP"]
@@ -232,7 +233,7 @@ class BudgetedEvaluate:
         if self.F.size == 0:
             raise ValueError(f"{method}: no evaluations recorded (budget {self.budget})")
         if names is None:
-            names = ["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"] if self.d == 3 else [f"g{j}" for j in range(self.d)]
+            names = list(GAIN_COLUMNS) if self.d == 3 else [f"g{j}" for j in range(self.d)]
         viol = self.violation()
         rows = self.best_rows()
         best_cost = np.where(rows >= 0, self.F[np.maximum(rows, 0)], np.inf)
