@@ -51,6 +51,7 @@ import ehatools as eha
 from ehatools import peers
 from ehatools.adaptive import AdaptiveTuner
 from ehatools.baselines import polish_cobyqa
+from ehatools.defaults import GAIN_COLUMNS
 
 BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
 X0 = np.array(eha.paper.TABLE2["sine"])
@@ -174,7 +175,7 @@ def run_adaptive(evaluate, seed, budget, noise):
 def _peer(fn, **kw):
     def run(evaluate, seed, budget, noise):
         r = fn(evaluate, BOUNDS, x0=X0, budget=budget, constraints=LIMITS, seed=kw.get("seed", 0) + seed)
-        return r.history[["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]].to_numpy(float), r.best_row
+        return r.history[list(GAIN_COLUMNS)].to_numpy(float), r.best_row
     return run
 
 
@@ -362,7 +363,7 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, plant, batch
             ok = rows >= 0
             if ok.any():
                 uniq = np.unique(rows[ok])
-                vt = truth(X[uniq]) if batched is None else truth(X[uniq])
+                vt = truth(X[uniq])
                 jmap = dict(zip(uniq, vt["cost"]))
                 fmap = dict(zip(uniq, violation(vt) == 0))
                 Jt[ok] = [jmap[r] for r in rows[ok]]
@@ -455,13 +456,13 @@ def main(argv=None):
         if base == "c":
             ss = list(range(a.c_seeds or (2 if a.quick else 20)))
             b = min(a.c_budget, budget)
-            noisy = emulator_truth(model, noise=True)
+            rig_noisy = emulator_truth(model, noise=True)
             ms = [m for m in methods if m != "skopt gp_minimize"] if not a.methods else methods
             print(f"[{p}] {len(ss)} seeds in lockstep, budget {b}; methods {ms}; COBYQA (not thread-safe in "
                   f"scipy) runs its {len(ss)} seeds one after another"
                   + ("; skopt gp_minimize skipped on (c) (its GP refits are too slow for 20 seeds; "
                      "--methods with it runs it)" if "skopt gp_minimize" in methods and not a.methods else ""))
-            reg, st = run_problem(p, truth, J, ms, ss, b, True, model, batched=noisy)
+            reg, st = run_problem(p, truth, J, ms, ss, b, True, model, batched=rig_noisy)
         else:
             ss = list(range(n_seeds))
             b = budget
@@ -497,7 +498,7 @@ def main(argv=None):
             c_.setdefault("J*", J)
         t1 = time.perf_counter()
         if base == "c":          # its own noise per experiment, as the tuners' (client seed 100)
-            g, n, _, trace = steps_1_7(Batcher(noisy, 1).client(100), False, None)
+            g, n, _, trace = steps_1_7(Batcher(rig_noisy, 1).client(100), False, None)
             vt = truth(g[None])
             print(f"[{p}] Steps 1-7 (emulator, sensor noise on): {n} evaluations, regret "
                   f"{fmt((vt['cost'][0] - J) / J)} %, feasible {bool(violation(vt)[0] == 0)}, "
@@ -537,13 +538,17 @@ PROBLEM_NAMES = {"a": "(a) eq. (18)", "b": "(b) ARX331", "a_noisy": "(a) noisy",
                  "c": "(c) emulator rig"}
 
 
-def markdown_table():
-    """The README's table from every result CSV of a full run in results/ (median (p90) regret [%])."""
+def result_files(pattern):
+    """CSVs of full runs in results/ matching ``pattern``, newest first (a newer row or curve wins)."""
     import glob
 
-    files = [f for f in sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners*.csv")),
-                               key=os.path.getmtime, reverse=True)       # the newest result of a row wins
-             if "convergence" not in f and "quick" not in f and "smoke" not in f]
+    files = sorted(glob.glob(os.path.join(HERE, "results", pattern)), key=os.path.getmtime, reverse=True)
+    return [f for f in files if "quick" not in f and "smoke" not in f]
+
+
+def markdown_table():
+    """The README's table from every result CSV of a full run in results/ (median (p90) regret [%])."""
+    files = [f for f in result_files("bench_tuners*.csv") if "convergence" not in f]
     if not files:
         return "no result CSVs of a full run in results/"
     df = pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
@@ -577,15 +582,11 @@ def markdown_table():
 
 def plot_convergence(out_png):
     """Median regret against evaluations, one panel per problem, from every convergence CSV in results/."""
-    import glob
-
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    files = sorted(glob.glob(os.path.join(HERE, "results", "bench_tuners_convergence*.csv")),
-                   key=os.path.getmtime, reverse=True)                    # the newest curve wins
-    files = [f for f in files if "quick" not in f and "smoke" not in f]
+    files = result_files("bench_tuners_convergence*.csv")
     if not files:
         print("no convergence CSVs of a full run in results/: nothing to plot")
         return
