@@ -22,7 +22,36 @@ import numpy as np
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
     "gains_array", "discrete_siso", "check_bounded", "constraint_bounds", "box_bounds", "noise_seeds",
+    "METHODS", "DEFAULT_METHOD", "integrator_method",
 ]
+
+#: The emulator's integrators: "rosenbrock", the compiled error-controlled ROS34PW2 (default), and
+#: "rk4", the fixed-step classical Runge-Kutta reference (numpy, substeps from the fastest eigenvalue).
+METHODS = ("rosenbrock", "rk4")
+DEFAULT_METHOD = "rosenbrock"
+
+
+def integrator_method(method, n_sub=None):
+    """Check an emulator integrator name (and that RK4 substeps come only with ``"rk4"``).
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    n_sub : int or array_like of int, optional
+        RK4 substeps per sample, if given.
+
+    Returns
+    -------
+    str
+        ``method``.
+    """
+    if not isinstance(method, str) or method not in METHODS:
+        raise DataError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "rosenbrock" and n_sub is not None:
+        raise DataError("n_sub (RK4 substeps per sample) applies to method='rk4' only; the Rosenbrock "
+                        "method chooses its own steps")
+    return method
 
 
 class DataError(ValueError):

@@ -72,8 +72,10 @@ import math
 
 import numpy as np
 
-from ._checks import check_finite, noise_seeds, positive_ts
+from . import _fastcore
+from ._checks import DEFAULT_METHOD, METHODS, check_finite, integrator_method, noise_seeds, positive_ts
 from .measurement import dac, sensor
+from .pid import PIDBank
 from .metrics import error_integrals
 from .response import Response
 from .params import EHAParams, orifice_sqrt  # EHAParams: also importable from here (compatibility)
@@ -81,7 +83,7 @@ from .params import EHAParams, orifice_sqrt  # EHAParams: also importable from h
 __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
     "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
-    "scenario_substeps", "COMMON_FIELDS",
+    "scenario_substeps", "COMMON_FIELDS", "METHODS", "DEFAULT_METHOD", "ROSENBROCK_ATOL", "MAX_STEPS",
 ]
 
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
@@ -91,13 +93,44 @@ MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are r
 # with the cause named, instead of running for minutes.  The nominal rig needs 42.
 _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
+#: Error weights of the Rosenbrock step control: the largest accepted local error estimate per step
+#: for x_p [m], v_p [m/s], P_L [Pa] and x_v [-].  The position is what the sensor samples and the
+#: spool drives it; the load pressure is left to the L-stable method, which damps its stiff
+#: transient (the hydraulic mode, far above the sampling rate) instead of resolving it.
+ROSENBROCK_ATOL = (3e-7, 1e-3, 1e9, 1e-6)
+#: Rosenbrock steps within one sample interval beyond which a column is refused as too stiff.
+MAX_STEPS = 100_000
+
+
+def _fast_consts(p, n):
+    """The RHS constants as a contiguous (16, n) array, one column per state column."""
+    c = _consts(p)
+    return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in c]))
+
+
+def _error_scale(p, n):
+    """1 / ROSENBROCK_ATOL per state and column, (4, n)."""
+    return np.ascontiguousarray(np.broadcast_to((1.0 / np.asarray(ROSENBROCK_ATOL))[:, None], (4, n)))
+
+
+def _integration_failure(p, j, status, k):
+    where = f"column {j}" + ("" if k is None else f", sample {k}")
+    if isinstance(p, ParamColumns):
+        where += f" (scenario {int(p.index[j])}: {p.scenarios[int(p.index[j])]!r})"
+    if status == -2:
+        raise ValueError(f"the parameters make the ODE too stiff for the Rosenbrock integrator at {where}: "
+                         f"more than MAX_STEPS = {MAX_STEPS} steps in one sample interval; choose physical "
+                         f"values (mass, valve_tau, friction_vs, bulk_modulus/total_volume)")
+    raise ValueError(f"the emulator's state became non-finite at {where}; check the parameters and the "
+                     f"command (a diverging simulation)")
+
 
 @lru_cache(maxsize=64)
 def _consts_one(p: EHAParams):
     gamma = 4 * p.bulk_modulus / p.total_volume
     return (p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass, p.viscous_friction,
             p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
-            p.stroke)
+            p.stroke, p.load_force, p.valve_offset, p.command_gain)
 
 
 def _consts(p):
@@ -149,7 +182,7 @@ class ParamColumns:
                 idx.min() < 0 or idx.max() >= len(scen))):
             raise ValueError(f"index must be a 1-D integer array in 0..{len(scen) - 1}, got {index!r}")
         self.scenarios, self.index = scen, idx
-        per = np.array([_consts_one(s) for s in scen]).T          # (13, n_scenarios)
+        per = np.array([_consts_one(s) for s in scen]).T          # (16, n_scenarios)
         common = {10, 12}                                          # 1/u_max and stroke: scalars
         self.consts = tuple(float(per[i, 0]) if i in common else per[i][idx] for i in range(per.shape[0]))
         ref = scen[0]
@@ -245,12 +278,13 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
     numpy.ndarray, shape (4, n)
         Derivatives [m/s, m/s^2, Pa/s, 1/s].
     """
-    ps, kq, dp_lam, area, mass, b, fc, inv_vs, gamma, ct, inv_umax, inv_tau, stroke = _consts(params)
+    (ps, kq, dp_lam, area, mass, b, fc, inv_vs, gamma, ct, inv_umax, inv_tau, stroke, f_load, u_off,
+     k_cmd) = _consts(params)
     xp, vp, pl, xv = x[0], x[1], x[2], x[3]
     out = np.empty(np.shape(x))
     dp = ps - np.sign(xv) * pl
     q = (kq * xv) * orifice_sqrt(dp, dp_lam)                    # eq. (7)
-    force = area * pl - d
+    force = area * pl - d - f_load
     if friction:
         force = force - b * vp - fc * np.tanh(vp * inv_vs)
     out[0] = vp
@@ -262,7 +296,7 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
         if blocked.any():
             out[1][blocked] = 0.0
     out[2] = gamma * (q - ct * pl - area * vp)
-    out[3] = (np.multiply(u, inv_umax) - xv) * inv_tau
+    out[3] = ((k_cmd * np.asarray(u) - u_off) * inv_umax - xv) * inv_tau
     return out
 
 
@@ -359,7 +393,8 @@ def _project(x, p: EHAParams):
     return x
 
 
-def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, valve_lag=True):
+def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, valve_lag=True,
+               method=DEFAULT_METHOD):
     """Advance the rig over one sample interval with the command held (ZOH).
 
     Parameters
@@ -375,19 +410,40 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     d : array_like, shape (n,) or scalar
         Disturbance force held over the interval [N].
     n_sub : int or array_like of int, shape (n,), optional
-        RK4 substeps; default :func:`substeps`.  An array gives each column its own
-        substeps (sorted non-increasing); column j then equals a run with ``n_sub[j]``.
+        ``method="rk4"`` only: RK4 substeps; default :func:`substeps`.  An array gives each
+        column its own substeps (sorted non-increasing); column j then equals a run with ``n_sub[j]``.
     friction : bool
         Include friction.
     valve_lag : bool
-        If False the spool follows the command instantly (``x_v = u/u_max``).
+        If False the spool follows the command instantly
+        (``x_v = (command_gain u - valve_offset)/u_max``).
+    method : {"rosenbrock", "rk4"}
+        Integrator (:data:`METHODS`): the error-controlled Rosenbrock-W method (default) or
+        the fixed-step RK4 reference.
 
     Returns
     -------
     numpy.ndarray, shape (4, n)
         States at the end of the interval (a new array).
+
+    Raises
+    ------
+    ValueError
+        An unknown ``method``, ``n_sub`` given with ``method="rosenbrock"``, or a column whose
+        state is not finite or that needs more than :data:`MAX_STEPS` steps (named).
     """
     p = params
+    if integrator_method(method, n_sub) == "rosenbrock":
+        x = np.array(x, dtype=float, copy=True)
+        n = x.shape[1]
+        u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), (n,)))
+        d = np.ascontiguousarray(np.broadcast_to(np.asarray(d, dtype=float), (n,)))
+        h = np.full(n, float(Ts))
+        j, status = _fastcore.step_columns(x, u, d, float(Ts), h, _fast_consts(p, n), friction, valve_lag,
+                                           _error_scale(p, n), MAX_STEPS)
+        if j >= 0:
+            _integration_failure(p, j, status, None)
+        return x
     if n_sub is None:
         n_sub = _default_substeps(p, Ts, friction)
     if np.ndim(n_sub) == 1:
@@ -396,10 +452,16 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     x = np.array(x, dtype=float, copy=True)
     u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
     if not valve_lag:
-        x[3] = u / p.u_max
+        x[3] = _spool(u, p)
     for _ in range(n_sub):
         _rk4_step(x, u, d, p, h, friction, valve_lag)
     return x
+
+
+def _spool(u, p):
+    """Spool position without valve lag: (command_gain u - valve_offset) / u_max [-]."""
+    c = _consts(p)
+    return (c[15] * u - c[14]) / p.u_max
 
 
 def _rk4_step(x, u, d, p, h, friction, valve_lag):
@@ -411,7 +473,7 @@ def _rk4_step(x, u, d, p, h, friction, valve_lag):
     k4 = rhs(x + h * k3, u, d, p, friction)
     x += (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
     if not valve_lag:
-        x[3] = u / p.u_max
+        x[3] = _spool(u, p)
     _project(x, p)
 
 
@@ -432,7 +494,7 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
     u = np.broadcast_to(np.asarray(u, dtype=float), x.shape[1:])
     d = np.broadcast_to(np.asarray(d, dtype=float), x.shape[1:])
     if not valve_lag:
-        x[3] = u / p.u_max
+        x[3] = _spool(u, p)
     active = np.searchsorted(-n_sub, -np.arange(int(n_sub[0])), side="left")   # columns with n_sub > i
     cache = {}
     for k in active:
@@ -519,7 +581,7 @@ def _per_sample(arr, N, n, name):
 
 def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, disturbance=None,
              noise=True, quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
-             n_sub=None):
+             n_sub=None, method=DEFAULT_METHOD):
     """Sampled feedback loop on the emulator for n configurations at once.
 
     At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k))
@@ -528,9 +590,10 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
 
     Parameters
     ----------
-    controller : callable or None
-        ``controller(e) -> u`` with e of shape (n,) [cm] and u [V]; ``None`` means open
-        loop, in which case ``r`` is the command [V] itself.
+    controller : PIDBank, callable or None
+        A :class:`ehatools.pid.PIDBank` of n gain sets (or its ``step`` method), whose law then
+        runs compiled with the plant; or any ``controller(e) -> u`` with e of shape (n,) [cm]
+        and u [V]; ``None`` means open loop, in which case ``r`` is the command [V] itself.
     r : array_like, shape (N,) or (n, N)
         Reference position [cm] (or open-loop command [V]); (N,) is shared by every configuration.
     Ts : float
@@ -554,7 +617,10 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         i sees the sequence of ``seed[i]`` (independent repeated experiments), and its
         row equals the single run with ``seed=seed[i]``.
     n_sub : int or array_like of int, shape (n,), optional
-        RK4 substeps per interval (per column, sorted non-increasing, see :func:`step_batch`).
+        ``method="rk4"`` only: RK4 substeps per interval (per column, sorted non-increasing, see
+        :func:`step_batch`).
+    method : {"rosenbrock", "rk4"}
+        Integrator, see :func:`step_batch`.
 
     Returns
     -------
@@ -566,19 +632,46 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     ValueError
         ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
         (the first one is named); an ``x0`` that is not finite, outside the stroke, or
-        with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry.
+        with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry; an
+        unknown ``method``; a column that diverges or is too stiff (named).
     """
     p = params
     Ts = positive_ts(Ts)
+    method = integrator_method(method, n_sub)
     r_given = check_finite(r, "r")
     N = r_given.shape[-1]
     r = _per_sample(r_given, N, n, "r")
     d = _per_sample(disturbance, N, n, "disturbance")
     if isinstance(p, ParamColumns) and len(p) != n:
         raise ValueError(f"params has {len(p)} columns, the loop has n = {n}")
-    if n_sub is None:
-        n_sub = _default_substeps(p, Ts, friction)
+    bank = controller if isinstance(controller, PIDBank) else getattr(controller, "__self__", None)
+    if not (isinstance(bank, PIDBank) and (controller is bank or controller == bank.step)):
+        bank = None
+    if bank is not None and bank.n != n:
+        raise ValueError(f"the PIDBank has {bank.n} gain sets, the loop has n = {n}")
     seed = noise_seeds(seed, n)
+    if method == "rosenbrock" and (controller is None or bank is not None):
+        return _run_compiled(bank, controller is None, r, r_given, d, Ts, p, n, x0, noise, quantise, saturate,
+                             friction, valve_lag, seed)
+    if bank is not None:
+        controller = bank.step
+    if method == "rosenbrock":
+        h = np.full(n, Ts)
+        consts, scale = _fast_consts(p, n), _error_scale(p, n)
+
+        def advance(x, u, dk):
+            j, status = _fastcore.step_columns(x, np.ascontiguousarray(u, dtype=float),
+                                               np.ascontiguousarray(dk, dtype=float), Ts, h, consts, friction,
+                                               valve_lag, scale, MAX_STEPS)
+            if j >= 0:
+                _integration_failure(p, j, status, None)
+            return x
+    else:
+        if n_sub is None:
+            n_sub = _default_substeps(p, Ts, friction)
+
+        def advance(x, u, dk):
+            return step_batch(x, u, Ts, p, dk, n_sub, friction, valve_lag, method="rk4")
     z = None
     if isinstance(seed, np.ndarray):   # one noise sequence per column: the draws a single run makes
         rng = None
@@ -594,16 +687,56 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         for i, name in enumerate(_STATE_NAMES):
             rec[name][:, k] = x[i]
         rec["y"][:, k], rec["u_cmd"][:, k], rec["u"][:, k] = y, u_cmd, u
-        x = step_batch(x, u, Ts, p, d[:, k], n_sub, friction, valve_lag)
+        x = advance(x, np.broadcast_to(u, (n,)), d[:, k])
+    return _emulator_run(controller is None, r, r_given, rec, x, N, Ts)
+
+
+def _emulator_run(open_loop, r, r_given, rec, x, N, Ts):
     t = np.arange(N) * Ts
-    if controller is None:
+    if open_loop:
         return EmulatorRun(t=t, r=None, e=None, x_end=x, **rec)
     e = r - rec["y"]
     return EmulatorRun(t=t, r=r_given, e=e, integrals=error_integrals(t, e), x_end=x, **rec)
 
 
+def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise, saturate, friction, valve_lag,
+                  seed):
+    """run_loop with the PID law (or the open-loop command), sensor, DAC and plant compiled."""
+    N = r.shape[1]
+    gain = p.sensor_span / p.stroke
+    noisy = bool(noise and p.sensor_noise > 0)
+    if not noisy:
+        z = np.zeros((1, N))
+    elif isinstance(seed, np.ndarray):   # one noise sequence per column: the draws a single run makes
+        z = np.stack([np.random.default_rng(s).standard_normal(N) for s in seed])
+    else:
+        z = np.random.default_rng(seed).standard_normal(N)[None, :]
+    z = np.ascontiguousarray((p.sensor_noise * gain) * z)
+    pid = np.zeros((9, n))
+    pid[5], pid[6] = 1.0, -1.0                                      # lo > hi: no command limits
+    if bank is not None:
+        pid[0], pid[1], pid[2], pid[3], pid[4] = bank.feedthrough, bank.ki_ts, bank.a_d, bank.b_d, bank.c_d
+        if bank.u_limits is not None:
+            pid[5], pid[6] = bank.u_limits
+        pid[7], pid[8] = bank.x_i, bank.x_d
+    x = _x0_array(x0, n, p)
+    rec = np.empty((7, n, N))
+    meas = np.array([gain, p.lsb, 2.0 ** (int(p.daq_bits) - 1), p.u_max])
+    j, k, status, _ = _fastcore.run_columns(
+        x, np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(d, dtype=float), z, float(Ts),
+        np.full(n, float(Ts)), _fast_consts(p, n), meas, pid, not open_loop, friction, valve_lag, noisy,
+        quantise, saturate, rec, _error_scale(p, n), MAX_STEPS)
+    if j >= 0:
+        _integration_failure(p, j, status, k)
+    if bank is not None:
+        bank.x_i, bank.x_d = pid[7].copy(), pid[8].copy()
+    names = ("u_cmd", "u", "y") + _STATE_NAMES
+    return _emulator_run(open_loop, r, r_given, dict(zip(names, rec)), x, N, Ts)
+
+
 def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
-             saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None) -> EmulatorRun:
+             saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None,
+             method=DEFAULT_METHOD) -> EmulatorRun:
     """Open-loop run with a zero-order-held command.
 
     Parameters
@@ -613,7 +746,7 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
         Requested valve command at the sample instants [V], one row per configuration.
     Ts : float
         Sample interval [s].
-    x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub
+    x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub, method
         As in :func:`run_loop`.
 
     Returns
@@ -624,7 +757,7 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
     u = np.asarray(u, dtype=float)
     n = 1 if u.ndim == 1 else u.shape[0]
     run = run_loop(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction,
-                   valve_lag, seed, n_sub)
+                   valve_lag, seed, n_sub, method)
     if u.ndim == 1:
         run = replace(run, **{k: getattr(run, k)[0] for k in ("y", "u", "u_cmd") + _STATE_NAMES})
     return run

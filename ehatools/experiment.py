@@ -28,7 +28,7 @@ holds the shipped originals, unless a maintainer passes
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 import json
 from pathlib import Path
 import sys
@@ -44,6 +44,14 @@ __all__ = ["MultisineDesign", "Experiment", "multisine", "run_experiment", "form
            "write_experiment", "main", "REGENERATE", "DATA_DIR"]
 
 REGENERATE = "python -m ehatools.experiment --out build/eha_multisine.csv"
+#: The experiment's integrator: the shipped record was made with the RK4 reference and regenerates
+#: byte for byte with it.
+METHOD = "rk4"
+#: Provenance written to the JSON sidecar only, so that the CSV of the shipped record stays as it was made.
+SIDECAR_ONLY_KEYS = ("integrator",)
+#: Rig fields listed in the CSV header only when they differ from their neutral default (the paper's rig
+#: has no load force, no null offset and commands in valve volts); the sidecar lists every field.
+SIDECAR_ONLY_FIELDS = ("load_force", "valve_offset", "command_gain")
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"   # the shipped originals
 _FREQS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.7, 1.0, 1.3, 1.6, 2.0)
 
@@ -153,8 +161,9 @@ class Experiment:
             (time [s], u [V], y [cm], r [cm]) and ``units``; ``input`` (description);
             ``frequencies_Hz`` [Hz]; ``amplitude_cm`` [cm]; ``k_stab_V_per_cm`` [V/cm];
             ``operating_point_cm`` [cm]; ``seed``; ``regenerate`` (command); ``emulator``
-            (description); ``params``: ``{name: {"value", "unit", "source"}}`` from
-            :meth:`ehatools.emulator.EHAParams.table` (values in the stated units).
+            (description); ``integrator`` (the emulator's ``method``, sidecar only); ``params``:
+            ``{name: {"value", "unit", "source"}}`` from :meth:`ehatools.emulator.EHAParams.table`
+            (values in the stated units).
         """
         d = self.design
         return {
@@ -167,6 +176,7 @@ class Experiment:
             "k_stab_V_per_cm": d.k_stab, "operating_point_cm": float(self.r_offset),
             "seed": int(d.seed), "regenerate": REGENERATE,
             "emulator": "ehatools.emulator (RK4, ZOH, noise, 16-bit DAC/ADC quantisation, saturation)",
+            "integrator": METHOD,
             "params": {row["name"]: {"value": row["value"], "unit": row["unit"], "source": row["source"]}
                        for row in self.params.table()},
         }
@@ -201,7 +211,8 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     phase_seed, noise_seed = np.random.SeedSequence(design.seed).spawn(2)
     r = r0 + multisine(t, design.frequencies, design.amplitude, phase_seed)
     x0 = (r0 / M_TO_CM, 0.0, 0.0, 0.0)
-    run = run_loop(lambda e: design.k_stab * e, r, design.Ts, params, n=1, x0=x0, seed=noise_seed)
+    run = run_loop(lambda e: design.k_stab * e, r, design.Ts, params, n=1, x0=x0, seed=noise_seed,
+                   method=METHOD)
     return Experiment(t=t, u=run.u[0], y=run.y[0], r=r, run=run, design=design, params=params)
 
 
@@ -223,9 +234,14 @@ def format_csv(exp: Experiment) -> str:
     """
     md = exp.metadata()
     lines = []
+    neutral = {f.name: f.default for f in fields(EHAParams) if f.name in SIDECAR_ONLY_FIELDS}
     for key, val in md.items():
+        if key in SIDECAR_ONLY_KEYS:
+            continue
         if key == "params":
             for name, row in val.items():
+                if name in neutral and row["value"] == neutral[name]:
+                    continue
                 lines.append(f"# param.{name}: {row['value']!r} [{row['unit']}] ({row['source']})")
         else:
             lines.append(f"# {key}: {val if isinstance(val, str) else json.dumps(val)}")

@@ -58,6 +58,9 @@ class EHAParams:
     daq_bits: int = _f(16, "bit", "NI PCI-6221: 16-bit ADC and DAC (LSB 0.305 mV)")
     sensor_span: float = _f(10.0, "V", "choice: draw-wire sensor output 0..10 V over 0..stroke")
     sensor_noise: float = _f(5e-5, "m", "assumed: draw-wire sensor noise, 0.05 mm standard deviation")
+    load_force: float = _f(0.0, "N", "rig-specific: constant external force on the piston, positive against positive motion (a hanging weight m g on an axis whose positive direction is up); 0 on the paper's horizontal rig")
+    valve_offset: float = _f(0.0, "V", "rig-specific: valve null offset, the valve voltage at which the spool is centred (Jelali & Kroll 2003: null shift of servo valves)")
+    command_gain: float = _f(1.0, "V per command unit", "rig-specific: valve volts per unit of the record's command column; 1 for a command recorded in valve volts")
 
     def __post_init__(self):
         for f in fields(self):
@@ -68,7 +71,7 @@ class EHAParams:
                                  f"got {v!r} of type {type(v).__name__}")
         positive = ("bore", "stroke", "mass", "supply_pressure", "rated_flow", "rated_dp", "dp_lam",
                     "bulk_modulus", "density", "friction_vs", "valve_tau", "u_max", "daq_range",
-                    "sensor_span")
+                    "sensor_span", "command_gain")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"EHAParams.{name} must be > 0, got {getattr(self, name)!r}")

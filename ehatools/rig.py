@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import gains_array, noise_seeds
+from ._checks import gains_array, integrator_method, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
+from ._checks import DEFAULT_METHOD
 from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
@@ -73,7 +74,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
                     derivative="backward", N=None, n_sub=None, u_limits=None, executor=None, chunk_size=None,
-                    traces=False):
+                    traces=False, method=DEFAULT_METHOD):
     """Run the PID loop on the emulated rig for n gain sets at once (on one rig or many).
 
     Parameters
@@ -111,8 +112,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     derivative, N
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
     n_sub : int or array of int, optional
-        RK4 substeps per sample (default from the fastest eigenvalue; per column: see
-        :func:`ehatools.emulator.step_batch`).
+        ``method="rk4"`` only: RK4 substeps per sample (default from the fastest eigenvalue;
+        per column: see :func:`ehatools.emulator.step_batch`).
     u_limits : (float, float), optional
         Command limits of the PID (clamping anti-windup) [V], within the valve's
         ``(-params.u_max, params.u_max)`` (the default); ignored with ``saturate=False``.
@@ -128,6 +129,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     traces : bool
         Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
         (default False: metrics only, the batch may be large).
+    method : {"rosenbrock", "rk4"}
+        Integrator of the plant (:data:`ehatools.emulator.METHODS`): the compiled,
+        error-controlled Rosenbrock-W method (default; the whole loop runs compiled) or the
+        fixed-step RK4 reference.
 
     Returns
     -------
@@ -159,7 +164,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
             reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude,
             frequency=frequency, phase=phase, disturbance=disturbance, noise=noise, quantise=quantise,
             saturate=saturate, friction=friction, valve_lag=valve_lag, seed=seed, derivative=derivative,
-            N=N, n_sub=n_sub, u_limits=u_limits), executor, chunk_size, traces)
+            N=N, n_sub=n_sub, u_limits=u_limits, method=method), executor, chunk_size, traces)
     g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
@@ -175,9 +180,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if saturate else None)
-    run = run_loop(bank.step, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
+    run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
-                   seed=seed, n_sub=n_sub)
+                   seed=seed, n_sub=n_sub, method=method)
     y = run.y - op
     e = r[None, :] - y
     integ = error_integrals(t, e)
@@ -188,7 +193,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
                     Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase, noise=noise,
                     quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
                     seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative, N=N,
-                    disturbance=disturbance is not None)
+                    disturbance=disturbance is not None, method=method)
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
                        integrals=integ, step=step, operating_point=op, settings=settings, run=run)
 
@@ -213,9 +218,10 @@ class ScenarioResponse:
         Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
     peak_u : numpy.ndarray, shape (n_s, n)
         Largest |u| applied [V].
-    n_sub : numpy.ndarray of int, shape (n_s,)
-        RK4 substeps per sample used for each scenario [-] (its own, :func:`ehatools.emulator.substeps`,
-        unless ``n_sub`` was given).
+    n_sub : numpy.ndarray of int, shape (n_s,), or None
+        ``method="rk4"``: RK4 substeps per sample used for each scenario [-] (its own,
+        :func:`ehatools.emulator.substeps`, unless ``n_sub`` was given); None with the
+        Rosenbrock method, which chooses its steps per column.
     settings : dict
         The switches and reference settings used.
     y, u : numpy.ndarray, shape (n_s, n, nt), or None
@@ -229,7 +235,7 @@ class ScenarioResponse:
     integrals: ErrorIntegrals
     step: StepMetrics | None
     peak_u: np.ndarray
-    n_sub: int
+    n_sub: np.ndarray | None
     settings: dict
     y: np.ndarray | None = field(default=None, repr=False)
     u: np.ndarray | None = field(default=None, repr=False)
@@ -284,7 +290,11 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
         raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
                          f"got shape {np.shape(kw['disturbance'])}")
-    if kw["n_sub"] is None:          # each scenario its own substeps (the stiff-scenario check names it)
+    rk4 = kw["method"] == "rk4"
+    if not rk4:
+        integrator_method(kw["method"], kw["n_sub"])
+        subs = np.zeros(n_s, dtype=int)
+    elif kw["n_sub"] is None:        # each scenario its own substeps (the stiff-scenario check names it)
         subs = np.array([scenario_substeps([s], kw["Ts"], kw["friction"], index0=i) for i, s in enumerate(scen)])
     else:
         subs = np.full(n_s, kw["n_sub"])
@@ -306,7 +316,8 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     seed_flat = np.tile(seeds, n_s) if isinstance(seeds, np.ndarray) else None   # gain set j's, every scenario
     bounds = [(a, min(a + chunk_size, total)) for a in range(0, total, chunk_size)]
     tasks = [(g_flat[a:b], scen, s_flat[a:b],
-              {**kw, "n_sub": sub_flat[a:b], "seed": seeds if seed_flat is None else seed_flat[a:b]}, traces)
+              {**kw, "n_sub": sub_flat[a:b] if rk4 else None,
+               "seed": seeds if seed_flat is None else seed_flat[a:b]}, traces)
              for a, b in bounds]
     if executor is None:
         parts = []
@@ -334,11 +345,11 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
     settings = dict(reference=kw["reference"] if isinstance(kw["reference"], str) else "array",
                     **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "noise",
                                           "quantise", "saturate", "friction", "valve_lag",
-                                          "derivative", "N")},
+                                          "derivative", "N", "method")},
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, integrals=integ, step=step,
-                            peak_u=shape(cat["peak_u"]), n_sub=subs, settings=settings,
+                            peak_u=shape(cat["peak_u"]), n_sub=subs if rk4 else None, settings=settings,
                             y=shape(cat["y"]) if traces else None, u=shape(cat["u"]) if traces else None)
 
 

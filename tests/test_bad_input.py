@@ -82,14 +82,14 @@ def test_rbf_on_a_single_sample_refused():
         eha.RBFNetwork().fit([[1.0, 2.0, 3.0]], [5.0])
 
 
-def test_small_moving_mass_refused_up_front_naming_the_cause():
+def test_small_moving_mass_refused_up_front_by_rk4_naming_the_cause():
     p = eha.EHAParams(mass=0.05)
     need = int(np.ceil(0.05 * emulator.fastest_eigenvalue(p) / 2.0))
     assert need > emulator.MAX_SUBSTEPS
     with pytest.raises(ValueError, match=rf"too stiff.*needs {need} substeps.*mass = 0.05 kg"):
-        emulator.simulate(p, np.zeros(3), 0.05)
+        emulator.simulate(p, np.zeros(3), 0.05, method="rk4")
     with pytest.raises(ValueError, match="too stiff"):
-        eha.run_closed_loop([0.6, 0.05, 0.001], params=p, duration=1.0)
+        eha.run_closed_loop([0.6, 0.05, 0.001], params=p, duration=1.0, method="rk4")
 
 
 # ------------------------------------------------------------------ unclear errors before

@@ -186,5 +186,58 @@ def test_too_stiff_parameters_raise_naming_eigenvalue_and_substeps():
     with pytest.raises(ValueError, match=rf"too stiff.*\|lambda\| = .* 1/s needs {need} substeps"):
         substeps(stiff, TS)
     with pytest.raises(ValueError, match="too stiff"):
-        simulate(stiff, np.zeros(3), TS)                            # refused before integrating
+        simulate(stiff, np.zeros(3), TS, method="rk4")              # refused before integrating
+    # the L-stable Rosenbrock default integrates the same stiff rig (a mass of 1 mg) in a few steps
+    run = simulate(stiff, np.zeros(3), TS, noise=False, quantise=False)
+    assert np.all(np.isfinite(run.x_p)) and np.all(run.x_p == P.stroke / 2)
     assert substeps(P, TS) == int(np.ceil(TS * fastest_eigenvalue(P) / 2.0)) <= 20000
+
+
+def test_unknown_method_and_substeps_with_rosenbrock_are_refused():
+    with pytest.raises(ValueError, match=r"method must be one of \('rosenbrock', 'rk4'\), got 'euler'"):
+        simulate(P, np.zeros(3), TS, method="euler")
+    with pytest.raises(ValueError, match="n_sub .* applies to method='rk4' only"):
+        simulate(P, np.zeros(3), TS, n_sub=10)
+    with pytest.raises(ValueError, match="method must be one of"):
+        step_batch(np.zeros((4, 1)), 0.0, TS, P, method="RK4")
+
+
+def test_rosenbrock_step_limit_names_the_column(monkeypatch):
+    from ehatools import emulator
+    monkeypatch.setattr(emulator, "MAX_STEPS", 1)
+    u = np.r_[np.zeros(5), np.full(5, 5.0)]
+    with pytest.raises(ValueError, match=r"too stiff for the Rosenbrock integrator at column 0, sample \d+"):
+        simulate(P, u, TS, noise=False)
+
+
+def test_rosenbrock_matches_rk4_and_a_tight_reference_on_an_open_loop_run():
+    """The default integrator against RK4 and LSODA (rtol 1e-10) on the same right-hand side, ZOH."""
+    from scipy.integrate import solve_ivp
+    rng = np.random.default_rng(3)
+    u = np.repeat(rng.uniform(-6, 6, 8), 5)                        # 40 samples, held 0.25 s each
+    x = [np.array([P.stroke / 2, 0.0, 0.0, 0.0])]
+    for uk in u:
+        sol = solve_ivp(lambda t, s: rhs(s.reshape(4, 1), uk, 0.0, P).ravel(), (0, TS), x[-1], method="LSODA",
+                        rtol=1e-10, atol=[1e-13, 1e-12, 1e-4, 1e-13])
+        x.append(sol.y[:, -1])
+    ref = np.array(x)[:-1, 0]
+    ros = simulate(P, u, TS, noise=False, quantise=False)
+    rk4 = simulate(P, u, TS, noise=False, quantise=False, method="rk4")
+    assert np.ptp(ref) > 0.01                                      # the piston really moves (> 1 cm)
+    assert np.abs(ros.x_p - ref).max() < 1e-6                      # [m]: within 1 um of the reference
+    assert np.abs(rk4.x_p - ref).max() < 1e-6
+    assert np.abs(ros.x_v).max() <= 1.0
+
+
+def test_pidbank_loop_compiled_equals_the_python_controller_loop():
+    """run_loop with a PIDBank runs the law compiled; a Python callable runs it per sample: same record."""
+    from ehatools.emulator import run_loop
+    from ehatools.pid import PIDBank
+    g = np.array([[0.6, 0.05, 0.001], [0.9, 0.07, 0.005]])
+    r = np.r_[np.zeros(5), np.full(35, 1.0)] + P.stroke / 2 * 100
+    a = run_loop(PIDBank(g, TS, u_limits=(-10, 10)), r, TS, P, n=2, seed=[4, 5])
+    bank = PIDBank(g, TS, u_limits=(-10, 10))
+    b = run_loop(lambda e: bank.step(e), r, TS, P, n=2, seed=[4, 5])
+    np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.x_p, b.x_p, rtol=0, atol=1e-12)

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from ehatools.emulator import EHAParams
-from ehatools.experiment import MultisineDesign, main, multisine
+from ehatools.experiment import SIDECAR_ONLY_FIELDS, MultisineDesign, main, multisine
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 CSV, JSON = DATA / "eha_multisine.csv", DATA / "eha_multisine.json"
@@ -109,7 +109,11 @@ def test_sidecar_has_all_parameters_with_units():
         assert md["params"][r["name"]] == {"value": r["value"], "unit": r["unit"], "source": r["source"]}
     meta, _ = _read()
     for r in rows:
+        if r["name"] in SIDECAR_ONLY_FIELDS:       # neutral on this rig: in the sidecar, not the CSV header
+            assert f"param.{r['name']}" not in meta
+            continue
         assert meta[f"param.{r['name']}"].startswith(repr(r["value"]) + f" [{r['unit']}]")
+    assert md["integrator"] == "rk4" and "integrator" not in meta
     assert md["units"] == {"time": "s", "u": "V", "y": "cm", "r": "cm"}
 
 

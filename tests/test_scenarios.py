@@ -42,7 +42,12 @@ def test_batch_equals_per_scenario_loop(scenarios, serial):
         np.testing.assert_allclose(serial.peak_u[i], np.abs(one.u).max(axis=1), rtol=1e-12, atol=0)
     # the scenarios really differ (the test could fail if they were ignored)
     assert np.ptp(serial.ise, axis=0).max() > 1e-3
-    assert serial.n_sub.shape == (len(scenarios),) and len(set(serial.n_sub)) > 1
+    assert serial.n_sub is None                                # the Rosenbrock method steps per column
+    rk4 = run_closed_loop(GAINS[:2], params=scenarios, method="rk4", **KW)
+    assert rk4.n_sub.shape == (len(scenarios),) and len(set(rk4.n_sub)) > 1
+    for i, s in enumerate(scenarios):
+        one = run_closed_loop(GAINS[:2], params=s, method="rk4", **KW)
+        np.testing.assert_allclose(rk4.ise[i], one.ise, rtol=1e-12, atol=0)
 
 
 def test_traces_and_sine(scenarios):
@@ -101,7 +106,15 @@ def test_failing_chunk_names_its_index(scenarios):
 def test_too_stiff_scenario_names_index_and_parameters(scenarios):
     stiff = replace(EHAParams(), friction_vs=1e-9)
     with pytest.raises(ValueError, match=r"scenario 2 is too stiff.*friction_vs=1e-09"):
-        run_closed_loop(GAINS[:2], params=[scenarios[0], scenarios[1], stiff], **KW)
+        run_closed_loop(GAINS[:2], params=[scenarios[0], scenarios[1], stiff], method="rk4", **KW)
+
+
+def test_rosenbrock_step_limit_names_the_scenario(scenarios, monkeypatch):
+    from ehatools import emulator
+    monkeypatch.setattr(emulator, "MAX_STEPS", 2)
+    with pytest.raises(ValueError, match=r"too stiff for the Rosenbrock integrator at column \d+, sample \d+ "
+                                         r"\(scenario \d+: EHAParams\("):
+        run_closed_loop(GAINS[:2], params=scenarios[:2], **KW)
 
 
 def test_bad_scenario_batches():
@@ -124,9 +137,9 @@ def test_step_batch_substeps_per_column():
     x = np.array([[0.15, 0.16, 0.15, 0.14], [0.0, 0.1, -0.05, 0.02], [0.0, 1e6, -2e6, 0.0], [0.0, 0.3, -0.2, 0.5]])
     u = np.array([1.0, -2.0, 3.0, 0.5])
     n_sub = np.array([90, 90, 40, 25])
-    out = step_batch(x, u, 0.05, pc, d=0.0, n_sub=n_sub)
+    out = step_batch(x, u, 0.05, pc, d=0.0, n_sub=n_sub, method="rk4")
     for j in range(4):
-        one = step_batch(x[:, [j]], u[j], 0.05, scen[pc.index[j]], d=0.0, n_sub=int(n_sub[j]))
+        one = step_batch(x[:, [j]], u[j], 0.05, scen[pc.index[j]], d=0.0, n_sub=int(n_sub[j]), method="rk4")
         np.testing.assert_array_equal(out[:, [j]], one)
     with pytest.raises(ValueError, match="non-increasing"):
-        step_batch(x, u, 0.05, pc, n_sub=n_sub[::-1])
+        step_batch(x, u, 0.05, pc, n_sub=n_sub[::-1], method="rk4")

@@ -1,0 +1,151 @@
+"""Emulator speed and accuracy: the Rosenbrock default against the RK4 reference, timed in one run.
+
+Usage::
+
+    python tests/benchmarks/bench_emulator.py            # every figure (about 5 minutes on 2 cores)
+    python tests/benchmarks/bench_emulator.py --quick    # smaller accuracy and scenario runs
+    python tests/benchmarks/bench_emulator.py --only accuracy,d_large
+
+Figures (each with its baseline timed in the same run, ratios printed):
+
+* ``d_large``: ``run_closed_loop(paper.D_LARGE.gains)``, 1560 gain sets, 10 s step, one process,
+  ``method="rosenbrock"`` against ``method="rk4"``; D'''s step ISE against RK4's, per gain set.
+* ``accuracy``: 20 seeded open-loop runs of 10 s (piecewise-constant commands within +-10 V from
+  mid-stroke, away from the stops, friction and valve lag on, no noise or quantisation) against
+  ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-10) on the same right-hand side, ZOH per interval.
+* ``scenarios``: 1560 gain sets x 16 scenarios in one serial batch against the per-scenario loop
+  with ``method="rk4"``.
+* ``long_run``: one open-loop run of 16 060 samples at Ts = 0.02 s (the HangingLoad record's
+  length), after warm-up, against RK4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import ehatools as eha
+from ehatools import emulator
+
+P = eha.EHAParams()
+
+
+def _timed(fn, *args, **kw):
+    t0 = time.perf_counter()
+    out = fn(*args, **kw)
+    return out, time.perf_counter() - t0
+
+
+def bench_d_large():
+    gains = eha.paper.D_LARGE.gains
+    eha.run_closed_loop(gains[:2])                                    # load the compiled core
+    ros, t_ros = _timed(eha.run_closed_loop, gains)
+    rk4, t_rk4 = _timed(eha.run_closed_loop, gains, method="rk4")
+    rel = np.abs(ros.integrals.ise / rk4.integrals.ise - 1)
+    print(f"d_large: D' x 10 s step, 1560 runs: rosenbrock {t_ros:.2f} s, rk4 {t_rk4:.2f} s -> "
+          f"{t_rk4 / t_ros:.1f}x (target >= 10x)")
+    print(f"  step ISE vs rk4, with noise and quantisation: max rel {rel.max():.2e}, median {np.median(rel):.1e}, "
+          f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (an ADC code flipped by a sub-um difference)")
+    ros0 = eha.run_closed_loop(gains, noise=False, quantise=False)
+    rk40 = eha.run_closed_loop(gains, noise=False, quantise=False, method="rk4")
+    rel0 = np.abs(ros0.integrals.ise / rk40.integrals.ise - 1)
+    print(f"  step ISE vs rk4, no noise or quantisation: max rel {rel0.max():.2e} (target <= 1e-4); "
+          f"max |dx_p| {np.abs(ros0.x_p - rk40.x_p).max() * 1e4:.4f} um")
+
+
+def _commands(seed, n_samples, Ts):
+    """Piecewise-constant commands within +-10 V, held 0.1-0.5 s, steered back towards mid-stroke."""
+    rng = np.random.default_rng(seed)
+    u = np.empty(n_samples)
+    x, v_full = 0.0, P.rated_flow / P.area                 # crude position estimate [m], full-command speed
+    k = 0
+    while k < n_samples:
+        hold = int(rng.integers(2, 11))
+        level = rng.uniform(-10, 10)
+        if abs(x) > 0.06 and np.sign(level) == np.sign(x):
+            level = -level
+        u[k:k + hold] = level
+        x += level / 10 * v_full * hold * Ts
+        k += hold
+    return u
+
+
+def _reference(u, Ts, x0):
+    def f(t, s, uk):
+        return emulator.rhs(s.reshape(4, 1), uk, 0.0, P).ravel()
+
+    out = [np.array(x0, float)]
+    for uk in u:
+        sol = solve_ivp(f, (0.0, Ts), out[-1], method="LSODA", rtol=1e-10, atol=[1e-13, 1e-12, 1e-4, 1e-13],
+                        args=(float(uk),))
+        out.append(sol.y[:, -1])
+    return np.array(out)
+
+
+def bench_accuracy(n_runs=20, duration=10.0):
+    Ts = 0.05
+    n = int(round(duration / Ts))
+    worst = []
+    t_ref = 0.0
+    for seed in range(n_runs):
+        u = _commands(seed, n, Ts)
+        ref, dt = _timed(_reference, u, Ts, (P.stroke / 2, 0.0, 0.0, 0.0))
+        t_ref += dt
+        if ref[:, 0].min() < 0.01 or ref[:, 0].max() > P.stroke - 0.01:
+            print(f"  seed {seed}: reaches a stop ({ref[:, 0].min():.3f}..{ref[:, 0].max():.3f} m), skipped")
+            continue
+        run = emulator.simulate(P, u, Ts, noise=False, quantise=False)
+        rk4 = emulator.simulate(P, u, Ts, noise=False, quantise=False, method="rk4")
+        worst.append((np.abs(run.x_p - ref[:-1, 0]).max(), np.abs(rk4.x_p - ref[:-1, 0]).max()))
+    w = np.array(worst) * 1e6
+    print(f"accuracy: {len(w)} open-loop runs of {duration:g} s against LSODA (rtol 1e-10, {t_ref:.0f} s): "
+          f"max |dx_p| rosenbrock {w[:, 0].max():.3f} um (median {np.median(w[:, 0]):.3f}), rk4 {w[:, 1].max():.3f} um "
+          f"(target <= 1 um)")
+
+
+def bench_scenarios(n_scenarios=16):
+    gains = eha.paper.D_LARGE.gains
+    scen = eha.sample_scenarios(n_scenarios, seed=1)
+    batch, t_batch = _timed(eha.run_closed_loop, gains, params=list(scen))
+    t0 = time.perf_counter()
+    loop = [eha.run_closed_loop(gains, params=s, method="rk4") for s in scen]
+    t_loop = time.perf_counter() - t0
+    ise = np.stack([r.integrals.ise for r in loop])
+    rel = np.abs(batch.integrals.ise / ise - 1)
+    print(f"scenarios: 1560 x {n_scenarios} scenarios, serial batch {t_batch:.2f} s, per-scenario rk4 loop "
+          f"{t_loop:.2f} s -> {t_loop / t_batch:.1f}x (target >= 5x); ISE median rel diff {np.median(rel):.1e}")
+
+
+def bench_long_run():
+    Ts, n = 0.02, 16060
+    u = 2.0 * np.sin(2 * np.pi * 0.2 * np.arange(n) * Ts)
+    emulator.simulate(P, u[:10], Ts)                                  # warm-up
+    best = min(_timed(emulator.simulate, P, u, Ts)[1] for _ in range(3))
+    _, t_rk4 = _timed(emulator.simulate, P, u, Ts, method="rk4")
+    print(f"long_run: one open-loop run of {n} samples at Ts = {Ts} s: rosenbrock {best * 1e3:.1f} ms "
+          f"(best of 3; target <= 50 ms), rk4 {t_rk4:.1f} s -> {t_rk4 / best:.0f}x")
+
+
+BENCHES = {"d_large": bench_d_large, "accuracy": bench_accuracy, "scenarios": bench_scenarios,
+           "long_run": bench_long_run}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="5 accuracy runs, 4 scenarios")
+    ap.add_argument("--only", default=",".join(BENCHES), help="comma-separated figures (%(default)s)")
+    args = ap.parse_args(argv)
+    for name in args.only.split(","):
+        if args.quick and name == "accuracy":
+            bench_accuracy(5)
+        elif args.quick and name == "scenarios":
+            bench_scenarios(4)
+        else:
+            BENCHES[name]()
+
+
+if __name__ == "__main__":
+    main()
