@@ -50,15 +50,18 @@ result says so (``feasible=False``) and recommends the least-violating point.
 from __future__ import annotations
 
 import warnings
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import TimeoutError as _FutureTimeout
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import box_bounds, constraint_bounds, integer
-from .criteria import parse_evaluation, violation
+from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
+from .criteria import margins, parse_evaluation, violation
 from .defaults import GAIN_COLUMNS
+from .session import SessionLog, decode, encode, read_log
 
-__all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF"]
+__all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF", "SAFE_LIMITS"]
 
 _CYCLE = ("opt", 0.95, "opt", 0.8, "opt", 0.6)   # acquisition strategy per proposal, cycled
 _TR0, _TR_MIN, _TR_MAX = 0.1, 1e-3, 0.4     # trust-region radius [scaled units]
@@ -68,6 +71,14 @@ _SNAP = 1e-6                                # proposals this close to a bound go
 _N_SUB = 1500                               # candidates per stage of the trust-region subproblem
 _MARGIN_MIN = 1e-4                          # smallest constraint margin [scaled g units]
 _MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
+_Z_NOISE = 1.645                            # noise margin of the recommendation: one-sided 95 % [-]
+_SAFE_RADII = (0.01, 0.03, 0.1, 0.3)        # search radii for a safe replacement [scaled]
+_N_SAFE = 400                               # candidates per radius (and uniform) for a safe replacement
+SAFE_LIMITS = {"stable": None, "Ms": "max", "Mt": "max", "noise_gain": "max",
+               "gain_margin": "min", "phase_margin": "min"}
+"""The names ``safe_limits=`` accepts: ``"stable"`` (True), upper bounds on Ms, Mt and the noise gain
+[V/cm], lower bounds on the (absolute) gain margin and the phase margin [deg], all of
+:func:`ehatools.criteria.margins` on the safe model."""
 
 
 # ----------------------------------------------------------------------------- surrogate
@@ -93,6 +104,7 @@ class CubicRBF:
     def __init__(self, x, y, smoothing=0.0):
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
+        self.y, self.smoothing = y, float(smoothing)
         self._1d = y.ndim == 1
         y = y[:, None] if self._1d else y
         n, d = x.shape
@@ -107,6 +119,27 @@ class CubicRBF:
         except np.linalg.LinAlgError:
             coef = np.linalg.lstsq(A, rhs, rcond=None)[0]
         self.x, self.lam, self.poly = x, coef[:n], coef[n:]
+        self._A = A
+
+    def hat(self):
+        """The smoother matrix H (n, n) of the fit at its centres: fitted values = H y [-].
+
+        With smoothing s, the fitted values are ``y - s lam`` (the interpolation conditions), so
+        ``H = I - s (A^-1)[:n, :n]``; H = I without smoothing.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n, n)
+        """
+        n = self.x.shape[0]
+        if self.smoothing == 0.0:
+            return np.eye(n)
+        E = np.vstack([np.eye(n), np.zeros((self._A.shape[0] - n, n))])
+        try:
+            X = np.linalg.solve(self._A, E)
+        except np.linalg.LinAlgError:
+            X = np.linalg.lstsq(self._A, E, rcond=None)[0]
+        return np.eye(n) - self.smoothing * X[:n]
 
     def __call__(self, x):
         """Values at ``x`` (m, d) -> (m,) or (m, k)."""
@@ -179,20 +212,26 @@ class AdaptiveResult:
         One row per evaluation: ``round``, ``kind`` (initial / opt / merit w / ...), gains,
         ``predicted cost`` and ``predicted <name>`` (NaN for the initial design),
         ``cost`` and ``<name>`` observed, ``stable`` (finite cost), ``feasible``,
-        ``violation`` (sum of scaled positive violations), ``best row`` and ``best cost``
-        (the recommendation after this evaluation's round and its observed cost).
+        ``violation`` (sum of scaled positive violations), ``failed`` (the failure reason, ""
+        if none), ``replaced`` (the safety gate replaced the proposal), ``best row`` and
+        ``best cost`` (the recommendation after this evaluation's round and its observed cost).
     n_evaluations : int
         Gain sets evaluated (<= budget).
     n_rounds : int
         Calls of ``evaluate``.
     n_unstable : int
-        Evaluations with ``cost = inf`` (unstable or failed runs).
+        Evaluations with ``cost = inf`` that did not fail (unstable runs).
     n_infeasible : int
         Stable evaluations that broke at least one constraint.
     stop_reason : str
-        Why the search stopped.
+        Why the search stopped: ``"budget"``, or ``"failures"`` (``max_failures`` reached).
     evaluated : numpy.ndarray, shape (n_evaluations, d)
         Every evaluated gain set, in order [gain units] (the gains of ``history``).
+    n_failed : int
+        Failed experiments (evaluate raised, missed its timeout or returned NaN; counted in
+        ``n_evaluations``, not in ``n_unstable``).
+    n_replaced : int
+        Proposals the safety gate replaced by a safe candidate (history column ``replaced``).
     """
 
     gains: np.ndarray
@@ -207,6 +246,8 @@ class AdaptiveResult:
     n_infeasible: int
     stop_reason: str
     evaluated: np.ndarray
+    n_failed: int = 0
+    n_replaced: int = 0
 
     @property
     def unstable_fraction(self) -> float:
@@ -222,8 +263,13 @@ class AdaptiveTuner:
     """Ask/tell interface of :func:`tune_adaptive` (for running experiments yourself).
 
     ``ask(k)`` returns the next ``k`` gain sets; ``tell(gains, values)`` records their
-    evaluation; ``result()`` gives the :class:`AdaptiveResult`.  The first ``ask`` returns
-    the initial design (``n_init`` gain sets, x0 first), whatever ``k``.
+    evaluation (``failed=`` the ones that failed); ``result()`` gives the :class:`AdaptiveResult`.
+    The first ``ask`` returns the initial design (``n_init`` gain sets, x0 first), whatever ``k``.
+
+    With ``log=PATH`` every ask and every tell is appended to a JSON-lines session log as it
+    happens (:mod:`ehatools.session`); :meth:`resume` rebuilds the tuner from it, and a resumed
+    tuner proposes exactly what the uninterrupted one would have.  A batch asked but never told
+    is asked again by the next ``ask``.
 
     Parameters
     ----------
@@ -237,10 +283,22 @@ class AdaptiveTuner:
     seed : int
         Seed of the random candidates and the initial design.
     noise : bool
-        Observations are noisy: smoothed surrogates, recommendation by the surrogate mean.
+        Observations are noisy: smoothed surrogates, recommendation by the surrogate mean with a
+        noise margin on the constraints.
+    safe_model : control.TransferFunction or object with ``to_tf()``, optional
+        An identified discrete SISO plant, command [V] -> position [cm].  Every proposed gain set
+        (the initial design included) is checked on it before :meth:`ask` returns it; an unsafe
+        one is replaced by the nearest safe candidate (history column ``replaced``).
+    safe_limits : dict, optional
+        Limits of the gate, names from :data:`SAFE_LIMITS`, e.g. ``{"stable": True, "Ms": 2.0}``;
+        default ``{"stable": True}`` (stability is always required).
+    log : str or os.PathLike, optional
+        Session log.  A new file is created (its folder must exist); an existing log is resumed
+        if its header holds these same settings (else ValueError naming the difference).
     """
 
-    def __init__(self, bounds, x0=None, constraints=None, seed=0, noise=False):
+    def __init__(self, bounds, x0=None, constraints=None, seed=0, noise=False, safe_model=None,
+                 safe_limits=None, log=None):
         self.bounds = box_bounds(bounds, "bounds", strict=True)
         self.d = self.bounds.shape[0]
         self.constraints = constraint_bounds(constraints)
@@ -248,7 +306,8 @@ class AdaptiveTuner:
         if not isinstance(noise, (bool, np.bool_)):
             raise ValueError(f"noise must be True or False, got {noise!r}")
         self.noise = bool(noise)
-        self.rng = np.random.default_rng(integer(seed, "seed", minimum=0))
+        self.seed = integer(seed, "seed", minimum=0)
+        self.rng = np.random.default_rng(self.seed)
         self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).ravel()
@@ -259,19 +318,194 @@ class AdaptiveTuner:
                 raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
                                  f"bounds {self.bounds[out].tolist()}")
         self.x0 = x0
+        self._gate_setup(safe_model, safe_limits)
         self.n_init = self.d + 2 if x0 is not None else 2 * (self.d + 1)
         self.U = np.empty((0, self.d))
         self.F = np.empty(0)
         self.C = np.empty((0, len(self.names)))
+        self.reasons = []               # failure reason per evaluation ("" when it did not fail)
+        self.replaced = np.empty(0, bool)
         self.rows = []
         self.round = 0
         self.tr, self.margin = _TR0, 0.02
         self._succ = self._fail = 0
         self._k = 0                     # position in the strategy cycle
         self._best_f = np.inf
-        self._pending = []              # proposals' (kind, predictions) awaiting tell
+        self._pending = []              # proposals' (U, kinds, predictions, replaced) awaiting tell
         self._models = None
         self._best_row = None
+        self._session = None
+        if log is not None:
+            self._attach(log)
+
+    def _attach(self, log):
+        """Create the session log ``log``, or resume this tuner from it (settings checked)."""
+        import os
+
+        if os.path.exists(os.fspath(log)):
+            header, records, torn = read_log(log, "log")
+            self._check_settings(header, log)
+            self._replay(records, log)
+            self._session = SessionLog(log, seq=len(records), torn=torn)
+        else:
+            from . import __version__
+
+            self._session = SessionLog.create(log, self.settings(), __version__, "log")
+
+    # ----- safety gate
+    def _gate_setup(self, safe_model, safe_limits):
+        self.safe_model, self._safe_spec = None, None
+        if safe_model is None:
+            if safe_limits is not None:
+                raise ValueError("safe_limits given without safe_model: the gate needs an identified plant")
+            self.safe_limits = None
+            return
+        _, num, den, dt = discrete_siso(safe_model, "safe_model")
+        if self.d != 3:
+            raise ValueError(f"safe_model gates PID gains (Kp, Ki, Kd); the bounds have {self.d} gains")
+        limits = {"stable": True} if safe_limits is None else safe_limits
+        if not hasattr(limits, "items"):
+            raise ValueError(f"safe_limits must be a mapping such as {{'stable': True, 'Ms': 2.0}}, "
+                             f"got {type(limits).__name__}")
+        clean = {"stable": True}
+        for name, v in limits.items():
+            if name not in SAFE_LIMITS:
+                raise ValueError(f"safe_limits: unknown name {name!r}; known: {sorted(SAFE_LIMITS)}")
+            if name == "stable":
+                if v is not True:
+                    raise ValueError(f"safe_limits: 'stable' must be True (a gate always requires a stable "
+                                     f"loop), got {v!r}")
+                continue
+            clean[name] = finite_real(v, f"safe_limits[{name!r}]")
+        try:
+            margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._span))
+        except ValueError as e:
+            raise ValueError(f"safe_model: {e}") from None
+        self.safe_model, self.safe_limits = safe_model, clean
+        self._safe_spec = {"num": num.tolist(), "den": den.tolist(), "dt": dt}
+
+    def _safe(self, G):
+        """Whether each gain set (m, 3) meets the safe limits on the safe model."""
+        m = margins(self.safe_model, G)
+        ok = np.asarray(m.stable, bool).copy()
+        with np.errstate(invalid="ignore"):
+            for name, lim in self.safe_limits.items():
+                if name != "stable":
+                    v = np.asarray(getattr(m, name), float)
+                    ok &= (v <= lim) if SAFE_LIMITS[name] == "max" else (v >= lim)
+        return ok
+
+    def _gate(self, U):
+        """(U with every unsafe row replaced by the nearest safe candidate, replaced flags)."""
+        replaced = np.zeros(len(U), bool)
+        if self.safe_model is None:
+            return U, replaced
+        U = U.copy()
+        bad = np.flatnonzero(~self._safe(self._to_g(U)))
+        for i in bad:
+            u = U[i]
+            others = np.vstack([self.U, np.delete(U, i, axis=0)])
+            pool = [u + r * self.rng.standard_normal((_N_SAFE, self.d)) for r in _SAFE_RADII]
+            pool = np.vstack(pool + [self.rng.random((_N_SAFE, self.d))])
+            pool = self._to_u(self._to_g(1.0 - np.abs(1.0 - np.abs(pool))))   # reflect, snap
+            ok = self._safe(self._to_g(pool))
+            if len(others):
+                ok &= np.min(np.linalg.norm(pool[:, None, :] - others[None, :, :], axis=-1), axis=1) > _MIN_DIST
+            if not ok.any():
+                raise ValueError(f"safe_model: no gain set near {self._to_g(u).tolist()} (nor among "
+                                 f"{_N_SAFE} uniform ones in the box) meets safe_limits {self.safe_limits}")
+            idx = np.flatnonzero(ok)
+            U[i] = pool[idx[np.argmin(np.linalg.norm(pool[idx] - u, axis=1))]]
+            replaced[i] = True
+        return U, replaced
+
+    # ----- session log
+    def settings(self):
+        """The tuner's settings as the session log's header holds them (JSON-encodable).
+
+        Returns
+        -------
+        dict
+            bounds, x0, constraints, seed, noise, safe_model (num, den, dt) and safe_limits.
+        """
+        return encode({"bounds": self.bounds, "x0": self.x0, "constraints": self.constraints, "seed": self.seed,
+                       "noise": self.noise, "safe_model": self._safe_spec, "safe_limits": self.safe_limits})
+
+    def _check_settings(self, header, path):
+        import json
+
+        mine = decode(json.loads(json.dumps(self.settings())))
+        theirs = header.get("settings", {})
+        for key in sorted(set(mine) | set(theirs)):
+            if mine.get(key) != theirs.get(key):
+                raise ValueError(f"log: {path!r} was written with {key} = {theirs.get(key)!r}, not "
+                                 f"{mine.get(key)!r}; resume with the log's settings or start a new log")
+
+    def _replay(self, records, path):
+        """Rebuild the state by re-asking and re-telling the logged rounds (before the log is attached,
+        so nothing is written)."""
+        asked = None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for rec in records:
+                if rec["event"] == "ask":
+                    asked = rec              # a later ask supersedes an untold one (asked again)
+                    continue
+                if asked is None or asked["round"] != rec["round"] or rec["round"] != self.round + 1:
+                    raise ValueError(f"resume: record {rec['seq']} of {path!r} tells round {rec['round']} "
+                                     "that was not asked just before it")
+                logged = np.asarray(asked["gains"], float)
+                G = self.ask(len(logged))
+                if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._span.max()):
+                    warnings.warn(f"resume: round {rec['round']} re-proposed other gains than the log holds "
+                                  "(another machine or library?); the logged gains are kept", UserWarning)
+                self._pending[0] = self._to_u(logged)
+                self._pending[1] = list(asked["kinds"])
+                self._pending[4] = np.asarray(asked["replaced"], bool)
+                self.tell(np.asarray(rec["gains"], float), rec["values"], failed=rec["failed"])
+                asked = None
+
+    @classmethod
+    def resume(cls, path, safe_model=None):
+        """Rebuild a tuner from its session log, to go on where it stopped.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A log written by ``AdaptiveTuner(..., log=path)`` or ``tune_adaptive(..., log=path)``.
+        safe_model : optional
+            The safe model; default the plant the header holds (as a ``control.tf``).
+
+        Returns
+        -------
+        AdaptiveTuner
+            With every told experiment of the log; further asks and tells go on appending to it.
+
+        Raises
+        ------
+        ValueError
+            Not a session log, a log of another tuner version, a corrupt line that is not the last
+            (a torn last line is dropped with a :class:`ehatools.session.TornLogWarning`).
+        """
+        header, _, _ = read_log(path, "resume")
+        st = header["settings"]
+        spec = st.get("safe_model")
+        if safe_model is None and spec is not None:
+            import control as ct
+
+            safe_model = ct.tf(spec["num"], spec["den"], spec["dt"])
+        return cls(st["bounds"], x0=st["x0"], constraints=st["constraints"], seed=st["seed"], noise=st["noise"],
+                   safe_model=safe_model, safe_limits=st["safe_limits"], log=path)
+
+    @property
+    def n_told(self):
+        """Experiments told so far (failed ones included) [-]."""
+        return int(self.F.size)
+
+    @property
+    def n_failed(self):
+        """Experiments told as failed so far [-]."""
+        return sum(bool(r) for r in self.reasons)
 
     # ----- scaling
     def _to_u(self, g):
@@ -340,12 +574,40 @@ class AdaptiveTuner:
             idx = np.flatnonzero(feas)
             if self.noise and self._models is not None:
                 f, g = self._predict(self.U[idx])
+                safe_ok = np.all(g + self._noise_margins()[idx] <= 0.0, axis=1)   # with the noise margin
                 mean_ok = np.all(g <= 0.0, axis=1)     # feasible as observed *and* by the smoothed mean
-                if mean_ok.any():
-                    idx, f = idx[mean_ok], f[mean_ok]
+                for ok in (safe_ok, mean_ok):
+                    if ok.any():
+                        idx, f = idx[ok], f[ok]
+                        break
                 return int(idx[np.argmin(f)]), True
             return int(idx[np.argmin(self.F[idx])]), True
         return int(np.argmin(self._violation(self.F, self.C))), False
+
+    def _noise_margins(self):
+        """Noise margin (n, k) of every evaluated point's constraint surrogates [scaled g units].
+
+        Each smoothed surrogate is a linear smoother, fitted = H y (:meth:`CubicRBF.hat`).  Its
+        noise variance is estimated from the residuals, ``s^2 = sum r_i^2 / sum (1 - 2 H_ii +
+        (H H^T)_ii)`` over the points near the bound (|g| < 1; all if fewer than 5), and the
+        smoothed value at point i has the standard error ``s sqrt((H H^T)_ii)``; the margin is
+        ``_Z_NOISE`` (one-sided 95 %) of it.  An interpolating (unsmoothed) surrogate has none.
+        """
+        out = np.zeros((len(self.F), len(self.names)))
+        for j, model in enumerate(self._models[1:] if self.noise else []):
+            if model.smoothing == 0.0:
+                continue
+            H = model.hat()
+            y = np.asarray(model.y, float)
+            r = y - H @ y
+            HH = np.einsum("ik,ik->i", H, H)
+            near = np.abs(y) < 1.0
+            if near.sum() < 5:
+                near = np.ones(len(y), bool)
+            dof = np.sum(1.0 - 2.0 * np.diag(H)[near] + HH[near])
+            s2 = np.sum(r[near] ** 2) / dof if dof > 0 else 0.0
+            out[:, j] = _Z_NOISE * np.sqrt(max(s2, 0.0) * HH)
+        return out
 
     # ----- proposals
     def _initial(self):
@@ -442,6 +704,9 @@ class AdaptiveTuner:
     def ask(self, k=1):
         """Next gain sets to evaluate, shape (m, d) [gain units]; the initial design first.
 
+        With a safe model every gain set returned is safe on it (an unsafe proposal is replaced
+        by the nearest safe candidate); with a log the batch is logged before it is returned.
+
         Parameters
         ----------
         k : int
@@ -459,31 +724,50 @@ class AdaptiveTuner:
             fr = np.full(len(U), np.nan)
             gr = np.full((len(U), len(self.names)), np.nan)
         else:
-            U, kinds, fr, gr = self._propose(int(k))
-        U = self._to_u(self._to_g(U))           # snapped onto the bounds as evaluated
-        self._pending = [U, kinds, fr, gr]
-        return self._to_g(U)
+            U, kinds, fr, gr = self._propose(integer(k, "k", minimum=1))
+        U, replaced = self._gate(self._to_u(self._to_g(U)))    # snapped onto the bounds as evaluated
+        G = self._to_g(U)
+        if self._session is not None:
+            self._session.append({"event": "ask", "round": self.round + 1, "kinds": kinds, "gains": G,
+                              "replaced": replaced, "seed": self.seed})
+        self._pending = [U, kinds, fr, gr, replaced]
+        return G
 
-    def tell(self, gains, values):
+    def tell(self, gains, values=None, failed=None):
         """Record the evaluation of the gain sets returned by the last :meth:`ask`.
 
         Parameters
         ----------
         gains : array_like, shape (m, d)
             The gain sets asked for [gain units].
-        values : mapping
+        values : mapping, optional
             ``"cost"`` -> (m,) and one (m,) array per constraint name [their units];
-            ``inf`` cost marks an unstable or failed run.
+            ``inf`` cost marks an unstable run.  A NaN (cost, or a constraint with a finite cost)
+            marks that gain set failed.  May be None when every gain set failed.
+        failed : str or sequence of (str or None), optional
+            Failure reason of every gain set (one str: all), or per gain set (None or "": not
+            failed).  A failed gain set counts in the budget and is treated as infeasible.
         """
-        U, kinds, fr, gr = self._pending
+        if not self._pending:
+            raise RuntimeError("tell called without a pending ask")
+        U, kinds, fr, gr, replaced = self._pending
+        m = len(U)
         g = np.asarray(gains, float)
-        F, C = parse_evaluation(values, g, self.names)
+        if g.shape != (m, self.d):
+            raise ValueError(f"tell: gains must be the {m} gain sets of the last ask, shape ({m}, {self.d}); "
+                             f"got shape {g.shape}")
+        reasons = _reasons(failed, m)
+        F, C, reasons = _told(values, g, self.names, reasons)
+        if self._session is not None:
+            self._session.append({"event": "tell", "round": self.round + 1, "kinds": kinds, "gains": g,
+                              "values": {"cost": F, **{n: C[:, j] for j, n in enumerate(self.names)}},
+                              "failed": reasons, "seed": self.seed})
         self._pending = []
         self.round += 1
         if self.round == 1 and self.x0 is not None:
             v = self._violation(F[:1], C[:1])[0]
             if v > 0:
-                what = ("unstable (cost inf)" if not np.isfinite(F[0]) else
+                what = (f"failed ({reasons[0]})" if reasons[0] else "unstable (cost inf)" if not np.isfinite(F[0]) else
                         ", ".join(f"{n} = {C[0, j]:.4g} > {self.constraints[n]:.4g}"
                                   for j, n in enumerate(self.names) if C[0, j] > self.constraints[n]))
                 warnings.warn(f"tune_adaptive: x0 = {g[0].tolist()} is not feasible: {what}; "
@@ -491,6 +775,8 @@ class AdaptiveTuner:
         self.U = np.vstack([self.U, U])
         self.F = np.concatenate([self.F, F])
         self.C = np.vstack([self.C, C])
+        self.reasons.extend(reasons)
+        self.replaced = np.concatenate([self.replaced, replaced])
         viol = self._violation(F, C)
         if self.noise:
             self._fit()
@@ -503,7 +789,8 @@ class AdaptiveTuner:
             row["cost"] = F[i]
             row.update({n: C[i, j] for j, n in enumerate(self.names)})
             row.update({"stable": bool(np.isfinite(F[i])), "feasible": bool(viol[i] == 0.0),
-                        "violation": viol[i], "best row": best, "best cost": self.F[best]})
+                        "violation": viol[i], "failed": reasons[i], "replaced": bool(replaced[i]),
+                        "best row": best, "best cost": self.F[best]})
             self.rows.append(row)
         # trust region and margin
         if self.round > 1:
@@ -555,17 +842,81 @@ class AdaptiveTuner:
             stop_reason += (f"; no evaluated gain set was feasible -- recommending the least-violating one "
                             f"(scaled violation {v:.3g})")
         pred, _ = self._pred_raw(self.U[best][None, :])
+        failed = np.array([bool(r) for r in self.reasons])
         stable = np.isfinite(self.F)
         viol = self._violation(self.F, self.C)
         return AdaptiveResult(
             gains=self._to_g(self.U[best]), cost=float(self.F[best]), predicted_cost=float(pred[0]),
             constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
-            history=hist, evaluated=self._to_g(self.U), n_evaluations=len(self.F), n_rounds=self.round, n_unstable=int((~stable).sum()),
-            n_infeasible=int((stable & (viol > 0)).sum()), stop_reason=stop_reason)
+            history=hist, evaluated=self._to_g(self.U), n_evaluations=len(self.F), n_rounds=self.round,
+            n_unstable=int((~stable & ~failed).sum()), n_infeasible=int((stable & (viol > 0)).sum()),
+            stop_reason=stop_reason, n_failed=int(failed.sum()), n_replaced=int(self.replaced.sum()))
+
+
+def _reasons(failed, m):
+    """Failure reason per gain set ("" when not failed) from ``tell``'s ``failed=``."""
+    if failed is None:
+        return [""] * m
+    if isinstance(failed, str):
+        return [failed] * m
+    out = ["" if r is None else r for r in list(failed)]
+    if len(out) != m or not all(isinstance(r, str) for r in out):
+        raise ValueError(f"tell: failed must be one str or {m} reasons (str or None), got {failed!r}")
+    return out
+
+
+def _told(values, g, names, reasons):
+    """(cost (m,), constraints (m, k), reasons) of a tell: NaN values and failed gain sets become
+    failures (cost inf, constraints NaN) with their reason; the rest of the contract is
+    :func:`ehatools.criteria.parse_evaluation`'s."""
+    m = g.shape[0]
+    reasons = list(reasons)
+    if values is None:
+        if not all(reasons):
+            raise ValueError("tell: values=None needs a failure reason (failed=) for every gain set")
+        return np.full(m, np.inf), np.full((m, len(names)), np.nan), reasons
+    if hasattr(values, "keys") and all(k in values for k in ["cost"] + names):
+        vals = {k: np.asarray(values[k], dtype=float).ravel() for k in ["cost"] + names}
+        if all(a.shape == (m,) for a in vals.values()):
+            cost = vals["cost"].copy()
+            for i in range(m):
+                if not reasons[i] and np.isnan(cost[i]):
+                    reasons[i] = "evaluate returned NaN cost"
+                bad = [n for n in names if np.isnan(vals[n][i]) and np.isfinite(cost[i])]
+                if not reasons[i] and bad:
+                    reasons[i] = f"evaluate returned NaN for {bad[0]!r}"
+            failed = np.array([bool(r) for r in reasons])
+            cost[failed] = np.inf
+            values = {**vals, "cost": cost}
+    F, C = parse_evaluation(values, g, names)
+    failed = np.array([bool(r) for r in reasons])
+    F, C = F.copy(), C.copy()
+    F[failed] = np.inf
+    C[failed] = np.nan
+    return F, C, reasons
+
+
+def _evaluate(evaluate, g, timeout):
+    """(values, failure reason or "") of one call of ``evaluate``; a raise or a missed timeout
+    is a failure.  A call that misses its timeout is abandoned in its thread (Python cannot
+    stop it): its late result is discarded."""
+    try:
+        if timeout is None:
+            return evaluate(g.copy()), ""
+        pool = ThreadPoolExecutor(1)
+        try:
+            return pool.submit(evaluate, g.copy()).result(timeout), ""
+        except _FutureTimeout:
+            return None, f"timeout: evaluate took longer than {timeout:g} s"
+        finally:
+            pool.shutdown(wait=False)
+    except Exception as e:              # the session goes on; KeyboardInterrupt still stops it
+        return None, f"evaluate raised {type(e).__name__}: {e}"
 
 
 def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,
-                  noise=False) -> AdaptiveResult:
+                  noise=False, log=None, safe_model=None, safe_limits=None, max_failures=None,
+                  timeout=None) -> AdaptiveResult:
     """Tune a PID with adaptive RBF surrogates of the cost and the constraints, in few experiments.
 
     Parameters
@@ -573,7 +924,9 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     evaluate : callable
         ``evaluate(gains (m, d)) -> mapping``: ``"cost"`` -> (m,) [e.g. step ISE, cm² s]
         and one (m,) array per constraint name [its units].  ``inf`` cost marks an
-        unstable or failed run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        unstable run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A call that raises,
+        misses ``timeout`` or returns NaN is a failed experiment: recorded with its reason
+        (history column ``failed``), counted in the budget, treated as infeasible.
     bounds : array_like, shape (d, 2)
         (low, high) per gain [gain units].
     x0 : array_like, shape (d,), optional
@@ -593,7 +946,19 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     noise : bool
         The observations are noisy: smoothed surrogates (one smoothing per criterion), and
         the recommendation is the gain set with the least surrogate mean among those
-        feasible as observed and by the smoothed constraint surrogates.
+        feasible as observed and whose smoothed constraint surrogates plus a noise margin
+        (1.645 standard errors of the smoothed value, estimated from the residuals) meet the bounds.
+    log : str or os.PathLike, optional
+        Session log (see :class:`AdaptiveTuner`): created if missing, resumed if it exists
+        (as optuna's ``load_if_exists``; other settings than its header's: ValueError).
+    safe_model : control.TransferFunction or object with ``to_tf()``, optional
+        Identified discrete SISO plant on which every proposed gain set is checked first.
+    safe_limits : dict, optional
+        The gate's limits (:data:`SAFE_LIMITS`), e.g. ``{"stable": True, "Ms": 2.0}``.
+    max_failures : int, optional
+        Stop (``stop_reason="failures"``) once this many experiments have failed.
+    timeout : float, optional
+        Longest a call of ``evaluate`` may take [s]; a late call fails every gain set of its batch.
 
     Returns
     -------
@@ -602,18 +967,31 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     Raises
     ------
     ValueError
-        Bad ``bounds``, ``x0``, ``budget``, ``batch`` or ``constraints``; ``evaluate``
-        returning missing keys, wrong lengths or NaN (the gain set is named).
+        Bad ``bounds``, ``x0``, ``budget``, ``batch``, ``constraints``, ``log``, ``safe_model``,
+        ``safe_limits``, ``max_failures`` or ``timeout``; ``evaluate`` returning missing keys or
+        wrong lengths (the gain set is named).
     """
-    tuner = AdaptiveTuner(bounds, x0=x0, constraints=constraints, seed=seed, noise=noise)
     if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
         raise ValueError(f"batch must be a positive integer, got {batch!r}")
     budget = integer(budget, "budget")
+    if max_failures is not None:
+        max_failures = integer(max_failures, "max_failures", minimum=1)
+    if timeout is not None and not finite_real(timeout, "timeout", "s") > 0:
+        raise ValueError(f"timeout must be > 0 [s], got {timeout!r}")
+    tuner = AdaptiveTuner(bounds, x0=x0, constraints=constraints, seed=seed, noise=noise,
+                          safe_model=safe_model, safe_limits=safe_limits)
     if budget < tuner.n_init:
         raise ValueError(f"budget = {budget} is smaller than the initial design of {tuner.n_init} gain sets "
                          f"(d + 2 with x0, 2 (d + 1) without)")
+    if log is not None:
+        tuner._attach(log)
     budget, batch = int(budget), int(batch)
-    while tuner.F.size < budget:
-        g = tuner.ask(min(batch, budget - tuner.F.size))
-        tuner.tell(g, evaluate(g.copy()))
-    return tuner.result("budget")
+    stop = "budget"
+    while tuner.n_told < budget:
+        if max_failures is not None and tuner.n_failed >= max_failures:
+            stop = "failures"
+            break
+        g = tuner.ask(min(batch, budget - tuner.n_told))
+        values, reason = _evaluate(evaluate, g, timeout)
+        tuner.tell(g, values, failed=reason or None)
+    return tuner.result(stop)

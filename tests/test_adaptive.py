@@ -174,13 +174,21 @@ def _broken(kind):
 @pytest.mark.parametrize("kind, match", [
     ("key", r"no \['total'\] for the gain sets starting \[0\.2, 0\.2, 0\.2\]"),
     ("length", r"4 values of 'cost' for 5 gain sets \(starting \[0\.2, 0\.2, 0\.2\]\)"),
-    ("nan cost", r"cost nan for gain set \[.+\]"),
-    ("nan constraint", r"NaN for 'total' at gain set \[.+\] with a finite cost"),
     ("not a mapping", "must return a mapping"),
 ])
 def test_bad_evaluate_names_the_gain_set(kind, match):
     with pytest.raises(ValueError, match=match):
         tune_adaptive(_broken(kind), BOX, x0=(0.2, 0.2, 0.2), budget=10, constraints={"total": 1.5})
+
+
+@pytest.mark.parametrize("kind, reason", [("nan cost", "evaluate returned NaN cost"),
+                                          ("nan constraint", "evaluate returned NaN for 'total'")])
+def test_nan_is_a_failed_experiment_not_a_stop(kind, reason):
+    res = tune_adaptive(_broken(kind), BOX, x0=(0.2, 0.2, 0.2), budget=10, constraints={"total": 1.5})
+    h = res.history
+    assert res.n_evaluations == 10 and (h["failed"] == reason).sum() == 1     # in the initial design
+    assert res.n_failed == (h["failed"] != "").sum()     # later rounds of 1 raise IndexError: failed too
+    assert np.isinf(h.loc[h["failed"] != "", "cost"]).all()
 
 
 def test_noise_recommends_by_the_smoothed_mean():
