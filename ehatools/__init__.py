@@ -17,6 +17,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
 - ``tuning``      the paper's Steps 1-7, ``tune``
 - ``adaptive``    constrained tuning in few experiments with adaptive RBF surrogates, ``tune_adaptive``
+- ``session``     the tuner's persistent, resumable JSON-lines session log
+- ``faults``      records checked for saturation, spikes, stuck sensors and quantisation, ``check_record``
 - ``peers``       its comparison tuners (COBYQA, Nelder-Mead, differential evolution, random search), budgeted
 - ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
 - ``response``    the one response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
@@ -57,6 +59,7 @@ from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
 from .tuning import TuneResult, tune
 from .adaptive import AdaptiveResult, AdaptiveTuner, tune_adaptive
+from .faults import RecordCheck, RecordFaultWarning, check_record
 from .peers import PeerResult
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
@@ -76,6 +79,7 @@ __all__ = [
     "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
     "tune", "TuneResult", "plot_tuning",
     "tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "peers", "PeerResult",
+    "check_record", "RecordCheck", "RecordFaultWarning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",

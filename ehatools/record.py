@@ -51,6 +51,7 @@ import numpy as np
 
 from ._checks import is_finite_real
 from .arx import ARXModel, arx
+from .faults import fault_warning
 from .iodata import IOData, read_csv
 from .metrics import nrmse
 from .pid import PID
@@ -252,7 +253,7 @@ class Identification:
     output_level: float
 
 
-def identify(data, orders, estimation=None, validation=None, offset="keep"):
+def identify(data, orders, estimation=None, validation=None, offset="keep", max_fault_share=0.05):
     """Identify an ARX model of a record, the one way every notebook does it.
 
     Parameters
@@ -266,6 +267,10 @@ def identify(data, orders, estimation=None, validation=None, offset="keep"):
         whole record, validation default none.
     offset : {"keep", "remove", "estimate"}
         Offset handling (see the module docstring).
+    max_fault_share : float
+        A :class:`ehatools.faults.RecordFaultWarning`, naming the share and the samples, when more
+        than this share of the estimation range is saturated or spiky
+        (:func:`ehatools.faults.check_record`) [-].
 
     Returns
     -------
@@ -285,6 +290,8 @@ def identify(data, orders, estimation=None, validation=None, offset="keep"):
         raise ValueError(f"ORDERS must be three integers (na, nb, nk), got {orders!r}") from None
     est = sample_range(data, estimation, "ESTIMATION")
     val = None if validation is None else sample_range(data, validation, "VALIDATION")
+    first, last = (1, data.N) if estimation is None else estimation
+    fault_warning(data, int(first), int(last), max_fault_share)
     u0 = y0 = 0.0
     if offset == "remove":
         est = est.detrend()

@@ -52,6 +52,19 @@ print(data)
 eha.plot_io(data);
 
 # %% [markdown]
+# ## Is the record clean?
+# Before it is identified, `eha.check_record` looks for samples at the command's or the output's
+# rails (saturation), spikes (outliers from a running median, scaled by the median absolute
+# deviation as in Hampel's filter), runs of a stuck sensor while the command moves, and the
+# quantisation step. One row per finding, samples 1-based and inclusive; `identify` warns when more
+# than 5 % of the estimation range is saturated or spiky.
+
+# %%
+check = eha.check_record(data)
+print(check.summary())
+check.faults
+
+# %% [markdown]
 # ## ARX331 by least squares
 # $A(q)\,y(t) = B(q)\,u(t-n_k) + e(t)$ with regressor
 # $\varphi(t) = [-y(t-1) \dots -y(t-n_a),\ u(t-n_k) \dots u(t-n_k-n_b+1)]$,
