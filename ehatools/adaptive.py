@@ -568,14 +568,16 @@ class AdaptiveTuner:
         return fr, g * s + b
 
     # ----- incumbent and recommendation
-    def _recommend(self):
+    def _recommend(self, margin=True):
+        """(row, feasible) of the recommendation; ``margin=False`` leaves out the noise margin (the
+        search's incumbent, so the margin changes what is recommended, not where the search goes)."""
         feas = self._feasible()
         if feas.any():
             idx = np.flatnonzero(feas)
             if self.noise and self._models is not None:
                 f, g = self._predict(self.U[idx])
-                safe_ok = np.all(g + self._noise_margins()[idx] <= 0.0, axis=1)   # with the noise margin
                 mean_ok = np.all(g <= 0.0, axis=1)     # feasible as observed *and* by the smoothed mean
+                safe_ok = np.all(g + self._noise_margins()[idx] <= 0.0, axis=1) if margin else mean_ok
                 for ok in (safe_ok, mean_ok):
                     if ok.any():
                         idx, f = idx[ok], f[ok]
@@ -666,7 +668,7 @@ class AdaptiveTuner:
 
     def _propose(self, k):
         self._fit()
-        best, _ = self._recommend()
+        best, _ = self._recommend(margin=False)
         centre = self.U[best]
         chosen, kinds = [], []
         for _ in range(k):
@@ -780,7 +782,8 @@ class AdaptiveTuner:
         viol = self._violation(F, C)
         if self.noise:
             self._fit()
-        best, feas = self._recommend()
+        best, feas = self._recommend(margin=False)        # the search's incumbent
+        shown = self._recommend()[0]                       # the recommendation (noise margin)
         for i in range(len(F)):
             row = {"round": self.round, "kind": kinds[i]}
             row.update({f"g{j}": g[i, j] for j in range(self.d)})
@@ -790,7 +793,7 @@ class AdaptiveTuner:
             row.update({n: C[i, j] for j, n in enumerate(self.names)})
             row.update({"stable": bool(np.isfinite(F[i])), "feasible": bool(viol[i] == 0.0),
                         "violation": viol[i], "failed": reasons[i], "replaced": bool(replaced[i]),
-                        "best row": best, "best cost": self.F[best]})
+                        "best row": shown, "best cost": self.F[shown]})
             self.rows.append(row)
         # trust region and margin
         if self.round > 1:
