@@ -32,18 +32,25 @@ unstable or wildly infeasible runs do not dominate the fit near the boundary).  
 ``noise=True`` each surrogate is smoothed on its own (the diagonal term of each output
 chosen by 5-fold cross-validation, so an exact criterion such as Ms from a model stays
 an interpolant while a measured overshoot is smoothed), and the recommendation is the
-evaluated gain set with the least *smoothed* cost among those feasible both as observed
-and by the smoothed constraint surrogates -- not the best noisy observation.  With the
-optimum on a constraint boundary the recommendation may still break a bound by about
-the noise level (``tests/benchmarks/bench_tuners.py`` reports the true violations).
+evaluated gain set with the least *smoothed* cost among those feasible as observed and whose
+smoothed constraint surrogates plus a noise margin meet the bounds (``_Z_NOISE`` standard
+errors of the smoothed value, from the smoother matrix and the residuals' variance; see
+``AdaptiveTuner._noise_margins``) -- not the best noisy observation.  The margin moves the
+recommendation only, not the search's incumbent (``tests/benchmarks/bench_tuners.py``
+reports the true violations).
+
+Sessions (``log=``, :mod:`ehatools.session`), failed experiments (``failed=``,
+``max_failures=``, ``timeout=``) and the safety gate (``safe_model=``, ``safe_limits=``; the
+gate of SafeOpt, Berkenkamp, Schoellig & Krause, ICRA 2016, here on an identified model rather
+than a GP's confidence bound) are documented on :class:`AdaptiveTuner` and :func:`tune_adaptive`.
 
 Bad input (documented choices): ``x0`` outside ``bounds`` is a ``ValueError``; an ``x0``
 that turns out unstable or infeasible gives a ``UserWarning`` with its measured
 violations, and the search goes on from the least-violating point.  A budget smaller
-than the initial design is a ``ValueError``.  ``evaluate`` returning missing keys, the
-wrong lengths or a NaN raises a ``ValueError`` naming the gain set (NaN constraint values
-are accepted only where the cost is ``inf``, an unstable run, as
-:func:`ehatools.closedloop.sweep` reports them).  If no evaluated point is feasible the
+than the initial design is a ``ValueError``.  ``evaluate`` returning missing keys or the
+wrong lengths raises a ``ValueError`` naming the gain set; a NaN (cost, or a constraint with
+a finite cost) is a failed experiment (NaN constraint values where the cost is ``inf`` are an
+unstable run, as :func:`ehatools.closedloop.sweep` reports them).  If no evaluated point is feasible the
 result says so (``feasible=False``) and recommends the least-violating point.
 """
 
