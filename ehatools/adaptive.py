@@ -66,6 +66,7 @@ import numpy as np
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
 from .criteria import margins, parse_evaluation, violation
 from .defaults import GAIN_COLUMNS
+from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
 
 __all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF", "SAFE_LIMITS"]
@@ -926,7 +927,7 @@ def _evaluate(evaluate, g, timeout):
 
 def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,
                   noise=False, log=None, safe_model=None, safe_limits=None, max_failures=None,
-                  timeout=None) -> AdaptiveResult:
+                  timeout=None, progress=None) -> AdaptiveResult:
     """Tune a PID with adaptive RBF surrogates of the cost and the constraints, in few experiments.
 
     Parameters
@@ -969,6 +970,9 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         Stop (``stop_reason="failures"``) once this many experiments have failed.
     timeout : float, optional
         Longest a call of ``evaluate`` may take [s]; a late call fails every gain set of its batch.
+    progress : bool or None
+        A progress bar over the experiments (:func:`ehatools.progress.progress_bar`; None: in a
+        notebook or terminal, silent in tests).
 
     Returns
     -------
@@ -997,11 +1001,14 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         tuner._attach(log)
     budget, batch = int(budget), int(batch)
     stop = "budget"
-    while tuner.n_told < budget:
-        if max_failures is not None and tuner.n_failed >= max_failures:
-            stop = "failures"
-            break
-        g = tuner.ask(min(batch, budget - tuner.n_told))
-        values, reason = _evaluate(evaluate, g, timeout)
-        tuner.tell(g, values, failed=reason or None)
+    with progress_bar(budget, "tune_adaptive", progress, unit="experiment") as bar:
+        bar.update(tuner.n_told)
+        while tuner.n_told < budget:
+            if max_failures is not None and tuner.n_failed >= max_failures:
+                stop = "failures"
+                break
+            g = tuner.ask(min(batch, budget - tuner.n_told))
+            values, reason = _evaluate(evaluate, g, timeout)
+            tuner.tell(g, values, failed=reason or None)
+            bar.update(len(g))
     return tuner.result(stop)

@@ -31,6 +31,7 @@ from . import paper as _paper
 from ._checks import box_bounds
 from .criteria import check_constraints, evaluate_criteria, margins, violation
 from .design import propose_space
+from .progress import progress_bar
 
 __all__ = ["phase_margin_design", "ziegler_nichols", "ConstrainedOptimum", "constrained_optimum", "baselines",
            "WIDE_BOX", "RoundedCache", "polish_cobyqa"]
@@ -239,7 +240,7 @@ def _box_grid(box, shape):
 
 
 def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, shape=(36, 11, 31), polish=True,
-                        which=None, **settings) -> ConstrainedOptimum:
+                        which=None, progress=None, **settings) -> ConstrainedOptimum:
     """Brute-force (one batch) optimum of a criterion subject to upper bounds, plus a local polish.
 
     Parameters
@@ -259,6 +260,9 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
         explicit, each evaluation an exact criterion); kept only if feasible and better.
     which : iterable of str, optional
         Further criteria to compute on the batch (e.g. for Pareto plots); default all.
+    progress : bool or None
+        A progress bar over the grid and the polish's evaluations
+        (:func:`ehatools.progress.progress_bar`; None: in a notebook or terminal, silent in tests).
     **settings
         Passed to :func:`ehatools.criteria.evaluate_criteria`.
 
@@ -275,7 +279,10 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     box = box_bounds(box, "box", d=3)
     names = list(dict.fromkeys([cost, *cons, *(which if which is not None else [])])) if which is not None else None
     G = _box_grid(box, shape)
+    max_polish = 300
+    bar = progress_bar(G.shape[0] + (max_polish if polish else 0), "constrained optimum", progress, unit="gain set")
     c = evaluate_criteria(plant, G, which=names, **settings)
+    bar.update(G.shape[0])
     feas = c.feasible(cons)
     J = np.where(c.stable, c[cost], np.inf)
     if feas.any():
@@ -292,13 +299,15 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
         def f(x):
             g = lo + span * np.clip(x, 0, 1)
             cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
+            bar.update(1)
             return float(cc[cost][0]) if cc.stable[0] else 1e6, [float(cc[k][0]) for k in cons]
 
-        cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": 300})
+        cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": max_polish})
         n_eval += len(cache)
         for key, (Jx, vx) in cache.items():
             if Jx < best_J and all(v <= b for v, b in zip(vx, cons.values())):
                 best_J, best_g = Jx, lo + span * np.clip(np.array(key), 0, 1)
+    bar.close()
     return ConstrainedOptimum(np.asarray(best_g, float), float(best_J), g0, J0, bool(feas.any()),
                               float(feas.mean()), int(n_eval), c, cost, dict(cons))
 

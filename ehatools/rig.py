@@ -30,6 +30,7 @@ from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_s
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
+from .progress import progress_bar
 from .response import ClosedLoopResponse
 
 __all__ = ["RigResponse", "ScenarioResponse", "run_closed_loop", "effects_study", "EFFECTS", "CHUNK_COLUMNS"]
@@ -74,7 +75,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
                     quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
                     derivative="backward", N=None, n_sub=None, u_limits=None, executor=None, chunk_size=None,
-                    traces=False, method=DEFAULT_METHOD):
+                    traces=False, method=DEFAULT_METHOD, progress=None):
     """Run the PID loop on the emulated rig for n gain sets at once (on one rig or many).
 
     Parameters
@@ -133,6 +134,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         Integrator of the plant (:data:`ehatools.emulator.METHODS`): the compiled,
         error-controlled Rosenbrock-W method (default; the whole loop runs compiled) or the
         fixed-step RK4 reference.
+    progress : bool or None
+        Scenario batches only: a progress bar over the runs (:func:`ehatools.progress.progress_bar`;
+        None: in a notebook or terminal, silent in tests).
 
     Returns
     -------
@@ -164,7 +168,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
             reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude,
             frequency=frequency, phase=phase, disturbance=disturbance, noise=noise, quantise=quantise,
             saturate=saturate, friction=friction, valve_lag=valve_lag, seed=seed, derivative=derivative,
-            N=N, n_sub=n_sub, u_limits=u_limits, method=method), executor, chunk_size, traces)
+            N=N, n_sub=n_sub, u_limits=u_limits, method=method), executor, chunk_size, traces, progress)
     g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
@@ -272,7 +276,7 @@ def _scenario_chunk(task):
     return out
 
 
-def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
+def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces, progress=None):
     if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"params must be an EHAParams or a sequence of EHAParams, got {type(scenarios).__name__}")
     scen = tuple(scenarios)
@@ -319,23 +323,26 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces):
               {**kw, "n_sub": sub_flat[a:b] if rk4 else None,
                "seed": seeds if seed_flat is None else seed_flat[a:b]}, traces)
              for a, b in bounds]
-    if executor is None:
-        parts = []
-        for i, task in enumerate(tasks):
-            parts.append(_scenario_chunk(task))
-    else:
-        futures = [executor.submit(_scenario_chunk, task) for task in tasks]
-        parts = []
-        for i, fut in enumerate(futures):
-            try:
-                parts.append(fut.result())
-            except Exception as exc:
-                for other in futures[i + 1:]:
-                    other.cancel()
+    bar = progress_bar(total, f"{n_s} scenarios x {n_g} gain sets", progress, unit="run")
+    parts = []
+    with bar:
+        if executor is None:
+            for (a, b), task in zip(bounds, tasks):
+                parts.append(_scenario_chunk(task))
+                bar.update(b - a)
+        else:
+            futures = [executor.submit(_scenario_chunk, task) for task in tasks]
+            for i, fut in enumerate(futures):
                 a, b = bounds[i]
-                raise RuntimeError(f"scenario batch: chunk {i} of {len(tasks)} (columns {a}..{b - 1}, "
-                                   f"scenarios {s_flat[a]}..{s_flat[b - 1]}) failed: "
-                                   f"{type(exc).__name__}: {exc}") from exc
+                try:
+                    parts.append(fut.result())
+                except Exception as exc:
+                    for other in futures[i + 1:]:
+                        other.cancel()
+                    raise RuntimeError(f"scenario batch: chunk {i} of {len(tasks)} (columns {a}..{b - 1}, "
+                                       f"scenarios {s_flat[a]}..{s_flat[b - 1]}) failed: "
+                                       f"{type(exc).__name__}: {exc}") from exc
+                bar.update(b - a)
     back = np.empty(n_s * n_g, dtype=int)                      # flat position of (scenario, gain set)
     back[(s_flat * n_g + np.tile(np.arange(n_g), n_s))] = np.arange(n_s * n_g)
     cat = {k: np.concatenate([p[k] for p in parts])[back] for k in parts[0]}

@@ -51,6 +51,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from .progress import ENV_VAR as PROGRESS_ENV
+
 __all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_defaults", "read_params",
            "parse_value", "plan_parameters", "inject_parameters", "kernel_environment", "run_notebook", "run_workbook", "main"]
 
@@ -389,12 +391,13 @@ def kernel_environment(mpl_backend=None, base=None) -> dict:
     Returns
     -------
     dict
-        ``base`` without ``MPLBACKEND``, or with ``MPLBACKEND = mpl_backend`` if given.
+        ``base`` without ``MPLBACKEND``, or with ``MPLBACKEND = mpl_backend`` if given; with
+        ``EHATOOLS_PROGRESS=0`` unless ``base`` sets it (no progress bars in the rendered pages).
 
     Examples
     --------
     >>> kernel_environment(base={"MPLBACKEND": "Agg", "HOME": "/h"})
-    {'HOME': '/h'}
+    {'HOME': '/h', 'EHATOOLS_PROGRESS': '0'}
     >>> kernel_environment("Agg", base={"HOME": "/h"})["MPLBACKEND"]
     'Agg'
     """
@@ -402,6 +405,7 @@ def kernel_environment(mpl_backend=None, base=None) -> dict:
 
     env = dict(os.environ if base is None else base)
     env.pop("MPLBACKEND", None)
+    env.setdefault(PROGRESS_ENV, "0")
     if mpl_backend is not None:
         env["MPLBACKEND"] = str(mpl_backend)
     return env
