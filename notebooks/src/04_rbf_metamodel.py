@@ -146,7 +146,9 @@ picks = pd.DataFrame(rows)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-picks.round({"Kp": 4, "Ki": 4, "Kd": 4, f"ISE [{X}² s]": 5, "regret [%]": 2})
+shown = picks.round({"Kp": 4, "Ki": 4, "Kd": 4, f"ISE [{X}² s]": 5, "regret [%]": 2})
+shown["regret [%]"] += 0.0      # a last-bit negative regret rounds to -0.00 on some machines: print it as 0.00
+shown
 
 # %%
 assert (picks.loc[picks.network == "scaled default", "regret [%]"] < 5).all(), "the scaled network's pick is > 5 % off"

@@ -245,9 +245,12 @@ cmp_rows = []
 for r in tuned_rig:
     for source, t in [("model-based (ARX331)", tuned[r]), ("experiment-based (emulator)", tuned_rig[r])]:
         cmp_rows.append({"reference": r, "tuned on": source, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-                         f"rig ISE [{X}² s]": experiment(t.gains, r).ise[0], "rig evaluations": tuned_rig[r].n_evaluations
-                         if t is tuned_rig[r] else 0})
+                         f"rig ISE [{X}² s]": experiment(t.gains, r).ise[0]})
 pd.DataFrame(cmp_rows).round(4) if EMULATOR else None
+
+# %%
+# the number of rig runs is an optimiser-path figure (not compared between machines)
+print("rig evaluations of the experiment-based tuning:", {r: t.n_evaluations for r, t in tuned_rig.items()})
 
 # %% [markdown]
 # ## Gain sliders

@@ -431,7 +431,8 @@ axs[0].set_ylabel(f"best feasible step ISE [{X}² s]")
 plt.show()
 
 # %%
-# NBVAL_CHECK_OUTPUT
+# optimiser-path figures (evaluation counts, regrets of finite budgets): a last-bit difference between
+# machines can move a path, so they are printed here and asserted with tolerances below, not compared
 print(f"part 1's constrained optimum of the model: J* = {opt.cost:.3f} {X}² s; this run's pick on the {RIG}: "
       f"{100 * (ise_rec - opt.cost) / opt.cost:+.1f} %" + (" (noisy measurement)" if EMULATOR else ""))
 print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {steps_trace[-1]:.3f} {X}² s "
