@@ -90,18 +90,21 @@ def bench_accuracy(n_runs=20, duration=10.0):
     n = int(round(duration / Ts))
     worst = []
     t_ref = 0.0
-    for seed in range(n_runs):
+    seed = -1
+    while len(worst) < n_runs:
+        seed += 1
         u = _commands(seed, n, Ts)
         ref, dt = _timed(_reference, u, Ts, (P.stroke / 2, 0.0, 0.0, 0.0))
         t_ref += dt
         if ref[:, 0].min() < 0.01 or ref[:, 0].max() > P.stroke - 0.01:
-            print(f"  seed {seed}: reaches a stop ({ref[:, 0].min():.3f}..{ref[:, 0].max():.3f} m), skipped")
+            print(f"  seed {seed}: comes within 1 cm of a stop ({ref[:, 0].min():.3f}..{ref[:, 0].max():.3f} m), "
+                  f"replaced by the next seed")
             continue
         run = emulator.simulate(P, u, Ts, noise=False, quantise=False)
         rk4 = emulator.simulate(P, u, Ts, noise=False, quantise=False, method="rk4")
         worst.append((np.abs(run.x_p - ref[:-1, 0]).max(), np.abs(rk4.x_p - ref[:-1, 0]).max()))
     w = np.array(worst) * 1e6
-    print(f"accuracy: {len(w)} open-loop runs of {duration:g} s against LSODA (rtol 1e-10, {t_ref:.0f} s): "
+    print(f"accuracy: {len(w)} open-loop runs of {duration:g} s (seeds 0..{seed}) against LSODA (rtol 1e-10, {t_ref:.0f} s): "
           f"max |dx_p| rosenbrock {w[:, 0].max():.3f} um (median {np.median(w[:, 0]):.3f}), rk4 {w[:, 1].max():.3f} um "
           f"(target <= 1 um)")
 
@@ -134,6 +137,8 @@ BENCHES = {"d_large": bench_d_large, "accuracy": bench_accuracy, "scenarios": be
 
 
 def main(argv=None):
+    import os
+    print(f"load average at the start: {os.getloadavg()[0]:.1f} (2 cores)")
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="5 accuracy runs, 4 scenarios")
     ap.add_argument("--only", default=",".join(BENCHES), help="comma-separated figures (%(default)s)")
@@ -145,6 +150,7 @@ def main(argv=None):
             bench_scenarios(4)
         else:
             BENCHES[name]()
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
