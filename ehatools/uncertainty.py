@@ -58,6 +58,7 @@ DISTRIBUTIONS = ("uniform", "loguniform", "beta_low")
 _BETA_LOW = (1.5, 3.0)      # Beta(a, b) shape of "beta_low": mode at 20 % of the range, mean at 33 %
 _POSITIVE = {"bore", "stroke", "mass", "supply_pressure", "rated_flow", "rated_dp", "dp_lam",
              "bulk_modulus", "density", "friction_vs", "valve_tau", "u_max", "daq_range", "sensor_span"}
+_SIGNED = {"load_force", "valve_offset"}   # fields that may be negative (a force, a null offset)
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ class UncertaintyModel:
                 raise ValueError(f"ranges[{name!r}]: low ({lo!r}) must be smaller than high ({hi!r})")
             if name in _POSITIVE and lo <= 0:
                 raise ValueError(f"ranges[{name!r}]: {name} must be > 0 (non-physical low bound {lo!r})")
-            if lo < 0:
+            if lo < 0 and name not in _SIGNED:
                 raise ValueError(f"ranges[{name!r}]: {name} must be >= 0 (non-physical low bound {lo!r})")
             if rg.distribution not in DISTRIBUTIONS:
                 raise ValueError(f"ranges[{name!r}]: distribution {rg.distribution!r} is not one of "
@@ -176,6 +177,55 @@ class UncertaintyModel:
                 replace(self.nominal, **{name: float(hi)})
             except ValueError as exc:
                 raise ValueError(f"ranges[{name!r}]: {exc}") from None
+
+    @classmethod
+    def from_calibration(cls, cal, ranges=None) -> "UncertaintyModel":
+        """The uncertainty of a calibrated rig: its data-determined intervals, the rest as by default.
+
+        Every identifiable free parameter of the calibration varies over its 95 % interval
+        (uniform); every other parameter of ``ranges`` keeps its range, moved with the nominal
+        value (scaled by calibrated / default value for the positive fields, so a rig with 60 % of
+        the default flow varies by the same relative band around its own).  Free parameters that
+        are not identifiable and have no default range stay at their estimates.
+
+        Parameters
+        ----------
+        cal : ehatools.calibration.Calibration
+            A calibration (its ``params``, ``identifiable`` and ``ci95``).
+        ranges : dict of str -> Range, optional
+            The ranges of the parameters the calibration did not determine; default
+            :data:`DEFAULT_RANGES`.
+
+        Returns
+        -------
+        UncertaintyModel
+            Nominal ``cal.params``.
+
+        Raises
+        ------
+        ValueError
+            ``cal`` without ``params``, ``identifiable`` and ``ci95``; an interval outside a
+            field's physical range.
+        """
+        if not all(hasattr(cal, a) for a in ("params", "identifiable", "ci95")):
+            raise ValueError(f"cal must be a Calibration (ehatools.calibrate), got {type(cal).__name__}")
+        base = dict(DEFAULT_RANGES) if ranges is None else dict(ranges)
+        default = EHAParams()
+        out = {}
+        for name, rg in base.items():
+            if cal.identifiable.get(name):
+                continue
+            ref, val = getattr(default, name), getattr(cal.params, name)
+            k = val / ref if ref > 0 and val > 0 else 1.0
+            out[name] = Range(rg.low * k, rg.high * k, rg.distribution,
+                              rg.source + ("" if k == 1.0 else f"; moved with the calibrated value (x {k:.3g})"))
+        for name, ok in cal.identifiable.items():
+            if ok:
+                lo, hi = cal.ci95[name]
+                if name in _POSITIVE or name not in _SIGNED:
+                    lo = max(lo, 0.0 if name not in _POSITIVE else 1e-12 * abs(hi))
+                out[name] = Range(float(lo), float(hi), "uniform", "calibration: 95 % interval from the record")
+        return cls(ranges=out, nominal=cal.params)
 
     @property
     def names(self) -> tuple:

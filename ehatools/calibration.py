@@ -1,0 +1,704 @@
+"""Grey-box calibration of the rig emulator to a user's record (:func:`calibrate`).
+
+The emulator (:mod:`ehatools.emulator`, the paper's eqs. (1)-(9)) becomes a twin of the
+rig a record comes from: the ``free`` fields of :class:`~ehatools.params.EHAParams` are
+fitted by an **output-error** criterion, i.e. by simulating the whole record (not by
+one-step prediction), with bounded nonlinear least squares
+(``scipy.optimize.least_squares``, trust-region reflective).  The anchors are MATLAB's
+``nlgreyest`` / ``idnlgrey`` (bounds, fixed parameters, several experiments in one cost,
+covariance from the Jacobian, ``findstates`` for the initial state); what they leave to
+the user -- which parameters the data cannot determine, and why -- is reported here in
+the record's terms (:attr:`Calibration.reasons`).
+
+The simulation
+    * **Open-loop record** (``controller=None``): the recorded command drives the
+      emulator, ``u`` [command unit] -> valve volts ``command_gain * u``.
+    * **Closed-loop record** (``controller`` given): the recorded reference drives the
+      emulator inside the loop with the controller, as
+      :func:`ehatools.record.compare_closed_loop` does for the linear model; the loop
+      runs compiled (:class:`ehatools.pid.PIDBank`).
+    * Positions are absolute (0 .. stroke) in the record's unit; ``length_scale`` is the
+      record's position unit in metres (taken from ``data.output_unit`` for m, cm, mm).
+    * The fitted simulations run without sensor noise and without DAQ quantisation
+      (a deterministic output-error model; the quantiser would make the cost piecewise
+      constant).  Saturation of the command stays in.
+    * **Initial state** (``x0="estimate"``): at rest, ``v_p = 0``, spool centred, the load
+      pressure holding the load (``P_L = load_force / A_p``), and the initial position
+      estimated with the parameters, one per experiment (as ``findstates``), from the
+      first measured sample.  ``x0="first"``: the position is the first sample, not
+      estimated.  Or give the state ``(x_p [m], v_p [m/s], P_L [Pa], x_v [-])``.
+
+The Jacobian
+    Forward differences, every perturbed parameter set one column of **one** emulator
+    batch (:class:`ehatools.emulator.ParamColumns`), steps of 1e-3 of each parameter's
+    scale.
+
+Covariance and the identifiability rule
+    ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (N - p)`` (the residual variance; the
+    Gauss-Newton covariance of ``nlgreyest``), ``ci95 = estimate +- 1.96 sqrt(cov_ii)``.
+    Directions of ``J^T J`` with singular value below 1e-12 of the largest are not
+    determined at all: the parameters in them get an infinite interval.  A parameter is
+    **identifiable** when its 95 % half-width is at most 5 % of its value (at most
+    0.02 V for ``valve_offset``, :data:`ABSOLUTE_TOLERANCE`) and no other free parameter
+    correlates with it at ``|rho| >= 0.99``.  The intervals are those of white output
+    noise; model error (correlated residuals) makes them optimistic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+import math
+import numbers
+import time
+import warnings
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from .emulator import ParamColumns, run_loop
+from .iodata import IOData
+from .measurement import M_TO_CM
+from .metrics import nrmse
+from .params import EHAParams
+from .pid import PID, PIDBank
+from .record import reference_signal, sample_range
+
+__all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "ABSOLUTE_TOLERANCE",
+           "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "LENGTH_UNITS"]
+
+#: The 95 % half-width a parameter may have to count as identifiable, as a share of its value.
+RELATIVE_TOLERANCE = 0.05
+#: Absolute half-widths instead, for fields whose value may be zero [field unit].
+ABSOLUTE_TOLERANCE = {"valve_offset": 0.02}
+#: |correlation| with another free parameter from which a parameter is not identifiable.
+CORRELATION_LIMIT = 0.99
+#: Metres per position unit, for the units a record's output may name.
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 1e-3}
+
+#: Default bounds of the free parameters, as (low, high) factors of the starting value for the
+#: positive fields, or absolute [field unit] for the signed ones and those that may be zero.
+DEFAULT_BOUNDS = {
+    "rated_flow": ("x", 0.02, 50.0), "mass": ("x", 0.01, 100.0), "bulk_modulus": ("x", 0.05, 5.0),
+    "valve_tau": ("x", 0.05, 20.0), "supply_pressure": ("x", 0.1, 5.0), "command_gain": ("x", 0.01, 100.0),
+    "coulomb_friction": ("abs", 0.0, 5000.0), "viscous_friction": ("abs", 0.0, 1e5),
+    "leakage": ("abs", 0.0, 1e-9), "load_force": ("abs", -1e5, 1e5), "valve_offset": ("abs", -5.0, 5.0),
+}
+_SCALE = {"coulomb_friction": 100.0, "viscous_friction": 1000.0, "leakage": 1e-12, "load_force": 1000.0,
+          "valve_offset": 0.1}
+#: Fields a calibration cannot free: the measurement chain, the geometry the positions are measured in.
+_FIXED = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
+_STEP = 1e-3          # forward-difference step, share of each parameter's scale
+_MIN_PER_PARAM = 10   # samples per estimated parameter, at least
+
+
+class CalibrationWarning(UserWarning):
+    """A calibration that did not converge, or whose report has a caveat (the message says which)."""
+
+
+@dataclass(frozen=True)
+class _Experiment:
+    data: IOData
+    drive: np.ndarray          # reference [cm] (closed loop) or command [command unit] (open loop)
+    y: np.ndarray              # measured position [record unit]
+    first: int                 # 0-based first sample of the estimation range
+    last: int                  # 0-based last sample (inclusive)
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """The calibrated emulator of a record and what the record determines.
+
+    Attributes
+    ----------
+    params : EHAParams
+        The starting parameters with the free fields set to their estimates.
+    free : tuple of str
+        The fitted fields.
+    estimates : dict
+        ``{name: value}`` [field unit].
+    ci95 : dict
+        ``{name: (lo, hi)}`` 95 % intervals from the Jacobian's covariance [field unit]; infinite
+        for a parameter the record does not determine at all.
+    std : dict
+        ``{name: standard error}`` [field unit].
+    covariance : numpy.ndarray, shape (p, p)
+        Covariance of the free parameters, in the order of ``free`` [products of field units].
+    correlation : pandas.DataFrame
+        Correlations of the free parameters [-].
+    identifiable : dict
+        ``{name: bool}`` by the rule of the module docstring.
+    reasons : dict
+        ``{name: str}``: the report line of each free parameter, in the record's terms.
+    fit : float
+        Estimation fit [%], compare's ``100 (1 - ||y - yhat|| / ||y - mean(y)||)`` of ``data``'s
+        estimation range.
+    validation_fit : float or None
+        The same on the validation range, simulated from the record's start [%].
+    sigma : float
+        Residual standard deviation [position unit].
+    x0 : tuple of numpy.ndarray
+        Initial state of each experiment ``(x_p [m], v_p [m/s], P_L [Pa], x_v [-])``.
+    history : pandas.DataFrame
+        One row per cost evaluation: ``evaluation``, ``cost`` (half the sum of squares
+        [position unit²]) and the free parameters [field unit].
+    converged : bool
+        Whether ``least_squares`` met a tolerance (not the evaluation budget).
+    message : str
+        ``least_squares``' reason for stopping.
+    n_evaluations : int
+        Cost evaluations (each one simulation) [-].
+    elapsed : float
+        Wall time of the fit [s].
+    controller : PID or None
+        The loop of a closed-loop record [command unit / position unit].
+    length_scale : float
+        The record's position unit [m].
+    position_unit : str
+        The record's position unit.
+    report : tuple of str
+        The identifiability report, one line per parameter, then the caveats.
+    """
+
+    params: EHAParams
+    free: tuple
+    estimates: dict
+    ci95: dict
+    std: dict
+    covariance: np.ndarray
+    correlation: pd.DataFrame
+    identifiable: dict
+    reasons: dict
+    fit: float
+    validation_fit: float | None
+    sigma: float
+    x0: tuple
+    history: pd.DataFrame
+    converged: bool
+    message: str
+    n_evaluations: int
+    elapsed: float
+    controller: PID | None
+    length_scale: float
+    position_unit: str
+    report: tuple
+    estimation: tuple = field(default=(1, 1))
+    validation: tuple | None = None
+
+    def simulate(self, data, x0=None, noise=False, seed=0):
+        """The calibrated emulator on a record: its command (open loop) or its reference in the loop.
+
+        Parameters
+        ----------
+        data : IOData
+            A record of the same kind as the calibration's (with the reference column for a
+            closed-loop calibration).
+        x0 : array_like, shape (4,), optional
+            Initial state [m, m/s, Pa, -]; default at rest at the first measured sample, the load held.
+        noise : bool
+            Add the sensor noise of ``params`` (seeded by ``seed``).
+        seed : int
+            Sensor-noise seed.
+
+        Returns
+        -------
+        ehatools.emulator.EmulatorRun
+            The run, with ``r``, ``y`` and ``e`` in the record's position unit (``x_p`` in m).
+        """
+        exp = _experiment(data, None, self.controller, self.length_scale, self.params)
+        x = _rest_state(self.params, exp.y[0] * self.length_scale) if x0 is None else np.asarray(x0, float)
+        return _run(self.params, exp, self.controller, self.length_scale, x, len(exp.y), noise=noise,
+                    seed=seed, record=True)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per free parameter: estimate, 95 % interval, half-width, identifiable, reason.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``parameter``, ``unit``, ``start``, ``estimate``, ``ci95_low``, ``ci95_high``,
+            ``half_width [%]`` (of the estimate), ``identifiable``, ``reason``.
+        """
+        units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
+        rows = []
+        for k in self.free:
+            lo, hi = self.ci95[k]
+            est = self.estimates[k]
+            hw = 0.5 * (hi - lo)
+            rows.append({"parameter": k, "unit": units[k], "start": float(self.history[k].iloc[0]),
+                         "estimate": est, "ci95_low": lo, "ci95_high": hi,
+                         "half_width [%]": 100 * hw / abs(est) if est != 0 else math.inf,
+                         "identifiable": self.identifiable[k], "reason": self.reasons[k]})
+        return pd.DataFrame(rows)
+
+    def summary(self) -> str:
+        """The calibration in a few lines: fits, the report, convergence.
+
+        Returns
+        -------
+        str
+        """
+        kind = "closed-loop" if self.controller is not None else "open-loop"
+        lines = [f"calibrated emulator ({kind} record, {len(self.free)} free parameters, "
+                 f"{self.n_evaluations} simulations, {self.elapsed:.1f} s): estimation fit {self.fit:.2f} %"
+                 + ("" if self.validation_fit is None else f", validation fit {self.validation_fit:.2f} %")]
+        if not self.converged:
+            lines.append(f"NOT CONVERGED: {self.message}")
+        lines += list(self.report)
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------- checks
+
+def _free_names(free, params):
+    names = {f.name for f in fields(EHAParams)}
+    if isinstance(free, str):
+        free = (free,)
+    try:
+        free = tuple(free)
+    except TypeError:
+        raise ValueError(f"free must be a sequence of EHAParams field names, got {free!r}") from None
+    if not free:
+        raise ValueError("free: name at least one EHAParams field to fit")
+    for k in free:
+        if not isinstance(k, str) or k not in names:
+            raise ValueError(f"free: {k!r} is not an EHAParams field (fields: {', '.join(sorted(names))})")
+        if k in _FIXED:
+            raise ValueError(f"free: {k!r} is a setting of the measurement chain or the stroke, not a "
+                             f"calibration parameter; set it in params")
+    if len(set(free)) != len(free):
+        raise ValueError(f"free: a name is given twice in {free!r}")
+    return free
+
+
+def _bounds(free, params, bounds):
+    bounds = {} if bounds is None else dict(bounds)
+    for k in bounds:
+        if k not in free:
+            raise ValueError(f"bounds: {k!r} is not one of the free parameters {free}")
+    lo, hi = [], []
+    for k in free:
+        start = float(getattr(params, k))
+        if k in bounds:
+            try:
+                a, b = (float(v) for v in bounds[k])
+            except (TypeError, ValueError):
+                raise ValueError(f"bounds[{k!r}] must be (low, high), got {bounds[k]!r}") from None
+        else:
+            kind, a, b = DEFAULT_BOUNDS.get(k, ("x", 0.1, 10.0))
+            if kind == "x":
+                a, b = a * start, b * start
+        if not (math.isfinite(a) and math.isfinite(b) and a < b):
+            raise ValueError(f"bounds[{k!r}] = ({a!r}, {b!r}): need finite low < high")
+        for v in (a, b):
+            try:
+                replace(params, **{k: v})
+            except ValueError as exc:
+                raise ValueError(f"bounds[{k!r}]: the bound {v!r} is outside the field's physical range ({exc})") \
+                    from None
+        if not a <= start <= b:
+            raise ValueError(f"the starting value {k} = {start!r} lies outside its bounds [{a!r}, {b!r}]; "
+                             f"start inside them (params) or widen them (bounds)")
+        lo.append(a)
+        hi.append(b)
+    return np.array(lo), np.array(hi)
+
+
+def _length_scale(data, length_scale):
+    if length_scale is None:
+        unit = (data.output_unit or "").strip()
+        if unit not in LENGTH_UNITS:
+            raise ValueError(f"the record's position unit {unit!r} is not a length the calibration knows "
+                             f"({', '.join(LENGTH_UNITS)}): give length_scale, the position unit in metres")
+        return LENGTH_UNITS[unit]
+    if not (isinstance(length_scale, numbers.Real) and math.isfinite(length_scale) and length_scale > 0):
+        raise ValueError(f"length_scale must be a positive number of metres per position unit, got {length_scale!r}")
+    return float(length_scale)
+
+
+def _controller(controller, Ts):
+    if controller is None:
+        return None
+    if isinstance(controller, PID):
+        return controller
+    if isinstance(controller, dict):
+        extra = set(controller) - {"Kp", "Ki", "Kd"}
+        if extra:
+            raise ValueError(f"controller: the calibration runs PID controllers {{'Kp', 'Ki', 'Kd'}}; got the "
+                             f"keys {sorted(extra)}")
+        return PID(float(controller.get("Kp", 0.0)), float(controller.get("Ki", 0.0)),
+                   float(controller.get("Kd", 0.0)), Ts)
+    raise ValueError(f"controller must be None (open loop), a PID or a dict {{'Kp', 'Ki', 'Kd'}}; "
+                     f"got {type(controller).__name__}")
+
+
+def _experiment(data, rng, controller, length_scale, params, reference="r"):
+    if not isinstance(data, IOData):
+        raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
+    first, last = (0, data.N - 1) if rng is None else (rng[0] - 1, rng[1] - 1)
+    if rng is not None:
+        sample_range(data, rng, "estimation")
+    if controller is not None:
+        try:
+            r = reference_signal(data, reference)
+        except ValueError as exc:
+            raise ValueError(f"controller is given, so the record must have a reference column: {exc}") from None
+        drive = np.asarray(r, dtype=float) * length_scale * M_TO_CM
+    else:
+        drive = np.asarray(data.u, dtype=float)
+    y = np.asarray(data.y, dtype=float)
+    pos = y * length_scale
+    if pos.min() < 0 or pos.max() > params.stroke:
+        raise ValueError(f"the record's positions {pos.min():.4g} .. {pos.max():.4g} m lie outside the stroke "
+                         f"0 .. {params.stroke:g} m: set EHAParams.stroke, or length_scale (positions are "
+                         f"absolute, 0 at the retracted stop)")
+    return _Experiment(data, drive, y, first, last)
+
+
+def _reference_key(data):
+    if "r" in data.extra:
+        return "r"
+    keys = list(data.extra)
+    return keys[0] if len(keys) == 1 else "r"
+
+
+# ------------------------------------------------------------------------------ simulation
+
+def _rest_state(p, x_p):
+    return np.array([x_p, 0.0, p.load_force / p.area, 0.0])
+
+
+def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record=False):
+    """Simulate experiment ``exp`` from its first sample to ``stop`` (exclusive), columns per parameter set."""
+    ps = list(p) if isinstance(p, (list, tuple)) else [p]
+    n = len(ps)
+    params = ps[0] if n == 1 else ParamColumns(ps, np.arange(n))
+    x0 = np.asarray(x0, dtype=float).reshape(4, -1)
+    drive = exp.drive[exp.first if not record else 0:stop]
+    if controller is None:
+        bank = None
+    else:
+        g = np.array([controller.Kp, controller.Ki, controller.Kd]) / (length_scale * M_TO_CM)
+        bank = PIDBank(np.tile(g, (n, 1)), controller.Ts, derivative=controller.derivative, N=controller.N)
+    run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed)
+    to_rec = 1.0 / (length_scale * M_TO_CM)
+    if not record:
+        return run.y * to_rec, run.x_p
+    r = None if controller is None else exp.drive[:stop] * to_rec
+    y = run.y[0] * to_rec
+    return replace(run, y=y, r=r, e=None if r is None else r - y, u=run.u[0], u_cmd=run.u_cmd[0],
+                   x_p=run.x_p[0], v_p=run.v_p[0], P_L=run.P_L[0], x_v=run.x_v[0])
+
+
+def _fit(y, yhat):
+    return float(100.0 * (1.0 - nrmse(y, yhat)))
+
+
+# --------------------------------------------------------------------------------- the fit
+
+def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve_offset", "coulomb_friction"),
+              bounds=None, controller=None, estimation=None, validation=None, experiments=None, x0="estimate",
+              seed=0, length_scale=None, reference=None, max_nfev=60, noise=False):
+    """Calibrate the emulator's ``free`` parameters to a record by output-error least squares.
+
+    Parameters
+    ----------
+    data : IOData
+        The record: command ``u`` [command unit], absolute position ``y`` [position unit], and for
+        a closed-loop record the reference in ``data.extra``.
+    params : EHAParams
+        The starting rig; its fixed fields (geometry, supply, measurement chain) are what is known.
+    free : sequence of str
+        The fields to fit [-].
+    bounds : dict, optional
+        ``{name: (low, high)}`` [field unit]; default :data:`DEFAULT_BOUNDS`.  Each bound must be a
+        valid value of the field, and the starting value must lie inside.
+    controller : dict or PID, optional
+        ``{"Kp", "Ki", "Kd"}`` [command unit / position unit, ... per s, ... s] of a closed-loop
+        record; None: an open-loop record, driven by its recorded command.
+    estimation, validation : (int, int), optional
+        1-based inclusive sample ranges of ``data`` (default: the whole record; no validation).
+    experiments : sequence of IOData, optional
+        Further records of the same rig and kind, each fitted whole, in one cost with ``data``.
+    x0 : {"estimate", "first"} or array_like, shape (4,)
+        The initial state (see the module docstring) [m, m/s, Pa, -].
+    seed : int
+        Sensor-noise seed of the fitted simulations (used with ``noise=True`` only).
+    length_scale : float, optional
+        The record's position unit in metres; default from ``data.output_unit`` (m, cm, mm).
+    reference : str or int, optional
+        The reference signal of a closed-loop record (:func:`ehatools.record.reference_signal`);
+        default ``"r"``, or the record's only extra column.
+    max_nfev : int
+        Budget of cost evaluations of ``least_squares`` [-].
+    noise : bool
+        Simulate with sensor noise in the fit (default False, a deterministic model).
+
+    Returns
+    -------
+    Calibration
+
+    Raises
+    ------
+    ValueError
+        A ``free`` name that is no field (or a measurement-chain field); a bound outside the
+        field's physical range, or a start outside its bounds; a record too short for the number
+        of parameters (fewer than 10 samples each); ``controller`` for a record without a
+        reference column; positions outside the stroke; a simulation at the start that diverges
+        or rests on an end stop throughout.
+
+    Warns
+    -----
+    CalibrationWarning
+        The fit stopped on its evaluation budget (``converged`` False, the reason in ``message``).
+    """
+    if not isinstance(params, EHAParams):
+        raise ValueError(f"params must be an EHAParams, got {type(params).__name__}")
+    if not isinstance(data, IOData):
+        raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
+    free = _free_names(free, params)
+    lo, hi = _bounds(free, params, bounds)
+    ls = _length_scale(data, length_scale)
+    ctrl = _controller(controller, data.Ts)
+    ref = _reference_key(data) if reference is None else reference
+    exps = [_experiment(data, estimation, ctrl, ls, params, ref)]
+    for i, ex in enumerate(experiments or ()):
+        if not isinstance(ex, IOData):
+            raise ValueError(f"experiments[{i}] must be an IOData record, got {type(ex).__name__}")
+        exps.append(_experiment(ex, None, ctrl, ls, params, _reference_key(ex) if reference is None else reference))
+    if validation is not None:
+        sample_range(data, validation, "validation")
+    est_x0 = isinstance(x0, str) and x0 == "estimate"
+    if isinstance(x0, str) and x0 not in ("estimate", "first"):
+        raise ValueError(f"x0 must be 'estimate', 'first' or a state (x_p, v_p, P_L, x_v), got {x0!r}")
+    given = None if isinstance(x0, str) else np.asarray(x0, dtype=float)
+    if given is not None and given.shape != (4,):
+        raise ValueError(f"x0 must be one state (x_p [m], v_p [m/s], P_L [Pa], x_v [-]), got shape {given.shape}")
+    n_x = len(exps) if est_x0 else 0
+    p = len(free) + n_x
+    n_res = sum(e.last - e.first + 1 for e in exps)
+    if n_res < _MIN_PER_PARAM * p:
+        raise ValueError(f"the record is too short: {n_res} samples in the estimation for {p} estimated "
+                         f"parameters ({len(free)} free + {n_x} initial positions); need at least "
+                         f"{_MIN_PER_PARAM * p}")
+    scale = np.array([abs(getattr(params, k)) if getattr(params, k) != 0 else _SCALE.get(k, 1.0) for k in free])
+    xs = np.array([e.y[e.first] * ls for e in exps]) if est_x0 else np.zeros(0)
+    th0 = np.concatenate([np.array([getattr(params, k) for k in free]) / scale, xs / (1e-3)])
+    lb = np.concatenate([lo / scale, np.full(n_x, 0.0)])
+    ub = np.concatenate([hi / scale, np.full(n_x, params.stroke / 1e-3)])
+
+    def unpack(th):
+        vals = th[:len(free)] * scale
+        q = replace(params, **{k: float(v) for k, v in zip(free, vals)})
+        return q, th[len(free):] * 1e-3
+
+    def x0_of(q, xp, i):
+        if given is not None:
+            return given
+        e = exps[i]
+        return _rest_state(q, xp[i] if est_x0 else e.y[e.first] * ls)
+
+    history = []
+
+    def simulate_sets(thetas):
+        """Residuals of several parameter vectors, one emulator batch per experiment: (n_sets, n_res)."""
+        sets = [unpack(t) for t in thetas]
+        out = []
+        for i, e in enumerate(exps):
+            X0 = np.stack([x0_of(q, xp, i) for q, xp in sets], axis=1)
+            yhat, _ = _run([q for q, _ in sets], e, ctrl, ls, X0, e.last + 1)
+            out.append(yhat - e.y[e.first:e.last + 1])
+        return np.concatenate(out, axis=1)
+
+    cache = {}
+
+    def fun(th):
+        key = th.tobytes()
+        if key not in cache:
+            try:
+                res = simulate_sets([th])[0]
+            except ValueError as exc:
+                if not history:
+                    raise ValueError(f"the emulator at the starting parameters fails: {exc}") from None
+                res = np.full(n_res, 1e3 * float(np.ptp(exps[0].y)) + 1.0)   # a failed trial: a huge cost
+            cache.clear()
+            cache[key] = res
+            q, _ = unpack(th)
+            history.append({"evaluation": len(history), "cost": 0.5 * float(res @ res),
+                            **{k: float(getattr(q, k)) for k in free}})
+        return cache[key]
+
+    def jac(th):
+        r0 = fun(th)
+        steps = np.where(th + _STEP <= ub, _STEP, -_STEP)
+        pert = [th + steps[j] * np.eye(p)[j] for j in range(p)]
+        try:
+            R = simulate_sets(pert)
+        except ValueError as exc:
+            raise ValueError(f"the emulator fails at a perturbed parameter set near {unpack(th)[0]!r}: {exc}") \
+                from None
+        return ((R - r0[None, :]) / steps[:, None]).T
+
+    # the start: a simulation that runs, and does not rest on a stop throughout
+    q0, xp0 = unpack(th0)
+    for i, e in enumerate(exps):
+        try:
+            _, xpath = _run(q0, e, ctrl, ls, x0_of(q0, xp0, i), e.last + 1)
+        except ValueError as exc:
+            raise ValueError(f"the emulator at the starting parameters fails on experiment {i}: {exc}") from None
+        on_stop = np.mean((xpath[0] <= 1e-9) | (xpath[0] >= params.stroke - 1e-9))
+        if on_stop >= 0.9:
+            raise ValueError(f"the emulator at the starting parameters rests on an end stop for {100 * on_stop:.0f} % "
+                             f"of experiment {i}: check the command path (command_gain, valve_offset, the sign "
+                             f"of the command), the stroke and length_scale")
+    t0 = time.perf_counter()
+    sol = least_squares(fun, th0, jac=jac, bounds=(lb, ub), x_scale="jac", max_nfev=max_nfev, method="trf",
+                        ftol=1e-6, xtol=1e-6)
+    elapsed = time.perf_counter() - t0
+    converged = sol.status > 0
+    if not converged:
+        warnings.warn(f"calibrate did not converge: {sol.message} (max_nfev = {max_nfev}); the estimates are "
+                      f"those of the last iterate", CalibrationWarning, stacklevel=2)
+    q, xp = unpack(sol.x)
+    r = fun(sol.x)
+    J = jac(sol.x)
+    ssr = float(r @ r)
+    dof = max(n_res - p, 1)
+    s2 = ssr / dof
+    Jp = J / np.concatenate([scale, np.full(n_x, 1e-3)])[None, :]       # d residual / d physical value
+    cov, corr = _covariance(Jp, s2)
+    est = {k: float(getattr(q, k)) for k in free}
+    sd = {k: float(math.sqrt(cov[i, i])) for i, k in enumerate(free)}
+    ci = {k: (est[k] - 1.96 * sd[k], est[k] + 1.96 * sd[k]) for k in free}
+    corr_df = pd.DataFrame(corr[:len(free), :len(free)], index=list(free), columns=list(free))
+    ident = {}
+    for i, k in enumerate(free):
+        hw = 1.96 * sd[k]
+        tol = ABSOLUTE_TOLERANCE.get(k, RELATIVE_TOLERANCE * abs(est[k]))
+        others = [abs(corr[i, j]) for j in range(len(free)) if j != i]
+        ident[k] = bool(math.isfinite(hw) and hw <= tol and (not others or max(others) < CORRELATION_LIMIT))
+    x0s = tuple(x0_of(q, xp, i) for i in range(len(exps)))
+    e0 = exps[0]
+    fit = _fit(e0.y[e0.first:e0.last + 1], r[:e0.last - e0.first + 1] + e0.y[e0.first:e0.last + 1])
+    vfit = None
+    if validation is not None:
+        a, b = validation
+        start = e0.first if e0.first < a - 1 else a - 1
+        ev = replace(e0, first=start)
+        xv0 = x0s[0] if start == e0.first else _rest_state(q, e0.y[start] * ls)
+        yv, _ = _run(q, ev, ctrl, ls, xv0, b)
+        yv = yv[0][a - 1 - start:]
+        vfit = _fit(e0.y[a - 1:b], yv)
+    reasons, report = _report(free, est, sd, corr_df, ident, q, Jp[:, :len(free)], s2, exps, ls, data,
+                              lo, hi, converged, sol.message)
+    return Calibration(params=q, free=free, estimates=est, ci95=ci, std=sd, covariance=cov[:len(free), :len(free)],
+                       correlation=corr_df, identifiable=ident, reasons=reasons, fit=fit, validation_fit=vfit,
+                       sigma=math.sqrt(s2), x0=x0s, history=pd.DataFrame(history), converged=converged,
+                       message=str(sol.message), n_evaluations=int(sol.nfev), elapsed=elapsed, controller=ctrl,
+                       length_scale=ls, position_unit=data.output_unit or "position unit", report=report,
+                       estimation=(e0.first + 1, e0.last + 1),
+                       validation=None if validation is None else tuple(validation))
+
+
+def _covariance(J, s2, rcond=1e-6):
+    """``s2 (J^T J)^-1`` and the correlations, from the SVD of J with its columns normalised.
+
+    Singular values of the normalised J below ``rcond`` times the largest (1e-12 of ``J^T J``'s)
+    are null directions: the parameters that load on one get an infinite variance (row and column
+    of the covariance), and correlation +-1 with the others on it.
+    """
+    d = np.sqrt(np.sum(J * J, axis=0))
+    d[d == 0] = 1.0
+    _, sv, Vt = np.linalg.svd(J / d[None, :], full_matrices=False)
+    keep = sv > rcond * sv[0]
+    inv = (Vt[keep].T / sv[keep] ** 2) @ Vt[keep]
+    var = np.diag(inv).copy()
+    var[var <= 0] = 1.0
+    corr = inv / np.sqrt(np.outer(var, var))
+    cov = s2 * inv / np.outer(d, d)
+    for v in Vt[~keep]:
+        on = np.nonzero(np.abs(v) > 1e-3)[0]
+        cov[on, :] = np.inf
+        cov[:, on] = np.inf
+        for i in on:
+            for j in on:
+                if i != j:
+                    corr[i, j] = np.sign(v[i] * v[j])
+    return cov, np.clip(corr, -1.0, 1.0)
+
+
+# ------------------------------------------------------------------------------ the report
+
+_PAIRS = {frozenset(("rated_flow", "command_gain")): "enter only as their product (the valve's flow per command "
+                                                     "unit); fix one",
+          frozenset(("valve_offset", "command_gain")): "enter as the valve's null in command units "
+                                                       "(valve_offset / command_gain) once the flow gain is free; "
+                                                       "fix one"}
+
+
+def _directions(exps, noise):
+    """Share of the motion (sum of |dy| above the noise) in each direction, over the experiments' estimation ranges."""
+    up = down = 0.0
+    for e in exps:
+        dy = np.diff(e.y[e.first:e.last + 1])
+        dy = dy[np.abs(dy) > 3 * noise]
+        up += float(dy[dy > 0].sum())
+        down += float(-dy[dy < 0].sum())
+    tot = up + down
+    return (up / tot, down / tot) if tot > 0 else (0.0, 0.0)
+
+
+def _report(free, est, sd, corr, ident, q, Jp, s2, exps, ls, data, lo, hi, converged, message):
+    units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
+    unit = data.output_unit or "position unit"
+    sigma = math.sqrt(s2)
+    nyq = 0.5 / data.Ts
+    f_h = q.hydraulic_frequency / (2 * math.pi)
+    up, down = _directions(exps, max(sigma, 1e-12))
+    one_way = min(up, down) < 0.05
+    way = "up (increasing position)" if up > down else "down (decreasing position)"
+    reasons, lines = {}, []
+    for i, k in enumerate(free):
+        v, hw = est[k], 1.96 * sd[k]
+        if k in ABSOLUTE_TOLERANCE:
+            width = f"{v:.4g} {units[k]} +- {hw:.3g} {units[k]}" if math.isfinite(hw) else f"{v:.4g} {units[k]}, not determined"
+        else:
+            width = (f"{v:.4g} {units[k]} +- {100 * hw / abs(v):.3g} %" if math.isfinite(hw) and v != 0
+                     else f"{v:.4g} {units[k]}, not determined")
+        partners = [j for j in free if j != k and abs(corr.loc[k, j]) >= CORRELATION_LIMIT]
+        at_bound = bool(np.isclose(v, lo[i], rtol=1e-6, atol=1e-12) or np.isclose(v, hi[i], rtol=1e-6, atol=1e-12))
+        if ident[k]:
+            why = "identifiable"
+        elif partners:
+            j = partners[0]
+            pair = frozenset((k, j))
+            rho = corr.loc[k, j]
+            if pair in _PAIRS:
+                why = f"{k} and {j} {_PAIRS[pair]}"
+            elif one_way and pair & {"load_force", "supply_pressure"} and pair & {"rated_flow", "command_gain"}:
+                why = (f"{k} and {j} (correlation {rho:+.3f}): this record moves {way} only, and on moves in one "
+                       f"direction the load force and the flow gain enter as one product, "
+                       f"K sqrt(P_s -+ load_force/A_p); a record with moves in both directions separates them")
+            else:
+                why = (f"correlated {rho:+.3f} with {j}: the record determines mainly a combination of the two; "
+                       f"fix one, or add a record that excites them differently")
+        else:
+            effect = float(np.sqrt(np.mean((Jp[:, i] * RELATIVE_TOLERANCE * max(abs(v), _SCALE.get(k, 0.0))) ** 2)))
+            eff = f"a 5 % change moves the simulated position by {effect:.2g} {unit} RMS, against the residual {sigma:.2g} {unit}"
+            if k in ("mass", "bulk_modulus"):
+                why = (f"its effect on the sampled position is small ({eff}), because the hydraulic mode "
+                       f"({f_h:.0f} Hz) lies above the record's Nyquist frequency ({nyq:.0f} Hz)"
+                       if f_h > nyq else f"weakly determined ({eff})")
+            elif k == "valve_tau":
+                fv = 1 / (2 * math.pi * v)
+                why = (f"weakly determined ({eff}); the valve's corner ({fv:.0f} Hz) "
+                       + ("lies above" if fv > nyq else "lies below") + f" the Nyquist frequency ({nyq:.0f} Hz)")
+            else:
+                why = f"weakly determined ({eff})"
+        if at_bound:
+            why += "; at its bound (the interval assumes an interior optimum)"
+        reasons[k] = why
+        lines.append(f"{k}: {width} from this record. {why if why.split()[0] in free else why[0].upper() + why[1:]}.")
+    if not converged:
+        lines.append(f"The fit did not converge ({message}); the intervals are those of the last iterate.")
+    return reasons, tuple(lines)
