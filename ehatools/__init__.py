@@ -35,7 +35,7 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
+from . import calibration, emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
@@ -64,6 +64,7 @@ from .peers import PeerResult
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
 from .widgets import gain_sliders
+from .calibration import Calibration, CalibrationWarning, calibrate
 
 __all__ = [
     "paper",
@@ -87,5 +88,6 @@ __all__ = [
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
+    "calibration", "calibrate", "Calibration", "CalibrationWarning",
     "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
 ]

@@ -158,6 +158,10 @@ class Calibration:
         The record's position unit.
     report : tuple of str
         The identifiability report, one line per parameter, then the caveats.
+    estimation : (int, int)
+        The estimation range of ``data``, 1-based inclusive [samples].
+    validation : (int, int) or None
+        The validation range [samples].
     """
 
     params: EHAParams

@@ -41,6 +41,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
+CALIBRATION = None       # calibrate the emulator on the record: {"free": [...], "bounds": {...}, "estimation": ..., "validation": ...}
 DURATION = 10.0                                  # [s]
 REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
 U_LIMITS = (-10.0, 10.0)                         # valve command range [V]
@@ -106,6 +107,43 @@ if CONTROLLER is not None:
                      u={k: p.u[0] for k, p in pred.items()}, position_unit=X, u_limits=U_LIMITS)
     print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{X}² s]": pred[k].ise[0],
                             f"peak |u| [{U}]": pred[k].peak_u[0]} for k, g in gains.items()}).T.round(4))
+
+# %% [markdown]
+# ## The emulator calibrated on the record
+# With `CALIBRATION` set, the emulator's free parameters are fitted to the record by simulation
+# (`eha.calibrate`, output error, at the record's Ts), in the recorded loop for a closed-loop record
+# (`CONTROLLER`) or driven by the recorded command for an open-loop one. The figure shows the record,
+# the calibrated emulator and the ARX model on the validation range; the report says which
+# parameters the record determines and why the others not.
+
+# %%
+if CALIBRATION is not None:
+    import warnings
+    cset = dict(CALIBRATION)
+    c_est, c_val = tuple(cset.get("estimation", ESTIMATION)), tuple(cset.get("validation", VALIDATION))
+    ref_col = (COLUMNS or {}).get("reference", "r")
+    cal = eha.calibrate(data, free=tuple(cset["free"]), bounds={k: tuple(v) for k, v in cset.get("bounds", {}).items()},
+                        controller=CONTROLLER, estimation=c_est, validation=c_val,
+                        reference=ref_col if CONTROLLER is not None else None)
+    print(cal.summary())
+    kind = "closed-loop" if CONTROLLER is not None else "open-loop"
+    print(f"calibrated emulator: {kind} validation fit {cal.validation_fit:.2f} %")
+
+# %%
+if CALIBRATION is not None:
+    idn_c = eha.identify(data, ORDERS, c_est, c_val, offset=OFFSET)
+    val_c = eha.sample_range(data, c_val, "validation")
+    run_c = cal.simulate(data[:c_val[1]], x0=cal.x0[0] if cal.estimation[0] == 1 else None)
+    series = {"record": val_c.y, "calibrated emulator": run_c.y[c_val[0] - 1:]}
+    if CONTROLLER is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", eha.ControllerMismatchWarning)
+            cl_c = eha.compare_closed_loop(idn_c, val_c, CONTROLLER, reference=ref_col)
+        series[f"ARX{''.join(map(str, ORDERS[:2]))}{ORDERS[2]} in the loop"] = cl_c.yhat
+        print(f"ARX model on the same split: closed-loop validation fit {cl_c.fit:.2f} %")
+    eha.plot_overlay(val_c.t, series, r=val_c.extra.get(ref_col) if CONTROLLER is not None else None,
+                     position_unit=X)
+    print(cal.to_frame()[["parameter", "unit", "estimate", "ci95_low", "ci95_high", "identifiable"]].to_string())
 
 # %% [markdown]
 # ## The emulator
