@@ -158,7 +158,7 @@ def test_controller_without_reference(short):
 
 
 def test_stop_throughout(short):
-    d = eha.IOData(u=np.full(60, 10.0), y=short.y[:60], Ts=short.Ts, output_unit="cm")
+    d = eha.IOData(u=np.full(60, 10.0), y=np.linspace(29.9, 29.95, 60), Ts=short.Ts, output_unit="cm")
     with pytest.raises(ValueError, match="end stop"):
         calibrate(d, free=("rated_flow",))
 
