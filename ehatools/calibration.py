@@ -162,6 +162,8 @@ class Calibration:
         The estimation range of ``data``, 1-based inclusive [samples].
     validation : (int, int) or None
         The validation range [samples].
+    reference : str or int
+        The reference signal of a closed-loop record (:func:`ehatools.record.reference_signal`).
     """
 
     params: EHAParams
@@ -188,6 +190,7 @@ class Calibration:
     report: tuple
     estimation: tuple = field(default=(1, 1))
     validation: tuple | None = None
+    reference: str | int = "r"
 
     def simulate(self, data, x0=None, noise=False, seed=0):
         """The calibrated emulator on a record: its command (open loop) or its reference in the loop.
@@ -209,7 +212,7 @@ class Calibration:
         ehatools.emulator.EmulatorRun
             The run, with ``r``, ``y`` and ``e`` in the record's position unit (``x_p`` in m).
         """
-        exp = _experiment(data, None, self.controller, self.length_scale, self.params)
+        exp = _experiment(data, None, self.controller, self.length_scale, self.params, self.reference)
         x = _rest_state(self.params, exp.y[0] * self.length_scale) if x0 is None else np.asarray(x0, float)
         return _run(self.params, exp, self.controller, self.length_scale, x, len(exp.y), noise=noise,
                     seed=seed, record=True)
@@ -601,7 +604,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
                        message=str(sol.message), n_evaluations=int(sol.nfev), elapsed=elapsed, controller=ctrl,
                        length_scale=ls, position_unit=data.output_unit or "position unit", report=report,
                        estimation=(e0.first + 1, e0.last + 1),
-                       validation=None if validation is None else tuple(validation))
+                       validation=None if validation is None else tuple(validation), reference=ref)
 
 
 def _covariance(J, s2, rcond=1e-6):
