@@ -57,6 +57,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from .emulator import ParamColumns, run_loop
+from .progress import progress_bar
 from .iodata import IOData
 from .measurement import M_TO_CM
 from .metrics import nrmse
@@ -405,7 +406,7 @@ def _fit(y, yhat):
 
 def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve_offset", "coulomb_friction"),
               bounds=None, controller=None, estimation=None, validation=None, experiments=None, x0="estimate",
-              seed=0, length_scale=None, reference=None, max_nfev=60, noise=False):
+              seed=0, length_scale=None, reference=None, max_nfev=60, noise=False, progress=None):
     """Calibrate the emulator's ``free`` parameters to a record by output-error least squares.
 
     Parameters
@@ -440,6 +441,9 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         Budget of cost evaluations of ``least_squares`` [-].
     noise : bool
         Simulate with sensor noise in the fit (default False, a deterministic model).
+    progress : bool or None
+        A progress bar over the cost evaluations (:func:`ehatools.progress.progress_bar`; None: in
+        a notebook or terminal, silent in tests).
 
     Returns
     -------
@@ -533,6 +537,8 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             q, _ = unpack(th)
             history.append({"evaluation": len(history), "cost": 0.5 * float(res @ res),
                             **{k: float(getattr(q, k)) for k in free}})
+            bar.update(1)
+            bar.set_postfix_str(f"cost {history[-1]['cost']:.4g}")
         return cache[key]
 
     def jac(th):
@@ -559,8 +565,10 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
                              f"of experiment {i}: check the command path (command_gain, valve_offset, the sign "
                              f"of the command), the stroke and length_scale")
     t0 = time.perf_counter()
-    sol = least_squares(fun, th0, jac=jac, bounds=(lb, ub), x_scale="jac", max_nfev=max_nfev, method="trf",
-                        ftol=1e-6, xtol=1e-6)
+    bar = progress_bar(max_nfev, "calibrate", progress, unit="evaluation")
+    with bar:
+        sol = least_squares(fun, th0, jac=jac, bounds=(lb, ub), x_scale="jac", max_nfev=max_nfev, method="trf",
+                            ftol=1e-6, xtol=1e-6)
     elapsed = time.perf_counter() - t0
     converged = sol.status > 0
     if not converged:
