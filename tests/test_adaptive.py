@@ -219,8 +219,8 @@ def test_ask_tell_matches_tune_adaptive():
     a = t.result().history
     b = tune_adaptive(Counter(), BOX, x0=(0.2, 0.2, 0.2), budget=15, constraints={"total": 1.5}, seed=2).history
     assert a.equals(b)
-    with pytest.raises(RuntimeError):
-        t.ask(1)
+    t.ask(1)
+    with pytest.raises(RuntimeError, match="ask called twice without tell"):
         t.ask(1)
 
 

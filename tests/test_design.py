@@ -33,8 +33,9 @@ def test_colon_range_like_matlab():
     np.testing.assert_allclose(colon_range(0, 0.1, 0.3), [0, 0.1, 0.2, 0.3])
     assert colon_range(0.04, 0.011, 0.08).size == 4 and colon_range(0.0001, 0.001, 0.01).size == 10
     assert colon_range(1, 1, 1).tolist() == [1.0]
-    for bad in [(0, 0, 1), (1, 0.1, 0), (0, np.nan, 1)]:
-        with pytest.raises(ValueError):
+    for bad, problem in [((0, 0, 1), "step must be > 0"), ((1, 0.1, 0), "end is below start"),
+                         ((0, np.nan, 1), "non-finite value")]:
+        with pytest.raises(ValueError, match=problem):
             colon_range(*bad)
 
 
@@ -44,9 +45,9 @@ def test_design_space_gains_order_and_reshape():
     assert g.shape == (6, 3) and np.array_equal(g[:2, 0], [1, 1]) and np.array_equal(g[:2, 1], [0.1, 0.2])
     vals = np.arange(6)
     assert s.reshape(vals)[2, 1, 0] == 5
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="expected 6 values"):
         s.reshape(np.arange(5))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="kp_spec: give a"):
         DesignSpace(kp_spec=[[1, 2]], ki_spec=[0], kd_spec=[0])
 
 

@@ -43,7 +43,7 @@ def test_error_integrals():
     assert out.itae[0] == pytest.approx((0.1 * 1 + 0.2 * 0.5 + 0.4 * 2) * 0.1)
     assert np.isinf([out.ise[1], out.iae[1], out.itae[1]]).all()
     assert np.isinf(error_integrals(t, np.full(5, 1e200)).ise)  # overflow handled, no warning
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="matching e's time axis"):
         error_integrals(t, e[:, :3])
 
 

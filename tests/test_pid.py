@@ -34,9 +34,9 @@ def test_filtered_tf_matches_simulink_formula(N):
 def test_filter_stability_condition():
     with pytest.raises(ValueError, match="N\\*Ts"):
         PID(1, 0, 0.01, TS, "filtered", 100.0)   # Simulink's N = 100: pole at 1 - 5 = -4
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"0 < N\*Ts < 2"):
         PIDBank([[1, 0, 0.01]], TS, "filtered", N=40.0)  # N*Ts = 2: on the unit circle
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="finite filter coefficient N"):
         PIDBank([[1, 0, 0.01]], TS, "filtered")       # N missing
     with pytest.raises(ValueError, match="derivative"):
         PIDBank([[1, 0, 0.01]], TS, "trapezoid")

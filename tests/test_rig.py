@@ -168,9 +168,9 @@ def test_gains_are_read_like_closedloop():
     first = run_closed_loop(g, duration=1.0, seed=3)
     again = run_closed_loop(first, duration=1.0, seed=3)         # any object with .gains, as simulate_batch
     np.testing.assert_array_equal(again.y, first.y)
-    with pytest.raises(ValueError) as rig_err:
+    with pytest.raises(ValueError, match=r"\(n, 3\) array") as rig_err:
         run_closed_loop([[1.0, 2.0]], duration=1.0)
-    with pytest.raises(ValueError) as lin_err:
+    with pytest.raises(ValueError, match=r"\(n, 3\) array") as lin_err:
         simulate_batch(paper.eq18_tf(), [[1.0, 2.0]])
     assert str(rig_err.value) == str(lin_err.value) and "(n, 3)" in str(rig_err.value)
 

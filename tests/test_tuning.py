@@ -107,7 +107,7 @@ def test_refine_space():
     assert refine_space(paper.D_LARGE, (0.968, 0.005, 0.0)).ki.min() == 0.0  # shifted up to Ki >= 0
     assert refine_space(paper.D_LARGE, (0.968, 0.005, 0.0)).kd.min() == 0.0
     assert s.kd.mean() == pytest.approx(0.0091)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"shrink must be in \(0, 1\]"):
         refine_space(paper.D, (1, 1, 1), shrink=0)
     box = [[0.55, 0.968], [0.04, 0.073], [0.0001, 0.0091]]
     b = refine_space(paper.D_LARGE, (0.968, 0.04, 0.0091), shrink=0.5, boundary=[True, True, False], bounds=box)
