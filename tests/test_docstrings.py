@@ -1,13 +1,16 @@
-"""Every public function, method and class of every ehatools module documents each of its parameters.
+"""Every public function, method, property and class of every ehatools module is documented.
 
 A generic check in the spirit of python-control's ``control/tests/docstrings_test.py``: for each
-public callable (listed in a module's ``__all__``, plus the public methods and properties of the
-public classes) the numpydoc ``Parameters`` section (a class: its own docstring) must name every
-parameter of the signature, and a callable that returns something documents it under ``Returns``
-(or ``Yields``).  Shared entries such as ``a, b : float`` count for each name; ``*args`` and
-``**kw`` are matched with or without their stars.
+public callable (listed in a module's ``__all__``, plus the public methods of the public classes)
+the numpydoc ``Parameters`` section (a class: its own docstring) must name every parameter of the
+signature, and a callable that returns something documents it under ``Returns`` (or ``Yields``).
+Shared entries such as ``a, b : float`` count for each name; ``*args`` and ``**kw`` are matched
+with or without their stars.  A public property of a public class takes no parameters and, in
+numpydoc, has no ``Returns`` section: its docstring's summary line describes the value it returns,
+so that docstring must be there.
 """
 
+import functools
 import importlib
 import inspect
 import pkgutil
@@ -62,6 +65,40 @@ def public_callables():
 CALLABLES = list(public_callables())
 
 
+def public_properties():
+    """(name, property) of every public property (or cached_property) of every public class."""
+    for modname in MODULES:
+        mod = importlib.import_module(f"ehatools.{modname}")
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if inspect.isclass(obj) and obj.__module__ == mod.__name__:
+                for attr, member in vars(obj).items():
+                    if not attr.startswith("_") and isinstance(member, (property, functools.cached_property)):
+                        yield f"{modname}.{name}.{attr}", member
+
+
+PROPERTIES = list(public_properties())
+
+
+def property_problem(prop):
+    """Why a property's docstring falls short, or None.
+
+    Parameters
+    ----------
+    prop : property or functools.cached_property
+        The class attribute.
+
+    Returns
+    -------
+    str or None
+        The problem, None for a documented property.
+    """
+    getter = prop.fget if isinstance(prop, property) else prop.func
+    if not inspect.cleandoc(getter.__doc__ or ""):
+        return "has no docstring describing the value it returns"
+    return None
+
+
 def signature_params(obj, is_class):
     try:
         sig = inspect.signature(obj)
@@ -101,6 +138,11 @@ def test_the_walk_finds_the_public_api():
                      "rig.run_closed_loop", "params.EHAParams.table", "pid.PID.bank"):
         assert expected in names
     assert len(names) > 80
+    properties = {n for n, _ in PROPERTIES}
+    for expected in ("arx.ARXModel.fpe", "design.DesignSpace.gains", "iodata.IOData.t",
+                     "response.Response.ise", "params.EHAParams.area"):
+        assert expected in properties
+    assert len(properties) > 40
 
 
 @pytest.mark.parametrize("name, obj, is_class", CALLABLES, ids=[c[0] for c in CALLABLES])
@@ -119,6 +161,12 @@ def test_every_parameter_is_documented(name, obj, is_class):
     assert obj.__doc__, f"{name} has no docstring"
     missing = [p for p in params if p not in documented_names(body)]
     assert not missing, f"{name}: parameters not documented under 'Parameters': {missing}"
+
+
+@pytest.mark.parametrize("name, prop", PROPERTIES, ids=[p[0] for p in PROPERTIES])
+def test_every_property_is_documented(name, prop):
+    problem = property_problem(prop)
+    assert problem is None, f"{name} {problem}"
 
 
 @pytest.mark.parametrize("name, obj, is_class", [c for c in CALLABLES if not c[2]],
@@ -147,3 +195,21 @@ def test_the_checks_can_fail():
     assert documented_names(sections(f.__doc__)["Parameters"]) == {"a", "b", "args"}
     assert "kw" not in documented_names(sections(f.__doc__)["Parameters"])
     assert inner_returns(f) and "Returns" not in sections(f.__doc__)
+
+    class C:
+        @property
+        def bare(self):
+            return 1
+
+        @property
+        def blank(self):
+            """ """
+            return 1
+
+        @functools.cached_property
+        def fine(self):
+            """Value [m]."""
+            return 1
+
+    assert property_problem(C.bare) and property_problem(C.blank)
+    assert property_problem(vars(C)["fine"]) is None
