@@ -1,57 +1,8 @@
-"""Sample-efficient constrained PID tuning with adaptive RBF surrogates, ``tune_adaptive``.
+"""Sample-efficient constrained PID tuning with adaptive RBF surrogates.
 
-The paper (Steps 1-7, :mod:`ehatools.tuning`) fits an RBF metamodel of the ISE over a
-fixed grid of simulated gain sets.  Here the metamodel is *adaptive*: after each round of
-experiments, cubic RBF interpolants with a linear polynomial tail (Gutmann, J. Global
-Optim. 19, 2001; Regis & Shoemaker, INFORMS J. Computing 19, 2007) are refitted to the
-cost and to every constrained criterion, and the next experiment is chosen where the
-surrogates expect the most.  The acquisition is constrained like Regis' COBRA
-(Engineering Optimization 46, 2014):
-
-* **exploitation** -- minimise the cost surrogate subject to every constraint surrogate
-  <= its bound minus a small margin, inside a trust region around the incumbent (a
-  staged random search on the cheap surrogates: uniform in the trust box, then two
-  shrinking Gaussian clouds around the best predicted-feasible point);
-* **exploration** -- stochastic-RBF candidate sampling (Gaussian perturbations of the
-  incumbent with the trust-region radius, plus uniform candidates over the box); among
-  the candidates predicted feasible, the one with the least weighted merit
-  ``w * V + (1 - w) * D`` (V: scaled surrogate value, D: scaled inverse distance to the
-  evaluated points) is taken, the weight cycling through ``_CYCLE``.
-
-The trust region (scaled units, the box mapped to [0, 1]^d) doubles after 3 successive
-improving rounds and halves after 4 failures; below ``1e-3`` it restarts at its initial
-radius (the data are kept).  The constraint margin (in scaled constraint units, see
-below) doubles after an infeasible exploitation point and halves after a feasible one,
-within [1e-4, 0.2], so the search can settle on a constraint boundary.  The strategy never depends on the
-budget, so the first n evaluations of a long run are those of a run with budget n.
-
-Surrogate data: the cost is modelled as log(cost) when every finite cost is > 0; an
-unstable run (``cost = inf``) enters the cost model at the worst finite value.  A
-constraint ``c <= b`` is modelled as ``g = (c - b) / max(|b|, 1)`` capped at 2 (so
-unstable or wildly infeasible runs do not dominate the fit near the boundary).  With
-``noise=True`` each surrogate is smoothed on its own (the diagonal term of each output
-chosen by 5-fold cross-validation, so an exact criterion such as Ms from a model stays
-an interpolant while a measured overshoot is smoothed), and the recommendation is the
-evaluated gain set with the least *smoothed* cost among those feasible as observed and whose
-smoothed constraint surrogates plus a noise margin meet the bounds (``_Z_NOISE`` standard
-errors of the smoothed value, from the smoother matrix and the residuals' variance; see
-``AdaptiveTuner._noise_margins``) -- not the best noisy observation.  The margin moves the
-recommendation only, not the search's incumbent (``tests/benchmarks/bench_tuners.py``
-reports the true violations).
-
-Sessions (``log=``, :mod:`ehatools.session`), failed experiments (``failed=``,
-``max_failures=``, ``timeout=``) and the safety gate (``safe_model=``, ``safe_limits=``; the
-gate of SafeOpt, Berkenkamp, Schoellig & Krause, ICRA 2016, here on an identified model rather
-than a GP's confidence bound) are documented on :class:`AdaptiveTuner` and :func:`tune_adaptive`.
-
-Bad input (documented choices): ``x0`` outside ``bounds`` is a ``ValueError``; an ``x0``
-that turns out unstable or infeasible gives a ``UserWarning`` with its measured
-violations, and the search goes on from the least-violating point.  A budget smaller
-than the initial design is a ``ValueError``.  ``evaluate`` returning missing keys or the
-wrong lengths raises a ``ValueError`` naming the gain set; a NaN (cost, or a constraint with
-a finite cost) is a failed experiment (NaN constraint values where the cost is ``inf`` are an
-unstable run, as :func:`ehatools.closedloop.sweep` reports them).  If no evaluated point is feasible the
-result says so (``feasible=False``) and recommends the least-violating point.
+:func:`tune_adaptive` tunes in few experiments (the method and its sources are in its Notes);
+:class:`AdaptiveTuner` is its ask/tell interface for running the experiments yourself, and
+:class:`AdaptiveResult` the result both return.
 """
 
 from __future__ import annotations
@@ -984,6 +935,56 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         Bad ``bounds``, ``x0``, ``budget``, ``batch``, ``constraints``, ``log``, ``safe_model``,
         ``safe_limits``, ``max_failures`` or ``timeout``; ``evaluate`` returning missing keys or
         wrong lengths (the gain set is named).
+
+    Notes
+    -----
+    The paper (Steps 1-7, :mod:`ehatools.tuning`) fits an RBF metamodel of the ISE over a fixed
+    grid of simulated gain sets.  Here the metamodel is *adaptive*: after each round of
+    experiments, cubic RBF interpolants with a linear polynomial tail (Gutmann, J. Global
+    Optim. 19, 2001; Regis & Shoemaker, INFORMS J. Computing 19, 2007) are refitted to the cost
+    and to every constrained criterion, and the next experiment is chosen where the surrogates
+    expect the most.  The acquisition is constrained like Regis' COBRA (Engineering
+    Optimization 46, 2014):
+
+    * **exploitation** -- minimise the cost surrogate subject to every constraint surrogate
+      <= its bound minus a small margin, inside a trust region around the incumbent (a staged
+      random search on the cheap surrogates: uniform in the trust box, then two shrinking
+      Gaussian clouds around the best predicted-feasible point);
+    * **exploration** -- stochastic-RBF candidate sampling (Gaussian perturbations of the
+      incumbent with the trust-region radius, plus uniform candidates over the box); among the
+      candidates predicted feasible, the candidate with the least weighted merit
+      ``w * V + (1 - w) * D`` (V: scaled surrogate value, D: scaled inverse distance to the
+      evaluated points) is taken, the weight cycling through ``_CYCLE``.
+
+    The trust region (scaled units, the box mapped to [0, 1]^d) doubles after 3 successive
+    improving rounds and halves after 4 failures; below ``1e-3`` it restarts at its initial
+    radius (the data are kept).  The constraint margin (scaled constraint units) doubles after
+    an infeasible exploitation point and halves after a feasible one, within [1e-4, 0.2], so
+    the search can settle on a constraint boundary.  The strategy never depends on the budget,
+    so the first n evaluations of a long run are those of a run with budget n.
+
+    Surrogate data: the cost is modelled as log(cost) when every finite cost is > 0; an
+    unstable run (``cost = inf``) enters the cost model at the worst finite value.  A
+    constraint ``c <= b`` is modelled as ``g = (c - b) / max(|b|, 1)`` capped at 2 (so unstable
+    or wildly infeasible runs do not dominate the fit near the boundary).  With ``noise=True``
+    each surrogate is smoothed on its own (the diagonal term of each output chosen by 5-fold
+    cross-validation, so an exact criterion such as Ms from a model stays an interpolant while
+    a measured overshoot is smoothed), and the recommendation is the evaluated gain set with
+    the least *smoothed* cost among those feasible as observed and whose smoothed constraint
+    surrogates plus a noise margin meet the bounds (``_Z_NOISE`` standard errors of the
+    smoothed value, from the smoother matrix and the residuals' variance; see
+    ``AdaptiveTuner._noise_margins``) -- not the best noisy observation.  The margin moves the
+    recommendation only, not the search's incumbent.
+
+    Sessions (``log=``, :mod:`ehatools.session`), failed experiments and the safety gate
+    (``safe_model=``, ``safe_limits=``; the gate of SafeOpt, Berkenkamp, Schoellig & Krause,
+    ICRA 2016, here on an identified model rather than a GP's confidence bound) are documented
+    on :class:`AdaptiveTuner`.
+
+    Bad input: a NaN (cost, or a constraint with a finite cost) is a failed experiment; NaN
+    constraint values where the cost is ``inf`` are an unstable run, as
+    :func:`ehatools.closedloop.sweep` reports them.  If no evaluated point is feasible the
+    result says so (``feasible=False``) and recommends the least-violating point.
     """
     if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
         raise ValueError(f"batch must be a positive integer, got {batch!r}")

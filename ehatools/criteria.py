@@ -1,53 +1,10 @@
 """Loop criteria for many PID gain sets at once: sensitivity peaks, margins, noise gain.
 
-Every number here is exact for the discrete loop of the paper's Fig. 8, the same
-``L(z) = C(z) P(z)`` that :func:`ehatools.closedloop.sweep` simulates: C(z) from
-:meth:`ehatools.pid.PIDBank.polynomials` (both derivative forms), P(z) checked as in
-:mod:`ehatools.closedloop` (discrete, SISO, strictly proper).
-
-* ``Ms = max |S(e^{jwTs})|``, ``S = 1/(1 + L)``, and ``Mt = max |T|``, ``T = L/(1 + L)``,
-  over ``w in (0, pi/Ts]`` (Åström & Hägglund 2006, ch. 4).
-* Gain margin (absolute) ``1/|L|`` at a phase crossover (``angle L = -180 deg``) and phase
-  margin ``angle L + 180 deg`` at a gain crossover (``|L| = 1``); with several crossovers the
-  one ``control.stability_margins`` reports: the gain margin with the least ``|log GM|`` and the
-  phase margin with the least ``|PM|``.  No phase crossover: gain margin ``inf``.
-* Noise gain: the H2 norm ``sqrt(sum_k h_k^2)`` of ``-C/(1 + C P)``, the transfer from white
-  sensor noise (added to y) to the valve command u; i.e. the steady-state standard deviation of
-  u [V] per unit standard deviation of the noise [cm]: V/cm.  Exact, from the autocovariance
-  (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small solve per gain set).
-
-Frequency search (refinement, not an error bound):
-
-1. a fixed grid of ~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140 linear,
-   merged; relative spacing <= 6 %), scanned in float32 (it only picks brackets), plus the limit
-   ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator);
-2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest, and a
-   bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole p whose width
-   is below 5 local grid spacings (a peak narrower than the grid can only come from a pole that
-   close to the unit circle, and sits near its angle; the poles are computed only for the rows
-   where ``1 + L`` turns by more than 90 deg over two grid steps, which such a pole causes), is refined in float64: two 5x zoom levels
-   of an 11-point grid, then a parabola (the tests check the peaks to 1e-6 relative against a
-   dense python-control frequency response);
-3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid is
-   refined the same way, finished by linear interpolation.  The Nyquist frequency ``pi/Ts``,
-   where L is real, counts as a phase crossover when ``L(-1) < 0`` (python-control 0.10's
-   polynomial method does not list it; the tests add it).
-
-What can still be missed: a pair of crossovers closer than the grid spacing (no sign change on
-the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant with an integrator, a
-phase crossover at a very low frequency where ``|L| >> 1``; its gain margin << 1 loses against
-the upper one under the ``|log GM|`` rule anyway).
-
-Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still the
-frequency-response values (a gain margin < 1 then tells that the loop is unstable).  No
-warnings.
-
-All criteria at once: :func:`evaluate_criteria` runs the step, sine and load sweeps and
-:func:`margins` for many gain sets (:data:`CRITERIA` names them, with units) and returns
-:class:`Criteria`; :func:`evaluator` wraps it in the contract the tuners share,
-``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
-unstable loop; constraints are upper bounds by name); :func:`ehatools.metrics.pareto_front` picks the
-non-dominated gain sets of two or more criteria.
+:func:`margins` computes them exactly for the simulated discrete loop (definitions and the
+frequency search in its Notes); :func:`evaluate_criteria` gathers every criterion of
+:data:`CRITERIA` into :class:`Criteria`; :func:`evaluator` wraps it in the tuners' contract
+``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; :func:`violation` and
+:func:`parse_evaluation` are the shared constraint helpers.
 """
 
 from __future__ import annotations
@@ -335,14 +292,61 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     Returns
     -------
     Margins
-        Arrays of shape (n,); see the module docstring for the definitions and the frequency
-        search (grid plus refinement of the three largest local maxima and every crossover).
+        Arrays of shape (n,); see Notes for the definitions and the frequency search (grid
+        plus refinement of the three largest local maxima and every crossover).
 
     Raises
     ------
     ValueError
         Continuous-time, MIMO or not strictly proper plant (names ``plant``); bad gains or a
         PID Ts different from the plant's (names ``gains``); bad ``derivative``/``N``.
+
+    Notes
+    -----
+    Every number is exact for the discrete loop of the paper's Fig. 8, the same
+    ``L(z) = C(z) P(z)`` that :func:`ehatools.closedloop.sweep` simulates: C(z) from
+    :meth:`ehatools.pid.PIDBank.polynomials` (both derivative forms), P(z) checked as in
+    :mod:`ehatools.closedloop` (discrete, SISO, strictly proper).
+
+    * ``Ms = max |S(e^{jwTs})|``, ``S = 1/(1 + L)``, and ``Mt = max |T|``, ``T = L/(1 + L)``,
+      over ``w in (0, pi/Ts]`` (Åström & Hägglund 2006, ch. 4).
+    * Gain margin (absolute) ``1/|L|`` at a phase crossover (``angle L = -180 deg``) and phase
+      margin ``angle L + 180 deg`` at a gain crossover (``|L| = 1``); with several crossovers
+      the pair ``control.stability_margins`` reports: the gain margin with the least
+      ``|log GM|`` and the phase margin with the least ``|PM|``.  No phase crossover: gain
+      margin ``inf``.
+    * Noise gain: the H2 norm ``sqrt(sum_k h_k^2)`` of ``-C/(1 + C P)``, the transfer from
+      white sensor noise (added to y) to the valve command u; i.e. the steady-state standard
+      deviation of u [V] per unit standard deviation of the noise [cm]: V/cm.  Exact, from the
+      autocovariance (Lyapunov) equations of ``-C S`` (:func:`h2_norm`, batched, one small
+      solve per gain set).
+
+    Frequency search (refinement, not an error bound):
+
+    1. a fixed grid of ~300 frequencies on ``[1e-4 pi/Ts, pi/Ts]`` (160 log-spaced, 140
+       linear, merged; relative spacing <= 6 %), scanned in float32 (it only picks brackets),
+       plus the limit ``w -> 0`` (z = 1, where ``|T| = 1`` with an integrator);
+    2. every grid local maximum of ``|S|^2`` and ``|T|^2`` within 20 % of the row's largest,
+       and a bracket of +-3 "widths" ``-ln|p|/Ts`` around the angle of every closed-loop pole
+       p whose width is below 5 local grid spacings (a peak narrower than the grid can only
+       come from a pole that close to the unit circle, and sits near its angle; the poles are
+       computed only for the rows where ``1 + L`` turns by more than 90 deg over two grid
+       steps, which such a pole causes), is refined in float64: two 5x zoom levels of an
+       11-point grid, then a parabola (checked to 1e-6 relative against a dense
+       python-control frequency response);
+    3. every sign change of ``|L| - 1`` and of ``Im L`` (kept where ``Re L < 0``) on the grid
+       is refined the same way, finished by linear interpolation.  The Nyquist frequency
+       ``pi/Ts``, where L is real, counts as a phase crossover when ``L(-1) < 0``
+       (python-control 0.10's polynomial method does not list it).
+
+    What can still be missed: a pair of crossovers closer than the grid spacing (no sign
+    change on the grid), and crossovers below ``1e-4 pi/Ts`` (for an integrating plant with an
+    integrator, a phase crossover at a very low frequency where ``|L| >> 1``; its gain margin
+    << 1 loses against the upper one under the ``|log GM|`` rule anyway).
+
+    Unstable loops: ``stable=False``, ``Ms = Mt = noise_gain = inf``; the margins are still
+    the frequency-response values (a gain margin < 1 then tells that the loop is unstable).
+    No warnings.
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
