@@ -21,7 +21,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``faults``      records checked for saturation, spikes, stuck sensors and quantisation, ``check_record``
 - ``peers``       its comparison tuners (COBYQA, Nelder-Mead, differential evolution, random search), budgeted
 - ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
-- ``response``    the one response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
+- ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
 - ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios

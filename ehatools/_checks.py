@@ -1,6 +1,6 @@
 """Shared input checks of the ehatools package (private).
 
-This is the one module whose private helpers other ehatools modules may
+This is the only module whose private helpers other ehatools modules may
 import (``tests/test_imports.py`` enforces it).  It sits at the bottom of the
 import order (data checks -> models/metrics -> simulation -> tuning -> plots):
 it imports numpy only, at module level.

@@ -10,7 +10,7 @@ Every baseline is computed from the plant by a documented rule:
   exactly for the discrete loop, either as a PID with the integral zero one decade below the
   crossover (``Ki = Kp wc/10``; unknowns Kp, Kd) or as a PI (Kd = 0; unknowns Kp, Ki); wc is
   the LARGEST crossover on a log grid up to ``0.5 pi/Ts`` for which one of the two has all gains
-  >= 0, a stable loop, that crossover as the one the margins report, and a gain margin >= 2
+  >= 0, a stable loop, that crossover as the margins report it, and a gain margin >= 2
   (6 dB); the PID is preferred at equal wc.
 * ``ziegler_nichols``: the closed-loop (ultimate-gain) rules of Ziegler & Nichols (1942), from
   the model's ultimate gain Ku (gain margin of P alone) and period Tu = 2 pi/w_pc:

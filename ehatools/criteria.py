@@ -718,7 +718,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
 
 
 def parse_evaluation(values, g, names):
-    """The one parser of the evaluate contract (:func:`evaluator`): ``(cost (m,), constraints (m, k))``.
+    """The shared parser of the evaluate contract (:func:`evaluator`): ``(cost (m,), constraints (m, k))``.
 
     ``values`` must be a mapping with ``"cost"`` and every name in ``names``, each of m values.
     The cost may be ``inf`` (an unstable or failed run), never NaN or ``-inf``; a constraint value

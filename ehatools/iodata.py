@@ -1,6 +1,6 @@
 """Validated single-input single-output identification data.
 
-:class:`IOData` is the one container the identification functions
+:class:`IOData` is the container the identification functions
 (:mod:`ehatools.arx`, :mod:`ehatools.validation`) accept.  It plays the role
 of MATLAB's ``iddata``: a uniformly sampled input ``u`` and output ``y`` with a
 sampling time ``Ts``, names and units.  Every check happens when the object is

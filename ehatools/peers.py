@@ -1,36 +1,11 @@
-"""Peer tuners for constrained PID tuning under one budgeted ``evaluate`` contract.
+"""Peer tuners for constrained PID tuning under the same budgeted ``evaluate`` contract.
 
-The comparison methods of :func:`ehatools.adaptive.tune_adaptive` (issue 8's benchmark,
-``tests/benchmarks/bench_tuners.py``), written against the same contract:
-``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` with ``inf`` cost for
-an unstable or failed run, ``constraints`` as upper bounds by name, ``bounds`` (d, 2) and a
-safe start ``x0``.  Every method runs in the box scaled to [0, 1]^d:
-
-* :func:`cobyqa` -- scipy ``minimize(method="COBYQA")`` (Ragonneau & Zhang's derivative-free
-  trust-region SQP) from ``x0`` through :func:`ehatools.baselines.polish_cobyqa`, the
-  constraints explicit, initial trust radius 0.1, final 1e-8 (scaled units);
-* :func:`nelder_mead` -- scipy ``minimize(method="Nelder-Mead")`` with the box as bounds on the
-  :func:`penalised` objective, from ``x0``;
-* :func:`differential_evolution` -- scipy ``differential_evolution`` (population 5 d, Latin
-  hypercube start with ``x0`` as one member, no polish, constraints explicit);
-* :func:`random_search` -- ``x0``, then uniform draws over the box.
-
-Budget accounting is strict: a :class:`BudgetedEvaluate` passes at most ``budget`` gain sets
-to ``evaluate`` in total and stops the method when the budget is spent.  COBYQA and
-differential evolution ask for the cost and the constraints in separate calls at the same
-point; one evaluation (cached) answers both.  Values a method sees are capped at
-``CAP`` = 1e3 (cost and each constraint; an unstable run's constraints count as ``CAP``), so
-scipy never meets ``inf``.
-
-Each method recommends its **best observed feasible** evaluation (feasible: finite cost and
-every constraint <= its bound, as observed), and the result carries that recommendation's
-cost after every evaluation (``best_cost``), the convergence trace of a benchmark.  If no
-evaluation was feasible the result says so (``feasible=False``) and recommends the
-least-violating one (:func:`ehatools.criteria.violation`, the package's one scaled violation).
-
-Bad input is a ``ValueError`` naming it: bounds not (d, 2) or low >= high, ``x0`` outside
-the bounds, a budget or seed that is not a positive / non-negative whole number, an unknown
-method, and ``evaluate`` returning missing keys, wrong lengths or NaN (the gain set named).
+The methods :func:`ehatools.adaptive.tune_adaptive` is compared with: :func:`cobyqa`,
+:func:`nelder_mead`, :func:`differential_evolution` and :func:`random_search`, each taking
+``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
+unstable or failed run), ``bounds`` (d, 2), a safe start ``x0`` and a ``budget``, and returning a
+:class:`PeerResult`; :func:`run_peer` runs one by name (budget, capping and recommendation rules
+in its Notes).
 """
 
 from __future__ import annotations
@@ -359,6 +334,9 @@ _RETURNS = """
 def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
     """scipy's COBYQA from the safe start, constraints explicit, in the scaled box.
 
+    Ragonneau & Zhang's derivative-free trust-region SQP, through
+    :func:`ehatools.baselines.polish_cobyqa`; initial trust radius 0.1, final 1e-8 (scaled units).
+
     {params}    {returns}"""
     obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
 
@@ -398,6 +376,8 @@ def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, 
 
 def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
     """scipy's differential evolution (population 5 d, Latin hypercube, no polish), constraints explicit.
+
+    ``x0`` is one member of the Latin hypercube start.
 
     {params}    {returns}"""
     from scipy.optimize import differential_evolution as de
@@ -476,6 +456,25 @@ def run_peer(method, evaluate, bounds, x0=None, budget=30, constraints=None, see
     ------
     ValueError
         Unknown ``method`` (the known ones listed), or any of the method's own errors.
+
+    Notes
+    -----
+    Every method runs in the box scaled to [0, 1]^d.  Budget accounting is strict: a
+    :class:`BudgetedEvaluate` passes at most ``budget`` gain sets to ``evaluate`` in total and
+    stops the method when the budget is spent.  COBYQA and differential evolution ask for the
+    cost and the constraints in separate calls at the same point; one evaluation (cached)
+    answers both.  Values a method sees are capped at ``CAP`` = 1e3 (cost and each constraint;
+    an unstable run's constraints count as ``CAP``), so scipy never meets ``inf``.
+
+    Each method recommends its **best observed feasible** evaluation (feasible: finite cost and
+    every constraint <= its bound, as observed), and the result carries that recommendation's
+    cost after every evaluation (``best_cost``), the convergence trace of a benchmark.  If no
+    evaluation was feasible the result says so (``feasible=False``) and recommends the
+    least-violating one (:func:`ehatools.criteria.violation`).
+
+    Bad input is a ``ValueError`` naming it: bounds not (d, 2) or low >= high, ``x0`` outside
+    the bounds, a budget or seed that is not a positive / non-negative whole number, an unknown
+    method, and ``evaluate`` returning missing keys, wrong lengths or NaN (the gain set named).
     """
     if method not in PEERS:
         raise ValueError(f"unknown peer method {method!r}; known: {list(PEERS)}")

@@ -1,36 +1,7 @@
 """Discrete PID controller in Simulink's parallel form (the loop of the paper's Fig. 8).
 
-The controller sits in the forward path of a unity-feedback loop,
-``u = C(z) e`` with ``e = r - y``.  Parallel form with a Forward-Euler
-integrator (Simulink's default)::
-
-    C(z) = Kp + Ki*Ts/(z - 1) + D(z)
-
-and one of two derivative terms:
-
-``derivative="backward"`` (default)
-    ``D(z) = Kd*(z - 1)/(Ts*z)``, the backward difference
-    ``Kd*(e(k) - e(k-1))/Ts``.  This is the default because Simulink's
-    filtered derivative with its often-quoted ``N = 100`` has its filter pole
-    at ``z = 1 - N*Ts = -4`` for the paper's ``Ts = 0.05 s``: an *unstable*
-    controller.  The backward difference is the ``N -> infinity`` limit of the
-    Backward-Euler filter and is always stable.
-``derivative="filtered"``
-    Simulink's Forward-Euler filtered derivative
-    ``D(z) = Kd*N/(1 + N*Ts/(z - 1))`` with filter coefficient ``N`` [1/s];
-    it requires ``0 < N*Ts < 2`` (filter pole ``1 - N*Ts`` inside the unit
-    circle), otherwise :class:`ValueError`.
-
-Both derivative variants are a first-order state ``x_d`` with
-``x_d(k+1) = a_d*x_d(k) + b_d*e(k)`` and output contribution ``c_d*x_d(k)``,
-so one kernel (:class:`PIDBank`) serves every gain set, the linear batch
-simulation (:mod:`ehatools.closedloop`) and the nonlinear rig loop
-(:mod:`ehatools.rig`).  For the filtered form this is exactly the Simulink
-recursion ``f = N(Kd e - x_f); u = Kp e + x_i + f; x_i += Ki Ts e;
-x_f += Ts f``.
-
-Units: with the error in the plant's position unit (e.g. [cm]) and the command
-in [V], Kp is [V/cm], Ki [V/(cm s)], Kd [V s/cm], Ts [s], N [1/s].
+:class:`PID` is one controller (``to_tf`` gives C(z); the derivative forms and units are in its
+Notes); :class:`PIDBank` is the vectorised law for many gain sets at once, with anti-windup.
 """
 
 from __future__ import annotations
@@ -92,12 +63,43 @@ class PID:
     Ts : float
         Sampling time [s].
     derivative : {"backward", "filtered"}
-        Derivative discretisation (see the module docstring).
+        Derivative discretisation (see Notes).
     N : float, optional
         Derivative filter coefficient [1/s], only for ``"filtered"``; needs ``0 < N*Ts < 2``.
     u_limits : (float, float), optional
         Command saturation (lo, hi) [V], with clamping anti-windup in :class:`PIDBank`.
         Not part of :meth:`to_tf` (which is the linear controller).
+
+    Notes
+    -----
+    The controller sits in the forward path of a unity-feedback loop (the paper's Fig. 8),
+    ``u = C(z) e`` with ``e = r - y``.  Parallel form with a Forward-Euler integrator
+    (Simulink's default)::
+
+        C(z) = Kp + Ki*Ts/(z - 1) + D(z)
+
+    and one of two derivative terms:
+
+    ``derivative="backward"`` (default)
+        ``D(z) = Kd*(z - 1)/(Ts*z)``, the backward difference ``Kd*(e(k) - e(k-1))/Ts``.  This
+        is the default because Simulink's filtered derivative with its often-quoted ``N = 100``
+        has its filter pole at ``z = 1 - N*Ts = -4`` for the paper's ``Ts = 0.05 s``: an
+        *unstable* controller.  The backward difference is the ``N -> infinity`` limit of the
+        Backward-Euler filter and is always stable.
+    ``derivative="filtered"``
+        Simulink's Forward-Euler filtered derivative ``D(z) = Kd*N/(1 + N*Ts/(z - 1))`` with
+        filter coefficient ``N`` [1/s]; it requires ``0 < N*Ts < 2`` (filter pole ``1 - N*Ts``
+        inside the unit circle), otherwise :class:`ValueError`.
+
+    Both derivative variants are a first-order state ``x_d`` with
+    ``x_d(k+1) = a_d*x_d(k) + b_d*e(k)`` and output contribution ``c_d*x_d(k)``, so a single
+    kernel (:class:`PIDBank`) serves every gain set, the linear batch simulation
+    (:mod:`ehatools.closedloop`) and the nonlinear rig loop (:mod:`ehatools.rig`).  For the
+    filtered form this is exactly the Simulink recursion ``f = N(Kd e - x_f);
+    u = Kp e + x_i + f; x_i += Ki Ts e; x_f += Ts f``.
+
+    Units: with the error in the plant's position unit (e.g. [cm]) and the command in [V], Kp
+    is [V/cm], Ki [V/(cm s)], Kd [V s/cm], Ts [s], N [1/s].
     """
 
     Kp: float
@@ -152,7 +154,7 @@ class PIDBank:
     Ts : float
         Sampling time [s].
     derivative : {"backward", "filtered"}
-        Derivative discretisation (module docstring).
+        Derivative discretisation (see :class:`PID`).
     N : float, optional
         Filter coefficient [1/s] for ``"filtered"`` (``0 < N*Ts < 2``).
     u_limits : (float, float), optional

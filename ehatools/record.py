@@ -1,44 +1,10 @@
-"""A rig's record end to end: load it, identify it one way everywhere, validate it in closed loop.
+"""A rig's record end to end: load it, identify it the same way everywhere, validate it in closed loop.
 
-Every notebook identifies through :func:`identify`, so the choices of the workbook's
-``parameters`` cell (orders, estimation range, offset handling) cannot differ
-between notebook 01 and notebook 05.
-
-* :func:`load_record` -- :func:`ehatools.iodata.read_csv` with the workbook's column
-  mapping (``COLUMNS``), for files with or without a header.
-* :func:`sample_range` -- the workbook's 1-based inclusive ranges (``ESTIMATION``,
-  ``VALIDATION``) as slices, checked against the record.
-* :func:`identify` -- ARX on the estimation range with one of three offset choices:
-  ``"keep"`` (raw signals), ``"remove"`` (means removed, MATLAB ``detrend(data, 0)``),
-  ``"estimate"`` (a constant input offset u0 estimated with the model, ``arx(...,
-  input_offset=True)``: the steady command an integrating plant needs to hold a load).
-* :func:`compare_closed_loop` -- a record taken under a known controller (P, PI, PID
-  gains or a discrete transfer function) validated in closed loop: the model is
-  simulated in the loop with that controller, driven by the recorded reference, and
-  compared with the measured output by the fit of :func:`ehatools.validation.compare`,
-  ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``.
-
-Closed-loop model (unity feedback, as the paper's Fig. 8)::
-
-    y = y0 + G(q) (u - u0),    u = C(q) (r - y)
-
-with ``G = B/A`` the identified model, ``u0`` its input level (``model.u_offset``
-or the removed input mean) and ``y0`` its output level (the removed output mean, else
-0).  The loop is built and simulated by python-control (``interconnect``,
-``forced_response``); for PID gains ``C`` is :meth:`ehatools.pid.PID.to_tf`, the same
-controller :func:`ehatools.closedloop.simulate_batch` simulates (a test checks the two
-agree).  With ``initial="estimate"`` (as ``compare``'s default) the loop's initial state
-is the least-squares one, so a record that starts at rest away from zero is not
-penalised for the start-up transient of a zero state.
-
-Controller check: before it is used, the controller spec is checked against the
-record itself.  ``C(r - y)`` computed from the *measured* r and y (controller initial
-state estimated the same way) must reproduce the recorded command ``u`` with a fit of
-at least ``command_tolerance`` percent (default 50 %: the mismatch's norm at most half
-the command's variation).  A mismatch is never silently used: it is reported in the
-result (``command_fit``, ``command_rms`` in the input's unit, ``controller_consistent``)
-and by a :class:`ControllerMismatchWarning` naming the measured mismatch, or, with
-``on_mismatch="raise"``, by a ``ValueError``.
+:func:`load_record` reads a record with the workbook's column mapping (``COLUMNS``);
+:func:`sample_range` turns the workbook's 1-based inclusive ranges into slices; :func:`identify`
+fits the ARX model every notebook uses (offset choices in its docstring); :func:`compare_closed_loop`
+validates a model on a record taken under a known controller (loop model and controller check in
+its Notes).
 """
 
 from __future__ import annotations
@@ -254,7 +220,7 @@ class Identification:
 
 
 def identify(data, orders, estimation=None, validation=None, offset="keep", max_fault_share=0.05):
-    """Identify an ARX model of a record, the one way every notebook does it.
+    """Identify an ARX model of a record, as every notebook does it.
 
     Parameters
     ----------
@@ -266,7 +232,10 @@ def identify(data, orders, estimation=None, validation=None, offset="keep", max_
         1-based inclusive sample ranges (see :func:`sample_range`); estimation default the
         whole record, validation default none.
     offset : {"keep", "remove", "estimate"}
-        Offset handling (see the module docstring).
+        Offset handling: ``"keep"`` (raw signals), ``"remove"`` (means removed, MATLAB
+        ``detrend(data, 0)``), ``"estimate"`` (a constant input offset u0 estimated with the
+        model, ``arx(..., input_offset=True)``: the steady command an integrating plant needs
+        to hold a load).
     max_fault_share : float
         A :class:`ehatools.faults.RecordFaultWarning`, naming the share and the samples, when more
         than this share of the estimation range is saturated or spiky
@@ -517,6 +486,32 @@ def compare_closed_loop(model, data, controller, reference="r", initial="estimat
     ValueError
         Bad arguments, model and data with different Ts, a constant output, no reference
         signal, an unstable closed loop, or (``on_mismatch="raise"``) a controller mismatch.
+
+    Notes
+    -----
+    The model is simulated in the loop with the controller, driven by the recorded reference,
+    and compared with the measured output by the fit of :func:`ehatools.validation.compare`,
+    ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``.  Closed-loop model (unity feedback, as the
+    paper's Fig. 8)::
+
+        y = y0 + G(q) (u - u0),    u = C(q) (r - y)
+
+    with ``G = B/A`` the identified model, ``u0`` its input level (``model.u_offset`` or the
+    removed input mean) and ``y0`` its output level (the removed output mean, else 0).  The
+    loop is built and simulated by python-control (``interconnect``, ``forced_response``); for
+    PID gains ``C`` is :meth:`ehatools.pid.PID.to_tf`, the same controller
+    :func:`ehatools.closedloop.simulate_batch` simulates.  With ``initial="estimate"`` (as
+    ``compare``'s default) the loop's initial state is the least-squares one, so a record that
+    starts at rest away from zero is not penalised for the start-up transient of a zero state.
+
+    Controller check: before it is used, the controller spec is checked against the record
+    itself.  ``C(r - y)`` computed from the *measured* r and y (controller initial state
+    estimated the same way) must reproduce the recorded command ``u`` with a fit of at least
+    ``command_tolerance`` percent (default 50 %: the mismatch's norm at most half the command's
+    variation).  A mismatch is never silently used: it is reported in the result
+    (``command_fit``, ``command_rms`` in the input's unit, ``controller_consistent``) and by a
+    :class:`ControllerMismatchWarning` naming the measured mismatch, or, with
+    ``on_mismatch="raise"``, by a ``ValueError``.
     """
     import control as ct
 

@@ -7,8 +7,8 @@
 they go from a result to a table or a figure in one call: :meth:`Response.to_frame`
 and :meth:`Response.plot`.
 
-Orientation (the one convention, used by every response)
---------------------------------------------------------
+Orientation (a single convention, used by every response)
+---------------------------------------------------------
 Time runs along the **last** axis.  A signal (``y``, ``u``, ``e``, and ``r`` when it
 differs per set) has shape ``(..., n_sets, n_samples)``: one row per set (a gain set of
 a batch, a command column of an emulator run), optional leading axes first (e.g.

@@ -85,7 +85,7 @@ def test_same_seed_same_run_other_seed_other_run():
 
 
 def test_eq18_constrained_optimum_with_few_unstable_trials():
-    """Issue 8's problem on eq. (18): min step ISE s.t. overshoot <= 5 %, Ms <= 1.6; J* = 0.081385 cm² s."""
+    """The benchmark problem on eq. (18): min step ISE s.t. overshoot <= 5 %, Ms <= 1.6; J* = 0.081385 cm² s."""
     P = eha.paper.eq18_tf()
 
     def ev(g):

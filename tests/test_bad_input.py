@@ -1,4 +1,4 @@
-"""The 22 cases of issue 11's fuzz run that were not a clear ValueError (or a correct acceptance).
+"""Bad input found by fuzzing the readers and checks: 22 cases, each a clear ValueError or a correct acceptance.
 
 Each case is one test: bad input gets a ValueError that names the problem and where it is;
 input that is fine (float32 Ts, Unix timestamps, ``sep=";", decimal=","``, a UTF-8 BOM) is read.
@@ -212,7 +212,7 @@ def test_max_rounds_checked(value, message):
         eha.tune(None, evaluate=lambda g: np.ones(len(g)), max_rounds=value)
 
 
-# ----------------------------------------------------------------------------- review of the merged work (i11a)
+# ----------------------------------------------------------------------------- further bad-input cases
 
 P18 = eha.paper.eq18_tf()
 

@@ -39,7 +39,7 @@ def test_constrained_optimum_is_feasible_and_beats_the_grid():
     assert opt.cost <= opt.grid_cost
     grid = opt.batch
     assert opt.grid_cost == pytest.approx(np.min(np.where(grid.feasible(cons), grid["step_ise"], np.inf)))
-    # the reference figure for eq. (18): J* = 0.081385 near (1.1696, 0, 0.01153)
+    # the reference figure for eq. (18): J* = 0.081385 near (1.1696, 0, 0.01153)
     assert opt.cost == pytest.approx(0.081385, rel=5e-3)
 
 

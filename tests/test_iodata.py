@@ -217,7 +217,7 @@ def test_dryer_file_loads():
     assert d.N == 1000
 
 
-# ------------------------------------------------------------------ real files (issue 10, item 2)
+# ------------------------------------------------------------------ real files
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 

@@ -58,7 +58,7 @@ def test_ols_selection_against_brute_force():
     err = (P.T @ y) ** 2 / ((y @ y) * np.sum(P * P, axis=0))
     assert c[0] == np.argmax(err)
     assert net.history_.err_ratio[0] == pytest.approx(err.max())
-    # second centre: the one whose column, added to the first, leaves the least residual (no bias)
+    # second centre: the candidate whose column, added to the first, leaves the least residual (no bias)
     res = [np.inf if j == c[0] else np.linalg.lstsq(P[:, [c[0], j]], y, rcond=None)[1][0] for j in range(9)]
     assert c[1] == np.argmin(res)
     # the MSE after each addition is the least-squares fit on [A_1, 1]

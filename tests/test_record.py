@@ -161,7 +161,7 @@ def test_hanging_load_closed_loop_fit_and_offset():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cl = compare_closed_loop(idn, sample_range(data, (8001, 16060)), {"Kp": 3.0})
-    assert cl.fit >= 90.0                                      # the issue author measured 94 %
+    assert cl.fit >= 90.0                                      # 94 % measured on this record
     assert -0.2 < idn.model.u_offset < -0.05                   # a steady command to hold the load
     # the recorded command column is not 3 (r - y): the check reports it instead of using it silently
     assert not cl.controller_consistent and any(issubclass(w.category, ControllerMismatchWarning) for w in caught)

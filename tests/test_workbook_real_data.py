@@ -2,7 +2,7 @@
 
 ``python -m ehatools.workbook --params examples/hanging_load.toml`` must run every notebook to the end
 on the measured closed-loop record (P controller, Ts = 0.02 s, no header), and notebook 02 must find the
-model's closed-loop fit of at least 90 % (the issue's author measured 94 %); notebook 06 runs
+model's closed-loop fit of at least 90 % (94 % measured on this record); notebook 06 runs
 its model parts and skips the emulator parts with a note.
 """
 
