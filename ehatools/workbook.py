@@ -6,7 +6,9 @@
 notebooks and their HTML renderings (figures embedded) to an output folder,
 ``build/workbook/`` beside ``notebooks/`` by default.  The notebooks in
 ``notebooks/`` are not touched unless ``--update-notebooks`` is given (the
-maintainers' way to commit outputs from a restart-and-run-all).
+maintainers' way to commit outputs from a restart-and-run-all).  The pages draw
+their equations offline: MathJax is copied beside them (``mathjax/``, from the
+``jupyter-server-mathjax`` package) instead of being loaded from a CDN.
 
 Parameters.  ``-p NAME VALUE`` overrides a setting of the notebooks'
 ``parameters`` cell for the whole workbook: a cell ``NAME = VALUE`` is injected
@@ -46,13 +48,15 @@ from __future__ import annotations
 import argparse
 import ast
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_defaults", "read_params",
-           "parse_value", "plan_parameters", "inject_parameters", "kernel_environment", "run_notebook", "run_workbook", "main"]
+           "parse_value", "plan_parameters", "inject_parameters", "kernel_environment", "run_notebook", "run_workbook",
+           "mathjax_source", "install_mathjax", "render_html", "main"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 REPO = PACKAGE_ROOT                # a checkout (or editable install): the package sits beside notebooks/
@@ -440,7 +444,6 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     from jupyter_client.manager import KernelManager
     from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
-    from nbconvert import HTMLExporter
 
     path = Path(path)
     if parameters and update:
@@ -479,11 +482,111 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
             shutil.rmtree(sockets, ignore_errors=True)
     seconds = time.perf_counter() - start
     nbformat.write(nb, executed)
-    body, _ = HTMLExporter().from_notebook_node(nb)
-    html.write_text(body, encoding="utf-8")
+    render_html(nb, html)
     if update and error is None:
         nbformat.write(nb, path)
     return NotebookRun(path, executed, html, seconds, error)
+
+
+# ----------------------------------------------------------------------------- rendering
+
+MATHJAX_FOLDER = "mathjax"                              # beside the HTML pages
+MATHJAX_CONFIG = "TeX-AMS-MML_HTMLorMML-full,Safe,local/ehatools"   # the shipped copy's configuration + ours
+# The copy ships the STIX-Web web fonts only (as classic Jupyter configured it); MathJax's default TeX fonts
+# would be fetched from files it does not have, and every formula with such a glyph would be a processing error.
+_MATHJAX_LOCAL = """MathJax.Hub.Config({"HTML-CSS": {availableFonts: [], preferredFont: null, webFont: "STIX-Web",
+                                  imageFont: null}});
+MathJax.Ajax.loadComplete("[MathJax]/config/local/ehatools.js");
+"""
+_MATHJAX_LOCK = threading.Lock()                        # two notebooks render into one folder at once
+
+
+def mathjax_source() -> Path | None:
+    """The MathJax 2.7 copy that the ``jupyter-server-mathjax`` package ships, if it is installed.
+
+    Returns
+    -------
+    pathlib.Path or None
+        Its folder (the one holding ``MathJax.js``), or None without that package.
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("jupyter_server_mathjax")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    folder = Path(list(spec.submodule_search_locations)[0]) / "static"
+    return folder if (folder / "MathJax.js").is_file() else None
+
+
+def install_mathjax(out_dir: Path | str) -> str | None:
+    """Copy MathJax beside the HTML pages in ``out_dir``, so their equations render offline.
+
+    The copy (``out_dir/mathjax/``, about 10 MB) is made once and replaced if it is not the
+    installed version; a small configuration of ours (``config/local/ehatools.js``) makes it use
+    the web fonts it ships (STIX-Web).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The folder of the HTML pages (created if needed).
+
+    Returns
+    -------
+    str or None
+        The URL of ``MathJax.js`` relative to the pages, with its configuration; None (and a
+        warning) if ``jupyter-server-mathjax`` is not installed: the pages then load MathJax from
+        nbconvert's default CDN and show raw LaTeX without internet.
+    """
+    import filecmp
+    import shutil
+    import warnings
+
+    source = mathjax_source()
+    if source is None:
+        warnings.warn("jupyter-server-mathjax is not installed: the HTML pages load MathJax from a CDN, so "
+                      "their equations need internet (pip install jupyter-server-mathjax)", stacklevel=2)
+        return None
+    out_dir = Path(out_dir)
+    target = out_dir / MATHJAX_FOLDER
+    with _MATHJAX_LOCK:
+        if not (target / "MathJax.js").is_file() or not filecmp.cmp(source / "MathJax.js", target / "MathJax.js",
+                                                                      shallow=False):
+            shutil.rmtree(target, ignore_errors=True)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(source, target)
+        local = target / "config" / "local" / "ehatools.js"
+        if not local.is_file() or local.read_text(encoding="utf-8") != _MATHJAX_LOCAL:
+            local.parent.mkdir(parents=True, exist_ok=True)
+            local.write_text(_MATHJAX_LOCAL, encoding="utf-8")
+    return f"{MATHJAX_FOLDER}/MathJax.js?config={MATHJAX_CONFIG}"
+
+
+def render_html(nb, html: Path | str) -> Path:
+    """Render an (executed) notebook to an HTML page whose equations render offline.
+
+    The page is nbconvert's lab template with the figures embedded; MathJax is loaded from the
+    copy :func:`install_mathjax` puts beside it, not from a CDN.
+
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+        The notebook.
+    html : path-like
+        The page to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``html``.
+    """
+    from nbconvert import HTMLExporter
+
+    html = Path(html)
+    url = install_mathjax(html.parent)
+    exporter = HTMLExporter() if url is None else HTMLExporter(mathjax_url=url)
+    body, _ = exporter.from_notebook_node(nb)
+    html.write_text(body, encoding="utf-8")
+    return html
 
 
 def _write_index(out_dir: Path, runs: list[NotebookRun]) -> Path:

@@ -260,3 +260,18 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
     assert {nb for nb, d in defaults.items() if "CONTROLLER" in d} == {"02_validation.ipynb",
                                                                       "05_simulation_vs_experiment.ipynb"}
     assert not any("REMOVE_MEANS" in d for d in defaults.values())
+
+
+def test_rendered_html_loads_mathjax_from_the_copy_beside_it(tmp_path):
+    import nbformat
+
+    from ehatools.workbook import MATHJAX_FOLDER, render_html
+
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(r"$M_s=\max|1/(1+L)|$")])
+    html = render_html(nb, tmp_path / "page.html").read_text(encoding="utf-8")
+    assert f'src="{MATHJAX_FOLDER}/MathJax.js?config=' in html and "cdnjs" not in html.split("MathJax.js")[0][-200:]
+    assert (tmp_path / MATHJAX_FOLDER / "MathJax.js").is_file()
+    assert (tmp_path / MATHJAX_FOLDER / "config" / "local" / "ehatools.js").is_file()
+    assert "STIX-Web" in (tmp_path / MATHJAX_FOLDER / "config" / "local" / "ehatools.js").read_text()
+    render_html(nb, tmp_path / "again.html")          # a second page reuses the copy
+    assert (tmp_path / "again.html").is_file()
