@@ -5,11 +5,33 @@ that the notebook defines and also calls directly, so that a headless run
 executes exactly the body the sliders drive (the pattern of jckantor/CBE30338).
 All sliders use ``continuous_update=False``: a closed-loop run on the emulator
 is slower than a drag.
+
+A gain is put on its slider's grid (``low + k step``, clipped to the range), the
+initial and the tuned gains too: a slider holds the value its readout shows, and a
+run from the panel can be repeated from the numbers on the screen.
+
+Each control carries a CSS class of its own (:data:`DOM_CLASSES`), the stable
+hooks by which the browser test (``tests/test_browser.py``) finds them in a page.
 """
 
 from __future__ import annotations
 
-__all__ = ["gain_sliders"]
+import math
+
+__all__ = ["gain_sliders", "DOM_CLASSES"]
+
+#: CSS class of each part of the panel (``widget.add_class``), for a browser test or a page's style.
+DOM_CLASSES = {"panel": "eha-gain-panel", "Kp": "eha-slider-Kp", "Ki": "eha-slider-Ki", "Kd": "eha-slider-Kd",
+               "reference": "eha-picker-reference", "plant": "eha-picker-plant", "button": "eha-set-tuned",
+               "output": "eha-gain-output"}
+
+
+def _on_grid(value: float, spec) -> float:
+    """``value`` clipped to ``[low, high]`` and put on the slider's grid ``low + k step``."""
+    lo, hi, step = spec
+    digits = max(0, -math.floor(math.log10(step)) + 6)      # drop the float noise of lo + k step
+    k = round((min(max(float(value), lo), hi) - lo) / step)
+    return min(round(lo + k * step, digits), hi)
 
 
 def _slider(name: str, spec, value: float, readout_format: str):
@@ -18,8 +40,10 @@ def _slider(name: str, spec, value: float, readout_format: str):
     lo, hi, step = spec
     if not (lo < hi and step > 0):
         raise ValueError(f"{name} slider: need low < high and step > 0, got {spec}")
-    return w.FloatSlider(value=min(max(value, lo), hi), min=lo, max=hi, step=step, description=name,
-                         continuous_update=False, readout_format=readout_format)
+    slider = w.FloatSlider(value=_on_grid(value, spec), min=lo, max=hi, step=step, description=name,
+                           continuous_update=False, readout_format=readout_format)
+    slider.add_class(DOM_CLASSES[name])
+    return slider
 
 
 def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.02, 0.0001),
@@ -38,9 +62,10 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
         Choices offered to ``callback`` as ``reference`` and ``plant``.
     tuned : dict, optional
         ``{reference: (Kp, Ki, Kd)}``; a button sets the sliders to the tuned gains of
-        the selected reference.
+        the selected reference (on the sliders' grid).
     initial : tuple of float, optional
-        Starting ``(Kp, Ki, Kd)``; default: ``tuned[references[0]]`` or the slider midpoints.
+        Starting ``(Kp, Ki, Kd)``, put on the sliders' grid; default: ``tuned[references[0]]``
+        or the slider midpoints.
 
     Returns
     -------
@@ -65,12 +90,15 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
     def _set_tuned(_):
         gains = tuned.get(s_ref.value)
         if gains is not None:
-            s_kp.value, s_ki.value, s_kd.value = gains
+            s_kp.value, s_ki.value, s_kd.value = (_on_grid(g, spec) for g, spec in zip(gains, (kp, ki, kd)))
 
     button.on_click(_set_tuned)
     out = w.interactive_output(callback, {"Kp": s_kp, "Ki": s_ki, "Kd": s_kd,
                                           "reference": s_ref, "plant": s_plant})
+    for part, widget in (("reference", s_ref), ("plant", s_plant), ("button", button), ("output", out)):
+        widget.add_class(DOM_CLASSES[part])
     panel = w.VBox([w.HBox([s_kp, s_ki, s_kd]), w.HBox([s_ref, s_plant, button]), out])
+    panel.add_class(DOM_CLASSES["panel"])
     panel.set_tuned = _set_tuned  # lets a test or a headless run press the button
     panel.sliders = (s_kp, s_ki, s_kd, s_ref, s_plant)
     return panel
