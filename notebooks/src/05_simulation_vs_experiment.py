@@ -22,7 +22,7 @@
 # (`CONTROLLER` set) the model's loop is compared with the recording itself and the tuned gains are
 # predicted on its reference; the emulator part needs Ts = 0.05 s and is skipped otherwise.
 
-# %%
+# %% tags=["sliders"]
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -31,7 +31,7 @@ from ehatools import paper
 
 eha.use_workbook_style()
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "sliders"]
 CSV_PATH = "../data/eha_multisine.csv"
 COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
 TS = None                # sampling time [s] of a file without a time column
@@ -53,7 +53,7 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 # Identification by the same call as notebook 01, tuning as in notebook 04 (Steps 1–7 on the
 # identified model).
 
-# %%
+# %% tags=["sliders"]
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
@@ -122,7 +122,7 @@ if not EMULATOR:
 # The simulation is the linear ARX loop with the command limits `U_LIMITS` and anti-windup; the
 # experiment is the emulator with the same limits, starting at rest at mid-stroke, with the reference as a deviation from there.
 
-# %%
+# %% tags=["sliders"]
 def simulate(gains, reference):
     return eha.simulate_batch(model, np.atleast_2d(gains), reference=reference, duration=DURATION,
                               u_limits=U_LIMITS, **REFERENCES[reference])
@@ -249,25 +249,25 @@ for r in tuned_rig:
                          if t is tuned_rig[r] else 0})
 pd.DataFrame(cmp_rows).round(4) if EMULATOR else None
 
-# %% [markdown]
+# %% [markdown] tags=["sliders"]
 # ## Gain sliders
 # `show` is a plain function: the sliders call it, and so does the next cell, so a headless run
 # executes exactly what a drag does. The button sets the tuned gains of the selected reference.
 
-# %%
+# %% tags=["sliders"]
 def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     gains = np.array([[Kp, Ki, Kd]])
     res = simulate(gains, reference) if plant == "ARX model" else experiment(gains, reference)
     eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]}, position_unit=X, u_limits=U_LIMITS)
     plt.show()
-    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {X}² s" + (
+    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {X}² s, peak |u| {res.peak_u[0]:.2f} {U}" + (
         "" if res.step is None else f", rise {res.step.rise_time[0]:.2f} s, settling {res.step.settling_time[0]:.2f} s, "
         f"overshoot {res.step.overshoot[0]:.1f} %"))
     return res
 
 _ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
 
-# %%
+# %% tags=["sliders"]
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
                  plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
                  tuned={r: tuple(t.gains) for r, t in tuned.items()})

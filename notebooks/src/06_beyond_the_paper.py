@@ -43,7 +43,7 @@
 # with a visible note; the criteria, Pareto fronts and baselines run on the identified model, and
 # part 2 tunes on that model instead, labelled so. `QUICK = True` shortens part 3 (CI only).
 
-# %%
+# %% tags=["sliders"]
 import time
 
 import matplotlib.pyplot as plt
@@ -54,7 +54,7 @@ from ehatools import paper
 
 eha.use_workbook_style()
 
-# %% tags=["parameters"]
+# %% tags=["parameters", "sliders"]
 CSV_PATH = "../data/eha_multisine.csv"
 COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
 TS = None                # sampling time [s] of a file without a time column
@@ -88,7 +88,7 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 # Identification by the same call as notebooks 01–05; the emulator is the paper's rig at
 # Ts = 0.05 s, so it takes part only for data at that sampling time.
 
-# %%
+# %% tags=["sliders"]
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
@@ -109,7 +109,7 @@ if not EMULATOR:
 # It then minimises the step ISE subject to the bounds: the best feasible grid point, polished by
 # scipy's COBYQA with the bounds as explicit constraints.
 
-# %%
+# %% tags=["sliders"]
 t0 = time.perf_counter()
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 elapsed = time.perf_counter() - t0
@@ -225,7 +225,7 @@ assert not EMULATOR or co[f"emu peak |u| [{U}]"] < U_LIMITS[1]
 zn = list(base).index("Ziegler-Nichols")
 assert not crit.stable[zn] or crit["Ms"][zn] > 2
 
-# %% [markdown]
+# %% [markdown] tags=["sliders"]
 # ## Which gains for this rig?
 # On the shipped data: take the constrained optimum. On the model its step ISE is under a third of
 # the tuned Table 1 / Table 2 gains', and the emulator (noise, quantisation, saturation, friction on)
@@ -247,7 +247,7 @@ assert not crit.stable[zn] or crit["Ms"][zn] > 2
 # noise gain and load IAE: walk along the Pareto front by hand. The button returns to the
 # constrained optimum.
 
-# %%
+# %% tags=["sliders"]
 def show(Kp, Ki, Kd, reference="step", plant="both"):
     g = np.array([[Kp, Ki, Kd]])
     c = eha.evaluate_criteria(model, g, duration=DURATION, load=LOAD_V)
@@ -271,7 +271,7 @@ def show(Kp, Ki, Kd, reference="step", plant="both"):
 
 _ = show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
 
-# %%
+# %% tags=["sliders"]
 (kp, ki, kd) = BOX
 eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
                  plants=("both", "ARX model", "emulator") if EMULATOR else ("ARX model",),
