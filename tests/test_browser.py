@@ -402,7 +402,7 @@ def _drive(panel, oracle, lines, moves, screenshot):
 
 # ----------------------------------------------------------------------------- tests
 
-def _html_folder(tmp_path_factory):
+def _html_folder():
     given = os.environ.get("EHATOOLS_WORKBOOK_HTML")
     if given:
         return Path(given).resolve(), "the main job's output folder (EHATOOLS_WORKBOOK_HTML)"
@@ -419,14 +419,14 @@ def _html_folder(tmp_path_factory):
 RAW_TEX = re.compile(r"\$[^$\n]+\$|\\\(.+?\\\)|\\\[.+?\\\]")
 
 
-def test_rendered_workbook_offline(browser, panels, report, tmp_path_factory):
+def test_rendered_workbook_offline(browser, panels, report):
     """Every notebook's HTML from disk, no network: figures load, no equation left as raw LaTeX.
 
     (``panels`` is requested so that the two Voila kernels run while this test reads the pages.)
     """
     import nbformat
 
-    folder, source = _html_folder(tmp_path_factory)
+    folder, source = _html_folder()
     pages = sorted(folder.glob("[0-9][0-9]_*.html"))
     assert len(pages) == 6, f"expected the six notebooks' pages in {folder}, found {[p.name for p in pages]}"
     found = {"source": source, "pages": {}}
