@@ -837,7 +837,7 @@ def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed
 
     The record: eq. (18) (:func:`ehatools.paper.eq18_tf`, positions taken as cm) in the closed
     loop ``u = kp (r - y)``, ``r`` = mid-stroke plus the shipped experiment's multisine
-    (:data:`ehatools.experiment._FREQS`, 0.05-2 Hz), at the paper's Ts = 0.05 s, noise free.
+    (``MultisineDesign().frequencies``, 0.05-2 Hz), at the paper's Ts = 0.05 s, noise free.
     Eq. (18)'s figures: its velocity gain (:func:`integrating_gain`) and its complex pole pair.
     The hydraulic natural frequency (Merritt 1967, *Hydraulic Control Systems*)
     ``omega_h = sqrt(4 beta_e A_p^2 / (V_t m))`` gives the mass, or the bulk modulus, that would
@@ -879,7 +879,7 @@ def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed
     from . import paper
     from .arx import ARXModel, arx
     from .closedloop import simulate_batch
-    from .experiment import _FREQS, multisine
+    from .experiment import MultisineDesign, multisine
 
     p0 = replace(EHAParams(), coulomb_friction=0.0) if params is None else params
     if not isinstance(p0, EHAParams):
@@ -893,7 +893,7 @@ def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed
     eq18 = ARXModel(paper.A, paper.B, Ts)
     t = np.arange(n_samples) * Ts
     r0 = 0.5 * p0.stroke * M_TO_CM
-    dr = multisine(t, _FREQS, amplitude, seed)
+    dr = multisine(t, MultisineDesign().frequencies, amplitude, seed)
     res = simulate_batch(eq18, [[kp, 0.0, 0.0]], reference=dr, duration=n_samples * Ts, step_info=False)
     if not bool(np.all(res.stable)):
         raise ValueError(f"eq. (18) in the loop u = {kp} (r - y) is unstable: choose a smaller kp")
