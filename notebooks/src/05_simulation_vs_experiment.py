@@ -156,6 +156,55 @@ if not EMULATOR:
           "simulation and 'experiment' would not be comparable: the emulator sections below are skipped.")
 
 # %% [markdown]
+# ## The paper's rig, read back
+# Eq. (18) has, beside its integrator, a complex pole pair near 2.2 Hz; our emulator's hydraulic mode
+# lies far above the Nyquist frequency. What rig would eq. (18) be? Its velocity gain is
+# $B(1)/A_r(1)/T_s$ with $A(q) = (1 - q^{-1})A_r(q)$, and gain × $u_{max}$ × $A_p$ is the flow at full
+# command. The hydraulic natural frequency (Merritt 1967, *Hydraulic Control Systems*)
+#
+# $$\omega_h = \sqrt{\frac{4\beta_e A_p^2}{V_t\, m}}$$
+#
+# tells which mass $m$, or which effective bulk modulus $\beta_e$, would put the mode on the pair
+# ($A_p$ = 2.764e-3 m², $V_t$ = 2.06e-3 m³ for the 63/30 mm cylinder with its hoses). Then the
+# emulator is calibrated (`eha.calibrate`, output error) to a record simulated from eq. (18) in the
+# shipped experiment's P loop: once with the pair pinned by $\beta_e$ (only the flow fitted), once
+# free from the shipped rig (flow and valve time constant), and each calibrated emulator's own ARX331
+# is identified as in notebook 01. Valve figures: Bosch Rexroth data sheet RE 29105 (4WREE6, rated
+# flow 4–32 L/min at Δp = 10 bar, at most 80 L/min); positions of eq. (18) are taken as cm.
+
+# %%
+if EMULATOR:
+    rb = eha.calibration.read_back_paper_rig()
+    print(f"eq. (18): velocity gain {rb.integrating_gain:.2f} cm/(s V), pair {rb.pair_frequency:.2f} Hz, "
+          f"damping {rb.pair_damping:.2f}")
+    print(f"flow at full command {rb.flow_full_command * 60000:.0f} L/min, i.e. "
+          f"{rb.flow_at_datasheet_dp * 60000:.0f} L/min at 10 bar (RE 29105: 4-32 L/min, at most 80 L/min)")
+    print(f"a 2.2 Hz hydraulic mode needs m = {rb.mass_for_pair / 1000:.0f} t at beta_e = "
+          f"{rb.free.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
+          f"pressure on this record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
+          f"m = {rb.free.params.mass:.0f} kg")
+
+# %%
+if EMULATOR:
+    print(rb.to_frame().round(2).to_string())
+    print(rb.free.summary())
+    run_rb = rb.free.simulate(rb.record)
+    eha.plot_overlay(rb.record.t, {"eq. (18)": rb.record.y, "emulator, free": run_rb.y,
+                                   "emulator, pair pinned": rb.pinned.simulate(rb.record).y},
+                     r=rb.record.extra["r"], position_unit="cm")
+
+# %% [markdown]
+# The pair does not read back as a physical hydraulic mode. Pinned on the emulator by its bulk
+# modulus, the pair reappears in the emulator's own ARX331, but the fit to eq. (18) is poor: eq. (18)
+# has complex zeros just below its poles, a notch and a phase lead that a valve, a mass and an oil
+# column do not make. The free calibration goes to the fastest valve its bounds allow and fits
+# better, with a real-pole ARX331. The bulk modulus the pair would take is that of air at
+# atmospheric pressure (0.10–0.14 MPa, isothermal to adiabatic), not of oil at 70 bar (0.5–1 GPa,
+# Jelali & Kroll 2003), and the mass is tens of tonnes, which the 70 bar supply could not accelerate.
+# What reads back is the velocity gain: a flow above the largest 4WREE6 (32 L/min at 10 bar) and
+# above its 80 L/min maximum, if eq. (18)'s positions are cm; in mm it would be a tenth of that.
+
+# %% [markdown]
 # ## Simulation and "experiment" at the tuned gains (Figs. 12–13)
 # The simulation is the linear ARX loop with the command limits `U_LIMITS` and anti-windup; the
 # experiment is the emulator with the same limits, starting at rest at mid-stroke, with the reference as a deviation from there.
