@@ -170,8 +170,9 @@ def _ros_step(x, u, d, h, c, j, friction, lag, scale):
 def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps):
     """Advance column j over one sample interval Ts [s] with error-controlled steps.
 
-    h0 is the first trial step [s]; returns (next trial step, steps taken), steps = -1 if the
-    state is not finite, -2 if max_steps were not enough.
+    h0 is the first trial step [s]; returns (the next interval's first trial step, steps tried),
+    steps = -1 if the state is not finite, -2 if max_steps were not enough.  Every interval starts
+    with a new command, so the next one starts with the step this one's first step asked for.
     """
     if not lag:
         x[3] = (c[15, j] * u - c[14, j]) * c[10, j]
@@ -186,6 +187,7 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps):
                 t_end = t_cross
     t = 0.0
     h = min(h0, Ts)
+    h_start = -1.0
     steps = 0
     xs = np.empty(4)
     while t < Ts:
@@ -213,9 +215,11 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps):
         h_new = hh * min(5.0, grow)
         if last and hh < h:      # a step cut short by the interval's end keeps the trial step it had
             h_new = max(h_new, h)
+        if h_start < 0:
+            h_start = h_new
         h = h_new
     ok = math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])
-    return h, steps if ok else -1
+    return h_start, steps if ok else -1
 
 
 @_jit
