@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _linearcore
 from ._checks import check_finite, discrete_siso, gains_array, positive_ts
 from .defaults import HORIZON
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
@@ -303,36 +304,28 @@ def closed_loop_poles(plant, gains, derivative="backward", N=None):
     return np.array([np.roots(row) for row in char])
 
 
-def _linear_rows(p, bank, char, r, rows, want_u, load=None):
+def _linear_rows(p, bank, char, r, rows, want_u, load=None, keep_u=True):
     """Exact linear loop for (stable) rows via the closed-loop difference equations, time-major.
 
     e = S(z) r with S = den_G den_C / char; den_C = (z-1)(z-a_d) is common to all rows, so
-    S's numerator is too.  The recursion runs over samples, numpy over rows.  Then
-    u = num_C(z)/den_C(z) e.  All coefficients come from the PIDBank.  Returns E, U (nt, ns).
+    S's numerator is too.  The recursion over the samples, then u = num_C(z)/den_C(z) e and
+    its peak, run compiled (:mod:`ehatools._linearcore`).  All coefficients come from the
+    PIDBank.  Returns E, U (nt, ns) and peak |u| (ns,); U is None without want_u and keep_u,
+    the peak None without want_u.
     """
     from scipy.signal import lfilter
 
     num_c, den_c = bank.polynomials()
     P = char[rows]
     m = P.shape[1] - 1
-    nt, ns = r.size, P.shape[0]
     F = lfilter(np.convolve(p.den, den_c), [1.0], r)   # S numerator applied to r, (nt,)
     if load is not None:                               # e = -P S d for a load d at the plant input
         F = F - lfilter(np.convolve(p.num, den_c), [1.0], load)
     coef = np.ascontiguousarray(P[:, m:0:-1].T)        # row i multiplies e(k - m + i)
-    Ep = np.zeros((nt + m, ns))
-    tmp = np.empty((m, ns))
-    for k in range(nt):
-        np.multiply(coef, Ep[k:k + m], out=tmp)
-        np.subtract(F[k], tmp.sum(axis=0), out=Ep[k + m])
-    E = Ep[m:]
-    if not want_u:
-        return E, None
-    nc = num_c[rows]
-    w = nc[:, 0] * E
-    w[1:] += nc[:, 1] * E[:-1]
-    w[2:] += nc[:, 2] * E[:-2]
-    return E, lfilter([1.0], den_c, w, axis=0)
+    E, U, peak = _linearcore.error_and_command(coef, np.ascontiguousarray(F, dtype=float),
+                                               np.ascontiguousarray(num_c[rows]), float(den_c[1]),
+                                               float(den_c[2]), bool(want_u), bool(keep_u))
+    return E, (U if want_u and keep_u else None), (peak if want_u else None)
 
 
 def _loop_rows(p, bank, r, bound, load=None):
@@ -448,22 +441,26 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         # exact linear loop: stable rows by the closed-loop difference equations; unstable rows,
         # when kept, by the guarded PIDBank loop so that the divergence can be plotted
         E = np.zeros((nt, n))
-        U = np.zeros((nt, n)) if keep else None
         alive = np.ones(n, dtype=bool)
         want_u = keep or step_info       # the command is needed for u itself or for peak |u|
-        U = np.zeros((nt, n)) if want_u else None
+        U = np.zeros((nt, n)) if keep else None
+        peak = np.zeros(n) if want_u else None
         if lin_stable.all():
-            E, U = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
+            E, U, peak = _linear_rows(p, bank, char, r, lin_stable, want_u, load, keep_u=keep)
         elif lin_stable.any():
-            E[:, lin_stable], u_s = _linear_rows(p, bank, char, r, lin_stable, want_u, load)
-            if want_u:
+            E[:, lin_stable], u_s, peak_s = _linear_rows(p, bank, char, r, lin_stable, want_u, load, keep_u=keep)
+            if keep:
                 U[:, lin_stable] = u_s
+            if want_u:
+                peak[lin_stable] = peak_s
         bad = ~lin_stable
         if keep and bad.any():
             sub = PIDBank(g[bad], Ts, derivative=derivative, N=N)
             E[:, bad], U[:, bad], alive[bad] = _loop_rows(p, sub, r, bound, load)
     else:
         E, U, alive = _loop_rows(p, bank, r, bound, load)
+        with np.errstate(invalid="ignore"):
+            peak = np.abs(U).max(axis=0)
     # With saturation the linear poles are a local criterion (around the equilibrium the
     # saturation is inactive); boundedness is the numerical guard in both cases.
     stable = lin_stable & alive
@@ -474,10 +471,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
-    peak_u = None
-    if U is not None:
-        with np.errstate(invalid="ignore"):
-            peak_u = np.where(stable, np.abs(U).max(axis=0), np.inf)
+    peak_u = None if peak is None else np.where(stable, peak, np.inf)
 
     step = None
     if step_info and isinstance(reference, str) and reference == "step":

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ._checks import DataError, check_finite
@@ -123,10 +124,38 @@ class StepMetrics:
     steady_state_error: np.ndarray
 
 
-def _first_true_tm(mask):
-    """Index of the first True along time (axis 0), -1 where none."""
-    idx = mask.argmax(axis=0)
-    return np.where(mask[idx, np.arange(mask.shape[1])], idx, -1)
+@numba.njit(cache=True, fastmath=False, nogil=True)
+def _step_extremes_tm(Y, yinf_s, lo, hi, thr):
+    """One pass over a time-major Y (nt, n): per column the first sample with sign-corrected
+    ``y >= lo |yinf|`` and ``>= hi |yinf|`` (-1 where none), the last sample outside the settling
+    band ``|y/yinf - 1| >= thr`` (-1 where none), ``max(y sign(yinf))``, ``max |y|``, and whether
+    every sample is finite.  The comparisons and products are those of the numpy formulas."""
+    nt, n = Y.shape
+    i_lo = np.full(n, -1)
+    i_hi = np.full(n, -1)
+    last_out = np.full(n, -1)
+    sy_max = np.full(n, -np.inf)
+    ay_max = np.zeros(n)
+    finite = np.ones(n, dtype=np.bool_)
+    for j in range(n):
+        ys = yinf_s[j]
+        sg = 1.0 if ys > 0 else -1.0
+        lo_a, hi_a = lo * abs(ys), hi * abs(ys)
+        for k in range(nt):
+            y = Y[k, j]
+            if not np.isfinite(y):
+                finite[j] = False
+                break
+            sy = y * sg
+            if i_lo[j] < 0 and sy >= lo_a:
+                i_lo[j] = k
+            if i_hi[j] < 0 and sy >= hi_a:
+                i_hi[j] = k
+            if abs(y / ys - 1) >= thr:
+                last_out[j] = k
+            sy_max[j] = max(sy_max[j], sy)
+            ay_max[j] = max(ay_max[j], abs(y))
+    return i_lo, i_hi, last_out, sy_max, ay_max, finite
 
 
 def step_metrics(t, y, final_value=None, reference=None, settling_threshold=0.02, rise_limits=(0.1, 0.9),
@@ -184,25 +213,20 @@ def _step_metrics_tm(t, Y, final_value, reference, settling_threshold, rise_limi
     nt, n = Y.shape
     yinf = Y[-1].copy() if final_value is None else np.broadcast_to(np.asarray(final_value, float), (n,)).copy()
     ok = np.isfinite(yinf) & (yinf != 0)
-    ok &= np.isfinite(Y).all(axis=0) if ok.any() else ok
     yinf_s = np.where(ok, yinf, 1.0)
-    ys = Y if ok.all() else np.where(ok[None, :], Y, 0.0)
-    sgn = np.sign(yinf_s)
-    sy = ys * sgn                                   # sign-corrected response
+    i_lo, i_hi, last_out, sy_max, ay_max, finite = _step_extremes_tm(Y, yinf_s, float(rise_limits[0]),
+                                                                     float(rise_limits[1]),
+                                                                     float(settling_threshold))
+    ok &= finite
     ay = np.abs(yinf_s)
-    i_lo = _first_true_tm(sy >= rise_limits[0] * ay)
-    i_hi = _first_true_tm(sy >= rise_limits[1] * ay)
     rise = np.where(ok & (i_lo >= 0) & (i_hi >= 0), t[np.maximum(i_hi, 0)] - t[np.maximum(i_lo, 0)], np.nan)
-    outside = np.abs(ys / yinf_s - 1) >= settling_threshold
-    rev = outside[::-1]
-    last_out = np.where(rev.any(axis=0), nt - 1 - rev.argmax(axis=0), -1)
     settled = last_out + 1
     settle = np.where(ok & (settled < nt), t[np.minimum(settled, nt - 1)], np.nan)
-    dy = np.abs(sy.max(axis=0)) - ay
+    dy = np.abs(sy_max) - ay
     over = np.where(ok, np.where(dy > 0, np.abs(100.0 * dy / yinf_s), 0.0), np.nan)
-    peak = np.where(ok, np.abs(ys).max(axis=0), np.nan)
+    peak = np.where(ok, ay_max, np.nan)
     ref = yinf if reference is None else np.broadcast_to(np.asarray(reference, float), (n,))
-    sse = np.where(ok, ref - ys[-1], np.nan)
+    sse = np.where(ok, ref - Y[-1], np.nan)
     return StepMetrics(rise, settle, over, peak, np.where(ok, yinf, np.nan), sse)
 
 
