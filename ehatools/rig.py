@@ -17,7 +17,11 @@ in centimetres, so that a response is comparable with the linear model's
 
 from __future__ import annotations
 
+import ctypes
+import os
+import sys
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -249,10 +253,47 @@ class ScenarioResponse:
 _STEP_FIELDS = ("rise_time", "settling_time", "overshoot", "peak", "final_value", "steady_state_error")
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3        # glibc's mallopt parameters (malloc.h)
+_MMAP_DEFAULT = 128 * 1024                          # glibc's static mmap threshold [bytes]
+_HEAP_KEEP = 1 << 30                                # thresholds while a chunk runs [bytes]
+
+
+@contextmanager
+def _heap_reuse():
+    """Let glibc reuse freed heap memory while a chunk runs, in a process started with fixed thresholds.
+
+    Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``); setting it switches glibc's adaptive mmap
+    threshold off, so every array of 128 KiB or more is a fresh ``mmap`` whose pages fault in
+    (RK4 on 4096 columns: ~10^6 page faults and 3.7x the CPU time per chunk).  In such a process
+    (the variable set) the thresholds are raised for the chunk and put back after it, with a
+    ``malloc_trim`` so the worker returns the memory as its configuration asks; elsewhere (serial,
+    process pools, non-glibc) nothing changes.  The arithmetic, and so every result, is unaffected.
+    """
+    env = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    libc = None
+    if env is not None and sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None)
+            ok = libc.mallopt(_M_MMAP_THRESHOLD, _HEAP_KEEP) and libc.mallopt(_M_TRIM_THRESHOLD, _HEAP_KEEP)
+            libc = libc if ok else None
+        except (OSError, AttributeError):            # not glibc
+            libc = None
+    try:
+        yield
+    finally:
+        if libc is not None:
+            mmap = os.environ.get("MALLOC_MMAP_THRESHOLD_", str(_MMAP_DEFAULT))
+            libc.mallopt(_M_MMAP_THRESHOLD, int(mmap) if mmap.isdigit() else _MMAP_DEFAULT)
+            libc.mallopt(_M_TRIM_THRESHOLD, int(env) if env.isdigit() else _MMAP_DEFAULT)
+            libc.malloc_trim(0)
+
+
 def _scenario_chunk(task):
     """One chunk of a scenario batch: columns (gain set, scenario index) -> flat metric arrays."""
     g, scenarios, index, kw, traces = task
-    res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
+    with _heap_reuse():
+        res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
     # the integrals of eq. (19) as error_integrals defines them, summed row by row over C-ordered
     # rows (pairwise summation of each row alone): error_integrals' einsum/tensordot (BLAS) round
     # by the batch size, so the results would depend on the chunking (~1e-16 relative)
