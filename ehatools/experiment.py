@@ -141,6 +141,8 @@ class Experiment:
         The full emulator record (true states included).
     design : MultisineDesign
     params : EHAParams
+    method : str
+        The emulator's integrator ("rk4" for the shipped record).
     """
 
     t: np.ndarray
@@ -150,6 +152,7 @@ class Experiment:
     run: EmulatorRun = field(repr=False)
     design: MultisineDesign
     params: EHAParams
+    method: str = "rk4"
 
     def metadata(self) -> dict:
         """The provenance written into the CSV header and the JSON sidecar.
@@ -176,7 +179,7 @@ class Experiment:
             "k_stab_V_per_cm": d.k_stab, "operating_point_cm": float(self.r_offset),
             "seed": int(d.seed), "regenerate": REGENERATE,
             "emulator": "ehatools.emulator (RK4, ZOH, noise, 16-bit DAC/ADC quantisation, saturation)",
-            "integrator": METHOD,
+            "integrator": self.method,
             "params": {row["name"]: {"value": row["value"], "unit": row["unit"], "source": row["source"]}
                        for row in self.params.table()},
         }
@@ -192,7 +195,8 @@ def _operating_point(design: MultisineDesign, params: EHAParams) -> float:
     return params.stroke / 2 * M_TO_CM if design.offset is None else float(design.offset)
 
 
-def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams()) -> Experiment:
+def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams(),
+                   method: str = METHOD) -> Experiment:
     """Run the identification experiment on the emulator.
 
     Parameters
@@ -201,6 +205,8 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
         Excitation and loop settings.
     params : EHAParams
         Rig parameters.
+    method : {"rk4", "rosenbrock"}
+        The emulator's integrator (default :data:`METHOD`, the one the shipped record was made with).
 
     Returns
     -------
@@ -212,8 +218,8 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     r = r0 + multisine(t, design.frequencies, design.amplitude, phase_seed)
     x0 = (r0 / M_TO_CM, 0.0, 0.0, 0.0)
     run = run_loop(lambda e: design.k_stab * e, r, design.Ts, params, n=1, x0=x0, seed=noise_seed,
-                   method=METHOD)
-    return Experiment(t=t, u=run.u[0], y=run.y[0], r=r, run=run, design=design, params=params)
+                   method=method)
+    return Experiment(t=t, u=run.u[0], y=run.y[0], r=r, run=run, design=design, params=params, method=method)
 
 
 def format_csv(exp: Experiment) -> str:

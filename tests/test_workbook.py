@@ -207,7 +207,7 @@ def test_example_params_file_uses_the_workbook_vocabulary():
     assert Path(params["CSV_PATH"]) == (NOTEBOOKS.parent / "data" / "HangingLoad.csv").resolve()
     assert Path(params["CSV_PATH"]).exists()
     assert set(params) <= {"CSV_PATH", "COLUMNS", "TS", "ESTIMATION", "VALIDATION", "ORDERS", "OFFSET",
-                           "POSITION_UNIT", "CONTROLLER"}
+                           "POSITION_UNIT", "CONTROLLER", "CALIBRATION"}
     assert params["COLUMNS"] == {"time": 0, "reference": 1, "output": 2, "input": 3}
     assert params["CONTROLLER"] == {"Kp": 3.0}
 
