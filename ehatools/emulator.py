@@ -113,6 +113,14 @@ def _error_scale(p, n):
     return np.ascontiguousarray(np.broadcast_to((1.0 / np.asarray(ROSENBROCK_ATOL))[:, None], (4, n)))
 
 
+def _rosenbrock_interval(x, u, d, Ts, p, h, consts, scale, friction, valve_lag):
+    """One sample interval of every column of x (4, n), in place; h (n,) trial steps [s], updated."""
+    j, status = _fastcore.step_columns(x, u, d, Ts, h, consts, friction, valve_lag, scale, MAX_STEPS)
+    if j >= 0:
+        _integration_failure(p, j, status, None)
+    return x
+
+
 def _integration_failure(p, j, status, k):
     where = f"column {j}" + ("" if k is None else f", sample {k}")
     if isinstance(p, ParamColumns):
@@ -438,12 +446,8 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         n = x.shape[1]
         u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), (n,)))
         d = np.ascontiguousarray(np.broadcast_to(np.asarray(d, dtype=float), (n,)))
-        h = np.full(n, float(Ts))
-        j, status = _fastcore.step_columns(x, u, d, float(Ts), h, _fast_consts(p, n), friction, valve_lag,
-                                           _error_scale(p, n), MAX_STEPS)
-        if j >= 0:
-            _integration_failure(p, j, status, None)
-        return x
+        return _rosenbrock_interval(x, u, d, float(Ts), p, np.full(n, float(Ts)), _fast_consts(p, n),
+                                    _error_scale(p, n), friction, valve_lag)
     if n_sub is None:
         n_sub = _default_substeps(p, Ts, friction)
     if np.ndim(n_sub) == 1:
@@ -660,12 +664,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         consts, scale = _fast_consts(p, n), _error_scale(p, n)
 
         def advance(x, u, dk):
-            j, status = _fastcore.step_columns(x, np.ascontiguousarray(u, dtype=float),
-                                               np.ascontiguousarray(dk, dtype=float), Ts, h, consts, friction,
-                                               valve_lag, scale, MAX_STEPS)
-            if j >= 0:
-                _integration_failure(p, j, status, None)
-            return x
+            return _rosenbrock_interval(x, np.ascontiguousarray(u, dtype=float),
+                                        np.ascontiguousarray(dk, dtype=float), Ts, p, h, consts, scale, friction,
+                                        valve_lag)
     else:
         if n_sub is None:
             n_sub = _default_substeps(p, Ts, friction)
