@@ -167,10 +167,10 @@ def _ros_step(x, u, d, h, c, j, friction, lag, scale):
 
 
 @_jit
-def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps):
+def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
     """Advance column j over one sample interval Ts [s] with error-controlled steps.
 
-    h0 is the first trial step [s]; returns (the next interval's first trial step, steps tried),
+    h0 is the first trial step [s], xs a scratch (4,) for the trial step; returns (the next interval's first trial step, steps tried),
     steps = -1 if the state is not finite, -2 if max_steps were not enough.  Every interval starts
     with a new command, so the next one starts with the step this one's first step asked for.
     """
@@ -189,7 +189,6 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps):
     h = min(h0, Ts)
     h_start = -1.0
     steps = 0
-    xs = np.empty(4)
     while t < Ts:
         if steps >= max_steps:
             return h, -2
@@ -230,10 +229,11 @@ def step_columns(x, u, d, Ts, h, c, friction, lag, scale, max_steps):
     status: -1 not finite, -2 too many steps), or (-1, 0).
     """
     xs = np.empty(4)
+    trial = np.empty(4)
     for j in range(x.shape[1]):
         for i in range(4):
             xs[i] = x[i, j]
-        h[j], steps = _interval(xs, u[j], d[j], Ts, h[j], c, j, friction, lag, scale[:, j], max_steps)
+        h[j], steps = _interval(xs, u[j], d[j], Ts, h[j], c, j, friction, lag, scale[:, j], max_steps, trial)
         for i in range(4):
             x[i, j] = xs[i]
         if steps < 0:
@@ -268,6 +268,7 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
     n, N = r.shape
     gain, lsb, half, umax = meas[0], meas[1], meas[2], meas[3]
     xs = np.empty(4)
+    trial = np.empty(4)
     total = 0
     shared = z.shape[0] == 1
     for j in range(n):
@@ -310,7 +311,7 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
             rec[2, j, k] = y
             for i in range(4):
                 rec[3 + i, j, k] = xs[i]
-            h, steps = _interval(xs, ua, d[j, k], Ts, h, c, j, friction, lag, sj, max_steps)
+            h, steps = _interval(xs, ua, d[j, k], Ts, h, c, j, friction, lag, sj, max_steps, trial)
             if steps < 0:
                 return j, k, steps, total
             total += steps
