@@ -26,10 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import gains_array, integrator_method, noise_seeds
+from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
-from ._checks import DEFAULT_METHOD
 from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
