@@ -23,6 +23,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
+- ``twin``        the emulated rig of a notebook: the shipped one, or the emulator calibrated on the record
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
 - ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
@@ -35,7 +36,7 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import calibration, emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
+from . import calibration, emulator, paper, peers, rig, robust, twin, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
 from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
@@ -47,10 +48,10 @@ from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integra
                       relative_errors, step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
-                    plot_response, plot_tuning, plot_pareto)
+                    plot_response, plot_tuning, plot_pareto, plot_loop)
 from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
-from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
-                     load_record, sample_range, unit_labels)
+from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, finding,
+                     identify, is_shipped, load_record, sample_range, unit_labels)
 from .response import Response
 from .linear import linearise
 from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop
@@ -65,6 +66,7 @@ from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arx
                          resid, selstruc)
 from .widgets import gain_sliders
 from .calibration import Calibration, CalibrationWarning, calibrate
+from .twin import EmulatedRig, emulated_rig
 
 __all__ = [
     "paper",
@@ -88,6 +90,7 @@ __all__ = [
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
-    "calibration", "calibrate", "Calibration", "CalibrationWarning",
+    "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
+    "is_shipped", "finding", "plot_loop",
     "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
 ]

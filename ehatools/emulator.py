@@ -84,6 +84,7 @@ __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
     "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
     "scenario_substeps", "COMMON_FIELDS", "METHODS", "DEFAULT_METHOD", "ROSENBROCK_ATOL", "MAX_STEPS",
+    "held_pressure",
 ]
 
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
@@ -507,6 +508,24 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
         pk, h, uk, dk = cache[k]
         _rk4_step(x[:, :k], uk, dk, pk, h, friction, valve_lag)
     return x
+
+
+def held_pressure(params):
+    """The load pressure that holds the constant load force at rest, ``load_force / A_p`` [Pa].
+
+    Parameters
+    ----------
+    params : EHAParams or ParamColumns
+        One rig, or one rig per column.
+
+    Returns
+    -------
+    float or numpy.ndarray, shape (n,)
+        [Pa]; one value per column for a :class:`ParamColumns`.
+    """
+    if isinstance(params, ParamColumns):
+        return params.consts[13] / params.consts[3]
+    return params.load_force / params.area
 
 
 def _x0_array(x0, n, p: EHAParams):

@@ -24,7 +24,7 @@ from .metrics import pareto_front, relative_errors
 from .validation import model_facts
 
 __all__ = ["plot_io", "plot_compare", "plot_resid", "plot_pzmap", "plot_ise_maps", "plot_response",
-           "plot_overlay", "plot_tuning", "plot_parity", "plot_pareto"]
+           "plot_overlay", "plot_tuning", "plot_parity", "plot_pareto", "plot_loop"]
 
 
 def _label(name, unit):
@@ -497,4 +497,83 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
     ax.set_xlabel(_label(*xlabel))
     ax.set_ylabel(_label(*ylabel))
     ax.legend(fontsize="x-small", loc="best")
+    return ax
+
+
+# ====================================================================== the final loop
+
+def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_unit="V"):
+    """The loop at one gain set in frequency: Bode of L = C P with GM and PM, and the gang of four.
+
+    Left: |L| and its phase with the gain margin (at the phase crossover) and the phase margin
+    (at the gain crossover) marked.  Right: |S|, |T|, |PS| and |CS| with Ms marked.  The
+    frequency responses come from python-control; the marked values from
+    :func:`ehatools.criteria.margins` (the workbook's criteria), so the figure checks them.
+
+    Parameters
+    ----------
+    plant : ARXModel or control.TransferFunction
+        Discrete plant P(z) [position unit / input unit].
+    gains : array_like, shape (3,)
+        Kp, Ki, Kd [input unit / position unit, ... / (position unit s), ... s / position unit].
+    ax : sequence of three matplotlib Axes, optional
+        (magnitude of L, phase of L, gang of four); default a new figure.
+    n_points : int
+        Frequencies on (0, pi/Ts] [-], log-spaced from 1e-3 of Nyquist.
+    position_unit, input_unit : str
+        Unit labels.
+
+    Returns
+    -------
+    numpy.ndarray of Axes, shape (3,)
+    """
+    import control as ct
+    import matplotlib.pyplot as plt
+
+    from .criteria import margins
+    from .pid import PID
+
+    P = plant.to_tf() if hasattr(plant, "to_tf") else plant
+    Ts = float(P.dt)
+    g = np.asarray(gains, dtype=float).reshape(-1)
+    if g.shape != (3,):
+        raise ValueError(f"plot_loop: gains must be one set (Kp, Ki, Kd), got shape {np.shape(gains)}")
+    C = PID(*g, Ts).to_tf()
+    m = margins(P, g[None, :])
+    w = np.geomspace(1e-3 * np.pi / Ts, np.pi / Ts, n_points)
+    L = ct.frequency_response(C * P, w).complex.ravel()
+    Pw = ct.frequency_response(P, w).complex.ravel()
+    Cw = ct.frequency_response(C, w).complex.ravel()
+    S = 1.0 / (1.0 + L)
+    if ax is None:
+        fig = plt.figure(figsize=(11, 4))
+        grid = fig.add_gridspec(2, 2)
+        a0 = fig.add_subplot(grid[0, 0])
+        ax = np.array([a0, fig.add_subplot(grid[1, 0], sharex=a0), fig.add_subplot(grid[:, 1])], dtype=object)
+    ax = np.asarray(ax, dtype=object).ravel()
+    if ax.size != 3:
+        raise ValueError(f"plot_loop: give three axes (|L|, phase of L, gang of four), got {ax.size}")
+    mag, ph, g4 = ax
+    mag.loglog(w, np.abs(L))
+    mag.axhline(1.0, color="gray", lw=0.8, ls=":")
+    ph.semilogx(w, np.degrees(np.unwrap(np.angle(L))))
+    ph.axhline(-180.0, color="gray", lw=0.8, ls=":")
+    gm, pm, w_pc, w_gc = (float(v[0]) for v in (m.gain_margin, m.phase_margin, m.w_pc, m.w_gc))
+    if np.isfinite(gm) and np.isfinite(w_pc):
+        mag.vlines(w_pc, 1.0 / gm, 1.0, color="C3", lw=2, label=f"GM {gm:.2f} ({20 * np.log10(gm):.1f} dB)")
+    if np.isfinite(pm) and np.isfinite(w_gc):
+        ph.vlines(w_gc, -180.0, -180.0 + pm, color="C2", lw=2, label=f"PM {pm:.1f} deg")
+    mag.set(ylabel="|L| [-]", title="L = C P")
+    ph.set(xlabel="frequency [rad/s]", ylabel="phase of L [deg]")
+    for a in (mag, ph):
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7)
+    for name, val in (("|S|", S), ("|T|", L * S), (f"|PS| [{position_unit}/{input_unit}]", Pw * S),
+                      (f"|CS| [{input_unit}/{position_unit}]", Cw * S)):
+        g4.loglog(w, np.abs(val), label=name)
+    ms = float(m.Ms[0])
+    if np.isfinite(ms):
+        g4.plot([m.w_Ms[0] if m.w_Ms[0] > 0 else w[0]], [ms], "kv", label=f"Ms {ms:.2f}")
+    g4.set(xlabel="frequency [rad/s]", ylabel="magnitude", title="gang of four")
+    g4.legend(fontsize=7)
     return ax

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numbers
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from .iodata import IOData, read_csv
 from .metrics import nrmse
 from .pid import PID
 
-__all__ = ["OFFSETS", "Identification", "load_record", "unit_labels", "reference_signal", "sample_range", "identify", "controller_tf",
+__all__ = ["OFFSETS", "SHIPPED_RECORD", "is_shipped", "finding", "Identification", "load_record", "unit_labels", "reference_signal", "sample_range", "identify", "controller_tf",
            "ControllerMismatchWarning", "ClosedLoopCompare", "check_controller", "compare_closed_loop"]
 
 OFFSETS = ("keep", "remove", "estimate")
@@ -34,6 +35,63 @@ class ControllerMismatchWarning(UserWarning):
 
 
 # ---------------------------------------------------------------------------------- loading
+
+#: The workbook's shipped record, the one its regression values (and the paper's comparisons) are for.
+SHIPPED_RECORD = Path(__file__).resolve().parent.parent / "data" / "eha_multisine.csv"
+
+
+def is_shipped(path) -> bool:
+    """Whether ``path`` holds the shipped record (:data:`SHIPPED_RECORD`, byte for byte).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A notebook's ``CSV_PATH``.
+
+    Returns
+    -------
+    bool
+        True for the shipped file or an exact copy of it; the notebooks then assert their regression
+        values, and report findings on any other record as warnings (:func:`finding`).
+    """
+    p = Path(path)
+    try:
+        return p.resolve() == SHIPPED_RECORD or (p.stat().st_size == SHIPPED_RECORD.stat().st_size
+                                                  and p.read_bytes() == SHIPPED_RECORD.read_bytes())
+    except OSError:
+        return False
+
+
+def finding(ok, message, strict=False) -> bool:
+    """A quality finding of a notebook: an assertion on the shipped data, a visible warning otherwise.
+
+    Parameters
+    ----------
+    ok : bool
+        Whether the check holds.
+    message : str
+        What was found, with the number, and what to try.
+    strict : bool
+        True (the shipped record, :func:`is_shipped`): a failed check raises; False (a user's record):
+        it prints ``WARNING: <message>`` and the notebook goes on.
+
+    Returns
+    -------
+    bool
+        ``ok``.
+
+    Raises
+    ------
+    AssertionError
+        ``strict`` and not ``ok``.
+    """
+    ok = bool(ok)
+    if not ok:
+        if strict:
+            raise AssertionError(message)
+        print(f"WARNING: {message}")
+    return ok
+
 
 def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
     """Read a rig record with the workbook's column mapping.

@@ -29,7 +29,7 @@ import numpy as np
 from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
-from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
+from .emulator import EHAParams, EmulatorRun, ParamColumns, held_pressure, run_loop, scenario_substeps
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
@@ -176,7 +176,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     n = g.shape[0]
     t = sample_times(duration, Ts)
     r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
-    x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
+    held = x0 is None
+    x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if held else x0, dtype=float)
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
     op = x0[0] * M_TO_CM
@@ -187,6 +188,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if saturate else None)
+    if held:     # at rest, the load pressure holding a constant load force (per column in a scenario batch)
+        x0 = np.broadcast_to(x0.reshape(4, 1), (4, n)).copy()
+        x0[2] = held_pressure(params)
     run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
                    seed=seed, n_sub=n_sub, method=method)

@@ -1,0 +1,116 @@
+"""The emulated rig a notebook runs on: the shipped rig, or the emulator calibrated on a user's record.
+
+:func:`emulated_rig` turns a notebook's ``CALIBRATION`` setting into an :class:`EmulatedRig`, so
+notebooks 05-08 run their nonlinear checks, rig experiments and scenarios on the rig the record
+comes from (:func:`ehatools.calibrate`), not on a fixed one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import Calibration, calibrate
+from .defaults import TS
+from .params import EHAParams
+from .uncertainty import UncertaintyModel
+
+__all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS"]
+
+#: The keys of a notebook's ``CALIBRATION`` mapping (``free`` is required).
+CALIBRATION_KEYS = ("free", "bounds", "estimation", "validation", "max_nfev")
+
+_CM = 0.01   # the emulator's loop runs in cm: gains [V/cm], positions [cm]
+
+
+@dataclass(frozen=True, eq=False)
+class EmulatedRig:
+    """The nonlinear emulator a notebook's rig runs use.
+
+    Attributes
+    ----------
+    params : EHAParams
+        The rig's parameters [field units].
+    Ts : float
+        Its sample interval [s].
+    calibration : Calibration or None
+        The calibration on the user's record; None for the shipped rig (``EHAParams()``, the rig
+        that made ``data/eha_multisine.csv``).
+    label : str
+        ``"emulated rig"`` or ``"calibrated emulator"``, for a notebook's text and figure titles.
+    """
+
+    params: EHAParams
+    Ts: float
+    calibration: Calibration | None
+    label: str
+
+    def run_kw(self) -> dict:
+        """``params=`` and ``Ts=`` for :func:`ehatools.run_closed_loop` on this rig."""
+        return {"params": self.params, "Ts": self.Ts}
+
+    def uncertainty(self) -> UncertaintyModel:
+        """The scenario ranges: from the calibration's intervals where there is one, else the defaults."""
+        if self.calibration is None:
+            return UncertaintyModel()
+        return UncertaintyModel.from_calibration(self.calibration)
+
+
+def emulated_rig(data, calibration=None, controller=None, reference=None, progress=None):
+    """The rig for ``data``: the shipped one, or the emulator calibrated on the record.
+
+    Parameters
+    ----------
+    data : IOData
+        The record the notebook identified its model on (positions in cm for a calibration: the
+        emulator's loop runs in cm).
+    calibration : dict, optional
+        The notebook's ``CALIBRATION`` setting: ``{"free": [...], "bounds": {name: [low, high]},
+        "estimation": [first, last], "validation": [first, last], "max_nfev": n}`` (``free``
+        required; bounds [field unit], ranges 1-based inclusive samples). None: no calibration.
+    controller : dict or PID, optional
+        The controller of a closed-loop record (the notebook's ``CONTROLLER``).
+    reference : str or int, optional
+        The reference column of a closed-loop record.
+    progress : bool or None
+        A progress bar over the calibration's cost evaluations.
+
+    Returns
+    -------
+    EmulatedRig or None
+        With ``calibration``: the calibrated emulator at the record's Ts.  Without: the shipped rig
+        when ``data`` is sampled at its Ts (0.05 s), otherwise None (there is no rig to run on).
+
+    Raises
+    ------
+    ValueError
+        ``calibration`` not a mapping, with an unknown key or without ``free``; a record whose
+        positions are not in cm; everything :func:`ehatools.calibrate` rejects.
+    """
+    if calibration is None:
+        if np.isclose(data.Ts, TS, rtol=1e-6):
+            return EmulatedRig(EHAParams(), TS, None, "emulated rig")
+        return None
+    if not hasattr(calibration, "keys"):
+        raise ValueError(f"CALIBRATION must be a mapping with the keys {CALIBRATION_KEYS}, "
+                         f"got {type(calibration).__name__}")
+    unknown = sorted(set(calibration) - set(CALIBRATION_KEYS))
+    if unknown:
+        raise ValueError(f"CALIBRATION: unknown key(s) {unknown}; known: {CALIBRATION_KEYS}")
+    if "free" not in calibration:
+        raise ValueError("CALIBRATION: 'free' (the parameters to fit) is required")
+    kw = {}
+    for key in ("estimation", "validation"):
+        if calibration.get(key) is not None:
+            kw[key] = tuple(calibration[key])
+    if "max_nfev" in calibration:
+        kw["max_nfev"] = calibration["max_nfev"]
+    bounds = {k: tuple(v) for k, v in (calibration.get("bounds") or {}).items()}
+    cal = calibrate(data, free=tuple(calibration["free"]), bounds=bounds or None, controller=controller,
+                    reference=reference if controller is not None else None, progress=progress, **kw)
+    if not np.isclose(cal.length_scale, _CM):
+        raise ValueError(f"the record's positions are in {cal.position_unit!r}; the emulator's loop (gains in "
+                         "V/cm) needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
+                         "where the values are cm")
+    return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator")
