@@ -513,6 +513,9 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
 def held_pressure(params):
     """The load pressure that holds the constant load force at rest, ``load_force / A_p`` [Pa].
 
+    Bounded by the supply pressure ``+-P_s`` (the emulator's pressure bound): a rig whose supply
+    cannot hold its load starts at the bound, and the load then moves the piston.
+
     Parameters
     ----------
     params : EHAParams or ParamColumns
@@ -524,8 +527,9 @@ def held_pressure(params):
         [Pa]; one value per column for a :class:`ParamColumns`.
     """
     if isinstance(params, ParamColumns):
-        return params.consts[13] / params.consts[3]
-    return params.load_force / params.area
+        c = params.consts
+        return np.clip(c[13] / c[3], -c[0], c[0])
+    return float(np.clip(params.load_force / params.area, -params.supply_pressure, params.supply_pressure))
 
 
 def _x0_array(x0, n, p: EHAParams):
@@ -541,7 +545,7 @@ def _x0_array(x0, n, p: EHAParams):
     if np.any(x[0] < 0) or np.any(x[0] > p.stroke):
         raise ValueError(f"x0: position must lie in [0, {p.stroke}] m")
     if np.any(np.abs(x[2]) > p.supply_pressure):
-        raise ValueError(f"x0: load pressure P_L must lie in [-P_s, P_s] = +-{p.supply_pressure:g} Pa, "
+        raise ValueError(f"x0: load pressure P_L must lie in [-P_s, P_s] = +-{np.min(p.supply_pressure):g} Pa, "
                          f"got {x0.reshape(4, -1)[2]}")
     return x
 

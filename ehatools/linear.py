@@ -33,7 +33,7 @@ import control as ct
 
 from dataclasses import replace
 
-from .emulator import EHAParams, rhs
+from .emulator import EHAParams, held_pressure, rhs
 from .measurement import M_TO_CM
 
 __all__ = ["linearise", "FRICTION_MODES"]
@@ -51,8 +51,9 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
-        Operating point x_p [m], v_p [m/s], P_L [Pa], x_v [-] (default mid-stroke at rest);
-        the command there is ``u0 = x_v u_max`` [V] (the spool at rest).
+        Operating point x_p [m], v_p [m/s], P_L [Pa], x_v [-] (default mid-stroke at rest, the load
+        pressure holding ``load_force``); the command there is ``u0 = (x_v u_max + valve_offset) /
+        command_gain`` [command unit] (the spool at rest).
     friction : {"local", "viscous", False}
         Friction in the Jacobian (module docstring).
 
@@ -72,10 +73,10 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
     if friction not in FRICTION_MODES:
         raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
     p = params if friction != "viscous" else replace(params, coulomb_friction=0.0)
-    x = np.array((p.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
+    x = np.array((p.stroke / 2, 0.0, held_pressure(p), 0.0) if x0 is None else x0, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)) or not 0 < x[0] < p.stroke:
         raise ValueError(f"x0 must be 4 finite states with the piston strictly inside the stroke, got {x0!r}")
-    u0 = x[3] * p.u_max
+    u0 = (x[3] * p.u_max + p.valve_offset) / p.command_gain     # the command that holds the spool at x_v
     scale = np.array([1e-7, 1e-6, 1.0, 1e-7])
     use_f = friction is not False
     A = np.empty((4, 4))

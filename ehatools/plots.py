@@ -506,9 +506,9 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     """The loop at one gain set in frequency: Bode of L = C P with GM and PM, and the gang of four.
 
     Left: |L| and its phase with the gain margin (at the phase crossover) and the phase margin
-    (at the gain crossover) marked.  Right: |S|, |T|, |PS| and |CS| with Ms marked.  The
-    frequency responses come from python-control; the marked values from
-    :func:`ehatools.criteria.margins` (the workbook's criteria), so the figure checks them.
+    (at the gain crossover) marked.  Right: |S|, |T|, |PS| and |CS| with Ms marked.  Everything
+    here comes from python-control (``frequency_response``, ``stability_margins``), independently of
+    :func:`ehatools.criteria.margins`, so a notebook can set the two side by side.
 
     Parameters
     ----------
@@ -530,7 +530,6 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     import control as ct
     import matplotlib.pyplot as plt
 
-    from .criteria import margins
     from .pid import PID
 
     P = plant.to_tf() if hasattr(plant, "to_tf") else plant
@@ -539,7 +538,6 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     if g.shape != (3,):
         raise ValueError(f"plot_loop: gains must be one set (Kp, Ki, Kd), got shape {np.shape(gains)}")
     C = PID(*g, Ts).to_tf()
-    m = margins(P, g[None, :])
     w = np.geomspace(1e-3 * np.pi / Ts, np.pi / Ts, n_points)
     L = ct.frequency_response(C * P, w).complex.ravel()
     Pw = ct.frequency_response(P, w).complex.ravel()
@@ -558,7 +556,18 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     mag.axhline(1.0, color="gray", lw=0.8, ls=":")
     ph.semilogx(w, np.degrees(np.unwrap(np.angle(L))))
     ph.axhline(-180.0, color="gray", lw=0.8, ls=":")
-    gm, pm, w_pc, w_gc = (float(v[0]) for v in (m.gain_margin, m.phase_margin, m.w_pc, m.w_gc))
+    gms, pms, sms, w_pcs, w_gcs, w_sms = (np.atleast_1d(v) for v in ct.stability_margins(C * P, returnall=True))
+    pc = w_pcs > 0                  # python-control reports the integrator's w = 0 as a phase crossover
+    L_nyq = complex((C * P)(-1.0))  # ... and misses one at the Nyquist frequency, where L is real
+    if abs(L_nyq.imag) <= 1e-9 * max(1.0, abs(L_nyq)) and L_nyq.real < 0:
+        gms, w_pcs = np.append(gms, -1.0 / L_nyq.real), np.append(w_pcs, np.pi / Ts)
+        pc = np.append(pc, True)
+    if (pc & (gms > 1)).any():      # the upper gain margin (|L| < 1 there), as ``margins`` reports it
+        pc &= gms > 1
+    k = int(np.argmin(np.where(pc, gms, np.inf)))
+    gm, w_pc = (float(gms[k]), float(w_pcs[k])) if pc.any() else (np.inf, np.nan)
+    pm, w_gc = (float(pms.min()), float(w_gcs[np.argmin(pms)])) if pms.size else (np.inf, np.nan)
+    sm, w_sm = (float(sms.min()), float(w_sms[np.argmin(sms)])) if sms.size else (0.0, np.nan)
     if np.isfinite(gm) and np.isfinite(w_pc):
         mag.vlines(w_pc, 1.0 / gm, 1.0, color="C3", lw=2, label=f"GM {gm:.2f} ({20 * np.log10(gm):.1f} dB)")
     if np.isfinite(pm) and np.isfinite(w_gc):
@@ -571,9 +580,8 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     for name, val in (("|S|", S), ("|T|", L * S), (f"|PS| [{position_unit}/{input_unit}]", Pw * S),
                       (f"|CS| [{input_unit}/{position_unit}]", Cw * S)):
         g4.loglog(w, np.abs(val), label=name)
-    ms = float(m.Ms[0])
-    if np.isfinite(ms):
-        g4.plot([m.w_Ms[0] if m.w_Ms[0] > 0 else w[0]], [ms], "kv", label=f"Ms {ms:.2f}")
+    if sm > 0:
+        g4.plot([w_sm if w_sm > 0 else w[0]], [1.0 / sm], "kv", label=f"Ms {1.0 / sm:.2f}")
     g4.set(xlabel="frequency [rad/s]", ylabel="magnitude", title="gang of four")
     g4.legend(fontsize=7)
     return ax

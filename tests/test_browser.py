@@ -77,7 +77,7 @@ from ehatools.workbook import inject_parameters, kernel_environment, render_html
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
 LOCAL = {"127.0.0.1", "localhost"}
-NB05, NB06 = "05_simulation_vs_experiment", "06_beyond_the_paper"
+NB05, NB06 = "05_simulation_vs_experiment", "06_constrained_design"
 
 
 # ----------------------------------------------------------------------------- the pages and the oracle

@@ -123,3 +123,26 @@ def test_every_helper_draws_on_given_axes_passed_as_ax():
         plot_ise_maps(sweep(G, paper.D), paper.D, ax=ki[:1])
     _, one = plt.subplots()
     assert plot_compare(compare(m, d), ax=one) is one
+
+
+def test_plot_loop_marks_agree_with_margins():
+    """plot_loop's GM, PM and Ms come from python-control; they agree with eha.margins to the printed digits."""
+    import re
+
+    import matplotlib.pyplot as plt
+
+    import ehatools as eha
+
+    data = eha.load_record(eha.record.SHIPPED_RECORD)
+    model = eha.identify(data, (3, 3, 1), (1, 1001)).model
+    for g in ([4.844, 0.0, 0.00667], [0.968, 0.04, 0.0091], [3.0, 0.5, 0.05], [1.0, 0.0, 0.0]):
+        ax = eha.plot_loop(model, g)
+        labels = " ".join(t.get_text() for a in ax if a.get_legend() for t in a.get_legend().get_texts())
+        m = eha.margins(model, [g])
+        assert float(re.search(r"GM ([\d.]+)", labels).group(1)) == pytest.approx(m.gain_margin[0], abs=0.006)
+        assert float(re.search(r"PM ([\d.]+)", labels).group(1)) == pytest.approx(m.phase_margin[0], abs=0.06)
+        assert float(re.search(r"Ms ([\d.]+)", labels).group(1)) == pytest.approx(m.Ms[0], abs=0.006)
+        assert len(ax) == 3 and ax[2].get_ylabel() == "magnitude"
+        plt.close("all")
+    with pytest.raises(ValueError, match="one set"):
+        eha.plot_loop(model, [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])

@@ -9,7 +9,7 @@ from ehatools.workbook import NOTEBOOKS, find_notebooks
 
 def test_finds_the_numbered_notebooks_in_order():
     names = [p.name[:2] for p in find_notebooks(NOTEBOOKS)]
-    assert names == ["01", "02", "03", "04", "05", "06"]
+    assert names == ["01", "02", "03", "04", "05", "06", "07", "08"]
 
 
 def test_empty_folder_is_a_clear_error(tmp_path):
@@ -239,7 +239,7 @@ def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
 
 
 def test_the_shared_vocabulary_means_the_same_in_every_notebook():
-    """The identification settings are set by every notebook 01-06, with one default each, so -p NAME
+    """The identification settings are set by every notebook 01-08, with one default each, so -p NAME
     reaches them all and a notebook cannot silently identify another model than its neighbours; the
     run settings (horizon, command limits, seed) have one default wherever they are set."""
     import nbformat
@@ -248,17 +248,21 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
 
     shared = ("CSV_PATH", "COLUMNS", "TS", "POSITION_UNIT", "ORDERS", "ESTIMATION", "OFFSET")
     defaults = {p.name: parameter_defaults(nbformat.read(p, as_version=4))
-                for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04", "05", "06")}
-    assert len(defaults) == 6
+                for p in find_notebooks(NOTEBOOKS)}
+    assert len(defaults) == 8
     for name in shared:
         values = {nb: d.get(name, "missing") for nb, d in defaults.items()}
         assert len(set(map(repr, values.values()))) == 1 and "missing" not in values.values(), (name, values)
-    for name in ("VALIDATION", "CONTROLLER", "DURATION", "U_LIMITS", "SEED"):
+    for name in ("VALIDATION", "CONTROLLER", "CALIBRATION", "DURATION", "U_LIMITS", "SEED", "CONSTRAINTS", "BOX"):
         values = {nb: d[name] for nb, d in defaults.items() if name in d}
         assert len(set(map(repr, values.values()))) == 1, (name, values)
-    assert {nb for nb, d in defaults.items() if "VALIDATION" in d} >= {"06_beyond_the_paper.ipynb"}
-    assert {nb for nb, d in defaults.items() if "CONTROLLER" in d} == {"02_validation.ipynb",
-                                                                      "05_simulation_vs_experiment.ipynb"}
+    assert {nb for nb, d in defaults.items() if "VALIDATION" in d} >= {"06_constrained_design.ipynb"}
+    assert {nb for nb, d in defaults.items() if "CONTROLLER" in d} == {
+        "02_validation.ipynb", "05_simulation_vs_experiment.ipynb", "06_constrained_design.ipynb",
+        "07_tuning_in_few_experiments.ipynb", "08_robust_gains.ipynb"}
+    assert {nb for nb, d in defaults.items() if "CALIBRATION" in d} >= {
+        "05_simulation_vs_experiment.ipynb", "06_constrained_design.ipynb", "07_tuning_in_few_experiments.ipynb",
+        "08_robust_gains.ipynb"}
     assert not any("REMOVE_MEANS" in d for d in defaults.values())
 
 

@@ -2,8 +2,10 @@
 
 ``python -m ehatools.workbook --params examples/hanging_load.toml`` must run every notebook to the end
 on the measured closed-loop record (P controller, Ts = 0.02 s, no header), and notebook 02 must find the
-model's closed-loop fit of at least 90 % (94 % measured on this record); notebook 06 runs
-its model parts and skips the emulator parts with a note.
+model's closed-loop fit of at least 90 % (94 % measured on this record).  Notebooks 05-08 calibrate the
+emulator on the record and run their emulator parts on it, without a skip note.  A second record,
+data/MotorRotation.csv (open loop, examples/motor_rotation.toml), runs to the end too: its findings are
+warnings, not stops.
 """
 
 import re
@@ -21,8 +23,13 @@ def _stdout(nb):
                      if o.get("output_type") == "stream" and o.get("name") == "stdout")
 
 
+# CI's settings: part of the work of 07 and 08 (fewer peer seeds, notebook 08's QUICK scenario set); the
+# full run with the example's settings is the README's command
+FAST = ["-p", "N_SEEDS", "2", "-p", "QUICK", "True"]
+
+
 def test_every_notebook_runs_on_hanging_load(tmp_path, capsys):
-    status = main(["--params", str(EXAMPLE), "--out", str(tmp_path)])
+    status = main(["--params", str(EXAMPLE), "--out", str(tmp_path), *FAST])
     lines = capsys.readouterr().out.splitlines()
     names = [p.name for p in find_notebooks(NOTEBOOKS)]
     for name in names:
@@ -38,11 +45,33 @@ def test_every_notebook_runs_on_hanging_load(tmp_path, capsys):
     nb01 = _stdout(nbformat.read(tmp_path / "01_identification.ipynb", as_version=4))
     u0 = float(re.search(r"input level u0 = (-?[\d.eE+-]+)", nb01).group(1))
     assert -0.2 < u0 < -0.05                       # the steady command that holds the load
-    nb05 = _stdout(nbformat.read(tmp_path / "05_simulation_vs_experiment.ipynb", as_version=4))
+    out = {n: _stdout(nbformat.read(tmp_path / n, as_version=4)) for n in names}
+    nb05 = out["05_simulation_vs_experiment.ipynb"]
     assert "model in the recorded loop: fit" in nb05
-    assert "NOTE: this data has Ts = 0.02 s" in nb05           # the emulator part skipped, visibly
-    nb06 = _stdout(nbformat.read(tmp_path / "06_beyond_the_paper.ipynb", as_version=4))
-    assert "NOTE: this data has Ts = 0.02 s" in nb06           # the emulator parts skipped, visibly
-    assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", nb06)   # part 1 on the model
-    assert re.search(r"identified model: \d+ experiments", nb06)                  # part 2 tunes on the model
+    fit = float(re.search(r"calibrated emulator: closed-loop validation fit ([\d.]+) %", nb05).group(1))
+    arx = float(re.search(r"ARX model on the same split: closed-loop validation fit ([\d.]+) %", nb05).group(1))
+    assert fit >= 93.0 and fit > arx
+    assert "the 'experiments' below run on the calibrated emulator, Ts = 0.02 s" in nb05
+    for name in names[4:]:                                     # 05-08: no emulator part skipped
+        assert "NOTE:" not in out[name], name
+    for name in names[5:]:
+        assert "rig: calibrated emulator" in out[name], name
+    assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", out["06_constrained_design.ipynb"])
+    assert re.search(r"calibrated emulator: \d+ experiments", out["07_tuning_in_few_experiments.ipynb"])
     assert Path(tmp_path / "index.html").exists()
+
+
+def test_the_model_notebooks_run_on_motor_rotation(tmp_path, capsys):
+    """An open-loop record of another machine (ARX221 fits its validation half by 74 %): notebooks 01-04, where
+    such a record used to stop the workbook, print their findings as warnings with the number and go on.
+    (All eight run on it with ``python -m ehatools.workbook --params examples/motor_rotation.toml``.)"""
+    names = [p for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04")]
+    status = main(["--params", str(EXAMPLE.with_name("motor_rotation.toml")), "--out", str(tmp_path),
+                   *map(str, names)])
+    lines = capsys.readouterr().out.splitlines()
+    for name in (p.name for p in names):
+        line = next(ln for ln in lines if ln.startswith(name))
+        assert " ok " in line, line
+    assert status == 0
+    nb02 = _stdout(nbformat.read(tmp_path / "02_validation.ipynb", as_version=4))
+    assert re.search(r"WARNING: validation fit [\d.]+ % is poor for a model to design on", nb02)

@@ -66,8 +66,13 @@ check.faults
 
 # %% [markdown]
 # ## ARX331 by least squares
-# $A(q)\,y(t) = B(q)\,u(t-n_k) + e(t)$ with regressor
-# $\varphi(t) = [-y(t-1) \dots -y(t-n_a),\ u(t-n_k) \dots u(t-n_k-n_b+1)]$,
+#
+# $$A(q)\,y(t) = B(q)\,u(t-n_k) + e(t),\qquad A(q)=1+a_1q^{-1}+\dots+a_{n_a}q^{-n_a},\quad
+# B(q)=b_1+\dots+b_{n_b}q^{-n_b+1},$$
+#
+# $$\hat\theta=\arg\min_\theta \sum_{t}\big(y(t)-\varphi(t)^\top\theta\big)^2,\qquad
+# \varphi(t) = [-y(t-1) \dots -y(t-n_a),\ u(t-n_k) \dots u(t-n_k-n_b+1)]^\top,$$
+#
 # rows $t = n_{max}+1 \dots N$ (MATLAB's `arx`).
 #
 # **Means and offsets** (`OFFSET`). MATLAB demos remove the means first (`"remove"`). For an
@@ -84,9 +89,9 @@ check.faults
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model, est, val = idn.model, idn.estimation, idn.validation
 print(model)
-X, U = eha.unit_labels(data)
-print(f"offset: {OFFSET!r}; input level u0 = {idn.input_level:.4g} {U}, "
-      f"output level y0 = {idn.output_level:.4g} {X}")
+pos_unit, cmd_unit = eha.unit_labels(data)
+print(f"offset: {OFFSET!r}; input level u0 = {idn.input_level:.4g} {cmd_unit}, "
+      f"output level y0 = {idn.output_level:.4g} {pos_unit}")
 
 # %% [markdown]
 # Our polynomials beside the paper's eq. (18). The paper's rig is real and ours is the emulator,
@@ -103,8 +108,12 @@ coef
 
 # %% [markdown]
 # ## Loss, FPE and AIC
-# Loss $V = \frac{1}{N}\sum \varepsilon^2$ over the regression rows, $N$ = all estimation samples.
-# FPE in the paper's era is $V(1 + 2d/N)$; current MATLAB documents $V\frac{1+d/N}{1-d/N}$.
+# With $N$ all estimation samples and $d$ the number of parameters:
+#
+# $$V = \frac{1}{N}\sum_t \varepsilon(t)^2,\qquad \mathrm{FPE}_{\text{paper era}} = V\Big(1 + \frac{2d}{N}\Big),
+# \qquad \mathrm{FPE}_{\text{MATLAB now}} = V\,\frac{1+d/N}{1-d/N},$$
+#
+# the loss over the regression rows.
 # The paper prints only loss and FPE ("NaN" below: not published). Our loss is in the data's
 # position unit squared, the paper's in its rig's unknown position unit, so only the FPE/loss relation can be compared.
 
@@ -117,13 +126,6 @@ quality = pd.DataFrame({
           "nAIC = ln V + 2d/N", "AIC = N ln V + 2d + N(ln 2pi + 1)", "BIC = N ln V + N(ln 2pi + 1) + d ln N",
           "d (parameters)", "N (estimation samples)"])
 print(quality.to_string(float_format=lambda v: f"{v:.6g}"))
-
-# %%
-# the paper's published loss and FPE follow the paper-era definition (our FPE is checked against
-# MATLAB's published dryer FPE at the end of this notebook)
-assert np.isclose(paper.FPE, paper.LOSS * (1 + 2 * paper.N_PARAMS / paper.N_ESTIMATION), rtol=1e-6)
-assert model.loss < 1e-3 * np.var(est.y), (
-    f"loss {model.loss:.3g} is not small against var(y) = {np.var(est.y):.3g}: check the orders, the delay nk and the data")
 
 # %% [markdown]
 # ## Order selection (arxstruc / selstruc)
@@ -158,6 +160,17 @@ print(f"B      {np.array2string(dryer_model.B, precision=5):32s}  {matlab['B']}"
 print(f"loss   {dryer_model.loss:<32.6g}  {matlab['loss']}")
 print(f"FPE    {dryer_model.fpe:<32.6g}  {matlab['FPE']}")
 
+# %% [markdown]
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record; on another record a finding
+# that does not hold is printed as a warning with the number and what to try.
+
 # %%
+# the paper's published loss and FPE follow the paper-era definition
+assert np.isclose(paper.FPE, paper.LOSS * (1 + 2 * paper.N_PARAMS / paper.N_ESTIMATION), rtol=1e-6)
+# MATLAB's published dryer result (iddemo1): A, B, loss and FPE
 assert np.allclose(dryer_model.A, matlab["A"], atol=5e-4) and np.allclose(dryer_model.B, matlab["B"], atol=5e-6), "dryer: not MATLAB's A, B"
 assert np.isclose(dryer_model.loss, matlab["loss"], rtol=5e-6) and np.isclose(dryer_model.fpe, matlab["FPE"], rtol=5e-6), "dryer: not MATLAB's loss, FPE"
+eha.finding(model.loss < 1e-3 * np.var(est.y), f"loss {model.loss:.3g} is not small against var(y) = {np.var(est.y):.3g}: "
+            "check the orders, the delay nk and the data", strict=eha.is_shipped(CSV_PATH))
+print("checks done")

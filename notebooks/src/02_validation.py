@@ -21,7 +21,6 @@
 # phase below is computed, not typed in.
 
 # %%
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -48,13 +47,16 @@ MAX_LAG = 25
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model, est, val = idn.model, idn.estimation, idn.validation
-X, U = eha.unit_labels(data)
+pos_unit, cmd_unit = eha.unit_labels(data)
 ident_name = "ehatools ARX" + "".join(map(str, ORDERS))
 print(model)
 
 # %% [markdown]
 # ## Simulated vs measured on the validation half (Fig. 6)
-# Fit $= 100\,(1 - \lVert y-\hat y\rVert / \lVert y-\bar y\rVert)$ with $\hat y$ a pure simulation.
+# MATLAB's `compare` fit, with $\hat y$ a pure simulation of the model from the input alone:
+#
+# $$\mathrm{fit} = 100\,\Big(1 - \frac{\lVert y-\hat y\rVert_2}{\lVert y-\bar y\rVert_2}\Big)\ \%.$$
+#
 # An integrating model is sensitive to the initial condition, so both choices are shown.
 #
 #
@@ -93,16 +95,14 @@ else:
                      u_limits=None)
     print(f"closed-loop fit: {cl.fit:6.2f} %   (open loop: {cmp.fit:6.2f} %)")
     print(f"controller check: C(r - y) fits the recorded command by {cl.command_fit:.1f} % "
-          f"(RMS mismatch {cl.command_rms:.4g} {U}; consistent: {cl.controller_consistent})")
+          f"(RMS mismatch {cl.command_rms:.4g} {cmd_unit}; consistent: {cl.controller_consistent})")
     k, c = np.polyfit(cl.r - cl.y, cl.u, 1)    # what a P law would have to be to give the recorded command
-    print(f"the recorded command as a P law: u = {k:.4g} (r - y) {c:+.4g} {U}")
+    print(f"the recorded command as a P law: u = {k:.4g} (r - y) {c:+.4g} {cmd_unit}")
 
 # %%
 fits = {"open loop": cmp.fit} | ({} if cl is None else {"closed loop": cl.fit})
 which = max(fits, key=fits.get)
 print(f"the validation that fits this record: {which} ({fits[which]:.2f} %)")
-assert fits[which] > 90.0, (f"validation fit {fits[which]:.1f} % is poor for a model to design on: check the orders, "
-                            "the split, OFFSET, CONTROLLER for a closed-loop record, and the data")
 
 # %% [markdown]
 # **Why the means stay in.** The same estimation and validation with each half's means removed
@@ -114,14 +114,18 @@ assert fits[which] > 90.0, (f"validation fit {fits[which]:.1f} % is poor for a m
 raw = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="keep")
 removed = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="remove")
 fit_detrended = eha.compare(removed.model, removed.validation).fit
-print(f"input means removed: estimation {raw.estimation.u.mean():+.4f} {U}, "
-      f"validation {raw.validation.u.mean():+.4f} {U}")
+print(f"input means removed: estimation {raw.estimation.u.mean():+.4f} {cmd_unit}, "
+      f"validation {raw.validation.u.mean():+.4f} {cmd_unit}")
 print(f"fit with the means removed: {fit_detrended:6.2f} %   ({'kept' if OFFSET == 'keep' else OFFSET}: {cmp.fit:6.2f} %)")
 
 # %% [markdown]
 # ## Residual analysis (Fig. 5)
-# One-step prediction errors on the validation half: their autocorrelation (lags 0–25) and
-# their cross-correlation with the input (lags −25…25), with MATLAB's 99 % bands.
+# One-step prediction errors $\varepsilon(t)$ on the validation half: their autocorrelation (lags
+# 0–25) and their cross-correlation with the input (lags −25…25), with MATLAB's 99 % bands,
+#
+# $$\hat r_\varepsilon(\tau)=\frac{\sum_t \varepsilon(t)\varepsilon(t-\tau)}{\sum_t\varepsilon(t)^2},\qquad
+# \hat r_{\varepsilon u}(\tau)=\frac{\sum_t \varepsilon(t)u(t-\tau)}{\sqrt{\sum_t\varepsilon^2\sum_t u^2}},\qquad
+# |\hat r|\le\frac{2.58}{\sqrt N}\ \text{(white, independent)}.$$
 
 # %%
 res = eha.resid(model, val, max_lag=MAX_LAG)
@@ -151,8 +155,6 @@ print("cross-correlation outside the band at lags", res.cross_lags[np.abs(res.cr
 # %%
 white = res.auto_inside > 0.5 and res.cross_inside > 0.5
 print("residuals mostly within the 99 % bands:", "yes" if white else "no")
-if Path(CSV_PATH).resolve() == Path("../data/eha_multisine.csv").resolve():   # the shipped record
-    assert white, "the paper's claim: mostly within the bands"
 
 # %% [markdown]
 # ## Poles and zeros against the unit circle (Fig. 7)
@@ -175,5 +177,20 @@ def describe(f):
 
 print(f"{ident_name}:", describe(facts))
 print("paper eq. (18): ", describe(facts18))
+
+# %% [markdown]
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record; on another record a finding
+# that does not hold is printed as a warning with the number and what to try.
+
+# %%
+SHIPPED = eha.is_shipped(CSV_PATH)
 assert facts18.integrator and facts18.marginally_stable and facts18.minimum_phase, (
     "eq. (18) as the paper describes it (Fig. 7): marginally stable, one pole on the unit circle, minimum phase")
+eha.finding(fits[which] > 90.0, f"validation fit {fits[which]:.1f} % is poor for a model to design on (90 % "
+            "expected): check the orders, the split, OFFSET, CONTROLLER for a closed-loop record, and the data",
+            strict=SHIPPED)
+eha.finding(white, f"the residuals are not mostly within the 99 % bands (autocorrelation {res.auto_inside:.0%}, "
+            f"cross-correlation {res.cross_inside:.0%} inside): the model leaves dynamics unexplained; try other "
+            "orders", strict=SHIPPED)
+print("checks done")

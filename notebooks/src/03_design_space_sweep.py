@@ -49,7 +49,7 @@ TAU_C = 0.2              # SIMC closed-loop time constant [s] for the proposed s
 # %%
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 model = eha.identify(data, ORDERS, ESTIMATION, offset=OFFSET).model
-X, U = eha.unit_labels(data)                  # position and command units of every label below
+pos_unit, cmd_unit = eha.unit_labels(data)                  # position and command units of every label below
 ident_name = "identified ARX" + "".join(map(str, ORDERS))
 plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
 print(model)
@@ -68,7 +68,9 @@ assert (len(paper.D), len(paper.D_LARGE)) == (paper.D_COUNT, paper.D_LARGE_COUNT
 # %% [markdown]
 # ## The PID and the loop
 # Parallel form, Forward-Euler integrator (Simulink's default) and a backward-difference derivative:
-# $C(z) = K_p + K_i\,\frac{T_s}{z-1} + K_d\,\frac{z-1}{T_s z}$. (Simulink's filtered derivative with
+#
+# $$C(z) = K_p + K_i\,\frac{T_s}{z-1} + K_d\,\frac{z-1}{T_s z}.$$
+# (Simulink's filtered derivative with
 # the often-quoted N = 100 has its filter pole at $1 - N T_s = -4$ at Ts = 0.05 s: unstable.)
 
 # %%
@@ -76,7 +78,9 @@ print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE, N=FILTE
 
 # %% [markdown]
 # ## The sweep
-# ISE $= \sum_k e(k)^2\,T_s$ for $k = 0 \dots$ DURATION/Ts − 1 (eq. 19), with IAE, ITAE and step metrics.
+# The paper's criterion (eq. 19), with IAE, ITAE and step metrics beside it:
+#
+# $$\mathrm{ISE} = \sum_{k=0}^{K-1} e(k)^2\,T_s,\qquad e(k)=r(k)-y(k),\quad K=\text{DURATION}/T_s.$$
 
 # %%
 refs = {"step": dict(amplitude=STEP_AMPLITUDE), "sine": SINE}
@@ -93,24 +97,20 @@ rows = []
 for (pname, ref, sname), s in sweeps.items():
     kp, ki, kd = s.best
     rows.append({"plant": pname, "reference": ref, "space": sname, "stable": f"{s.stable.sum()}/{s.stable.size}",
-                 f"least ISE [{X}² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
+                 f"least ISE [{pos_unit}² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
                  "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
 best_table = pd.DataFrame(rows)
 best_table
-
-# %%
-assert all(s.stable.all() for s in sweeps.values()), (
-    "some of Table 1's gains give unstable loops on this plant: propose a space for it (eha.propose_space, below)")
 
 # %% [markdown]
 # ## The ISE surface over D′ (step reference)
 # One panel per Ki; the red star marks the least ISE.
 
 # %%
-eha.plot_ise_maps(sweeps[ident_name, "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=X, input_unit=U);
+eha.plot_ise_maps(sweeps[ident_name, "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=pos_unit, input_unit=cmd_unit);
 
 # %%
-eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=X, input_unit=U);
+eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=pos_unit, input_unit=cmd_unit);
 
 # %% [markdown]
 # Over Table 1's spaces the ISE falls monotonically with Kp and Kd and rises with Ki, on both
@@ -135,9 +135,9 @@ print(f"rise time (10-90 %) {span(s.rise_time, 's')}; settled in the 2 % band {s
 
 # %%
 proposal = eha.propose_space(model, tau_c=TAU_C)
-print(f"k' = {proposal.k_prime:.3f} {X}/({U} s), theta = {proposal.theta:.3f} s, tau_c = {proposal.tau_c:.3f} s")
-print(f"SIMC centre: Kp = {proposal.centre[0]:.3f} {U}/{X}, Ki = {proposal.centre[1]:.4f} {U}/({X} s), "
-      f"Kd = {proposal.centre[2]:.4f} {U} s/{X}")
+print(f"k' = {proposal.k_prime:.3f} {pos_unit}/({cmd_unit} s), theta = {proposal.theta:.3f} s, tau_c = {proposal.tau_c:.3f} s")
+print(f"SIMC centre: Kp = {proposal.centre[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {proposal.centre[1]:.4f} {cmd_unit}/({pos_unit} s), "
+      f"Kd = {proposal.centre[2]:.4f} {cmd_unit} s/{pos_unit}")
 for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
     print(f"proposed {name:2s}: {len(sp):4d} configurations; " + ", ".join(
         f"{g} {v.min():.4g}..{v.max():.4g} ({v.size})" for g, v in zip(("Kp", "Ki", "Kd"), (sp.kp, sp.ki, sp.kd))))
@@ -145,9 +145,9 @@ for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
 # %%
 s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, amplitude=STEP_AMPLITUDE,
                   derivative=DERIVATIVE, N=FILTER_N)
-print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} {X}² s "
+print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} {pos_unit}² s "
       f"at {np.round(s_new.best, 4)}, overshoot there {s_new.overshoot[s_new.best_index]:.1f} %")
-eha.plot_ise_maps(s_new, proposal.large_space, position_unit=X, input_unit=U);
+eha.plot_ise_maps(s_new, proposal.large_space, position_unit=pos_unit, input_unit=cmd_unit);
 
 # %% [markdown]
 # ## Timing (not compared by the regression tests)
@@ -155,3 +155,14 @@ eha.plot_ise_maps(s_new, proposal.large_space, position_unit=X, input_unit=U);
 # %%
 for key, s in sweeps.items():
     print(f"{' / '.join(key):45s} {len(s.ise):5d} configurations in {1e3 * s.elapsed:6.1f} ms")
+
+# %% [markdown]
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record; on another record a finding
+# that does not hold is printed as a warning with the number and what to try.
+
+# %%
+unstable = {k: int((~s.stable).sum()) for k, s in sweeps.items() if not s.stable.all()}
+eha.finding(not unstable, f"some of Table 1's gains give unstable loops on this plant ({unstable}): propose a space "
+            "for it (eha.propose_space, above)", strict=eha.is_shipped(CSV_PATH))
+print("checks done")

@@ -45,16 +45,19 @@ MAX_ROUNDS = 10                            # Step 7: refinement rounds at most
 # %%
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 model = eha.identify(data, ORDERS, ESTIMATION, offset=OFFSET).model
-X, U = eha.unit_labels(data)                  # position and command units of every label below
+pos_unit, cmd_unit = eha.unit_labels(data)                  # position and command units of every label below
 ident_name = "identified ARX" + "".join(map(str, ORDERS))
 plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
 D, DL = paper.D, paper.D_LARGE
 
 # %% [markdown]
 # ## Steps 1–4 with the paper's settings
-# 30 centres at most, spread β = 200, error goal 0.1, inputs the raw gains. Each unit is
-# $a = \exp(-(b\lVert x-c\rVert)^2)$ with $b = \sqrt{\ln 2}/\beta$; the next centre is the training
-# point with the largest error reduction (orthogonal least squares), weights and bias by least squares.
+# 30 centres at most, spread β = 200, error goal 0.1, inputs the raw gains. MATLAB's `newrb` net is
+#
+# $$\hat J(x) = w_0 + \sum_{i=1}^{m} w_i\,\exp\!\big(-(b\,\lVert x-c_i\rVert)^2\big),\qquad b = \frac{\sqrt{\ln 2}}{\beta};$$
+#
+# the next centre is the training point with the largest error reduction (orthogonal least
+# squares), weights and bias by least squares.
 
 # %%
 ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw).ise
@@ -63,10 +66,10 @@ ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw).ise
           for p, plant in plants.items() for r, kw in REFERENCES.items()}
 key = (ident_name, "step")
 net_paper = eha.RBFNetwork.paper().fit(D.gains, ise_D[key])
-print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} {X}² s, variance {ise_D[key].var():.2e} ({X}² s)² "
-      f"against the goal {paper.RBF_GOAL} ({X}² s)²")
+print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} {pos_unit}² s, variance {ise_D[key].var():.2e} ({pos_unit}² s)² "
+      f"against the goal {paper.RBF_GOAL} ({pos_unit}² s)²")
 print(f"paper settings: {net_paper.n_neurons} neuron(s), stop: {net_paper.stop_reason_}, "
-      f"training MSE {net_paper.mse_:.2e} ({X}² s)², condition number {net_paper.condition_number_:.2e}")
+      f"training MSE {net_paper.mse_:.2e} ({pos_unit}² s)², condition number {net_paper.condition_number_:.2e}")
 
 # %% [markdown]
 # The goal of 0.1 (position unit² s)² is met by the first neuron: the variance of the ISE over D (printed above)
@@ -105,7 +108,7 @@ preds["scipy thin-plate RBF"] = RBFInterpolator(eha.minmax_scale(D.gains), ise_D
     eha.minmax_scale(DL.gains, reference=D.gains))
 fig, axes = plt.subplots(1, 3, figsize=(10, 3.2))
 for ax, (name, pred) in zip(axes, preds.items()):
-    eha.plot_parity(pred, ise_DL[key], ax=ax, unit=f"{X}² s", predicted_name=f"{name}: predicted")
+    eha.plot_parity(pred, ise_DL[key], ax=ax, unit=f"{pos_unit}² s", predicted_name=f"{name}: predicted")
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -134,24 +137,21 @@ for (pname, ref), ise_large in ise_DL.items():
         i = int(np.argmin(net.predict(DL.gains)))
         rows.append({"plant": pname, "reference": ref, "network": name,
                      "Kp": DL.gains[i, 0], "Ki": DL.gains[i, 1], "Kd": DL.gains[i, 2],
-                     f"ISE [{X}² s]": ise_large[i], "regret [%]": 100 * (ise_large[i] / ise_large[best] - 1)})
+                     f"ISE [{pos_unit}² s]": ise_large[i], "regret [%]": 100 * (ise_large[i] / ise_large[best] - 1)})
     rows.append({"plant": pname, "reference": ref, "network": "brute force on D'",
                  "Kp": DL.gains[best, 0], "Ki": DL.gains[best, 1], "Kd": DL.gains[best, 2],
-                 f"ISE [{X}² s]": ise_large[best], "regret [%]": 0.0})
+                 f"ISE [{pos_unit}² s]": ise_large[best], "regret [%]": 0.0})
     t2 = paper.TABLE2[ref]
     ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **REFERENCES[ref]).ise[0]
     rows.append({"plant": pname, "reference": ref, "network": "paper Table 2", "Kp": t2[0], "Ki": t2[1], "Kd": t2[2],
-                 f"ISE [{X}² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
+                 f"ISE [{pos_unit}² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
 picks = pd.DataFrame(rows)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-shown = picks.round({"Kp": 4, "Ki": 4, "Kd": 4, f"ISE [{X}² s]": 5, "regret [%]": 2})
+shown = picks.round({"Kp": 4, "Ki": 4, "Kd": 4, f"ISE [{pos_unit}² s]": 5, "regret [%]": 2})
 shown["regret [%]"] += 0.0      # a last-bit negative regret rounds to -0.00 on some machines: print it as 0.00
 shown
-
-# %%
-assert (picks.loc[picks.network == "scaled default", "regret [%]"] < 5).all(), "the scaled network's pick is > 5 % off"
 
 # %% [markdown]
 # **Where we differ from the paper, and why.** On both plants the ISE over Table 1's spaces falls
@@ -176,12 +176,9 @@ tuned = {(p, r): eha.tune(plant, D, DL, reference=r, max_rounds=MAX_ROUNDS, dura
 # %%
 # NBVAL_CHECK_OUTPUT
 pd.DataFrame([{"plant": p, "reference": r, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-               f"ISE [{X}² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
+               f"ISE [{pos_unit}² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
                "rounds": len(t.rounds), "plant evaluations": t.n_evaluations, "stop": t.stop_reason}
               for (p, r), t in tuned.items()]).round(4)
-
-# %%
-assert all(t.ise <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1 % of brute force on D'"
 
 # %% [markdown]
 # The refined metamodel lands within a fraction of a per cent of the brute-force best of D′ (on its
@@ -198,13 +195,13 @@ assert all(t.ise <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1
 # %%
 explore = eha.tune(model, D, DL, reference="step", max_rounds=MAX_ROUNDS, bounds=None, duration=DURATION,
                    **REFERENCES["step"])
-eha.plot_tuning(explore, position_unit=X);
+eha.plot_tuning(explore, position_unit=pos_unit);
 
 # %%
 # NBVAL_CHECK_OUTPUT
 stiff = eha.simulate_batch(model, np.array([explore.gains]), reference="step", duration=DURATION).step
 print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
-      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} {X}² s, overshoot {stiff.overshoot[0]:.1f} %, "
+      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} {pos_unit}² s, overshoot {stiff.overshoot[0]:.1f} %, "
       f"settling {stiff.settling_time[0]:.2f} s")
 
 # %% [markdown]
@@ -213,7 +210,9 @@ print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_ev
 # makes of the gains.
 #
 # Beyond Table 1's box — sensitivity peak, margins, load rejection, sensor noise and a constrained
-# optimum with classical baselines: see [notebook 06](06_beyond_the_paper.ipynb).
+# optimum with classical baselines: see [notebook 06](06_constrained_design.ipynb); the same problem
+# tuned in 50 rig experiments: [notebook 07](07_tuning_in_few_experiments.ipynb); gains robust to rig
+# uncertainty: [notebook 08](08_robust_gains.ipynb).
 
 # %% [markdown]
 # ## Responses at the chosen gains (Figs. 9–10)
@@ -226,12 +225,27 @@ resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, d
         for r, kw in REFERENCES.items()}
 for r, res in resp.items():
     eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}",
-                      position_unit=X)
+                      position_unit=pos_unit)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 m = resp["step"].step
 print(f"step at {np.round(single['step'].gains, 4)}: rise time {m.rise_time[0]:.2f} s, settling time "
-      f"{m.settling_time[0]:.2f} s, overshoot {m.overshoot[0]:.2f} %, steady-state error {m.steady_state_error[0]:.1e} {X}")
-print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4f} {X}² s, "
-      f"largest tracking error {np.abs(resp['sine'].e[0]).max():.3f} {X}")
+      f"{m.settling_time[0]:.2f} s, overshoot {m.overshoot[0]:.2f} %, steady-state error {m.steady_state_error[0]:.1e} {pos_unit}")
+print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4f} {pos_unit}² s, "
+      f"largest tracking error {np.abs(resp['sine'].e[0]).max():.3f} {pos_unit}")
+
+# %% [markdown]
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record; on another record a finding
+# that does not hold is printed as a warning with the number and what to try.
+
+# %%
+SHIPPED = eha.is_shipped(CSV_PATH)
+worst = picks.loc[picks.network == "scaled default", "regret [%]"].max()
+eha.finding(worst < 5, f"the scaled network's pick is {worst:.1f} % off the brute-force best (5 % expected): "
+            "the ISE surface of this plant is not smooth over Table 1's spaces; compare notebook 03's maps", strict=SHIPPED)
+off = max(100 * (t.ise / ise_DL[k].min() - 1) for k, t in tuned.items())
+eha.finding(off <= 1.0, f"Step 7 ends {off:.2f} % above the brute-force best of D' (1 % expected): raise MAX_ROUNDS",
+            strict=SHIPPED)
+print("checks done")

@@ -20,7 +20,9 @@
 # We measure how far the linear ARX design carries, find which nonlinearity causes the difference,
 # tune directly on "experiments", and end with gain sliders. On a rig's own closed-loop record
 # (`CONTROLLER` set) the model's loop is compared with the recording itself and the tuned gains are
-# predicted on its reference; the emulator part needs Ts = 0.05 s and is skipped otherwise.
+# predicted on its reference. On a user's record the emulator is calibrated on it first (`CALIBRATION`),
+# and every emulator section runs on that calibrated twin; without a calibration, at another Ts than
+# the shipped rig's 0.05 s, they are skipped with a note.
 
 # %% tags=["sliders"]
 import matplotlib.pyplot as plt
@@ -58,16 +60,19 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
-X, U = eha.unit_labels(data)                  # position and command units of every label below
-EMULATOR = bool(np.isclose(model.Ts, paper.TS, rtol=1e-6))   # the emulator is the paper's rig at Ts = 0.05 s
+pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
+SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
+REF_COL = (COLUMNS or {}).get("reference", "r")   # a closed-loop record's reference column
+rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=REF_COL)   # shipped rig, or calibrated on the record
+EMULATOR = rig is not None
 tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATION, **kw)
          for r, kw in REFERENCES.items()}
 
 # %%
 # NBVAL_CHECK_OUTPUT
 for r, t in tuned.items():
-    print(f"{r}: Kp = {t.gains[0]:.4f} {U}/{X}, Ki = {t.gains[1]:.4f} {U}/({X} s), Kd = {t.gains[2]:.4f} {U} s/{X} "
-          f"(model ISE {t.ise:.4f} {X}² s)")
+    print(f"{r}: Kp = {t.gains[0]:.4f} {cmd_unit}/{pos_unit}, Ki = {t.gains[1]:.4f} {cmd_unit}/({pos_unit} s), Kd = {t.gains[2]:.4f} {cmd_unit} s/{pos_unit} "
+          f"(model ISE {t.ise:.4f} {pos_unit}² s)")
 
 # %% [markdown]
 # ## The model in the recorded loop (Fig. 13 on the rig's own data)
@@ -82,9 +87,9 @@ if CONTROLLER is None:
     print("CONTROLLER = None: not a closed-loop record; the comparison with a recording is skipped")
 else:
     rec = eha.sample_range(data, VALIDATION, "VALIDATION")
-    cl = eha.compare_closed_loop(idn, rec, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
+    cl = eha.compare_closed_loop(idn, rec, CONTROLLER, reference=REF_COL)
     eha.plot_overlay(cl.t, {"measured": cl.y, "model, recorded controller": cl.yhat}, r=cl.r,
-                     u={"measured": cl.u, "model, recorded controller": cl.uhat}, position_unit=X, u_limits=None)
+                     u={"measured": cl.u, "model, recorded controller": cl.uhat}, position_unit=pos_unit, u_limits=None)
     print(f"model in the recorded loop: fit {cl.fit:.2f} % to the measured position")
 
 # %% [markdown]
@@ -104,33 +109,38 @@ if CONTROLLER is not None:
     pred = {k: eha.simulate_batch(model, np.atleast_2d(g), reference=steps, duration=horizon, u_limits=U_LIMITS)
             for k, g in gains.items()}
     eha.plot_overlay(pred[next(iter(pred))].t, {k: p.y[0] for k, p in pred.items()}, r=steps,
-                     u={k: p.u[0] for k, p in pred.items()}, position_unit=X, u_limits=U_LIMITS)
-    print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{X}² s]": pred[k].ise[0],
-                            f"peak |u| [{U}]": pred[k].peak_u[0]} for k, g in gains.items()}).T.round(4))
+                     u={k: p.u[0] for k, p in pred.items()}, position_unit=pos_unit, u_limits=U_LIMITS)
+    print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{pos_unit}² s]": pred[k].ise[0],
+                            f"peak |u| [{cmd_unit}]": pred[k].peak_u[0]} for k, g in gains.items()}).T.round(4))
 
 # %% [markdown]
 # ## The emulator calibrated on the record
 # With `CALIBRATION` set, the emulator's free parameters are fitted to the record by simulation
-# (`eha.calibrate`, output error, at the record's Ts), in the recorded loop for a closed-loop record
-# (`CONTROLLER`) or driven by the recorded command for an open-loop one. The figure shows the record,
-# the calibrated emulator and the ARX model on the validation range; the report says which
-# parameters the record determines and why the others not.
+# (`eha.calibrate` through `eha.emulated_rig`, output error, at the record's Ts), in the recorded
+# loop for a closed-loop record (`CONTROLLER`) or driven by the recorded command for an open-loop
+# one: the parameters $\theta$ minimise
+#
+# $$V(\theta)=\tfrac12\sum_{k\in\text{est}}\big(y_k-\hat y_k(\theta)\big)^2,\qquad
+# \operatorname{cov}\hat\theta = s^2 (J^\top J)^{-1},\quad s^2=\frac{2V}{N-p},$$
+#
+# with $\hat y_k(\theta)$ the simulated (not predicted) position and $J$ its Jacobian. The figure
+# shows the record, the calibrated emulator and the ARX model on the validation range; the report
+# says which parameters the record determines and why the others not.
 
 # %%
-if CALIBRATION is not None:
+if EMULATOR and rig.calibration is not None:
     import warnings
-    cset = dict(CALIBRATION)
-    c_est, c_val = tuple(cset.get("estimation", ESTIMATION)), tuple(cset.get("validation", VALIDATION))
-    ref_col = (COLUMNS or {}).get("reference", "r")
-    cal = eha.calibrate(data, free=tuple(cset["free"]), bounds={k: tuple(v) for k, v in cset.get("bounds", {}).items()},
-                        controller=CONTROLLER, estimation=c_est, validation=c_val,
-                        reference=ref_col if CONTROLLER is not None else None)
+    cal = rig.calibration
+    c_est, c_val = cal.estimation, cal.validation or VALIDATION
     print(cal.summary())
     kind = "closed-loop" if CONTROLLER is not None else "open-loop"
     print(f"calibrated emulator: {kind} validation fit {cal.validation_fit:.2f} %")
+elif CALIBRATION is None:
+    print("CALIBRATION = None: the emulator is the shipped rig" if EMULATOR else
+          "CALIBRATION = None: no emulator for this record (set CALIBRATION to calibrate one)")
 
 # %%
-if CALIBRATION is not None:
+if EMULATOR and rig.calibration is not None:
     idn_c = eha.identify(data, ORDERS, c_est, c_val, offset=OFFSET)
     val_c = eha.sample_range(data, c_val, "validation")
     run_c = cal.simulate(data[:c_val[1]], x0=cal.x0[0] if cal.estimation[0] == 1 else None)
@@ -138,22 +148,35 @@ if CALIBRATION is not None:
     if CONTROLLER is not None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", eha.ControllerMismatchWarning)
-            cl_c = eha.compare_closed_loop(idn_c, val_c, CONTROLLER, reference=ref_col)
+            cl_c = eha.compare_closed_loop(idn_c, val_c, CONTROLLER, reference=REF_COL)
         series[f"ARX{''.join(map(str, ORDERS[:2]))}{ORDERS[2]} in the loop"] = cl_c.yhat
         print(f"ARX model on the same split: closed-loop validation fit {cl_c.fit:.2f} %")
-    eha.plot_overlay(val_c.t, series, r=val_c.extra.get(ref_col) if CONTROLLER is not None else None,
-                     position_unit=X)
+    eha.plot_overlay(val_c.t, series, r=val_c.extra.get(REF_COL) if CONTROLLER is not None else None,
+                     position_unit=pos_unit)
     print(cal.to_frame()[["parameter", "unit", "estimate", "ci95_low", "ci95_high", "identifiable"]].to_string())
 
 # %% [markdown]
 # ## The emulator
-# The nonlinear emulator is the paper's rig, sampled at Ts = 0.05 s; the rest of this notebook
-# compares the model's loop with it. For data at another sampling time it is skipped.
+# The paper's eqs. (1)–(9) for a valve-controlled cylinder (`eha.emulator`), with the spool
+# $x_v\in[-1,1]$, the load pressure $P_L$, friction $F_f(v)=b\,v+F_c\tanh(v/v_s)$, a constant load
+# force $F_L$ and a disturbance $d_u$:
+#
+# $$\dot x_p = v_p,\qquad m\,\dot v_p = A_p P_L - F_f(v_p) - F_L - d_u,$$
+#
+# $$\frac{V_t}{4\beta_e}\,\dot P_L = K\,x_v\,\sqrt{P_s-\operatorname{sgn}(x_v)\,P_L} - C_T P_L - A_p v_p,\qquad
+# \tau_v\,\dot x_v = \frac{g_c u - u_0}{u_{max}} - x_v,$$
+#
+# with the command gain $g_c$ and the valve null offset $u_0$ (1 and 0 on the shipped rig). On the
+# shipped data the emulator is the paper's rig, sampled at Ts = 0.05 s; on a user's record it is the
+# emulator calibrated above, at the record's Ts. The rest of this notebook compares the model's loop
+# with it.
 
 # %%
-if not EMULATOR:
-    print(f"NOTE: this data has Ts = {model.Ts:.6g} s; the emulator is the paper's rig at Ts = {paper.TS} s, so "
-          "simulation and 'experiment' would not be comparable: the emulator sections below are skipped.")
+if EMULATOR:
+    print(f"the 'experiments' below run on the {rig.label}, Ts = {rig.Ts:g} s")
+else:
+    print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION; the shipped emulator runs at "
+          f"Ts = {paper.TS} s, so the emulator sections below are skipped (set CALIBRATION to calibrate it).")
 
 # %% [markdown]
 # ## The paper's rig, read back
@@ -173,25 +196,23 @@ if not EMULATOR:
 # flow 4–32 L/min at Δp = 10 bar, at most 80 L/min); positions of eq. (18) are taken as cm.
 
 # %%
-if EMULATOR:
-    rb = eha.calibration.read_back_paper_rig()
-    print(f"eq. (18): velocity gain {rb.integrating_gain:.2f} cm/(s V), pair {rb.pair_frequency:.2f} Hz, "
-          f"damping {rb.pair_damping:.2f}")
-    print(f"flow at full command {rb.flow_full_command * 60000:.0f} L/min, i.e. "
-          f"{rb.flow_at_datasheet_dp * 60000:.0f} L/min at 10 bar (RE 29105: 4-32 L/min, at most 80 L/min)")
-    print(f"a 2.2 Hz hydraulic mode needs m = {rb.mass_for_pair / 1000:.0f} t at beta_e = "
-          f"{rb.free.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
-          f"pressure on this record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
-          f"m = {rb.free.params.mass:.0f} kg")
+rb = eha.calibration.read_back_paper_rig()
+print(f"eq. (18): velocity gain {rb.integrating_gain:.2f} cm/(s V), pair {rb.pair_frequency:.2f} Hz, "
+      f"damping {rb.pair_damping:.2f}")
+print(f"flow at full command {rb.flow_full_command * 60000:.0f} L/min, i.e. "
+      f"{rb.flow_at_datasheet_dp * 60000:.0f} L/min at 10 bar (RE 29105: 4-32 L/min, at most 80 L/min)")
+print(f"a 2.2 Hz hydraulic mode needs m = {rb.mass_for_pair / 1000:.0f} t at beta_e = "
+      f"{rb.free.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
+      f"pressure on this record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
+      f"m = {rb.free.params.mass:.0f} kg")
 
 # %%
-if EMULATOR:
-    print(rb.to_frame().round(2).to_string())
-    print(rb.free.summary())
-    run_rb = rb.free.simulate(rb.record)
-    eha.plot_overlay(rb.record.t, {"eq. (18)": rb.record.y, "emulator, free": run_rb.y,
-                                   "emulator, pair pinned": rb.pinned.simulate(rb.record).y},
-                     r=rb.record.extra["r"], position_unit="cm")
+print(rb.to_frame().round(2).to_string())
+print(rb.free.summary())
+run_rb = rb.free.simulate(rb.record)
+eha.plot_overlay(rb.record.t, {"eq. (18)": rb.record.y, "emulator, free": run_rb.y,
+                               "emulator, pair pinned": rb.pinned.simulate(rb.record).y},
+                 r=rb.record.extra["r"], position_unit="cm")
 
 # %% [markdown]
 # The pair does not read back as a physical hydraulic mode. Pinned on the emulator by its bulk
@@ -216,7 +237,7 @@ def simulate(gains, reference):
 
 def experiment(gains, reference, **effects):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
-                               u_limits=U_LIMITS, **REFERENCES[reference], **effects)
+                               u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[reference], **effects)
 
 sim = {r: simulate(t.gains, r) for r, t in tuned.items()}
 exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
@@ -225,7 +246,7 @@ exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 for r in exp:
     eha.plot_overlay(sim[r].t, {"simulation (ARX331)": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
                      r=sim[r].r, u={"simulation (ARX331)": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
-                     position_unit=X, u_limits=U_LIMITS)
+                     position_unit=pos_unit, u_limits=U_LIMITS)
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
 # %% [markdown]
@@ -239,11 +260,11 @@ def agreement(y_exp, y_sim):
     return 100 * (1 - e), e
 
 def metrics(res):
-    row = {f"ISE [{X}² s]": res.ise[0], f"peak |u| [{U}]": res.peak_u[0]}
+    row = {f"ISE [{pos_unit}² s]": res.ise[0], f"peak |u| [{cmd_unit}]": res.peak_u[0]}
     if res.step is not None:
         row.update({"rise time [s]": res.step.rise_time[0], "settling time [s]": res.step.settling_time[0],
                     "overshoot [%]": res.step.overshoot[0],
-                    f"steady-state error [{X}]": res.step.steady_state_error[0]})
+                    f"steady-state error [{pos_unit}]": res.step.steady_state_error[0]})
     return row
 
 rows = {}
@@ -257,10 +278,6 @@ side = pd.DataFrame(rows).T
 # %%
 # NBVAL_CHECK_OUTPUT
 side.round(3) if EMULATOR else None
-
-# %%
-assert not EMULATOR or (side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"] > 80).all(), (
-    "simulation and emulator disagree by more than 20 %: see the effects below")
 
 # %% [markdown]
 # ISE, rise time, overshoot and the peak command agree closely. The settling time is the fragile
@@ -278,9 +295,9 @@ assert not EMULATOR or (side.loc[[f"{r}: experiment" for r in REFERENCES], "agre
 effect_rows = []
 for r in exp:
     study = eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
-                              u_limits=U_LIMITS, **REFERENCES[r])
+                              u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[r])
     for name, res in study.items():
-        effect_rows.append({"reference": r, "experiment": name, f"ISE [{X}² s]": res.ise[0],
+        effect_rows.append({"reference": r, "experiment": name, f"ISE [{pos_unit}² s]": res.ise[0],
                             "agreement [%]": agreement(res.y[0], sim[r].y[0])[0]})
 effects = pd.DataFrame(effect_rows)
 
@@ -291,7 +308,7 @@ effects.round(3) if EMULATOR else None
 # NBVAL_CHECK_OUTPUT
 # compared between machines: the ISE to 0.01 (with sensor noise and the 16-bit ADC a sub-um integrator
 # difference can flip one ADC code and move the agreement's later decimals)
-effects[["reference", "experiment", f"ISE [{X}² s]"]].round(2) if EMULATOR else None
+effects[["reference", "experiment", f"ISE [{pos_unit}² s]"]].round(2) if EMULATOR else None
 
 # %%
 for r in exp:
@@ -312,13 +329,13 @@ if EMULATOR:
     dist = experiment(tuned["step"].gains, "step", disturbance=d)
     label = f"{DISTURBANCE_N:.0f} N from {times[k]:g} s"
     eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], label: dist.y[0]}, r=dist.r,
-                     u={"no load": exp["step"].u[0], label: dist.u[0]}, position_unit=X, u_limits=U_LIMITS);
+                     u={"no load": exp["step"].u[0], label: dist.u[0]}, position_unit=pos_unit, u_limits=U_LIMITS);
 
 # %%
 # NBVAL_CHECK_OUTPUT
 if EMULATOR:
-    print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} {X}; "
-          f"error at {DURATION:.0f} s: {dist.step.steady_state_error[0]:+.3f} {X}")
+    print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f} {pos_unit}; "
+          f"error at {DURATION:.0f} s: {dist.step.steady_state_error[0]:+.3f} {pos_unit}")
 
 # %% [markdown]
 # ## Tuning on "experiments" directly
@@ -337,7 +354,7 @@ cmp_rows = []
 for r in tuned_rig:
     for source, t in [("model-based (ARX331)", tuned[r]), ("experiment-based (emulator)", tuned_rig[r])]:
         cmp_rows.append({"reference": r, "tuned on": source, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-                         f"rig ISE [{X}² s]": experiment(t.gains, r).ise[0]})
+                         f"rig ISE [{pos_unit}² s]": experiment(t.gains, r).ise[0]})
 pd.DataFrame(cmp_rows).round(4) if EMULATOR else None
 
 # %%
@@ -353,9 +370,9 @@ print("rig evaluations of the experiment-based tuning:", {r: t.n_evaluations for
 def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     gains = np.array([[Kp, Ki, Kd]])
     res = simulate(gains, reference) if plant == "ARX model" else experiment(gains, reference)
-    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]}, position_unit=X, u_limits=U_LIMITS)
+    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]}, position_unit=pos_unit, u_limits=U_LIMITS)
     plt.show()
-    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {X}² s, peak |u| {res.peak_u[0]:.2f} {U}" + (
+    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {pos_unit}² s, peak |u| {res.peak_u[0]:.2f} {cmd_unit}" + (
         "" if res.step is None else f", rise {res.step.rise_time[0]:.2f} s, settling {res.step.settling_time[0]:.2f} s, "
         f"overshoot {res.step.overshoot[0]:.1f} %"))
     return res
@@ -366,3 +383,14 @@ _ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR el
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
                  plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
                  tuned={r: tuple(t.gains) for r, t in tuned.items()})
+
+# %% [markdown]
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record, printed as warnings on another.
+
+# %%
+if EMULATOR:
+    agree = side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"]
+    eha.finding((agree > 80).all(), f"simulation and {rig.label} agree by only {agree.min():.1f} % (80 % expected): "
+                "see the effects table for the nonlinearity that makes the difference", strict=SHIPPED)
+print("checks done")

@@ -1,0 +1,298 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+
+# %% [markdown]
+# # 06 · Constrained design: margins, load rejection, noise and the Pareto front
+#
+# Notebooks 01–05 reproduce the paper; this one and the next two ask what an engineer needs before
+# gains go on a rig. Over Table 1's spaces the ISE falls monotonically towards one corner, and
+# Steps 1–7 return that corner: the answer is decided by the box, not by the rig. ISE alone also
+# misleads on an integrating plant (ISE-optimal loops drift towards PD-like controllers with poor
+# load rejection; Ali & Majhi, ISA Transactions 49, 2010). So we compute, exactly for the discrete
+# loop of Fig. 8, the sensitivity peak Ms, the gain and phase margins, the response to a load, the
+# valve command and how much sensor noise reaches the valve, for more than 10⁴ gain sets of a wide
+# box in one batch; draw the Pareto fronts; find the best step ISE subject to overshoot ≤ 5 % and
+# Ms ≤ 1.6; compare it with the classical baselines (SIMC, a 60° phase-margin design,
+# Ziegler–Nichols, the paper's Table 2 and Steps 1–7) on the identified model and on the emulated
+# rig; and draw the chosen loop in frequency.
+#
+# Notebook 07 tunes the same constrained problem in few rig experiments; notebook 08 makes the gains
+# robust to rig uncertainty. On a user's record the emulator is the one calibrated on that record
+# (`CALIBRATION`, as in notebook 05); without a calibration, and at another Ts than the shipped
+# rig's 0.05 s, the emulator columns are skipped with a visible note.
+
+# %% tags=["sliders"]
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+
+# %% tags=["parameters", "sliders"]
+CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
+ORDERS = (3, 3, 1)
+ESTIMATION = (1, 1001)
+VALIDATION = (1001, 2000)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
+CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+DURATION = 10.0                                   # [s]
+REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
+U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+SEED = 0                                          # sensor-noise seed of every "experiment"
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (data's units)
+GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
+CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
+LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
+LOAD_N = 3000.0                                   # load force step on the emulator [N]
+
+# %% [markdown]
+# ## The identified model and the rig
+# Identification by the same call as notebooks 01–05. The rig is `eha.emulated_rig`: the shipped
+# emulator for the shipped data, or the emulator calibrated on the user's record (`CALIBRATION`).
+
+# %% tags=["sliders"]
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model = idn.model
+pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
+SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
+rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
+EMULATOR = rig is not None
+print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
+if not EMULATOR:
+    print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION; the shipped emulator runs at "
+          f"Ts = {paper.TS} s: its columns and plots are skipped (set CALIBRATION to calibrate it on the record).")
+
+# %% [markdown]
+# ## Every criterion for 12 276 gain sets, in one batch
+# `eha.constrained_optimum` evaluates the whole grid of the wide box with `eha.evaluate_criteria`:
+# the step, sine and load responses of the discrete loop (ISE $=\sum_k e_k^2 T_s$, overshoot,
+# peak $|u|$), and from the frequency response of $L = C(z)P(z)$ on $(0, \pi/T_s]$ the peaks of the
+# sensitivity and the complementary sensitivity, the gain and phase margins, and the noise gain
+# (std of the valve command per unit std of white sensor noise):
+#
+# $$M_s=\max_{0<\omega\le\pi/T_s}\left|\frac{1}{1+L(e^{j\omega T_s})}\right|,\qquad
+# M_t=\max_{0<\omega\le\pi/T_s}\left|\frac{L}{1+L}\right|,\qquad
+# \sigma_u/\sigma_n=\left\|\frac{-C}{1+CP}\right\|_2=\Big(\sum_{k\ge0}h_k^2\Big)^{1/2},$$
+#
+# with $h_k$ the impulse response from the sensor noise to the valve command.
+# It then minimises the step ISE subject to the bounds: the best feasible grid point, polished by
+# scipy's COBYQA with the bounds as explicit constraints.
+
+# %% tags=["sliders"]
+t0 = time.perf_counter()
+opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
+elapsed = time.perf_counter() - t0
+batch = opt.batch
+J = np.where(batch.stable, batch["step_ise"], np.inf)
+free = int(np.argmin(J))
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.feasible_fraction:.1%}")
+print(f"constrained optimum: Kp = {opt.gains[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {opt.gains[1]:.3f} {cmd_unit}/({pos_unit} s), "
+      f"Kd = {opt.gains[2]:.4f} {cmd_unit} s/{pos_unit}, step ISE {opt.cost:.4f} {pos_unit}² s")
+print(f"unconstrained best of the grid: Kp = {batch.gains[free, 0]:.2f}, Ki = {batch.gains[free, 1]:.2f}, "
+      f"Kd = {batch.gains[free, 2]:.3f}: ISE {J[free]:.4f} {pos_unit}² s, Ms {batch['Ms'][free]:.2f}, "
+      f"overshoot {batch['overshoot'][free]:.0f} %")
+
+# %%
+print(f"batch + polish: {opt.n_evaluations} evaluations in {elapsed:.1f} s")
+
+# %% [markdown]
+# On the shipped data, unconstrained, the ISE runs to a loop with a large sensitivity peak and
+# double-digit overshoot; the bounds move the optimum inside the box, to a PD-like loop (Ki ≈ 0)
+# with a small derivative.
+#
+# ## The baselines
+# Computed by the package for this model (`eha.baselines`; rules in `ehatools/baselines.py`):
+# SIMC for an integrating plant with delay (Skogestad 2003), a PID/PI with 60° phase margin at the
+# largest crossover that keeps a 6 dB gain margin (in the spirit of MATLAB `pidtune`'s default
+# target), Ziegler–Nichols from the model's ultimate gain and period, the paper's Table 2 gains,
+# Steps 1–7 on Table 1, and the constrained optimum.
+
+# %%
+base = eha.baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURATION))
+G = np.array(list(base.values()))
+crit = eha.evaluate_criteria(model, G, duration=DURATION, load=LOAD_V)
+ku = eha.ziegler_nichols(model)
+print(f"ultimate gain Ku = {ku[1]:.2f} {cmd_unit}/{pos_unit}, period Tu = {ku[2]:.3f} s = {ku[2] / model.Ts:.1f} Ts"
+      + (" (Tu = 2 Ts: the crossover is at Nyquist)" if np.isclose(ku[2], 2 * model.Ts) else ""))
+
+# %% [markdown]
+# ## Pareto fronts
+# Every stable gain set of the batch; the dashed front keeps only the sets with overshoot ≤ 5 %.
+
+# %%
+ok_os = batch["overshoot"] <= CONSTRAINTS["overshoot"]
+marks = {k: (crit["Ms"][i], crit["step_ise"][i]) for i, k in enumerate(base)}
+fig, axs = plt.subplots(1, 2, figsize=(10, 3.8))
+eha.plot_pareto(batch["Ms"], J, feasible=ok_os, marks=marks, ax=axs[0], xlim=(1.0, 4.0),
+                ylabel=("step ISE", f"{pos_unit}² s"))
+axs[0].axvline(CONSTRAINTS["Ms"], color="k", lw=0.8, ls=":")
+marks_n = {k: (crit["noise_gain"][i], crit["step_ise"][i]) for i, k in enumerate(base)}
+feas = batch.feasible(CONSTRAINTS)
+eha.plot_pareto(batch["noise_gain"], J, feasible=feas, marks=marks_n, ax=axs[1],
+                xlabel=("noise gain", f"{cmd_unit}/{pos_unit}"), ylabel=("step ISE", f"{pos_unit}² s"), xlim=(0, 40))
+axs[1].get_legend().remove()
+axs[0].set_title("step ISE vs Ms")
+axs[1].set_title("step ISE vs noise gain (dashed: overshoot and Ms bounds met)")
+plt.show()
+
+# %% [markdown]
+# ## The baseline table: model and emulator
+# Model: the linear discrete loop (load = `LOAD_V` at the valve input). Emulator: `eha.run_closed_loop`
+# on the notebook's rig with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
+# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0.
+# Ms, the margins and the noise gain are properties of the linear model.
+
+# %%
+def emulate(gains):
+    out = {}
+    for ref, kw in REFERENCES.items():
+        res = eha.run_closed_loop(gains, reference=ref, duration=DURATION, seed=SEED, **rig.run_kw(), **kw)
+        out[f"{ref} ISE"] = res.ise
+        if ref == "step":
+            out["overshoot"] = res.step.overshoot
+            out["peak |u|"] = res.peak_u
+    nt = int(round(DURATION / rig.Ts))
+    res = eha.run_closed_loop(gains, reference=np.zeros(nt), duration=DURATION, seed=SEED,
+                              disturbance=np.full(nt, LOAD_N), **rig.run_kw())
+    out["load IAE"] = res.integrals.iae
+    return out
+
+columns = {
+    f"Kp [{cmd_unit}/{pos_unit}]": G[:, 0], f"Ki [{cmd_unit}/({pos_unit} s)]": G[:, 1], f"Kd [{cmd_unit} s/{pos_unit}]": G[:, 2],
+    f"step ISE [{pos_unit}² s]": crit["step_ise"], f"sine ISE [{pos_unit}² s]": crit["sine_ise"],
+    f"load IAE [{pos_unit} s]": crit["load_iae"], "overshoot [%]": crit["overshoot"], "Ms": crit["Ms"],
+    "GM": crit["gain_margin"], "PM [deg]": crit["phase_margin"], f"peak |u| [{cmd_unit}]": crit["peak_u"],
+    f"noise gain [{cmd_unit}/{pos_unit}]": crit["noise_gain"]}
+if EMULATOR:
+    emu = emulate(G)
+    columns |= {f"emu step ISE [{pos_unit}² s]": emu["step ISE"], f"emu sine ISE [{pos_unit}² s]": emu["sine ISE"],
+                f"emu load IAE [{pos_unit} s]": emu["load IAE"], "emu overshoot [%]": emu["overshoot"],
+                f"emu peak |u| [{cmd_unit}]": emu["peak |u|"]}
+table = pd.DataFrame(columns, index=list(base))
+table.round(4)
+
+# %%
+# NBVAL_CHECK_OUTPUT
+for name in ("constrained optimum", "Table 2 sine (paper)", "Steps 1-7 (Table 1)"):
+    r = table.loc[name]
+    print(f"{name}: model ISE {r[f'step ISE [{pos_unit}² s]']:.3f}, Ms {r['Ms']:.2f}, PM {r['PM [deg]']:.0f} deg"
+          + (f"; emulator ISE {r[f'emu step ISE [{pos_unit}² s]']:.3f} {pos_unit}² s, overshoot {r['emu overshoot [%]']:.0f} %, "
+             f"peak |u| {r[f'emu peak |u| [{cmd_unit}]']:.1f} {cmd_unit}" if EMULATOR else ""))
+
+# %% [markdown] tags=["sliders"]
+# ## Which gains for this rig?
+# On the shipped data: take the constrained optimum. On the model its step ISE is under a third of
+# the tuned Table 1 / Table 2 gains', and the emulator (noise, quantisation, saturation, friction on)
+# confirms the ranking with nearly the same numbers, the overshoot and Ms within the bounds, a phase
+# margin above 60° and a peak command of about 5 V, half the valve's range. The price is sensor
+# noise: its noise gain is about five times that of the Table 2 gains, so check the valve chatter
+# on the rig (the slider panel prints it). It is a PD-like loop (Ki ≈ 0): a constant load leaves an
+# offset of load/Kp (0.2 cm for 1 V), which the load IAE column shows; where a hanging load must be
+# held exactly, add a small Ki with the sliders and watch Ms and the overshoot. SIMC and the 60°
+# phase-margin design reach a similar ISE with much better load rejection, but SIMC's Ms ≈ 3 and
+# 26 % overshoot (and the PM design's 13 %) break the bounds. Ziegler–Nichols does not apply: the
+# model's ultimate frequency is the Nyquist frequency, and its gains destabilise the loop (not drawn
+# in the Pareto plots; on the emulator the saturation turns the instability into a limit cycle).
+#
+# ## Gain sliders across the wide box
+# `show` is a plain function: the sliders call it, and so does the next cell, so a headless run
+# executes exactly what a drag does. It draws the response on the model and on the emulator and
+# prints, for the chosen gains, the ISE and the peak command on both beside the model's Ms, margins,
+# noise gain and load IAE: walk along the Pareto front by hand. The button returns to the
+# constrained optimum.
+
+# %% tags=["sliders"]
+def show(Kp, Ki, Kd, reference="step", plant="both"):
+    g = np.array([[Kp, Ki, Kd]])
+    c = eha.evaluate_criteria(model, g, duration=DURATION, load=LOAD_V)
+    runs = {"ARX model": eha.simulate_batch(model, g, reference=reference, duration=DURATION, u_limits=U_LIMITS,
+                                            **REFERENCES[reference])}
+    if EMULATOR and plant != "ARX model":
+        runs["emulator"] = eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED,
+                                               **rig.run_kw(), **REFERENCES[reference])
+    if plant != "both":
+        runs = {plant: runs[plant]}
+    first = next(iter(runs.values()))
+    eha.plot_overlay(first.t, {k: r.y[0] for k, r in runs.items()}, r=first.r,
+                     u={k: r.u[0] for k, r in runs.items()}, position_unit=pos_unit, u_limits=U_LIMITS)
+    plt.show()
+    for k, r in runs.items():
+        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} {pos_unit}² s, peak |u| {r.peak_u[0]:.2f} {cmd_unit}")
+    print(f"model: Ms {c['Ms'][0]:.2f}, GM {c['gain_margin'][0]:.2f}, PM {c['phase_margin'][0]:.1f} deg, "
+          f"noise gain {c['noise_gain'][0]:.2f} {cmd_unit}/{pos_unit}, load IAE {c['load_iae'][0]:.3f} {pos_unit} s "
+          f"({LOAD_V:g} {cmd_unit} load), overshoot {c['overshoot'][0]:.1f} %")
+    return runs
+
+_ = show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
+
+# %% tags=["sliders"]
+(kp, ki, kd) = BOX
+eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
+                 plants=("both", "ARX model", "emulator") if EMULATOR else ("ARX model",),
+                 tuned={"step": tuple(opt.gains), "sine": tuple(opt.gains)}, initial=tuple(opt.gains))
+
+# %% [markdown]
+# ## The chosen loop in frequency
+# The constrained optimum's loop $L = C(z)P(z)$ on the identified model: Bode with the gain margin
+# at the phase crossover and the phase margin at the gain crossover, and the gang of four
+# $S=1/(1+L)$, $T=L/(1+L)$, $PS$ (load to position) and $CS$ (sensor noise to command) with Ms. The
+# curves come from python-control's frequency response; the marks from `eha.margins`.
+
+# %%
+eha.plot_loop(model, opt.gains, position_unit=pos_unit, input_unit=cmd_unit)
+plt.show()
+
+# %% [markdown]
+# ## Summary
+# On the shipped data (the numbers are the checked outputs above): Table 1's box hides the
+# trade-off. Over a wide box the least step ISE with overshoot ≤ 5 % and Ms ≤ 1.6 is a PD-like loop
+# with under a third of the Table 2 gains' ISE, confirmed on the emulator; the classical baselines
+# either break a bound (SIMC, the 60° design) or destabilise the loop (Ziegler–Nichols). Its price
+# is a larger noise gain. Notebook 07 finds it in 50 rig experiments; notebook 08 asks whether it
+# holds on other rigs.
+#
+# ## Checks
+# The claims of the text, on this run. On the shipped record they are asserted; on another record
+# a claim that does not hold is printed as a warning, with the number.
+
+# %%
+co, t2 = table.loc["constrained optimum"], table.loc["Table 2 sine (paper)"]
+zn = list(base).index("Ziegler-Nichols")
+assert opt.feasible and opt.cost >= J[free] - 1e-12                       # the polish starts from the grid's best
+assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
+if SHIPPED:                                                                 # the shipped data's regression values
+    assert 0.06 < opt.cost < 0.08, opt.cost
+eha.finding(batch["Ms"][free] > CONSTRAINTS["Ms"] and batch["overshoot"][free] > CONSTRAINTS["overshoot"],
+            f"the unconstrained best of the grid already meets the bounds (Ms {batch['Ms'][free]:.2f}, overshoot "
+            f"{batch['overshoot'][free]:.1f} %): the constraints do not bind on this plant", strict=SHIPPED)
+eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives Ms {crit['Ms'][zn]:.2f} <= 2 here",
+            strict=SHIPPED)
+if EMULATOR:
+    ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
+    eha.finding(ratio < 0.5, f"on the {rig.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
+                "(the text says below half)", strict=SHIPPED)
+    eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
+                f"{rig.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
+print("checks done")

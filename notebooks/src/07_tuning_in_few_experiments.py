@@ -1,0 +1,290 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+
+# %% [markdown]
+# # 07 · Tuning on the rig in ≤ 50 experiments
+#
+# Steps 1–7 spend 1000+ closed-loop evaluations: cheap on a model, hours on a rig (10 s per
+# experiment plus a reset). Here notebook 06's constrained problem (least step ISE with
+# overshoot ≤ 5 % and Ms ≤ 1.6 over the wide box) is solved by an adaptive RBF surrogate
+# (`eha.tune_adaptive`) from Table 2's gains, each experiment one noisy step test on the emulated
+# rig, against Steps 1–7's 1000+ evaluations on the same rig; and against the peer tuners of
+# `eha.peers` (COBYQA, Nelder–Mead, differential evolution, random search) on the identified model,
+# several seeds, the same budget. Notebook 06's brute-force optimum of the model is recomputed here
+# as the reference $J^*$.
+#
+# On a user's record the experiments run on the emulator calibrated on that record (`CALIBRATION`,
+# as in notebook 05). Without a calibration, at another Ts than the shipped rig's 0.05 s, each
+# experiment is the identified model's exact criteria instead, labelled so.
+
+# %%
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+
+# %% tags=["parameters"]
+CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
+ORDERS = (3, 3, 1)
+ESTIMATION = (1, 1001)
+VALIDATION = (1001, 2000)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
+CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+DURATION = 10.0                                   # [s]
+U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+SEED = 0                                          # sensor-noise seed of every "experiment"
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (data's units)
+GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
+CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
+LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
+BUDGET = 50                                       # experiments
+BATCH = 5                # experiments per round (a rig runs 1; the emulator runs 5 at once: fast)
+N_SEEDS = 5              # seeds of the peer comparison on the identified model
+
+# %% [markdown]
+# ## The identified model, the rig and the reference optimum
+# Identification by the same call as notebooks 01–06, the rig by `eha.emulated_rig` (as in notebook
+# 06), and notebook 06's constrained optimum of the model by brute force plus polish: $J^*$.
+
+# %%
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model = idn.model
+pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
+SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
+rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
+EMULATOR = rig is not None
+opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
+print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}; "
+      f"J* = {opt.cost:.4f} {pos_unit}² s")
+if not EMULATOR:
+    print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION: the experiments run on the identified "
+          "model (set CALIBRATION to calibrate the emulator on the record).")
+
+# %% [markdown]
+# ## The adaptive surrogate
+# The paper's metamodel idea becomes *adaptive* here
+# (`eha.tune_adaptive`): after each round of experiments, cubic RBF interpolants with a linear
+# tail (Gutmann 2001; Regis & Shoemaker 2007)
+#
+# $$ s(\mathbf{x}) = \sum_{i=1}^{n} \lambda_i \lVert \mathbf{x}-\mathbf{x}_i \rVert^3 + c_0 + \mathbf{c}^\top \mathbf{x} $$
+#
+# are fitted to log ISE **and to every constraint** (overshoot, Ms), over the gains scaled to
+# the unit box. The next experiment minimises the cost surrogate subject to the constraint
+# surrogates inside a trust region around the best feasible experiment (as Regis' COBRA), or,
+# every other round, is the candidate near it with the least merit
+# $w\,V + (1-w)\,D$ (scaled surrogate value $V$, closeness to past experiments $D$). With
+# sensor noise each surrogate gets its own cross-validated smoothing, and the recommendation is
+# the experiment with the least *smoothed* ISE among those feasible both as measured and by the
+# smoothed constraint surrogates, not the luckiest observation.
+#
+# The problem is notebook 06's: minimise the step ISE subject to `CONSTRAINTS` over `BOX`, starting
+# from Table 2's gains, within `BUDGET` experiments. Each "experiment" is one step test on the
+# emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
+# step test). `eha.robust_evaluator` with the one nominal scenario and `plants=[model]` is that
+# experiment; a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a
+# constraint-breaking trial (its emulator step test still ran). Without the emulator (another Ts),
+# each experiment is the identified model's exact criteria instead (`eha.evaluator`), and the
+# result is the model's, labelled so.
+
+# %%
+x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
+RIG = rig.label if EMULATOR else "identified model"
+n_runs = [0]
+
+
+rig_ev = eha.robust_evaluator([rig.params], cost="step_ise", aggregate_kind="mean", constraints=CONSTRAINTS,
+                              plants=[model], duration=DURATION, noise=True, Ts=rig.Ts) if EMULATOR else None
+
+
+def rig_experiment(gains):
+    """One step test on the emulated rig per gain set, each with its own sensor-noise draw."""
+    first = SEED + 1 + n_runs[0]
+    n_runs[0] += len(gains)
+    return rig_ev(gains, seed=first + np.arange(len(gains)))
+
+
+experiment = rig_experiment if EMULATOR else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
+adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS,
+                             seed=SEED, batch=BATCH, noise=EMULATOR)
+adaptive.history.round(4).tail(5)
+
+# %% [markdown]
+# The recommendation and the safety record of the search, out of all experiments: the trials whose
+# loop on the identified model is unstable (the emulator's ±10 V saturation keeps such a step test
+# finite, so the rig's ISE does not flag them), failed runs (infinite cost) and trials that broke
+# a constraint:
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
+print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
+print(f"observed ISE {adaptive.cost:.3f} {pos_unit}² s, overshoot {adaptive.constraints['overshoot']:.1f} %, "
+      f"Ms {adaptive.constraints['Ms']:.2f}")
+model_unstable = int((~eha.margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
+print(f"trials unstable on the identified model: {model_unstable} (failed runs: {adaptive.n_unstable}); "
+      f"constraint-breaking trials: {adaptive.n_infeasible}")
+
+# %% [markdown]
+# ### The recommended gains against Table 2's
+# Both step tests on the emulator with the same sensor-noise draw (`SEED`); without the emulator,
+# on the identified model with the command limits `U_LIMITS`.
+
+# %%
+G2 = np.vstack([adaptive.gains, x_start])
+compare = (eha.run_closed_loop(G2, "step", duration=DURATION, noise=True, seed=SEED, **rig.run_kw()) if EMULATOR else
+           eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
+ise_rec, ise_t2 = compare.ise
+fig, ax = plt.subplots(figsize=(6, 3))
+ax.plot(compare.t, compare.r, "k:", label="reference")
+ax.plot(compare.t, compare.y[0], label=f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}")
+ax.plot(compare.t, compare.y[1], label=f"Table 2 {x_start.tolist()}")
+ax.set(xlabel="time [s]", ylabel=f"position deviation [{pos_unit}]", title=f"step on the {RIG}")
+ax.legend(fontsize=7)
+plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+print(f"{RIG} step ISE: tune_adaptive {ise_rec:.3f} {pos_unit}² s, Table 2's gains {ise_t2:.3f} {pos_unit}² s "
+      f"(ratio {ise_rec / ise_t2:.2f})")
+print(f"overshoot: {compare.step.overshoot[0]:.1f} % vs {compare.step.overshoot[1]:.1f} %; "
+      f"rise time {compare.step.rise_time[0]:.2f} s vs {compare.step.rise_time[1]:.2f} s")
+
+# %% [markdown]
+# ### Convergence: best feasible ISE against experiments
+# Left: this run's recommendation after each experiment (its observed ISE; with noise the pick is
+# by the smoothed surrogate, so the curve need not fall monotonically) beside Steps 1–7
+# (`eha.tune(evaluate=experiment, constraints=CONSTRAINTS)`, Table 1's D and D′ with a metamodel
+# per constraint) on the same experiments: its best observed-feasible ISE over its 1000+
+# evaluations. Both are computed here, and notebook 06's brute-force constrained optimum of the model
+# ($J^*$, 12 000+ exact evaluations) is drawn for reference.
+
+# %%
+t0 = time.perf_counter()
+steps = eha.tune(evaluate=experiment, space=paper.D, large_space=paper.D_LARGE, constraints=CONSTRAINTS)
+t_steps = time.perf_counter() - t0
+hs = steps.history
+steps_trace = np.minimum.accumulate(np.where(hs["feasible"], hs["ise_simulated"], np.inf))
+h = adaptive.history
+adaptive_trace = np.where(h["feasible"].cummax(), h["best cost"], np.nan)
+
+# %% [markdown]
+# Right: the peers. Each run of the full comparison on the emulator costs minutes (a single-gain
+# rig run is about 0.6 s), so here every method tunes the **identified model** instead: the same
+# constrained objective through `eha.evaluator(model, "step_ise", CONSTRAINTS)`, the same box,
+# safe start and `BUDGET`, one experiment per round, `N_SEEDS` seeds (COBYQA and Nelder–Mead are
+# deterministic: one run). Each peer (`eha.peers`) recommends its best observed-feasible
+# evaluation; the curve is the median over seeds of that recommendation's ISE, and
+# `tune_adaptive` runs beside them on the same seeds. (The full 20-seed comparison, with
+# observation noise and the emulator problem, is `python tests/benchmarks/bench_tuners.py`; its
+# table is in the README. No number of it is shown here.)
+
+# %%
+model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
+seeds = range(SEED, SEED + N_SEEDS)
+traces = {"tune_adaptive": []}
+for s in seeds:
+    ha = eha.tune_adaptive(model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s).history
+    traces["tune_adaptive"].append(np.where(ha["feasible"].cummax(), ha["best cost"], np.inf))
+for name in eha.peers.PEERS:
+    runs = [eha.peers.run_peer(name, model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s)
+            for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
+    traces[name] = [np.pad(r.best_cost, (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
+median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
+
+# %%
+fig, axs = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
+axs[0].step(np.arange(1, len(h) + 1), adaptive_trace, where="post", lw=2, label=f"tune_adaptive (batch {BATCH})")
+axs[0].step(np.arange(1, len(steps_trace) + 1), steps_trace, where="post", lw=1, label="Steps 1–7")
+axs[0].set_title(f"on the {RIG} (this run)")
+for name, m in median.items():
+    axs[1].plot(np.arange(1, BUDGET + 1), np.where(np.isfinite(m), m, np.nan), lw=2 if name == "tune_adaptive" else 1,
+                label=name)
+axs[1].set_title(f"on the identified model ({N_SEEDS} seeds, median)")
+for ax in axs:
+    ax.axhline(opt.cost, color="k", ls=":", lw=1, label="J* (model, brute force + polish)")
+    ax.set(xscale="log", yscale="log", xlabel="experiments [-]")
+    ax.legend(fontsize=7)
+axs[0].set_ylabel(f"best feasible step ISE [{pos_unit}² s]")
+plt.show()
+
+# %%
+# optimiser-path figures (evaluation counts, regrets of finite budgets): a last-bit difference between
+# machines can move a path, so they are printed here and asserted with tolerances below, not compared
+print(f"the constrained optimum of the model: J* = {opt.cost:.3f} {pos_unit}² s; this run's pick on the {RIG}: "
+      f"{100 * (ise_rec - opt.cost) / opt.cost:+.1f} %" + (" (noisy measurement)" if EMULATOR else ""))
+print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {steps_trace[-1]:.3f} {pos_unit}² s "
+      f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: {np.nanmin(adaptive_trace):.3f} {pos_unit}² s "
+      f"in {adaptive.n_evaluations}")
+print(f"median regret against J* on the identified model ({N_SEEDS} seeds) [%]:")
+checks = [n for n in (10, 30, BUDGET) if n <= BUDGET]
+for name, m in median.items():
+    print(f"  {name:16s}" + "".join(f"  @{n}: {100 * (m[n - 1] - opt.cost) / opt.cost:7.2f}" for n in checks))
+
+# %%
+print(f"Steps 1-7: {t_steps:.1f} s; the peer comparison: {sum(len(t) for t in traces.values())} runs")
+
+# %% [markdown]
+# On the shipped data Steps 1–7 stay inside Table 1's spaces, which do not reach the constrained
+# optimum of the wide box: after 1000+ rig runs their best feasible ISE is about three times
+# what `tune_adaptive` reaches in `BUDGET` = 50. On the identified model, where the peers run,
+# `tune_adaptive`'s median is within 1 % of the brute-force optimum at 50 evaluations and below
+# every peer's median; COBYQA from the safe start is the closest peer, the global methods
+# (differential evolution, random search) are still far off at 50.
+
+# %% [markdown]
+# ## Summary
+# On the shipped data the adaptive RBF surrogate reaches the constrained optimum on the noisy
+# emulated rig within `BUDGET` = 50 experiments from Table 2's gains, without an unstable trial,
+# where Steps 1–7 spend 1000+ evaluations on the same rig and stay at about three times its ISE;
+# on the identified model its median over seeds beats every peer tuner at the same budget.
+# Notebook 08 asks whether such gains hold on other rigs.
+#
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record (optimiser-path figures with
+# tolerances), printed as warnings on another record.
+
+# %%
+regret = {name: (m[-1] - opt.cost) / opt.cost for name, m in median.items()}
+assert adaptive.n_evaluations <= BUDGET
+assert steps.n_evaluations > 20 * BUDGET
+eha.finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of Table 1's spaces that meets the bounds on "
+            f"the {RIG}: those spaces were drawn for the paper's rig", strict=SHIPPED)
+assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
+eha.finding(adaptive.feasible and all(adaptive.constraints[k] <= b for k, b in CONSTRAINTS.items()),
+            f"tune_adaptive's recommendation is not feasible as observed ({adaptive.constraints}): raise BUDGET",
+            strict=SHIPPED)
+eha.finding(max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations,
+            f"{max(model_unstable, adaptive.n_unstable)} of {adaptive.n_evaluations} trials were unstable "
+            "(10 % allowed): start from safer gains or narrow BOX", strict=SHIPPED)
+eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x Table 2's on the {RIG} "
+            "(the text says below 0.6)", strict=SHIPPED)
+eha.finding(min(regret.values()) > -0.01, f"a tuner beat the brute-force J* by {-100 * min(regret.values()):.1f} % "
+            "(1 % allowed): refine GRID", strict=SHIPPED)
+if not EMULATOR:                               # on the model: within 20 % of the brute force in BUDGET evaluations
+    eha.finding(adaptive.cost <= 1.2 * opt.cost, f"tune_adaptive's cost is {adaptive.cost / opt.cost:.2f} x J* "
+                "(1.2 allowed): raise BUDGET", strict=SHIPPED)
+if SHIPPED:                                    # the shipped data: the claims of the text
+    assert np.nanmin(adaptive_trace) < 0.5 * steps_trace[-1]
+    assert regret["tune_adaptive"] < 0.01 and all(regret["tune_adaptive"] < r for k, r in regret.items()
+                                                   if k != "tune_adaptive")
+print("checks done")

@@ -1,0 +1,253 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+
+# %% [markdown]
+# # 08 · Robust gains: the same loop on many rigs
+#
+# No rig is the nominal one. Gains chosen on the nominal emulator and gains chosen for the worst
+# 10 % (CVaR) of 16 sampled rigs (bulk modulus, supply pressure, load mass, valve gain and lag,
+# friction, leakage, each range from its source) meet 200 fresh rigs: the price of robustness in
+# nominal ISE, and which parameter hurts most. The constraints are notebook 06's.
+#
+# On a user's record the rigs are sampled around the emulator calibrated on that record
+# (`CALIBRATION`, as in notebook 05): its identifiable parameters vary over their 95 % intervals
+# (`eha.UncertaintyModel.from_calibration`), the rest over their default ranges. Without a
+# calibration, at another Ts than the shipped rig's 0.05 s, there is no rig and the notebook says so.
+# `QUICK = True` runs fewer scenarios on a coarser grid (CI only).
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+import ehatools as eha
+from ehatools import paper
+
+eha.use_workbook_style()
+
+# %% tags=["parameters"]
+CSV_PATH = "../data/eha_multisine.csv"
+COLUMNS = None           # column mapping by name or 0-based index, as in notebook 01
+TS = None                # sampling time [s] of a file without a time column
+POSITION_UNIT = None     # position unit where the file gives none
+ORDERS = (3, 3, 1)
+ESTIMATION = (1, 1001)
+VALIDATION = (1001, 2000)
+OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
+CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+DURATION = 10.0                                   # [s]
+U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+SEED = 0                                          # sensor-noise seed of every "experiment"
+CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
+QUICK = False            # True runs fewer scenarios and a coarser grid (for CI); the full run is the default
+N_SCENARIOS = 200        # fresh evaluation scenarios (60 with QUICK)
+N_DESIGN = 16            # design scenarios of the robust optimum (8 with QUICK)
+ALPHA = 0.9              # CVaR level [-]
+ROBUST_KP = (0.5, 8.0, 13)               # grid: Kp geometric from, to [V/cm], points (7 with QUICK)
+ROBUST_KI = (0.0, 0.04)                  # ... Ki values [V/(cm s)]
+ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
+
+# %% [markdown]
+# ## The identified model and the rig
+# Identification by the same call as notebooks 01–07; the rig by `eha.emulated_rig` (as in
+# notebook 06). Ms of every scenario comes from its own linearised emulator (`eha.linearise`).
+
+# %%
+data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
+idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
+model = idn.model
+pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
+SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
+rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
+EMULATOR = rig is not None
+print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
+
+# %% [markdown]
+# ## Uncertain rigs
+#
+# No real rig is the nominal emulator. Entrained air lowers the effective bulk modulus, the
+# supply pressure sags, the load mass changes with the fixture, valve gain and friction drift.
+# `eha.uncertainty` gives each of these a range with its source (Merritt 1967; Jelali & Kroll
+# 2003; the Rexroth RE 29105 data sheet) and samples scenarios with a seeded Latin hypercube;
+# the nominal rig is one point inside the ranges (on a user's record: the calibrated one, with the
+# calibration's intervals). `eha.run_closed_loop(gains, params=scenarios)`
+# runs every gain set on every scenario in one batch (arrays `(n_scenarios, n_gains)`).
+#
+# We pick gains on a wide grid in two ways, both under the constraints overshoot ≤ 5 % and
+# Ms ≤ 1.6 (`CONSTRAINTS`; Ms on each scenario's linearised emulator, `eha.linearise`):
+#
+# * **nominal-optimal**: least step ISE on the nominal rig;
+# * **robust-optimal**: least CVaR$_{0.9}$ of the step ISE over `N_DESIGN` design scenarios
+#   (the mean of the worst 10 %), the constraints holding in *every* design scenario:
+#
+# $$\text{CVaR}_\alpha(pos_unit) = \text{VaR}_\alpha + \frac{E[(pos_unit - \text{VaR}_\alpha)_+]}{1-\alpha}.$$
+#
+# Then both, and Table 2's gains, meet `N_SCENARIOS` fresh scenarios (another seed). Every scenario
+# is an emulated rig, in the emulator's units (cm and the command unit).
+
+# %%
+if not EMULATOR:
+    print(f"NOTE: the scenarios are emulated rigs: this data has Ts = {model.Ts:.6g} s and no CALIBRATION, so "
+          "there is no rig to vary and the rest of this notebook is skipped (set CALIBRATION, as in notebook 05).")
+if QUICK:                                       # CI: fewer scenarios, a coarser grid
+    N_SCENARIOS, N_DESIGN, ROBUST_KP = 60, 8, (*ROBUST_KP[:2], 7)
+if EMULATOR:
+    model_u = rig.uncertainty()
+    for name, rg in model_u.ranges.items():
+        print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
+    design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
+    eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
+    grid = np.array(np.meshgrid(np.geomspace(*ROBUST_KP), ROBUST_KI, ROBUST_KD, indexing="ij")).reshape(3, -1).T
+    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts)
+    print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
+
+# %% [markdown]
+# ### Nominal and robust optimum on the grid
+# `eha.robust_sweep` evaluates every gain set on every scenario and picks the least robust cost
+# among the gain sets whose constraint levels (here: worst case over the scenarios) meet the bounds.
+
+# %%
+if EMULATOR:
+    nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="step_ise", aggregate_kind="mean",
+                                  constraints=CONSTRAINTS, **run_kw)
+    robust_sw = eha.robust_sweep(grid, design_scen, cost="step_ise", aggregate_kind="cvar", alpha=ALPHA,
+                                 constraints=CONSTRAINTS, **run_kw)
+ROBUST = EMULATOR and nominal_sw.best is not None and robust_sw.best is not None
+if EMULATOR and not ROBUST:
+    print(f"WARNING: no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
+          f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
+          "ROBUST_KP/KI/KD or relax CONSTRAINTS; the sections below are skipped")
+if ROBUST:
+    candidates = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best,
+                  "Table 2 (sine)": np.array(paper.TABLE2["sine"])}
+
+# %%
+# NBVAL_CHECK_OUTPUT
+if ROBUST:
+    print(f"feasible on the nominal rig: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
+          f"{robust_sw.feasible_fraction:.2f}")
+    for name, g in candidates.items():
+        print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/cm, Ki = {g[1]:.3f} {cmd_unit}/(cm s), Kd = {g[2]:.4f} {cmd_unit} s/cm")
+
+# %% [markdown]
+# ### The three gain sets on fresh scenarios
+# ISE, overshoot and peak |u| on the emulator (noise, quantisation, saturation on), Ms on each
+# scenario's linear model.
+
+# %%
+if ROBUST:
+    G3 = np.array(list(candidates.values()))
+    per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
+    nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
+    labels = {"step_ise": "step ISE [cm² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
+              "peak_u": f"peak |u| [{cmd_unit}]"}
+    fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
+    for ax, (key, label) in zip(axes, labels.items()):
+        vals = per[key]
+        ax.violinplot([vals[:, j][np.isfinite(vals[:, j])] for j in range(3)], showmedians=True)
+        ax.set_xticks([1, 2, 3], ["nominal", "robust", "Table 2"])
+        ax.set_ylabel(label)
+        if key in CONSTRAINTS:
+            ax.axhline(CONSTRAINTS[key], color="k", ls="--", lw=1)
+    fig.suptitle(f"{N_SCENARIOS} rig scenarios (LHS, seed {SEED + 2}); dashed: the bounds")
+    plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+if ROBUST:
+    broken = {k: (per[k] > v).mean(axis=0) for k, v in CONSTRAINTS.items()}
+    for j, name in enumerate(candidates):
+        print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} cm² s; over scenarios: median ISE "
+              f"{np.median(per['step_ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['step_ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
+              f"cm² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
+              f"Ms <= {CONSTRAINTS['Ms']:g}: {broken['Ms'][j]:.1%}; "
+              f"max peak |u| {per['peak_u'][:, j].max():.2f} {cmd_unit}")
+    price = nominal_ise[1] / nominal_ise[0] - 1
+    print(f"price of robustness: {price:+.1%} nominal ISE")
+
+# %% [markdown]
+# On the shipped data, the nominal optimum sits on the constraint boundary of the nominal rig. On fresh rigs it breaks
+# the overshoot bound in about a fifth of the scenarios and Ms ≤ 1.6 in some. The robust optimum
+# (a lower Kp, with integral action) meets both bounds in every evaluation scenario. It costs about
+# 13 % of nominal ISE: that is the price of robustness. Table 2's gains are safe as well, but their
+# ISE is about three times larger on every rig. An engineer who cannot measure the rig's bulk
+# modulus, valve lag and supply pressure should take the robust gains.
+
+# %% [markdown]
+# ### Which parameter hurts most: one at a time
+# Each uncertain parameter at its low and its high bound, all others nominal; the bar is the
+# larger ISE change of the two, for the nominal-optimal and the robust-optimal gains.
+
+# %%
+if ROBUST:
+    oat = eha.uncertainty.one_at_a_time(model_u)
+    oat_scen = [s for pair in oat.values() for s in pair]
+    oat_res = eha.run_closed_loop(G3[:2], params=oat_scen, **run_kw)
+    d_ise = (oat_res.ise.reshape(len(oat), 2, 2) / nominal_ise[:2] - 1).max(axis=1) * 100   # (param, gains) [%]
+    order = np.argsort(d_ise[:, 0])[::-1]
+    names = np.array(list(oat))[order]
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    x = np.arange(len(names))
+    ax.bar(x - 0.2, d_ise[order, 0], 0.4, label="nominal-optimal")
+    ax.bar(x + 0.2, d_ise[order, 1], 0.4, label="robust-optimal")
+    ax.set_xticks(x, names, rotation=30, ha="right")
+    ax.set_ylabel("ISE increase at the worse bound [%]")
+    ax.legend()
+    plt.show()
+
+# %%
+# NBVAL_CHECK_OUTPUT
+if ROBUST:
+    for n, d in zip(names, d_ise[order]):
+        print(f"{n:17s} nominal-optimal {d[0]:+7.1f} %   robust-optimal {d[1]:+7.1f} %")
+    print(f"hurts most: {names[0]}")
+
+# %% [markdown]
+# On the shipped data, the valve time constant hurts the ISE most: a slower valve adds phase lag inside the loop's
+# bandwidth. Next come the supply pressure and the valve flow gain, which both set the loop gain
+# through ``K sqrt(P_s)``. Friction, bulk modulus, leakage and load mass barely move the step ISE.
+# They act on the hydraulic resonance (about 1000 rad/s), far above the loop's crossover. So where
+# the rig's data sheet leaves room, measure the valve's step response and the supply pressure first.
+
+# %% [markdown]
+# ## Summary
+# On the shipped data the nominal optimum sits on the constraint boundary and breaks it on a share
+# of other rigs; the CVaR-robust gains keep the bounds on every fresh rig at a price in nominal
+# ISE, and the valve's time constant is the uncertain parameter that matters most.
+#
+# ## Checks
+# The claims of the text, on this run: asserted on the shipped record (the full run), printed as
+# warnings on another record.
+
+# %%
+assert ROBUST or not SHIPPED, "the shipped rig's grid has feasible gain sets"
+if ROBUST:
+    assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
+    strict = SHIPPED and not QUICK               # the text's claims are those of the full run on the shipped data
+    eha.finding(np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate", strict=SHIPPED)
+    eha.finding(nominal_ise[0] <= nominal_ise[1] + 1e-12, "the robust optimum beats the nominal one on the nominal "
+                "rig: the grid is too coarse", strict=SHIPPED)
+    eha.finding(broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02, "the nominal optimum breaks the bounds "
+                f"in only {broken['overshoot'][0]:.1%} (overshoot) and {broken['Ms'][0]:.1%} (Ms) of the rigs",
+                strict=strict)
+    eha.finding(broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0, "the robust optimum breaks the bounds in "
+                f"{broken['overshoot'][1]:.1%} (overshoot) and {broken['Ms'][1]:.1%} (Ms) of the fresh rigs: raise "
+                "N_DESIGN", strict=strict)
+    eha.finding(0.05 < price < 0.25, f"price of robustness {price:+.1%} (the text says 5-25 %)", strict=strict)
+    eha.finding(np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1]),
+                "Table 2's median ISE is less than 2.5 x the robust optimum's", strict=strict)
+    eha.finding(names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"},
+                f"the parameters that hurt most are {list(names[:3])}", strict=strict)
+    eha.finding(d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0], "the fourth parameter hurts more than a "
+                "quarter of the first", strict=strict)
+print("checks done")

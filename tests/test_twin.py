@@ -1,0 +1,80 @@
+"""The notebooks' rig: the shipped emulator, or the emulator calibrated on the record."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import ehatools as eha
+from ehatools.record import SHIPPED_RECORD
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    return eha.load_record(SHIPPED_RECORD)
+
+
+def test_shipped_record_gets_the_shipped_rig(shipped):
+    rig = eha.emulated_rig(shipped)
+    assert rig.params == eha.EHAParams() and rig.Ts == 0.05 and rig.calibration is None
+    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05}
+    assert rig.uncertainty().nominal == eha.EHAParams()
+
+
+def test_no_rig_at_another_ts_without_calibration(shipped):
+    other = eha.IOData(u=shipped.u, y=shipped.y, Ts=0.02, input_unit="V", output_unit="cm")
+    assert eha.emulated_rig(other) is None
+
+
+def test_calibration_on_the_shipped_record_gives_back_the_generating_parameters(shipped):
+    """The shipped data were made by EHAParams() in a P loop u = 1.0 V/cm (r - y): calibrated on them, every
+    identifiable free parameter's 95 % interval covers the value the data were generated with."""
+    rig = eha.emulated_rig(shipped, {"free": ["rated_flow", "valve_offset", "load_force"],
+                                     "estimation": [1, 1001], "validation": [1001, 2000]},
+                           controller={"Kp": 1.0}, reference="r")
+    cal, true = rig.calibration, eha.EHAParams()
+    assert rig.label == "calibrated emulator" and rig.Ts == 0.05
+    for name in cal.free:
+        lo, hi = cal.ci95[name]
+        assert lo <= getattr(true, name) <= hi, (name, cal.ci95[name], getattr(true, name))
+    assert cal.identifiable["rated_flow"] and cal.identifiable["valve_offset"]
+    assert cal.validation_fit > 99.0
+
+
+def test_bad_calibration_settings_are_named(shipped):
+    with pytest.raises(ValueError, match="unknown key"):
+        eha.emulated_rig(shipped, {"free": ["rated_flow"], "bound": {}})
+    with pytest.raises(ValueError, match="'free'"):
+        eha.emulated_rig(shipped, {"estimation": [1, 100]})
+    with pytest.raises(ValueError, match="mapping"):
+        eha.emulated_rig(shipped, ["rated_flow"])
+    mm = eha.IOData(u=shipped.u, y=shipped.y * 10, Ts=0.05, input_unit="V", output_unit="mm",
+                    extra={"r": shipped.extra["r"] * 10})
+    with pytest.raises(ValueError, match="needs cm"):
+        eha.emulated_rig(mm, {"free": ["valve_offset"], "max_nfev": 3}, controller={"Kp": 0.1}, reference="r")
+
+
+def test_a_run_starts_with_the_load_held():
+    """With a constant load force the default operating point holds it: no sag before the step."""
+    p = replace(eha.EHAParams(), load_force=3000.0)
+    run = eha.run_closed_loop([[2.0, 0.0, 0.0]], reference=np.zeros(40), params=p, duration=2.0, noise=False,
+                              quantise=False)
+    assert np.abs(run.y).max() < 0.05               # [cm]; from P_L = 0 the load would drop the piston first
+    held = eha.run_closed_loop([[2.0, 0.0, 0.0]], params=[p, eha.EHAParams()], duration=2.0, noise=False)
+    single = [eha.run_closed_loop([[2.0, 0.0, 0.0]], params=q, duration=2.0, noise=False).ise[0]
+              for q in (p, eha.EHAParams())]
+    np.testing.assert_allclose(held.ise[:, 0], single, rtol=1e-12)
+
+
+def test_is_shipped_and_finding(tmp_path, capsys):
+    assert eha.is_shipped(SHIPPED_RECORD)
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes(SHIPPED_RECORD.read_bytes())
+    assert eha.is_shipped(copy)
+    copy.write_bytes(SHIPPED_RECORD.read_bytes()[:-10])
+    assert not eha.is_shipped(copy) and not eha.is_shipped(tmp_path / "missing.csv")
+    assert eha.finding(True, "fine", strict=True)
+    assert not eha.finding(False, "fit 67.4 % is poor: try other orders")
+    assert "WARNING: fit 67.4 % is poor: try other orders" in capsys.readouterr().out
+    with pytest.raises(AssertionError, match="poor"):
+        eha.finding(False, "fit 67.4 % is poor", strict=True)
