@@ -284,9 +284,12 @@ assert opt.feasible and opt.cost >= J[free] - 1e-12                       # the 
 assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
 if SHIPPED:                                                                 # the shipped data's regression values
     assert 0.06 < opt.cost < 0.08, opt.cost
-eha.finding(batch["Ms"][free] > CONSTRAINTS["Ms"] and batch["overshoot"][free] > CONSTRAINTS["overshoot"],
-            f"the unconstrained best of the grid already meets the bounds (Ms {batch['Ms'][free]:.2f}, overshoot "
-            f"{batch['overshoot'][free]:.1f} %): the constraints do not bind on this plant", strict=SHIPPED)
+breaks = {k: batch[k][free] > b for k, b in CONSTRAINTS.items()}       # the unconstrained best against each bound
+eha.finding(any(breaks.values()), f"the unconstrained best of the grid already meets the bounds (Ms "
+            f"{batch['Ms'][free]:.2f}, overshoot {batch['overshoot'][free]:.1f} %): they do not bind on this plant",
+            strict=SHIPPED)
+if SHIPPED:                                                                 # the text: it breaks both
+    assert all(breaks.values()), breaks
 eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives Ms {crit['Ms'][zn]:.2f} <= 2 here",
             strict=SHIPPED)
 if EMULATOR:
