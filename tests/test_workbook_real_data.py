@@ -28,10 +28,13 @@ def _stdout(nb):
 FAST = ["-p", "N_SEEDS", "2", "-p", "QUICK", "True"]
 
 
-def test_every_notebook_runs_on_hanging_load(tmp_path, capsys):
-    status = main(["--params", str(EXAMPLE), "--out", str(tmp_path), *FAST])
+def test_the_workbook_runs_on_hanging_load(tmp_path, capsys):
+    """Every notebook but 04 (whose model-only path the MotorRotation test below runs; all eight run on this
+    record with the README's command)."""
+    paths = [p for p in find_notebooks(NOTEBOOKS) if p.name[:2] != "04"]
+    status = main(["--params", str(EXAMPLE), "--out", str(tmp_path), *FAST, *map(str, paths)])
     lines = capsys.readouterr().out.splitlines()
-    names = [p.name for p in find_notebooks(NOTEBOOKS)]
+    names = [p.name for p in paths]
     for name in names:
         line = next(ln for ln in lines if ln.startswith(name))
         assert " ok " in line, line
@@ -52,9 +55,9 @@ def test_every_notebook_runs_on_hanging_load(tmp_path, capsys):
     arx = float(re.search(r"ARX model on the same split: closed-loop validation fit ([\d.]+) %", nb05).group(1))
     assert fit >= 93.0 and fit > arx
     assert "the 'experiments' below run on the calibrated emulator, Ts = 0.02 s" in nb05
-    for name in names[4:]:                                     # 05-08: no emulator part skipped
+    for name in names[3:]:                                     # 05-08: no emulator part skipped
         assert "NOTE:" not in out[name], name
-    for name in names[5:]:
+    for name in names[4:]:
         assert "rig: calibrated emulator" in out[name], name
     assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", out["06_constrained_design.ipynb"])
     assert re.search(r"calibrated emulator: \d+ experiments", out["07_tuning_in_few_experiments.ipynb"])
