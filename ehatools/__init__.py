@@ -9,9 +9,13 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
-- ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook), ``compare_closed_loop``
+- ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook)
+- ``closedloop_validation``  a model validated in the loop of a closed-loop record, ``compare_closed_loop``
+- ``loop``        the loop algebra: plant and loop polynomials, closed-loop poles, Schur-Cohn stability
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
-- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain, all criteria, ``evaluator``
+- ``table``       ``Criteria``: the per-gain-set table of every result, criterion names and units
+- ``margins``     Ms, Mt, gain/phase margins and the noise gain (H2 norm) of many gain sets
+- ``criteria``    the objectives: all criteria of many gain sets, ``evaluator``, constraint violation
 - ``baselines``   classical PID baselines (SIMC, PM 60 deg, Ziegler-Nichols, ...) and the constrained optimum
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
@@ -20,7 +24,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``session``     the tuner's persistent, resumable JSON-lines session log
 - ``faults``      records checked for saturation, spikes, stuck sensors and quantisation, ``check_record``
 - ``peers``       its comparison tuners (COBYQA, Nelder-Mead, differential evolution, random search), budgeted
-- ``rig``         the PID on the nonlinear emulator: batched "experiments", gains x scenarios
+- ``rig``         the PID on the nonlinear emulator: ``run_closed_loop`` (one rig), ``run_scenarios`` (gains x scenarios)
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
@@ -37,8 +41,10 @@ __version__ = "0.1.0"
 
 from . import calibration, emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
-from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
-from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
+from .closedloop import BatchResponse, make_reference, simulate_batch, sweep
+from .criteria import evaluate_criteria, evaluator
+from .margins import Margins, margins
+from .table import CRITERIA, Criteria
 from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .params import EHAParams
@@ -49,11 +55,11 @@ from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
                     plot_response, plot_tuning, plot_pareto)
 from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
-from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identification, compare_closed_loop, identify,
-                     load_record, sample_range, unit_labels)
+from .record import Identification, identify, load_record, sample_range, unit_labels
+from .closedloop_validation import ClosedLoopCompare, ControllerMismatchWarning, compare_closed_loop
 from .response import Response
 from .linear import linearise
-from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop
+from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop, run_scenarios
 from .robust import RobustSweep, robust_evaluator, robust_sweep
 from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
@@ -73,7 +79,7 @@ __all__ = [
     "CompareResult", "compare", "ResidResult", "resid", "OrderTable", "arxstruc", "selstruc",
     "ModelFacts", "model_facts", "plot_io", "plot_compare", "plot_resid", "plot_pzmap",
     "PID", "PIDBank",
-    "Response", "make_reference", "simulate_batch", "BatchResponse", "sweep", "SweepResult", "step_metrics", "error_integrals",
+    "Response", "make_reference", "simulate_batch", "BatchResponse", "sweep", "step_metrics", "error_integrals",
     "plot_ise_maps", "plot_response", "plot_overlay",
     "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
@@ -81,7 +87,7 @@ __all__ = [
     "tune", "TuneResult", "plot_tuning",
     "tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "peers", "PeerResult",
     "check_record", "RecordCheck", "RecordFaultWarning",
-    "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
+    "emulator", "rig", "EHAParams", "run_closed_loop", "run_scenarios", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
     "gain_sliders", "use_workbook_style",

@@ -21,7 +21,7 @@ import numpy as np
 
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
-    "gains_array", "discrete_siso", "check_bounded", "constraint_bounds", "box_bounds", "noise_seeds",
+    "gains_array", "discrete_siso", "position_unit", "check_bounded", "constraint_bounds", "box_bounds", "noise_seeds",
     "METHODS", "DEFAULT_METHOD", "integrator_method",
 ]
 
@@ -326,6 +326,11 @@ def discrete_siso(plant, where="plant"):
     return sys, num, den, float(dt)
 
 
+def position_unit(plant):
+    """The position unit of a plant: its ``output_unit`` (an ARX model's), else ``"cm"``."""
+    return getattr(plant, "output_unit", "") or "cm"
+
+
 def check_bounded(model, values, where, limit=math.inf):
     """Raise DataError if a simulation of ``model`` is non-finite or exceeds ``limit``.
 
@@ -359,7 +364,7 @@ def check_bounded(model, values, where, limit=math.inf):
 def constraint_bounds(constraints, known=None, where="constraints"):
     """The package's one check of upper bounds ``{constraint name: bound}``.
 
-    The rule (every tuner, evaluator and :meth:`ehatools.criteria.Criteria.feasible` uses it):
+    The rule (every tuner, evaluator and :meth:`ehatools.table.Criteria.feasible` uses it):
     names are strings other than ``"cost"`` (and, with ``known``, one of those names); a bound
     is a finite real number -- int, float or numpy int/float incl. float32; bool, text and
     complex are refused; NaN is refused; an infinite bound is refused with the advice to drop
@@ -370,7 +375,7 @@ def constraint_bounds(constraints, known=None, where="constraints"):
     constraints : mapping or None
         ``{name: upper bound}``, each bound in its criterion's unit.
     known : collection of str, optional
-        Accepted names (e.g. :data:`ehatools.criteria.CRITERIA`); default any string.
+        Accepted names (e.g. :data:`ehatools.table.CRITERIA`); default any string.
     where : str
         Name of the argument, for the message.
 

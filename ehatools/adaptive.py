@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
-from .criteria import margins, parse_evaluation, violation
+from .criteria import parse_evaluation, violation
+from .margins import margins
 from .defaults import GAIN_COLUMNS
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
@@ -37,7 +38,7 @@ SAFE_LIMITS = {"stable": None, "Ms": "max", "Mt": "max", "noise_gain": "max",
                "gain_margin": "min", "phase_margin": "min"}
 """The names ``safe_limits=`` accepts: ``"stable"`` (True), upper bounds on Ms, Mt and the noise gain
 [V/cm], lower bounds on the (absolute) gain margin and the phase margin [deg], all of
-:func:`ehatools.criteria.margins` on the safe model."""
+:func:`ehatools.margins.margins` on the safe model."""
 
 
 # ----------------------------------------------------------------------------- surrogate

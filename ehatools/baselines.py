@@ -29,7 +29,8 @@ import numpy as np
 
 from . import paper as _paper
 from ._checks import box_bounds
-from .criteria import check_constraints, evaluate_criteria, margins, violation
+from .criteria import check_constraints, evaluate_criteria, violation
+from .margins import margins
 from .design import propose_space
 from .progress import progress_bar
 
@@ -66,7 +67,7 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
     ValueError
         If no crossover on the grid satisfies the rule.
     """
-    from .closedloop import loop_polynomials
+    from .loop import loop_polynomials
 
     lp = loop_polynomials(plant, [[1.0, 0.0, 0.0]])
     Ts = lp.Ts
@@ -250,7 +251,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     box : array_like, shape (3, 2)
         (low, high) of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     cost : str
-        Criterion to minimise (:data:`ehatools.criteria.CRITERIA`).
+        Criterion to minimise (:data:`ehatools.table.CRITERIA`).
     constraints : dict, optional
         Upper bounds ``{criterion: bound}``.
     shape : (int, int, int)

@@ -15,7 +15,7 @@ The simulation
       emulator, ``u`` [command unit] -> valve volts ``command_gain * u``.
     * **Closed-loop record** (``controller`` given): the recorded reference drives the
       emulator inside the loop with the controller, as
-      :func:`ehatools.record.compare_closed_loop` does for the linear model; the loop
+      :func:`ehatools.closedloop_validation.compare_closed_loop` does for the linear model; the loop
       runs compiled (:class:`ehatools.pid.PIDBank`).
     * Positions are absolute (0 .. stroke) in the record's unit; ``length_scale`` is the
       record's position unit in metres (taken from ``data.output_unit`` for m, cm, mm).

@@ -40,50 +40,22 @@ sample of delay), as every sampled physical plant is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import _linearcore
-from ._checks import check_finite, discrete_siso, gains_array, positive_ts
+from ._checks import check_finite, gains_array, position_unit, positive_ts
 from .defaults import HORIZON
+from .loop import char_polynomials, deflate_integrator, plant_polynomials, schur_stable
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse
+from .table import Criteria
 
-__all__ = [
-    "sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse", "SweepResult",
-    "schur_stable", "closed_loop_poles", "loop_polynomials", "LoopPolynomials", "deflate_integrator",
-]
+__all__ = ["sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse"]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
-
-
-# ----------------------------------------------------------------------------- plant
-
-@dataclass(frozen=True)
-class _Plant:
-    num: np.ndarray   # numerator, descending powers of z, aligned to len(den), den[0] = 1
-    den: np.ndarray
-    Ts: float
-    sys: object
-
-    def ss(self):
-        """(A, B, C) of a state-space realisation (python-control's)."""
-        import control as ct
-
-        s = ct.ss(self.sys)
-        return (np.asarray(s.A, float), np.asarray(s.B, float)[:, 0], np.asarray(s.C, float)[0, :])
-
-
-def _plant(plant):
-    """Check and normalise a strictly proper discrete SISO plant."""
-    sys, num, den, dt = discrete_siso(plant)
-    if num.size >= den.size:
-        raise ValueError(f"plant must be strictly proper (at least one sample delay): numerator degree "
-                         f"{num.size - 1} >= denominator degree {den.size - 1}")
-    num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
-    return _Plant(num, den / den[0], dt, sys)
 
 
 # ----------------------------------------------------------------------------- reference
@@ -184,124 +156,20 @@ class BatchResponse(ClosedLoopResponse):
         Closed-loop DC gain r -> y [-] (NaN where unstable).
     position_unit : str
         The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
-    peak_u : numpy.ndarray, shape (n,) or None
-        Peak controller command max_k |u(k)| [V] (inf where not stable); None for a linear
-        ``keep=False, step_info=False`` run (the fast ISE-only path does not form u).  A
-        property reading ``peak_command``.
-    peak_command : numpy.ndarray, shape (n,) or None
-        The peak max_k |u(k)| [V] stored by the simulation (``peak_u`` returns it; the base
-        class derives peak_u from u, which a ``keep=False`` run does not keep).
+
+    ``peak_u`` (peak |u| [V], inf where not stable) is formed by the simulation even when u is
+    not kept; it is None only for a linear ``keep=False, step_info=False`` run (the ISE-only
+    path does not form u).
     """
 
     stable: np.ndarray
     dc_gain: np.ndarray
-    # stored, not derived from u: the ISE-only and keep=False paths do not keep u (the base
-    # class's peak_u property is replaced by this field's value)
-    peak_command: np.ndarray | None = field(default=None, repr=False)
 
-    @property
-    def peak_u(self) -> np.ndarray | None:
-        """Peak controller command ``max_k |u(k)|`` [V] per gain set, inf where not stable; None
-        for a ``keep=False, step_info=False`` run (see the class docstring)."""
-        return self.peak_command
+    def _stable(self) -> np.ndarray:
+        return self.stable
 
     def _set_columns(self) -> dict:
         return {**super()._set_columns(), "stable": self.stable}
-
-
-def _char_poly(num_g, den_g, bank):
-    """Closed-loop characteristic polynomials den_G den_C + num_G num_C, rows (n, m+1), monic."""
-    num_c, den_c = bank.polynomials()
-    pd = np.convolve(den_g, den_c)
-    pn = np.zeros((bank.n, pd.size))
-    for j in range(3):
-        pn[:, j:j + num_g.size] += num_c[:, [j]] * num_g[None, :]
-    return pd[None, :] + pn
-
-
-def deflate_integrator(p, rows):
-    """Remove the root z = 1 of the chosen rows of a polynomial array.
-
-    With Ki = 0 the factor (z - 1) of den_C cancels in C(z); it is an uncontrollable mode, not
-    a closed-loop pole.  Synthetic division by (z - 1) (a cumulative sum), and a root at z = 0
-    appended to keep the shape.
-
-    Parameters
-    ----------
-    p : array_like, shape (n, m+1)
-        Polynomial coefficients per row, descending powers of z (dimensionless).
-    rows : array_like of bool, shape (n,)
-        Rows to deflate (those whose Ki is 0).
-
-    Returns
-    -------
-    numpy.ndarray, shape (n, m+1)
-        A copy with the chosen rows divided by (z - 1) and multiplied by z.
-    """
-    p = np.array(p, dtype=float, copy=True)
-    rows = np.asarray(rows, dtype=bool)
-    if rows.any():
-        q = np.cumsum(p[rows], axis=1)[:, :-1]
-        p[rows] = np.concatenate([q, np.zeros((q.shape[0], 1))], axis=1)
-    return p
-
-
-def _deflate_unused_integrator(p, bank):
-    """:func:`deflate_integrator` of the rows whose integrator is never driven (Ki = 0)."""
-    return deflate_integrator(p, bank.ki_ts == 0)
-
-
-def schur_stable(p):
-    """Whether every row polynomial has all roots strictly inside the unit circle (Schur-Cohn).
-
-    Parameters
-    ----------
-    p : array_like, shape (n, m+1)
-        Polynomial coefficients, descending powers of z, leading coefficient non-zero.
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (n,)
-        True where all reflection coefficients of the step-down recursion have modulus < 1,
-        which holds exactly when all roots lie in |z| < 1.
-    """
-    p = np.atleast_2d(np.asarray(p, dtype=float)).copy()
-    if np.any(p[:, 0] == 0):
-        raise ValueError("schur_stable: leading coefficients must be non-zero")
-    ok = np.isfinite(p).all(axis=1)
-    p = np.where(ok[:, None], p / np.where(p[:, [0]] == 0, 1.0, p[:, [0]]), 0.0)
-    p[:, 0] = 1.0
-    for m in range(p.shape[1] - 1, 0, -1):
-        k = p[:, m].copy()
-        ok &= np.abs(k) < 1.0
-        k = np.where(ok, k, 0.0)
-        q = (p[:, :m + 1] - k[:, None] * p[:, m::-1]) / (1.0 - k * k)[:, None]
-        p = q[:, :m]
-    return ok
-
-
-def closed_loop_poles(plant, gains, derivative="backward", N=None):
-    """Closed-loop poles of the linear PID loop for every gain set.
-
-    Parameters
-    ----------
-    plant : control.TransferFunction or object with ``to_tf()``
-        Discrete plant [V] -> [cm].
-    gains : DesignSpace or array_like, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    derivative, N
-        See :mod:`ehatools.pid`.
-
-    Returns
-    -------
-    numpy.ndarray, complex, shape (n, m)
-        Roots of the characteristic polynomial (z-plane, dimensionless).  For Ki = 0 the
-        integrator's cancelled mode z = 1 is replaced by a placeholder root z = 0.
-    """
-    p = _plant(plant)
-    bank = PIDBank(gains_array(gains), p.Ts, derivative=derivative, N=N)
-    char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
-    return np.array([np.roots(row) for row in char])
 
 
 def _linear_rows(p, bank, char, r, rows, want_u, load=None, keep_u=True):
@@ -408,7 +276,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         numbers; a horizon that is not a whole number of samples; a reference that is
         zero at every sample (nothing would move).
     """
-    p = _plant(plant)
+    p = plant_polynomials(plant)
     Ts = p.Ts
     g = gains_array(gains)
     t = sample_times(duration, Ts)
@@ -432,8 +300,8 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         load = None
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits)
     n = bank.n
-    char = _char_poly(p.num, p.den, bank)
-    char_red = _deflate_unused_integrator(char, bank)
+    char = char_polynomials(p.num, p.den, bank)
+    char_red = deflate_integrator(char, bank.ki_ts == 0)
     lin_stable = schur_stable(char_red)
     bound = _DIVERGE * max(1.0, np.abs(r).max(), abs(float(amplitude)) if is_load else 0.0)
 
@@ -468,7 +336,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     integ = ErrorIntegrals(*(np.where(stable, v, np.inf) for v in (raw.ise, raw.iae, raw.itae)))
 
     dc = np.full(n, np.nan)
-    num_c1 = _deflate_unused_integrator(bank.polynomials()[0], bank).sum(axis=1)
+    num_c1 = deflate_integrator(bank.polynomials()[0], bank.ki_ts == 0).sum(axis=1)
     dc[lin_stable] = p.num.sum() * num_c1[lin_stable] / char_red[lin_stable].sum(axis=1)  # T(z=1)
 
     peak_u = None if peak is None else np.where(stable, peak, np.inf)
@@ -482,99 +350,14 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
                             axis=0)
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
-                         peak_command=peak_u, position_unit=getattr(plant, "output_unit", "") or "cm")
+                         peak_u=peak_u, reference_kind=reference if isinstance(reference, str) else "array",
+                         position_unit=position_unit(plant))
 
 
 # ----------------------------------------------------------------------------- sweep
 
-@dataclass(frozen=True)
-class SweepResult:
-    """ISE and metrics of every configuration of a design space.
-
-    Attributes
-    ----------
-    gains : numpy.ndarray, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], aligned with ``space.gains``.
-    ise, iae, itae : numpy.ndarray, shape (n,)
-        [cm² s], [cm s], [cm s²]; inf where not stable.
-    stable : numpy.ndarray of bool, shape (n,)
-    rise_time, settling_time, overshoot, steady_state_error : numpy.ndarray or None
-        Step metrics [s], [s], [%], [cm] (step reference only; NaN where not stable).
-    reference : str
-        Reference kind.
-    duration : float
-        Horizon [s].
-    elapsed : float
-        Wall-clock time of the simulation [s].
-    peak_u : numpy.ndarray or None
-        Peak controller command max_k |u(k)| [V] per configuration (inf where not stable); None
-        with ``step_info=False`` (the ISE-only path).
-    position_unit : str
-        The swept plant's output unit (an ARX model's ``output_unit``), else ``"cm"``.
-    """
-
-    gains: np.ndarray
-    ise: np.ndarray
-    iae: np.ndarray
-    itae: np.ndarray
-    stable: np.ndarray
-    rise_time: np.ndarray | None
-    settling_time: np.ndarray | None
-    overshoot: np.ndarray | None
-    steady_state_error: np.ndarray | None
-    reference: str
-    duration: float
-    elapsed: float
-    peak_u: np.ndarray | None = None
-    position_unit: str = "cm"
-
-    @property
-    def best_index(self) -> int:
-        """Index of the configuration with the least ISE."""
-        if not np.isfinite(self.ise).any():
-            raise ValueError("no stable configuration in the sweep")
-        return int(np.argmin(self.ise))
-
-    @property
-    def best(self) -> np.ndarray:
-        """Gains (Kp, Ki, Kd) with the least ISE."""
-        return self.gains[self.best_index].copy()
-
-    def to_frame(self, position_unit=None, input_unit="V"):
-        """The sweep as a ``pandas.DataFrame``, one row per configuration (units in column names).
-
-        Parameters
-        ----------
-        position_unit : str, optional
-            The plant output's unit; default the swept plant's (:attr:`position_unit`).
-        input_unit : str
-            The command's unit (default ``"V"``).
-
-        Returns
-        -------
-        pandas.DataFrame
-            One row per gain set with columns ``Kp [V/cm]``, ``Ki [V/(cm s)]``, ``Kd [V s/cm]``,
-            ``ISE [cm² s]``, ``IAE [cm s]``, ``ITAE [cm s²]``, ``stable`` (bool) and, when step
-            metrics were computed, ``rise time [s]``, ``settling time [s]``, ``overshoot [%]`` and
-            ``steady-state error [cm]`` (shown for the defaults; the units follow the arguments);
-            ``peak |u| [V]`` when known.
-        """
-        import pandas as pd
-
-        x, c = self.position_unit if position_unit is None else position_unit, input_unit
-        cols = {f"Kp [{c}/{x}]": self.gains[:, 0], f"Ki [{c}/({x} s)]": self.gains[:, 1],
-                f"Kd [{c} s/{x}]": self.gains[:, 2], f"ISE [{x}² s]": self.ise, f"IAE [{x} s]": self.iae,
-                f"ITAE [{x} s²]": self.itae, "stable": self.stable}
-        if self.rise_time is not None:
-            cols.update({"rise time [s]": self.rise_time, "settling time [s]": self.settling_time,
-                         "overshoot [%]": self.overshoot, f"steady-state error [{x}]": self.steady_state_error})
-        if self.peak_u is not None:
-            cols["peak |u| [V]"] = self.peak_u
-        return pd.DataFrame(cols)
-
-
-def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult:
-    """Simulate every configuration of a design space and collect ISE and metrics.
+def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> Criteria:
+    """Simulate every configuration of a design space and collect its criteria.
 
     Parameters
     ----------
@@ -593,18 +376,21 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
 
     Returns
     -------
-    SweepResult
+    Criteria
+        The table of :meth:`BatchResponse.criteria` (``step_ise``, ``step_iae``, ``step_itae``,
+        ``overshoot``, ... for a step; ``sine_ise``, ... for a sine; ``load_ise``, ... for a load),
+        aligned with ``space.gains``; ``settings`` holds the reference, the horizon [s] and the
+        wall-clock time of the simulation, ``elapsed`` [s].
 
     Examples
     --------
     ISE of 20 gain sets on the paper's eq. (18) plant, unit step, 10 s:
 
-    >>> import numpy as np
     >>> import ehatools as eha
     >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
     >>> result = eha.sweep(eha.paper.eq18_tf(), space)
-    >>> best = int(np.argmin(result.ise))
-    >>> result.gains[best].tolist(), round(float(result.ise[best]), 4)    # [V/cm ...], [cm² s]
+    >>> i = result.best_index("step_ise")
+    >>> result.gains[i].tolist(), round(float(result["step_ise"][i]), 4)    # [V/cm ...], [cm² s]
     ([0.9, 0.05, 0.005], 0.1026)
     >>> bool(result.stable.all())
     True
@@ -613,88 +399,7 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> SweepResult
     kw.setdefault("keep", False)
     res = simulate_batch(plant, space, reference=reference, duration=duration, **kw)
     elapsed = time.perf_counter() - t0
-    sm = res.step
-    return SweepResult(
-        res.gains, res.integrals.ise, res.integrals.iae, res.integrals.itae, res.stable,
-        None if sm is None else sm.rise_time, None if sm is None else sm.settling_time,
-        None if sm is None else sm.overshoot, None if sm is None else sm.steady_state_error,
-        reference if isinstance(reference, str) else "array", float(duration), elapsed, res.peak_u,
-        res.position_unit)
+    table = res.criteria()
+    return replace(table, settings={**table.settings, "duration": float(duration), "elapsed": elapsed})
 
 
-# ----------------------------------------------------------------------------- loop polynomials
-
-@dataclass(frozen=True)
-class LoopPolynomials:
-    """The polynomials of the discrete loop C(z) P(z) that :func:`simulate_batch` simulates.
-
-    Attributes
-    ----------
-    plant_num, plant_den : numpy.ndarray
-        P(z) in descending powers of z, ``plant_den[0] = 1``, ``plant_num`` aligned to its length
-        (position unit per V).
-    controller_num : numpy.ndarray, shape (n, 3)
-        C(z) numerators [V per position unit] (:meth:`ehatools.pid.PIDBank.polynomials`).
-    controller_den : numpy.ndarray, shape (3,)
-        The common C(z) denominator ``(z - 1)(z - a_d)``.
-    char : numpy.ndarray, shape (n, m+1)
-        Closed-loop characteristic polynomials ``den_P den_C + num_P num_C``; for Ki = 0 the
-        integrator's cancelled root z = 1 is replaced by z = 0 (see :func:`closed_loop_poles`).
-    ki_zero : numpy.ndarray of bool, shape (n,)
-        Rows with Ki = 0 (their C(z) numerator and denominator share the factor z - 1).
-    stable : numpy.ndarray of bool, shape (n,)
-        Schur-Cohn test of ``char``: all closed-loop poles strictly inside the unit circle.
-    Ts : float
-        Sampling time [s].
-    bank : PIDBank
-        The controller bank the coefficients come from.
-    """
-
-    plant_num: np.ndarray
-    plant_den: np.ndarray
-    controller_num: np.ndarray
-    controller_den: np.ndarray
-    char: np.ndarray
-    ki_zero: np.ndarray
-    stable: np.ndarray
-    Ts: float
-    bank: PIDBank
-
-
-def loop_polynomials(plant, gains, derivative="backward", N=None) -> LoopPolynomials:
-    """Plant, controller and closed-loop polynomials of the PID loop for every gain set.
-
-    Parameters
-    ----------
-    plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
-        Discrete strictly proper SISO plant, command [V] -> position [cm]; its dt is Ts [s].
-    gains : DesignSpace, array_like of shape (n, 3), PID or PIDBank
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A :class:`~ehatools.pid.PID` or
-        :class:`~ehatools.pid.PIDBank` brings its own ``Ts`` [s], derivative form and ``N``
-        [1/s] (then ``derivative``/``N`` are ignored); its Ts must equal the plant's.
-    derivative, N
-        Derivative form and filter coefficient [1/s], see :mod:`ehatools.pid`.
-
-    Returns
-    -------
-    LoopPolynomials
-
-    Raises
-    ------
-    ValueError
-        A continuous-time, MIMO or not strictly proper plant (names ``plant``); gains of the wrong
-        shape or non-finite; a PID/PIDBank whose Ts differs from the plant's (names ``gains``).
-    """
-    from .pid import PID
-
-    p = _plant(plant)
-    if isinstance(gains, (PID, PIDBank)):
-        ctrl = gains.bank() if isinstance(gains, PID) else gains
-        if abs(ctrl.Ts - p.Ts) > 1e-12 * p.Ts:
-            raise ValueError(f"gains: the PID's Ts = {ctrl.Ts} s differs from the plant's Ts = {p.Ts} s")
-        bank = PIDBank(ctrl.gains, p.Ts, derivative=ctrl.derivative, N=ctrl.N)
-    else:
-        bank = PIDBank(gains_array(gains), p.Ts, derivative=derivative, N=N)
-    num_c, den_c = bank.polynomials()
-    char = _deflate_unused_integrator(_char_poly(p.num, p.den, bank), bank)
-    return LoopPolynomials(p.num, p.den, num_c, den_c, char, bank.ki_ts == 0, schur_stable(char), p.Ts, bank)

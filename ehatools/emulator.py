@@ -153,7 +153,7 @@ COMMON_FIELDS = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sen
 class ParamColumns:
     """Rig parameters per state column: column j is integrated with ``scenarios[index[j]]``.
 
-    The scenario batch of :func:`ehatools.rig.run_closed_loop`: the constants of
+    The scenario batch of :func:`ehatools.rig.run_scenarios`: the constants of
     :func:`rhs` become arrays of shape (n,) (one value per column), so gain sets
     times scenarios run as one state array (4, n).  Column j of a batch gives the
     same floating-point result as a run with ``scenarios[index[j]]`` alone (the
@@ -230,7 +230,7 @@ def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps:
     The default of :func:`run_loop` on a :class:`ParamColumns` without ``n_sub``: every
     column then takes the substeps the stiffest scenario needs (:func:`substeps`), a
     smaller step than the others need, never a larger one.
-    (:func:`ehatools.rig.run_closed_loop` instead passes each column its own
+    (:func:`ehatools.rig.run_scenarios` instead passes each column its own
     scenario's substeps, :func:`step_batch` with an ``n_sub`` array.)
 
     Parameters

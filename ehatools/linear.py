@@ -1,6 +1,6 @@
 """Linear models of an emulated rig scenario: Jacobian at the operating point, ZOH at Ts.
 
-For the frequency-domain criteria (Ms, margins, :func:`ehatools.criteria.margins`)
+For the frequency-domain criteria (Ms, margins, :func:`ehatools.margins.margins`)
 on each scenario of :mod:`ehatools.uncertainty`, the nonlinear emulator
 (:func:`ehatools.emulator.rhs`) is linearised at an operating point x0
 (default mid-stroke at rest, ``P_L = 0``, ``x_v = 0``, ``u = 0``):
@@ -36,7 +36,7 @@ from dataclasses import replace
 from .emulator import EHAParams, rhs
 from .measurement import M_TO_CM
 
-__all__ = ["linearise", "FRICTION_MODES"]
+__all__ = ["linearise", "load_voltage", "FRICTION_MODES"]
 
 FRICTION_MODES = ("local", "viscous", False)
 
@@ -71,6 +71,15 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
         raise ValueError(f"Ts must be a finite positive number of seconds, got {Ts!r}")
     if friction not in FRICTION_MODES:
         raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
+    A, B, _ = _jacobian(params, x0, friction)
+    C = np.array([[M_TO_CM, 0.0, 0.0, 0.0]])
+    sysc = ct.ss(A, B.reshape(4, 1), C, [[0.0]])
+    return ct.c2d(sysc, Ts, method="zoh")
+
+
+def _jacobian(params, x0, friction):
+    """(A, B_u, B_d) of the emulator's right-hand side at x0 (central differences): the state,
+    command [V] and disturbance force [N] derivatives."""
     p = params if friction != "viscous" else replace(params, coulomb_friction=0.0)
     x = np.array((p.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
     if x.shape != (4,) or not np.all(np.isfinite(x)) or not 0 < x[0] < p.stroke:
@@ -86,6 +95,48 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
                    / (2 * scale[j]))
     du = 1e-3
     B = ((rhs(x[:, None], u0 + du, 0.0, p, use_f) - rhs(x[:, None], u0 - du, 0.0, p, use_f)) / (2 * du))
-    C = np.array([[M_TO_CM, 0.0, 0.0, 0.0]])
-    sysc = ct.ss(A, B.reshape(4, 1), C, [[0.0]])
-    return ct.c2d(sysc, Ts, method="zoh")
+    dd = 1.0
+    Bd = ((rhs(x[:, None], u0, dd, p, use_f) - rhs(x[:, None], u0, -dd, p, use_f)) / (2 * dd))[:, 0]
+    return A, B, Bd
+
+
+def load_voltage(force, params: EHAParams = EHAParams(), x0=None, friction="local"):
+    """The valve-input load [V] of the linear loop that stands for a load force [N] on the rig.
+
+    The linear side's ``reference="load", amplitude=d`` adds ``d`` [V] to the command at the
+    plant input (``y = P (u + d)``); the rig's ``reference="load", amplitude=F`` (or
+    ``disturbance=F``) is a force [N] on the piston that opposes positive motion.  Both drive
+    the integrating plant at a steady velocity; ``d = F g_F / g_u`` gives the same one, with
+    ``g_u`` and ``g_F`` the steady-state piston velocities per V and per N of the linearised rig
+    (:func:`linearise`'s Jacobian without the position state, whose A is invertible).
+
+    Parameters
+    ----------
+    force : float or array_like
+        Load force [N] (positive opposes positive motion).
+    params : EHAParams
+        Rig scenario.
+    x0, friction
+        Operating point and friction of the linearisation, as in :func:`linearise`.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The equivalent load at the valve input [V] (negative for a positive force).
+
+    Raises
+    ------
+    ValueError
+        A non-finite force, or as :func:`linearise`.
+    """
+    f = np.asarray(force, dtype=float)
+    if not np.all(np.isfinite(f)):
+        raise ValueError(f"force must be finite [N], got {force!r}")
+    if friction not in FRICTION_MODES:
+        raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
+    A, B, Bd = _jacobian(params, x0, friction)
+    Ar = A[1:, 1:]                                  # velocity, load pressure, spool: no integrator
+    g_u = -np.linalg.solve(Ar, B[1:, 0])[0]         # steady velocity per V [m/s/V]
+    g_f = -np.linalg.solve(Ar, Bd[1:])[0]           # steady velocity per N [m/s/N]
+    out = f * (g_f / g_u)
+    return float(out) if out.ndim == 0 else out

@@ -166,8 +166,9 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis", position_uni
 
     Parameters
     ----------
-    result : SweepResult or array_like
-        Sweep of ``space`` (or its ISE vector [cm² s] aligned with ``space.gains``).
+    result : Criteria or array_like
+        Sweep of ``space`` (:func:`ehatools.closedloop.sweep`: its one ``<reference>_ise``
+        criterion is drawn), or an ISE vector [cm² s] aligned with ``space.gains``.
     space : DesignSpace
         The grid the sweep ran on.
     ax : sequence of matplotlib Axes, optional
@@ -186,7 +187,12 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis", position_uni
     """
     import matplotlib.pyplot as plt
 
-    ise = np.asarray(result.ise if hasattr(result, "ise") else result, dtype=float)
+    if hasattr(result, "values") and hasattr(result, "names"):
+        names = [k for k in result.names if k.endswith("_ise")]
+        if len(names) != 1:
+            raise ValueError(f"result: a sweep table with one ISE criterion is needed, got {result.names}")
+        result = result[names[0]]
+    ise = np.asarray(result, dtype=float)
     grid = space.reshape(ise)  # (nKp, nKi, nKd)
     nki = space.shape[1]
     if ax is None:
@@ -470,7 +476,7 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
     """
     import matplotlib.pyplot as plt
 
-    if ylabel is None:   # the ISE's unit, as ehatools.criteria.criterion_unit("step_ise", position_unit)
+    if ylabel is None:   # the ISE's unit, as ehatools.table.criterion_unit("step_ise", position_unit)
         ylabel = ("step ISE", f"{position_unit}² s")
     if ax is None:
         _, ax = plt.subplots(figsize=(5.6, 3.8))

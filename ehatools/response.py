@@ -27,6 +27,7 @@ from typing import ClassVar
 import numpy as np
 
 from .metrics import ErrorIntegrals, StepMetrics
+from .table import Criteria, inf_where_unstable
 
 __all__ = ["Response", "ClosedLoopResponse"]
 
@@ -52,6 +53,12 @@ class Response:
         ISE [unit² s], IAE [unit s], ITAE [unit s²] per set, shape (..., n_sets).
     step : StepMetrics or None
         Step metrics per set (step references only).
+    peak_u : numpy.ndarray or None, shape (..., n_sets)
+        Peak command ``max_k |u(k)|`` per set [V]; when not given, ``np.abs(u).max(axis=-1)``
+        (None if u was not kept either).
+    reference_kind : str or None
+        ``"step"``, ``"sine"``, ``"load"`` or ``"array"`` (the prefix of the criteria's names in
+        :meth:`criteria`); None for an open-loop run.
     position_unit : str
         Unit of the positions (default ``"cm"``).
     """
@@ -63,6 +70,8 @@ class Response:
     e: np.ndarray | None
     integrals: ErrorIntegrals | None = None
     step: StepMetrics | None = None
+    peak_u: np.ndarray | None = None
+    reference_kind: str | None = None
     position_unit: str = "cm"
 
     #: Names of the axes before time, innermost last (``to_frame`` columns); more leading axes
@@ -103,12 +112,49 @@ class Response:
             raise ValueError(f"{type(self).__name__}: no error integrals (an open-loop run has no error)")
         return self.integrals.ise
 
-    @property
-    def peak_u(self) -> np.ndarray:
-        """Peak command ``max_k |u(k)|`` per set [V], ``np.abs(u).max(axis=-1)``, shape (..., n_sets)."""
-        if self.u is None:
-            raise ValueError(f"{type(self).__name__}: no command u kept, so no peak |u|")
-        return np.abs(self.u).max(axis=-1)
+    def __post_init__(self):
+        if self.peak_u is None and self.u is not None:
+            object.__setattr__(self, "peak_u", np.abs(self.u).max(axis=-1))
+
+    def _stable(self) -> np.ndarray:
+        """Per set: the loop stayed stable (here: finite error integrals, or True without them)."""
+        if self.integrals is not None:
+            return np.isfinite(self.integrals.ise)
+        return np.ones(self.set_shape, dtype=bool)
+
+    def criteria(self) -> Criteria:
+        """The run's per-set results as a :class:`ehatools.table.Criteria`.
+
+        Names: ``<kind>_ise``, ``<kind>_iae``, ``<kind>_itae`` with ``<kind>`` the reference kind
+        (``step``, ``sine``, ``load``, ``array``); for a step ``overshoot``, ``rise_time``,
+        ``settling_time``, ``steady_state_error`` and ``peak_u``, else ``<kind>_peak_u``; an
+        open-loop run has only ``peak_u``.  Unstable sets and events not reached within the
+        horizon are inf.
+
+        Returns
+        -------
+        Criteria
+            With the axes of the per-set results (``("set",)``, or ``("scenario", "set")``).
+        """
+        kind = self.reference_kind
+        stable = self._stable()
+        v = {}
+        if self.integrals is not None:
+            for name in ("ise", "iae", "itae"):
+                v[f"{kind}_{name}"] = inf_where_unstable(getattr(self.integrals, name), stable)
+        if self.step is not None:
+            for name in ("overshoot", "rise_time", "settling_time", "steady_state_error"):
+                v[name] = inf_where_unstable(getattr(self.step, name), stable)
+        if self.peak_u is not None:
+            v["peak_u" if kind in ("step", None) else f"{kind}_peak_u"] = inf_where_unstable(self.peak_u, stable)
+        gains = getattr(self, "gains", None)
+        axes = tuple(self._axis_names(np.ndim(stable)))
+        return Criteria(None if gains is None else np.asarray(gains, dtype=float), v, stable,
+                        self._criteria_settings(), self.position_unit, axes or ("set",))
+
+    def _criteria_settings(self) -> dict:
+        """The settings recorded in :meth:`criteria`'s table."""
+        return {"reference": self.reference_kind, "duration": self.n_samples * self.Ts}
 
     # ------------------------------------------------------------------ hooks for subclasses
     def _set_columns(self) -> dict:

@@ -10,9 +10,9 @@ the nonlinear plant.
 
 Positions are deviations from the operating point ``x0`` (default mid-stroke)
 in centimetres, so that a response is comparable with the linear model's
-(eq. (18) starts from 0).  Every nonlinearity can be switched off on its own
-(``noise``, ``quantise``, ``saturate``, ``friction``, ``valve_lag``); see
-:func:`effects_study`.
+(eq. (18) starts from 0).  :func:`run_closed_loop` runs one rig, :func:`run_scenarios`
+every gain set on each of many rig scenarios.  Every nonlinearity can be switched off on its
+own (``effects={"noise": False}``, names in :data:`EFFECTS`); see :func:`effects_study`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from __future__ import annotations
 import ctypes
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -36,7 +36,8 @@ from .pid import PIDBank
 from .progress import progress_bar
 from .response import ClosedLoopResponse
 
-__all__ = ["RigResponse", "ScenarioResponse", "run_closed_loop", "effects_study", "EFFECTS", "CHUNK_COLUMNS"]
+__all__ = ["RigResponse", "ScenarioResponse", "run_closed_loop", "run_scenarios", "effect_switches", "effects_study",
+           "EFFECTS", "CHUNK_COLUMNS"]
 
 CHUNK_COLUMNS = 4096   # default loop columns (gain set x scenario pairs) per chunk of a scenario batch
 
@@ -74,86 +75,114 @@ class RigResponse(ClosedLoopResponse):
         return {f"x_p [{self.position_unit}]": self.x_p}
 
 
+def effect_switches(effects=None) -> dict:
+    """Every effect's switch: all on, except those a mapping switches off.
+
+    Parameters
+    ----------
+    effects : dict of str -> bool, optional
+        ``{name: on}`` for names of :data:`EFFECTS` (sensor noise, ADC/DAC quantisation, the
+        +-u_max saturation with the PID's clamping anti-windup, friction, valve lag), e.g.
+        ``{"noise": False}``; default every effect on.
+
+    Returns
+    -------
+    dict
+        ``{name: bool}`` for every name of :data:`EFFECTS`.
+
+    Raises
+    ------
+    ValueError
+        Not a mapping, an unknown name or a switch that is not True or False (named).
+    """
+    out = dict.fromkeys(EFFECTS, True)
+    if effects is None:
+        return out
+    if not isinstance(effects, Mapping):
+        raise ValueError(f"effects must be a dict {{name: True/False}} over {EFFECTS}, got {type(effects).__name__}")
+    bad = [k for k in effects if k not in EFFECTS]
+    if bad:
+        raise ValueError(f"effects: unknown effect {bad[0]!r}; choose from {EFFECTS}")
+    for k, v in effects.items():
+        if not isinstance(v, (bool, np.bool_)):
+            raise ValueError(f"effects[{k!r}] must be True or False, got {v!r}")
+        out[k] = bool(v)
+    return out
+
+
+def _reference_and_load(reference, t, amplitude, frequency, phase, disturbance):
+    """(r (nt,), disturbance) of a run: ``reference="load"`` is r = 0 and a load force step of
+    ``amplitude`` [N] from k = 0."""
+    if isinstance(reference, str) and reference == "load":
+        if disturbance is not None:
+            raise ValueError("reference='load' is the load step of `amplitude` [N]; give it there, not also "
+                             "as disturbance=")
+        if not (np.isfinite(amplitude) and amplitude != 0):
+            raise ValueError(f"load amplitude must be a finite, non-zero force [N], got {amplitude!r}")
+        return np.zeros(t.size), np.full(t.size, float(amplitude))
+    return make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase), disturbance
+
+
 def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
-                    x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, noise=True,
-                    quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
-                    derivative="backward", N=None, n_sub=None, u_limits=None, executor=None, chunk_size=None,
-                    traces=False, method=DEFAULT_METHOD, progress=None):
-    """Run the PID loop on the emulated rig for n gain sets at once (on one rig or many).
+                    x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0,
+                    derivative="backward", N=None, u_limits=None, method=DEFAULT_METHOD,
+                    n_sub=None) -> RigResponse:
+    """Run the PID loop on the emulated rig for n gain sets at once.
 
     Parameters
     ----------
     gains : DesignSpace or array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
-    reference : {"step", "sine"} or array_like
+    reference : {"step", "sine", "load"} or array_like
         Reference deviation from the operating point [cm]
-        (:func:`ehatools.closedloop.make_reference`).
+        (:func:`ehatools.closedloop.make_reference`).  ``"load"``: r = 0 and a step load force
+        of ``amplitude`` [N] from k = 0 on (the linear side's ``reference="load"`` takes the
+        load at the valve input in V; :func:`ehatools.linear.load_voltage` converts).
     duration : float
         Horizon [s]; samples k = 0 .. duration/Ts - 1.
-    params : EHAParams or sequence of EHAParams
-        Rig parameters.  A sequence of n_s scenarios (e.g. from
-        :func:`ehatools.uncertainty.sample_scenarios`) runs every gain set on every
-        scenario and returns a :class:`ScenarioResponse` with arrays (n_s, n, ...).
-        Each scenario is integrated with its own substeps (those
-        ``run_closed_loop(gains, params=scenarios[i])`` takes, per state column in one
-        batch), so scenario i's row equals that single call (to rounding of the sums).
+    params : EHAParams
+        Rig parameters (several scenarios at once: :func:`run_scenarios`).
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
         Operating point (x_p [m], v_p [m/s], P_L [Pa], x_v [-]); default mid-stroke at rest.
     amplitude, frequency, phase : float
-        Reference step height / sine amplitude [cm], sine frequency [Hz], phase [rad].
+        Reference step height / sine amplitude [cm] (the load force [N] for ``"load"``), sine
+        frequency [Hz], phase [rad].
     disturbance : array_like, optional
-        Disturbance force d_u [N]: scalar, (nt,) or (n, nt), held over each interval.
-    noise, quantise, saturate, friction, valve_lag : bool
-        Sensor noise, ADC/DAC quantisation, +-u_max saturation (with the PID's clamping
-        anti-windup), friction, valve lag.
+        Disturbance force d_u [N] (opposes positive motion): scalar, (nt,) or (n, nt), held over
+        each interval; beside a reference (a load step alone: ``reference="load"``).
+    effects : dict of str -> bool, optional
+        Effects switched off, e.g. ``{"noise": False, "friction": False}``
+        (:func:`effect_switches`; default every effect of :data:`EFFECTS` on).
     seed : int, None, numpy.random.SeedSequence / Generator, or sequence of int
         Seed of the sensor noise: one int (or None, or a numpy seed object), the same noise
-        sequence for every gain set (and every scenario); one int per gain set, each gain
-        set its own sequence (repeated experiments; gain set i's row equals the single run
-        with ``seed=seed[i]``).  A list or tuple is always read as one seed per gain set.
+        sequence for every gain set; one int per gain set, each gain set its own sequence
+        (repeated experiments; gain set i's row equals the single run with ``seed=seed[i]``).
+        A list or tuple is always read as one seed per gain set.
     derivative, N
         PID derivative form and filter coefficient [1/s], see :class:`ehatools.pid.PIDBank`.
-    n_sub : int or array of int, optional
-        ``method="rk4"`` only: RK4 substeps per sample (default from the fastest eigenvalue;
-        per column: see :func:`ehatools.emulator.step_batch`).
     u_limits : (float, float), optional
         Command limits of the PID (clamping anti-windup) [V], within the valve's
-        ``(-params.u_max, params.u_max)`` (the default); ignored with ``saturate=False``.
-    executor : concurrent.futures.Executor, optional
-        Scenario batches only: the executor that runs the chunks (e.g.
-        ``ProcessPoolExecutor(2)`` or ``dask.distributed.Client(...).get_executor()``);
-        default: the chunks run one after another here.  The results are bit-identical
-        to the serial run whatever the executor and chunking.
-    chunk_size : int, optional
-        Scenario batches only: at most this many loop columns (gain set x scenario
-        pairs) per chunk [-], default :data:`CHUNK_COLUMNS` (with an executor: at least 8
-        chunks, for load balance).
-    traces : bool
-        Scenario batches only: keep ``y`` and ``u`` as (n_s, n, nt) arrays
-        (default False: metrics only, the batch may be large).
+        ``(-params.u_max, params.u_max)`` (the default); ignored with the saturation off.
     method : {"rosenbrock", "rk4"}
         Integrator of the plant (:data:`ehatools.emulator.METHODS`): the compiled,
         error-controlled Rosenbrock-W method (default; the whole loop runs compiled) or the
         fixed-step RK4 reference.
-    progress : bool or None
-        Scenario batches only: a progress bar over the runs (:func:`ehatools.progress.progress_bar`;
-        None: in a notebook or terminal, silent in tests).
+    n_sub : int or array of int, optional
+        ``method="rk4"`` only: RK4 substeps per sample (default from the fastest eigenvalue;
+        per column: see :func:`ehatools.emulator.step_batch`).
 
     Returns
     -------
-    RigResponse or ScenarioResponse
-        RigResponse for one ``EHAParams``, ScenarioResponse for a sequence.
+    RigResponse
 
     Raises
     ------
     ValueError
-        Bad gains, reference or x0; a seed sequence of the wrong length or with a negative
-        entry (named); a scenario too stiff for the substep cap (its index and parameters
-        are named).
-    RuntimeError
-        A chunk failed on the executor (the chunk's index is named; no partial result).
+        Bad gains, reference, effects or x0; a sequence of scenarios as ``params`` (use
+        :func:`run_scenarios`); a seed sequence of the wrong length or with a negative entry
+        (named).
 
     Examples
     --------
@@ -167,15 +196,13 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     0.3544
     """
     if not isinstance(params, (EHAParams, ParamColumns)):
-        return _run_scenarios(gains, params, dict(
-            reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude,
-            frequency=frequency, phase=phase, disturbance=disturbance, noise=noise, quantise=quantise,
-            saturate=saturate, friction=friction, valve_lag=valve_lag, seed=seed, derivative=derivative,
-            N=N, n_sub=n_sub, u_limits=u_limits, method=method), executor, chunk_size, traces, progress)
+        raise ValueError(f"params must be one EHAParams, got {type(params).__name__}; run several scenarios "
+                         "with ehatools.rig.run_scenarios(gains, scenarios, ...)")
+    on = effect_switches(effects)
     g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
-    r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
+    r, disturbance = _reference_and_load(reference, t, amplitude, frequency, phase, disturbance)
     x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
@@ -186,71 +213,51 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     if not (-params.u_max <= lo < hi <= params.u_max):
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
-    bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if saturate else None)
-    run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, noise=noise,
-                   quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
-                   seed=seed, n_sub=n_sub, method=method)
+    bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if on["saturate"] else None)
+    run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, seed=seed, n_sub=n_sub,
+                   method=method, **on)
     y = run.y - op
     e = r[None, :] - y
     integ = error_integrals(t, e)
     step = None
-    if isinstance(reference, str) and reference == "step":
+    kind = reference if isinstance(reference, str) else "array"
+    if kind == "step":
         step = step_metrics(t, y, final_value=np.full(n, amplitude), reference=amplitude)
-    settings = dict(reference=reference if isinstance(reference, str) else "array", duration=duration,
-                    Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase, noise=noise,
-                    quantise=quantise, saturate=saturate, friction=friction, valve_lag=valve_lag,
-                    seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative, N=N,
-                    disturbance=disturbance is not None, method=method)
+    settings = dict(reference=kind, duration=duration, Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase,
+                    effects=on, seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative,
+                    N=N, disturbance=disturbance is not None, method=method)
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
-                       integrals=integ, step=step, operating_point=op, settings=settings, run=run)
+                       integrals=integ, step=step, reference_kind=kind, operating_point=op, settings=settings,
+                       run=run)
 
 
-@dataclass(frozen=True)
-class ScenarioResponse:
-    """Closed-loop metrics of n gain sets on each of n_s rig scenarios.
+@dataclass(frozen=True, kw_only=True)
+class ScenarioResponse(ClosedLoopResponse):
+    """Closed-loop responses of n gain sets on each of n_s rig scenarios.
+
+    A :class:`ehatools.response.ClosedLoopResponse` with the axes ``("scenario", "set")``:
+    ``t`` and ``r`` (nt,) (deviation from the operating point [cm]), ``gains`` (n, 3),
+    ``integrals``, ``step`` (step references only; overshoot in [%]) and ``peak_u`` [V] as
+    arrays (n_s, n); ``y`` and ``u`` (n_s, n, nt) with ``traces=True`` only (else None);
+    ``criteria()`` gives the table with a scenario axis.
 
     Attributes
     ----------
-    t : numpy.ndarray, shape (nt,)
-        Sample times [s].
-    r : numpy.ndarray, shape (nt,)
-        Reference, deviation from the operating point [cm].
-    gains : numpy.ndarray, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     scenarios : tuple of EHAParams
         The n_s rig scenarios.
-    integrals : ErrorIntegrals
-        ISE [cm² s], IAE [cm s], ITAE [cm s²], arrays (n_s, n).
-    step : StepMetrics or None
-        Step metrics, arrays (n_s, n) (step reference only); overshoot in [%].
-    peak_u : numpy.ndarray, shape (n_s, n)
-        Largest |u| applied [V].
     n_sub : numpy.ndarray of int, shape (n_s,), or None
         ``method="rk4"``: RK4 substeps per sample used for each scenario [-] (its own,
         :func:`ehatools.emulator.substeps`, unless ``n_sub`` was given); None with the
         Rosenbrock method, which chooses its steps per column.
     settings : dict
         The switches and reference settings used.
-    y, u : numpy.ndarray, shape (n_s, n, nt), or None
-        Measured position deviation [cm] and applied command [V] (``traces=True`` only).
     """
 
-    t: np.ndarray
-    r: np.ndarray
-    gains: np.ndarray
     scenarios: tuple
-    integrals: ErrorIntegrals
-    step: StepMetrics | None
-    peak_u: np.ndarray
     n_sub: np.ndarray | None
     settings: dict
-    y: np.ndarray | None = field(default=None, repr=False)
-    u: np.ndarray | None = field(default=None, repr=False)
 
-    @property
-    def ise(self) -> np.ndarray:
-        """ISE per scenario and gain set, (n_s, n) [cm² s]."""
-        return self.integrals.ise
+    axes = ("scenario", "set")
 
 
 _STEP_FIELDS = ("rise_time", "settling_time", "overshoot", "peak", "final_value", "steady_state_error")
@@ -316,12 +323,63 @@ def _scenario_chunk(task):
     return out
 
 
-def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces, progress=None):
-    if isinstance(scenarios, (str, bytes)) or not isinstance(scenarios, Sequence):
-        raise ValueError(f"params must be an EHAParams or a sequence of EHAParams, got {type(scenarios).__name__}")
+def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x0=None, amplitude=1.0,
+                  frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0, derivative="backward", N=None,
+                  u_limits=None, method=DEFAULT_METHOD, n_sub=None, executor=None, chunk_size=None, traces=False,
+                  progress=None) -> ScenarioResponse:
+    """Run the PID loop of n gain sets on each of n_s rig scenarios, in chunks, serially or on an executor.
+
+    Every gain set runs on every scenario (loop columns (scenario, gain set)); scenario i's row
+    equals ``run_closed_loop(gains, params=scenarios[i], ...)`` (to rounding of the sums), each
+    scenario integrated with its own substeps.  The results are bit-identical whatever the
+    executor and chunking.
+
+    Parameters
+    ----------
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
+    scenarios : sequence of EHAParams
+        The n_s rig scenarios (e.g. :func:`ehatools.uncertainty.sample_scenarios`).
+    reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub
+        As in :func:`run_closed_loop` (``reference="load"``: a load force step of ``amplitude`` [N]).
+    disturbance : float or array_like, optional
+        Disturbance force [N], a scalar or (nt,) (the same in every column).
+    seed : int, None, numpy seed object, or sequence of int
+        One seed: every gain set and every scenario sees the same noise sequence; one int per
+        gain set: gain set j's sequence in every scenario.
+    executor : concurrent.futures.Executor, optional
+        Runs the chunks (e.g. ``ProcessPoolExecutor(2)`` or
+        ``dask.distributed.Client(...).get_executor()``); default: one after another here.
+    chunk_size : int, optional
+        At most this many loop columns per chunk [-], default :data:`CHUNK_COLUMNS` (with an
+        executor: at least 8 chunks, for load balance).
+    traces : bool
+        Keep ``y`` and ``u`` as (n_s, n, nt) arrays (default False: metrics only).
+    progress : bool or None
+        A progress bar over the runs (:func:`ehatools.progress.progress_bar`; None: in a
+        notebook or terminal, silent in tests).
+
+    Returns
+    -------
+    ScenarioResponse
+
+    Raises
+    ------
+    ValueError
+        As :func:`run_closed_loop`; an empty or malformed scenario sequence, a scenario too stiff
+        for the substep cap (its index and parameters are named), a bad executor or chunk size.
+    RuntimeError
+        A chunk failed on the executor (the chunk's index is named; no partial result).
+    """
+    kw = dict(reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude, frequency=frequency,
+              phase=phase, disturbance=disturbance, effects=effect_switches(effects), seed=seed,
+              derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method)
+    if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
+        raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
+                         "run_closed_loop(gains, params=...))")
     scen = tuple(scenarios)
     if not scen:
-        raise ValueError("params: an empty sequence of scenarios; give at least one EHAParams")
+        raise ValueError("scenarios: an empty sequence; give at least one EHAParams")
     ParamColumns(scen, np.zeros(0, dtype=int))                 # validates the scenarios
     if executor is not None and not callable(getattr(executor, "submit", None)):
         raise ValueError(f"executor must have a submit() method (a concurrent.futures.Executor or a "
@@ -329,8 +387,7 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces, progress=
     g = gains_array(gains)
     n_s, n_g = len(scen), g.shape[0]
     t = sample_times(kw["duration"], kw["Ts"])
-    r = make_reference(kw["reference"], t, amplitude=kw["amplitude"], frequency=kw["frequency"],
-                       phase=kw["phase"])
+    r, _ = _reference_and_load(reference, t, amplitude, frequency, phase, disturbance)
     if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
         raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
                          f"got shape {np.shape(kw['disturbance'])}")
@@ -339,7 +396,7 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces, progress=
         integrator_method(kw["method"], kw["n_sub"])
         subs = np.zeros(n_s, dtype=int)
     elif kw["n_sub"] is None:        # each scenario its own substeps (the stiff-scenario check names it)
-        subs = np.array([scenario_substeps([s], kw["Ts"], kw["friction"], index0=i) for i, s in enumerate(scen)])
+        subs = np.array([scenario_substeps([s], kw["Ts"], kw["effects"]["friction"], index0=i) for i, s in enumerate(scen)])
     else:
         subs = np.full(n_s, kw["n_sub"])
     if chunk_size is None:   # on an executor at least 8 chunks (load balance), never above CHUNK_COLUMNS
@@ -389,38 +446,46 @@ def _run_scenarios(gains, scenarios, kw, executor, chunk_size, traces, progress=
     shape = lambda a: a.reshape((n_s, n_g) + a.shape[1:])
     integ = ErrorIntegrals(shape(cat["ise"]), shape(cat["iae"]), shape(cat["itae"]))
     step = StepMetrics(*(shape(cat[k]) for k in _STEP_FIELDS)) if "overshoot" in cat else None
-    settings = dict(reference=kw["reference"] if isinstance(kw["reference"], str) else "array",
-                    **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "noise",
-                                          "quantise", "saturate", "friction", "valve_lag",
+    kind = reference if isinstance(reference, str) else "array"
+    settings = dict(reference=kind,
+                    **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "effects",
                                           "derivative", "N", "method")},
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
-    return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, integrals=integ, step=step,
-                            peak_u=shape(cat["peak_u"]), n_sub=subs if rk4 else None, settings=settings,
-                            y=shape(cat["y"]) if traces else None, u=shape(cat["u"]) if traces else None)
+    return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,
+                            u=shape(cat["u"]) if traces else None, e=None, integrals=integ, step=step,
+                            peak_u=shape(cat["peak_u"]), reference_kind=kind, n_sub=subs if rk4 else None,
+                            settings=settings)
 
 
-def effects_study(gains, effects=EFFECTS, **kw) -> dict:
+def effects_study(gains, which=EFFECTS, **kw) -> dict:
     """The loop with all effects, then with each effect switched off alone.
 
     Parameters
     ----------
     gains : array_like, shape (n, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
-    effects : sequence of str
-        Switch names from :data:`EFFECTS`.
+    which : sequence of str
+        Effects from :data:`EFFECTS` to switch off in turn.
     **kw
-        Further arguments of :func:`run_closed_loop` (reference, amplitude, ...).
+        Further arguments of :func:`run_closed_loop` (reference, amplitude, ...; ``effects``
+        switches effects off in every run).
 
     Returns
     -------
     dict
         ``{"all": RigResponse, "no <effect>": RigResponse, ...}``.
+
+    Raises
+    ------
+    ValueError
+        An unknown effect name (named).
     """
-    bad = [e for e in effects if e not in EFFECTS]
+    bad = [e for e in which if e not in EFFECTS]
     if bad:
-        raise ValueError(f"unknown effects {bad}; choose from {EFFECTS}")
-    out = {"all": run_closed_loop(gains, **kw)}
-    for name in effects:
-        out[f"no {name}"] = run_closed_loop(gains, **{**kw, name: False})
+        raise ValueError(f"which: unknown effects {bad}; choose from {EFFECTS}")
+    base = effect_switches(kw.pop("effects", None))
+    out = {"all": run_closed_loop(gains, effects=base, **kw)}
+    for name in which:
+        out[f"no {name}"] = run_closed_loop(gains, effects={**base, name: False}, **kw)
     return out

@@ -1,9 +1,8 @@
 """Robust PID objectives and constraints over rig scenarios.
 
 A gain set is judged on n_s rig scenarios (:mod:`ehatools.uncertainty`) at once,
-through :func:`ehatools.rig.run_closed_loop` with a sequence of ``EHAParams``
-(time-domain criteria on the nonlinear emulator) and, for ``"Ms"``, through
-:func:`ehatools.criteria.margins` on each scenario's linear model
+through :func:`ehatools.rig.run_scenarios` (time-domain criteria on the nonlinear
+emulator) and, for ``"Ms"``, through :func:`ehatools.margins.margins` on each scenario's linear model
 (:func:`ehatools.linear.linearise`).
 
 Cost over scenarios (per gain set, on the (n_s,) column of a criterion X):
@@ -33,21 +32,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import constraint_bounds, gains_array, is_finite_real
-from .criteria import margins
 from .linear import linearise
-from .rig import run_closed_loop
+from .margins import margins
+from .rig import run_scenarios
+from .table import Criteria
 
 __all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
            "robust_sweep", "RobustSweep"]
 
 AGGREGATES = ("mean", "worst", "cvar")
-#: The criteria per (scenario, gain set), by their :data:`ehatools.criteria.CRITERIA` names (same
+#: The criteria per (scenario, gain set), by their :data:`ehatools.table.CRITERIA` names (same
 #: units): step-response criteria on the emulator, ``"Ms"`` on each scenario's linear model.
 SCENARIO_CRITERIA = ("step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
 _STEP = ("overshoot", "rise_time", "settling_time")
 _INTEGRALS = {"step_ise": "ise", "step_iae": "iae", "step_itae": "itae"}
-#: run_closed_loop arguments a robust objective fixes itself
-_FIXED = ("gains", "reference", "params", "executor", "chunk_size")
+#: run_scenarios arguments a robust objective fixes itself
+_FIXED = ("gains", "scenarios", "reference", "executor", "chunk_size", "traces")
 
 
 def _check_names(names, where):
@@ -60,7 +60,7 @@ def _check_names(names, where):
 def _check_run_kw(run_kw, where):
     import inspect
 
-    allowed = set(inspect.signature(run_closed_loop).parameters) - set(_FIXED)
+    allowed = set(inspect.signature(run_scenarios).parameters) - set(_FIXED)
     bad = sorted(set(run_kw) - allowed - {"reference"})
     if bad:
         raise ValueError(f"{where}: unknown setting {bad[0]!r}; known: {sorted(allowed)}")
@@ -147,8 +147,8 @@ def constraint_level(values, probability=None):
 
 
 def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
-                      plants=None, **run_kw) -> dict:
-    """Criteria of every gain set on every scenario, arrays (n_s, m).
+                      plants=None, **run_kw) -> Criteria:
+    """Criteria of every gain set on every scenario: a table with a scenario axis.
 
     Parameters
     ----------
@@ -157,24 +157,26 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     scenarios : sequence of EHAParams
         Rig scenarios.
     names : sequence of str
-        From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.criteria.CRITERIA`):
+        From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.table.CRITERIA`):
         ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²], ``overshoot`` [%],
         ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
         (step reference), ``Ms`` [-] on each scenario's linear model.
     executor : concurrent.futures.Executor, optional
-        Runs the emulator chunks (:func:`ehatools.rig.run_closed_loop`).
+        Runs the emulator chunks (:func:`ehatools.rig.run_scenarios`).
     chunk_size : int, optional
         Loop columns per chunk [-].
     plants : sequence of control systems, optional
         Linear model per scenario for ``"Ms"`` (default :func:`ehatools.linear.linearise`).
     **run_kw
-        Further arguments of :func:`ehatools.rig.run_closed_loop` (duration, Ts, amplitude,
-        noise, ...; the reference is the step).
+        Further arguments of :func:`ehatools.rig.run_scenarios` (duration, Ts, amplitude,
+        effects, seed, ...; the reference is the step).
 
     Returns
     -------
-    dict
-        ``{name: numpy.ndarray (n_s, m)}``; unstable or failed runs are inf.
+    Criteria
+        Axes ``("scenario", "set")``: ``c[name]`` is (n_s, m); unstable or failed runs are inf.
+        ``stable``: the run stayed bounded (finite step ISE) where an emulator criterion is
+        asked for, and the scenario's linear loop is stable where ``"Ms"`` is.
     """
     names = (names,) if isinstance(names, str) else tuple(names)
     _check_names(names, "names")
@@ -182,14 +184,13 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     g = gains_array(gains)
     scen = _check_scenarios(scenarios, "scenario_criteria")
     out = {}
+    stable = np.ones((len(scen), g.shape[0]), dtype=bool)
     timed = [n for n in names if n != "Ms"]
     if timed:
-        res = run_closed_loop(g, params=scen, reference="step", executor=executor, chunk_size=chunk_size,
-                              **run_kw)
-        for n in timed:
-            v = res.peak_u if n == "peak_u" else (getattr(res.step, n) if n in _STEP
-                                                  else getattr(res.integrals, _INTEGRALS[n]))
-            out[n] = np.where(np.isnan(v), np.inf, v)
+        res = run_scenarios(g, scen, reference="step", executor=executor, chunk_size=chunk_size, **run_kw)
+        table = res.criteria()
+        stable &= table.stable
+        out.update({n: table[n] for n in timed})
     if "Ms" in names:
         Ts = run_kw.get("Ts", 0.05)
         if plants is None:
@@ -200,8 +201,10 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
         for i, plant in enumerate(plants):
             m = margins(plant, g, derivative=run_kw.get("derivative", "backward"), N=run_kw.get("N"))
             ms[i] = np.where(m.stable, m.Ms, np.inf)
+            stable[i] &= m.stable
         out["Ms"] = ms
-    return out
+    settings = {k: v for k, v in run_kw.items() if k != "seed"} | {"n_scenarios": len(scen)}
+    return Criteria(g, {n: out[n] for n in names}, stable, settings, "cm", ("scenario", "set"))
 
 
 def _check_objective(cost, aggregate_kind, alpha, constraints, probability):
@@ -246,7 +249,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         each level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
         ``seed`` replaces the sensor-noise seed for that call (a new noise draw per
         experiment, as on a real rig): one int for every gain set, or one int per gain set
-        (each its own draw, as separate experiments; :func:`ehatools.rig.run_closed_loop`).  A gain set whose loop on a scenario's linear model is
+        (each its own draw, as separate experiments; :func:`ehatools.rig.run_scenarios`).  A gain set whose loop on a scenario's linear model is
         unstable has ``Ms = inf`` there (so it is infeasible under an Ms bound) while its
         emulator criteria keep their values.
 
@@ -257,7 +260,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
 
         ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean",
                                   constraints={"overshoot": 5.0, "Ms": 1.6}, plants=[model],
-                                  duration=10.0, noise=True)
+                                  duration=10.0)
         values = ev(gains, seed=1)
         The callable has the attributes ``constraints`` and ``scenarios``.
     """
@@ -273,7 +276,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
 
     def evaluate(gains, seed=None):
-        kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_closed_loop
+        kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_scenarios
         per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
         for name in constraints:

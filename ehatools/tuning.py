@@ -24,7 +24,7 @@ it (e.g. the nonlinear rig's batched experiments of :mod:`ehatools.rig`).
 The rounds are plotted by :func:`ehatools.plots.plot_tuning`.
 
 Constrained design (``constraints=`` and/or ``cost=``): any criterion of
-:data:`ehatools.criteria.CRITERIA` can be the cost and any can carry an upper bound
+:data:`ehatools.table.CRITERIA` can be the cost and any can carry an upper bound
 (e.g. step ISE subject to overshoot <= 5 %, Ms <= 1.6, peak |u| <= 10 V).  Each round fits
 one RBF metamodel to the cost AND one per constraint, on the evaluated points of D with
 finite values (a metamodel per constraint, not a penalty: the bounds stay hard).  The pick is
@@ -242,7 +242,7 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         on with the pick, so the search can leave D' (gains stay >= 0).  An array gives
         (low, high) per gain.
     constraints : dict, optional
-        Upper bounds ``{criterion: bound}`` (:data:`ehatools.criteria.CRITERIA`, their units),
+        Upper bounds ``{criterion: bound}`` (:data:`ehatools.table.CRITERIA`, their units),
         e.g. ``{"overshoot": 5.0, "Ms": 1.6}``; see the module docstring.  With a custom
         ``evaluate``, it must return ``{"cost": (m,), "<constraint>": (m,), ...}``.
     cost : str, optional
@@ -286,7 +286,8 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         sim_kw.setdefault("step_info", False)
 
         def evaluate(g):
-            return sweep(plant, g, reference=reference, **sim_kw).ise
+            table = sweep(plant, g, reference=reference, **sim_kw)
+            return table[table.settings["reference"] + "_ise"]
     elif sim_kw:
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
     template = RBFNetwork.scaled() if rbf is None else rbf

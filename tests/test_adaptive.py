@@ -8,7 +8,7 @@ from scipy.interpolate import RBFInterpolator
 
 import ehatools as eha
 from ehatools.adaptive import AdaptiveTuner, CubicRBF, tune_adaptive
-from ehatools.criteria import margins
+from ehatools.margins import margins
 
 BOX = np.array([[0.0, 1.0]] * 3)
 
@@ -91,7 +91,7 @@ def test_eq18_constrained_optimum_with_few_unstable_trials():
     def ev(g):
         r = eha.sweep(P, g, step_info=True)
         m = margins(P, g)
-        return {"cost": r.ise, "overshoot": r.overshoot, "Ms": m.Ms}   # NaN overshoot only where ISE = inf
+        return {"cost": r["step_ise"], "overshoot": r["overshoot"], "Ms": m.Ms}   # inf where unstable
 
     res = tune_adaptive(ev, [[0.1, 6], [0, 1], [0, 0.3]], x0=eha.paper.TABLE2["sine"], budget=30,
                         constraints={"overshoot": 5.0, "Ms": 1.6}, seed=0)

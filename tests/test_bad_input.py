@@ -220,7 +220,7 @@ P18 = eha.paper.eq18_tf()
 @pytest.mark.parametrize("call", [
     lambda: eha.margins(P18, np.zeros((0, 3))),
     lambda: eha.evaluate_criteria(P18, np.zeros((0, 3))),
-    lambda: eha.run_closed_loop(np.zeros((0, 3)), params=[eha.EHAParams()], duration=1.0),
+    lambda: eha.run_scenarios(np.zeros((0, 3)), [eha.EHAParams()], duration=1.0),
     lambda: eha.robust_sweep(np.zeros((0, 3)), [eha.EHAParams()], duration=1.0),
 ])
 def test_no_gain_sets_is_named(call):
@@ -230,12 +230,12 @@ def test_no_gain_sets_is_named(call):
 
 def test_bad_executor_is_named():
     with pytest.raises(ValueError, match="executor must have a submit"):
-        eha.run_closed_loop([0.6, 0.05, 0.001], params=[eha.EHAParams()], duration=1.0, executor="x")
+        eha.run_scenarios([0.6, 0.05, 0.001], [eha.EHAParams()], duration=1.0, executor="x")
 
 
 def test_empty_scenarios_are_named():
-    with pytest.raises(ValueError, match="empty sequence of scenarios"):
-        eha.run_closed_loop([0.6, 0.05, 0.001], params=[], duration=1.0)
+    with pytest.raises(ValueError, match="scenarios: an empty sequence"):
+        eha.run_scenarios([0.6, 0.05, 0.001], [], duration=1.0)
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -6,7 +6,8 @@ import pytest
 
 from ehatools import paper
 from ehatools.baselines import constrained_optimum, phase_margin_design, ziegler_nichols
-from ehatools.criteria import evaluate_criteria, margins
+from ehatools.criteria import evaluate_criteria
+from ehatools.margins import margins
 from ehatools.pid import PID
 
 P = paper.eq18_tf()

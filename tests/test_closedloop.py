@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.closedloop import closed_loop_poles, make_reference, schur_stable, simulate_batch, sweep
+from ehatools.closedloop import make_reference, simulate_batch, sweep
+from ehatools.loop import closed_loop_poles, schur_stable
 from ehatools.pid import PID
 
 G = paper.eq18_tf()
@@ -53,7 +54,7 @@ def test_unstable_loops_flagged_without_warnings():
     res_sat = simulate_batch(G, gains, "step", duration=20.0, u_limits=(-10, 10))
     assert res_sat.stable[0] and not res_sat.stable[1:].any()
     s = sweep(G, gains)
-    assert s.best_index == 0 and np.isinf(s.ise[1:]).all()
+    assert s.best_index("step_ise") == 0 and np.isinf(s["step_ise"][1:]).all()
 
 
 def test_schur_stable_against_roots():
@@ -119,15 +120,25 @@ def test_reference_and_input_checks():
 
 def test_sweep_result():
     res = sweep(G, paper.D)
-    assert res.gains.shape == (540, 3) and res.ise.shape == (540,)
+    assert res.gains.shape == (540, 3) and res["step_ise"].shape == (540,)
     np.testing.assert_array_equal(res.gains, paper.D.gains)
-    i = res.best_index
-    assert res.ise[i] == res.ise.min() and np.array_equal(res.best, paper.D.gains[i])
+    i = res.best_index("step_ise")
+    assert res["step_ise"][i] == res["step_ise"].min() and np.array_equal(res.best("step_ise"), paper.D.gains[i])
     one = simulate_batch(G, paper.D.gains[[i, 17]], keep=False)
-    np.testing.assert_allclose(one.ise, res.ise[[i, 17]], rtol=1e-12)
+    np.testing.assert_allclose(one.ise, res["step_ise"][[i, 17]], rtol=1e-12)
+    np.testing.assert_array_equal(one.criteria()["step_ise"], res["step_ise"][[i, 17]])
     df = res.to_frame()
-    assert len(df) == 540 and "ISE [cm² s]" in df and res.elapsed > 0
-    assert res.rise_time is not None and sweep(G, paper.D, "sine").rise_time is None
+    assert len(df) == 540 and "step_ise [cm² s]" in df and res.settings["elapsed"] > 0
+    sine = sweep(G, paper.D, "sine")
+    assert "rise_time" in res and "rise_time" not in sine and sine.names[0] == "sine_ise"
+    # a constrained pick: the least ISE among the gain sets with overshoot <= 2 %
+    j = res.best_index("step_ise", {"overshoot": 2.0})
+    ok = res.feasible({"overshoot": 2.0})
+    assert ok[j] and res["step_ise"][j] == res["step_ise"][ok].min() and res["overshoot"][i] > 2.0
+    with pytest.raises(ValueError, match="no gain set of 540 meets"):
+        res.best("step_ise", {"overshoot": 0.0})
+    with pytest.raises(ValueError, match="'Ms' is not in this table"):
+        res.feasible({"Ms": 1.6})
 
 
 def test_non_finite_reference_and_horizon_raise_naming_them():

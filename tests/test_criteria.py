@@ -1,4 +1,4 @@
-"""ehatools.criteria.margins and the load sweep against python-control, on eq. (18) and an ARX with nk = 3."""
+"""ehatools.margins.margins and the load sweep against python-control, on eq. (18) and an ARX with nk = 3."""
 
 import warnings
 from pathlib import Path
@@ -10,7 +10,7 @@ from scipy.optimize import minimize_scalar
 
 from ehatools import paper
 from ehatools.closedloop import simulate_batch, sweep
-from ehatools.criteria import frequency_grid, h2_norm, margins
+from ehatools.margins import frequency_grid, h2_norm, margins
 from ehatools.pid import PID, PIDBank
 
 
@@ -201,11 +201,12 @@ def test_step_sweep_reports_peak_command():
     for i in range(2):
         C = PID(*gains[i], paper.TS).to_tf()
         _, u = ct.forced_response(ct.feedback(C, P), T=t, U=np.ones(200))
-        assert sw.peak_u[i] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
-    assert np.isinf(sw.peak_u[2])
-    assert "peak |u| [V]" in sw.to_frame().columns
+        assert sw["peak_u"][i] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
+    assert np.isinf(sw["peak_u"][2])
+    assert "peak_u [V]" in sw.to_frame().columns
     ld = sweep(P, gains, "load", duration=10.0)
-    assert ld.reference == "load" and ld.overshoot is None and np.isfinite(ld.ise[:2]).all()
+    assert ld.settings["reference"] == "load" and "overshoot" not in ld and np.isfinite(ld["load_ise"][:2]).all()
+    assert ld.names == ["load_ise", "load_iae", "load_itae", "load_peak_u"]
     with pytest.raises(ValueError, match="amplitude"):
         sweep(P, gains, "load", amplitude=np.nan)
 
@@ -213,17 +214,18 @@ def test_step_sweep_reports_peak_command():
 # ----------------------------------------------------------------------------- all criteria, evaluate contract
 
 def test_criteria_agree_with_sweep_and_margins():
-    from ehatools.criteria import CRITERIA, evaluate_criteria
+    from ehatools.criteria import evaluate_criteria
+    from ehatools.table import CRITERIA
 
     P = paper.eq18_tf()
     g = np.vstack([_random_gains(PLANTS["eq18"][1], 40, seed=5), [[5.0, 0.0, 0.0], [200.0, 50.0, 3.0]]])
     c = evaluate_criteria(P, g)
     assert set(c.values) == set(CRITERIA)
     st = sweep(P, g, "step")
-    np.testing.assert_array_equal(c["step_ise"], st.ise)
-    np.testing.assert_array_equal(c["peak_u"], st.peak_u)
-    np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load").iae)
-    np.testing.assert_array_equal(c["sine_ise"], sweep(P, g, "sine", frequency=0.1).ise)
+    np.testing.assert_array_equal(c["step_ise"], st["step_ise"])
+    np.testing.assert_array_equal(c["peak_u"], st["peak_u"])
+    np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load")["load_iae"])
+    np.testing.assert_array_equal(c["sine_ise"], sweep(P, g, "sine", frequency=0.1)["sine_ise"])
     m = margins(P, g)
     np.testing.assert_array_equal(c["Ms"], m.Ms)
     np.testing.assert_array_equal(c["noise_gain"], m.noise_gain)
@@ -285,7 +287,7 @@ def test_pareto_front_against_brute_force_and_plot():
 @pytest.mark.parametrize("plant_name", list(PLANTS))
 def test_narrow_resonances_are_not_missed(plant_name):
     """Loops with a closed-loop pole very close to the unit circle (a peak narrower than the grid)."""
-    from ehatools.closedloop import closed_loop_poles
+    from ehatools.loop import closed_loop_poles
 
     P, box = PLANTS[plant_name]
     Ts = P.dt

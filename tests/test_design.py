@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.closedloop import closed_loop_poles, simulate_batch
+from ehatools.closedloop import simulate_batch
+from ehatools.loop import closed_loop_poles
 from ehatools.design import DesignSpace, colon_range, propose_space
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import ehatools as eha
 from ehatools import paper
-from ehatools.closedloop import closed_loop_poles
+from ehatools.loop import closed_loop_poles
 
 DATA = eha.read_csv(__import__("pathlib").Path(__file__).resolve().parents[1] / "data" / "eha_multisine.csv")
 
@@ -19,11 +19,11 @@ def test_cm_gives_stable_well_damped_loops_over_table1():
     for space in (paper.D, paper.D_LARGE):
         assert np.all(np.abs(closed_loop_poles(m, space.gains)) < 1)
     s = eha.sweep(m, paper.D_LARGE, reference="step")
-    assert s.stable.all() and np.nanmax(s.overshoot) < 10.0
+    assert s.stable.all() and s["overshoot"].max() < 10.0
 
 
 def test_mm_would_be_poorly_damped_and_m_too_slow_over_table1():
     mm = eha.sweep(_model(10.0), paper.D_LARGE, reference="step")
     m = eha.sweep(_model(0.01), paper.D_LARGE, reference="step")
-    assert mm.stable.all() and np.nanmin(mm.overshoot) > 10.0        # mm: every loop overshoots by > 10 %
-    assert np.isnan(m.rise_time).all()                               # m: no loop reaches 90 % within 10 s
+    assert mm.stable.all() and mm["overshoot"].min() > 10.0          # mm: every loop overshoots by > 10 %
+    assert np.isinf(m["rise_time"]).all()                            # m: no loop reaches 90 % within 10 s

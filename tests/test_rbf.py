@@ -81,7 +81,7 @@ def test_goal_is_strict_and_history_consistent():
 
 @pytest.fixture(scope="module")
 def ise_d():
-    return sweep(paper.eq18_tf(), paper.D, "step").ise
+    return sweep(paper.eq18_tf(), paper.D, "step")["step_ise"]
 
 
 def test_paper_settings_conditioning_reported(ise_d):

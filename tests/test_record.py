@@ -1,4 +1,5 @@
-"""ehatools.record: one identification call, input offset, closed-loop validation of a closed-loop record."""
+"""ehatools.record and ehatools.closedloop_validation: one identification call, input offset, closed-loop
+validation of a closed-loop record."""
 
 import warnings
 
@@ -8,8 +9,9 @@ from scipy.signal import lfilter
 
 import ehatools as eha
 from ehatools.iodata import IOData
-from ehatools.record import (ControllerMismatchWarning, check_controller, compare_closed_loop, controller_tf,
-                             identify, load_record, sample_range)
+from ehatools.closedloop_validation import (ControllerMismatchWarning, check_controller, compare_closed_loop,
+                                           controller_tf)
+from ehatools.record import identify, load_record, sample_range
 
 HANGING = "data/HangingLoad.csv"
 

@@ -64,8 +64,9 @@ def test_rig_disturbance_per_gain_set_reaches_its_row():
     """A (n, nt) disturbance is per gain set: row i equals a single run with d[i] (no hidden transpose)."""
     nt = 30
     d = np.vstack([np.zeros(nt), np.r_[np.zeros(10), np.full(nt - 10, 800.0)]])
-    batch = run_closed_loop(np.vstack([GAINS[0], GAINS[0]]), duration=nt * TS, disturbance=d, noise=False)
-    one = run_closed_loop(GAINS[[0]], duration=nt * TS, disturbance=d[1], noise=False)
+    batch = run_closed_loop(np.vstack([GAINS[0], GAINS[0]]), duration=nt * TS, disturbance=d,
+                            effects={"noise": False})
+    one = run_closed_loop(GAINS[[0]], duration=nt * TS, disturbance=d[1], effects={"noise": False})
     np.testing.assert_allclose(batch.y[1], one.y[0], rtol=0, atol=1e-12)
     assert np.abs(batch.y[1] - batch.y[0]).max() > 1e-3
 

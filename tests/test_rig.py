@@ -8,7 +8,7 @@ from ehatools import paper
 from ehatools.emulator import EHAParams, rhs
 from ehatools.measurement import dac
 from ehatools.pid import PIDBank
-from ehatools.rig import EFFECTS, effects_study, run_closed_loop
+from ehatools.rig import EFFECTS, effects_study, run_closed_loop, run_scenarios
 
 P = EHAParams()
 TS = 0.05
@@ -42,7 +42,7 @@ CASES = [  # gains, reference kind, amplitude [cm], x0 position [m], disturbance
 def test_closed_loop_matches_solve_ivp(gains, kind, amp, x0p, d):
     x0 = (x0p, 0.0, 0.0, 0.0)
     res = run_closed_loop([gains], reference=kind, amplitude=amp, frequency=0.2, x0=x0, disturbance=d,
-                          noise=False, quantise=False)
+                          effects={"noise": False, "quantise": False})
     ref = _reference_loop(gains, res.r, x0, d)
     assert ref[:, 0].min() > 0.005 and ref[:, 0].max() < P.stroke - 0.005     # no stop contact
     assert np.abs(ref[:, 2]).max() < P.supply_pressure
@@ -88,14 +88,14 @@ def test_one_seed_per_gain_set_gives_each_its_own_noise():
     assert batch.settings["seed"] == seeds
     # scenario batches: gain set j's seed in every scenario, any chunking
     scen = [EHAParams(), EHAParams(mass=50.0)]
-    res = run_closed_loop(g, params=scen, duration=2.0, seed=seeds, chunk_size=2)
+    res = run_scenarios(g, scen, duration=2.0, seed=seeds, chunk_size=2)
     for k, p in enumerate(scen):
         ref = run_closed_loop(g, params=p, duration=2.0, seed=seeds)
         np.testing.assert_allclose(res.ise[k], ref.ise, rtol=1e-12)
     with pytest.raises(ValueError, match=r"seed must be one whole number or one per gain set \(3\)"):
         run_closed_loop(g, duration=1.0, seed=[1, 2])
     with pytest.raises(ValueError, match=r"seed\[1\] must be >= 0"):
-        run_closed_loop(g, params=scen, duration=1.0, seed=[1, -2, 3])
+        run_scenarios(g, scen, duration=1.0, seed=[1, -2, 3])
     with pytest.raises(ValueError, match=r"seed\[2\] must be < 2\*\*64"):
         run_closed_loop(g, duration=1.0, seed=[1, 2, 2 ** 64])
 
@@ -105,7 +105,7 @@ def test_a_shared_seed_object_is_one_noise_sequence_in_every_chunk(seed):
     # None or a Generator is drawn once: every scenario and chunk sees the same noise
     seed = np.random.default_rng(1) if seed == "generator" else seed
     g = [(0.7, 0.06, 0.003), (0.9, 0.02, 0.0)]
-    res = run_closed_loop(g, params=[EHAParams(), EHAParams()], duration=1.0, seed=seed, chunk_size=1)
+    res = run_scenarios(g, [EHAParams(), EHAParams()], duration=1.0, seed=seed, chunk_size=1)
     np.testing.assert_array_equal(res.ise[0], res.ise[1])
 
 
@@ -148,8 +148,41 @@ def test_bad_arguments():
         run_closed_loop([(0.5, 0.05)])
     with pytest.raises(ValueError, match="x0"):
         run_closed_loop([(0.5, 0.05, 0.001)], x0=(0.1, 0.0))
-    with pytest.raises(ValueError, match="effects"):
-        effects_study([(0.5, 0.05, 0.001)], effects=("gravity",))
+    with pytest.raises(ValueError, match="which: unknown effects"):
+        effects_study([(0.5, 0.05, 0.001)], which=("gravity",))
+    with pytest.raises(ValueError, match="effects: unknown effect 'gravity'"):
+        run_closed_loop([(0.5, 0.05, 0.001)], duration=1.0, effects={"gravity": False})
+    with pytest.raises(ValueError, match=r"effects\['noise'\] must be True or False"):
+        run_closed_loop([(0.5, 0.05, 0.001)], duration=1.0, effects={"noise": "off"})
+    with pytest.raises(ValueError, match="run_scenarios"):
+        run_closed_loop([(0.5, 0.05, 0.001)], params=[EHAParams()], duration=1.0)
+
+
+def test_load_step_is_a_reference_on_both_sides():
+    """reference="load": r = 0 and a load step, [N] on the rig, [V] at the valve input on the model;
+    load_voltage converts one into the other (the same steady drift of the open integrator)."""
+    from ehatools.closedloop import simulate_batch
+    from ehatools.linear import linearise, load_voltage
+
+    g = [(2.0, 0.0, 0.0)]
+    off = {"noise": False, "quantise": False}
+    load = run_closed_loop(g, reference="load", amplitude=3000.0, duration=20.0, effects=off)
+    same = run_closed_loop(g, reference=np.zeros(400), disturbance=3000.0, duration=20.0, effects=off)
+    np.testing.assert_array_equal(load.y, same.y)
+    assert load.reference_kind == "load" and load.step is None
+    c = load.criteria()
+    assert c.names == ["load_ise", "load_iae", "load_itae", "load_peak_u"] and c["load_iae"][0] > 0
+    d = load_voltage(3000.0)
+    assert d < 0                                       # the force opposes positive motion
+    lin = simulate_batch(linearise(), g, reference="load", amplitude=d, duration=20.0)
+    # P control of an integrator: the load leaves the offset y = d / Kp on both sides (measured 9 %
+    # apart at 3000 N: the orifice's flow gain falls with the load pressure the force needs)
+    assert load.y[0, -1] == pytest.approx(lin.y[0, -1], rel=0.12)
+    assert lin.y[0, -1] == pytest.approx(d / 2.0, rel=0.02)
+    with pytest.raises(ValueError, match="not also as disturbance"):
+        run_closed_loop(g, reference="load", amplitude=3000.0, disturbance=1.0, duration=1.0)
+    with pytest.raises(ValueError, match="load amplitude"):
+        run_closed_loop(g, reference="load", amplitude=0.0, duration=1.0)
 
 
 def test_non_finite_settings_raise():

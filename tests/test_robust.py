@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.criteria import margins
+from ehatools.margins import margins
 from ehatools.linear import linearise
 from ehatools.rig import run_closed_loop
 from ehatools.robust import aggregate, constraint_level, robust_evaluator, robust_sweep, scenario_criteria
@@ -63,7 +63,14 @@ def scen():
 def test_scenario_criteria_and_evaluate_contract(scen):
     g = paper.D_LARGE.gains[::300]
     per = scenario_criteria(g, scen, ("step_ise", "overshoot", "peak_u", "Ms"), duration=3.0)
-    assert all(v.shape == (6, g.shape[0]) for v in per.values())
+    assert per.axes == ("scenario", "set") and per.names == ["step_ise", "overshoot", "peak_u", "Ms"]
+    assert all(per[n].shape == (6, g.shape[0]) for n in per.names) and per.stable.shape == (6, g.shape[0])
+    df = per.to_frame()
+    assert len(df) == 6 * g.shape[0] and list(df.columns[:5]) == ["scenario", "set", "Kp [V/cm]", "Ki [V/(cm s)]",
+                                                                   "Kd [V s/cm]"]
+    np.testing.assert_array_equal(df["step_ise [cm² s]"], per["step_ise"].ravel())
+    with pytest.raises(ValueError, match="aggregate over the scenarios first"):
+        per.best("step_ise")
     res = run_closed_loop(g, params=scen[3], duration=3.0)
     np.testing.assert_allclose(per["step_ise"][3], res.ise, rtol=1e-12)
     np.testing.assert_allclose(per["overshoot"][3], res.step.overshoot, rtol=1e-12)
@@ -79,7 +86,7 @@ def test_scenario_criteria_and_evaluate_contract(scen):
 
 def test_evaluate_takes_one_noise_seed_per_gain_set(scen):
     ev = robust_evaluator(scen[:2], cost="step_ise", aggregate_kind="mean", constraints={"overshoot": 5.0},
-                          duration=2.0, noise=True)
+                          duration=2.0)
     g = np.array([(0.7, 0.06, 0.003), (0.7, 0.06, 0.003)])
     both = ev(g, seed=[4, 9])
     for i, s in enumerate((4, 9)):

@@ -6,9 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+import ehatools as eha
 from ehatools import paper
 from ehatools.emulator import EHAParams, ParamColumns
-from ehatools.rig import ScenarioResponse, run_closed_loop
+from ehatools.rig import ScenarioResponse, run_closed_loop, run_scenarios
 from ehatools.uncertainty import sample_scenarios
 
 GAINS = paper.D_LARGE.gains[::97]                 # 17 gain sets spread over D'
@@ -22,7 +23,7 @@ def scenarios():
 
 @pytest.fixture(scope="module")
 def serial(scenarios):
-    return run_closed_loop(GAINS, params=scenarios, **KW)
+    return run_scenarios(GAINS, scenarios, **KW)
 
 
 def _fields(res):
@@ -43,7 +44,7 @@ def test_batch_equals_per_scenario_loop(scenarios, serial):
     # the scenarios really differ (the test could fail if they were ignored)
     assert np.ptp(serial.ise, axis=0).max() > 1e-3
     assert serial.n_sub is None                                # the Rosenbrock method steps per column
-    rk4 = run_closed_loop(GAINS[:2], params=scenarios, method="rk4", **KW)
+    rk4 = run_scenarios(GAINS[:2], scenarios, method="rk4", **KW)
     assert rk4.n_sub.shape == (len(scenarios),) and len(set(rk4.n_sub)) > 1
     for i, s in enumerate(scenarios):
         one = run_closed_loop(GAINS[:2], params=s, method="rk4", **KW)
@@ -51,23 +52,31 @@ def test_batch_equals_per_scenario_loop(scenarios, serial):
 
 
 def test_traces_and_sine(scenarios):
-    res = run_closed_loop(GAINS[:3], params=scenarios[:2], reference="sine", traces=True, **KW)
+    res = run_scenarios(GAINS[:3], scenarios[:2], reference="sine", traces=True, **KW)
     one = run_closed_loop(GAINS[:3], params=scenarios[1], reference="sine", **KW)
     assert res.step is None and res.y.shape == (2, 3, 40)
     np.testing.assert_array_equal(res.y[1], one.y)
     np.testing.assert_array_equal(res.u[1], one.u)
+    # a Response with a scenario axis: its table, long frame and figure
+    assert isinstance(res, eha.Response) and res.set_shape == (2, 3)
+    c = res.criteria()
+    assert c.axes == ("scenario", "set") and c.names == ["sine_ise", "sine_iae", "sine_itae", "sine_peak_u"]
+    np.testing.assert_allclose(c["sine_ise"][1], one.criteria()["sine_ise"], rtol=1e-12)   # sums in another order
+    df = res.to_frame()
+    assert len(df) == 2 * 3 * 40 and list(df.columns[:2]) == ["scenario", "set"]
+    assert len(res.plot(sets=[0, 4])[0].lines) >= 2
 
 
 @pytest.mark.parametrize("chunk_size", [1, 7, 30, 10_000])
 def test_bit_identical_whatever_the_chunking(scenarios, serial, chunk_size):
-    res = run_closed_loop(GAINS, params=scenarios, chunk_size=chunk_size, **KW)
+    res = run_scenarios(GAINS, scenarios, chunk_size=chunk_size, **KW)
     for k, v in _fields(serial).items():
         np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
 
 
 def test_process_pool_bit_identical(scenarios, serial):
     with ProcessPoolExecutor(2) as ex:
-        res = run_closed_loop(GAINS, params=scenarios, chunk_size=20, executor=ex, **KW)
+        res = run_scenarios(GAINS, scenarios, chunk_size=20, executor=ex, **KW)
     assert res.settings["n_chunks"] > 2
     for k, v in _fields(serial).items():
         np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
@@ -77,7 +86,7 @@ def test_dask_bit_identical(scenarios, serial):
     distributed = pytest.importorskip("dask.distributed")   # installed by .ci/run (extra "distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        res = run_closed_loop(GAINS, params=scenarios, chunk_size=25, executor=client.get_executor(), **KW)
+        res = run_scenarios(GAINS, scenarios, chunk_size=25, executor=client.get_executor(), **KW)
     for k, v in _fields(serial).items():
         np.testing.assert_array_equal(_fields(res)[k], v, err_msg=k)
 
@@ -100,13 +109,13 @@ class _FailOn(ThreadPoolExecutor):
 
 def test_failing_chunk_names_its_index(scenarios):
     with _FailOn(3) as ex, pytest.raises(RuntimeError, match=r"chunk 3 of \d+ .*MemoryError: worker lost"):
-        run_closed_loop(GAINS, params=scenarios, chunk_size=10, executor=ex, **KW)
+        run_scenarios(GAINS, scenarios, chunk_size=10, executor=ex, **KW)
 
 
 def test_too_stiff_scenario_names_index_and_parameters(scenarios):
     stiff = replace(EHAParams(), friction_vs=1e-9)
     with pytest.raises(ValueError, match=r"scenario 2 is too stiff.*friction_vs=1e-09"):
-        run_closed_loop(GAINS[:2], params=[scenarios[0], scenarios[1], stiff], method="rk4", **KW)
+        run_scenarios(GAINS[:2], [scenarios[0], scenarios[1], stiff], method="rk4", **KW)
 
 
 def test_rosenbrock_step_limit_names_the_scenario(scenarios, monkeypatch):
@@ -114,18 +123,18 @@ def test_rosenbrock_step_limit_names_the_scenario(scenarios, monkeypatch):
     monkeypatch.setattr(emulator, "MAX_STEPS", 2)
     with pytest.raises(ValueError, match=r"too stiff for the Rosenbrock integrator at column \d+, sample \d+ "
                                          r"\(scenario \d+: EHAParams\("):
-        run_closed_loop(GAINS[:2], params=scenarios[:2], **KW)
+        run_scenarios(GAINS[:2], scenarios[:2], **KW)
 
 
 def test_bad_scenario_batches():
     with pytest.raises(ValueError, match="scenarios\\[1\\] must be an EHAParams"):
-        run_closed_loop(GAINS[:2], params=[EHAParams(), {"mass": 3}], **KW)
+        run_scenarios(GAINS[:2], [EHAParams(), {"mass": 3}], **KW)
     with pytest.raises(ValueError, match="differ in sensor_noise"):
-        run_closed_loop(GAINS[:2], params=[EHAParams(), EHAParams(sensor_noise=0.0)], **KW)
+        run_scenarios(GAINS[:2], [EHAParams(), EHAParams(sensor_noise=0.0)], **KW)
     with pytest.raises(ValueError, match="chunk_size"):
-        run_closed_loop(GAINS[:2], params=[EHAParams()], chunk_size=0, **KW)
+        run_scenarios(GAINS[:2], [EHAParams()], chunk_size=0, **KW)
     with pytest.raises(ValueError, match="at least one"):
-        run_closed_loop(GAINS[:2], params=[], **KW)
+        run_scenarios(GAINS[:2], [], **KW)
     with pytest.raises(ValueError, match="index"):
         ParamColumns([EHAParams()], [0, 1])
 

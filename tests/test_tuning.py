@@ -38,7 +38,7 @@ def _check_history(res):
 
 def test_single_pass_scaled_default_near_brute_force(brute_step):
     res = tune(G, refine=False)
-    best = brute_step.ise.min()
+    best = brute_step["step_ise"].min()
     assert res.n_evaluations == 540 + 1 and len(res.rounds) == 1 and res.stop_reason == "single pass"
     r0 = res.rounds[0]
     assert r0.verified <= 1.03 * best                       # regret of the RBF pick within 3 %
@@ -53,7 +53,7 @@ def test_refinement_improves_and_never_worsens(brute_step):
     v = np.array([r.verified for r in res.rounds])
     best_so_far = np.minimum.accumulate(v)
     assert res.rbf_ise == best_so_far[-1] and res.ise <= res.rbf_ise
-    assert res.ise <= v[0] and res.ise < 0.8 * brute_step.ise.min()  # the optimum lies beyond D'
+    assert res.ise <= v[0] and res.ise < 0.8 * brute_step["step_ise"].min()  # the optimum lies beyond D'
     assert len(res.rounds) >= 2
     if res.stop_reason == "no improvement":
         assert v[-1] >= best_so_far[-2] * (1 - 1e-3)
@@ -74,7 +74,7 @@ def test_default_refinement_stays_inside_large_space_and_converges(brute_step):
     g = h.loc[(h["round"] >= 1) | (h["role"] == "verify"), ["Kp", "Ki", "Kd"]].to_numpy(float)  # D itself is Table 1's
     assert len(res.rounds) >= 2 and np.all(g >= lo - 1e-12) and np.all(g <= hi + 1e-12)
     assert res.stop_reason == "no improvement"
-    assert res.ise <= brute_step.ise.min() * (1 + 1e-3)       # as good as brute force on D' ...
+    assert res.ise <= brute_step["step_ise"].min() * (1 + 1e-3)       # as good as brute force on D' ...
     assert res.n_evaluations < len(paper.D_LARGE)             # ... with fewer plant evaluations
     with pytest.raises(ValueError, match="bounds"):
         tune(G, bounds=[[0, 1], [0, 1]])
@@ -85,7 +85,7 @@ def test_custom_evaluate_counts_and_plugs_in():
 
     def evaluate(g):
         calls.append(len(g))
-        return sweep(G, g, "sine").ise
+        return sweep(G, g, "sine")["sine_ise"]
 
     res = tune(None, evaluate=evaluate, rbf=RBFNetwork.paper(), max_rounds=3)
     assert sum(calls) == res.n_evaluations

@@ -16,12 +16,11 @@ G = paper.eq18_tf()
 
 def test_to_frame_labels_follow_the_units():
     res = sweep(G, paper.D)
-    assert "ISE [cm² s]" in res.to_frame() and "Kp [V/cm]" in res.to_frame()
-    df = res.to_frame(position_unit="mm", input_unit="%")
-    assert list(df.columns[:7]) == ["Kp [%/mm]", "Ki [%/(mm s)]", "Kd [% s/mm]", "ISE [mm² s]", "IAE [mm s]",
-                                    "ITAE [mm s²]", "stable"]
-    assert "steady-state error [mm]" in df and not any("cm" in c for c in df.columns)
-    np.testing.assert_array_equal(df["ISE [mm² s]"], res.ise)
+    assert "step_ise [cm² s]" in res.to_frame() and "Kp [V/cm]" in res.to_frame()
+    df = sweep(_mm_model(), paper.D).to_frame()
+    assert list(df.columns[:6]) == ["Kp [V/mm]", "Ki [V/(mm s)]", "Kd [V s/mm]", "step_ise [mm² s]",
+                                    "step_iae [mm s]", "step_itae [mm s²]"]
+    assert "steady_state_error [mm]" in df and not any("cm" in c for c in df.columns)
 
 
 def test_ise_maps_and_tuning_plot_label_the_given_unit():
@@ -57,7 +56,7 @@ def _mm_model():
 
 def test_criteria_and_sweep_tables_take_the_plant_unit():
     import ehatools as eha
-    from ehatools.criteria import criterion_unit
+    from ehatools.table import criterion_unit
 
     model = _mm_model()
     g = [[0.968, 0.04, 0.0091]]
@@ -65,10 +64,10 @@ def test_criteria_and_sweep_tables_take_the_plant_unit():
     cols = list(c.to_frame().columns)
     assert cols == ["Kp [V/mm]", "Ki [V/(mm s)]", "Kd [V s/mm]", "step_ise [mm² s]", "step_itae [mm s²]",
                     "noise_gain [V/mm]", "Ms", "stable"]
-    assert "noise gain [V/mm]" in eha.margins(model, g).to_frame()
+    assert "noise_gain [V/mm]" in eha.margins(model, g).to_frame()
     assert criterion_unit("load_iae", "m") == "m s" and criterion_unit("overshoot", "mm") == "%"
     s = sweep(model, paper.D)
-    assert s.position_unit == "mm" and "ISE [mm² s]" in s.to_frame()
+    assert s.position_unit == "mm" and "step_ise [mm² s]" in s.to_frame()
     # the default plant keeps cm
     assert "step_ise [cm² s]" in eha.evaluate_criteria(G, g, which="step_ise").to_frame()
 

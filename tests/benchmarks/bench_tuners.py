@@ -5,7 +5,7 @@ and Ms <= 1.6 over the box Kp [0.1, 6] V/cm x Ki [0, 1] V/(cm s) x Kd [0, 0.3] V
 the safe start of Table 2 (0.968, 0.04, 0.0091).
 
 Problems
-  a      eq. (18) of the paper (linear loop, ``eha.sweep`` + ``eha.criteria.margins``)
+  a      eq. (18) of the paper (linear loop, ``eha.sweep`` + ``eha.margins``)
   b      the ARX331 identified from data/eha_multisine.csv (first 1001 samples)
   a_noisy, b_noisy   the same, every observed value times (1 + 0.03 N(0, 1)); regret on the
          noiseless cost of the recommendation
