@@ -49,8 +49,9 @@ def bench_d_large():
           f"{t_rk4 / t_ros:.1f}x (target >= 10x)")
     print(f"  step ISE vs rk4, with noise and quantisation: max rel {rel.max():.2e}, median {np.median(rel):.1e}, "
           f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (an ADC code flipped by a sub-um difference)")
-    ros0 = eha.run_closed_loop(gains, noise=False, quantise=False)
-    rk40 = eha.run_closed_loop(gains, noise=False, quantise=False, method="rk4")
+    quiet = {"noise": False, "quantise": False}
+    ros0 = eha.run_closed_loop(gains, effects=quiet)
+    rk40 = eha.run_closed_loop(gains, effects=quiet, method="rk4")
     rel0 = np.abs(ros0.integrals.ise / rk40.integrals.ise - 1)
     print(f"  step ISE vs rk4, no noise or quantisation: max rel {rel0.max():.2e} (target <= 1e-4); "
           f"max |dx_p| {np.abs(ros0.x_p - rk40.x_p).max() * 1e4:.4f} um")
@@ -112,7 +113,7 @@ def bench_accuracy(n_runs=20, duration=10.0):
 def bench_scenarios(n_scenarios=16):
     gains = eha.paper.D_LARGE.gains
     scen = eha.sample_scenarios(n_scenarios, seed=1)
-    batch, t_batch = _timed(eha.run_closed_loop, gains, params=list(scen))
+    batch, t_batch = _timed(eha.run_scenarios, gains, list(scen))
     t0 = time.perf_counter()
     loop = [eha.run_closed_loop(gains, params=s, method="rk4") for s in scen]
     t_loop = time.perf_counter() - t0

@@ -8,7 +8,7 @@ Ts = 0.05 s), all effects on, scenarios from
 
 1. baseline: a per-scenario loop of the single-params call
    ``run_closed_loop(gains, params=s)``;
-2. ``run_closed_loop(gains, params=scenarios)`` serial (chunks in this process);
+2. ``run_scenarios(gains, scenarios)`` serial (chunks in this process);
 3. the same with ``executor=ProcessPoolExecutor(2)``;
 4. if dask.distributed is installed (``pip install -e .[distributed]``): 1560 x
    n_dask_scenarios (>= 10^5 runs with the default 65) on a
@@ -36,7 +36,7 @@ except ImportError:       # then the workers' CPU is not measured (NaN)
     psutil = None
 
 from ehatools import paper
-from ehatools.rig import run_closed_loop
+from ehatools.rig import run_closed_loop, run_scenarios
 from ehatools.uncertainty import sample_scenarios
 
 __all__ = []
@@ -82,13 +82,13 @@ def main(n_scen=16, n_dask=65):
     print(f"load average at start (1, 5, 15 min): {os.getloadavg()} on {os.cpu_count()} cores")
     gains = paper.D_LARGE.gains
     scen = sample_scenarios(n_scen, seed=0)
-    run_closed_loop(gains[:2], params=scen[:2], duration=0.5)           # warm-up (caches, imports)
+    run_scenarios(gains[:2], scen[:2], duration=0.5)           # warm-up (caches, imports)
     loop, t_loop, c_loop, _ = _timed(lambda: np.array([run_closed_loop(gains, params=s).ise for s in scen]))
-    ser, t_ser, c_ser, _ = _timed(lambda: run_closed_loop(gains, params=scen))
+    ser, t_ser, c_ser, _ = _timed(lambda: run_scenarios(gains, scen))
     assert np.allclose(ser.ise, loop, rtol=1e-12, atol=0), "batch differs from the per-scenario loop"
     with ProcessPoolExecutor(2) as ex:
-        run_closed_loop(gains[:2], params=scen[:2], duration=0.5, executor=ex, chunk_size=1)   # start the workers
-        par, t_par, _, w_par = _timed(lambda: run_closed_loop(gains, params=scen, executor=ex))
+        run_scenarios(gains[:2], scen[:2], duration=0.5, executor=ex, chunk_size=1)   # start the workers
+        par, t_par, _, w_par = _timed(lambda: run_scenarios(gains, scen, executor=ex))
     assert np.array_equal(par.ise, ser.ise), "process-pool batch differs from the serial batch"
     runs = len(gains) * n_scen
     print(f"{len(gains)} gain sets x {n_scen} scenarios = {runs} closed loops of 10 s (200 samples), "
@@ -108,16 +108,16 @@ def main(n_scen=16, n_dask=65):
     scen_d = sample_scenarios(n_dask, seed=1)
     runs_d = len(gains) * n_dask
     print(f"load average before the {runs_d}-run part: {os.getloadavg()}")
-    ser_d, t_ser_d, c_ser_d, _ = _timed(lambda: run_closed_loop(gains, params=scen_d))
+    ser_d, t_ser_d, c_ser_d, _ = _timed(lambda: run_scenarios(gains, scen_d))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         # every worker process loads the compiled core (numba's on-disk cache) before the timing
-        warm = client.run(lambda: (lambda t0: (run_closed_loop(gains[:2], params=scen_d[:2], duration=0.5,
+        warm = client.run(lambda: (lambda t0: (run_scenarios(gains[:2], scen_d[:2], duration=0.5,
                                                                chunk_size=1), time.perf_counter() - t0)[1])(
             time.perf_counter()))
         ex = client.get_executor()
         client.get_task_stream()                                     # start recording
-        das, t_das, c_main, w_das = _timed(lambda: run_closed_loop(gains, params=scen_d, executor=ex))
+        das, t_das, c_main, w_das = _timed(lambda: run_scenarios(gains, scen_d, executor=ex))
         stream = _task_stream(client.get_task_stream())
     assert np.array_equal(das.ise, ser_d.ise), "Dask batch differs from the serial batch"
     print(f"{runs_d} closed loops of 10 s ({n_dask} scenarios), {das.settings['n_chunks']} chunks of "

@@ -54,11 +54,11 @@ def main(repeats=21):
     sweep(G, space)  # warm-up (loads the compiled kernels)
     res, t_step, c_step = _best(lambda: sweep(G, space), repeats)
     res_ise, t_ise, c_ise = _best(lambda: sweep(G, space, step_info=False), repeats)
-    assert res.peak_u is not None and res.overshoot is not None, "the step sweep must include peak |u|"
+    assert "peak_u" in res and "overshoot" in res, "the step sweep must include peak |u|"
     t0, c0 = time.perf_counter(), time.process_time()
     ise_ref = baseline(G, space.gains)
     t_loop, c_loop = time.perf_counter() - t0, time.process_time() - c0
-    dmax = np.max(np.abs(res.ise - ise_ref))
+    dmax = np.max(np.abs(res["step_ise"] - ise_ref))
     print(f"configurations          : {len(space)} (D', eq. 18, unit step, 10 s)")
     print(f"per-configuration loop  : {t_loop:8.3f} s  (CPU {c_loop:.3f} s; ct.feedback + ct.step_response)")
     for name, t, c in (("batch sweep, ISE only  ", t_ise, c_ise),
@@ -66,10 +66,10 @@ def main(repeats=21):
         print(f"{name} : {t * 1e3:8.2f} ms (best of {repeats}; CPU {c * 1e3:.2f} ms)  ratio {t_loop / t:7.0f}x "
               f"(CPU {c_loop / c:.0f}x)")
     print("  (step info = rise and settling time, overshoot, steady-state error and peak |u| per gain set)")
-    print(f"max |ISE batch - ISE loop| = {dmax:.2e} cm^2 s; best gains {res.best} (loop: {space.gains[np.argmin(ise_ref)]})")
+    print(f"max |ISE batch - ISE loop| = {dmax:.2e} cm^2 s; best gains {res.best("step_ise")} (loop: {space.gains[np.argmin(ise_ref)]})")
     print(f"load average at end (1, 5, 15 min): {os.getloadavg()}")
-    assert np.allclose(res.ise, ise_ref, rtol=1e-9, atol=1e-12), "ISE disagree"
-    assert np.array_equal(res.ise, res_ise.ise)
+    assert np.allclose(res["step_ise"], ise_ref, rtol=1e-9, atol=1e-12), "ISE disagree"
+    assert np.array_equal(res["step_ise"], res_ise["step_ise"])
 
 
 if __name__ == "__main__":

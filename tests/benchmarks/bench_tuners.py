@@ -77,7 +77,7 @@ def emulator_truth(model, noise, seed=0):
     """Emulator evaluate: ISE and overshoot on the rig emulator, Ms from the identified model
     (the package's robust evaluate on the one nominal scenario; ``f(g, seed=...)``)."""
     return eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean", constraints=LIMITS,
-                                plants=[model], duration=10.0, noise=noise, seed=seed)
+                                plants=[model], duration=10.0, effects={"noise": noise}, seed=seed)
 
 
 def violation(v):
