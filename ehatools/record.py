@@ -10,18 +10,77 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+from pathlib import Path
 
 from .arx import ARXModel, arx
 from .faults import fault_warning
 from .iodata import IOData, read_csv
 
-__all__ = ["OFFSETS", "Identification", "load_record", "unit_labels", "reference_signal", "sample_range", "identify"]
+__all__ = ["OFFSETS", "SHIPPED_RECORD", "is_shipped", "finding", "Identification", "load_record", "unit_labels",
+           "reference_signal", "sample_range", "identify"]
 
 OFFSETS = ("keep", "remove", "estimate")
 _COLUMN_KEYS = ("time", "input", "output", "reference")
 
 
 # ---------------------------------------------------------------------------------- loading
+
+#: The workbook's shipped record, the one its regression values (and the paper's comparisons) are for.
+SHIPPED_RECORD = Path(__file__).resolve().parent.parent / "data" / "eha_multisine.csv"
+
+
+def is_shipped(path) -> bool:
+    """Whether ``path`` holds the shipped record (:data:`SHIPPED_RECORD`, byte for byte).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A notebook's ``CSV_PATH``.
+
+    Returns
+    -------
+    bool
+        True for the shipped file or an exact copy of it; the notebooks then assert their regression
+        values, and report findings on any other record as warnings (:func:`finding`).
+    """
+    p = Path(path)
+    try:
+        return p.resolve() == SHIPPED_RECORD or (p.stat().st_size == SHIPPED_RECORD.stat().st_size
+                                                  and p.read_bytes() == SHIPPED_RECORD.read_bytes())
+    except OSError:
+        return False
+
+
+def finding(ok, message, strict=False) -> bool:
+    """A quality finding of a notebook: an assertion on the shipped data, a visible warning otherwise.
+
+    Parameters
+    ----------
+    ok : bool
+        Whether the check holds.
+    message : str
+        What was found, with the number, and what to try.
+    strict : bool
+        True (the shipped record, :func:`is_shipped`): a failed check raises; False (a user's record):
+        it prints ``WARNING: <message>`` and the notebook goes on.
+
+    Returns
+    -------
+    bool
+        ``ok``.
+
+    Raises
+    ------
+    AssertionError
+        ``strict`` and not ``ok``.
+    """
+    ok = bool(ok)
+    if not ok:
+        if strict:
+            raise AssertionError(message)
+        print(f"WARNING: {message}")
+    return ok
+
 
 def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
     """Read a rig record with the workbook's column mapping.

@@ -29,7 +29,7 @@ import numpy as np
 from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
-from .emulator import EHAParams, EmulatorRun, ParamColumns, run_loop, scenario_substeps
+from .emulator import EHAParams, EmulatorRun, ParamColumns, held_pressure, run_loop, scenario_substeps
 from .measurement import M_TO_CM
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
@@ -145,7 +145,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
-        Operating point (x_p [m], v_p [m/s], P_L [Pa], x_v [-]); default mid-stroke at rest.
+        Operating point (x_p [m], v_p [m/s], P_L [Pa], x_v [-]); default mid-stroke at rest, the
+        load pressure holding the rig's constant ``load_force`` (:func:`ehatools.emulator.held_pressure`).
     amplitude, frequency, phase : float
         Reference step height / sine amplitude [cm] (the load force [N] for ``"load"``), sine
         frequency [Hz], phase [rad].
@@ -203,7 +204,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     n = g.shape[0]
     t = sample_times(duration, Ts)
     r, disturbance = _reference_and_load(reference, t, amplitude, frequency, phase, disturbance)
-    x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if x0 is None else x0, dtype=float)
+    held = x0 is None
+    x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if held else x0, dtype=float)
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
     op = x0[0] * M_TO_CM
@@ -214,6 +216,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if on["saturate"] else None)
+    if held:     # at rest, the load pressure holding a constant load force (per column in a scenario batch)
+        x0 = np.broadcast_to(x0.reshape(4, 1), (4, n)).copy()
+        x0[2] = held_pressure(params)
     run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, seed=seed, n_sub=n_sub,
                    method=method, **on)
     y = run.y - op
