@@ -41,7 +41,13 @@ class PlantPolynomials:
     sys: object
 
     def ss(self):
-        """(A, B, C) of a state-space realisation (python-control's)."""
+        """A state-space realisation of the plant (python-control's).
+
+        Returns
+        -------
+        A, B, C : numpy.ndarray
+            (m, m), (m,) and (m,): x(k+1) = A x(k) + B u(k), y(k) = C x(k).
+        """
         import control as ct
 
         s = ct.ss(self.sys)

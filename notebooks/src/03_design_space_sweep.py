@@ -91,9 +91,10 @@ for pname, plant in plants.items():
 # NBVAL_CHECK_OUTPUT
 rows = []
 for (pname, ref, sname), s in sweeps.items():
-    kp, ki, kd = s.best
+    kp, ki, kd = s.best(f"{ref}_ise")
+    ise = s[f"{ref}_ise"]
     rows.append({"plant": pname, "reference": ref, "space": sname, "stable": f"{s.stable.sum()}/{s.stable.size}",
-                 f"least ISE [{X}² s]": round(float(s.ise.min()), 5), "ISE range": f"{np.min(s.ise):.3g}..{np.max(s.ise):.3g}",
+                 f"least ISE [{X}² s]": round(float(ise.min()), 5), "ISE range": f"{np.min(ise):.3g}..{np.max(ise):.3g}",
                  "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
 best_table = pd.DataFrame(rows)
 best_table
@@ -122,11 +123,11 @@ eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_
 # %%
 # NBVAL_CHECK_OUTPUT
 s = sweeps[ident_name, "step", paper.D_LARGE.name]
-def span(x, unit):  # NaN = the event did not happen within the horizon
+def span(x, unit):  # inf = the event did not happen within the horizon
     ok = np.isfinite(x)
     return f"{x[ok].min():.2f}..{x[ok].max():.2f} {unit} for {ok.sum()} of {ok.size}" if ok.any() else f"none of {ok.size}"
-print(f"identified model over D' ({DURATION:.0f} s horizon): overshoot {span(s.overshoot, '%')}")
-print(f"rise time (10-90 %) {span(s.rise_time, 's')}; settled in the 2 % band {span(s.settling_time, 's')}")
+print(f"identified model over D' ({DURATION:.0f} s horizon): overshoot {span(s['overshoot'], '%')}")
+print(f"rise time (10-90 %) {span(s['rise_time'], 's')}; settled in the 2 % band {span(s['settling_time'], 's')}")
 
 # %% [markdown]
 # ## A design space for a new plant
@@ -145,8 +146,9 @@ for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
 # %%
 s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, amplitude=STEP_AMPLITUDE,
                   derivative=DERIVATIVE, N=FILTER_N)
-print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new.ise.min():.4f} {X}² s "
-      f"at {np.round(s_new.best, 4)}, overshoot there {s_new.overshoot[s_new.best_index]:.1f} %")
+i_new = s_new.best_index("step_ise")
+print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new['step_ise'][i_new]:.4f} {X}² s "
+      f"at {np.round(s_new.gains[i_new], 4)}, overshoot there {s_new['overshoot'][i_new]:.1f} %")
 eha.plot_ise_maps(s_new, proposal.large_space, position_unit=X, input_unit=U);
 
 # %% [markdown]
@@ -154,4 +156,4 @@ eha.plot_ise_maps(s_new, proposal.large_space, position_unit=X, input_unit=U);
 
 # %%
 for key, s in sweeps.items():
-    print(f"{' / '.join(key):45s} {len(s.ise):5d} configurations in {1e3 * s.elapsed:6.1f} ms")
+    print(f"{' / '.join(key):45s} {len(s.gains):5d} configurations in {1e3 * s.settings['elapsed']:6.1f} ms")

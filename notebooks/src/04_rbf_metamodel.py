@@ -57,9 +57,9 @@ D, DL = paper.D, paper.D_LARGE
 # point with the largest error reduction (orthogonal least squares), weights and bias by least squares.
 
 # %%
-ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw).ise
+ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw)[f"{r}_ise"]
          for p, plant in plants.items() for r, kw in REFERENCES.items()}
-ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw).ise
+ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw)[f"{r}_ise"]
           for p, plant in plants.items() for r, kw in REFERENCES.items()}
 key = (ident_name, "step")
 net_paper = eha.RBFNetwork.paper().fit(D.gains, ise_D[key])
@@ -139,7 +139,7 @@ for (pname, ref), ise_large in ise_DL.items():
                  "Kp": DL.gains[best, 0], "Ki": DL.gains[best, 1], "Kd": DL.gains[best, 2],
                  f"ISE [{X}² s]": ise_large[best], "regret [%]": 0.0})
     t2 = paper.TABLE2[ref]
-    ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **REFERENCES[ref]).ise[0]
+    ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **REFERENCES[ref])[f"{ref}_ise"][0]
     rows.append({"plant": pname, "reference": ref, "network": "paper Table 2", "Kp": t2[0], "Ki": t2[1], "Kd": t2[2],
                  f"ISE [{X}² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
 picks = pd.DataFrame(rows)

@@ -214,9 +214,9 @@ def simulate(gains, reference):
     return eha.simulate_batch(model, np.atleast_2d(gains), reference=reference, duration=DURATION,
                               u_limits=U_LIMITS, **REFERENCES[reference])
 
-def experiment(gains, reference, **effects):
+def experiment(gains, reference, **kw):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
-                               u_limits=U_LIMITS, **REFERENCES[reference], **effects)
+                               u_limits=U_LIMITS, **REFERENCES[reference], **kw)
 
 sim = {r: simulate(t.gains, r) for r, t in tuned.items()}
 exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}

@@ -177,7 +177,9 @@ plt.show()
 # ## The baseline table: model and emulator
 # Model: the linear discrete loop (load = `LOAD_V` at the valve input). Emulator: `eha.run_closed_loop`
 # with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
-# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0.
+# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0
+# (`reference="load"` on both sides: `amplitude=` in V at the valve input on the model, in N on the
+# rig; `eha.linear.load_voltage` converts a force into the model's load).
 # Ms, the margins and the noise gain are properties of the linear model.
 
 # %%
@@ -189,10 +191,8 @@ def emulate(gains):
         if ref == "step":
             out["overshoot"] = res.step.overshoot
             out["peak |u|"] = res.peak_u
-    nt = int(round(DURATION / paper.TS))
-    res = eha.run_closed_loop(gains, reference=np.zeros(nt), duration=DURATION, seed=SEED,
-                              disturbance=np.full(nt, LOAD_N))
-    out["load IAE"] = res.integrals.iae
+    res = eha.run_closed_loop(gains, reference="load", amplitude=LOAD_N, duration=DURATION, seed=SEED)
+    out["load IAE"] = res.criteria()["load_iae"]
     return out
 
 columns = {
@@ -312,7 +312,7 @@ n_runs = [0]
 
 
 rig_ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean", constraints=CONSTRAINTS,
-                              plants=[model], duration=DURATION, noise=True)
+                              plants=[model], duration=DURATION)
 
 
 def rig_experiment(gains):
@@ -353,7 +353,7 @@ assert max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations
 
 # %%
 G2 = np.vstack([adaptive.gains, x_start])
-compare = (eha.run_closed_loop(G2, "step", duration=DURATION, noise=True, seed=SEED) if EMULATOR else
+compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED) if EMULATOR else
            eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
 ise_rec, ise_t2 = compare.ise
 fig, ax = plt.subplots(figsize=(6, 3))
@@ -471,7 +471,7 @@ else:
 # supply pressure sags, the load mass changes with the fixture, valve gain and friction drift.
 # `eha.uncertainty` gives each of these a range with its source (Merritt 1967; Jelali & Kroll
 # 2003; the Rexroth RE 29105 data sheet) and samples scenarios with a seeded Latin hypercube;
-# the nominal rig is one point inside the ranges. `eha.run_closed_loop(gains, params=scenarios)`
+# the nominal rig is one point inside the ranges. `eha.run_scenarios(gains, scenarios)`
 # runs every gain set on every scenario in one batch (arrays `(n_scenarios, n_gains)`).
 #
 # We pick gains on a wide grid in two ways, both under the constraints overshoot ≤ 5 % and
@@ -590,7 +590,7 @@ if EMULATOR:
 if EMULATOR:
     oat = eha.uncertainty.one_at_a_time(model_u)
     oat_scen = [s for pair in oat.values() for s in pair]
-    oat_res = eha.run_closed_loop(G3[:2], params=oat_scen, **run_kw)
+    oat_res = eha.run_scenarios(G3[:2], oat_scen, **run_kw)
     d_ise = (oat_res.ise.reshape(len(oat), 2, 2) / nominal_ise[:2] - 1).max(axis=1) * 100   # (param, gains) [%]
     order = np.argsort(d_ise[:, 0])[::-1]
     names = np.array(list(oat))[order]
