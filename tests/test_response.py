@@ -108,6 +108,25 @@ def test_to_frame_is_long_format_with_units(responses):
     assert one.y.shape == (10,) and (one.to_frame()["set"] == 0).all()
 
 
+def test_every_response_gives_its_criteria_table(responses):
+    lin, rig, emu = responses
+    for res in (lin, rig):
+        c = res.criteria()
+        assert c.names == ["step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time",
+                           "steady_state_error", "peak_u"]
+        np.testing.assert_array_equal(c["step_ise"], res.ise)
+        np.testing.assert_array_equal(c["peak_u"], np.abs(res.u).max(axis=1))
+        np.testing.assert_array_equal(c.gains, GAINS)
+        assert c.best("step_ise").tolist() == GAINS[np.argmin(res.ise)].tolist()
+    c = emu.criteria()                              # open loop: no gains, only the peak command
+    assert c.gains is None and c.names == ["peak_u"] and c["peak_u"].shape == (3,)
+    np.testing.assert_array_equal(c["peak_u"], np.abs(emu.u).max(axis=1))
+    with pytest.raises(ValueError, match="no gains"):
+        c.best("peak_u")
+    quick = simulate_batch(paper.eq18_tf(), GAINS, duration=1.0, keep=False)   # u not kept, its peak is
+    np.testing.assert_array_equal(quick.peak_u, simulate_batch(paper.eq18_tf(), GAINS, duration=1.0).peak_u)
+
+
 def test_unkept_signals_are_refused_clearly():
     res = simulate_batch(paper.eq18_tf(), GAINS, duration=1.0, keep=False)
     assert res.n_sets == 2
