@@ -302,8 +302,8 @@ class RobustSweep:
         ``{constraint: (m,) level}`` [criterion units].
     feasible : numpy.ndarray of bool, shape (m,)
         Every constraint level <= its bound and the cost finite.
-    per_scenario : dict
-        ``{criterion: (n_s, m)}`` the raw values.
+    per_scenario : Criteria
+        The raw values, ``per_scenario[criterion]`` of shape (n_s, m) (:func:`scenario_criteria`).
     best_index : int or None
         Least robust cost among the feasible gain sets; None if none is feasible.
     settings : dict
@@ -314,7 +314,7 @@ class RobustSweep:
     cost: np.ndarray
     levels: dict
     feasible: np.ndarray
-    per_scenario: dict
+    per_scenario: Criteria
     best_index: int | None
     settings: dict
 
