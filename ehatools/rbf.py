@@ -244,7 +244,7 @@ class RBFNetwork:
 
     >>> import ehatools as eha
     >>> space = eha.DesignSpace(kp_spec=(0.5, 0.1, 0.9), ki_spec=[0.05, 0.07], kd_spec=[0.001, 0.005])
-    >>> ise = eha.sweep(eha.paper.eq18_tf(), space).ise                   # [cm² s]
+    >>> ise = eha.sweep(eha.paper.eq18_tf(), space)["step_ise"]           # [cm² s]
     >>> net = eha.RBFNetwork.scaled().fit(space.gains, ise)
     >>> net.n_neurons
     16
