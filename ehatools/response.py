@@ -126,7 +126,8 @@ class Response:
         """The run's per-set results as a :class:`ehatools.table.Criteria`.
 
         Names: ``<kind>_ise``, ``<kind>_iae``, ``<kind>_itae`` with ``<kind>`` the reference kind
-        (``step``, ``sine``, ``load``, ``array``); for a step ``overshoot``, ``rise_time``,
+        (``step``, ``sine``, ``load``; ``array`` for a reference given as an array, also a closed-loop
+        emulator run without a kind); for a step ``overshoot``, ``rise_time``,
         ``settling_time``, ``steady_state_error`` and ``peak_u``, else ``<kind>_peak_u``; an
         open-loop run has only ``peak_u``.  Unstable sets and events not reached within the
         horizon are inf.
@@ -136,7 +137,7 @@ class Response:
         Criteria
             With the axes of the per-set results (``("set",)``, or ``("scenario", "set")``).
         """
-        kind = self.reference_kind
+        kind = self.reference_kind or ("array" if self.integrals is not None else None)
         stable = self._stable()
         v = {}
         if self.integrals is not None:
@@ -149,12 +150,9 @@ class Response:
             v["peak_u" if kind in ("step", None) else f"{kind}_peak_u"] = inf_where_unstable(self.peak_u, stable)
         gains = getattr(self, "gains", None)
         axes = tuple(self._axis_names(np.ndim(stable)))
-        return Criteria(None if gains is None else np.asarray(gains, dtype=float), v, stable,
-                        self._criteria_settings(), self.position_unit, axes or ("set",))
-
-    def _criteria_settings(self) -> dict:
-        """The settings recorded in :meth:`criteria`'s table."""
-        return {"reference": self.reference_kind, "duration": self.n_samples * self.Ts}
+        settings = {"reference": kind, "duration": self.n_samples * self.Ts}
+        return Criteria(None if gains is None else np.asarray(gains, dtype=float), v, stable, settings,
+                        self.position_unit, axes or ("set",))
 
     # ------------------------------------------------------------------ hooks for subclasses
     def _set_columns(self) -> dict:

@@ -123,6 +123,9 @@ def test_every_response_gives_its_criteria_table(responses):
     np.testing.assert_array_equal(c["peak_u"], np.abs(emu.u).max(axis=1))
     with pytest.raises(ValueError, match="no gains"):
         c.best("peak_u")
+    from ehatools.pid import PIDBank
+    loop = run_loop(PIDBank(GAINS, TS), np.full(20, 16.0), TS, P, n=2)        # an emulator loop on an array r
+    assert loop.criteria().names == ["array_ise", "array_iae", "array_itae", "array_peak_u"]
     quick = simulate_batch(paper.eq18_tf(), GAINS, duration=1.0, keep=False)   # u not kept, its peak is
     np.testing.assert_array_equal(quick.peak_u, simulate_batch(paper.eq18_tf(), GAINS, duration=1.0).peak_u)
 
