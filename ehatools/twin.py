@@ -47,11 +47,22 @@ class EmulatedRig:
     label: str
 
     def run_kw(self) -> dict:
-        """``params=`` and ``Ts=`` for :func:`ehatools.run_closed_loop` on this rig."""
+        """``params=`` and ``Ts=`` for :func:`ehatools.run_closed_loop` on this rig.
+
+        Returns
+        -------
+        dict
+            ``{"params": EHAParams, "Ts": float [s]}``.
+        """
         return {"params": self.params, "Ts": self.Ts}
 
     def uncertainty(self) -> UncertaintyModel:
-        """The scenario ranges: from the calibration's intervals where there is one, else the defaults."""
+        """The scenario ranges: from the calibration's intervals where there is one, else the defaults.
+
+        Returns
+        -------
+        UncertaintyModel
+        """
         if self.calibration is None:
             return UncertaintyModel()
         return UncertaintyModel.from_calibration(self.calibration)

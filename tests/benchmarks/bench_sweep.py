@@ -66,7 +66,7 @@ def main(repeats=21):
         print(f"{name} : {t * 1e3:8.2f} ms (best of {repeats}; CPU {c * 1e3:.2f} ms)  ratio {t_loop / t:7.0f}x "
               f"(CPU {c_loop / c:.0f}x)")
     print("  (step info = rise and settling time, overshoot, steady-state error and peak |u| per gain set)")
-    print(f"max |ISE batch - ISE loop| = {dmax:.2e} cm^2 s; best gains {res.best("step_ise")} (loop: {space.gains[np.argmin(ise_ref)]})")
+    print(f"max |ISE batch - ISE loop| = {dmax:.2e} cm^2 s; best gains {res.best('step_ise')} (loop: {space.gains[np.argmin(ise_ref)]})")
     print(f"load average at end (1, 5, 15 min): {os.getloadavg()}")
     assert np.allclose(res["step_ise"], ise_ref, rtol=1e-9, atol=1e-12), "ISE disagree"
     assert np.array_equal(res["step_ise"], res_ise["step_ise"])
