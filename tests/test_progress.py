@@ -24,10 +24,10 @@ def test_bad_progress_setting_is_refused():
 
 def test_scenario_batch_draws_a_bar_on_request_and_none_without(capsys):
     scen = [eha.EHAParams(), eha.EHAParams(mass=12.0)]
-    shown = eha.run_closed_loop(GAINS, params=scen, duration=1.0, progress=True, chunk_size=1)
+    shown = eha.run_scenarios(GAINS, scen, duration=1.0, progress=True, chunk_size=1)
     err = capsys.readouterr().err
     assert "2 scenarios x 2 gain sets" in err and "/4 [" in err
-    quiet = eha.run_closed_loop(GAINS, params=scen, duration=1.0, progress=False, chunk_size=1)
+    quiet = eha.run_scenarios(GAINS, scen, duration=1.0, progress=False, chunk_size=1)
     assert capsys.readouterr().err == ""
     np.testing.assert_array_equal(shown.ise, quiet.ise)     # the bar does not change the result
 
