@@ -64,8 +64,9 @@ def test_rig_disturbance_per_gain_set_reaches_its_row():
     """A (n, nt) disturbance is per gain set: row i equals a single run with d[i] (no hidden transpose)."""
     nt = 30
     d = np.vstack([np.zeros(nt), np.r_[np.zeros(10), np.full(nt - 10, 800.0)]])
-    batch = run_closed_loop(np.vstack([GAINS[0], GAINS[0]]), duration=nt * TS, disturbance=d, noise=False)
-    one = run_closed_loop(GAINS[[0]], duration=nt * TS, disturbance=d[1], noise=False)
+    batch = run_closed_loop(np.vstack([GAINS[0], GAINS[0]]), duration=nt * TS, disturbance=d,
+                            effects={"noise": False})
+    one = run_closed_loop(GAINS[[0]], duration=nt * TS, disturbance=d[1], effects={"noise": False})
     np.testing.assert_allclose(batch.y[1], one.y[0], rtol=0, atol=1e-12)
     assert np.abs(batch.y[1] - batch.y[0]).max() > 1e-3
 
@@ -105,6 +106,28 @@ def test_to_frame_is_long_format_with_units(responses):
     np.testing.assert_array_equal(fe[fe["set"] == 2]["x_p [m]"], emu.x_p[2])
     one = simulate(P, np.full(10, 1.0), TS, noise=False)
     assert one.y.shape == (10,) and (one.to_frame()["set"] == 0).all()
+
+
+def test_every_response_gives_its_criteria_table(responses):
+    lin, rig, emu = responses
+    for res in (lin, rig):
+        c = res.criteria()
+        assert c.names == ["step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time",
+                           "steady_state_error", "peak_u"]
+        np.testing.assert_array_equal(c["step_ise"], res.ise)
+        np.testing.assert_array_equal(c["peak_u"], np.abs(res.u).max(axis=1))
+        np.testing.assert_array_equal(c.gains, GAINS)
+        assert c.best("step_ise").tolist() == GAINS[np.argmin(res.ise)].tolist()
+    c = emu.criteria()                              # open loop: no gains, only the peak command
+    assert c.gains is None and c.names == ["peak_u"] and c["peak_u"].shape == (3,)
+    np.testing.assert_array_equal(c["peak_u"], np.abs(emu.u).max(axis=1))
+    with pytest.raises(ValueError, match="no gains"):
+        c.best("peak_u")
+    from ehatools.pid import PIDBank
+    loop = run_loop(PIDBank(GAINS, TS), np.full(20, 16.0), TS, P, n=2)        # an emulator loop on an array r
+    assert loop.criteria().names == ["array_ise", "array_iae", "array_itae", "array_peak_u"]
+    quick = simulate_batch(paper.eq18_tf(), GAINS, duration=1.0, keep=False)   # u not kept, its peak is
+    np.testing.assert_array_equal(quick.peak_u, simulate_batch(paper.eq18_tf(), GAINS, duration=1.0).peak_u)
 
 
 def test_unkept_signals_are_refused_clearly():

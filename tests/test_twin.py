@@ -57,11 +57,11 @@ def test_bad_calibration_settings_are_named(shipped):
 def test_a_run_starts_with_the_load_held():
     """With a constant load force the default operating point holds it: no sag before the step."""
     p = replace(eha.EHAParams(), load_force=3000.0)
-    run = eha.run_closed_loop([[2.0, 0.0, 0.0]], reference=np.zeros(40), params=p, duration=2.0, noise=False,
-                              quantise=False)
+    run = eha.run_closed_loop([[2.0, 0.0, 0.0]], reference=np.zeros(40), params=p, duration=2.0,
+                              effects={"noise": False, "quantise": False})
     assert np.abs(run.y).max() < 0.05               # [cm]; from P_L = 0 the load would drop the piston first
-    held = eha.run_closed_loop([[2.0, 0.0, 0.0]], params=[p, eha.EHAParams()], duration=2.0, noise=False)
-    single = [eha.run_closed_loop([[2.0, 0.0, 0.0]], params=q, duration=2.0, noise=False).ise[0]
+    held = eha.run_scenarios([[2.0, 0.0, 0.0]], [p, eha.EHAParams()], duration=2.0, effects={"noise": False})
+    single = [eha.run_closed_loop([[2.0, 0.0, 0.0]], params=q, duration=2.0, effects={"noise": False}).ise[0]
               for q in (p, eha.EHAParams())]
     np.testing.assert_allclose(held.ise[:, 0], single, rtol=1e-12)
 

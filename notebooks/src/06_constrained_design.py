@@ -161,7 +161,9 @@ plt.show()
 # ## The baseline table: model and emulator
 # Model: the linear discrete loop (load = `LOAD_V` at the valve input). Emulator: `eha.run_closed_loop`
 # on the notebook's rig with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
-# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0.
+# step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0
+# (`reference="load"` on both sides: `amplitude=` in V at the valve input on the model, in N on the
+# rig; `eha.linear.load_voltage` converts a force into the model's load).
 # Ms, the margins and the noise gain are properties of the linear model.
 
 # %%
@@ -173,10 +175,9 @@ def emulate(gains):
         if ref == "step":
             out["overshoot"] = res.step.overshoot
             out["peak |u|"] = res.peak_u
-    nt = int(round(DURATION / rig.Ts))
-    res = eha.run_closed_loop(gains, reference=np.zeros(nt), duration=DURATION, seed=SEED,
-                              disturbance=np.full(nt, LOAD_N), **rig.run_kw())
-    out["load IAE"] = res.integrals.iae
+    res = eha.run_closed_loop(gains, reference="load", amplitude=LOAD_N, duration=DURATION, seed=SEED,
+                              **rig.run_kw())
+    out["load IAE"] = res.criteria()["load_iae"]
     return out
 
 columns = {

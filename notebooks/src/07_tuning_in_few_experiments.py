@@ -113,7 +113,7 @@ n_runs = [0]
 
 
 rig_ev = eha.robust_evaluator([rig.params], cost="step_ise", aggregate_kind="mean", constraints=CONSTRAINTS,
-                              plants=[model], duration=DURATION, noise=True, Ts=rig.Ts) if EMULATOR else None
+                              plants=[model], duration=DURATION, Ts=rig.Ts) if EMULATOR else None
 
 
 def rig_experiment(gains):
@@ -151,7 +151,7 @@ print(f"trials unstable on the identified model: {model_unstable} (failed runs: 
 
 # %%
 G2 = np.vstack([adaptive.gains, x_start])
-compare = (eha.run_closed_loop(G2, "step", duration=DURATION, noise=True, seed=SEED, **rig.run_kw()) if EMULATOR else
+compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **rig.run_kw()) if EMULATOR else
            eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
 ise_rec, ise_t2 = compare.ise
 fig, ax = plt.subplots(figsize=(6, 3))

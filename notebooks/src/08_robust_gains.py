@@ -80,7 +80,7 @@ print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if 
 # `eha.uncertainty` gives each of these a range with its source (Merritt 1967; Jelali & Kroll
 # 2003; the Rexroth RE 29105 data sheet) and samples scenarios with a seeded Latin hypercube;
 # the nominal rig is one point inside the ranges (on a user's record: the calibrated one, with the
-# calibration's intervals). `eha.run_closed_loop(gains, params=scenarios)`
+# calibration's intervals). `eha.run_scenarios(gains, scenarios)`
 # runs every gain set on every scenario in one batch (arrays `(n_scenarios, n_gains)`).
 #
 # We pick gains on a wide grid in two ways, both under the constraints overshoot ≤ 5 % and
@@ -192,7 +192,7 @@ if ROBUST:
 if ROBUST:
     oat = eha.uncertainty.one_at_a_time(model_u)
     oat_scen = [s for pair in oat.values() for s in pair]
-    oat_res = eha.run_closed_loop(G3[:2], params=oat_scen, **run_kw)
+    oat_res = eha.run_scenarios(G3[:2], oat_scen, **run_kw)
     d_ise = (oat_res.ise.reshape(len(oat), 2, 2) / nominal_ise[:2] - 1).max(axis=1) * 100   # (param, gains) [%]
     order = np.argsort(d_ise[:, 0])[::-1]
     names = np.array(list(oat))[order]
