@@ -11,7 +11,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook), ``compare_closed_loop``
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
-- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain, all criteria, ``evaluator``
+- ``criteria``    loop criteria of many gain sets: Ms, Mt, margins, noise gain, all criteria
+- ``evaluate``    the tuners' contract: ``Evaluator`` (``evaluator`` on a model) in, ``TuningResult`` out
 - ``baselines``   classical PID baselines (SIMC, PM 60 deg, Ziegler-Nichols, ...) and the constrained optimum
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``rbf``         the RBF network as MATLAB ``newrb`` builds it
@@ -24,7 +25,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
-- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios
+- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios; ``rig_evaluator``
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
@@ -38,8 +39,9 @@ __version__ = "0.1.0"
 from . import calibration, emulator, paper, peers, rig, robust, uncertainty  # ehatools.experiment is run as a script: import it explicitly
 from .arx import ARXModel, arx, fpe_current, fpe_paper
 from .closedloop import BatchResponse, SweepResult, make_reference, simulate_batch, sweep
-from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, evaluator, margins
-from .baselines import ConstrainedOptimum, baselines, constrained_optimum, phase_margin_design, ziegler_nichols
+from .criteria import CRITERIA, Criteria, Margins, evaluate_criteria, margins
+from .evaluate import Evaluator, TuningResult, evaluator
+from .baselines import baselines, constrained_optimum, phase_margin_design, ziegler_nichols
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .params import EHAParams
 from .iodata import IOData, read_csv
@@ -54,13 +56,12 @@ from .record import (ClosedLoopCompare, ControllerMismatchWarning, Identificatio
 from .response import Response
 from .linear import linearise
 from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop
-from .robust import RobustSweep, robust_evaluator, robust_sweep
+from .robust import RobustSweep, rig_evaluator, robust_evaluator, robust_sweep
 from .uncertainty import UncertaintyModel, sample_scenarios
 from .style import use_workbook_style
-from .tuning import TuneResult, tune
-from .adaptive import AdaptiveResult, AdaptiveTuner, tune_adaptive
+from .tuning import tune
+from .adaptive import AdaptiveTuner, tune_adaptive
 from .faults import RecordCheck, RecordFaultWarning, check_record
-from .peers import PeerResult
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
 from .widgets import gain_sliders
@@ -78,8 +79,8 @@ __all__ = [
     "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
-    "tune", "TuneResult", "plot_tuning",
-    "tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "peers", "PeerResult",
+    "tune", "TuningResult", "Evaluator", "evaluator", "rig_evaluator", "plot_tuning",
+    "tune_adaptive", "AdaptiveTuner", "peers",
     "check_record", "RecordCheck", "RecordFaultWarning",
     "emulator", "rig", "EHAParams", "run_closed_loop", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
@@ -87,7 +88,7 @@ __all__ = [
     "gain_sliders", "use_workbook_style",
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
-    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "evaluator", "pareto_front", "plot_pareto",
+    "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
     "calibration", "calibrate", "Calibration", "CalibrationWarning",
-    "baselines", "constrained_optimum", "ConstrainedOptimum", "phase_margin_design", "ziegler_nichols",
+    "baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",
 ]

@@ -1,8 +1,8 @@
 """Sample-efficient constrained PID tuning with adaptive RBF surrogates.
 
 :func:`tune_adaptive` tunes in few experiments (the method and its sources are in its Notes);
-:class:`AdaptiveTuner` is its ask/tell interface for running the experiments yourself, and
-:class:`AdaptiveResult` the result both return.
+:class:`AdaptiveTuner` is its ask/tell interface for running the experiments yourself.  Both return
+an :class:`ehatools.evaluate.TuningResult`.
 """
 
 from __future__ import annotations
@@ -10,17 +10,15 @@ from __future__ import annotations
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as _FutureTimeout
-from dataclasses import dataclass
-
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
 from .criteria import margins, parse_evaluation, violation
-from .defaults import GAIN_COLUMNS
+from .evaluate import TuningResult, resolve, tuning_result
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
 
-__all__ = ["tune_adaptive", "AdaptiveTuner", "AdaptiveResult", "CubicRBF", "SAFE_LIMITS"]
+__all__ = ["tune_adaptive", "AdaptiveTuner", "CubicRBF", "SAFE_LIMITS"]
 
 _CYCLE = ("opt", 0.95, "opt", 0.8, "opt", 0.6)   # acquisition strategy per proposal, cycled
 _TR0, _TR_MIN, _TR_MAX = 0.1, 1e-3, 0.4     # trust-region radius [scaled units]
@@ -148,81 +146,15 @@ def _cv_smoothing(x, Y, rng, grid=_SMOOTHING_GRID):
     return np.asarray(grid)[np.argmin(err, axis=0)]
 
 
-# ----------------------------------------------------------------------------- result
-
-@dataclass(frozen=True)
-class AdaptiveResult:
-    """Outcome of :func:`tune_adaptive`.
-
-    Attributes
-    ----------
-    gains : numpy.ndarray, shape (d,)
-        Recommended gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] for a PID.
-    cost : float
-        Observed cost at ``gains`` [the evaluate's units, e.g. cm² s for ISE].
-    predicted_cost : float
-        Surrogate mean of the cost at ``gains`` (smoothed with ``noise=True``) [same units].
-    constraints : dict
-        Observed value of every constrained criterion at ``gains`` [their units].
-    feasible : bool
-        Whether ``gains`` met every constraint when evaluated.  False only when no
-        evaluated gain set did; ``gains`` is then the least-violating one.
-    history : pandas.DataFrame
-        One row per evaluation: ``round``, ``kind`` (initial / opt / merit w / ...), gains,
-        ``predicted cost`` and ``predicted <name>`` (NaN for the initial design),
-        ``cost`` and ``<name>`` observed, ``stable`` (finite cost), ``feasible``,
-        ``violation`` (sum of scaled positive violations), ``failed`` (the failure reason, ""
-        if none), ``replaced`` (the safety gate replaced the proposal), ``best row`` and
-        ``best cost`` (the recommendation after this evaluation's round and its observed cost).
-    n_evaluations : int
-        Gain sets evaluated (<= budget).
-    n_rounds : int
-        Calls of ``evaluate``.
-    n_unstable : int
-        Evaluations with ``cost = inf`` that did not fail (unstable runs).
-    n_infeasible : int
-        Stable evaluations that broke at least one constraint.
-    stop_reason : str
-        Why the search stopped: ``"budget"``, or ``"failures"`` (``max_failures`` reached).
-    evaluated : numpy.ndarray, shape (n_evaluations, d)
-        Every evaluated gain set, in order [gain units] (the gains of ``history``).
-    n_failed : int
-        Failed experiments (evaluate raised, missed its timeout or returned NaN; counted in
-        ``n_evaluations``, not in ``n_unstable``).
-    n_replaced : int
-        Proposals the safety gate replaced by a safe candidate (history column ``replaced``).
-    """
-
-    gains: np.ndarray
-    cost: float
-    predicted_cost: float
-    constraints: dict
-    feasible: bool
-    history: object
-    n_evaluations: int
-    n_rounds: int
-    n_unstable: int
-    n_infeasible: int
-    stop_reason: str
-    evaluated: np.ndarray
-    n_failed: int = 0
-    n_replaced: int = 0
-
-    @property
-    def unstable_fraction(self) -> float:
-        """Share of evaluations that were unstable [-]."""
-        return self.n_unstable / max(self.n_evaluations, 1)
-
-
-# ----------------------------------------------------------------------------- checks
-
 # ----------------------------------------------------------------------------- tuner
 
 class AdaptiveTuner:
     """Ask/tell interface of :func:`tune_adaptive` (for running experiments yourself).
 
     ``ask(k)`` returns the next ``k`` gain sets; ``tell(gains, values)`` records their
-    evaluation (``failed=`` the ones that failed); ``result()`` gives the :class:`AdaptiveResult`.
+    evaluation (``failed=`` the ones that failed); ``result()`` gives the
+    :class:`~ehatools.evaluate.TuningResult`.  ``tell`` takes the gains of the last ``ask``, in
+    its order: other gains, or a ``tell`` without a pending ``ask``, raise ValueError.
     The first ``ask`` returns the initial design (``n_init`` gain sets, x0 first), whatever ``k``.
 
     With ``log=PATH`` every ask and every tell is appended to a JSON-lines session log as it
@@ -700,7 +632,7 @@ class AdaptiveTuner:
         Parameters
         ----------
         gains : array_like, shape (m, d)
-            The gain sets asked for [gain units].
+            The gain sets the last :meth:`ask` returned, in its order [gain units].
         values : mapping, optional
             ``"cost"`` -> (m,) and one (m,) array per constraint name [their units];
             ``inf`` cost marks an unstable run.  A NaN (cost, or a constraint with a finite cost)
@@ -710,13 +642,20 @@ class AdaptiveTuner:
             failed).  A failed gain set counts in the budget and is treated as infeasible.
         """
         if not self._pending:
-            raise RuntimeError("tell called without a pending ask")
+            raise ValueError("tell called before ask: there are no asked gain sets to tell; "
+                             "call ask(k) first and tell the values of the gain sets it returns")
         U, kinds, fr, gr, replaced = self._pending
         m = len(U)
         g = np.asarray(gains, float)
         if g.shape != (m, self.d):
             raise ValueError(f"tell: gains must be the {m} gain sets of the last ask, shape ({m}, {self.d}); "
                              f"got shape {g.shape}")
+        asked = self._to_g(U)
+        same = np.isclose(g, asked, rtol=1e-9, atol=1e-12 * float(self._span.max())).all(axis=1)
+        if not same.all():
+            i = int(np.flatnonzero(~same)[0])
+            raise ValueError(f"tell: gain set {i} is {g[i].tolist()}, but ask returned {asked[i].tolist()} "
+                             f"({int((~same).sum())} of {m} differ): tell the gains of the last ask, in its order")
         reasons = _reasons(failed, m)
         F, C, reasons = _told(values, g, self.names, reasons)
         if self._session is not None:
@@ -742,17 +681,11 @@ class AdaptiveTuner:
         if self.noise:
             self._fit()
         best, feas = self._recommend(margin=False)        # the search's incumbent
-        shown = self._recommend()[0]                       # the recommendation (noise margin)
+        shown, shown_feas = self._recommend()              # the recommendation (noise margin)
         for i in range(len(F)):
-            row = {"round": self.round, "kind": kinds[i]}
-            row.update({f"g{j}": g[i, j] for j in range(self.d)})
-            row["predicted cost"] = fr[i]
+            row = {"round": self.round, "kind": kinds[i], "predicted cost": fr[i]}
             row.update({f"predicted {n}": gr[i, j] for j, n in enumerate(self.names)})
-            row["cost"] = F[i]
-            row.update({n: C[i, j] for j, n in enumerate(self.names)})
-            row.update({"stable": bool(np.isfinite(F[i])), "feasible": bool(viol[i] == 0.0),
-                        "violation": viol[i], "failed": reasons[i], "replaced": bool(replaced[i]),
-                        "best row": shown, "best cost": self.F[shown]})
+            row.update({"failed": reasons[i], "replaced": bool(replaced[i]), "best": shown if shown_feas else -1})
             self.rows.append(row)
         # trust region and margin
         if self.round > 1:
@@ -773,46 +706,45 @@ class AdaptiveTuner:
         self._best_f = self.F[best] if feas else np.inf
         self._best_row = best
 
-    def result(self, stop_reason="budget", names=None):
-        """The :class:`AdaptiveResult` of the evaluations so far.
+    def result(self, stop_reason="budget", cost_name="cost", units=None):
+        """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.
 
         Parameters
         ----------
         stop_reason : str
             Text stored in the result.
-        names : sequence of str, optional
-            Column names of the gains in the history (default Kp [V/cm], Ki [V/(cm s)],
-            Kd [V s/cm] for d = 3, else g0, g1, ...).
+        cost_name : str
+            Name of the cost (:func:`tune_adaptive` passes its evaluator's).
+        units : dict, optional
+            Unit per name (``"cost"``, constraints, gains), as an Evaluator's ``units``.
 
         Returns
         -------
-        AdaptiveResult
-        """
-        import pandas as pd
+        TuningResult
+            ``round`` is the call of ``evaluate`` (the initial design is round 1), ``kind`` x0 /
+            initial / opt / merit w=...; ``best_cost`` the observed cost of the recommendation
+            after each round.  ``details``: ``predicted cost`` and ``predicted <name>`` (the
+            surrogates before the round; NaN for the initial design), ``failed`` (the failure
+            reason, "" if none) and ``replaced`` (the safety gate replaced the proposal).
+            ``info``: ``predicted_cost`` (surrogate mean at ``gains``, smoothed with
+            ``noise=True``) and ``n_replaced``.
 
+        Raises
+        ------
+        ValueError
+            No evaluation told yet.
+        """
         if len(self.F) == 0:
             raise ValueError("no evaluations recorded yet")
-        if names is None and self.d == 3:
-            names = list(GAIN_COLUMNS)
-        hist = pd.DataFrame(self.rows)
-        if names is not None:
-            hist = hist.rename(columns={f"g{j}": n for j, n in enumerate(names)})
         self._fit()
-        best, feas = self._recommend()
-        if not feas:
-            v = self._violation(self.F[best:best + 1], self.C[best:best + 1])[0]
-            stop_reason += (f"; no evaluated gain set was feasible -- recommending the least-violating one "
-                            f"(scaled violation {v:.3g})")
+        best, _ = self._recommend()
         pred, _ = self._pred_raw(self.U[best][None, :])
-        failed = np.array([bool(r) for r in self.reasons])
-        stable = np.isfinite(self.F)
-        viol = self._violation(self.F, self.C)
-        return AdaptiveResult(
-            gains=self._to_g(self.U[best]), cost=float(self.F[best]), predicted_cost=float(pred[0]),
-            constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=bool(feas),
-            history=hist, evaluated=self._to_g(self.U), n_evaluations=len(self.F), n_rounds=self.round,
-            n_unstable=int((~stable & ~failed).sum()), n_infeasible=int((stable & (viol > 0)).sum()),
-            stop_reason=stop_reason, n_failed=int(failed.sum()), n_replaced=int(self.replaced.sum()))
+        col = {k: [r[k] for r in self.rows] for k in self.rows[0]}
+        details = {k: v for k, v in col.items() if k not in ("round", "kind", "best")}
+        return tuning_result(self._to_g(self.U), self.F, self.C, self.constraints, col["round"], col["kind"],
+                             stop_reason, cost_name, units, best_rows=col["best"], pick=best, details=details,
+                             info={"predicted_cost": float(pred[0]), "n_replaced": int(self.replaced.sum())},
+                             n_failed=self.n_failed)
 
 
 def _reasons(failed, m):
@@ -878,14 +810,15 @@ def _evaluate(evaluate, g, timeout):
 
 def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1,
                   noise=False, log=None, safe_model=None, safe_limits=None, max_failures=None,
-                  timeout=None, progress=None) -> AdaptiveResult:
+                  timeout=None, progress=None) -> TuningResult:
     """Tune a PID with adaptive RBF surrogates of the cost and the constraints, in few experiments.
 
     Parameters
     ----------
-    evaluate : callable
+    evaluate : Evaluator or callable
         ``evaluate(gains (m, d)) -> mapping``: ``"cost"`` -> (m,) [e.g. step ISE, cm² s]
-        and one (m,) array per constraint name [its units].  ``inf`` cost marks an
+        and one (m,) array per constraint name [its units] (an
+        :class:`ehatools.evaluate.Evaluator` also brings its cost name, constraints and units).  ``inf`` cost marks an
         unstable run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A call that raises,
         misses ``timeout`` or returns NaN is a failed experiment: recorded with its reason
         (history column ``failed``), counted in the budget, treated as infeasible.
@@ -899,7 +832,8 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         Most gain sets ``evaluate`` is ever called with, in total (>= the initial design:
         d + 2 gain sets with x0, 2 (d + 1) without).
     constraints : dict, optional
-        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``.
+        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``;
+        default the Evaluator's own (given beside an Evaluator, they must be its).
     seed : int
         Seed of the initial design and the random candidates (same seed, same run).
     batch : int
@@ -927,14 +861,15 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
 
     Returns
     -------
-    AdaptiveResult
+    TuningResult
+        As :meth:`AdaptiveTuner.result` describes it.
 
     Raises
     ------
     ValueError
         Bad ``bounds``, ``x0``, ``budget``, ``batch``, ``constraints``, ``log``, ``safe_model``,
-        ``safe_limits``, ``max_failures`` or ``timeout``; ``evaluate`` returning missing keys or
-        wrong lengths (the gain set is named).
+        ``safe_limits``, ``max_failures`` or ``timeout``; constraints that disagree with the
+        evaluator's; ``evaluate`` returning missing keys or wrong lengths (the gain set is named).
 
     Notes
     -----
@@ -993,6 +928,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         max_failures = integer(max_failures, "max_failures", minimum=1)
     if timeout is not None and not finite_real(timeout, "timeout", "s") > 0:
         raise ValueError(f"timeout must be > 0 [s], got {timeout!r}")
+    cost_name, constraints, units = resolve(evaluate, constraints, where="tune_adaptive")
     tuner = AdaptiveTuner(bounds, x0=x0, constraints=constraints, seed=seed, noise=noise,
                           safe_model=safe_model, safe_limits=safe_limits)
     if budget < tuner.n_init:
@@ -1012,4 +948,4 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
             values, reason = _evaluate(evaluate, g, timeout)
             tuner.tell(g, values, failed=reason or None)
             bar.update(len(g))
-    return tuner.result(stop)
+    return tuner.result(stop, cost_name, units)

@@ -23,18 +23,20 @@ Every baseline is computed from the plant by a documented rule:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 
 import numpy as np
 
 from . import paper as _paper
 from ._checks import box_bounds
-from .criteria import check_constraints, evaluate_criteria, margins, violation
+from ._optim import polish_cobyqa
+from .criteria import check_constraints, evaluate_criteria, margins
 from .design import propose_space
+from .evaluate import TuningResult, criteria_units, tuning_result
 from .progress import progress_bar
 
-__all__ = ["phase_margin_design", "ziegler_nichols", "ConstrainedOptimum", "constrained_optimum", "baselines",
-           "WIDE_BOX", "RoundedCache", "polish_cobyqa"]
+__all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "baselines",
+           "WIDE_BOX"]
 
 #: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
 WIDE_BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
@@ -130,109 +132,6 @@ def ziegler_nichols(plant):
     return np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu
 
 
-@dataclass(frozen=True)
-class ConstrainedOptimum:
-    """Result of :func:`constrained_optimum`.
-
-    Attributes
-    ----------
-    gains : numpy.ndarray, shape (3,)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (after the polish, if it improved and stayed feasible).
-    cost : float
-        Its cost [cost unit].
-    grid_gains : numpy.ndarray, shape (3,)
-        The brute-force optimum (before the polish); ``grid_cost`` its cost.
-    grid_cost : float
-    feasible : bool
-        Whether any gain set met every bound (else ``gains`` is the least violating one).
-    feasible_fraction : float
-        Share of the brute-force batch meeting every bound.
-    n_evaluations : int
-        Gain sets evaluated (batch plus polish).
-    batch : Criteria
-        The criteria of the whole brute-force batch (for Pareto plots).
-    cost_name : str
-    constraints : dict
-    """
-
-    gains: np.ndarray
-    cost: float
-    grid_gains: np.ndarray
-    grid_cost: float
-    feasible: bool
-    feasible_fraction: float
-    n_evaluations: int
-    batch: object
-    cost_name: str
-    constraints: dict
-
-
-class RoundedCache:
-    """Memoise ``f(u)`` on ``u`` rounded to 15 decimals (optimisers re-ask the same point).
-
-    Parameters
-    ----------
-    f : callable
-        ``f(u)`` of a point ``u`` (array, shape (d,), scaled to the unit cube [-]); called with
-        the point as asked.
-
-    Attributes
-    ----------
-    cache : dict
-        ``{tuple(round(u, 15)): f(u)}`` of every point evaluated, in order.
-    """
-
-    def __init__(self, f):
-        self.f = f
-        self.cache = {}
-
-    def __call__(self, u):
-        key = tuple(np.round(u, 15))
-        if key not in self.cache:
-            self.cache[key] = self.f(u)
-        return self.cache[key]
-
-
-def polish_cobyqa(f, u0, upper, options=None, cap=1e6):
-    """Minimise ``f(u) -> (cost, [constraint values])`` over the unit cube with scipy's COBYQA.
-
-    Each constraint ``values[j] <= upper[j]`` is explicit (one ``NonlinearConstraint`` each);
-    the cost and the constraint values are capped at ``cap`` (an unstable run counts as ``cap``
-    for both).  Points are evaluated through a :class:`RoundedCache`; an exception raised by
-    ``f`` (e.g. an experiment budget) propagates.
-
-    Parameters
-    ----------
-    f : callable
-        ``f(u) -> (cost, values)`` for u in [0, 1]^d [-]; cost and values in their units.
-    u0 : array_like, shape (d,)
-        Start point, scaled to the unit cube [-].
-    upper : sequence of float
-        Upper bounds of the constraint values [their units].
-    options : dict, optional
-        COBYQA options (``maxfev``, ``initial_tr_radius`` ...).
-    cap : float
-        Value standing for a non-finite cost or constraint [their units].
-
-    Returns
-    -------
-    dict
-        The cache ``{tuple(round(u, 15)): (cost, values)}`` of every point evaluated.
-    """
-    from scipy.optimize import NonlinearConstraint, minimize
-
-    ev = RoundedCache(f)
-
-    def part(u, j):
-        J, v = ev(u)
-        return min(v[j], cap) if np.isfinite(J) else cap
-
-    nl = [NonlinearConstraint(lambda u, j=j: part(u, j), -np.inf, b) for j, b in enumerate(upper)]
-    minimize(lambda u: min(ev(u)[0], cap), np.asarray(u0, float), method="COBYQA",
-             bounds=[(0, 1)] * len(u0), constraints=nl, options=dict(options or {}))
-    return ev.cache
-
-
 def _box_grid(box, shape):
     axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(box, shape)]
     K = np.meshgrid(*axes, indexing="ij")
@@ -240,7 +139,7 @@ def _box_grid(box, shape):
 
 
 def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, shape=(36, 11, 31), polish=True,
-                        which=None, progress=None, **settings) -> ConstrainedOptimum:
+                        which=None, progress=None, **settings) -> TuningResult:
     """Brute-force (one batch) optimum of a criterion subject to upper bounds, plus a local polish.
 
     Parameters
@@ -268,7 +167,11 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
 
     Returns
     -------
-    ConstrainedOptimum
+    TuningResult
+        ``history``: the grid (round 1, kind "grid") then the polish's evaluations (round 2,
+        kind "polish").  ``info``: ``batch`` (the :class:`ehatools.criteria.Criteria` of the whole
+        grid, e.g. for Pareto plots), ``grid_gains`` and ``grid_cost`` (the brute-force optimum
+        before the polish) and ``grid_feasible_fraction`` (the grid's share meeting every bound).
 
     Raises
     ------
@@ -285,14 +188,10 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     bar.update(G.shape[0])
     feas = c.feasible(cons)
     J = np.where(c.stable, c[cost], np.inf)
-    if feas.any():
-        i = int(np.argmin(np.where(feas, J, np.inf)))
-    else:
-        i = int(np.argmin(violation({"cost": J, **{k: c[k] for k in cons}}, cons)))
-    g0, J0 = G[i].copy(), float(J[i])
-    best_g, best_J = g0, J0
-    n_eval = G.shape[0]
+    V = np.column_stack([c[k] for k in cons]) if cons else np.empty((G.shape[0], 0))
+    log = [(G, J, V, np.ones(G.shape[0], int), ["grid"] * G.shape[0])]
     if polish and feas.any():
+        g0 = G[int(np.argmin(np.where(feas, J, np.inf)))]
         lo, span = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
         keys = [cost, *cons]
 
@@ -300,16 +199,21 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
             g = lo + span * np.clip(x, 0, 1)
             cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
             bar.update(1)
-            return float(cc[cost][0]) if cc.stable[0] else 1e6, [float(cc[k][0]) for k in cons]
+            return float(cc[cost][0]) if cc.stable[0] else np.inf, [float(cc[k][0]) for k in cons]
 
         cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": max_polish})
-        n_eval += len(cache)
-        for key, (Jx, vx) in cache.items():
-            if Jx < best_J and all(v <= b for v, b in zip(vx, cons.values())):
-                best_J, best_g = Jx, lo + span * np.clip(np.array(key), 0, 1)
+        n = len(cache)
+        Gp = lo + span * np.clip(np.array(list(cache), float).reshape(n, 3), 0, 1)
+        Jp = np.array([v[0] for v in cache.values()], float)
+        Vp = np.array([v[1] for v in cache.values()], float).reshape(n, len(cons))
+        log.append((Gp, Jp, Vp, np.full(n, 2), ["polish"] * n))
     bar.close()
-    return ConstrainedOptimum(np.asarray(best_g, float), float(best_J), g0, J0, bool(feas.any()),
-                              float(feas.mean()), int(n_eval), c, cost, dict(cons))
+    cols = [np.concatenate([part[j] for part in log]) for j in range(4)]
+    res = tuning_result(*cols[:3], cons, cols[3], sum((part[4] for part in log), []), "brute force + polish"
+                        if len(log) > 1 else "brute force", cost, criteria_units(plant, cost, cons))
+    grid_best = int(res.details["best_row"].iloc[G.shape[0] - 1]) if feas.any() else res.row
+    return dataclasses.replace(res, info={"batch": c, "grid_gains": G[grid_best].copy(), "grid_cost": float(J[grid_best]),
+                                          "grid_feasible_fraction": float(feas.mean())})
 
 
 def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
@@ -326,7 +230,7 @@ def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=No
         Box of the constrained optimum (default :data:`WIDE_BOX`).
     cost : str
         Cost of the constrained optimum.
-    optimum : ConstrainedOptimum, optional
+    optimum : TuningResult, optional
         A constrained optimum already computed (skips the brute force).
     tune_kw : dict, optional
         Options of :func:`ehatools.tuning.tune` for "Steps 1-7 (Table 1)".
@@ -348,7 +252,7 @@ def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=No
     out["Ziegler-Nichols"] = ziegler_nichols(plant)[0]
     out["Table 2 step (paper)"] = np.array(_paper.TABLE2["step"], float)
     out["Table 2 sine (paper)"] = np.array(_paper.TABLE2["sine"], float)
-    out["Steps 1-7 (Table 1)"] = tune(plant, _paper.D, _paper.D_LARGE, **(tune_kw or {})).gains
+    out["Steps 1-7 (Table 1)"] = tune(plant, space=_paper.D, large_space=_paper.D_LARGE, **(tune_kw or {})).gains
     opt = optimum if optimum is not None else constrained_optimum(plant, box, cost, cons, **settings)
     out["constrained optimum"] = opt.gains
     return out

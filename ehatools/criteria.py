@@ -2,9 +2,8 @@
 
 :func:`margins` computes them exactly for the simulated discrete loop (definitions and the
 frequency search in its Notes); :func:`evaluate_criteria` gathers every criterion of
-:data:`CRITERIA` into :class:`Criteria`; :func:`evaluator` wraps it in the tuners' contract
-``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; :func:`violation` and
-:func:`parse_evaluation` are the shared constraint helpers.
+:data:`CRITERIA` into :class:`Criteria` (which :func:`ehatools.evaluate.evaluator` wraps in the
+tuners' contract); :func:`violation` and :func:`parse_evaluation` are the shared constraint helpers.
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ import numpy as np
 from ._checks import constraint_bounds
 from .closedloop import deflate_integrator, loop_polynomials, schur_stable, sweep
 
-__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA", "evaluator",
+__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "Criteria", "evaluate_criteria", "CRITERIA",
            "check_constraints", "violation", "parse_evaluation", "criterion_unit"]
 
 _ZOOM_POINTS = 11
@@ -718,7 +717,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
 
 
 def parse_evaluation(values, g, names):
-    """The shared parser of the evaluate contract (:func:`evaluator`): ``(cost (m,), constraints (m, k))``.
+    """The shared parser of the evaluate contract (:class:`ehatools.evaluate.Evaluator`): ``(cost (m,), constraints (m, k))``.
 
     ``values`` must be a mapping with ``"cost"`` and every name in ``names``, each of m values.
     The cost may be ``inf`` (an unstable or failed run), never NaN or ``-inf``; a constraint value
@@ -768,50 +767,3 @@ def parse_evaluation(values, g, names):
         i, j = bad[0]
         raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
     return F, C
-
-
-def evaluator(plant, cost="step_ise", constraints=None, **settings):
-    """An ``evaluate(gains) -> mapping`` for constrained tuners (the shared contract).
-
-    Parameters
-    ----------
-    plant : control.TransferFunction or object with ``to_tf()``
-        Discrete plant, [V] -> [cm].
-    cost : str
-        Criterion to minimise (:data:`CRITERIA`).
-    constraints : dict, optional
-        ``{criterion: upper bound}`` (criterion units); their values are returned by name.
-    **settings
-        Passed to :func:`evaluate_criteria` (``duration`` [s], amplitudes, ``load`` [V], ``derivative`` ...).
-
-    Returns
-    -------
-    callable
-        ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}``; ``inf`` cost for an
-        unstable loop.  The function has attributes ``cost``, ``constraints`` (the checked
-        bounds) and ``n_calls`` / ``n_evaluations`` (gain sets evaluated so far).
-
-    Raises
-    ------
-    ValueError
-        Unknown cost or constraint name, NaN bound (named).
-    """
-    _check_names([cost], "cost")
-    cons = check_constraints(constraints)
-    allowed = {"duration", "step_amplitude", "sine_amplitude", "sine_frequency", "load", "derivative", "N"}
-    bad = sorted(set(settings) - allowed)
-    if bad:
-        raise ValueError(f"evaluator: unknown setting {bad[0]!r}; known: {sorted(allowed)}")
-    which = list(dict.fromkeys([cost, *cons]))
-
-    def evaluate(gains):
-        c = evaluate_criteria(plant, gains, which=which, **settings)
-        evaluate.n_calls += 1
-        evaluate.n_evaluations += c.gains.shape[0]
-        out = {"cost": np.where(c.stable, c[cost], np.inf)}
-        out.update({k: c[k] for k in cons})
-        return out
-
-    evaluate.cost, evaluate.constraints = cost, cons
-    evaluate.n_calls = evaluate.n_evaluations = 0
-    return evaluate

@@ -32,19 +32,21 @@ D_COUNT, D_LARGE_COUNT : int
 TABLE2 : dict
     Table 2's best gains: ``{"step": (Kp, Ki, Kd), "sine": (Kp, Ki, Kd)}``.
 RBF_CENTRES, RBF_SPREAD, RBF_GOAL : int, float, float
-    The paper's RBF settings (30 centres, spread beta = 200, error goal 0.1).
+    The paper's RBF settings (30 centres, spread beta = 200, error goal 0.1); :func:`rbf_network`
+    builds the network with them.
 """
 
 import numpy as np
 
 from . import defaults as _defaults
 from .design import DesignSpace
+from .rbf import RBFNetwork
 
 __all__ = [
     "TS", "N_SAMPLES", "ESTIMATION", "VALIDATION", "ORDERS", "A", "B",
     "LOSS", "FPE", "N_PARAMS", "N_ESTIMATION", "FIT_PERCENT",
     "D", "D_LARGE", "D_COUNT", "D_LARGE_COUNT", "TABLE2",
-    "RBF_CENTRES", "RBF_SPREAD", "RBF_GOAL", "eq18_tf",
+    "RBF_CENTRES", "RBF_SPREAD", "RBF_GOAL", "eq18_tf", "rbf_network",
 ]
 
 TS = _defaults.TS
@@ -86,3 +88,20 @@ def eq18_tf():
     import control as ct
 
     return ct.tf(B, A, TS)
+
+
+def rbf_network(error="mse"):
+    """The paper's network settings: raw gains, spread 200, goal 0.1, at most 30 centres.
+
+    Parameters
+    ----------
+    error : {"mse", "sse"}
+        Whether the goal 0.1 [target unit^2] applies to the mean or the sum of squared errors.
+
+    Returns
+    -------
+    RBFNetwork
+        Unfitted network with ``spread=200`` [raw gain units], ``goal=0.1``, ``max_neurons=30``,
+        ``scale=None``.
+    """
+    return RBFNetwork(spread=RBF_SPREAD, goal=RBF_GOAL, max_neurons=RBF_CENTRES, scale=None, error=error)

@@ -2,25 +2,25 @@
 
 The methods :func:`ehatools.adaptive.tune_adaptive` is compared with: :func:`cobyqa`,
 :func:`nelder_mead`, :func:`differential_evolution` and :func:`random_search`, each taking
-``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (``inf`` cost for an
-unstable or failed run), ``bounds`` (d, 2), a safe start ``x0`` and a ``budget``, and returning a
-:class:`PeerResult`; :func:`run_peer` runs one by name (budget, capping and recommendation rules
-in its Notes).
+``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` (an
+:class:`ehatools.evaluate.Evaluator` or a plain callable; ``inf`` cost for an unstable or failed
+run), ``bounds`` (d, 2), a safe start ``x0`` and a ``budget``, and returning a
+:class:`ehatools.evaluate.TuningResult`; :func:`run_peer` runs one by name (budget, capping and
+recommendation rules in its Notes).
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import box_bounds, constraint_bounds, integer
-from .baselines import RoundedCache, polish_cobyqa
+from ._checks import box_bounds, integer
+from ._optim import RoundedCache, polish_cobyqa
 from .criteria import parse_evaluation, violation
-from .defaults import GAIN_COLUMNS
+from .evaluate import TuningResult, resolve, tuning_result
 
-__all__ = ["PeerResult", "BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
+__all__ = ["BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP"]
 
 CAP = 1e3            # largest cost / constraint value a scipy method sees [their units]
@@ -30,71 +30,19 @@ class BudgetExhausted(Exception):
     """Raised by :class:`BudgetedEvaluate` when a method asks for more than its budget."""
 
 
-@dataclass(frozen=True)
-class PeerResult:
-    """Outcome of one peer tuner run.
-
-    Attributes
-    ----------
-    method : str
-        Name of the method (a key of :data:`PEERS`).
-    gains : numpy.ndarray, shape (d,)
-        Recommendation: the best observed feasible gain set [gain units, e.g. Kp V/cm,
-        Ki V/(cm s), Kd V s/cm]; the least-violating one when none was feasible.
-    cost : float
-        Observed cost at ``gains`` [the evaluate's units, e.g. cm^2 s for step ISE].
-    constraints : dict
-        Observed value of each constrained criterion at ``gains`` [their units].
-    feasible : bool
-        Whether ``gains`` met every constraint when evaluated.
-    best_cost : numpy.ndarray, shape (n_evaluations,)
-        Observed cost of the best feasible evaluation after each evaluation (``inf`` before
-        the first feasible one) [cost units]: the convergence trace.
-    best_row : numpy.ndarray of int, shape (n_evaluations,)
-        Row of ``history`` behind ``best_cost`` (-1 before the first feasible evaluation).
-    history : pandas.DataFrame
-        One row per evaluation: ``call`` (1-based call of ``evaluate``), the gains, ``cost``,
-        one column per constraint, ``stable`` (finite cost), ``feasible``, ``violation``,
-        ``best row`` and ``best cost``.
-    n_evaluations : int
-        Gain sets evaluated (<= the budget).
-    n_calls : int
-        Calls of ``evaluate``.
-    n_unstable : int
-        Evaluations with ``cost = inf``.
-    n_infeasible : int
-        Stable evaluations that broke a constraint.
-    stop_reason : str
-        ``"budget"`` or the method's own stop message.
-    """
-
-    method: str
-    gains: np.ndarray
-    cost: float
-    constraints: dict
-    feasible: bool
-    best_cost: np.ndarray
-    best_row: np.ndarray
-    history: object
-    n_evaluations: int
-    n_calls: int
-    n_unstable: int
-    n_infeasible: int
-    stop_reason: str
-
-
 class BudgetedEvaluate:
     """An ``evaluate`` that counts gain sets, stops at the budget and logs every evaluation.
 
     Parameters
     ----------
-    evaluate : callable
+    evaluate : Evaluator or callable
         ``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [cost and
         constraint units; ``inf`` cost: unstable run].
     budget : int
         Most gain sets passed to ``evaluate`` in total (>= 1).
     constraints : dict, optional
-        Upper bound per criterion name [its units].
+        Upper bound per criterion name [its units]; default an Evaluator's own (others than
+        its: ValueError).
     d : int
         Number of gains per set.
     """
@@ -104,7 +52,7 @@ class BudgetedEvaluate:
             raise ValueError(f"evaluate must be callable, got {type(evaluate).__name__}")
         self.evaluate = evaluate
         self.budget = integer(budget, "budget", 1)
-        self.constraints = constraint_bounds(constraints)
+        self.cost_name, self.constraints, self.units = resolve(evaluate, constraints, where="peers")
         self.names = list(self.constraints)
         self.d = integer(d, "d", 1)
         self.X = np.empty((0, self.d))
@@ -171,65 +119,26 @@ class BudgetedEvaluate:
         """
         return violation({"cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)}}, self.constraints)
 
-    def best_rows(self):
-        """Row of the best observed feasible evaluation after each evaluation (-1: none yet).
-
-        Returns
-        -------
-        numpy.ndarray of int, shape (n_evaluations,)
-        """
-        feas = self.violation() == 0.0
-        out, best, bj = np.full(self.F.size, -1), -1, np.inf
-        for i in range(self.F.size):
-            if feas[i] and self.F[i] < bj:
-                best, bj = i, self.F[i]
-            out[i] = best
-        return out
-
-    def result(self, method, stop_reason="budget", names=None):
-        """The :class:`PeerResult` of the evaluations so far.
+    def result(self, method, stop_reason="budget"):
+        """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.
 
         Parameters
         ----------
         method : str
-            Name stored in the result.
+            Name of the method: each evaluation's ``kind``, and ``info["method"]``.
         stop_reason : str
             Why the method stopped.
-        names : sequence of str, optional
-            Column names of the gains in the history (default Kp [V/cm], Ki [V/(cm s)],
-            Kd [V s/cm] for d = 3, else g0, g1, ...).
 
         Returns
         -------
-        PeerResult
+        TuningResult
+            ``round`` is the call of ``evaluate``; ``info``: ``method`` and ``n_calls``.
         """
-        import pandas as pd
-
         if self.F.size == 0:
             raise ValueError(f"{method}: no evaluations recorded (budget {self.budget})")
-        if names is None:
-            names = list(GAIN_COLUMNS) if self.d == 3 else [f"g{j}" for j in range(self.d)]
-        viol = self.violation()
-        rows = self.best_rows()
-        best_cost = np.where(rows >= 0, self.F[np.maximum(rows, 0)], np.inf)
-        feasible = bool(rows[-1] >= 0)
-        if feasible:
-            best = int(rows[-1])
-        else:
-            best = int(np.argmin(viol)) if np.isfinite(viol).any() else 0
-            stop_reason += (f"; no evaluated gain set was feasible -- recommending the least-violating one "
-                            f"(scaled violation {viol[best]:.3g})")
-        hist = pd.DataFrame({"call": self.calls, **{n: self.X[:, j] for j, n in enumerate(names)},
-                             "cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)},
-                             "stable": np.isfinite(self.F), "feasible": viol == 0.0, "violation": viol,
-                             "best row": rows, "best cost": best_cost})
-        stable = np.isfinite(self.F)
-        return PeerResult(
-            method=method, gains=self.X[best].copy(), cost=float(self.F[best]),
-            constraints={n: float(self.C[best, j]) for j, n in enumerate(self.names)}, feasible=feasible,
-            best_cost=best_cost, best_row=rows, history=hist, n_evaluations=int(self.F.size),
-            n_calls=self.n_calls, n_unstable=int((~stable).sum()), n_infeasible=int((stable & (viol > 0)).sum()),
-            stop_reason=stop_reason)
+        return tuning_result(self.X, self.F, self.C, self.constraints, self.calls, [method] * self.F.size,
+                             stop_reason, self.cost_name, self.units,
+                             info={"method": method, "n_calls": self.n_calls})
 
 
 def penalised(values, constraints, penalty=10.0):
@@ -302,7 +211,7 @@ def _capped_constraints(ev, obs):
 _PARAMS = """
     Parameters
     ----------
-    evaluate : callable
+    evaluate : Evaluator or callable
         ``evaluate(gains (m, d)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [e.g. step ISE
         cm^2 s, overshoot %, Ms -]; ``inf`` cost marks an unstable or failed run.  Gains are
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] for a PID.
@@ -313,7 +222,8 @@ _PARAMS = """
     budget : int
         Most gain sets ``evaluate`` is ever called with, in total (>= 1).
     constraints : dict, optional
-        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``.
+        Upper bound per criterion name [its units], e.g. ``{"overshoot": 5.0, "Ms": 1.6}``;
+        default an Evaluator's own.
     seed : int
         SEED_TEXT
 """
@@ -321,7 +231,7 @@ _PARAMS = """
 _RETURNS = """
     Returns
     -------
-    PeerResult
+    TuningResult
 
     Raises
     ------
@@ -331,11 +241,11 @@ _RETURNS = """
 """
 
 
-def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> TuningResult:
     """scipy's COBYQA from the safe start, constraints explicit, in the scaled box.
 
-    Ragonneau & Zhang's derivative-free trust-region SQP, through
-    :func:`ehatools.baselines.polish_cobyqa`; initial trust radius 0.1, final 1e-8 (scaled units).
+    Ragonneau & Zhang's derivative-free trust-region SQP, through the package's COBYQA polish
+    (the one :func:`ehatools.baselines.constrained_optimum` uses); initial trust radius 0.1, final 1e-8 (scaled units).
 
     {params}    {returns}"""
     obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)
@@ -354,7 +264,7 @@ def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> Pe
     return obs.result("COBYQA", stop)
 
 
-def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, penalty=10.0) -> PeerResult:
+def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, penalty=10.0) -> TuningResult:
     """scipy's Nelder-Mead on the :func:`penalised` objective, the box as bounds, from the safe start.
 
     {params}    penalty : float
@@ -374,7 +284,7 @@ def nelder_mead(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, 
     return obs.result("Nelder-Mead", stop)
 
 
-def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> TuningResult:
     """scipy's differential evolution (population 5 d, Latin hypercube, no polish), constraints explicit.
 
     ``x0`` is one member of the Latin hypercube start.
@@ -396,7 +306,7 @@ def differential_evolution(evaluate, bounds, x0=None, budget=30, constraints=Non
     return obs.result("diff. evolution", stop)
 
 
-def random_search(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1) -> PeerResult:
+def random_search(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0, batch=1) -> TuningResult:
     """Random search: ``x0``, then gain sets drawn uniformly over the box.
 
     {params}    batch : int
@@ -428,7 +338,7 @@ PEERS = {"COBYQA": cobyqa, "Nelder-Mead": nelder_mead, "diff. evolution": differ
          "random search": random_search}
 
 
-def run_peer(method, evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> PeerResult:
+def run_peer(method, evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> TuningResult:
     """Run the peer tuner named ``method`` (a key of :data:`PEERS`).
 
     Parameters
@@ -450,7 +360,7 @@ def run_peer(method, evaluate, bounds, x0=None, budget=30, constraints=None, see
 
     Returns
     -------
-    PeerResult
+    TuningResult
 
     Raises
     ------

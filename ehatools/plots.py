@@ -357,7 +357,8 @@ def plot_tuning(result, ax=None, position_unit="cm"):
 
     Parameters
     ----------
-    result : TuneResult
+    result : TuningResult
+        A result of :func:`ehatools.tuning.tune` (its ``info["rounds"]``).
     ax : matplotlib Axes, optional
     position_unit : str
         The plant output's unit, for the ISE label (default ``"cm"``: ISE in cm² s).
@@ -370,10 +371,11 @@ def plot_tuning(result, ax=None, position_unit="cm"):
 
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.2))
-    idx = [rr.index for rr in result.rounds]
-    ax.plot(idx, [rr.verified for rr in result.rounds], "o-", label="RBF pick (verified)")
-    ax.plot(idx, [rr.predicted for rr in result.rounds], "x--", label="RBF pick (predicted)")
-    ax.plot(idx, [rr.train_best_ise for rr in result.rounds], "s:", label="best of D (simulated)")
+    rounds = result.info["rounds"]
+    idx = [rr.index for rr in rounds]
+    ax.plot(idx, [rr.verified for rr in rounds], "o-", label="RBF pick (verified)")
+    ax.plot(idx, [rr.predicted for rr in rounds], "x--", label="RBF pick (predicted)")
+    ax.plot(idx, [rr.train_best_ise for rr in rounds], "s:", label="best of D (simulated)")
     ax.set_xlabel("round [-]")
     ax.set_ylabel(f"ISE [{position_unit}² s]")
     ax.set_xticks(idx)

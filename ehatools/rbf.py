@@ -279,26 +279,6 @@ class RBFNetwork:
         self.loo_tol = loo_tol
 
     @classmethod
-    def paper(cls, error="mse"):
-        """The paper's settings: raw gains, spread 200, goal 0.1, at most 30 centres.
-
-        Parameters
-        ----------
-        error : {"mse", "sse"}
-            Whether the goal 0.1 [target unit^2] applies to the mean or the sum of squared errors.
-
-        Returns
-        -------
-        RBFNetwork
-            Unfitted network with ``spread=200`` [raw gain units], ``goal=0.1``, ``max_neurons=30``,
-            ``scale=None``.
-        """
-        from . import paper as _paper
-
-        return cls(spread=_paper.RBF_SPREAD, goal=_paper.RBF_GOAL, max_neurons=_paper.RBF_CENTRES,
-                   scale=None, error=error)
-
-    @classmethod
     def scaled(cls, max_neurons=50):
         """The recommended network: min-max scaled inputs, spread and size by leave-one-out.
 

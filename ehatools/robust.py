@@ -21,9 +21,9 @@ p-quantile, ``numpy.quantile(..., method="inverted_cdf")``: level <= bound exact
 when at least a fraction p of the scenarios satisfy the bound).
 
 The same numbers go to a brute-force sweep (:func:`robust_sweep`) and to any
-tuner that takes the ``evaluate(gains (m, 3)) -> {"cost": (m,), "<name>": (m,)}``
-contract (:func:`robust_evaluator`, e.g. the adaptive tuner).  Unstable or failed
-runs count as ``inf`` (never NaN).
+tuner, through an :class:`ehatools.evaluate.Evaluator` (:func:`robust_evaluator`;
+:func:`rig_evaluator` for step tests on one emulated rig).  Unstable or failed runs
+count as ``inf`` (never NaN).
 """
 
 from __future__ import annotations
@@ -32,13 +32,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import constraint_bounds, gains_array, is_finite_real
+from ._checks import constraint_bounds, gains_array, integer, is_finite_real
 from .criteria import margins
+from .evaluate import Evaluator, criteria_units
+from .params import EHAParams
 from .linear import linearise
 from .rig import run_closed_loop
 
 __all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
-           "robust_sweep", "RobustSweep"]
+           "rig_evaluator", "robust_sweep", "RobustSweep"]
 
 AGGREGATES = ("mean", "worst", "cvar")
 #: The criteria per (scenario, gain set), by their :data:`ehatools.criteria.CRITERIA` names (same
@@ -217,8 +219,8 @@ def _check_objective(cost, aggregate_kind, alpha, constraints, probability):
 
 
 def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
-                     probability=None, executor=None, chunk_size=None, plants=None, **run_kw):
-    """An ``evaluate(gains)`` with a robust cost and robust constraint levels, for any tuner.
+                     probability=None, executor=None, chunk_size=None, plants=None, **run_kw) -> Evaluator:
+    """An :class:`Evaluator` with a robust cost and robust constraint levels, for any tuner.
 
     Parameters
     ----------
@@ -241,25 +243,22 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
 
     Returns
     -------
-    callable
-        ``evaluate(gains (m, 3), seed=None) -> {"cost": (m,), name: (m,) level, ...}``; compare
-        each level with its bound (the adaptive tuner's ``constraints=`` takes the same dict).
-        ``seed`` replaces the sensor-noise seed for that call (a new noise draw per
-        experiment, as on a real rig): one int for every gain set, or one int per gain set
-        (each its own draw, as separate experiments; :func:`ehatools.rig.run_closed_loop`).  A gain set whose loop on a scenario's linear model is
-        unstable has ``Ms = inf`` there (so it is infeasible under an Ms bound) while its
-        emulator criteria keep their values.
+    Evaluator
+        ``ev(gains (m, 3), seed=None) -> {"cost": (m,), name: (m,) level, ...}``; each level is
+        compared with its bound by the tuner (which reads the bounds from ``ev.constraints``).
+        ``seed`` replaces the sensor-noise seed for that call: one int for every gain set, or one
+        int per gain set (:func:`ehatools.rig.run_closed_loop`).  A gain set whose loop on a
+        scenario's linear model is unstable has ``Ms = inf`` there (so it is infeasible under an Ms
+        bound) while its emulator criteria keep their values.  ``ev.info["scenarios"]`` holds the
+        scenarios.
 
     Examples
     --------
-    The rig "experiment" of notebook 06 (ISE, overshoot and peak |u| of a step test on the
-    emulator, Ms on an identified model ``model``)::
+    A robust cost over sampled rigs for the adaptive tuner::
 
-        ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean",
-                                  constraints={"overshoot": 5.0, "Ms": 1.6}, plants=[model],
-                                  duration=10.0, noise=True)
-        values = ev(gains, seed=1)
-        The callable has the attributes ``constraints`` and ``scenarios``.
+        ev = eha.robust_evaluator(eha.sample_scenarios(16, seed=1), cost="step_ise", aggregate_kind="cvar",
+                                  constraints={"overshoot": 5.0, "Ms": 1.6})
+        res = eha.tune_adaptive(ev, bounds, x0=safe_gains, budget=30)
     """
     constraints = _check_objective(cost, aggregate_kind, alpha, constraints, probability)
     scen = _check_scenarios(scenarios, "robust_evaluator")
@@ -272,7 +271,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
     elif "Ms" in names:
         plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
 
-    def evaluate(gains, seed=None):
+    def values(gains, seed=None):
         kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_closed_loop
         per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
@@ -280,9 +279,74 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
             out[name] = constraint_level(per[name], probability)
         return out
 
-    evaluate.constraints = constraints
-    evaluate.scenarios = scen
-    return evaluate
+    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints), info={"scenarios": scen})
+
+
+def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, seed=0, **run_kw) -> Evaluator:
+    """An :class:`Evaluator` whose every gain set is one step test on the emulated rig.
+
+    Each experiment is a closed-loop step test on the nonlinear emulator
+    (:func:`ehatools.rig.run_closed_loop` with ``params=``) with its own sensor-noise draw: the
+    seeds are spawned, one per experiment, from ``numpy.random.SeedSequence(seed)``, so a batch
+    of m gain sets is m separate experiments and a rerun with the same ``seed`` repeats them.
+    ``ev.n_evaluations`` counts the experiments run.  ``"Ms"`` is not measurable in a step
+    test: it comes from ``plant`` (an identified model; default the linearisation of ``params``).
+
+    Parameters
+    ----------
+    params : EHAParams, optional
+        The rig (default the paper's, ``EHAParams()``).
+    cost : str
+        Criterion to minimise, from :data:`SCENARIO_CRITERIA` [its unit, e.g. cm² s].
+    constraints : dict, optional
+        ``{name: upper bound}`` [criterion units], names from :data:`SCENARIO_CRITERIA`.
+    plant : control.TransferFunction or object with ``to_tf()``, optional
+        Linear model for ``"Ms"``, [V] -> [cm].
+    seed : int
+        Root of the experiments' noise seeds (>= 0).
+    **run_kw
+        Further arguments of :func:`ehatools.rig.run_closed_loop` (``duration`` [s], ``noise``,
+        ``u_limits`` [V] ...; not ``params`` or the reference, which is the step).
+
+    Returns
+    -------
+    Evaluator
+        ``ev(gains (m, 3)) -> {"cost": (m,), name: (m,), ...}``; ``ev.info["seeds"]`` lists the
+        noise seed of every experiment run so far, in order.
+
+    Raises
+    ------
+    ValueError
+        Unknown names, bad bounds, a negative seed, ``params`` not one EHAParams, an unknown setting.
+
+    Examples
+    --------
+    Step tests on the paper's rig, Ms on an identified model ``model``::
+
+        ev = eha.rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model,
+                               duration=10.0, seed=1)
+        res = eha.tune_adaptive(ev, bounds, x0=safe_gains, budget=50, noise=True)
+        ev.n_evaluations                  # experiments run
+    """
+    constraints = _check_objective(cost, "mean", 0.9, constraints, None)
+    _check_run_kw(run_kw, "rig_evaluator")
+    rig = EHAParams() if params is None else params
+    if not isinstance(rig, EHAParams):
+        raise ValueError(f"rig_evaluator: params must be one EHAParams, got {type(rig).__name__}")
+    root = np.random.SeedSequence(integer(seed, "seed", minimum=0))
+    names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
+    plants = None
+    if "Ms" in names:
+        plants = [plant if plant is not None else linearise(rig, Ts=run_kw.get("Ts", 0.05))]
+    seeds = []
+
+    def values(gains):
+        own = [int(child.generate_state(1, np.uint64)[0]) for child in root.spawn(len(gains))]
+        seeds.extend(own)
+        per = scenario_criteria(gains, [rig], names, plants=plants, seed=own, **run_kw)
+        return {"cost": per[cost][0], **{n: per[n][0] for n in constraints}}
+
+    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints), info={"params": rig, "seeds": seeds})
 
 
 @dataclass(frozen=True)

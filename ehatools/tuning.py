@@ -19,8 +19,8 @@ stay >= 0.  The loop stops when a round's verified ISE is not better than the be
 so far by a relative ``tol``, or after ``max_rounds`` rounds.
 
 The plant evaluations are the linear batch simulation of
-:func:`ehatools.closedloop.sweep` by default; ``evaluate(gains) -> ise`` replaces
-it (e.g. the nonlinear rig's batched experiments of :mod:`ehatools.rig`).
+:func:`ehatools.closedloop.sweep` by default; an ``evaluate(gains) -> {"cost": ...}``
+(an :class:`ehatools.evaluate.Evaluator`, e.g. rig experiments) replaces it.
 The rounds are plotted by :func:`ehatools.plots.plot_tuning`.
 
 Constrained design (``constraints=`` and/or ``cost=``): any criterion of
@@ -32,27 +32,27 @@ the least predicted cost among the points of D' *predicted* feasible (all constr
 metamodels within their bounds); if none is, the point of least predicted relative violation
 is verified instead.  Feasibility is then judged only on EVALUATED values: the result is the
 best evaluated point (training or verified pick) that meets every bound, Step 7 re-centres on
-it, and the rounds stop when its cost stops improving by ``tol``.  ``feasible_fraction`` is
-the share of evaluated gain sets that met every bound.  If no evaluated point is feasible the
-result says so (``feasible=False``, ``stop_reason="no feasible point"``) and returns the least
+it, and the rounds stop when its cost stops improving by ``tol``.  If no evaluated point is
+feasible the result says so (``feasible=False``, and its ``stop_reason``) and returns the least
 violating point -- never a silently infeasible pick.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper as _paper
 from ._checks import box_bounds, integer
 from .closedloop import sweep
-from .criteria import check_constraints, evaluator, parse_evaluation, violation
-from .design import DesignSpace
+from .criteria import parse_evaluation, violation
+from .design import DesignSpace, propose_space
+from .evaluate import Evaluator, TuningResult, criteria_units, evaluator, resolve, tuning_result
 from .rbf import RBFNetwork
 
-__all__ = ["tune", "TuneResult", "RoundResult", "refine_space"]
+__all__ = ["tune", "RoundResult", "refine_space"]
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ class RoundResult:
     Attributes
     ----------
     index : int
-        Round number (0 = the paper's single pass).
+        Round number (1 = the paper's single pass), as in the history's ``round``.
     space, large_space : DesignSpace
         D and D' of this round.
     rbf : RBFNetwork
@@ -89,60 +89,6 @@ class RoundResult:
     train_best: np.ndarray
     train_best_ise: float
     n_unstable: int
-
-
-@dataclass(frozen=True)
-class TuneResult:
-    """Outcome of :func:`tune`.
-
-    Attributes
-    ----------
-    gains : numpy.ndarray, shape (3,)
-        Tuned gains: the best *evaluated* configuration -- the best verified RBF pick,
-        or a training configuration if one was better (see ``source``).
-    ise : float
-        Its evaluated ISE [cm² s].
-    source : str
-        "rbf pick" or "training point".
-    rbf_gains : numpy.ndarray, shape (3,)
-        The best verified RBF pick; ``rbf_ise`` its ISE [cm² s].
-    rbf_ise : float
-    rounds : tuple of RoundResult
-    history : pandas.DataFrame
-        Every evaluation, in order: Kp, Ki, Kd, round, role ("train"/"verify"),
-        ise_predicted (network of that round) [cm² s], ise_simulated [cm² s].
-    n_evaluations : int
-        Plant evaluations spent (rows of ``history``).
-    stop_reason : str
-        "no improvement", "max_rounds", "single pass" (``refine=False``) or
-        "no stable pick" (the first pick's verified ISE was inf); constrained:
-        also "no feasible point".
-    feasible : bool
-        Constrained design: whether ``gains`` meets every bound (by evaluation).  Always True
-        without constraints.
-    feasible_fraction : float or None
-        Constrained design: share of the evaluated gain sets that met every bound (None without
-        constraints: there is no share to report).
-    constraints : dict or None
-        The upper bounds used ``{criterion: bound}``.
-    cost : str or None
-        The cost criterion (constrained design; ``ise``, ``rbf_ise`` and the history's
-        ``ise_*`` columns then hold that cost); None for the default ISE.
-    """
-
-    gains: np.ndarray
-    ise: float
-    source: str
-    rbf_gains: np.ndarray
-    rbf_ise: float
-    rounds: tuple
-    history: object
-    n_evaluations: int
-    stop_reason: str
-    feasible: bool = True
-    feasible_fraction: float | None = None
-    constraints: dict | None = None
-    cost: str | None = None
 
 
 def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=None):
@@ -207,23 +153,47 @@ def _on_boundary(space, g, rtol=1e-9):
     return np.array(out)
 
 
-def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step", rbf=None, refine=True,
-         max_rounds=10, shrink=0.5, tol=1e-3, evaluate=None, bounds="large_space", constraints=None, cost=None,
-         **sim_kw) -> TuneResult:
+def _spaces(plant, space, large_space):
+    """(D, D'): as given, or proposed around SIMC from the plant (:func:`ehatools.design.propose_space`)."""
+    if space is None and large_space is None:
+        if plant is None:
+            raise ValueError("tune: give space= and large_space= (e.g. eha.paper.D, eha.paper.D_LARGE), "
+                             "or a plant to propose them from (eha.propose_space)")
+        proposal = propose_space(plant)
+        return proposal.space, proposal.large_space
+    if space is None or large_space is None:
+        raise ValueError("tune: give both space= and large_space= (D and D'), or neither to propose them "
+                         "from the plant")
+    return space, large_space
+
+
+def _sweep_evaluator(plant, reference, sim_kw):
+    """The unconstrained default: the ISE of :func:`ehatools.closedloop.sweep`."""
+    sim_kw.setdefault("step_info", False)
+    name = f"{reference}_ise" if isinstance(reference, str) else "ise"
+    return Evaluator(lambda g: {"cost": sweep(plant, g, reference=reference, **sim_kw).ise}, name, None,
+                     criteria_units(plant, "step_ise"))
+
+
+def tune(plant=None, space=None, large_space=None, reference="step", rbf=None, refine=True, max_rounds=10,
+         shrink=0.5, tol=1e-3, evaluate=None, bounds="large_space", constraints=None, cost=None,
+         **sim_kw) -> TuningResult:
     """Tune a PID with the RBF metamodel (Steps 1-7).
 
     Parameters
     ----------
     plant : control.TransferFunction or object with ``to_tf()``, optional
         Discrete plant [V] -> [cm]; needed unless ``evaluate`` is given.
-    space, large_space : DesignSpace
-        Initial space D (simulated) and large space D' (metamodel only); default Table 1.
+    space, large_space : DesignSpace, optional
+        Initial space D (evaluated) and large space D' (metamodel only), e.g. the paper's
+        Table 1 (``eha.paper.D``, ``eha.paper.D_LARGE``).  Neither given: both proposed from
+        the plant around its SIMC tuning (:func:`ehatools.design.propose_space`).
     reference : {"step", "sine"} or array_like
         Reference of the simulations (see :func:`ehatools.closedloop.make_reference`).
     rbf : RBFNetwork, optional
         Template network, copied and fitted in each round; default
         :meth:`RBFNetwork.scaled` (min-max scaled inputs, spread by leave-one-out).
-        ``RBFNetwork.paper()`` gives the paper's settings.
+        ``eha.paper.rbf_network()`` gives the paper's settings.
     refine : bool
         Do Step 7 (False: the paper's single pass).
     max_rounds : int
@@ -231,10 +201,11 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     shrink : float
         Range factor per round for axes where the pick lies inside D' (see module docstring).
     tol : float
-        Relative improvement of the verified ISE required to go on.
-    evaluate : callable, optional
-        ``evaluate(gains (m, 3)) -> ise (m,)`` [cm² s], replacing the linear simulation
-        (inf for an unstable run; a NaN raises ValueError).
+        Relative improvement of the verified cost required to go on.
+    evaluate : Evaluator or callable, optional
+        ``evaluate(gains (m, 3)) -> {"cost": (m,), "<constraint>": (m,), ...}`` [criterion units],
+        replacing the linear simulation (inf cost for an unstable run; NaN raises ValueError).
+        An :class:`ehatools.evaluate.Evaluator` brings its cost name and constraints.
     bounds : "large_space", None or array_like, shape (3, 2)
         Where Step 7 may go.  ``"large_space"`` (default): refinement zooms in *inside*
         the box of D' (the engineer's space; on a real rig nothing should wander off to
@@ -243,8 +214,8 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         (low, high) per gain.
     constraints : dict, optional
         Upper bounds ``{criterion: bound}`` (:data:`ehatools.criteria.CRITERIA`, their units),
-        e.g. ``{"overshoot": 5.0, "Ms": 1.6}``; see the module docstring.  With a custom
-        ``evaluate``, it must return ``{"cost": (m,), "<constraint>": (m,), ...}``.
+        e.g. ``{"overshoot": 5.0, "Ms": 1.6}``; see the module docstring.  Default: those of an
+        :class:`~ehatools.evaluate.Evaluator` ``evaluate`` (others than its: ValueError).
     cost : str, optional
         Criterion to minimise in the constrained design (default ``f"{reference}_ise"``).
     **sim_kw
@@ -254,14 +225,18 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
 
     Returns
     -------
-    TuneResult
+    TuningResult
+        ``info``: ``rounds`` (the :class:`RoundResult` of every round), ``source`` ("rbf pick",
+        "training point" or "least violating"), ``rbf_gains`` and ``rbf_cost`` (the best verified
+        RBF pick); ``details``: ``predicted cost`` (the round's network) per evaluation; ``kind``: "train" or "verify".
 
     Raises
     ------
     ValueError
-        No plant and no ``evaluate``; simulation options with a custom ``evaluate``;
-        bad ``bounds`` or ``max_rounds``; ``evaluate`` returning the wrong number of values
-        or a NaN (the gain set is named); fewer than 2 finite ISE values in a round.
+        No plant and no ``evaluate``; no spaces and no plant; simulation options with a custom
+        ``evaluate``; bad ``bounds`` or ``max_rounds``; ``evaluate`` returning no mapping, the
+        wrong number of values or a NaN (the gain set is named); constraints that disagree with
+        the evaluator's; fewer than 2 finite costs in a round.
 
     Examples
     --------
@@ -272,61 +247,79 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
     >>> large = eha.DesignSpace(kp_spec=(0.5, 0.05, 0.9), ki_spec=(0.05, 0.01, 0.07),
     ...                         kd_spec=(0.001, 0.002, 0.005))
     >>> result = eha.tune(eha.paper.eq18_tf(), space=small, large_space=large, refine=False)
-    >>> result.gains.round(4).tolist(), round(result.ise, 4), result.source
+    >>> result.gains.round(4).tolist(), round(result.cost, 4), result.info["source"]
     ([0.9, 0.05, 0.005], 0.1026, 'training point')
     """
-    import pandas as pd
-
-    if constraints is not None or cost is not None:
-        return _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rounds, shrink, tol,
-                                 evaluate, bounds, constraints, cost, sim_kw)
+    space, large_space = _spaces(plant, space, large_space)
+    constrained = constraints is not None or cost is not None or (
+        isinstance(evaluate, Evaluator) and bool(evaluate.constraints))
     if evaluate is None:
         if plant is None:
             raise ValueError("tune: give a plant or an evaluate(gains) callable")
-        sim_kw.setdefault("step_info", False)
-
-        def evaluate(g):
-            return sweep(plant, g, reference=reference, **sim_kw).ise
+        if constrained:
+            if not isinstance(reference, str):
+                raise ValueError("tune: constrained design needs reference 'step' or 'sine' (or give cost=)")
+            evaluate = evaluator(plant, cost=cost or f"{reference}_ise", constraints=constraints, **sim_kw)
+        else:
+            evaluate = _sweep_evaluator(plant, reference, sim_kw)
     elif sim_kw:
         raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
+    cost_name, cons, units = resolve(evaluate, constraints, cost, "tune")
     template = RBFNetwork.scaled() if rbf is None else rbf
     box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
     max_rounds = integer(max_rounds, "max_rounds", minimum=1)
+    loop = _rounds_constrained if constrained else _rounds
+    rows, rounds, stop, best = loop(evaluate, cons, space, large_space, template, refine, max_rounds, shrink, tol, box)
+    if not refine and stop == "max_rounds":
+        stop = "single pass"
+    col = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+    res = tuning_result(col["gains"], col["cost"], col["values"], cons, col["round"], col["role"], stop,
+                        cost_name, units, details={"predicted cost": col["predicted"]})
+    source = ("least violating" if not res.feasible else "rbf pick" if col["role"][res.row] == "verify"
+              else "training point")
+    info = {"rounds": tuple(rounds), "source": source, "rbf_gains": np.asarray(best[1], float),
+            "rbf_cost": float(best[0])}
+    return dataclasses.replace(res, info=info)
 
+
+def _log(G, cost, values, r, role, predicted):
+    """One round's rows of the evaluation log."""
+    m = G.shape[0]
+    return {"gains": G, "cost": cost, "values": values, "round": np.full(m, r + 1), "role": np.full(m, role),
+            "predicted": np.asarray(predicted, float)}
+
+
+def _edge(Dl, centre, box):
+    """Axes along which Step 7 moves on: the centre on the edge of D', unless that edge is the bound."""
+    return _on_boundary(Dl, centre) & ~np.isclose(centre, box[:, 0], rtol=1e-9, atol=0) \
+        & ~np.isclose(centre, box[:, 1], rtol=1e-9, atol=0)
+
+
+def _rounds(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, box):
+    """Unconstrained Steps 1-7: Step 7 re-centres on the best verified RBF pick."""
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))
-        out = np.asarray(evaluate(g), dtype=float).ravel()
-        if out.shape != (g.shape[0],):
-            raise ValueError(f"evaluate returned {out.shape} values for {g.shape[0]} gain sets")
-        bad = np.flatnonzero(np.isnan(out))
-        if bad.size:   # inf marks an unstable run; NaN is a failed evaluation, not an ISE
-            raise ValueError(f"evaluate returned NaN for gain set {g[bad[0]].tolist()} (row {int(bad[0])}; "
-                             f"{bad.size} NaN in total): return inf for an unstable run")
-        return out
+        return parse_evaluation(evaluate(g), g, [])[0]
 
     rows, rounds = [], []
     best_v, best_pick = np.inf, None
     stop = "max_rounds"
-    D, Dl = space, large_space
     for r in range(int(max_rounds) if refine else 1):
         G = D.gains
         ise = run(G)
         ok = np.isfinite(ise)
         if ok.sum() < 2:
-            raise ValueError(f"round {r}: fewer than 2 configurations of {D.name!r} have a finite ISE")
+            raise ValueError(f"round {r + 1}: fewer than 2 configurations of {D.name!r} have a finite cost")
         net = copy.deepcopy(template).fit(G[ok], ise[ok])
         pred_large = net.predict(Dl.gains)
         k = int(np.argmin(pred_large))
         pick = Dl.gains[k].copy()
         v = float(run(pick)[0])
-        pred_train = net.predict(G)
         ib = int(np.argmin(ise))
-        rounds.append(RoundResult(r, D, Dl, net, pick, float(pred_large[k]), v, G[ib].copy(), float(ise[ib]),
+        rounds.append(RoundResult(r + 1, D, Dl, net, pick, float(pred_large[k]), v, G[ib].copy(), float(ise[ib]),
                                   int((~ok).sum())))
-        rows.append(pd.DataFrame({"Kp": G[:, 0], "Ki": G[:, 1], "Kd": G[:, 2], "round": r, "role": "train",
-                                  "ise_predicted": pred_train, "ise_simulated": ise}))
-        rows.append(pd.DataFrame({"Kp": [pick[0]], "Ki": [pick[1]], "Kd": [pick[2]], "round": [r],
-                                  "role": ["verify"], "ise_predicted": [pred_large[k]], "ise_simulated": [v]}))
+        rows.append(_log(G, ise, np.empty((len(G), 0)), r, "train", net.predict(G)))
+        rows.append(_log(pick[None, :], np.array([v]), np.empty((1, 0)), r, "verify", [pred_large[k]]))
         improved = v < best_v * (1 - tol) if np.isfinite(best_v) else np.isfinite(v)
         if v < best_v:
             best_v, best_pick = v, pick
@@ -336,41 +329,16 @@ def tune(plant=None, space=_paper.D, large_space=_paper.D_LARGE, reference="step
         if best_pick is None:
             stop = "no stable pick"
             break
-        # move along an axis whose pick sits on the edge of D' -- unless that edge is the bound
-        edge = _on_boundary(Dl, best_pick) & ~np.isclose(best_pick, box[:, 0], rtol=1e-9, atol=0) \
-            & ~np.isclose(best_pick, box[:, 1], rtol=1e-9, atol=0)
-        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 1}", bounds=box)
-        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 1}", bounds=box)
-    if not refine:
-        stop = "single pass"
-    history = pd.concat(rows, ignore_index=True)
-    i = int(np.argmin(history["ise_simulated"].to_numpy()))
-    gains = history.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(dtype=float)
-    source = "rbf pick" if history.loc[i, "role"] == "verify" else "training point"
+        edge = _edge(Dl, best_pick, box)
+        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 2}", bounds=box)
+        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 2}", bounds=box)
     if best_pick is None:
         best_pick = rounds[0].pick
-    return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(best_pick, float),
-                      float(best_v), tuple(rounds), history, int(len(history)), stop)
+    return rows, rounds, stop, (best_v, best_pick)
 
 
-def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rounds, shrink, tol, evaluate, bounds,
-                      constraints, cost, sim_kw):
+def _rounds_constrained(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, box):
     """Steps 1-7 with a cost metamodel and one metamodel per constraint (module docstring)."""
-    import pandas as pd
-
-    cons = check_constraints(constraints)
-    if evaluate is None:
-        if plant is None:
-            raise ValueError("tune: give a plant or an evaluate(gains) callable")
-        if not isinstance(reference, str):
-            raise ValueError("tune: constrained design needs reference 'step' or 'sine' (or give cost=)")
-        cost = cost or f"{reference}_ise"
-        evaluate = evaluator(plant, cost=cost, constraints=cons, **sim_kw)
-    elif sim_kw:
-        raise ValueError(f"tune: simulation options {sorted(sim_kw)} have no effect with a custom evaluate")
-    template = RBFNetwork.scaled() if rbf is None else rbf
-    box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
-    max_rounds = integer(max_rounds, "max_rounds", minimum=1)
     names = list(cons)
     bvec = np.array([cons[k] for k in names])
 
@@ -381,15 +349,14 @@ def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rou
 
     rows, rounds = [], []
     best = None          # (cost, gains) of the best feasible evaluated point
+    best_rbf = (np.inf, None)
     stop = "max_rounds"
-    D, Dl = space, large_space
-    n_feas = n_eval = 0
     for r in range(int(max_rounds) if refine else 1):
         G = D.gains
         c, V, viol = run(G)
         ok = np.isfinite(c)
         if ok.sum() < 2:
-            raise ValueError(f"round {r}: fewer than 2 configurations of {D.name!r} have a finite cost")
+            raise ValueError(f"round {r + 1}: fewer than 2 configurations of {D.name!r} have a finite cost")
         net = copy.deepcopy(template).fit(G[ok], c[ok])
         pred_c = net.predict(Dl.gains)
         pred_v = np.zeros((len(Dl.gains), len(names)))
@@ -407,24 +374,17 @@ def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rou
         pick = Dl.gains[k].copy()
         cv, Vv, violv = run(pick)
         feas_train = ok & (viol == 0)
-        n_feas += int(feas_train.sum()) + int(np.isfinite(cv[0]) and violv[0] == 0)
-        n_eval += G.shape[0] + 1
-        frame = {"Kp": G[:, 0], "Ki": G[:, 1], "Kd": G[:, 2], "round": r, "role": "train",
-                 "ise_predicted": net.predict(G), "ise_simulated": c}
-        frame.update({k_: V[:, j] for j, k_ in enumerate(names)})
-        frame.update(feasible=feas_train, violation=viol)
-        rows.append(pd.DataFrame(frame))
-        vf = {"Kp": [pick[0]], "Ki": [pick[1]], "Kd": [pick[2]], "round": [r], "role": ["verify"],
-              "ise_predicted": [pred_c[k]], "ise_simulated": [cv[0]]}
-        vf.update({k_: [Vv[0, j]] for j, k_ in enumerate(names)})
-        vf.update(feasible=[bool(np.isfinite(cv[0]) and violv[0] == 0)], violation=[violv[0]])
-        rows.append(pd.DataFrame(vf))
+        pick_feas = bool(np.isfinite(cv[0]) and violv[0] == 0)
+        rows.append(_log(G, c, V, r, "train", net.predict(G)))
+        rows.append(_log(pick[None, :], cv, Vv, r, "verify", [pred_c[k]]))
+        if pick_feas and cv[0] < best_rbf[0]:
+            best_rbf = (float(cv[0]), pick)
         # best feasible evaluated point of this round
-        cand_c = np.r_[np.where(feas_train, c, np.inf), cv[0] if vf["feasible"][0] else np.inf]
+        cand_c = np.r_[np.where(feas_train, c, np.inf), cv[0] if pick_feas else np.inf]
         cand_g = np.vstack([G, pick])
         i = int(np.argmin(cand_c))
         ib = int(np.argmin(np.where(feas_train, c, np.inf)))
-        rounds.append(RoundResult(r, D, Dl, net, pick, float(pred_c[k]), float(cv[0]), G[ib].copy(),
+        rounds.append(RoundResult(r + 1, D, Dl, net, pick, float(pred_c[k]), float(cv[0]), G[ib].copy(),
                                   float(c[ib]) if feas_train[ib] else float("inf"), int((~ok).sum())))
         prev = np.inf if best is None else best[0]
         improved = cand_c[i] < prev * (1 - tol) if np.isfinite(prev) else np.isfinite(cand_c[i])
@@ -433,34 +393,11 @@ def _tune_constrained(plant, space, large_space, reference, rbf, refine, max_rou
         if r > 0 and not improved:
             stop = "no improvement"
             break
-        if best is None:
-            # no feasible point yet: re-centre on the least violating evaluated point
-            allv = np.r_[viol, violv[0]]
-            centre = cand_g[int(np.argmin(allv))]
-        else:
-            centre = best[1]
-        edge = _on_boundary(Dl, centre) & ~np.isclose(centre, box[:, 0], rtol=1e-9, atol=0) \
-            & ~np.isclose(centre, box[:, 1], rtol=1e-9, atol=0)
-        D = refine_space(D, centre, shrink, edge, name=f"D round {r + 1}", bounds=box)
-        Dl = refine_space(Dl, centre, shrink, edge, name=f"D' round {r + 1}", bounds=box)
-    if not refine and stop == "max_rounds":
-        stop = "single pass"
-    history = pd.concat(rows, ignore_index=True)
-    feas = history["feasible"].to_numpy(bool)
-    if feas.any():
-        i = int(np.argmin(np.where(feas, history["ise_simulated"].to_numpy(), np.inf)))
-        source = "rbf pick" if history.loc[i, "role"] == "verify" else "training point"
-    else:
-        i = int(np.argmin(history["violation"].to_numpy()))
-        source = "least violating"
-        stop = "no feasible point"
-    gains = history.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(dtype=float)
-    ver = history[(history["role"] == "verify") & history["feasible"]]
-    if len(ver):
-        j = int(np.argmin(ver["ise_simulated"].to_numpy()))
-        rbf_g, rbf_v = ver.iloc[j][["Kp", "Ki", "Kd"]].to_numpy(float), float(ver.iloc[j]["ise_simulated"])
-    else:
-        rbf_g, rbf_v = rounds[0].pick, float("inf")
-    return TuneResult(gains, float(history.loc[i, "ise_simulated"]), source, np.asarray(rbf_g, float), rbf_v,
-                      tuple(rounds), history, int(len(history)), stop, bool(feas.any()), n_feas / n_eval,
-                      dict(cons), getattr(evaluate, "cost", cost))
+        # no feasible point yet: re-centre on the least violating evaluated point
+        centre = cand_g[int(np.argmin(np.r_[viol, violv[0]]))] if best is None else best[1]
+        edge = _edge(Dl, centre, box)
+        D = refine_space(D, centre, shrink, edge, name=f"D round {r + 2}", bounds=box)
+        Dl = refine_space(Dl, centre, shrink, edge, name=f"D' round {r + 2}", bounds=box)
+    if best_rbf[1] is None:
+        best_rbf = (float("inf"), rounds[0].pick)
+    return rows, rounds, stop, best_rbf

@@ -46,18 +46,18 @@ def test_evaluated_are_the_gain_sets_evaluate_received():
         return Counter()(g)
     res = tune_adaptive(ev, BOX, x0=(0.2, 0.2, 0.2), budget=14, constraints={"total": 1.5}, batch=3)
     np.testing.assert_array_equal(res.evaluated, np.vstack(seen))
-    np.testing.assert_array_equal(res.evaluated, res.history[["Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]"]].to_numpy())
+    np.testing.assert_array_equal(res.evaluated, res.history[["Kp", "Ki", "Kd"]].to_numpy())
 
 
 def test_solves_a_cheap_constrained_problem():
     res = tune_adaptive(Counter(), BOX, x0=(0.2, 0.2, 0.2), budget=40, constraints={"total": 1.5}, seed=3)
-    assert res.feasible and res.constraints["total"] <= 1.5
+    assert res.feasible and res.values["total"] <= 1.5
     assert res.cost == pytest.approx(0.27, rel=0.01)
     np.testing.assert_allclose(res.gains, 0.5, atol=0.03)
     h = res.history
-    assert h["feasible"].iloc[res.history["best row"].iloc[-1]]
+    assert h["feasible"].iloc[res.details["best_row"].iloc[-1]]
     # the best-cost column is the recommendation's observed cost and never increases (noiseless)
-    assert np.all(np.diff(h["best cost"].to_numpy()) <= 0)
+    assert np.all(np.diff(h["best_cost"].to_numpy()) <= 0)
 
 
 def test_without_x0_uses_a_global_design():
@@ -95,13 +95,13 @@ def test_eq18_constrained_optimum_with_few_unstable_trials():
 
     res = tune_adaptive(ev, [[0.1, 6], [0, 1], [0, 0.3]], x0=eha.paper.TABLE2["sine"], budget=30,
                         constraints={"overshoot": 5.0, "Ms": 1.6}, seed=0)
-    assert res.feasible and res.constraints["overshoot"] <= 5.0 and res.constraints["Ms"] <= 1.6
+    assert res.feasible and res.values["overshoot"] <= 5.0 and res.values["Ms"] <= 1.6
     assert (res.cost - 0.081385) / 0.081385 < 0.02
-    assert res.unstable_fraction < 0.1
+    assert res.n_unstable / res.n_evaluations < 0.1
     # counts agree with the history
     h = res.history
-    assert res.n_unstable == int((~h["stable"]).sum())
-    assert res.n_infeasible == int((h["stable"] & ~h["feasible"]).sum())
+    assert res.n_unstable == int((~np.isfinite(h["cost"])).sum())
+    assert res.n_infeasible == int((np.isfinite(h["cost"]) & ~h["feasible"]).sum())
 
 
 def test_all_infeasible_says_so_with_the_least_violating_point():
@@ -110,8 +110,7 @@ def test_all_infeasible_says_so_with_the_least_violating_point():
     assert not res.feasible
     assert "no evaluated gain set was feasible" in res.stop_reason
     h = res.history
-    assert res.gains.tolist() == h.loc[h["violation"].idxmin(), ["Kp [V/cm]", "Ki [V/(cm s)]",
-                                                                 "Kd [V s/cm]"]].tolist()
+    assert res.gains.tolist() == h.loc[res.details["violation"].idxmin(), ["Kp", "Ki", "Kd"]].tolist()
 
 
 def test_infeasible_x0_warns_with_the_measured_violation():
@@ -186,9 +185,9 @@ def test_bad_evaluate_names_the_gain_set(kind, match):
 def test_nan_is_a_failed_experiment_not_a_stop(kind, reason):
     res = tune_adaptive(_broken(kind), BOX, x0=(0.2, 0.2, 0.2), budget=10, constraints={"total": 1.5})
     h = res.history
-    assert res.n_evaluations == 10 and (h["failed"] == reason).sum() == 1     # in the initial design
-    assert res.n_failed == (h["failed"] != "").sum()     # later rounds of 1 raise IndexError: failed too
-    assert np.isinf(h.loc[h["failed"] != "", "cost"]).all()
+    assert res.n_evaluations == 10 and (res.details["failed"] == reason).sum() == 1     # in the initial design
+    assert res.n_failed == (res.details["failed"] != "").sum()     # later rounds of 1 raise IndexError: failed too
+    assert np.isinf(h.loc[res.details["failed"] != "", "cost"]).all()
 
 
 def test_noise_recommends_by_the_smoothed_mean():
@@ -202,12 +201,12 @@ def test_noise_recommends_by_the_smoothed_mean():
 
     res = tune_adaptive(ev, BOX, x0=(0.2, 0.2, 0.2), budget=40, constraints={"total": 1.5}, noise=True, seed=1)
     h = res.history
-    assert res.feasible and res.constraints["total"] <= 1.5
-    row = h["best row"].iloc[-1]
+    assert res.feasible and res.values["total"] <= 1.5
+    row = res.details["best_row"].iloc[-1]
     assert res.cost == h["cost"].iloc[row]
     true = np.sum((res.gains - 0.8) ** 2)
     assert true < 0.27 * 1.1
-    assert res.predicted_cost != pytest.approx(res.cost, abs=1e-12)   # smoothed, not interpolating
+    assert res.info["predicted_cost"] != pytest.approx(res.cost, abs=1e-12)   # smoothed, not interpolating
 
 
 def test_ask_tell_matches_tune_adaptive():
@@ -254,3 +253,22 @@ def test_snaps_onto_bounds():
     g = np.vstack(seen)
     small = g[:, 1][g[:, 1] < 1e-5]
     assert small.size and np.all(small == 0.0)
+
+
+def test_tell_before_ask_is_refused_clearly():
+    t = AdaptiveTuner(BOX, x0=(0.2, 0.2, 0.2), constraints={"total": 1.5})
+    with pytest.raises(ValueError, match="tell called before ask"):
+        t.tell(np.full((5, 3), 0.2), {"cost": np.ones(5), "total": np.ones(5)})
+
+
+def test_tell_checks_the_gains_are_the_asked_ones():
+    t = AdaptiveTuner(BOX, x0=(0.2, 0.2, 0.2), constraints={"total": 1.5})
+    g = t.ask(1)
+    other = g.copy()
+    other[2, 1] += 0.01
+    with pytest.raises(ValueError, match=r"tell: gain set 2 is \[.*\], but ask returned \[.*\] \(1 of 5 differ\)"):
+        t.tell(other, Counter()(other))
+    with pytest.raises(ValueError, match=r"gain set 0 is .* \(2 of 5 differ\)"):
+        t.tell(g[[1, 0, 2, 3, 4]], Counter()(g))          # the asked ones, in another order
+    t.tell(g, Counter()(g))                              # the asked gains are still pending, and accepted
+    assert t.n_told == 5

@@ -209,7 +209,7 @@ def test_non_integer_start_refused():
 @pytest.mark.parametrize("value, message", [(2.5, "max_rounds must be a whole number"), (0, "max_rounds must be >= 1")])
 def test_max_rounds_checked(value, message):
     with pytest.raises(ValueError, match=message):
-        eha.tune(None, evaluate=lambda g: np.ones(len(g)), max_rounds=value)
+        eha.tune(None, eha.paper.D, eha.paper.D_LARGE, evaluate=lambda g: {"cost": np.ones(len(g))}, max_rounds=value)
 
 
 # ----------------------------------------------------------------------------- further bad-input cases
@@ -289,7 +289,7 @@ def test_evaluate_criteria_takes_one_name():
 def test_one_constraint_rule_everywhere(bad, match):
     """tune, evaluator, Criteria.feasible, tune_adaptive and robust share one bound rule."""
     with pytest.raises(ValueError, match=match):
-        eha.tune(P18, constraints={"Ms": bad})
+        eha.tune(P18, eha.paper.D, eha.paper.D_LARGE, constraints={"Ms": bad})
     with pytest.raises(ValueError, match=match):
         eha.evaluator(P18, constraints={"Ms": bad})
     c = eha.evaluate_criteria(P18, [[0.968, 0.04, 0.0091]], which=["Ms"])

@@ -33,18 +33,20 @@ def test_ziegler_nichols_from_the_ultimate_gain():
 def test_constrained_optimum_is_feasible_and_beats_the_grid():
     cons = {"overshoot": 5.0, "Ms": 1.6}
     opt = constrained_optimum(P, constraints=cons, shape=(20, 6, 16), which=["step_ise", "overshoot", "Ms"])
-    assert opt.feasible and 0 < opt.feasible_fraction < 0.05
+    assert opt.feasible and 0 < opt.info["grid_feasible_fraction"] < 0.05
     c = evaluate_criteria(P, opt.gains[None, :], which=["step_ise", "overshoot", "Ms"])
     assert c.feasible(cons)[0] and c["step_ise"][0] == pytest.approx(opt.cost, rel=1e-12)
-    assert opt.cost <= opt.grid_cost
-    grid = opt.batch
-    assert opt.grid_cost == pytest.approx(np.min(np.where(grid.feasible(cons), grid["step_ise"], np.inf)))
+    assert opt.cost <= opt.info["grid_cost"] and opt.cost_name == "step_ise" and opt.constraints == cons
+    grid = opt.info["batch"]
+    assert opt.n_evaluations == 20 * 6 * 16 + (opt.history["kind"] == "polish").sum()
+    assert opt.info["grid_cost"] == pytest.approx(np.min(np.where(grid.feasible(cons), grid["step_ise"], np.inf)))
     # the reference figure for eq. (18): J* = 0.081385 near (1.1696, 0, 0.01153)
     assert opt.cost == pytest.approx(0.081385, rel=5e-3)
 
 
 def test_constrained_optimum_infeasible_box_says_so():
     opt = constrained_optimum(P, constraints={"Ms": 1.0}, shape=(5, 3, 3))
-    assert not opt.feasible and opt.feasible_fraction == 0.0
+    assert not opt.feasible and opt.info["grid_feasible_fraction"] == 0.0 == opt.feasible_fraction
+    assert "no evaluated gain set was feasible" in opt.stop_reason
     with pytest.raises(ValueError, match="box"):
         constrained_optimum(P, box=[[0, 1], [0, 1]])

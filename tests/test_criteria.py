@@ -241,7 +241,8 @@ def test_criteria_agree_with_sweep_and_margins():
 
 
 def test_evaluator_contract_and_bad_names():
-    from ehatools.criteria import evaluate_criteria, evaluator
+    from ehatools.criteria import evaluate_criteria
+    from ehatools.evaluate import evaluator
 
     P = paper.eq18_tf()
     ev = evaluator(P, cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6, "peak_u": 10.0})

@@ -1,5 +1,5 @@
 """The package's imports run one way: no cycles, and no private helper imported across modules
-except from ``ehatools/_checks.py``.
+except from ``ehatools/_checks.py`` and ``ehatools/_optim.py``.
 
 The imports are read from the source with :mod:`ast` (module level, function level and
 ``if TYPE_CHECKING:`` blocks alike), so a cycle hidden behind a lazy import is found too.
@@ -75,7 +75,7 @@ def test_no_import_cycles():
 def test_private_names_only_from_checks():
     offenders = [f"{m}.py imports {name} from {t}"
                  for m, edges in package_imports().items() for t, names in edges
-                 for name in names if name.startswith("_") and t != "_checks"]
+                 for name in names if name.startswith("_") and t not in ("_checks", "_optim")]
     assert offenders == []
 
 

@@ -34,8 +34,8 @@ def run(method, budget=40, seed=0, **kw):
 def test_budget_accounting(method, budget):
     r = run(method, budget=budget)
     assert sum(problem.sizes) == r.n_evaluations <= budget
-    assert r.n_calls == len(problem.sizes)
-    assert len(r.history) == len(r.best_cost) == len(r.best_row) == r.n_evaluations
+    assert r.info["n_calls"] == len(problem.sizes)
+    assert len(r.history) == len(r.history["best_cost"]) == len(r.details["best_row"]) == r.n_evaluations
     if method != "COBYQA":           # COBYQA may stop early on convergence
         assert r.n_evaluations == budget
 
@@ -45,7 +45,7 @@ def test_random_search_batches_do_not_change_the_draws():
     problem.sizes = []
     five = peers.random_search(problem, BOUNDS, x0=X0, budget=23, constraints=LIMITS, seed=0, batch=5)
     assert problem.sizes == [1, 5, 5, 5, 5, 2] and sum(problem.sizes) == 23
-    np.testing.assert_array_equal(one.history.iloc[:, 1:4].to_numpy(), five.history.iloc[:, 1:4].to_numpy())
+    np.testing.assert_array_equal(one.history[["Kp", "Ki", "Kd"]].to_numpy(), five.history[["Kp", "Ki", "Kd"]].to_numpy())
 
 
 @pytest.mark.parametrize("method", list(peers.PEERS))
@@ -54,33 +54,33 @@ def test_strategy_does_not_depend_on_the_budget(method):
     # those of a run with budget n
     short, long = run(method, budget=15, seed=2), run(method, budget=40, seed=2)
     n = short.n_evaluations
-    np.testing.assert_array_equal(short.history.iloc[:, 1:4].to_numpy(), long.history.iloc[:n, 1:4].to_numpy())
-    np.testing.assert_array_equal(short.best_row, long.best_row[:n])
+    np.testing.assert_array_equal(short.history[["Kp", "Ki", "Kd"]].to_numpy(), long.history[["Kp", "Ki", "Kd"]].iloc[:n].to_numpy())
+    np.testing.assert_array_equal(short.details["best_row"], long.details["best_row"][:n])
 
 
 @pytest.mark.parametrize("method", list(peers.PEERS))
 def test_determinism_per_seed(method):
     a, b = run(method, seed=3), run(method, seed=3)
-    np.testing.assert_array_equal(a.history.iloc[:, 1:4].to_numpy(), b.history.iloc[:, 1:4].to_numpy())
-    np.testing.assert_array_equal(a.best_cost, b.best_cost)
+    np.testing.assert_array_equal(a.history[["Kp", "Ki", "Kd"]].to_numpy(), b.history[["Kp", "Ki", "Kd"]].to_numpy())
+    np.testing.assert_array_equal(a.history["best_cost"], b.history["best_cost"])
     if method in ("diff. evolution", "random search"):
         c = run(method, seed=4)
-        assert not np.array_equal(a.history.iloc[:, 1:4].to_numpy(), c.history.iloc[:, 1:4].to_numpy())
+        assert not np.array_equal(a.history[["Kp", "Ki", "Kd"]].to_numpy(), c.history[["Kp", "Ki", "Kd"]].to_numpy())
 
 
 @pytest.mark.parametrize("method, within", [("COBYQA", 1.01), ("Nelder-Mead", 1.5), ("diff. evolution", 2.0),
                                             ("random search", 2.0)])
 def test_each_method_improves_on_the_safe_start(method, within):
     r = run(method, budget=60)
-    assert r.feasible and r.constraints["sum"] <= LIMITS["sum"]
+    assert r.feasible and r.values["sum"] <= LIMITS["sum"]
     assert r.cost < J_X0 and r.cost <= within * 0.75
     assert r.cost >= 0.75 - 1e-6                      # nothing beats the constrained optimum
     # the trace: non-increasing, ends at the recommendation, starts at the first feasible cost
-    t = r.best_cost
+    t = r.history["best_cost"].to_numpy()
     assert np.all(np.diff(t[np.isfinite(t)]) <= 0) and t[-1] == r.cost
     h = r.history
-    assert h.loc[r.best_row[-1], "feasible"] and h.loc[r.best_row[-1], "cost"] == r.cost
-    assert np.allclose(r.gains, h.iloc[r.best_row[-1], 1:4].to_numpy(float))
+    assert h.loc[r.details["best_row"].iloc[-1], "feasible"] and h.loc[r.details["best_row"].iloc[-1], "cost"] == r.cost
+    assert np.allclose(r.gains, h.loc[r.details["best_row"].iloc[-1], ["Kp", "Ki", "Kd"]].to_numpy(float))
 
 
 def test_cobyqa_reaches_the_known_optimum():
@@ -91,15 +91,15 @@ def test_cobyqa_reaches_the_known_optimum():
 def test_unstable_runs_are_counted_and_never_recommended():
     r = peers.random_search(problem, BOUNDS, budget=200, constraints=LIMITS, seed=1)
     assert r.n_unstable == int((~np.isfinite(r.history["cost"])).sum()) > 0
-    assert r.n_infeasible == int((r.history["stable"] & ~r.history["feasible"]).sum())
+    assert r.n_infeasible == int((np.isfinite(r.history["cost"]) & ~r.history["feasible"]).sum())
     assert np.isfinite(r.cost) and r.feasible
 
 
 def test_no_feasible_point_says_so():
     r = peers.random_search(problem, BOUNDS, budget=10, constraints={"sum": -1.0}, seed=0)
     assert not r.feasible and "no evaluated gain set was feasible" in r.stop_reason
-    assert np.all(np.isinf(r.best_cost)) and np.all(r.best_row == -1)
-    v = r.history["violation"].to_numpy()
+    assert np.all(np.isinf(r.history["best_cost"])) and np.all(r.details["best_row"] == -1)
+    v = r.details["violation"].to_numpy()
     assert r.cost == r.history["cost"].to_numpy()[int(np.argmin(v))]
 
 
@@ -170,4 +170,4 @@ def test_same_contract_as_tune_adaptive_on_the_model():
     r = peers.cobyqa(ev, box, x0=x0, budget=20, constraints=ev.constraints)
     a = eha.tune_adaptive(ev, box, x0=x0, budget=10, constraints=ev.constraints)
     assert ev.n_evaluations == r.n_evaluations + a.n_evaluations
-    assert r.feasible and r.cost <= r.best_cost[0]
+    assert r.feasible and r.cost <= r.history["best_cost"].iloc[0]

@@ -87,7 +87,7 @@ def ise_d():
 def test_paper_settings_conditioning_reported(ise_d):
     with warnings.catch_warnings():
         warnings.simplefilter("error", RBFConditioningWarning)
-        net = RBFNetwork.paper().fit(paper.D.gains, ise_d)   # goal 0.1 is met by the first neuron
+        net = paper.rbf_network().fit(paper.D.gains, ise_d)   # goal 0.1 is met by the first neuron
     assert net.n_neurons == 1 and net.stop_reason_ == "goal"
     assert net.condition_number_ > 1e5                       # nearly flat unit next to the bias
     # asking for the paper's 30 centres on raw gains: only a few units are more than round-off

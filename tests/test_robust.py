@@ -7,7 +7,10 @@ from ehatools import paper
 from ehatools.criteria import margins
 from ehatools.linear import linearise
 from ehatools.rig import run_closed_loop
-from ehatools.robust import aggregate, constraint_level, robust_evaluator, robust_sweep, scenario_criteria
+from ehatools.evaluate import Evaluator
+from ehatools.params import EHAParams
+from ehatools.robust import (aggregate, constraint_level, rig_evaluator, robust_evaluator, robust_sweep,
+                             scenario_criteria)
 from ehatools.uncertainty import sample_scenarios
 
 RNG = np.random.default_rng(0)
@@ -128,13 +131,39 @@ def test_bad_objectives(scen):
 
 
 def test_adaptive_tuner_takes_the_robust_evaluate(scen):
-    # the adaptive tuner (ehatools.adaptive, another branch) runs on this contract once merged
-    adaptive = pytest.importorskip("ehatools.adaptive")
+    from ehatools import adaptive
+
     ev = robust_evaluator(scen[:3], cost="step_ise", aggregate_kind="cvar", alpha=0.5,
                           constraints={"overshoot": 10.0}, duration=3.0)
-    res = adaptive.tune_adaptive(ev, [[0.2, 1.5], [0.0, 0.1], [0.0, 0.02]], budget=12, batch=4,
-                                 constraints=ev.constraints, seed=0)
+    res = adaptive.tune_adaptive(ev, [[0.2, 1.5], [0.0, 0.1], [0.0, 0.02]], budget=12, batch=4, seed=0)
+    assert res.constraints == {"overshoot": 10.0} and ev.n_evaluations == 12
     out = ev(np.asarray(res.gains).reshape(1, 3))
     assert np.isfinite(out["cost"][0])
     assert out["cost"][0] == pytest.approx(res.cost, rel=1e-12)      # the tuner saw the robust cost
     assert res.feasible == (out["overshoot"][0] <= 10.0)
+
+
+def test_rig_evaluator_gives_every_experiment_its_own_seed():
+    model = linearise(EHAParams())
+    ev = rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0, seed=7)
+    assert isinstance(ev, Evaluator) and ev.units["cost"] == "cm² s" and ev.units["overshoot"] == "%"
+    g = np.array([(0.9, 0.04, 0.009)] * 2)
+    first = ev(g)
+    assert first["cost"][0] != first["cost"][1]                  # the same gains, two noise draws
+    second = ev(g[:1])
+    assert ev.n_evaluations == 3 and ev.n_calls == 2 and len(set(ev.info["seeds"])) == 3
+    for i, s in enumerate(ev.info["seeds"][:2]):                  # each experiment is run_closed_loop with its seed
+        one = run_closed_loop(g[:1], duration=2.0, seed=s)
+        assert first["cost"][i] == pytest.approx(one.ise[0], rel=1e-12)
+        assert first["overshoot"][i] == pytest.approx(one.step.overshoot[0], rel=1e-12)
+    np.testing.assert_allclose(first["Ms"], margins(model, g).Ms, rtol=1e-12)
+    again = rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0,
+                          seed=7)
+    np.testing.assert_array_equal(again(g)["cost"], first["cost"])    # same root seed, same experiments
+    assert second["cost"][0] not in first["cost"]
+    with pytest.raises(ValueError, match="seed must be >= 0"):
+        rig_evaluator(seed=-1)
+    with pytest.raises(ValueError, match="unknown setting 'durtion'"):
+        rig_evaluator(durtion=2.0)
+    with pytest.raises(ValueError, match="params must be one EHAParams"):
+        rig_evaluator(params=[EHAParams()])

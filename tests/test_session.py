@@ -186,11 +186,11 @@ def test_failed_experiments_are_recorded_and_the_session_goes_on():
     res = tune_adaptive(flaky, BOX, budget=BUDGET, **SETTINGS)
     h = res.history
     assert res.n_evaluations == BUDGET == sum(calls) == len(h)
-    failed = h["failed"] != ""
+    failed = res.details["failed"] != ""
     assert res.n_failed == failed.sum() > 0
-    assert set(h.loc[failed, "failed"]) <= {"evaluate raised RuntimeError: rig tripped", "evaluate returned NaN cost"}
-    assert (h.loc[failed, "Kp [V/cm]"] > 0.6).any() or (h.loc[failed, "Ki [V/(cm s)]"] > 0.7).any()
-    assert not h.loc[failed, "feasible"].any() and not h.loc[failed, "stable"].any()
+    assert set(res.details.loc[failed, "failed"]) <= {"evaluate raised RuntimeError: rig tripped", "evaluate returned NaN cost"}
+    assert (h.loc[failed, "Kp"] > 0.6).any() or (h.loc[failed, "Ki"] > 0.7).any()
+    assert not h.loc[failed, "feasible"].any() and np.isinf(h.loc[failed, "cost"]).all()
     assert res.n_unstable == 0
     assert res.feasible and res.gains[0] <= 0.6
 
@@ -203,12 +203,12 @@ def test_max_failures_and_timeout():
 
     res = tune_adaptive(slow_or_broken, BOX, budget=BUDGET, timeout=0.2, **SETTINGS)
     h = res.history
-    timed_out = h["failed"].str.startswith("timeout")
-    assert timed_out.any() and (h.loc[timed_out, "Kd [V s/cm]"] > 0.5).any()
+    timed_out = res.details["failed"].str.startswith("timeout")
+    assert timed_out.any() and (h.loc[timed_out, "Kd"] > 0.5).any()
     with pytest.warns(UserWarning, match="x0 .* failed"):
         res = tune_adaptive(lambda g: 1 / 0, BOX, budget=BUDGET, max_failures=7, **SETTINGS)
     assert res.stop_reason.startswith("failures") and res.n_failed == res.n_evaluations == 7   # 5 initial + 2
-    assert res.history["failed"].str.contains("ZeroDivisionError").all()
+    assert res.details["failed"].str.contains("ZeroDivisionError").all()
 
 
 def test_safety_gate_never_sends_an_unsafe_gain_set():
@@ -226,6 +226,6 @@ def test_safety_gate_never_sends_an_unsafe_gain_set():
     m = eha.margins(model, np.vstack(seen))
     assert m.stable.all() and np.all(m.Ms <= 1.8)
     assert res.n_unstable == 0
-    assert res.n_replaced == res.history["replaced"].sum() > 0
+    assert res.info["n_replaced"] == res.details["replaced"].sum() > 0
     plain = tune_adaptive(ev, B, x0=(0.968, 0.04, 0.0091), budget=25, constraints={"overshoot": 5.0}, batch=4)
     assert np.any(eha.margins(model, plain.evaluated).Ms > 1.8)     # without the gate some would be unsafe

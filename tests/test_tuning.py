@@ -6,9 +6,10 @@ import pytest
 
 from ehatools import paper
 from ehatools.closedloop import simulate_batch, sweep
-from ehatools.rbf import RBFNetwork
+from ehatools.design import propose_space
 from ehatools.plots import plot_tuning
-from ehatools.tuning import refine_space, tune
+from ehatools.tuning import refine_space
+from ehatools.tuning import tune as _tune
 
 matplotlib.use("Agg")
 G = paper.eq18_tf()
@@ -19,46 +20,54 @@ def brute_step():
     return sweep(G, paper.D_LARGE, "step")
 
 
+def tune(plant=None, space=paper.D, large_space=paper.D_LARGE, **kw):
+    """Steps 1-7 on Table 1's spaces unless told otherwise (the library has no default spaces)."""
+    return _tune(plant, space, large_space, **kw)
+
+
 def _check_history(res):
-    h = res.history
+    h, rounds = res.history, res.info["rounds"]
     assert len(h) == res.n_evaluations
-    expect = sum(len(r.space) + 1 for r in res.rounds)
+    expect = sum(len(r.space) + 1 for r in rounds)
     assert res.n_evaluations == expect
-    assert list(h["role"]).count("verify") == len(res.rounds)
-    for r in res.rounds:
-        rows = h[h["round"] == r.index]
-        assert (rows["role"] == "train").sum() == len(r.space)
-        v = rows[rows["role"] == "verify"].iloc[0]
-        np.testing.assert_allclose(v[["Kp", "Ki", "Kd"]].to_numpy(float), r.pick)
-        assert v["ise_simulated"] == r.verified and v["ise_predicted"] == pytest.approx(r.predicted)
+    assert list(h["kind"]).count("verify") == len(rounds) == res.n_rounds
+    for r in rounds:
+        sel = (h["round"] == r.index).to_numpy()
+        rows = h[sel]
+        assert (rows["kind"] == "train").sum() == len(r.space)
+        i = np.flatnonzero(sel & (h["kind"] == "verify").to_numpy())[0]
+        np.testing.assert_allclose(h.loc[i, ["Kp", "Ki", "Kd"]].to_numpy(float), r.pick)
+        assert h.loc[i, "cost"] == r.verified
+        assert res.details.loc[i, "predicted cost"] == pytest.approx(r.predicted)
         assert r.large_space.contains([r.pick]).all()
-    i = int(np.argmin(h["ise_simulated"]))
-    assert res.ise == h["ise_simulated"].iloc[i] == h["ise_simulated"].min()
+    i = int(np.argmin(h["cost"]))
+    assert res.cost == h["cost"].iloc[i] == h["cost"].min() == h["best_cost"].iloc[-1]
+    assert np.all(np.diff(h["best_cost"].to_numpy()) <= 0)
 
 
 def test_single_pass_scaled_default_near_brute_force(brute_step):
     res = tune(G, refine=False)
     best = brute_step.ise.min()
-    assert res.n_evaluations == 540 + 1 and len(res.rounds) == 1 and res.stop_reason == "single pass"
-    r0 = res.rounds[0]
+    assert res.n_evaluations == 540 + 1 and res.n_rounds == 1 and res.stop_reason == "single pass"
+    r0 = res.info["rounds"][0]
     assert r0.verified <= 1.03 * best                       # regret of the RBF pick within 3 %
     np.testing.assert_allclose(r0.verified, simulate_batch(G, [r0.pick]).ise[0], rtol=1e-12)
-    assert res.ise <= r0.verified
+    assert res.cost <= r0.verified and res.cost_name == "step_ise" and res.units["cost"] == "cm² s"
     _check_history(res)
 
 
 def test_refinement_improves_and_never_worsens(brute_step):
-    res = tune(G, rbf=RBFNetwork.paper(), max_rounds=8, bounds=None)
+    res = tune(G, rbf=paper.rbf_network(), max_rounds=8, bounds=None)
     _check_history(res)
-    v = np.array([r.verified for r in res.rounds])
+    v = np.array([r.verified for r in res.info["rounds"]])
     best_so_far = np.minimum.accumulate(v)
-    assert res.rbf_ise == best_so_far[-1] and res.ise <= res.rbf_ise
-    assert res.ise <= v[0] and res.ise < 0.8 * brute_step.ise.min()  # the optimum lies beyond D'
-    assert len(res.rounds) >= 2
+    assert res.info["rbf_cost"] == best_so_far[-1] and res.cost <= res.info["rbf_cost"]
+    assert res.cost <= v[0] and res.cost < 0.8 * brute_step.ise.min()  # the optimum lies beyond D'
+    assert res.n_rounds >= 2
     if res.stop_reason == "no improvement":
         assert v[-1] >= best_so_far[-2] * (1 - 1e-3)
     # the tuned loop is stable and its ISE is what a fresh simulation gives
-    np.testing.assert_allclose(simulate_batch(G, [res.gains]).ise, res.ise, rtol=1e-12)
+    np.testing.assert_allclose(simulate_batch(G, [res.gains]).ise, res.cost, rtol=1e-12)
     ax = plot_tuning(res)
     assert ax.get_ylabel().startswith("ISE")
     import matplotlib.pyplot as plt
@@ -71,10 +80,10 @@ def test_default_refinement_stays_inside_large_space_and_converges(brute_step):
     lo = paper.D_LARGE.gains.min(axis=0)
     hi = paper.D_LARGE.gains.max(axis=0)
     h = res.history
-    g = h.loc[(h["round"] >= 1) | (h["role"] == "verify"), ["Kp", "Ki", "Kd"]].to_numpy(float)  # D itself is Table 1's
-    assert len(res.rounds) >= 2 and np.all(g >= lo - 1e-12) and np.all(g <= hi + 1e-12)
+    g = h.loc[(h["round"] >= 2) | (h["kind"] == "verify"), ["Kp", "Ki", "Kd"]].to_numpy(float)  # D itself is Table 1's
+    assert res.n_rounds >= 2 and np.all(g >= lo - 1e-12) and np.all(g <= hi + 1e-12)
     assert res.stop_reason == "no improvement"
-    assert res.ise <= brute_step.ise.min() * (1 + 1e-3)       # as good as brute force on D' ...
+    assert res.cost <= brute_step.ise.min() * (1 + 1e-3)       # as good as brute force on D' ...
     assert res.n_evaluations < len(paper.D_LARGE)             # ... with fewer plant evaluations
     with pytest.raises(ValueError, match="bounds"):
         tune(G, bounds=[[0, 1], [0, 1]])
@@ -85,15 +94,17 @@ def test_custom_evaluate_counts_and_plugs_in():
 
     def evaluate(g):
         calls.append(len(g))
-        return sweep(G, g, "sine").ise
+        return {"cost": sweep(G, g, "sine").ise}
 
-    res = tune(None, evaluate=evaluate, rbf=RBFNetwork.paper(), max_rounds=3)
+    res = tune(None, evaluate=evaluate, rbf=paper.rbf_network(), max_rounds=3)
     assert sum(calls) == res.n_evaluations
-    ref = tune(G, reference="sine", rbf=RBFNetwork.paper(), max_rounds=3)
+    ref = tune(G, reference="sine", rbf=paper.rbf_network(), max_rounds=3)
     np.testing.assert_allclose(res.gains, ref.gains)
-    assert res.ise == ref.ise
+    assert res.cost == ref.cost and res.cost_name == "cost" and ref.cost_name == "sine_ise"
     with pytest.raises(ValueError, match="plant"):
         tune()
+    with pytest.raises(ValueError, match="mapping"):
+        tune(None, evaluate=lambda g: sweep(G, g, "sine").ise, max_rounds=1)
     with pytest.raises(ValueError, match="no effect"):
         tune(None, evaluate=evaluate, duration=5.0)
 
@@ -119,12 +130,24 @@ def test_evaluate_returning_nan_raises_naming_the_gains():
     def evaluate(g):
         out = 1.0 + g[:, 0]
         out[g[:, 0] > 0.6] = np.nan          # a broken evaluation, not an unstable one
-        return out
+        return {"cost": out}
 
-    with pytest.raises(ValueError, match=r"evaluate returned NaN for gain set \[0\.6.*return inf"):
+    with pytest.raises(ValueError, match=r"evaluate returned cost nan for gain set \[0\.6.*return inf"):
         tune(None, evaluate=evaluate, refine=False)
-    with pytest.raises(ValueError, match="values for 540 gain sets"):
-        tune(None, evaluate=lambda g: np.ones(3), refine=False)
+    with pytest.raises(ValueError, match="3 values of 'cost' for 540 gain sets"):
+        tune(None, evaluate=lambda g: {"cost": np.ones(3)}, refine=False)
     # inf (unstable) is allowed and left out of the fit
-    res = tune(None, evaluate=lambda g: np.where(g[:, 0] > 0.8, np.inf, 1.0 + g[:, 0]), refine=False)
-    assert res.rounds[0].n_unstable == int((paper.D.gains[:, 0] > 0.8).sum()) and np.isfinite(res.ise)
+    res = tune(None, evaluate=lambda g: {"cost": np.where(g[:, 0] > 0.8, np.inf, 1.0 + g[:, 0])}, refine=False)
+    assert res.info["rounds"][0].n_unstable == int((paper.D.gains[:, 0] > 0.8).sum()) and np.isfinite(res.cost)
+    assert res.n_unstable == int((paper.D.gains[:, 0] > 0.8).sum())
+
+
+def test_spaces_are_required_or_proposed_from_the_plant():
+    with pytest.raises(ValueError, match="give space= and large_space="):
+        _tune(None, evaluate=lambda g: {"cost": g.sum(axis=1)})
+    with pytest.raises(ValueError, match="give both space= and large_space="):
+        _tune(G, space=paper.D)
+    res = _tune(G, refine=False)                    # proposed around SIMC from the plant
+    proposal = propose_space(G)
+    assert res.n_evaluations == len(proposal.space) + 1
+    assert res.info["rounds"][0].space.name == proposal.space.name

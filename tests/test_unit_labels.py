@@ -38,7 +38,7 @@ def test_ise_maps_and_tuning_plot_label_the_given_unit():
             self.index, self.verified, self.predicted, self.train_best_ise = i, 1.0 / i, 1.1 / i, 1.2 / i
 
     class _Result:
-        rounds = [_Round(1), _Round(2)]
+        info = {"rounds": [_Round(1), _Round(2)]}
 
     assert plot_tuning(_Result(), position_unit="mm").get_ylabel() == "ISE [mm² s]"
     plt.close("all")
