@@ -6,13 +6,11 @@
   (the paper's step responses, Figs. 8-13).
 * :data:`U_MAX` and :data:`U_LIMITS` -- the valve command range, +-10 V
   (Bosch Rexroth 4WREE6, data sheet RE 29105; NI PCI-6221 output range).
-* :data:`GAIN_COLUMNS` -- the PID gains' column names, with units, in the tuners' histories.
 """
 
-__all__ = ["TS", "HORIZON", "U_MAX", "U_LIMITS", "GAIN_COLUMNS"]
+__all__ = ["TS", "HORIZON", "U_MAX", "U_LIMITS"]
 
 TS = 0.05                   # [s] the paper's sampling time
 HORIZON = 10.0              # [s] closed-loop horizon
 U_MAX = 10.0                # [V] valve command magnitude
 U_LIMITS = (-U_MAX, U_MAX)  # [V] command saturation (lo, hi)
-GAIN_COLUMNS = ("Kp [V/cm]", "Ki [V/(cm s)]", "Kd [V s/cm]")   # Kp, Ki, Kd of a PID

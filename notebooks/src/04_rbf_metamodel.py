@@ -62,7 +62,7 @@ ise_D = {(p, r): eha.sweep(plant, D, reference=r, duration=DURATION, **kw).ise
 ise_DL = {(p, r): eha.sweep(plant, DL, reference=r, duration=DURATION, **kw).ise
           for p, plant in plants.items() for r, kw in REFERENCES.items()}
 key = (ident_name, "step")
-net_paper = eha.RBFNetwork.paper().fit(D.gains, ise_D[key])
+net_paper = eha.paper.rbf_network().fit(D.gains, ise_D[key])
 print(f"ISE over D: {ise_D[key].min():.3f}..{ise_D[key].max():.3f} {X}² s, variance {ise_D[key].var():.2e} ({X}² s)² "
       f"against the goal {paper.RBF_GOAL} ({X}² s)²")
 print(f"paper settings: {net_paper.n_neurons} neuron(s), stop: {net_paper.stop_reason_}, "
@@ -129,7 +129,7 @@ for name, pred in preds.items():
 rows = []
 for (pname, ref), ise_large in ise_DL.items():
     best = int(np.argmin(ise_large))
-    for name, template in [("paper settings", eha.RBFNetwork.paper()), ("scaled default", eha.RBFNetwork.scaled())]:
+    for name, template in [("paper settings", eha.paper.rbf_network()), ("scaled default", eha.RBFNetwork.scaled())]:
         net = template.fit(D.gains, ise_D[pname, ref])
         i = int(np.argmin(net.predict(DL.gains)))
         rows.append({"plant": pname, "reference": ref, "network": name,
@@ -176,12 +176,12 @@ tuned = {(p, r): eha.tune(plant, D, DL, reference=r, max_rounds=MAX_ROUNDS, dura
 # %%
 # NBVAL_CHECK_OUTPUT
 pd.DataFrame([{"plant": p, "reference": r, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-               f"ISE [{X}² s]": t.ise, "vs D' best [%]": 100 * (t.ise / ise_DL[p, r].min() - 1),
-               "rounds": len(t.rounds), "plant evaluations": t.n_evaluations, "stop": t.stop_reason}
+               f"ISE [{X}² s]": t.cost, "vs D' best [%]": 100 * (t.cost / ise_DL[p, r].min() - 1),
+               "rounds": t.n_rounds, "plant evaluations": t.n_evaluations, "stop": t.stop_reason}
               for (p, r), t in tuned.items()]).round(4)
 
 # %%
-assert all(t.ise <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1 % of brute force on D'"
+assert all(t.cost <= ise_DL[k].min() * 1.01 for k, t in tuned.items()), "within 1 % of brute force on D'"
 
 # %% [markdown]
 # The refined metamodel lands within a fraction of a per cent of the brute-force best of D′ (on its
@@ -203,8 +203,8 @@ eha.plot_tuning(explore, position_unit=X);
 # %%
 # NBVAL_CHECK_OUTPUT
 stiff = eha.simulate_batch(model, np.array([explore.gains]), reference="step", duration=DURATION).step
-print(f"after {len(explore.rounds)} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
-      f"gains {np.round(explore.gains, 4)}, ISE {explore.ise:.4f} {X}² s, overshoot {stiff.overshoot[0]:.1f} %, "
+print(f"after {explore.n_rounds} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
+      f"gains {np.round(explore.gains, 4)}, ISE {explore.cost:.4f} {X}² s, overshoot {stiff.overshoot[0]:.1f} %, "
       f"settling {stiff.settling_time[0]:.2f} s")
 
 # %% [markdown]

@@ -67,7 +67,7 @@ tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATI
 # NBVAL_CHECK_OUTPUT
 for r, t in tuned.items():
     print(f"{r}: Kp = {t.gains[0]:.4f} {U}/{X}, Ki = {t.gains[1]:.4f} {U}/({X} s), Kd = {t.gains[2]:.4f} {U} s/{X} "
-          f"(model ISE {t.ise:.4f} {X}² s)")
+          f"(model ISE {t.cost:.4f} {X}² s)")
 
 # %% [markdown]
 # ## The model in the recorded loop (Fig. 13 on the rig's own data)
@@ -326,7 +326,7 @@ if EMULATOR:
 
 # %%
 def rig_ise(reference):
-    return lambda gains: experiment(gains, reference).ise
+    return lambda gains: {"cost": experiment(gains, reference).ise}
 
 tuned_rig = {r: eha.tune(space=paper.D, large_space=paper.D_LARGE, reference=r, evaluate=rig_ise(r))
              for r in exp}

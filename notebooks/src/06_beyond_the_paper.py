@@ -113,13 +113,13 @@ if not EMULATOR:
 t0 = time.perf_counter()
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 elapsed = time.perf_counter() - t0
-batch = opt.batch
+batch = opt.info["batch"]                      # the criteria of every grid point
 J = np.where(batch.stable, batch["step_ise"], np.inf)
 free = int(np.argmin(J))
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.feasible_fraction:.1%}")
+print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.info['grid_feasible_fraction']:.1%}")
 print(f"constrained optimum: Kp = {opt.gains[0]:.3f} {U}/{X}, Ki = {opt.gains[1]:.3f} {U}/({X} s), "
       f"Kd = {opt.gains[2]:.4f} {U} s/{X}, step ISE {opt.cost:.4f} {X}² s")
 print(f"unconstrained best of the grid: Kp = {batch.gains[free, 0]:.2f}, Ki = {batch.gains[free, 1]:.2f}, "
@@ -299,32 +299,20 @@ eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
 # The problem is part 1's: minimise the step ISE subject to `CONSTRAINTS` over `BOX`, starting
 # from Table 2's gains, within `BUDGET` experiments. Each "experiment" is one step test on the
 # emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
-# step test). `eha.robust_evaluator` with the one nominal scenario and `plants=[model]` is that
-# experiment; a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a
-# constraint-breaking trial (its emulator step test still ran). Without the emulator (another Ts),
+# step test). `eha.rig_evaluator(..., plant=model)` is that experiment: it holds the constraints,
+# gives every experiment its own noise seed (spawned from `SEED + 1`) and counts them; a gain set
+# whose *model* loop is unstable gets Ms = inf, so it counts as a constraint-breaking trial (its
+# emulator step test still ran). Without the emulator (another Ts),
 # each experiment is the identified model's exact criteria instead (`eha.evaluator`), and the
 # result is the model's, labelled so.
 
 # %%
 x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
 RIG = "emulated rig" if EMULATOR else "identified model"
-n_runs = [0]
-
-
-rig_ev = eha.robust_evaluator([eha.EHAParams()], cost="step_ise", aggregate_kind="mean", constraints=CONSTRAINTS,
-                              plants=[model], duration=DURATION, noise=True)
-
-
-def rig_experiment(gains):
-    """One step test on the emulated rig per gain set, each with its own sensor-noise draw."""
-    first = SEED + 1 + n_runs[0]
-    n_runs[0] += len(gains)
-    return rig_ev(gains, seed=first + np.arange(len(gains)))
-
-
-experiment = rig_experiment if EMULATOR else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
-adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS,
-                             seed=SEED, batch=BATCH, noise=EMULATOR)
+experiment = (eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, duration=DURATION, noise=True,
+                                seed=SEED + 1) if EMULATOR
+              else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION))
+adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
 adaptive.history.round(4).tail(5)
 
 # %% [markdown]
@@ -337,13 +325,13 @@ adaptive.history.round(4).tail(5)
 # NBVAL_CHECK_OUTPUT
 print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
 print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
-print(f"observed ISE {adaptive.cost:.3f} {X}² s, overshoot {adaptive.constraints['overshoot']:.1f} %, "
-      f"Ms {adaptive.constraints['Ms']:.2f}")
+print(f"observed ISE {adaptive.cost:.3f} {X}² s, overshoot {adaptive.values['overshoot']:.1f} %, "
+      f"Ms {adaptive.values['Ms']:.2f}")
 model_unstable = int((~eha.margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
 print(f"trials unstable on the identified model: {model_unstable} (failed runs: {adaptive.n_unstable}); "
       f"constraint-breaking trials: {adaptive.n_infeasible}")
-assert adaptive.n_evaluations <= BUDGET and adaptive.feasible
-assert all(adaptive.constraints[k] <= b for k, b in CONSTRAINTS.items())
+assert adaptive.n_evaluations == experiment.n_evaluations <= BUDGET and adaptive.feasible
+assert all(adaptive.values[k] <= b for k, b in CONSTRAINTS.items())
 assert max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations
 
 # %% [markdown]
@@ -376,19 +364,19 @@ assert ise_rec < 0.6 * ise_t2
 # ### Convergence: best feasible ISE against experiments
 # Left: this run's recommendation after each experiment (its observed ISE; with noise the pick is
 # by the smoothed surrogate, so the curve need not fall monotonically) beside Steps 1–7
-# (`eha.tune(evaluate=experiment, constraints=CONSTRAINTS)`, Table 1's D and D′ with a metamodel
+# (`eha.tune(evaluate=experiment, space=paper.D, large_space=paper.D_LARGE)`, Table 1's D and D′ with a metamodel
 # per constraint) on the same experiments: its best observed-feasible ISE over its 1000+
 # evaluations. Both are computed here, and part 1's brute-force constrained optimum of the model
 # ($J^*$, 12 000+ exact evaluations) is drawn for reference.
 
 # %%
 t0 = time.perf_counter()
-steps = eha.tune(evaluate=experiment, constraints=CONSTRAINTS)
+steps = eha.tune(evaluate=experiment, space=paper.D, large_space=paper.D_LARGE)   # the constraints: the evaluator's
 t_steps = time.perf_counter() - t0
 hs = steps.history
-steps_trace = np.minimum.accumulate(np.where(hs["feasible"], hs["ise_simulated"], np.inf))
+steps_trace = hs["best_cost"].to_numpy()
 h = adaptive.history
-adaptive_trace = np.where(h["feasible"].cummax(), h["best cost"], np.nan)
+adaptive_trace = np.where(np.isfinite(h["best_cost"]), h["best_cost"], np.nan)
 
 # %% [markdown]
 # Right: the peers. Each run of the full comparison on the emulator costs minutes (a single-gain
@@ -406,12 +394,12 @@ model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
 seeds = range(SEED, SEED + N_SEEDS)
 traces = {"tune_adaptive": []}
 for s in seeds:
-    ha = eha.tune_adaptive(model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s).history
-    traces["tune_adaptive"].append(np.where(ha["feasible"].cummax(), ha["best cost"], np.inf))
+    ha = eha.tune_adaptive(model_eval, BOX, x0=x_start, budget=BUDGET, seed=s).history
+    traces["tune_adaptive"].append(ha["best_cost"].to_numpy())
 for name in eha.peers.PEERS:
-    runs = [eha.peers.run_peer(name, model_eval, BOX, x0=x_start, budget=BUDGET, constraints=CONSTRAINTS, seed=s)
+    runs = [eha.peers.run_peer(name, model_eval, BOX, x0=x_start, budget=BUDGET, seed=s)
             for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
-    traces[name] = [np.pad(r.best_cost, (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
+    traces[name] = [np.pad(r.history["best_cost"].to_numpy(), (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
 median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
 
 # %%
@@ -444,7 +432,9 @@ for name, m in median.items():
     print(f"  {name:16s}" + "".join(f"  @{n}: {100 * (m[n - 1] - opt.cost) / opt.cost:7.2f}" for n in checks))
 
 # %%
-print(f"Steps 1-7: {t_steps:.1f} s; the peer comparison: {sum(len(t) for t in traces.values())} runs")
+print(f"Steps 1-7: {t_steps:.1f} s; {RIG} experiments in part 2: {experiment.n_evaluations}; "
+      f"the peer comparison: {sum(len(t) for t in traces.values())} runs")
+assert experiment.n_evaluations == adaptive.n_evaluations + steps.n_evaluations
 assert steps.n_evaluations > 20 * BUDGET and np.isfinite(steps_trace[-1])
 assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
 regret = {name: (m[-1] - opt.cost) / opt.cost for name, m in median.items()}

@@ -1,6 +1,6 @@
 """Benchmark: constrained PID tuning in few experiments -- tune_adaptive against its peers.
 
-Problem (issue 8): minimise the step ISE [cm² s] (10 s horizon) subject to overshoot <= 5 %
+Problem: minimise the step ISE [cm² s] (10 s horizon) subject to overshoot <= 5 %
 and Ms <= 1.6 over the box Kp [0.1, 6] V/cm x Ki [0, 1] V/(cm s) x Kd [0, 0.3] V s/cm, from
 the safe start of Table 2 (0.968, 0.04, 0.0091).
 
@@ -50,8 +50,7 @@ import pandas as pd
 import ehatools as eha
 from ehatools import peers
 from ehatools.adaptive import AdaptiveTuner
-from ehatools.baselines import polish_cobyqa
-from ehatools.defaults import GAIN_COLUMNS
+from ehatools._optim import polish_cobyqa
 
 BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
 X0 = np.array(eha.paper.TABLE2["sine"])
@@ -153,7 +152,7 @@ def _unscale(u):
 # (X (n, 3) evaluated gains, rows (n,) recommendation row after each evaluation, -1: none).
 
 def _observed(obs, rows=None):
-    return obs.X, (obs.best_rows() if rows is None else rows)
+    return obs.X, (obs.result("observed").details["best_row"].to_numpy() if rows is None else rows)
 
 
 def run_adaptive(evaluate, seed, budget, noise):
@@ -167,15 +166,13 @@ def run_adaptive(evaluate, seed, budget, noise):
                 tuner.tell(g, obs(g))
         except peers.BudgetExhausted:
             pass
-    h = tuner.result().history
-    best = h["best row"].to_numpy()
-    return _observed(obs, np.where(h["feasible"].to_numpy()[best], best, -1))
+    return _observed(obs, tuner.result().details["best_row"].to_numpy())
 
 
 def _peer(fn, **kw):
     def run(evaluate, seed, budget, noise):
         r = fn(evaluate, BOUNDS, x0=X0, budget=budget, constraints=LIMITS, seed=kw.get("seed", 0) + seed)
-        return r.history[list(GAIN_COLUMNS)].to_numpy(float), r.best_row
+        return r.evaluated, r.details["best_row"].to_numpy()
     return run
 
 
@@ -232,13 +229,9 @@ DETERMINISTIC = {"COBYQA", "Nelder-Mead"}     # no seed: one run on noiseless pr
 NOT_THREAD_SAFE = {"COBYQA"}    # scipy runs one COBYQA at a time (a module lock): no lockstep on (c)
 
 
-HAS_CONSTRAINED_TUNE = "constraints" in eha.tune.__code__.co_varnames
-
-
 def steps_1_7(truth, noise, rng):
-    """The paper's Steps 1-7 (``eha.tune``, Table 1's D and D') with ``constraints=`` (issue 7;
-    a metamodel per constraint) when this ehatools has it, else a feasibility filter (an
-    infeasible gain set's ISE is inf).  Returns (gains, n_evaluations, its ISE)."""
+    """The paper's Steps 1-7 (``eha.tune``, Table 1's D and D') with ``constraints=`` (a metamodel
+    per constraint).  Returns (gains, n_evaluations, its ISE, the best feasible ISE per evaluation)."""
     def ev(g):
         v = truth(g)
         if noise:
@@ -246,14 +239,8 @@ def steps_1_7(truth, noise, rng):
         return v
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        if HAS_CONSTRAINED_TUNE:
-            r = eha.tune(evaluate=ev, constraints=LIMITS)
-        else:
-            r = eha.tune(evaluate=lambda g: (lambda v: np.where(violation(v) == 0, v["cost"], np.inf))(ev(g)))
-    h = r.history
-    feas = h["feasible"].to_numpy(bool) if "feasible" in h else np.isfinite(h["ise_simulated"].to_numpy())
-    trace = np.minimum.accumulate(np.where(feas, h["ise_simulated"].to_numpy(float), np.inf))
-    return r.gains, r.n_evaluations, r.ise, trace
+        r = eha.tune(evaluate=ev, space=eha.paper.D, large_space=eha.paper.D_LARGE, constraints=LIMITS)
+    return r.gains, r.n_evaluations, r.cost, r.history["best_cost"].to_numpy()
 
 
 # ----------------------------------------------------------------------------- lockstep batching (c)
@@ -427,9 +414,7 @@ def main(argv=None):
     methods = [m for m in methods if m not in skipped]
     print(f"bench_tuners: seeds {n_seeds}, budget {budget}, problems {problems}, methods {methods}")
     print(f"skipped (not installed): {skipped or 'none'}")
-    print("Steps 1-7: " + ("eha.tune(evaluate, constraints=...) (issue 7's constrained Steps 1-7)"
-                           if HAS_CONSTRAINED_TUNE else "eha.tune has no constraints= on this branch: "
-                           "a feasibility filter (infeasible ISE = inf) stands in"))
+    print("Steps 1-7: eha.tune(evaluate, space=paper.D, large_space=paper.D_LARGE, constraints=...)")
     model = arx_model()
     checks = [c for c in CHECKS if c <= budget]
     rows, conv, gt = [], [], {}
