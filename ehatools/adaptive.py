@@ -179,7 +179,7 @@ class AdaptiveTuner:
     safe_model : control.TransferFunction or object with ``to_tf()``, optional
         An identified discrete SISO plant, command [V] -> position [cm].  Every proposed gain set
         (the initial design included) is checked on it before :meth:`ask` returns it; an unsafe
-        one is replaced by the nearest safe candidate (history column ``replaced``).
+        one is replaced by the nearest safe candidate (``details`` column ``replaced`` of the result).
     safe_limits : dict, optional
         Limits of the gate, names from :data:`SAFE_LIMITS`, e.g. ``{"stable": True, "Ms": 2.0}``;
         default ``{"stable": True}`` (stability is always required).
@@ -821,7 +821,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         :class:`ehatools.evaluate.Evaluator` also brings its cost name, constraints and units).  ``inf`` cost marks an
         unstable run.  Gains are Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].  A call that raises,
         misses ``timeout`` or returns NaN is a failed experiment: recorded with its reason
-        (history column ``failed``), counted in the budget, treated as infeasible.
+        (``details`` column ``failed`` of the result), counted in the budget, treated as infeasible.
     bounds : array_like, shape (d, 2)
         (low, high) per gain [gain units].
     x0 : array_like, shape (d,), optional

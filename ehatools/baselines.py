@@ -212,8 +212,9 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     res = tuning_result(*cols[:3], cons, cols[3], sum((part[4] for part in log), []), "brute force + polish"
                         if len(log) > 1 else "brute force", cost, criteria_units(plant, cost, cons))
     grid_best = int(res.details["best_row"].iloc[G.shape[0] - 1]) if feas.any() else res.row
-    return dataclasses.replace(res, info={"batch": c, "grid_gains": G[grid_best].copy(), "grid_cost": float(J[grid_best]),
-                                          "grid_feasible_fraction": float(feas.mean())})
+    info = {"batch": c, "grid_gains": G[grid_best].copy(), "grid_cost": float(J[grid_best]),
+            "grid_feasible_fraction": float(feas.mean())}
+    return dataclasses.replace(res, info=info)
 
 
 def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,

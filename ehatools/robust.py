@@ -346,7 +346,8 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
         per = scenario_criteria(gains, [rig], names, plants=plants, seed=own, **run_kw)
         return {"cost": per[cost][0], **{n: per[n][0] for n in constraints}}
 
-    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints), info={"params": rig, "seeds": seeds})
+    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints),
+                     info={"params": rig, "seeds": seeds})
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,8 @@ def test_every_tuner_returns_a_tuning_result_with_the_same_history_columns(resul
         assert list(res.history.columns) == columns, name
         assert res.constraints == CONS and res.n_evaluations == len(res.history), name
         h = res.history
-        assert res.cost == h.loc[res.row, "cost"] and np.array_equal(res.gains, h.loc[res.row, ["Kp", "Ki", "Kd"]]), name
+        assert res.cost == h.loc[res.row, "cost"], name
+        assert np.array_equal(res.gains, h.loc[res.row, ["Kp", "Ki", "Kd"]].to_numpy(float)), name
         assert res.values == {k: h.loc[res.row, k] for k in CONS} and res.feasible == h.loc[res.row, "feasible"], name
         assert h["round"].min() == 1 and np.all(np.diff(h["round"]) >= 0), name
     # the tuners that got the evaluator know its cost name and units
