@@ -101,13 +101,13 @@ if not EMULATOR:
 t0 = time.perf_counter()
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 elapsed = time.perf_counter() - t0
-batch = opt.batch
+batch = opt.info["batch"]                      # the criteria of every grid point
 J = np.where(batch.stable, batch["step_ise"], np.inf)
 free = int(np.argmin(J))
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.feasible_fraction:.1%}")
+print(f"{batch.gains.shape[0]} gain sets; stable {batch.stable.mean():.1%}; feasible {opt.info['grid_feasible_fraction']:.1%}")
 print(f"constrained optimum: Kp = {opt.gains[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {opt.gains[1]:.3f} {cmd_unit}/({pos_unit} s), "
       f"Kd = {opt.gains[2]:.4f} {cmd_unit} s/{pos_unit}, step ISE {opt.cost:.4f} {pos_unit}² s")
 print(f"unconstrained best of the grid: Kp = {batch.gains[free, 0]:.2f}, Ki = {batch.gains[free, 1]:.2f}, "
