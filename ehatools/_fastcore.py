@@ -1,12 +1,13 @@
 """Compiled core of the rig emulator (private; used by :mod:`ehatools.emulator` only).
 
-The right-hand side of :func:`ehatools.emulator.rhs`, written per column as scalar code,
-and integrated over each sample interval by the L-stable Rosenbrock-W method ROS34PW2
+The right-hand side of :func:`ehatools.emulator.rhs`, written per column as scalar code.
+Within a sample interval the command is held, so the spool follows eq. (9)'s exact
+solution; (x_p, v_p, P_L) are integrated by the L-stable Rosenbrock-W method ROS34PW2
 (J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3 for partial
-differential algebraic equations of index 1", BIT Numer. Math. 45 (2005) 761-787),
-with a fixed number of steps per interval and the analytic Jacobian.  The whole
-sampled loop (sensor, PID law, DAC, plant) runs here for every column, so a run has
-no per-sample Python overhead.
+differential algebraic equations of index 1", BIT Numer. Math. 45 (2005) 761-787) in its
+non-autonomous form, with the analytic Jacobian and error-controlled steps per column.
+The whole sampled loop (sensor, PID law, DAC, plant) runs here for every column, so a
+run has no per-sample Python overhead.
 
 Every function is compiled by numba with its on-disk cache, so a fresh kernel loads
 the machine code instead of compiling it again.
@@ -24,7 +25,8 @@ __all__ = ["N_CONSTS", "step_columns", "run_columns"]
 N_CONSTS = 16   # rows of the constants array, in the order of emulator._consts_one
 
 # ROS34PW2 (Rang & Angermann 2005, Table 4): stages k_i solve
-#   (I - h g J) k_i = h f(x + sum_j a_ij k_j) + h J sum_j c_ij k_j,   x+ = x + sum_i b_i k_i
+#   (I - h g J) k_i = h f(t + alpha_i h, x + sum_j a_ij k_j) + h J sum_j c_ij k_j + gamma_i h^2 f_t,
+#   x+ = x + sum_i b_i k_i
 _G = 4.3586652150845900e-01
 _A21 = 8.7173304301691801e-01
 _A31, _A32 = 8.4457060015369423e-01, -1.1299064236484185e-01
@@ -37,70 +39,49 @@ _E1 = _B1 - 3.7810903145819369e-01
 _E2 = _B2 - (-9.6042292212423178e-02)
 _E3 = _B3 - 0.5
 _E4 = _B4 - 2.1793326075422950e-01
+# the non-autonomous terms: stage times alpha_i = sum_j a_ij, and gamma_i = sum_j c_ij + g (gamma_1 = g,
+# gamma_4 = 0 to rounding, so stage 4 has no f_t term)
+_ALPHA2, _ALPHA3 = _A21, _A31 + _A32
+_GS2, _GS3 = _C21 + _G, _C31 + _C32 + _G
 
 _jit = numba.njit(cache=True, fastmath=False, nogil=True)
 
 
 @_jit
-def _rhs(xp, vp, pl, xv, u, d, c, j, friction, lag):
-    """Derivatives of column j's state; the same equations and contact rule as emulator.rhs."""
+def _spool(t, xv0, x_inf, inv_tau):
+    """Eq. (9)'s exact solution: the spool [-] at time t [s] into the interval, from xv0 towards x_inf."""
+    return x_inf + (xv0 - x_inf) * math.exp(-t * inv_tau)
+
+
+@_jit
+def _rhs(xp, vp, pl, xv, sg, d, c, j, friction, jac):
+    """Derivatives of column j's (x_p, v_p, P_L) at spool xv of sign sg: the equations and contact
+    rule of emulator.rhs.  With jac, also the non-zero entries (j11, j12, j21, j22, j2v) of the
+    Jacobian, j2v = d(dP_L/dt)/dx_v, from the same square roots and tanh (else zeros)."""
     ps, kq, dlam, area, mass = c[0, j], c[1, j], c[2, j], c[3, j], c[4, j]
     gam, ct, stroke = c[8, j], c[9, j], c[12, j]
-    sg = 1.0 if xv > 0 else (-1.0 if xv < 0 else 0.0)
-    dp = ps - sg * pl
-    q = (kq * xv) * (dp / math.sqrt(math.sqrt(dp * dp + dlam * dlam)))
-    force = area * pl - d - c[13, j]
-    if friction:
-        force = force - c[5, j] * vp - c[6, j] * math.tanh(vp * c[7, j])
-    acc = force / mass
-    if (xp >= stroke and vp >= 0 and force > 0) or (xp <= 0 and vp <= 0 and force < 0):
-        acc = 0.0
-    dxv = ((c[15, j] * u - c[14, j]) * c[10, j] - xv) * c[11, j] if lag else 0.0
-    return vp, acc, gam * (q - ct * pl - area * vp), dxv
-
-
-@_jit
-def _jacobian(xp, vp, pl, xv, u, d, c, j, friction, lag):
-    """The non-zero entries (j11, j12, j21, j22, j23, j33) of the Jacobian of _rhs."""
-    ps, kq, dlam, area, mass = c[0, j], c[1, j], c[2, j], c[3, j], c[4, j]
-    gam, ct = c[8, j], c[9, j]
-    sg = 1.0 if xv > 0 else (-1.0 if xv < 0 else 0.0)
     dp = ps - sg * pl
     r2 = dp * dp + dlam * dlam
-    s = dp / math.sqrt(math.sqrt(r2))
-    ds = (0.5 * dp * dp + dlam * dlam) / (r2 * math.sqrt(math.sqrt(r2)))     # d s / d dp
-    j11 = 0.0
+    root4 = math.sqrt(math.sqrt(r2))
+    s = dp / root4
+    force = area * pl - d - c[13, j]
+    th = 0.0
     if friction:
         th = math.tanh(vp * c[7, j])
-        j11 = -(c[5, j] + c[6, j] * c[7, j] * (1.0 - th * th)) / mass
-    j12 = area / mass
-    j21 = -gam * area
-    j22 = gam * (-kq * abs(xv) * ds - ct)
-    j23 = gam * kq * s
-    j33 = -c[11, j] if lag else 0.0
-    return j11, j12, j21, j22, j23, j33
-
-
-@_jit
-def _solve(hg, jac, r0, r1, r2, r3):
-    """Solve (I - hg J) k = r for the Jacobian's structure (rows x_p, v_p, P_L, x_v)."""
-    j11, j12, j21, j22, j23, j33 = jac
-    k3 = r3 / (1.0 - hg * j33)
-    a11, a12 = 1.0 - hg * j11, -hg * j12
-    a21, a22 = -hg * j21, 1.0 - hg * j22
-    b2 = r2 + hg * j23 * k3
-    det = a11 * a22 - a12 * a21
-    k1 = (r1 * a22 - a12 * b2) / det
-    k2 = (a11 * b2 - a21 * r1) / det
-    k0 = r0 + hg * k1
-    return k0, k1, k2, k3
-
-
-@_jit
-def _jv(jac, v0, v1, v2, v3):
-    """J v for the Jacobian's structure."""
-    j11, j12, j21, j22, j23, j33 = jac
-    return v1, j11 * v1 + j12 * v2, j21 * v1 + j22 * v2 + j23 * v3, j33 * v3
+        force = force - c[5, j] * vp - c[6, j] * th
+    acc = force / mass
+    blocked = (xp >= stroke and vp >= 0 and force > 0) or (xp <= 0 and vp <= 0 and force < 0)
+    if blocked:
+        acc = 0.0
+    f2 = gam * ((kq * xv) * s - ct * pl - area * vp)
+    if not jac:
+        return vp, acc, f2, 0.0, 0.0, 0.0, 0.0, 0.0
+    ds = (0.5 * dp * dp + dlam * dlam) / (r2 * root4)     # d s / d dp
+    j11, j12 = 0.0, 0.0                    # against a stop the acceleration row is zero
+    if not blocked:
+        j11 = -(c[5, j] + c[6, j] * c[7, j] * (1.0 - th * th)) / mass if friction else 0.0
+        j12 = area / mass
+    return vp, acc, f2, j11, j12, -gam * area, gam * (-kq * sg * xv * ds - ct), gam * kq * s
 
 
 @_jit
@@ -122,69 +103,88 @@ def _project(x, c, j):
 
 
 @_jit
-def _ros_step(x, u, d, h, c, j, friction, lag, scale):
-    """One ROS34PW2 step of length h [s] on column j's state x (4,), in place."""
-    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
-    jac = _jacobian(x0, x1, x2, x3, u, d, c, j, friction, lag)
+def _solve(r0, r1, r2, hg, lu):
+    """Solve (I - hg J) k = r for J's structure: lu = the (v_p, P_L) block of I - hg J and
+    1 / its determinant; the x_p row is k0 = r0 + hg k1."""
+    a11, a12, a21, a22, inv = lu
+    k1 = (r1 * a22 - a12 * r2) * inv
+    k2 = (a11 * r2 - a21 * r1) * inv
+    return r0 + hg * k1, k1, k2
+
+
+@_jit
+def _ros_step(x, t, h, xv0, x_inf, inv_tau, sg, d, c, j, friction, scale):
+    """One ROS34PW2 step of length h [s] from t [s] on column j's (x_p, v_p, P_L) = x[:3], in place.
+
+    The spool is eq. (9)'s exact solution (_spool), of sign sg over the step, so the plant is the
+    non-autonomous 3-state ODE y' = f(t, y): the stages are evaluated at t + alpha_i h and carry
+    gamma_i h^2 f_t, with f_t = df/dx_v dx_v/dt at t.  Returns the scaled error estimate.
+    """
+    x0, x1, x2 = x[0], x[1], x[2]
+    xv = _spool(t, xv0, x_inf, inv_tau)
+    f0, f1, f2, j11, j12, j21, j22, j2v = _rhs(x0, x1, x2, xv, sg, d, c, j, friction, True)
     hg = h * _G
-    f = _rhs(x0, x1, x2, x3, u, d, c, j, friction, lag)
-    k10, k11, k12, k13 = _solve(hg, jac, h * f[0], h * f[1], h * f[2], h * f[3])
+    a11, a12, a21, a22 = 1.0 - hg * j11, -hg * j12, -hg * j21, 1.0 - hg * j22
+    lu = (a11, a12, a21, a22, 1.0 / (a11 * a22 - a12 * a21))
+    ft = h * h * j2v * (x_inf - xv) * inv_tau            # h^2 f_t, on the P_L row only
+    # stage i: (I - h g J) k_i = h f(t + alpha_i h, y + sum a_ij k_j) + h J sum c_ij k_j + gamma_i h^2 f_t
+    r0, r1, r2 = h * f0, h * f1, h * f2 + _G * ft
+    k10, k11, k12 = _solve(r0, r1, r2, hg, lu)
     # stage 2
-    f = _rhs(x0 + _A21 * k10, x1 + _A21 * k11, x2 + _A21 * k12, x3 + _A21 * k13, u, d, c, j, friction, lag)
-    w = _jv(jac, _C21 * k10, _C21 * k11, _C21 * k12, _C21 * k13)
-    k20, k21, k22, k23 = _solve(hg, jac, h * (f[0] + w[0]), h * (f[1] + w[1]), h * (f[2] + w[2]),
-                                h * (f[3] + w[3]))
+    f0, f1, f2 = _rhs(x0 + _A21 * k10, x1 + _A21 * k11, x2 + _A21 * k12,
+                      _spool(t + _ALPHA2 * h, xv0, x_inf, inv_tau), sg, d, c, j, friction, False)[:3]
+    w1, w2 = _C21 * k11, _C21 * k12
+    r0, r1, r2 = h * (f0 + w1), h * (f1 + j11 * w1 + j12 * w2), h * (f2 + j21 * w1 + j22 * w2) + _GS2 * ft
+    k20, k21, k22 = _solve(r0, r1, r2, hg, lu)
     # stage 3
-    f = _rhs(x0 + _A31 * k10 + _A32 * k20, x1 + _A31 * k11 + _A32 * k21, x2 + _A31 * k12 + _A32 * k22,
-             x3 + _A31 * k13 + _A32 * k23, u, d, c, j, friction, lag)
-    w = _jv(jac, _C31 * k10 + _C32 * k20, _C31 * k11 + _C32 * k21, _C31 * k12 + _C32 * k22,
-            _C31 * k13 + _C32 * k23)
-    k30, k31, k32, k33 = _solve(hg, jac, h * (f[0] + w[0]), h * (f[1] + w[1]), h * (f[2] + w[2]),
-                                h * (f[3] + w[3]))
-    # stage 4 (a_4 = e_3: evaluated at x + k3)
-    f = _rhs(x0 + k30, x1 + k31, x2 + k32, x3 + k33, u, d, c, j, friction, lag)
-    w = _jv(jac, _C41 * k10 + _C42 * k20 + _C43 * k30, _C41 * k11 + _C42 * k21 + _C43 * k31,
-            _C41 * k12 + _C42 * k22 + _C43 * k32, _C41 * k13 + _C42 * k23 + _C43 * k33)
-    k40, k41, k42, k43 = _solve(hg, jac, h * (f[0] + w[0]), h * (f[1] + w[1]), h * (f[2] + w[2]),
-                                h * (f[3] + w[3]))
+    f0, f1, f2 = _rhs(x0 + _A31 * k10 + _A32 * k20, x1 + _A31 * k11 + _A32 * k21, x2 + _A31 * k12 + _A32 * k22,
+                      _spool(t + _ALPHA3 * h, xv0, x_inf, inv_tau), sg, d, c, j, friction, False)[:3]
+    w1, w2 = _C31 * k11 + _C32 * k21, _C31 * k12 + _C32 * k22
+    r0, r1, r2 = h * (f0 + w1), h * (f1 + j11 * w1 + j12 * w2), h * (f2 + j21 * w1 + j22 * w2) + _GS3 * ft
+    k30, k31, k32 = _solve(r0, r1, r2, hg, lu)
+    # stage 4 (a_4 = e_3: evaluated at y + k3, t + h; gamma_4 = 0: no f_t term)
+    f0, f1, f2 = _rhs(x0 + k30, x1 + k31, x2 + k32, _spool(t + h, xv0, x_inf, inv_tau), sg, d, c, j, friction,
+                      False)[:3]
+    w1, w2 = _C41 * k11 + _C42 * k21 + _C43 * k31, _C41 * k12 + _C42 * k22 + _C43 * k32
+    r0, r1, r2 = h * (f0 + w1), h * (f1 + j11 * w1 + j12 * w2), h * (f2 + j21 * w1 + j22 * w2)
+    k40, k41, k42 = _solve(r0, r1, r2, hg, lu)
     # the embedded solution's difference, sum_i (b_i - bhat_i) k_i, scaled per state
     e0 = _E1 * k10 + _E2 * k20 + _E3 * k30 + _E4 * k40
     e1 = _E1 * k11 + _E2 * k21 + _E3 * k31 + _E4 * k41
     e2 = _E1 * k12 + _E2 * k22 + _E3 * k32 + _E4 * k42
-    e3 = _E1 * k13 + _E2 * k23 + _E3 * k33 + _E4 * k43
-    err = max(abs(e0) * scale[0], abs(e1) * scale[1], abs(e2) * scale[2], abs(e3) * scale[3])
     x[0] = x0 + _B1 * k10 + _B2 * k20 + _B3 * k30 + _B4 * k40
     x[1] = x1 + _B1 * k11 + _B2 * k21 + _B3 * k31 + _B4 * k41
     x[2] = x2 + _B1 * k12 + _B2 * k22 + _B3 * k32 + _B4 * k42
-    x[3] = x3 + _B1 * k13 + _B2 * k23 + _B3 * k33 + _B4 * k43
-    x_inf = (c[15, j] * u - c[14, j]) * c[10, j]
-    if not lag:
-        x[3] = x_inf
-    else:        # eq. (9)'s exact solution runs monotonically from x_v to x_inf: keep the step inside
-        x[3] = min(max(x[3], min(x3, x_inf)), max(x3, x_inf))
     _project(x, c, j)
-    return err
+    return max(abs(e0) * scale[0], abs(e1) * scale[1], abs(e2) * scale[2])
+
+
+@_jit
+def _sign(v):
+    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
 @_jit
 def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
     """Advance column j over one sample interval Ts [s] with error-controlled steps.
 
-    h0 is the first trial step [s], xs a scratch (4,) for the trial step; returns (the next interval's first trial step, steps tried),
-    steps = -1 if the state is not finite, -2 if max_steps were not enough.  Every interval starts
-    with a new command, so the next one starts with the step this one's first step asked for.
+    The spool follows eq. (9) exactly, x_v(t) = x_inf + (x_v0 - x_inf) exp(-t/tau_v) (with no
+    valve lag, x_v = x_inf); where it crosses zero inside the interval the orifice flow has a kink
+    (the sign of x_v), and a step ends there.  h0 is the first trial step [s], xs a scratch (3,)
+    for the trial step; returns (the next interval's first trial step, steps tried), steps = -1 if
+    the state is not finite, -2 if max_steps were not enough.  Every interval starts with a new
+    command, so the next one starts with the step this one's first step asked for.
     """
-    if not lag:
-        x[3] = (c[15, j] * u - c[14, j]) * c[10, j]
+    inv_tau = c[11, j]
+    x_inf = (c[15, j] * u - c[14, j]) * c[10, j]
+    xv0 = x[3] if lag else x_inf
+    sg1 = _sign(xv0) if xv0 != 0 else _sign(x_inf)      # the spool's sign before and after a crossing
+    sg2 = _sign(x_inf) if x_inf != 0 else sg1
     t_end = Ts
-    if lag:
-        # the spool follows x_v(t) = x_inf + (x_v0 - x_inf) exp(-t/tau_v); where it crosses zero inside
-        # the interval the orifice flow has a kink (the sign of x_v): a step ends there
-        x_inf = (c[15, j] * u - c[14, j]) * c[10, j]
-        if x[3] * x_inf < 0:
-            t_cross = math.log((x[3] - x_inf) / (-x_inf)) / c[11, j]
-            if t_cross < Ts:
-                t_end = t_cross
+    if xv0 * x_inf < 0:
+        t_cross = math.log((xv0 - x_inf) / (-x_inf)) / inv_tau
+        if t_cross < Ts:
+            t_end = t_cross
     t = 0.0
     h = min(h0, Ts)
     h_start = -1.0
@@ -192,12 +192,13 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
     while t < Ts:
         if steps >= max_steps:
             return h, -2
-        stop = t_end if t < t_end else Ts
+        first = t < t_end
+        stop = t_end if first else Ts
         last = t + h >= stop * (1.0 - 1e-12)
         hh = stop - t if last else h
-        for i in range(4):
+        for i in range(3):
             xs[i] = x[i]
-        err = _ros_step(xs, u, d, hh, c, j, friction, lag, scale)
+        err = _ros_step(xs, t, hh, xv0, x_inf, inv_tau, sg1 if first else sg2, d, c, j, friction, scale)
         steps += 1
         if not (err <= 1.0):
             if not math.isfinite(err):
@@ -207,7 +208,7 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
             else:
                 h = hh * max(0.2, 0.9 * err ** (-1.0 / 3.0))
             continue
-        for i in range(4):
+        for i in range(3):
             x[i] = xs[i]
         t = stop if last else t + hh
         grow = 0.9 * err ** (-1.0 / 3.0) if err > 0 else 5.0
@@ -217,6 +218,7 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
         if h_start < 0:
             h_start = h_new
         h = h_new
+    x[3] = _spool(Ts, xv0, x_inf, inv_tau)
     ok = math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])
     return h_start, steps if ok else -1
 
@@ -229,7 +231,7 @@ def step_columns(x, u, d, Ts, h, c, friction, lag, scale, max_steps):
     status: -1 not finite, -2 too many steps), or (-1, 0).
     """
     xs = np.empty(4)
-    trial = np.empty(4)
+    trial = np.empty(3)
     for j in range(x.shape[1]):
         for i in range(4):
             xs[i] = x[i, j]
@@ -261,14 +263,14 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
     open-loop command [V]) and disturbance [N]; z (1 or n, N) sensor noise [V]; meas =
     (gain [V/m], lsb [V], half codes, u_max [V]); pid (7, n) = feedthrough, ki*Ts, a_d, b_d,
     c_d, lo, hi (lo > hi: no limits); rec (7, n, N) out: u_cmd, u, y, x_p, v_p, P_L, x_v.
-    scale (4, n): 1 / (tolerance x state scale); h0 (n,) first trial steps [s].
+    scale (3, n): 1 / tolerance of (x_p, v_p, P_L); h0 (n,) first trial steps [s].
     Returns (column, sample, status) of the first failure (status -1: a state is not finite, -2: the
     step limit), or (-1, -1, 0); and the number of accepted and rejected steps.
     """
     n, N = r.shape
     gain, lsb, half, umax = meas[0], meas[1], meas[2], meas[3]
     xs = np.empty(4)
-    trial = np.empty(4)
+    trial = np.empty(3)
     total = 0
     shared = z.shape[0] == 1
     for j in range(n):

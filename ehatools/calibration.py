@@ -91,6 +91,10 @@ _SCALE = {"coulomb_friction": 100.0, "viscous_friction": 1000.0, "leakage": 1e-1
 #: Fields a calibration cannot free: the measurement chain, the geometry the positions are measured in.
 _FIXED = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
 _STEP = 1e-3          # forward-difference step, share of each parameter's scale
+#: The Rosenbrock tolerances of the calibration's simulations (x_p [m], v_p [m/s], P_L [Pa]): a tenth of
+#: the emulator's default, so that the forward differences of the Jacobian see a parameter's effect and not
+#: the adaptive step control's (each perturbed column chooses its own steps).
+_ATOL = (3e-8, 3e-6, 1e9)
 _MIN_PER_PARAM = 10   # samples per estimated parameter, at least
 
 
@@ -389,7 +393,8 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
     else:
         g = np.array([controller.Kp, controller.Ki, controller.Kd]) / (length_scale * M_TO_CM)
         bank = PIDBank(np.tile(g, (n, 1)), controller.Ts, derivative=controller.derivative, N=controller.N)
-    run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed)
+    run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed,
+                   atol=_ATOL)
     to_rec = 1.0 / (length_scale * M_TO_CM)
     if not record:
         return run.y * to_rec, run.x_p

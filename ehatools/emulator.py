@@ -47,9 +47,13 @@ Modelling choices (all switchable or documented here):
   (``A_p = 2.764e-3 m^2``), and ``V_t`` is the sum of both chamber volumes at
   full stroke plus the hose volume (eq. (6) at mid-stroke).
 
-Integrator: fixed-step classical Runge-Kutta (RK4) with ``n_sub`` substeps per
-sample interval, vectorised over configurations (state arrays ``(4, n)``; the sampled
-record :class:`EmulatorRun` is (n, N), the orientation of :mod:`ehatools.response`).
+Integrator (``method``): by default the compiled Rosenbrock-W method of
+:mod:`ehatools._fastcore`, in which the spool follows eq. (9)'s exact solution over
+each interval (the command is held) and (x_p, v_p, P_L) take error-controlled steps
+(:data:`ROSENBROCK_ATOL`).  The reference ``method="rk4"``: fixed-step classical
+Runge-Kutta (RK4) with ``n_sub`` substeps per sample interval, vectorised over
+configurations (state arrays ``(4, n)``; the sampled record :class:`EmulatorRun` is
+(n, N), the orientation of :mod:`ehatools.response`).
 Scenario batches: a :class:`ParamColumns` gives each column its own rig
 parameters (the RHS constants become (n,) arrays) and ``n_sub`` may be an array,
 each column taking its own substeps (:func:`step_batch`).
@@ -94,10 +98,11 @@ MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are r
 _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
 #: Error weights of the Rosenbrock step control: the largest accepted local error estimate per step
-#: for x_p [m], v_p [m/s], P_L [Pa] and x_v [-].  The position is what the sensor samples and the
-#: spool drives it; the load pressure is left to the L-stable method, which damps its stiff
-#: transient (the hydraulic mode, far above the sampling rate) instead of resolving it.
-ROSENBROCK_ATOL = (3e-7, 1e-3, 1e9, 1e-6)
+#: for x_p [m], v_p [m/s] and P_L [Pa].  The position is what the sensor samples, and in open loop it
+#: integrates the velocity's error, so both are held tight; the load pressure
+#: is left to the L-stable method, which damps its stiff transient (the hydraulic mode, far above the
+#: sampling rate) instead of resolving it.  The spool x_v follows eq. (9)'s exact solution.
+ROSENBROCK_ATOL = (3e-7, 3e-5, 1e9)
 #: Rosenbrock steps within one sample interval beyond which a column is refused as too stiff.
 MAX_STEPS = 100_000
 
@@ -108,9 +113,17 @@ def _fast_consts(p, n):
     return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in c]))
 
 
-def _error_scale(p, n):
-    """1 / ROSENBROCK_ATOL per state and column, (4, n)."""
-    return np.ascontiguousarray(np.broadcast_to((1.0 / np.asarray(ROSENBROCK_ATOL))[:, None], (4, n)))
+def _error_scale(n, atol=None):
+    """1 / atol (default :data:`ROSENBROCK_ATOL`) per integrated state (x_p, v_p, P_L) and column, (3, n)."""
+    a = ROSENBROCK_ATOL if atol is None else atol
+    try:
+        a = np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}") \
+            from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
+    return np.ascontiguousarray(np.broadcast_to((1.0 / a)[:, None], (3, n)))
 
 
 def _rosenbrock_interval(x, u, d, Ts, p, h, consts, scale, friction, valve_lag):
@@ -447,7 +460,7 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
         u = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=float), (n,)))
         d = np.ascontiguousarray(np.broadcast_to(np.asarray(d, dtype=float), (n,)))
         return _rosenbrock_interval(x, u, d, float(Ts), p, np.full(n, float(Ts)), _fast_consts(p, n),
-                                    _error_scale(p, n), friction, valve_lag)
+                                    _error_scale(n), friction, valve_lag)
     if n_sub is None:
         n_sub = _default_substeps(p, Ts, friction)
     if np.ndim(n_sub) == 1:
@@ -585,7 +598,7 @@ def _per_sample(arr, N, n, name):
 
 def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, disturbance=None,
              noise=True, quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
-             n_sub=None, method=DEFAULT_METHOD):
+             n_sub=None, method=DEFAULT_METHOD, atol=None):
     """Sampled feedback loop on the emulator for n configurations at once.
 
     At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k))
@@ -625,6 +638,9 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         :func:`step_batch`).
     method : {"rosenbrock", "rk4"}
         Integrator, see :func:`step_batch`.
+    atol : sequence of 3 float, optional
+        ``method="rosenbrock"`` only: the step control's tolerances for (x_p [m], v_p [m/s],
+        P_L [Pa]); default :data:`ROSENBROCK_ATOL`.
 
     Returns
     -------
@@ -637,11 +653,16 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
         ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
         (the first one is named); an ``x0`` that is not finite, outside the stroke, or
         with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry; an
-        unknown ``method``; a column that diverges or is too stiff (named).
+        unknown ``method``; ``atol`` with ``method="rk4"``, or not 3 positive numbers; a column that
+        diverges or is too stiff (named).
     """
     p = params
     Ts = positive_ts(Ts)
     method = integrator_method(method, n_sub)
+    if atol is not None and method != "rosenbrock":
+        raise ValueError(f"atol (the Rosenbrock step control's tolerances) applies to method='rosenbrock' only, "
+                         f"got method={method!r}")
+    scale = _error_scale(n, atol) if method == "rosenbrock" else None
     r_given = check_finite(r, "r")
     N = r_given.shape[-1]
     r = _per_sample(r_given, N, n, "r")
@@ -656,12 +677,12 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     seed = noise_seeds(seed, n)
     if method == "rosenbrock" and (controller is None or bank is not None):
         return _run_compiled(bank, controller is None, r, r_given, d, Ts, p, n, x0, noise, quantise, saturate,
-                             friction, valve_lag, seed)
+                             friction, valve_lag, seed, scale)
     if bank is not None:
         controller = bank.step
     if method == "rosenbrock":
         h = np.full(n, Ts)
-        consts, scale = _fast_consts(p, n), _error_scale(p, n)
+        consts = _fast_consts(p, n)
 
         def advance(x, u, dk):
             return _rosenbrock_interval(x, np.ascontiguousarray(u, dtype=float),
@@ -701,7 +722,7 @@ def _emulator_run(open_loop, r, r_given, rec, x, N, Ts):
 
 
 def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise, saturate, friction, valve_lag,
-                  seed):
+                  seed, scale):
     """run_loop with the PID law (or the open-loop command), sensor, DAC and plant compiled."""
     N = r.shape[1]
     gain = p.sensor_span / p.stroke
@@ -726,7 +747,7 @@ def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise,
     j, k, status, _ = _fastcore.run_columns(
         x, np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(d, dtype=float), z, float(Ts),
         np.full(n, float(Ts)), _fast_consts(p, n), meas, pid, not open_loop, friction, valve_lag, noisy,
-        quantise, saturate, rec, _error_scale(p, n), MAX_STEPS)
+        quantise, saturate, rec, scale, MAX_STEPS)
     if j >= 0:
         _integration_failure(p, j, status, k)
     if bank is not None:
@@ -737,7 +758,7 @@ def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise,
 
 def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
              saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None,
-             method=DEFAULT_METHOD) -> EmulatorRun:
+             method=DEFAULT_METHOD, atol=None) -> EmulatorRun:
     """Open-loop run with a zero-order-held command.
 
     Parameters
@@ -747,7 +768,7 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
         Requested valve command at the sample instants [V], one row per configuration.
     Ts : float
         Sample interval [s].
-    x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub, method
+    x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub, method, atol
         As in :func:`run_loop`.
 
     Returns
@@ -758,7 +779,7 @@ def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, qu
     u = np.asarray(u, dtype=float)
     n = 1 if u.ndim == 1 else u.shape[0]
     run = run_loop(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction,
-                   valve_lag, seed, n_sub, method)
+                   valve_lag, seed, n_sub, method, atol)
     if u.ndim == 1:
         run = replace(run, **{k: getattr(run, k)[0] for k in ("y", "u", "u_cmd") + _STATE_NAMES})
     return run

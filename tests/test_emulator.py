@@ -241,3 +241,53 @@ def test_pidbank_loop_compiled_equals_the_python_controller_loop():
     np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a.x_p, b.x_p, rtol=0, atol=1e-12)
+
+
+def test_rosenbrock_spool_follows_the_exact_first_order_lag():
+    """The spool is eq. (9)'s closed-form solution over each interval, also across a sign change."""
+    u = np.r_[np.full(6, 4.0), np.full(6, -3.0), np.zeros(4)]
+    run = simulate(P, u, TS, noise=False, quantise=False)
+    decay = np.exp(-TS / P.valve_tau)
+    x_inf = (P.command_gain * u - P.valve_offset) / P.u_max
+    expected = np.empty(u.size + 1)
+    expected[0] = 0.0
+    for k in range(u.size):
+        expected[k + 1] = x_inf[k] + (expected[k] - x_inf[k]) * decay
+    np.testing.assert_allclose(run.x_v, expected[:-1], rtol=0, atol=1e-14)
+    assert run.x_end[3, 0] == pytest.approx(expected[-1], abs=1e-14)
+
+
+def test_rosenbrock_step_is_third_order_with_the_moving_spool():
+    """Equal ROS34PW2 steps over a short interval: the error falls by about 2**3 per halving.
+
+    The stage times alpha_i enter through the spool's exact solution: evaluated at the step's start
+    instead, the ratios drop to 3-5.
+    """
+    from ehatools import _fastcore, emulator
+    c = emulator._fast_consts(P, 1)
+    no_control = np.zeros(3)
+
+    def run(n, t_end=0.002):
+        x = np.array([P.stroke / 2, 0.05, 2e6])
+        for i in range(n):
+            _fastcore._ros_step(x, i * t_end / n, t_end / n, 0.2, 0.6, 1.0 / P.valve_tau, 1.0, 0.0, c, 0, True,
+                                no_control)
+        return x
+
+    ref = run(8192)
+    err = [np.abs(run(n) - ref) for n in (8, 16, 32)]
+    for coarse, fine in zip(err, err[1:]):
+        assert np.all(coarse / fine > 6.5), coarse / fine
+
+
+def test_rosenbrock_tolerances_are_checked_and_tighten_the_run():
+    with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):
+        simulate(P, np.zeros(3), TS, method="rk4", atol=(1e-7, 1e-5, 1e9))
+    for bad in [(1e-7, 1e-5), (1e-7, 0.0, 1e9), (1e-7, float("nan"), 1e9), "tight"]:
+        with pytest.raises(ValueError, match=r"atol must be 3 positive tolerances for \(x_p \[m\], v_p"):
+            simulate(P, np.zeros(3), TS, atol=bad)
+    u = np.repeat(np.random.default_rng(5).uniform(-8, 8, 6), 4)
+    ref = simulate(P, u, TS, noise=False, quantise=False, method="rk4", n_sub=400).x_p
+    loose = simulate(P, u, TS, noise=False, quantise=False).x_p
+    tight = simulate(P, u, TS, noise=False, quantise=False, atol=(3e-9, 3e-7, 1e9)).x_p
+    assert np.abs(tight - ref).max() < 0.1 * np.abs(loose - ref).max()
