@@ -428,7 +428,7 @@ def test_rendered_workbook_offline(browser, panels, report):
 
     folder, source = _html_folder()
     pages = sorted(folder.glob("[0-9][0-9]_*.html"))
-    assert len(pages) == 6, f"expected the six notebooks' pages in {folder}, found {[p.name for p in pages]}"
+    assert len(pages) == 8, f"expected the eight notebooks' pages in {folder}, found {[p.name for p in pages]}"
     found = {"source": source, "pages": {}}
     p = Page(browser)
     try:

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import nbformat
 import pytest
 
 from ehatools.workbook import NOTEBOOKS, find_notebooks
@@ -199,17 +200,21 @@ def test_parse_value_rules(tmp_path, monkeypatch):
         parse_value("REMOVE_MEANS", "0", {"01_a.ipynb": False})
 
 
-def test_example_params_file_uses_the_workbook_vocabulary():
-    """examples/hanging_load.toml reads, points at the shipped record and uses only the agreed names."""
-    from ehatools.workbook import read_params
+def test_example_params_files_use_the_workbook_vocabulary():
+    """The example files read, point at records in data/ and use only names the notebooks set."""
+    from ehatools.workbook import parameter_defaults, read_params
 
+    known = set().union(*(parameter_defaults(nbformat.read(p, as_version=4)) for p in find_notebooks(NOTEBOOKS)))
     params = read_params(NOTEBOOKS.parent / "examples" / "hanging_load.toml")
     assert Path(params["CSV_PATH"]) == (NOTEBOOKS.parent / "data" / "HangingLoad.csv").resolve()
     assert Path(params["CSV_PATH"]).exists()
     assert set(params) <= {"CSV_PATH", "COLUMNS", "TS", "ESTIMATION", "VALIDATION", "ORDERS", "OFFSET",
-                           "POSITION_UNIT", "CONTROLLER", "CALIBRATION"}
+                           "POSITION_UNIT", "CONTROLLER", "CALIBRATION", "ROBUST_KI", "ROBUST_KD"} and set(params) <= known
     assert params["COLUMNS"] == {"time": 0, "reference": 1, "output": 2, "input": 3}
     assert params["CONTROLLER"] == {"Kp": 3.0}
+    motor = read_params(NOTEBOOKS.parent / "examples" / "motor_rotation.toml")
+    assert Path(motor["CSV_PATH"]) == (NOTEBOOKS.parent / "data" / "MotorRotation.csv").resolve()
+    assert set(motor) <= known and "CALIBRATION" not in motor
 
 
 def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
