@@ -104,7 +104,7 @@ def test_custom_evaluate_counts_and_plugs_in():
     with pytest.raises(ValueError, match="plant"):
         tune()
     with pytest.raises(ValueError, match="mapping"):
-        tune(None, evaluate=lambda g: sweep(G, g, "sine").ise, max_rounds=1)
+        tune(None, evaluate=lambda g: sweep(G, g, "sine")["sine_ise"], max_rounds=1)
     with pytest.raises(ValueError, match="no effect"):
         tune(None, evaluate=evaluate, duration=5.0)
 
