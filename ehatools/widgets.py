@@ -60,12 +60,14 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
         ``(low, high, step)`` of each slider, in the gain's unit.
     references, plants : sequence of str
         Choices offered to ``callback`` as ``reference`` and ``plant``.
-    tuned : dict, optional
-        ``{reference: (Kp, Ki, Kd)}``; a button sets the sliders to the tuned gains of
-        the selected reference (on the sliders' grid).
+    tuned : dict or callable, optional
+        ``{reference: (Kp, Ki, Kd)}``, or a function ``tuned(reference) -> (Kp, Ki, Kd)``
+        called only when the button is pressed (an expensive tuning then runs on demand);
+        the button sets the sliders to the tuned gains of the selected reference (on the
+        sliders' grid).
     initial : tuple of float, optional
-        Starting ``(Kp, Ki, Kd)``, put on the sliders' grid; default: ``tuned[references[0]]``
-        or the slider midpoints.
+        Starting ``(Kp, Ki, Kd)``, put on the sliders' grid; default: the tuned gains of
+        ``references[0]`` or the slider midpoints.
 
     Returns
     -------
@@ -76,19 +78,22 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
 
     if not callable(callback):
         raise ValueError("callback must be callable as callback(Kp, Ki, Kd, reference, plant)")
-    tuned = dict(tuned or {})
+    if tuned is not None and not callable(tuned):
+        tuned = dict(tuned).get if tuned else None
     if initial is None:
-        initial = tuned.get(references[0], ((kp[0] + kp[1]) / 2, (ki[0] + ki[1]) / 2, (kd[0] + kd[1]) / 2))
+        initial = tuned(references[0]) if tuned is not None else None
+        if initial is None:
+            initial = ((kp[0] + kp[1]) / 2, (ki[0] + ki[1]) / 2, (kd[0] + kd[1]) / 2)
     s_kp = _slider("Kp", kp, initial[0], ".3f")
     s_ki = _slider("Ki", ki, initial[1], ".3f")
     s_kd = _slider("Kd", kd, initial[2], ".4f")
     s_ref = w.Dropdown(options=list(references), description="reference")
     s_plant = w.Dropdown(options=list(plants), description="plant")
-    button = w.Button(description="set tuned gains", disabled=not tuned,
+    button = w.Button(description="set tuned gains", disabled=tuned is None,
                       tooltip="set the sliders to the tuned gains for the selected reference")
 
     def _set_tuned(_):
-        gains = tuned.get(s_ref.value)
+        gains = tuned(s_ref.value)
         if gains is not None:
             s_kp.value, s_ki.value, s_kd.value = (_on_grid(g, spec) for g, spec in zip(gains, (kp, ki, kd)))
 

@@ -52,3 +52,20 @@ def test_gains_are_put_on_the_slider_grid_so_the_readout_is_the_value():
     assert all(float(f"{s.value:{s.readout_format}}") == s.value for s in (s_kp, s_ki, s_kd))
     panel.set_tuned(None)
     assert (s_kp.value, s_ki.value, s_kd.value) == (4.844, 0.0, 0.0067)
+
+
+def test_tuned_as_a_function_runs_only_for_the_reference_the_button_asks_for():
+    asked = []
+
+    def tuned(reference):
+        asked.append(reference)
+        return {"step": (0.7, 0.07, 0.0091), "sine": (0.968, 0.04, 0.0091)}[reference]
+
+    panel = gain_sliders(lambda **kw: None, tuned=tuned, initial=(1.0, 0.1, 0.01))
+    s_kp, s_ki, s_kd, s_ref, _ = panel.sliders
+    assert asked == []                                   # nothing tuned until the button is pressed
+    s_ref.value = "sine"
+    panel.set_tuned(None)
+    assert asked == ["sine"] and (s_kp.value, s_ki.value, s_kd.value) == (0.968, 0.04, 0.0091)
+    assert not panel.children[1].children[2].disabled
+    assert gain_sliders(lambda **kw: None, tuned={}).children[1].children[2].disabled
