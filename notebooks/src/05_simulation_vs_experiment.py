@@ -23,6 +23,8 @@
 # predicted on its reference; the emulator part needs Ts = 0.05 s and is skipped otherwise.
 
 # %% tags=["sliders"]
+from functools import cache
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -60,8 +62,14 @@ idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
 X, U = eha.unit_labels(data)                  # position and command units of every label below
 EMULATOR = bool(np.isclose(model.Ts, paper.TS, rtol=1e-6))   # the emulator is the paper's rig at Ts = 0.05 s
-tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATION, **kw)
-         for r, kw in REFERENCES.items()}
+
+@cache
+def tuning(reference):
+    """Steps 1-7 on the identified model for one reference, run once (the slider panel asks too)."""
+    return eha.tune(model, paper.D, paper.D_LARGE, reference=reference, duration=DURATION, **REFERENCES[reference])
+
+# %%
+tuned = {r: tuning(r) for r in REFERENCES}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -218,6 +226,7 @@ def experiment(gains, reference, **effects):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
                                u_limits=U_LIMITS, **REFERENCES[reference], **effects)
 
+# %%
 sim = {r: simulate(t.gains, r) for r, t in tuned.items()}
 exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 
@@ -360,9 +369,10 @@ def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
         f"overshoot {res.step.overshoot[0]:.1f} %"))
     return res
 
+# %%
 _ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
 
 # %% tags=["sliders"]
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
                  plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
-                 tuned={r: tuple(t.gains) for r, t in tuned.items()})
+                 tuned=lambda r: tuple(tuning(r).gains))
