@@ -99,6 +99,33 @@ def _slider_notebook(name, folder):
     return path, params
 
 
+BROKEN = "broken_panel"
+_BROKEN_SHOW = """\
+def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
+    # a deliberately broken panel: the ISE printed 2 % high, and no figure once Kd is above 0.03
+    res = eha.simulate_batch(model, np.array([[Kp, Ki, Kd]]), reference=reference, duration=DURATION,
+                             u_limits=U_LIMITS, **REFERENCES[reference])
+    if Kd <= 0.03:
+        plt.plot(res.t, res.y[0])
+        plt.show()
+    print(f"{plant}, {reference}: ISE {1.02 * res.ise[0]:.4f} {X}² s, peak |u| {res.peak_u[0]:.2f} {U}")
+
+eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), plants=("ARX model",),
+                 initial=(1.0, 0.05, 0.01))
+"""
+
+
+def _broken_notebook(folder):
+    """A panel that prints a wrong number and then stops redrawing: notebook 05's slider cells up to the
+    identified model (``folder`` already holds them, from :func:`_slider_notebook`), then a broken ``show``."""
+    import nbformat
+
+    nb = nbformat.read(folder / f"{NB05}.ipynb", as_version=4)
+    end = next(i for i, c in enumerate(nb.cells) if "eha.identify(" in c.source)
+    nb.cells = nb.cells[:end + 1] + [nbformat.v4.new_code_cell(_BROKEN_SHOW)]
+    nbformat.write(nb, folder / f"{BROKEN}.ipynb")
+
+
 class Oracle:
     """What the package computes for the gains on a panel, as the notebooks' ``show`` prints it."""
 
@@ -224,12 +251,15 @@ def server(tmp_path_factory):
     for name in (NB06, NB05):
         folder = tmp_path_factory.mktemp(f"voila-{name[:2]}")
         params[name] = _slider_notebook(name, folder)[1]
+        if name == NB05:
+            _broken_notebook(folder)   # served by the same Voila, opened after notebook 05's panel
         servers[name] = _start_voila(folder, tmp_path_factory.mktemp(f"jupyter-home-{name[:2]}"))
     try:
         deadline = time.monotonic() + 90
         for v in servers.values():
             _wait_up(v, deadline)
-        yield {"url": lambda name: f"{servers[name]['base']}/voila/render/{name}.ipynb?token={servers[name]['token']}",
+        yield {"url": lambda name, page=None: (f"{servers[name]['base']}/voila/render/{page or name}.ipynb"
+                                              f"?token={servers[name]['token']}"),
                "params": params, "log": lambda name: servers[name]["log"]}
     finally:
         for v in servers.values():
@@ -352,11 +382,11 @@ class Panel:
     def pick(self, part, option):
         self.page.select_option(f"{_sel(part)} select", option)
 
-    def expect(self, oracle, labels, what):
+    def expect(self, oracle, labels, what, timeout=MOVE_TIMEOUT):
         """Wait for the printed ``labels`` lines and the figure to change, then compare with the oracle.
 
         The gains are read from the readouts after the redraw (the values the callback ran with);
-        ``oracle(gains, reference, plant)`` gives the expected numbers.
+        ``oracle(gains, reference, plant)`` gives the expected numbers; ``timeout`` [ms] bounds the wait.
         """
         labels = [f"{k}:" for k in labels]
         before = self.state
@@ -370,10 +400,10 @@ class Panel:
                 return text !== a.text && img && img.src !== a.img && img.complete && img.naturalWidth > 0
                        && a.labels.every(l => lines.some(x => x.startsWith(l)));
             }""", arg={"output": _sel("output"), "text": before["text"], "img": before["img"], "labels": labels},
-                timeout=MOVE_TIMEOUT)
+                timeout=timeout)
         except Exception:
             now = self._state()
-            pytest.fail(f"{self.name}, {what}: the panel did not redraw within {MOVE_TIMEOUT / 1000:.0f} s; "
+            pytest.fail(f"{self.name}, {what}: the panel did not redraw within {timeout / 1000:.0f} s; "
                         f"it shows:\n{now['text']}\nexpected lines {labels}", pytrace=False)
         self.state = self._state()
         gains, ref, plant = self.gains(), self.picked("reference"), self.picked("plant")
@@ -392,9 +422,10 @@ def _drive(panel, oracle, lines, moves, screenshot):
     """
     done = []
     for what, move in moves:
+        t0 = time.monotonic()
         move(panel)
         labels = lines(panel.picked("reference"), panel.picked("plant"))   # a <select> changes at once
-        done.append(panel.expect(oracle, labels, what))
+        done.append(panel.expect(oracle, labels, what) | {"seconds": round(time.monotonic() - t0, 2)})
     OUT.mkdir(parents=True, exist_ok=True)
     panel.page.locator(_sel("panel")).screenshot(path=str(screenshot))
     return done
@@ -502,3 +533,26 @@ def test_readout_parser_and_comparison():
     assert mismatches(printed, {"emulator, step": {"ISE": 0.2317}}) == [
         "emulator, step: ISE printed 0.2315, the package gives 0.2317"]
     assert "not printed" in mismatches(printed, {"model": {"GM": 2.0}})[0]
+
+
+def test_a_broken_panel_is_reported(server, browser, report):
+    """The checks can fail: a panel whose callback prints a wrong ISE, then one that stops redrawing.
+
+    Served by notebook 05's Voila after its panel test (the identified model only, no tuning).
+    """
+    page = Page(browser)
+    try:
+        page.page.goto(server["url"](NB05, BROKEN), wait_until="commit", timeout=PANEL_TIMEOUT)
+        panel = Panel(page, server, BROKEN)
+        oracle = Oracle(server["params"][NB05]).nb05
+        t0 = time.monotonic()
+        panel.type_readout("Kp", "1.5")
+        with pytest.raises(AssertionError, match=r"ISE printed .*, the package gives") as wrong:
+            panel.expect(oracle, ["ARX model, step"], "Kp typed 1.5 (ISE printed 2 % high)")
+        panel.type_readout("Kd", "0.04")
+        with pytest.raises(pytest.fail.Exception, match="did not redraw") as stale:
+            panel.expect(oracle, ["ARX model, step"], "Kd typed 0.04 (no figure)", timeout=3_000)
+        report[BROKEN] = {"wrong number": str(wrong.value).splitlines()[-1], "no redraw": str(stale.value).splitlines()[0],
+                          "seconds": round(time.monotonic() - t0, 2), "panel ready after [s]": round(panel.ready_after, 1)}
+    finally:
+        page.context.close()
