@@ -84,6 +84,7 @@ __all__ = [
     "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
     "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
     "scenario_substeps", "COMMON_FIELDS", "METHODS", "DEFAULT_METHOD", "ROSENBROCK_ATOL", "MAX_STEPS",
+    "held_pressure",
 ]
 
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
@@ -509,6 +510,28 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
     return x
 
 
+def held_pressure(params):
+    """The load pressure that holds the constant load force at rest, ``load_force / A_p`` [Pa].
+
+    Bounded by the supply pressure ``+-P_s`` (the emulator's pressure bound): a rig whose supply
+    cannot hold its load starts at the bound, and the load then moves the piston.
+
+    Parameters
+    ----------
+    params : EHAParams or ParamColumns
+        One rig, or one rig per column.
+
+    Returns
+    -------
+    float or numpy.ndarray, shape (n,)
+        [Pa]; one value per column for a :class:`ParamColumns`.
+    """
+    if isinstance(params, ParamColumns):
+        c = params.consts
+        return np.clip(c[13] / c[3], -c[0], c[0])
+    return float(np.clip(params.load_force / params.area, -params.supply_pressure, params.supply_pressure))
+
+
 def _x0_array(x0, n, p: EHAParams):
     if x0 is None:
         x0 = (p.stroke / 2, 0.0, 0.0, 0.0)
@@ -522,7 +545,7 @@ def _x0_array(x0, n, p: EHAParams):
     if np.any(x[0] < 0) or np.any(x[0] > p.stroke):
         raise ValueError(f"x0: position must lie in [0, {p.stroke}] m")
     if np.any(np.abs(x[2]) > p.supply_pressure):
-        raise ValueError(f"x0: load pressure P_L must lie in [-P_s, P_s] = +-{p.supply_pressure:g} Pa, "
+        raise ValueError(f"x0: load pressure P_L must lie in [-P_s, P_s] = +-{np.min(p.supply_pressure):g} Pa, "
                          f"got {x0.reshape(4, -1)[2]}")
     return x
 

@@ -77,7 +77,7 @@ from ehatools.workbook import inject_parameters, kernel_environment, render_html
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
 LOCAL = {"127.0.0.1", "localhost"}
-NB05, NB06 = "05_simulation_vs_experiment", "06_beyond_the_paper"
+NB05, NB06 = "05_simulation_vs_experiment", "06_constrained_design"
 
 
 # ----------------------------------------------------------------------------- the pages and the oracle
@@ -108,7 +108,7 @@ def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     if Kd <= 0.03:
         plt.plot(res.t, res.y[0])
         plt.show()
-    print(f"{plant}, {reference}: ISE {1.02 * res.ise[0]:.4f} {X}² s, peak |u| {res.peak_u[0]:.2f} {U}")
+    print(f"{plant}, {reference}: ISE {1.02 * res.ise[0]:.4f} {pos_unit}² s, peak |u| {res.peak_u[0]:.2f} {cmd_unit}")
 
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), plants=("ARX model",),
                  initial=(1.0, 0.05, 0.01))
@@ -459,7 +459,8 @@ def test_rendered_workbook_offline(browser, panels, report):
 
     folder, source = _html_folder()
     pages = sorted(folder.glob("[0-9][0-9]_*.html"))
-    assert len(pages) == 6, f"expected the six notebooks' pages in {folder}, found {[p.name for p in pages]}"
+    n_nb = len(list(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb")))
+    assert len(pages) == n_nb, f"expected the {n_nb} notebooks' pages in {folder}, found {[p.name for p in pages]}"
     found = {"source": source, "pages": {}}
     p = Page(browser)
     try:
