@@ -458,9 +458,9 @@ def test_rendered_workbook_offline(browser, panels, report):
     import nbformat
 
     folder, source = _html_folder()
-    pages = sorted(folder.glob("[0-9][0-9]_*.html"))
-    n_nb = len(list(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb")))
-    assert len(pages) == n_nb, f"expected the {n_nb} notebooks' pages in {folder}, found {[p.name for p in pages]}"
+    pages = [folder / f"{nb.stem}.html" for nb in sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))]
+    missing = [p.name for p in pages if not p.exists()]
+    assert not missing, f"{folder} lacks the pages of {missing}"
     found = {"source": source, "pages": {}}
     p = Page(browser)
     try:
