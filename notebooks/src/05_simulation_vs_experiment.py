@@ -25,6 +25,8 @@
 # the shipped rig's 0.05 s, they are skipped with a note.
 
 # %% tags=["sliders"]
+from functools import cache
+
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
@@ -65,8 +67,14 @@ SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regressi
 REF_COL = (COLUMNS or {}).get("reference", "r")   # a closed-loop record's reference column
 rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=REF_COL)   # shipped rig, or calibrated on the record
 EMULATOR = rig is not None
-tuned = {r: eha.tune(model, paper.D, paper.D_LARGE, reference=r, duration=DURATION, **kw)
-         for r, kw in REFERENCES.items()}
+
+@cache
+def tuning(reference):
+    """Steps 1-7 on the identified model for one reference, run once (the slider panel asks too)."""
+    return eha.tune(model, paper.D, paper.D_LARGE, reference=reference, duration=DURATION, **REFERENCES[reference])
+
+# %%
+tuned = {r: tuning(r) for r in REFERENCES}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -239,6 +247,7 @@ def experiment(gains, reference, **kw):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
                                u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[reference], **kw)
 
+# %%
 sim = {r: simulate(t.gains, r) for r, t in tuned.items()}
 exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 
@@ -384,12 +393,13 @@ def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
         f"overshoot {res.step.overshoot[0]:.1f} %"))
     return res
 
+# %%
 _ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
 
 # %% tags=["sliders"]
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
                  plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
-                 tuned={r: tuple(t.gains) for r, t in tuned.items()})
+                 tuned=lambda r: tuple(tuning(r).gains))
 
 # %% [markdown]
 # ## Checks
