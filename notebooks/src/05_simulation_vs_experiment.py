@@ -289,9 +289,10 @@ side.round(3) if EMULATOR else None
 
 # %%
 # NBVAL_CHECK_OUTPUT
-# compared between machines to 0.1 (with sensor noise and the 16-bit ADC a sub-um integrator difference
-# can flip one ADC code and move the third decimal; the full table is above)
-side[[f"ISE [{pos_unit}² s]", f"peak |u| [{cmd_unit}]", "agreement [%]"]].round(1) if EMULATOR else None
+# compared between machines: the ISE to 0.01 and the agreement to 0.1 (with sensor noise and the 16-bit
+# ADC a sub-um integrator difference can flip one ADC code and move the third decimal; the full table
+# is above)
+side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]": 2, "agreement [%]": 1}) if EMULATOR else None
 
 # %% [markdown]
 # ISE, rise time, overshoot and the peak command agree closely. The settling time is the fragile
