@@ -31,7 +31,8 @@ of COBYQA and Nelder-Mead differ by their noise.  skopt's GP refits are slow: it
 
 Run:  python tests/benchmarks/bench_tuners.py            (full: 20 seeds, all problems)
       python tests/benchmarks/bench_tuners.py --quick    (smoke run: 2 seeds, a and b, n <= 30)
-Options: --seeds N, --problems a,b,..., --methods ..., --c-seeds N, --c-budget N.
+Options: --seeds N, --first-seed S (seeds S .. S + N - 1), --problems a,b,..., --methods ..., --c-seeds N,
+--c-budget N.
 Writes tests/benchmarks/results/bench_tuners.csv (regret table) and
 bench_tuners_convergence.csv (median best-feasible regret per evaluation, for the README figure).
 """
@@ -378,6 +379,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--seeds", type=int, default=None)
+    ap.add_argument("--first-seed", type=int, default=0,
+                    help="the seeds are FIRST_SEED, FIRST_SEED + 1, ... (a fresh seed set to confirm a setting "
+                         "chosen on seeds 0-19)")
     ap.add_argument("--problems", default=None)
     ap.add_argument("--methods", default=None)
     ap.add_argument("--budget", type=int, default=None)
@@ -412,7 +416,7 @@ def main(argv=None):
         except ImportError:
             skipped.append(m)
     methods = [m for m in methods if m not in skipped]
-    print(f"bench_tuners: seeds {n_seeds}, budget {budget}, problems {problems}, methods {methods}")
+    print(f"bench_tuners: seeds {n_seeds} (from {a.first_seed}), budget {budget}, problems {problems}, methods {methods}")
     print(f"skipped (not installed): {skipped or 'none'}")
     print("Steps 1-7: eha.tune(evaluate, space=paper.D, large_space=paper.D_LARGE, constraints=...)")
     model = arx_model()
@@ -439,7 +443,7 @@ def main(argv=None):
         print(f"\n[{p}] ground truth J* = {J:.6f} cm² s at (Kp, Ki, Kd) = {np.round(g_star, 5).tolist()}, "
               f"feasible share of the grid {100 * share:.2f} %, {time.perf_counter() - t0:.1f} s")
         if base == "c":
-            ss = list(range(a.c_seeds or (2 if a.quick else 20)))
+            ss = list(range(a.first_seed, a.first_seed + (a.c_seeds or (2 if a.quick else 20))))
             b = min(a.c_budget, budget)
             rig_noisy = emulator_truth(model, noise=True)
             ms = [m for m in methods if m != "skopt gp_minimize"] if not a.methods else methods
@@ -449,7 +453,7 @@ def main(argv=None):
                      "--methods with it runs it)" if "skopt gp_minimize" in methods and not a.methods else ""))
             reg, st = run_problem(p, truth, J, ms, ss, b, True, model, batched=rig_noisy)
         else:
-            ss = list(range(n_seeds))
+            ss = list(range(a.first_seed, a.first_seed + n_seeds))
             b = budget
             reg, st = {}, {"wall": {}, "infeasible": {}, "worst": {}, "unstable": {}}
             for m in methods:
