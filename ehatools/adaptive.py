@@ -29,7 +29,7 @@ _SNAP = 1e-6                                # proposals this close to a bound go
 _N_SUB = 1500                               # candidates per stage of the trust-region subproblem
 _MARGIN_MIN = 1e-4                          # smallest constraint margin [scaled g units]
 _MIN_DIST = 1e-4                            # no proposal closer than this to an evaluated point [scaled]
-_Z_NOISE = 1.645                            # noise margin of the recommendation: one-sided 95 % [-]
+_Z_NOISE = 1.28                             # noise margin of the recommendation: one-sided 90 % [-]
 _SAFE_RADII = (0.01, 0.03, 0.1, 0.3)        # search radii for a safe replacement [scaled]
 _N_SAFE = 400                               # candidates per radius (and uniform) for a safe replacement
 SAFE_LIMITS = {"stable": None, "Ms": "max", "Mt": "max", "noise_gain": "max",
@@ -485,7 +485,7 @@ class AdaptiveTuner:
         noise variance is estimated from the residuals, ``s^2 = sum r_i^2 / sum (1 - 2 H_ii +
         (H H^T)_ii)`` over the points near the bound (|g| < 1; all if fewer than 5), and the
         smoothed value at point i has the standard error ``s sqrt((H H^T)_ii)``; the margin is
-        ``_Z_NOISE`` (one-sided 95 %) of it.  An interpolating (unsmoothed) surrogate has none.
+        ``_Z_NOISE`` (one-sided 90 %) of it.  An interpolating (unsmoothed) surrogate has none.
         """
         out = np.zeros((len(self.F), len(self.names)))
         for j, model in enumerate(self._models[1:] if self.noise else []):
@@ -844,7 +844,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
         The observations are noisy: smoothed surrogates (one smoothing per criterion), and
         the recommendation is the gain set with the least surrogate mean among those
         feasible as observed and whose smoothed constraint surrogates plus a noise margin
-        (1.645 standard errors of the smoothed value, estimated from the residuals) meet the bounds.
+        (1.28 standard errors of the smoothed value, estimated from the residuals) meet the bounds.
     log : str or os.PathLike, optional
         Session log (see :class:`AdaptiveTuner`): created if missing, resumed if it exists
         (as optuna's ``load_if_exists``; other settings than its header's: ValueError).
