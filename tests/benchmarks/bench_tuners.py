@@ -156,7 +156,8 @@ def _observed(obs, rows=None):
     return obs.X, (obs.result("observed").details["best_row"].to_numpy() if rows is None else rows)
 
 
-def run_adaptive(evaluate, seed, budget, noise):
+def adaptive_session(evaluate, seed, budget, noise):
+    """(observations, tuner) of one tune_adaptive run, one gain set per ask, until the budget."""
     obs = peers.BudgetedEvaluate(evaluate, budget, LIMITS)
     tuner = AdaptiveTuner(BOUNDS, x0=X0, constraints=LIMITS, seed=seed, noise=noise)
     with warnings.catch_warnings():
@@ -167,6 +168,11 @@ def run_adaptive(evaluate, seed, budget, noise):
                 tuner.tell(g, obs(g))
         except peers.BudgetExhausted:
             pass
+    return obs, tuner
+
+
+def run_adaptive(evaluate, seed, budget, noise):
+    obs, tuner = adaptive_session(evaluate, seed, budget, noise)
     return _observed(obs, tuner.result().details["best_row"].to_numpy())
 
 

@@ -18,14 +18,13 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import warnings
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import bench_tuners as B  # noqa: E402
 
-from ehatools import adaptive, peers  # noqa: E402
+from ehatools import adaptive  # noqa: E402
 
 Z = (0.0, 0.8, 1.0, 1.1, 1.2, 1.28, 1.35, 1.4, 1.5, 1.645)
 LCB = ((1.0, 1.0), (1.0, 2.0), (1.28, 1.0), (1.28, 2.0), (1.645, 1.0), (1.645, 2.0))   # (z, k)
@@ -33,16 +32,7 @@ LCB = ((1.0, 1.0), (1.0, 2.0), (1.28, 1.0), (1.28, 2.0), (1.645, 1.0), (1.645, 2
 
 def final_state(truth, seed, budget=50):
     """One noisy run of tune_adaptive as bench_tuners runs it; the arrays each rule needs."""
-    obs = peers.BudgetedEvaluate(B.noisy(truth, np.random.default_rng(1000 + seed)), budget, B.LIMITS)
-    t = adaptive.AdaptiveTuner(B.BOUNDS, x0=B.X0, constraints=B.LIMITS, seed=seed, noise=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            while obs.remaining > 0:
-                g = t.ask(1)
-                t.tell(g, obs(g))
-        except peers.BudgetExhausted:
-            pass
+    obs, t = B.adaptive_session(B.noisy(truth, np.random.default_rng(1000 + seed)), seed, budget, True)
     vt = truth(obs.X)
     f, g = t._predict(t.U)
     m0 = t._models[0]                        # the cost's standard error, by the constraints' recipe
@@ -54,7 +44,7 @@ def final_state(truth, seed, budget=50):
     b = np.array([B.LIMITS[n] for n in t.names])
     excess = np.max(100 * (np.column_stack([vt[n] for n in t.names]) - b) / b, axis=1)
     return dict(feas=t._feasible(), f=f, g=g, se=t._noise_margins() / adaptive._Z_NOISE, sef=sef,
-                J=np.asarray(vt["cost"]), ok=B.violation(vt) == 0, excess=excess, shown=int(t.rows[-1]["best row"]))
+                J=np.asarray(vt["cost"]), ok=B.violation(vt) == 0, excess=excess, shown=int(t.rows[-1]["best"]))
 
 
 def pick(d, z, k=0.0):
