@@ -66,6 +66,7 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 # 06), and notebook 06's constrained optimum of the model by brute force plus polish: $J^*$.
 
 # %%
+# NBVAL_CHECK_OUTPUT
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
 idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
 model = idn.model
@@ -123,7 +124,8 @@ adaptive.history.round(4).tail(5)
 # a constraint:
 
 # %%
-# NBVAL_CHECK_OUTPUT
+# optimiser-path figures (the search on noisy experiments: a last-bit difference between machines can move
+# a path), printed here and held to tolerances in the checks at the end, not compared between machines
 print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
 print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
 print(f"observed ISE {adaptive.cost:.3f} {pos_unit}² s, overshoot {adaptive.values['overshoot']:.1f} %, "
@@ -151,7 +153,7 @@ ax.legend(fontsize=7)
 plt.show()
 
 # %%
-# NBVAL_CHECK_OUTPUT
+# the recommended gains' step test (an optimiser-path figure: not compared, checked at the end)
 print(f"{RIG} step ISE: tune_adaptive {ise_rec:.3f} {pos_unit}² s, Table 2's gains {ise_t2:.3f} {pos_unit}² s "
       f"(ratio {ise_rec / ise_t2:.2f})")
 print(f"overshoot: {compare.step.overshoot[0]:.1f} % vs {compare.step.overshoot[1]:.1f} %; "
