@@ -206,7 +206,7 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     params : EHAParams
         Rig parameters.
     method : {"rk4", "rosenbrock"}
-        The emulator's integrator (default :data:`METHOD`, the one the shipped record was made with).
+        The emulator's integrator (default :data:`METHOD`, with which the shipped record was made).
 
     Returns
     -------

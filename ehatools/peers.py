@@ -245,7 +245,7 @@ def cobyqa(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0) -> Tu
     """scipy's COBYQA from the safe start, constraints explicit, in the scaled box.
 
     Ragonneau & Zhang's derivative-free trust-region SQP, through the package's COBYQA polish
-    (the one :func:`ehatools.baselines.constrained_optimum` uses); initial trust radius 0.1, final 1e-8 (scaled units).
+    (as :func:`ehatools.baselines.constrained_optimum` uses it); initial trust radius 0.1, final 1e-8 (scaled units).
 
     {params}    {returns}"""
     obs, u0, unscale, d = _setup(evaluate, bounds, x0, budget, constraints, seed)

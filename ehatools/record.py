@@ -25,7 +25,7 @@ _COLUMN_KEYS = ("time", "input", "output", "reference")
 
 # ---------------------------------------------------------------------------------- loading
 
-#: The workbook's shipped record, the one its regression values (and the paper's comparisons) are for.
+#: The workbook's shipped record: its regression values (and the paper's comparisons) are for this file.
 SHIPPED_RECORD = Path(__file__).resolve().parent.parent / "data" / "eha_multisine.csv"
 
 

@@ -511,7 +511,7 @@ def mathjax_source() -> Path | None:
     Returns
     -------
     pathlib.Path or None
-        Its folder (the one holding ``MathJax.js``), or None without that package.
+        Its folder (holding ``MathJax.js``), or None without that package.
     """
     import importlib.util
 

@@ -27,7 +27,7 @@
 # rig; and draw the chosen loop in frequency.
 #
 # Notebook 07 tunes the same constrained problem in few rig experiments; notebook 08 makes the gains
-# robust to rig uncertainty. On a user's record the emulator is the one calibrated on that record
+# robust to rig uncertainty. On a user's record the emulator is calibrated on that record
 # (`CALIBRATION`, as in notebook 05); without a calibration, and at another Ts than the shipped
 # rig's 0.05 s, the emulator columns are skipped with a visible note.
 
