@@ -75,6 +75,10 @@ from ehatools.widgets import DOM_CLASSES    # noqa: E402
 from ehatools.workbook import inject_parameters, kernel_environment, render_html  # noqa: E402
 
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
+# [ms] the first wait for a panel: a page not drawn by then is reloaded once, and the report says so.  Voila
+# pages have been seen to stay at "Executing 7 of 8" (the gain_sliders cell) with an idle kernel, on a quiet
+# machine too; the cause is not found (README).  A second stall, or any wrong readout, still fails.
+STALL_TIMEOUT = 100_000
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
 LOCAL = {"127.0.0.1", "localhost"}
 NB05, NB06 = "05_simulation_vs_experiment", "06_constrained_design"
@@ -344,12 +348,19 @@ class Panel:
         self.page, self.p = page.page, page
         self.name = name
         t0 = time.monotonic()
-        try:
-            self.page.wait_for_selector(f"{_sel('output')} img", timeout=PANEL_TIMEOUT)
-        except Exception:
-            body = self.page.inner_text("body") if self.page.query_selector("body") else ""
-            pytest.fail(f"{name}: the slider panel did not appear; page text:\n{body[-3000:]}\n"
-                        f"Voila log:\n{server['log'](name).read_text()[-2000:]}", pytrace=False)
+        self.stalled = None            # the page text of a first load that stalled, if one did
+        for attempt, timeout in enumerate((STALL_TIMEOUT, PANEL_TIMEOUT)):
+            try:
+                self.page.wait_for_selector(f"{_sel('output')} img", timeout=timeout)
+                break
+            except Exception:
+                body = self.page.inner_text("body") if self.page.query_selector("body") else ""
+                if attempt == 0:
+                    self.stalled = body[-300:]
+                    self.page.reload(wait_until="commit", timeout=PANEL_TIMEOUT)
+                    continue
+                pytest.fail(f"{name}: the slider panel did not appear, twice; page text:\n{body[-3000:]}\n"
+                            f"Voila log:\n{server['log'](name).read_text()[-2000:]}", pytrace=False)
         self.ready_after = time.monotonic() - t0
         self.state = self._state()
 
@@ -503,7 +514,8 @@ def test_notebook_06_sliders_over_the_wide_box(server, panels, report):
     lines = lambda ref, plant: [f"{k}, {ref}" for k in (("ARX model", "emulator") if plant == "both" else (plant,))] + [
         "model"]
     done = _drive(panel, oracle.nb06, lines, moves, OUT / "06_gain_sliders.png")
-    report[NB06] = {"panel ready after [s]": round(panel.ready_after, 1), "moves": done,
+    report[NB06] = {"panel ready after [s]": round(panel.ready_after, 1), "stalled first load": panel.stalled,
+                    "moves": done,
                     "blocked": sorted(set(panels[NB06].blocked))}
     assert not panels[NB06].errors, "\n".join(panels[NB06].errors)
     assert not panels[NB06].non_local_sockets()
@@ -518,7 +530,8 @@ def test_notebook_05_sliders(server, panels, report):
              ("reference: sine", lambda pn: pn.pick("reference", "sine")),
              ("plant: emulator", lambda pn: pn.pick("plant", "emulator"))]
     done = _drive(panel, oracle.nb05, lambda ref, plant: [f"{plant}, {ref}"], moves, OUT / "05_gain_sliders.png")
-    report[NB05] = {"panel ready after [s]": round(panel.ready_after, 1), "moves": done,
+    report[NB05] = {"panel ready after [s]": round(panel.ready_after, 1), "stalled first load": panel.stalled,
+                    "moves": done,
                     "blocked": sorted(set(panels[NB05].blocked))}
     assert not panels[NB05].errors, "\n".join(panels[NB05].errors)
     assert not panels[NB05].non_local_sockets()
