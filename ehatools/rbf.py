@@ -35,9 +35,11 @@ number of neurons together by leave-one-out (PRESS) error along the OLS path.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial.distance import cdist
 
@@ -114,70 +116,152 @@ class RBFHistory:
     loo_mse: np.ndarray
 
 
+_jit = numba.njit(cache=True, nogil=True)
+
+# stop reasons of _ols_core, by code
+_REASONS = ("max_neurons", "no linearly independent candidate left", "ill-conditioned", "goal")
+
+
+@_jit
+def _dot(x, y):
+    """x . y in four interleaved partial sums: a fixed order (the same bits on every machine)
+    without one serial chain of additions."""
+    m = x.shape[0]
+    s0 = s1 = s2 = s3 = 0.0
+    i = 0
+    while i + 4 <= m:
+        s0 += x[i] * y[i]
+        s1 += x[i + 1] * y[i + 1]
+        s2 += x[i + 2] * y[i + 2]
+        s3 += x[i + 3] * y[i + 3]
+        i += 4
+    while i < m:
+        s0 += x[i] * y[i]
+        i += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@_jit
+def _deflate(Pt, w, d, pp, c):
+    """In place, one sweep over the candidates: remove from every row of ``Pt`` (a candidate
+    column, orthogonalised so far) its component along ``w`` (skipped for ``w = 0``), and
+    recompute the row's squared norm ``pp`` and its product ``c`` with the target ``d``."""
+    n, m = Pt.shape
+    ww = _dot(w, w)
+    for j in range(n):
+        row = Pt[j]
+        g = _dot(w, row) / ww if ww > 0.0 else 0.0
+        p0 = p1 = c0 = c1 = 0.0
+        i = 0
+        while i + 2 <= m:
+            r0 = row[i] - g * w[i]
+            r1 = row[i + 1] - g * w[i + 1]
+            row[i], row[i + 1] = r0, r1
+            p0 += r0 * r0
+            p1 += r1 * r1
+            c0 += r0 * d[i]
+            c1 += r1 * d[i + 1]
+            i += 2
+        if i < m:
+            r0 = row[i] - g * w[i]
+            row[i] = r0
+            p0 += r0 * r0
+            c0 += r0 * d[i]
+        pp[j] = p0 + p1
+        c[j] = c0 + c1
+
+
+@_jit
+def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios, loos):
+    """newrb's greedy OLS path on inputs Z (Q x R) and targets d, units exp(-(b r)^2).
+
+    Fills picks, mses, ratios and loos (length max_neurons) and returns (number of
+    neurons, stop-reason code into _REASONS).  ``stop_tol <= 0``: no conditioning stop."""
+    Q, R = Z.shape
+    Pt = np.empty((Q, Q))                  # row j: candidate j at every input, orthogonalised so far
+    for j in range(Q):
+        for i in range(Q):
+            r2 = 0.0
+            for k in range(R):
+                dz = Z[i, k] - Z[j, k]
+                r2 += dz * dz
+            Pt[j, i] = math.exp(-(b * math.sqrt(r2)) ** 2)
+    pp, c = np.empty(Q), np.empty(Q)
+    _deflate(Pt, np.zeros(Q), d, pp, c)
+    pp0 = pp.copy()
+    dd = _dot(d, d)
+    tiny = (Q * 2.220446049250313e-16) ** 2          # below tiny * pp0: round-off only
+    used = np.zeros(Q, dtype=np.bool_)
+    basis = np.empty((max_neurons + 1, Q))           # rows < nb: orthonormal basis of span{1, a_1..a_k}
+    basis[0, :] = 1.0 / math.sqrt(Q)
+    nb = 1
+    resid = d - basis[0] * _dot(basis[0], d)
+    lev = basis[0] * basis[0]                         # hat-matrix diagonal
+    a, v = np.empty(Q), np.empty(Q)
+    for k in range(max_neurons):
+        if k > 0:                                     # orthogonalise against the last pick
+            _deflate(Pt, Pt[picks[k - 1]].copy(), d, pp, c)
+        j, best = -1, -1.0
+        for i in range(Q):
+            if used[i] or not pp[i] > tiny * pp0[i]:
+                continue
+            sc = c[i] * c[i] / (dd * pp[i]) if dd > 0.0 else 1.0
+            if sc > best:
+                j, best = i, sc
+        if j < 0:
+            return k, 1
+        for i in range(Q):                            # the unit at input j, then its part outside span{1, A}
+            r2 = 0.0
+            for q in range(R):
+                dz = Z[i, q] - Z[j, q]
+                r2 += dz * dz
+            a[i] = math.exp(-(b * math.sqrt(r2)) ** 2)
+            v[i] = a[i]
+        for _ in range(2):                            # two classical Gram-Schmidt sweeps
+            for r in range(nb):
+                g = _dot(basis[r], v)
+                for i in range(Q):
+                    v[i] -= g * basis[r, i]
+        nv, na = math.sqrt(_dot(v, v)), math.sqrt(_dot(a, a))
+        if stop_tol > 0.0 and nv <= stop_tol * na:
+            return k, 2
+        picks[k], ratios[k] = j, best
+        used[j] = True
+        if nv > 1e-12 * na:
+            basis[nb] = v / nv
+            g = _dot(basis[nb], resid)
+            for i in range(Q):
+                resid[i] -= g * basis[nb, i]
+                lev[i] += basis[nb, i] * basis[nb, i]
+            nb += 1
+        sse = _dot(resid, resid)
+        mses[k] = sse / Q
+        press, exact = 0.0, False
+        for i in range(Q):
+            if not lev[i] < 1.0 - 1e-10:
+                exact = True
+                break
+            e = resid[i] / (1.0 - lev[i])
+            press += e * e
+        loos[k] = np.inf if exact else press / Q
+        if (sse if use_sse else sse / Q) < goal:
+            return k + 1, 3
+    return max_neurons, 0
+
+
 def _ols_path(Z, y, spread, goal, max_neurons, error, stop_tol=None):
     """Greedy OLS selection (newrb) on scaled inputs Z; returns RBFHistory and stop reason.
 
     ``stop_tol``: stop (before adding it) when a picked unit's component orthogonal to the
     span of [1, A_1] is below ``stop_tol`` times its norm (design condition ~ 1/stop_tol).
     """
-    Q = Z.shape[0]
-    b = np.sqrt(_LN2) / spread
-    P = np.exp(-(b * cdist(Z, Z)) ** 2)          # P[i, j]: candidate j at input i
-    d = y
-    dd = float(d @ d)
-    pp0 = np.einsum("ij,ij->j", P, P)
-    used = np.zeros(Q, dtype=bool)
-    basis = [np.full(Q, 1.0 / np.sqrt(Q))]         # orthonormal basis of span{1, a_1..a_k}
-    resid = d - basis[0] * (basis[0] @ d)
-    lev = basis[0] ** 2                             # hat-matrix diagonal
-    picks, mses, ratios, loos = [], [], [], []
-    tiny = (Q * np.finfo(float).eps) ** 2          # below: the column is round-off only
-    reason = "max_neurons"
-    for k in range(max_neurons):
-        if k > 0:
-            wj = P[:, picks[-1]].copy()             # the picked, orthogonalised column
-            P -= np.outer(wj, (wj @ P) / (wj @ wj))
-        pp = np.einsum("ij,ij->j", P, P)
-        ok = (~used) & (pp > tiny * pp0)
-        if not ok.any():
-            reason = "no linearly independent candidate left"
-            break
-        num = (P.T @ d) ** 2
-        score = np.zeros(Q)
-        if dd > 0:
-            score[ok] = num[ok] / (dd * pp[ok])
-        else:
-            score[ok] = 1.0
-        j = int(np.argmax(np.where(ok, score, -1.0)))
-        # least-squares residual of [A_1, 1] via the orthonormal basis (two Gram-Schmidt passes)
-        a = np.exp(-(b * np.linalg.norm(Z - Z[j], axis=1)) ** 2)
-        v = a.copy()
-        for _ in range(2):
-            for q in basis:
-                v -= q * (q @ v)
-        nv = np.linalg.norm(v)
-        if stop_tol is not None and nv <= stop_tol * np.linalg.norm(a):
-            reason = "ill-conditioned"
-            break
-        picks.append(j)
-        ratios.append(score[j])
-        used[j] = True
-        if nv > 1e-12 * np.linalg.norm(a):
-            q = v / nv
-            basis.append(q)
-            resid = resid - q * (q @ resid)
-            lev = lev + q * q
-        sse = float(resid @ resid)
-        mses.append(sse / Q)
-        with np.errstate(divide="ignore", invalid="ignore"):   # handled: h = 1 -> inf
-            loo = resid / (1.0 - lev)
-        loos.append(float(np.mean(loo ** 2)) if np.all(lev < 1 - 1e-10) else np.inf)
-        err = sse if error == "sse" else sse / Q
-        if err < goal:
-            reason = "goal"
-            break
-    hist = RBFHistory(np.array(picks, dtype=int), np.array(mses), np.array(ratios), np.array(loos))
-    return hist, reason
+    n = int(max_neurons)
+    picks, mses, ratios, loos = np.zeros(n, dtype=np.int64), np.empty(n), np.empty(n), np.empty(n)
+    k, code = _ols_core(np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(y, dtype=float),
+                        float(np.sqrt(_LN2) / spread), n, float(goal), error == "sse",
+                        0.0 if stop_tol is None else float(stop_tol), picks, mses, ratios, loos)
+    hist = RBFHistory(picks[:k].astype(int), mses[:k].copy(), ratios[:k].copy(), loos[:k].copy())
+    return hist, _REASONS[code]
 
 
 class RBFNetwork:

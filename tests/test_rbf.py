@@ -68,6 +68,27 @@ def test_ols_selection_against_brute_force():
         assert net.history_.mse[k - 1] == pytest.approx(np.mean(r ** 2), rel=1e-9, abs=1e-14)
 
 
+
+def test_whole_path_and_press_against_least_squares():
+    """Every pick of a 12-neuron path is the greedy least-squares choice (no bias), and each
+    loo_mse is the mean squared leave-one-out error of refits on [A_1, 1] without that sample."""
+    rng = np.random.default_rng(7)
+    X = rng.uniform(0, 1, (40, 2))
+    y = np.sin(4 * X[:, 0]) * np.cos(3 * X[:, 1]) + 0.2
+    spread = 0.35
+    P = np.exp(-(np.sqrt(np.log(2)) / spread * cdist(X, X)) ** 2)
+    h = RBFNetwork(spread=spread, max_neurons=12).fit(X, y).history_
+    picked = []
+    for k in range(12):
+        res = [np.inf if j in picked else np.linalg.lstsq(P[:, picked + [j]], y, rcond=None)[1][0]
+               for j in range(40)]
+        picked.append(int(np.argmin(res)))
+        M = np.column_stack([P[:, picked], np.ones(40)])
+        loo = [y[i] - M[i] @ np.linalg.lstsq(np.delete(M, i, 0), np.delete(y, i), rcond=None)[0]
+               for i in range(40)]
+        assert h.loo_mse[k] == pytest.approx(np.mean(np.square(loo)), rel=1e-7)
+    assert h.centres.tolist() == picked
+
 def test_goal_is_strict_and_history_consistent():
     X, y = _data(60, 4)
     net = RBFNetwork(spread=0.5, goal=1e-3, scale="minmax").fit(X, y)
