@@ -9,8 +9,8 @@ turns that skip into an error.
 What it does, with every request that is not to localhost blocked:
 
 * serves the cells of notebooks 05 and 06 tagged ``sliders`` (the ones their slider panels need,
-  unchanged) with Voilà on a free port of 127.0.0.1, with a token, and opens both in headless
-  Chromium;
+  unchanged) with Voilà (started through ``tests/voila_server.py``) on a free port of 127.0.0.1,
+  with a token, and opens both in headless Chromium;
 * moves every control of each panel as a reader does: Kp and Kd by typing into the readout, Ki
   with the keyboard (End), the reference and the plant pickers; after each move it waits for the
   panel's printed readouts and figure to change, and checks every printed number (ISE, peak |u|,
@@ -46,6 +46,7 @@ import pytest
 pytestmark = pytest.mark.browser
 
 REPO = Path(__file__).resolve().parent.parent
+VOILA = Path(__file__).resolve().parent / "voila_server.py"   # Voila with the shell-socket wake-up (its docstring)
 NOTEBOOKS = REPO / "notebooks"
 OUT = REPO / "build" / "browser"
 HOW = ("browser test not run: it needs Chromium (apt-get install chromium) and "
@@ -75,10 +76,6 @@ from ehatools.widgets import DOM_CLASSES    # noqa: E402
 from ehatools.workbook import inject_parameters, kernel_environment, render_html  # noqa: E402
 
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
-# [ms] the first wait for a panel: a page not drawn by then is reloaded once, and the report says so.  Voila
-# pages have been seen to stay at "Executing 7 of 8" (the gain_sliders cell) with an idle kernel, on a quiet
-# machine too; the cause is not found (README).  A second stall, or any wrong readout, still fails.
-STALL_TIMEOUT = 100_000
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
 LOCAL = {"127.0.0.1", "localhost"}
 NB05, NB06 = "05_simulation_vs_experiment", "06_constrained_design"
@@ -224,13 +221,18 @@ def _free_port():
 
 
 def _start_voila(folder, home):
-    """A Voila process serving ``folder`` on a free port of 127.0.0.1 with a token (not yet up)."""
+    """A Voila process serving ``folder`` on a free port of 127.0.0.1 with a token (not yet up).
+
+    Started through ``tests/voila_server.py``: a Voila whose kernel client does not lose a cell's
+    ``execute_reply`` when the ``Output`` widget of the slider panel sends on the same socket (that
+    module says how it was lost; the page then stayed at "Executing n of m").
+    """
     port, token = _free_port(), secrets.token_hex(16)
     env = kernel_environment() | {"JUPYTER_CONFIG_DIR": str(home / "config"), "JUPYTER_DATA_DIR": str(home / "data"),
                                   "JUPYTER_RUNTIME_DIR": str(home / "runtime"), "IPYTHONDIR": str(home / "ipython")}
     log = home / "voila.log"
     with open(log, "w") as f:
-        proc = subprocess.Popen([sys.executable, "-m", "voila", str(folder), "--no-browser", f"--port={port}",
+        proc = subprocess.Popen([sys.executable, str(VOILA), str(folder), "--no-browser", f"--port={port}",
                                  "--Voila.ip=127.0.0.1", "--Voila.port_retries=0", f"--token={token}",
                                  "--VoilaConfiguration.show_tracebacks=True"],
                                 env=env, stdout=f, stderr=subprocess.STDOUT, cwd=folder)
@@ -250,7 +252,7 @@ def _wait_up(v, deadline):
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
-    """One Voila per notebook (two renders in one Voila server stalled here), each serving its slider cells."""
+    """One Voila per notebook, each serving its slider cells."""
     servers, params = {}, {}
     for name in (NB06, NB05):
         folder = tmp_path_factory.mktemp(f"voila-{name[:2]}")
@@ -348,19 +350,12 @@ class Panel:
         self.page, self.p = page.page, page
         self.name = name
         t0 = time.monotonic()
-        self.stalled = None            # the page text of a first load that stalled, if one did
-        for attempt, timeout in enumerate((STALL_TIMEOUT, PANEL_TIMEOUT)):
-            try:
-                self.page.wait_for_selector(f"{_sel('output')} img", timeout=timeout)
-                break
-            except Exception:
-                body = self.page.inner_text("body") if self.page.query_selector("body") else ""
-                if attempt == 0:
-                    self.stalled = body[-300:]
-                    self.page.reload(wait_until="commit", timeout=PANEL_TIMEOUT)
-                    continue
-                pytest.fail(f"{name}: the slider panel did not appear, twice; page text:\n{body[-3000:]}\n"
-                            f"Voila log:\n{server['log'](name).read_text()[-2000:]}", pytrace=False)
+        try:
+            self.page.wait_for_selector(f"{_sel('output')} img", timeout=PANEL_TIMEOUT)
+        except Exception:
+            body = self.page.inner_text("body") if self.page.query_selector("body") else ""
+            pytest.fail(f"{name}: the slider panel did not appear within {PANEL_TIMEOUT / 1000:.0f} s; page text:\n"
+                        f"{body[-3000:]}\nVoila log:\n{server['log'](name).read_text()[-2000:]}", pytrace=False)
         self.ready_after = time.monotonic() - t0
         self.state = self._state()
 
@@ -514,8 +509,7 @@ def test_notebook_06_sliders_over_the_wide_box(server, panels, report):
     lines = lambda ref, plant: [f"{k}, {ref}" for k in (("ARX model", "emulator") if plant == "both" else (plant,))] + [
         "model"]
     done = _drive(panel, oracle.nb06, lines, moves, OUT / "06_gain_sliders.png")
-    report[NB06] = {"panel ready after [s]": round(panel.ready_after, 1), "stalled first load": panel.stalled,
-                    "moves": done,
+    report[NB06] = {"panel ready after [s]": round(panel.ready_after, 1), "moves": done,
                     "blocked": sorted(set(panels[NB06].blocked))}
     assert not panels[NB06].errors, "\n".join(panels[NB06].errors)
     assert not panels[NB06].non_local_sockets()
@@ -530,8 +524,7 @@ def test_notebook_05_sliders(server, panels, report):
              ("reference: sine", lambda pn: pn.pick("reference", "sine")),
              ("plant: emulator", lambda pn: pn.pick("plant", "emulator"))]
     done = _drive(panel, oracle.nb05, lambda ref, plant: [f"{plant}, {ref}"], moves, OUT / "05_gain_sliders.png")
-    report[NB05] = {"panel ready after [s]": round(panel.ready_after, 1), "stalled first load": panel.stalled,
-                    "moves": done,
+    report[NB05] = {"panel ready after [s]": round(panel.ready_after, 1), "moves": done,
                     "blocked": sorted(set(panels[NB05].blocked))}
     assert not panels[NB05].errors, "\n".join(panels[NB05].errors)
     assert not panels[NB05].non_local_sockets()
