@@ -14,7 +14,8 @@ import numpy as np
 
 from ._checks import constraint_bounds
 
-__all__ = ["CRITERIA", "RESPONSE_CRITERIA", "criterion_unit", "gain_columns", "Criteria", "inf_where_unstable"]
+__all__ = ["CRITERIA", "RESPONSE_CRITERIA", "LABELS", "REFERENCE_KINDS", "criterion_unit", "criterion_label", "split_kind",
+           "gain_columns", "Criteria", "inf_where_unstable"]
 
 #: Criterion name -> (unit, group) of :func:`ehatools.criteria.evaluate_criteria`.  Every one can be
 #: a cost or carry an upper bound; a lower bound on a margin is an upper bound on
@@ -38,16 +39,53 @@ RESPONSE_CRITERIA = {
     "steady_state_error": "cm",
 }
 
+#: The reference kinds that prefix a criterion's name (``step_ise``, ``load_iae``, ...).
+REFERENCE_KINDS = ("step", "sine", "load", "array")
 
-def criterion_unit(name, position_unit="cm"):
+#: Readable name of each criterion, or of its part after a reference kind's prefix
+#: (``"load_iae"`` reads ``"load IAE"``), for table columns and slider readouts.
+LABELS = {
+    "ise": "ISE", "iae": "IAE", "itae": "ITAE", "peak_u": "peak |u|", "overshoot": "overshoot",
+    "rise_time": "rise time", "settling_time": "settling time", "steady_state_error": "steady-state error",
+    "Ms": "Ms", "Mt": "Mt", "gain_margin": "GM", "phase_margin": "PM", "inverse_gain_margin": "1/GM",
+    "negative_phase_margin": "-PM", "noise_gain": "noise gain",
+}
+
+
+def _units(unit, position_unit, command_unit):
+    """``unit`` (written for cm and V) with the plant's position and command units put in."""
+    return re.sub(r"(?<![A-Za-z])(cm|V)(?![A-Za-z])", lambda m: position_unit if m[1] == "cm" else command_unit,
+                  unit)
+
+
+def split_kind(name):
+    """A criterion's name split at its reference kind's prefix.
+
+    Parameters
+    ----------
+    name : str
+        A criterion name.
+
+    Returns
+    -------
+    (str or None, str)
+        ``("load", "iae")`` for ``"load_iae"``; ``(None, name)`` for a name without a kind's prefix.
+    """
+    kind, sep, rest = name.partition("_")
+    return (kind, rest) if sep and kind in REFERENCE_KINDS and rest in LABELS else (None, name)
+
+
+def criterion_unit(name, position_unit="cm", command_unit="V"):
     """Unit of a criterion for a plant whose position is in ``position_unit``.
 
     Parameters
     ----------
     name : str
-        Criterion name (:data:`CRITERIA` or :data:`RESPONSE_CRITERIA`, units given for cm).
+        Criterion name (:data:`CRITERIA` or :data:`RESPONSE_CRITERIA`, units given for cm and V).
     position_unit : str
         The plant's output unit (e.g. an ARX model's ``output_unit``).
+    command_unit : str
+        The plant's input unit (the valve command's, V on the emulator).
 
     Returns
     -------
@@ -65,25 +103,55 @@ def criterion_unit(name, position_unit="cm"):
         unit = RESPONSE_CRITERIA[name]
     else:
         raise ValueError(f"criterion_unit: unknown criterion {name!r}; known: {sorted({**CRITERIA, **RESPONSE_CRITERIA})}")
-    return re.sub(r"(?<![A-Za-z])cm(?![A-Za-z])", lambda _: position_unit, unit)
+    return _units(unit, position_unit, command_unit)
 
 
-def gain_columns(gains, position_unit="cm"):
+def criterion_label(name, kind=None, unit=True, position_unit="cm", command_unit="V"):
+    """Readable name of a criterion, with its unit in brackets: ``"step ISE [cm² s]"``.
+
+    Parameters
+    ----------
+    name : str
+        Criterion name (:data:`CRITERIA` or :data:`RESPONSE_CRITERIA`).
+    kind : str, optional
+        The reference kind of the run the criterion comes from: its prefix is left out
+        (``criterion_label("sine_ise", kind="sine") == "ISE [cm² s]"``).
+    unit : bool
+        Append `` [unit]`` (nothing for a criterion without a unit, e.g. Ms).
+    position_unit, command_unit : str
+        As :func:`criterion_unit`.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        An unknown name.
+    """
+    u = criterion_unit(name, position_unit, command_unit)
+    prefix, rest = split_kind(name)
+    label = LABELS.get(rest, rest) if prefix in (None, kind) else f"{prefix} {LABELS[rest]}"
+    return f"{label} [{u}]" if unit and u else label
+
+
+def gain_columns(gains, position_unit="cm", command_unit="V"):
     """The gain columns of a table: ``{"Kp [V/cm]": ..., "Ki [V/(cm s)]": ..., "Kd [V s/cm]": ...}``.
 
     Parameters
     ----------
     gains : numpy.ndarray, shape (n, 3)
         Kp, Ki, Kd [V/position unit, V/(position unit s), V s/position unit].
-    position_unit : str
-        The position unit in the column names.
+    position_unit, command_unit : str
+        The position and command units in the column names.
 
     Returns
     -------
     dict
     """
-    x = position_unit
-    return {f"Kp [V/{x}]": gains[:, 0], f"Ki [V/({x} s)]": gains[:, 1], f"Kd [V s/{x}]": gains[:, 2]}
+    x, v = position_unit, command_unit
+    return {f"Kp [{v}/{x}]": gains[:, 0], f"Ki [{v}/({x} s)]": gains[:, 1], f"Kd [{v} s/{x}]": gains[:, 2]}
 
 
 @dataclass(frozen=True)
@@ -216,29 +284,122 @@ class Criteria:
             raise ValueError("best: this table has no gains (an open-loop run)")
         return self.gains[self.best_index(cost, constraints)].copy()
 
-    def to_frame(self):
+    @property
+    def kind(self):
+        """The reference kind of the run the table comes from (``settings["reference"]``), or None."""
+        kind = self.settings.get("reference")
+        return kind if isinstance(kind, str) else None
+
+    def lookup(self, name):
+        """The table's name for ``name``: itself, or with the table's reference kind as prefix.
+
+        Parameters
+        ----------
+        name : str
+            A criterion name, or its part after the kind's prefix (``"ise"`` finds ``"sine_ise"``
+            in a sine run's table; ``"peak_u"`` finds ``"peak_u"`` or ``"sine_peak_u"``).
+
+        Returns
+        -------
+        str or None
+            None where the table holds neither (e.g. ``"rise_time"`` of a sine run).
+        """
+        if name in self.values:
+            return name
+        full = f"{self.kind}_{name}" if self.kind else None
+        return full if full in self.values else None
+
+    def join(self, *others):
+        """One table with the criteria of this table and of ``others`` (e.g. a step, a sine and a load run).
+
+        Parameters
+        ----------
+        *others : Criteria
+            Tables of the same gain sets (same gains, axes and position unit), with names of their own.
+
+        Returns
+        -------
+        Criteria
+            Stable where every table is; ``settings``: ``{"parts": [each table's settings]}``.
+
+        Raises
+        ------
+        ValueError
+            Another gain grid, shape, axes or position unit, or a name held by two tables (named).
+        """
+        values, stable = dict(self.values), np.asarray(self.stable, dtype=bool).copy()
+        for i, other in enumerate(others):
+            if not isinstance(other, Criteria):
+                raise ValueError(f"join: argument {i} is a {type(other).__name__}, not a Criteria")
+            same = (np.shape(other.stable) == stable.shape and other.axes == self.axes
+                    and other.position_unit == self.position_unit
+                    and (self.gains is None) == (other.gains is None)
+                    and (self.gains is None or np.array_equal(self.gains, other.gains)))
+            if not same:
+                raise ValueError(f"join: table {i} is not of the same gain sets (gains, shape {np.shape(other.stable)}, "
+                                 f"axes {other.axes}, position unit {other.position_unit!r}) as this one "
+                                 f"(shape {stable.shape}, axes {self.axes}, {self.position_unit!r})")
+            clash = [k for k in other.values if k in values]
+            if clash:
+                raise ValueError(f"join: criterion {clash[0]!r} of table {i} is already in the table")
+            values.update(other.values)
+            stable &= np.asarray(other.stable, dtype=bool)
+        settings = {"parts": [self.settings, *(o.settings for o in others)]}
+        return Criteria(None if self.gains is None else self.gains.copy(), values, stable, settings,
+                        self.position_unit, self.axes)
+
+    def to_frame(self, which=None, labels=False, with_gains=True, command_unit="V"):
         """The table as a ``pandas.DataFrame``, one row per gain set (per scenario and gain set).
+
+        Parameters
+        ----------
+        which : sequence of str, optional
+            The criteria to put in, in this order (:meth:`lookup` names: ``"ise"`` is the table's
+            ``<kind>_ise``); default all, in the table's order.
+        labels : bool
+            Readable column names, ``"step ISE [cm² s]"`` (:func:`criterion_label`, the table's
+            reference kind left out: ``"ISE [cm² s]"`` of a step run); default the criteria's names,
+            ``"step_ise [cm² s]"``.
+        with_gains : bool
+            Put in the gain columns.
+        command_unit : str
+            The command's unit in the column names (the emulator's, and default: V).
 
         Returns
         -------
         pandas.DataFrame
             Index columns ``scenario`` (with a scenario axis), the gain columns (units in the
-            names), one column per criterion ``name [unit]`` and ``stable``.
+            names), one column per criterion and ``stable``.
+
+        Raises
+        ------
+        ValueError
+            A name of ``which`` the table does not hold.
         """
         import pandas as pd
 
+        names = self.names if which is None else [which] if isinstance(which, str) else list(which)
+        found = [self.lookup(k) for k in names]
+        if None in found:
+            raise ValueError(f"to_frame: criterion {names[found.index(None)]!r} is not in this table; "
+                             f"it holds {self.names}")
         shape = np.shape(self.stable)
+        pu = self.position_unit
         cols = {}
         if len(shape) > 1:
             lead = np.unravel_index(np.arange(int(np.prod(shape))), shape)
             for name, idx in zip(self.axes, lead):
                 cols[name] = idx
-        if self.gains is not None:
+        if self.gains is not None and with_gains:
             cols.update({k: np.broadcast_to(v, shape).ravel()
-                         for k, v in gain_columns(self.gains, self.position_unit).items()})
-        for k, v in self.values.items():
-            unit = criterion_unit(k, self.position_unit)
-            cols[f"{k} [{unit}]" if unit else k] = np.asarray(v).ravel()
+                         for k, v in gain_columns(self.gains, pu, command_unit).items()})
+        for k in found:
+            if labels:
+                col = criterion_label(k, self.kind, position_unit=pu, command_unit=command_unit)
+            else:
+                unit = criterion_unit(k, pu, command_unit)
+                col = f"{k} [{unit}]" if unit else k
+            cols[col] = np.asarray(self.values[k]).ravel()
         cols["stable"] = np.asarray(self.stable).ravel()
         return pd.DataFrame(cols)
 

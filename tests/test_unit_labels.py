@@ -78,3 +78,47 @@ def test_pareto_label_follows_the_unit():
     ax = plot_pareto([1.2, 1.5], [0.2, 0.1], position_unit="mm")
     assert ax.get_ylabel() == "step ISE [mm² s]"
     plt.close("all")
+
+
+def test_criterion_labels_and_command_unit():
+    import pytest
+
+    from ehatools.table import criterion_label, criterion_unit
+
+    assert criterion_label("step_ise") == "step ISE [cm² s]"
+    assert criterion_label("step_ise", kind="step") == "ISE [cm² s]"
+    assert criterion_label("load_iae", kind="step", position_unit="mm") == "load IAE [mm s]"
+    assert criterion_label("gain_margin") == "GM" and criterion_label("phase_margin", unit=False) == "PM"
+    assert criterion_label("sine_peak_u", kind="sine", command_unit="mA") == "peak |u| [mA]"
+    assert criterion_unit("noise_gain", "mm", "mA") == "mA/mm"
+    with pytest.raises(ValueError, match="unknown criterion 'bogus'"):
+        criterion_label("bogus")
+
+
+def test_to_frame_selects_labels_and_join():
+    import ehatools as eha
+    from ehatools.record import SHIPPED_RECORD
+
+    model = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001)).model
+    import pytest
+
+    g = np.array([[1.0, 0.05, 0.0], [2.0, 0.0, 0.01]])
+    step = eha.simulate_batch(model, g, reference="step", duration=5.0).criteria()
+    sine = eha.simulate_batch(model, g, reference="sine", duration=5.0).criteria()
+    f = step.to_frame(which=("ise", "overshoot"), labels=True, command_unit="mA")
+    assert list(f.columns) == ["Kp [mA/cm]", "Ki [mA/(cm s)]", "Kd [mA s/cm]", "ISE [cm² s]", "overshoot [%]", "stable"]
+    assert f["ISE [cm² s]"].tolist() == step["step_ise"].tolist()
+    both = step.join(sine)
+    assert both.kind is None and both["sine_ise"].tolist() == sine["sine_ise"].tolist()
+    cols = list(both.to_frame(which=("step_ise", "sine_ise", "peak_u"), labels=True, with_gains=False).columns)
+    assert cols == ["step ISE [cm² s]", "sine ISE [cm² s]", "peak |u| [V]", "stable"]
+    assert step.lookup("ise") == "step_ise" and sine.lookup("peak_u") == "sine_peak_u" and sine.lookup("rise_time") is None
+    with pytest.raises(ValueError, match="criterion 'rise_time' is not in this table"):
+        sine.to_frame(which=("ise", "rise_time"))
+    with pytest.raises(ValueError, match="criterion 'step_ise' of table 0 is already in the table"):
+        step.join(step)
+    other = eha.simulate_batch(model, g[:1], reference="sine", duration=5.0).criteria()
+    with pytest.raises(ValueError, match="table 0 is not of the same gain sets"):
+        step.join(other)
+    with pytest.raises(ValueError, match="argument 0 is a dict"):
+        step.join({})
