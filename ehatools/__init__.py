@@ -71,7 +71,7 @@ from .adaptive import AdaptiveTuner, tune_adaptive
 from .faults import RecordCheck, RecordFaultWarning, check_record
 from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
                          resid, selstruc)
-from .widgets import gain_sliders
+from .widgets import gain_panel, gain_sliders
 from .calibration import Calibration, CalibrationWarning, calibrate
 from .twin import EmulatedRig, emulated_rig
 
@@ -93,7 +93,7 @@ __all__ = [
     "emulator", "rig", "EHAParams", "run_closed_loop", "run_scenarios", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
-    "gain_sliders", "use_workbook_style",
+    "gain_sliders", "gain_panel", "use_workbook_style",
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",

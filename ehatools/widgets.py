@@ -1,24 +1,30 @@
 """Interactive gain sliders (ipywidgets) for the workbook.
 
-The sliders only *call* a plain function ``callback(Kp, Ki, Kd, reference, plant)``
-that the notebook defines and also calls directly, so that a headless run
-executes exactly the body the sliders drive (the pattern of jckantor/CBE30338).
-All sliders use ``continuous_update=False``: a closed-loop run on the emulator
-is slower than a drag.
-
-A gain is put on its slider's grid (``low + k step``, clipped to the range), the
-initial and the tuned gains too: a slider holds the value its readout shows, and a
-run from the panel can be repeated from the numbers on the screen.
-
-Each control carries a CSS class of its own (:data:`DOM_CLASSES`), the stable
-hooks by which the browser test (``tests/test_browser.py``) finds them in a page.
+:func:`gain_sliders` drives a plain function ``callback(Kp, Ki, Kd, reference, plant)``;
+:func:`gain_panel` builds that function from named simulators (overlay and one readout line
+each) and hands it out as ``panel.show``, so a headless run executes exactly what a drag does.
+Sliders use ``continuous_update=False``, and a gain is put on its slider's grid.  Each control
+carries a CSS class of its own (:data:`DOM_CLASSES`), the hooks a browser test finds it by.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["gain_sliders", "DOM_CLASSES"]
+import numpy as np
+
+from .response import Response
+from .table import Criteria, criterion_label, criterion_unit, split_kind
+
+__all__ = ["gain_sliders", "gain_panel", "readout_line", "DOM_CLASSES", "READOUT", "DIGITS"]
+
+#: The criteria of a simulator's readout line (:meth:`ehatools.table.Criteria.lookup` names;
+#: those a run does not have, e.g. the step metrics of a sine run, are left out).
+READOUT = ("ise", "peak_u", "rise_time", "settling_time", "overshoot")
+
+#: Decimals a readout prints, by criterion (the part after a reference kind's prefix); 3 otherwise.
+DIGITS = {"ise": 4, "iae": 3, "itae": 3, "peak_u": 2, "rise_time": 2, "settling_time": 2, "overshoot": 1,
+          "steady_state_error": 3, "Ms": 2, "Mt": 2, "gain_margin": 2, "phase_margin": 1, "noise_gain": 2}
 
 #: CSS class of each part of the panel (``widget.add_class``), for a browser test or a page's style.
 DOM_CLASSES = {"panel": "eha-gain-panel", "Kp": "eha-slider-Kp", "Ki": "eha-slider-Ki", "Kd": "eha-slider-Kd",
@@ -106,4 +112,141 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
     panel.add_class(DOM_CLASSES["panel"])
     panel.set_tuned = _set_tuned  # lets a test or a headless run press the button
     panel.sliders = (s_kp, s_ki, s_kd, s_ref, s_plant)
+    return panel
+
+
+def readout_line(label, table, which=None, position_unit=None, command_unit="V"):
+    """One readout line of a table's first gain set: ``"label: ISE 0.2315 cm² s, peak |u| 1.10 V"``.
+
+    Parameters
+    ----------
+    label : str
+        The line's label (before ``": "``).
+    table : Criteria
+        E.g. ``response.criteria()`` or :func:`ehatools.evaluate_criteria` of one gain set.
+    which : sequence of str, optional
+        Criteria to print, in order (:meth:`~ehatools.table.Criteria.lookup` names; missing ones
+        are left out); default every criterion of ``table``.
+    position_unit : str, optional
+        Default ``table.position_unit``.
+    command_unit : str
+        Unit of the command [V on the emulator].
+
+    Returns
+    -------
+    str
+        Each criterion as ``<label> <value> <unit>`` with :data:`DIGITS` decimals, the reference kind
+        of the table's run left out of the labels; a load criterion of a table computed with a
+        load step (``settings["load"]``) says it: ``load IAE 2.050 cm s (1 V load)``.
+    """
+    if not isinstance(table, Criteria):
+        raise ValueError(f"readout_line({label!r}): need a Criteria, got {type(table).__name__}")
+    pu = table.position_unit if position_unit is None else position_unit
+    names = [n for n in (table.names if which is None else (table.lookup(k) for k in which)) if n is not None]
+    load = table.settings.get("load")
+    parts = []
+    for name in names:
+        prefix, rest = split_kind(name)
+        unit = criterion_unit(name, pu, command_unit)
+        value = float(np.ravel(table[name])[0])
+        text = f"{criterion_label(name, table.kind, unit=False)} {value:.{DIGITS.get(rest, 3)}f}"
+        text += f" {unit}" if unit else ""
+        if prefix == "load" and load is not None and table.kind != "load":
+            text += f" ({load:g} {command_unit} load)"
+        parts.append(text)
+    return f"{label}: " + ", ".join(parts)
+
+
+def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.02, 0.0001),
+               references=("step", "sine"), combined=None, tuned=None, initial=None, u_limits=None,
+               readout=READOUT, position_unit=None, command_unit="V"):
+    """Gain sliders over named simulators: the overlay of their responses and one readout line each.
+
+    Parameters
+    ----------
+    simulators : dict of str -> callable
+        ``name -> f(gains, reference) -> Response``, gains of shape (1, 3) [V/cm, V/(cm s), V s/cm];
+        the plant picker offers the names.
+    criteria : dict of str -> callable, optional
+        ``label -> f(gains) -> Criteria`` (e.g. the model's Ms and margins), printed after the
+        simulators' lines, every criterion of the table in its order.
+    kp, ki, kd : tuple of float
+        ``(low, high, step)`` of each slider, in the gain's unit.
+    references : sequence of str
+        The reference picker's choices, passed to the simulators.
+    combined : str, optional
+        Label of a first plant choice that runs every simulator (offered with two or more).
+    tuned, initial
+        As :func:`gain_sliders`.
+    u_limits : (float, float), optional
+        Command limits drawn [V].
+    readout : sequence of str
+        The criteria of a simulator's line (:data:`READOUT`; :func:`readout_line`).
+    position_unit : str, optional
+        Unit of the positions in the figure and the readouts; default the first response's.
+    command_unit : str
+        Unit of the command in the readouts.
+
+    Returns
+    -------
+    ipywidgets.VBox
+        :func:`gain_sliders`' panel; ``panel.show(Kp, Ki, Kd, reference, plant)`` is the function
+        it drives (it draws, prints and returns ``{simulator name: Response}``).
+
+    Raises
+    ------
+    ValueError
+        No simulators, one that is not callable, a ``combined`` label that names a simulator, a
+        criteria function that is not callable; when shown, a simulator that returns no Response
+        or a criteria function that returns no Criteria.
+    """
+    import matplotlib.pyplot as plt
+
+    from .plots import plot_overlay
+
+    if not isinstance(simulators, dict) or not simulators:
+        raise ValueError("gain_panel: simulators must be a non-empty dict name -> f(gains, reference) -> Response")
+    criteria = {} if criteria is None else criteria
+    for where, funcs in (("simulators", simulators), ("criteria", criteria)):
+        if not isinstance(funcs, dict):
+            raise ValueError(f"gain_panel: {where} must be a dict label -> function, got {type(funcs).__name__}")
+        bad = [k for k, f in funcs.items() if not callable(f)]
+        if bad:
+            raise ValueError(f"gain_panel: {where}[{bad[0]!r}] is not callable")
+    if combined is not None and combined in simulators:
+        raise ValueError(f"gain_panel: combined = {combined!r} is also a simulator's name")
+    plants = list(simulators)
+    if combined is not None and len(simulators) > 1:
+        plants.insert(0, combined)
+
+    def show(Kp, Ki, Kd, reference=references[0], plant=plants[0]):
+        if plant not in plants:
+            raise ValueError(f"gain_panel: plant {plant!r} is not one of {plants}")
+        gains = np.array([[Kp, Ki, Kd]], dtype=float)
+        names = list(simulators) if plant == combined else [plant]
+        runs = {}
+        for name in names:
+            runs[name] = simulators[name](gains, reference)
+            if not isinstance(runs[name], Response):
+                raise ValueError(f"gain_panel: simulator {name!r} returned a {type(runs[name]).__name__}, "
+                                 "not a Response")
+        first = runs[names[0]]
+        pu = first.position_unit if position_unit is None else position_unit
+        r = None if first.r is None else np.asarray(first.r, dtype=float).reshape(-1, first.n_samples)[0]
+        plot_overlay(first.t, {k: np.asarray(v.y).reshape(-1, v.n_samples)[0] for k, v in runs.items()}, r=r,
+                     u={k: np.asarray(v.u).reshape(-1, v.n_samples)[0] for k, v in runs.items()},
+                     position_unit=pu, u_limits=u_limits)
+        plt.show()
+        for name, res in runs.items():
+            print(readout_line(f"{name}, {reference}", res.criteria(), readout, pu, command_unit))
+        for label, f in criteria.items():
+            table = f(gains)
+            if not isinstance(table, Criteria):
+                raise ValueError(f"gain_panel: criteria[{label!r}] returned a {type(table).__name__}, not a Criteria")
+            print(readout_line(label, table, None, pu, command_unit))
+        return runs
+
+    panel = gain_sliders(show, kp=kp, ki=ki, kd=kd, references=references, plants=plants, tuned=tuned,
+                         initial=initial)
+    panel.show = show
     return panel
