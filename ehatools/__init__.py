@@ -73,7 +73,7 @@ from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arx
                          resid, selstruc)
 from .widgets import gain_panel, gain_sliders
 from .calibration import Calibration, CalibrationWarning, calibrate
-from .twin import EmulatedRig, emulated_rig
+from .twin import EmulatedRig, NotebookSetup, emulated_rig, notebook_setup
 
 __all__ = [
     "paper",
@@ -98,6 +98,7 @@ __all__ = [
     "ControllerMismatchWarning",
     "margins", "Margins", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
     "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
+    "notebook_setup", "NotebookSetup",
     "is_shipped", "finding", "plot_loop",
     "baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",
 ]

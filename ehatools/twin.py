@@ -2,7 +2,8 @@
 
 :func:`emulated_rig` turns a notebook's ``CALIBRATION`` setting into an :class:`EmulatedRig`, so
 notebooks 05-08 run their nonlinear checks, rig experiments and scenarios on the rig the record
-comes from (:func:`ehatools.calibrate`), not on a fixed one.
+comes from (:func:`ehatools.calibrate`), not on a fixed one; :func:`notebook_setup` is their
+common first step: the record, its model, the units and the rig, from the parameters cell.
 """
 
 from __future__ import annotations
@@ -13,10 +14,12 @@ import numpy as np
 
 from .calibration import Calibration, calibrate
 from .defaults import TS
+from .iodata import IOData
 from .params import EHAParams
+from .record import Identification, identify, is_shipped, load_record, unit_labels
 from .uncertainty import UncertaintyModel
 
-__all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS"]
+__all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS", "NotebookSetup", "notebook_setup"]
 
 #: The keys of a notebook's ``CALIBRATION`` mapping (``free`` is required).
 CALIBRATION_KEYS = ("free", "bounds", "estimation", "validation", "max_nfev")
@@ -125,3 +128,74 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
                          "V/cm) needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
                          "where the values are cm")
     return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator")
+
+
+@dataclass(frozen=True, eq=False)
+class NotebookSetup:
+    """What a rig notebook starts from: the record, its model, the units and the emulated rig.
+
+    Attributes
+    ----------
+    data : IOData
+        The record (:func:`ehatools.load_record`).
+    idn : Identification
+        Its ARX model, identified as in every notebook (:func:`ehatools.identify`).
+    rig : EmulatedRig or None
+        :func:`emulated_rig` of the record; None where there is no rig to run on.
+    shipped : bool
+        The record is the shipped one (:func:`ehatools.is_shipped`): its regression values apply.
+    units : (str, str)
+        The position and command units of the labels (:func:`ehatools.unit_labels`).
+    reference : str or int
+        The reference column of a closed-loop record (``COLUMNS["reference"]``, default ``"r"``).
+    """
+
+    data: IOData
+    idn: Identification
+    rig: EmulatedRig | None
+    shipped: bool
+    units: tuple
+    reference: object
+
+    @property
+    def model(self):
+        """The identified ARX model (``idn.model``)."""
+        return self.idn.model
+
+    @property
+    def emulator(self) -> bool:
+        """Whether there is an emulated rig (``rig is not None``)."""
+        return self.rig is not None
+
+
+def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3, 1), estimation=None,
+                   validation=None, offset="keep", controller=None, calibration=None, progress=None):
+    """The record, its model, units and rig from a notebook's parameters (notebooks 05-08).
+
+    Parameters
+    ----------
+    path, columns, Ts, position_unit
+        ``CSV_PATH``, ``COLUMNS``, ``TS`` [s], ``POSITION_UNIT``: as :func:`ehatools.load_record`.
+    orders, estimation, validation, offset
+        ``ORDERS``, ``ESTIMATION``, ``VALIDATION`` (1-based inclusive samples), ``OFFSET``: as
+        :func:`ehatools.identify`.
+    controller, calibration
+        ``CONTROLLER``, ``CALIBRATION``: as :func:`emulated_rig`.
+    progress : bool or None
+        A progress bar over a calibration's cost evaluations.
+
+    Returns
+    -------
+    NotebookSetup
+
+    Raises
+    ------
+    ValueError
+        Everything :func:`ehatools.load_record`, :func:`ehatools.identify` and :func:`emulated_rig`
+        reject, named by them.
+    """
+    data = load_record(path, columns, Ts=Ts, position_unit=position_unit)
+    idn = identify(data, orders, estimation, validation, offset=offset)
+    reference = (columns or {}).get("reference", "r")
+    rig = emulated_rig(data, calibration, controller, reference=reference, progress=progress)
+    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference)

@@ -78,3 +78,13 @@ def test_is_shipped_and_finding(tmp_path, capsys):
     assert "WARNING: fit 67.4 % is poor: try other orders" in capsys.readouterr().out
     with pytest.raises(AssertionError, match="poor"):
         eha.finding(False, "fit 67.4 % is poor", strict=True)
+
+
+def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
+    s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
+    ref = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001), (1001, 2000), offset="keep").model
+    assert np.array_equal(s.model.A, ref.A) and np.array_equal(s.model.B, ref.B)
+    assert s.units == ("cm", "V") and s.shipped and s.emulator and s.rig.params == eha.EHAParams()
+    assert s.reference == "r" and s.data.N == 2000
+    with pytest.raises(ValueError, match="CALIBRATION"):
+        eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
