@@ -14,8 +14,8 @@ What it does, with every request that is not to localhost blocked:
 * moves every control of each panel as a reader does: Kp and Kd by typing into the readout, Ki
   with the keyboard (End), the reference and the plant pickers; after each move it waits for the
   panel's printed readouts and figure to change, and checks every printed number (ISE, peak |u|,
-  rise/settling time and overshoot in 05; ISE and peak |u| of each plant, Ms, the margins, noise
-  gain, load IAE and overshoot in 06) against what the package computes for the gains on the
+  rise and settling time and overshoot of each plant's run; in 06 also the model's Ms, margins,
+  noise gain, load IAE and overshoot) against what the package computes for the gains on the
   sliders, within the printed digits; and that the console shows no error;
 * writes a screenshot of each panel after the moves to ``build/browser/``;
 * opens the main job's HTML page of every notebook from disk (``EHATOOLS_WORKBOOK_HTML``: the
@@ -105,6 +105,8 @@ def _slider_notebook(name, folder):
 
 BROKEN = "broken_panel"
 _BROKEN_SHOW = """\
+from ehatools.widgets import READOUT, readout_line
+
 def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     # a deliberately broken panel: the ISE printed 2 % high, and no figure once Kd is above 0.03
     res = eha.simulate_batch(model, np.array([[Kp, Ki, Kd]]), reference=reference, duration=DURATION,
@@ -112,7 +114,9 @@ def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     if Kd <= 0.03:
         plt.plot(res.t, res.y[0])
         plt.show()
-    print(f"{plant}, {reference}: ISE {1.02 * res.ise[0]:.4f} {pos_unit}² s, peak |u| {res.peak_u[0]:.2f} {cmd_unit}")
+    c = res.criteria()
+    c.values[f"{reference}_ise"] = 1.02 * c.values[f"{reference}_ise"]
+    print(readout_line(f"{plant}, {reference}", c, READOUT, pos_unit, cmd_unit))
 
 eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), plants=("ARX model",),
                  initial=(1.0, 0.05, 0.01))
@@ -125,13 +129,22 @@ def _broken_notebook(folder):
     import nbformat
 
     nb = nbformat.read(folder / f"{NB05}.ipynb", as_version=4)
-    end = next(i for i, c in enumerate(nb.cells) if "eha.identify(" in c.source)
+    end = next(i for i, c in enumerate(nb.cells) if "eha.notebook_setup(" in c.source)
     nb.cells = nb.cells[:end + 1] + [nbformat.v4.new_code_cell(_BROKEN_SHOW)]
     nbformat.write(nb, folder / f"{BROKEN}.ipynb")
 
 
+def _response_line(res):
+    """The numbers of a run's readout line (``eha.gain_panel``), from the run's own fields."""
+    line = {"ISE": res.ise[0], "peak |u|": res.peak_u[0]}
+    if res.step is not None:
+        line |= {"rise time": res.step.rise_time[0], "settling time": res.step.settling_time[0],
+                 "overshoot": res.step.overshoot[0]}
+    return line
+
+
 class Oracle:
-    """What the package computes for the gains on a panel, as the notebooks' ``show`` prints it."""
+    """What the package computes for the gains on a panel, as the notebooks' panels print it."""
 
     def __init__(self, params):
         self.p = params
@@ -156,18 +169,14 @@ class Oracle:
         import numpy as np
 
         res = self._runs(np.array([gains]), reference, [plant], u_limits_on_rig=True)[plant]
-        line = {"ISE": res.ise[0], "peak |u|": res.peak_u[0]}
-        if res.step is not None:
-            line |= {"rise": res.step.rise_time[0], "settling": res.step.settling_time[0],
-                     "overshoot": res.step.overshoot[0]}
-        return {f"{plant}, {reference}": line}
+        return {f"{plant}, {reference}": _response_line(res)}
 
     def nb06(self, gains, reference, plant):
         import numpy as np
 
         g = np.array([gains])
         plants = ["ARX model", "emulator"] if plant == "both" else [plant]
-        out = {f"{k}, {reference}": {"ISE": r.ise[0], "peak |u|": r.peak_u[0]}
+        out = {f"{k}, {reference}": _response_line(r)
                for k, r in self._runs(g, reference, plants, u_limits_on_rig=False).items()}
         c = eha.evaluate_criteria(self.model, g, duration=self.p["DURATION"], load=self.p["LOAD_V"])
         out["model"] = {"Ms": c["Ms"][0], "GM": c["gain_margin"][0], "PM": c["phase_margin"][0],
@@ -539,9 +548,10 @@ def test_notebook_05_sliders(server, panels, report):
 
 def test_readout_parser_and_comparison():
     """The comparison can fail: a number off by more than half its last printed digit is reported."""
-    printed = parse_readouts("emulator, step: ISE 0.2315 cm² s, peak |u| 1.10 V, overshoot 2.5 %\n"
+    printed = parse_readouts("emulator, step: ISE 0.2315 cm² s, peak |u| 1.10 V, rise time 0.85 s, overshoot 2.5 %\n"
                              "model: Ms 1.60, PM 64.8 deg, load IAE 2.050 cm s (1 V load)")
-    assert printed["emulator, step"] == {"ISE": (0.2315, 4), "peak |u|": (1.10, 2), "overshoot": (2.5, 1)}
+    assert printed["emulator, step"] == {"ISE": (0.2315, 4), "peak |u|": (1.10, 2), "rise time": (0.85, 2),
+                                         "overshoot": (2.5, 1)}
     assert printed["model"] == {"Ms": (1.6, 2), "PM": (64.8, 1), "load IAE": (2.05, 3)}
     assert not mismatches(printed, {"emulator, step": {"ISE": 0.23154, "overshoot": 2.46}})
     assert mismatches(printed, {"emulator, step": {"ISE": 0.2317}}) == [

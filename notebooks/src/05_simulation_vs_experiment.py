@@ -55,18 +55,16 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 
 # %% [markdown]
 # ## The model and the tuned gains, recomputed
-# Identification by the same call as notebook 01, tuning as in notebook 04 (Steps 1–7 on the
-# identified model).
+# `eha.notebook_setup` reads the record, identifies it by the same call as notebook 01
+# (`eha.identify`) and takes the rig from `eha.emulated_rig`, as notebooks 06–08 do; tuning as in
+# notebook 04 (Steps 1–7 on the identified model).
 
 # %% tags=["sliders"]
-data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
-idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
-model = idn.model
-pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
-SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
-REF_COL = (COLUMNS or {}).get("reference", "r")   # a closed-loop record's reference column
-rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=REF_COL)   # shipped rig, or calibrated on the record
-EMULATOR = rig is not None
+setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+                           CONTROLLER, CALIBRATION)   # the rig: the shipped one, or calibrated on the record
+data, idn, model, rig, REF_COL = setup.data, setup.idn, setup.model, setup.rig, setup.reference
+pos_unit, cmd_unit = setup.units              # position and command units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 
 @cache
 def tuning(reference):
@@ -268,21 +266,11 @@ def agreement(y_exp, y_sim):
     e = eha.nrmse(y_sim, y_exp)
     return 100 * (1 - e), e
 
-def metrics(res):
-    row = {f"ISE [{pos_unit}² s]": res.ise[0], f"peak |u| [{cmd_unit}]": res.peak_u[0]}
-    if res.step is not None:
-        row.update({"rise time [s]": res.step.rise_time[0], "settling time [s]": res.step.settling_time[0],
-                    "overshoot [%]": res.step.overshoot[0],
-                    f"steady-state error [{pos_unit}]": res.step.steady_state_error[0]})
-    return row
-
-rows = {}
+runs = {f"{r}: {k}": res for r in exp for k, res in (("simulation", sim[r]), ("experiment", exp[r]))}
+side = pd.concat([res.criteria().to_frame(labels=True, with_gains=False, command_unit=cmd_unit) for res in runs.values()],
+                 keys=list(runs)).droplevel(1)
 for r in exp:
-    rows[f"{r}: simulation"] = metrics(sim[r])
-    rows[f"{r}: experiment"] = metrics(exp[r])
-    fit, nrmse = agreement(exp[r].y[0], sim[r].y[0])
-    rows[f"{r}: experiment"].update({"agreement [%]": fit, "NRMSE [-]": nrmse})
-side = pd.DataFrame(rows).T
+    side.loc[f"{r}: experiment", ["agreement [%]", "NRMSE [-]"]] = agreement(exp[r].y[0], sim[r].y[0])
 
 # %%
 side.round(3) if EMULATOR else None
@@ -380,27 +368,20 @@ print("rig evaluations of the experiment-based tuning:", {r: t.n_evaluations for
 
 # %% [markdown] tags=["sliders"]
 # ## Gain sliders
-# `show` is a plain function: the sliders call it, and so does the next cell, so a headless run
-# executes exactly what a drag does. The button sets the tuned gains of the selected reference.
+# `eha.gain_panel` runs the model and the emulator (`simulate` and `experiment` above) for the gains
+# on the sliders, draws the response and prints each run's criteria. The function the sliders
+# drive is `panel.show`; the cell after the panel calls it, so a headless run executes exactly what
+# a drag does. The button sets the tuned gains of the selected reference.
 
 # %% tags=["sliders"]
-def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
-    gains = np.array([[Kp, Ki, Kd]])
-    res = simulate(gains, reference) if plant == "ARX model" else experiment(gains, reference)
-    eha.plot_overlay(res.t, {plant: res.y[0]}, r=res.r, u={plant: res.u[0]}, position_unit=pos_unit, u_limits=U_LIMITS)
-    plt.show()
-    print(f"{plant}, {reference}: ISE {res.ise[0]:.4f} {pos_unit}² s, peak |u| {res.peak_u[0]:.2f} {cmd_unit}" + (
-        "" if res.step is None else f", rise {res.step.rise_time[0]:.2f} s, settling {res.step.settling_time[0]:.2f} s, "
-        f"overshoot {res.step.overshoot[0]:.1f} %"))
-    return res
+panel = eha.gain_panel({"ARX model": simulate, "emulator": experiment} if EMULATOR else {"ARX model": simulate},
+                       kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), references=tuple(REFERENCES),
+                       tuned=lambda r: tuple(tuning(r).gains), u_limits=U_LIMITS, position_unit=pos_unit,
+                       command_unit=cmd_unit)
+panel
 
 # %%
-_ = show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
-
-# %% tags=["sliders"]
-eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001),
-                 plants=("ARX model", "emulator") if EMULATOR else ("ARX model",),
-                 tuned=lambda r: tuple(tuning(r).gains))
+_ = panel.show(*tuned["step"].gains, reference="step", plant="emulator" if EMULATOR else "ARX model")
 
 # %% [markdown]
 # ## Checks

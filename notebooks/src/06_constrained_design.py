@@ -65,17 +65,16 @@ LOAD_N = 3000.0                                   # load force step on the emula
 
 # %% [markdown]
 # ## The identified model and the rig
-# Identification by the same call as notebooks 01–05. The rig is `eha.emulated_rig`: the shipped
+# `eha.notebook_setup`, as in notebook 05: identification by the same call as notebooks 01–05, and
+# the rig from `eha.emulated_rig`: the shipped
 # emulator for the shipped data, or the emulator calibrated on the user's record (`CALIBRATION`).
 
 # %% tags=["sliders"]
-data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
-idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
-model = idn.model
-pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
-SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
-rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
-EMULATOR = rig is not None
+setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+                           CONTROLLER, CALIBRATION)
+model, rig = setup.model, setup.rig
+pos_unit, cmd_unit = setup.units              # position and command units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
 if not EMULATOR:
     print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION; the shipped emulator runs at "
@@ -164,34 +163,18 @@ plt.show()
 # step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0
 # (`reference="load"` on both sides: `amplitude=` in V at the valve input on the model, in N on the
 # rig; `eha.linear.load_voltage` converts a force into the model's load).
-# Ms, the margins and the noise gain are properties of the linear model.
+# Ms, the margins and the noise gain are properties of the linear model. Each table comes from the
+# criteria's own `to_frame`, with readable, unit-labelled columns.
 
 # %%
-def emulate(gains):
-    out = {}
-    for ref, kw in REFERENCES.items():
-        res = eha.run_closed_loop(gains, reference=ref, duration=DURATION, seed=SEED, **rig.run_kw(), **kw)
-        out[f"{ref} ISE"] = res.ise
-        if ref == "step":
-            out["overshoot"] = res.step.overshoot
-            out["peak |u|"] = res.peak_u
-    res = eha.run_closed_loop(gains, reference="load", amplitude=LOAD_N, duration=DURATION, seed=SEED,
-                              **rig.run_kw())
-    out["load IAE"] = res.criteria()["load_iae"]
-    return out
-
-columns = {
-    f"Kp [{cmd_unit}/{pos_unit}]": G[:, 0], f"Ki [{cmd_unit}/({pos_unit} s)]": G[:, 1], f"Kd [{cmd_unit} s/{pos_unit}]": G[:, 2],
-    f"step ISE [{pos_unit}² s]": crit["step_ise"], f"sine ISE [{pos_unit}² s]": crit["sine_ise"],
-    f"load IAE [{pos_unit} s]": crit["load_iae"], "overshoot [%]": crit["overshoot"], "Ms": crit["Ms"],
-    "GM": crit["gain_margin"], "PM [deg]": crit["phase_margin"], f"peak |u| [{cmd_unit}]": crit["peak_u"],
-    f"noise gain [{cmd_unit}/{pos_unit}]": crit["noise_gain"]}
+table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "Ms", "gain_margin", "phase_margin",
+                             "peak_u", "noise_gain"), labels=True, command_unit=cmd_unit).set_axis(list(base))
 if EMULATOR:
-    emu = emulate(G)
-    columns |= {f"emu step ISE [{pos_unit}² s]": emu["step ISE"], f"emu sine ISE [{pos_unit}² s]": emu["sine ISE"],
-                f"emu load IAE [{pos_unit} s]": emu["load IAE"], "emu overshoot [%]": emu["overshoot"],
-                f"emu peak |u| [{cmd_unit}]": emu["peak |u|"]}
-table = pd.DataFrame(columns, index=list(base))
+    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **rig.run_kw(), **kw)
+            for ref, kw in (REFERENCES | {"load": dict(amplitude=LOAD_N)}).items()]
+    emu = eha.Criteria.join(*(res.criteria() for res in runs))
+    table = table.join(emu.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True,
+                                    with_gains=False, command_unit=cmd_unit).set_axis(list(base)).add_prefix("emu "))
 table.round(4)
 
 # %%
@@ -218,41 +201,28 @@ for name in ("constrained optimum", "Table 2 sine (paper)", "Steps 1-7 (Table 1)
 # in the Pareto plots; on the emulator the saturation turns the instability into a limit cycle).
 #
 # ## Gain sliders across the wide box
-# `show` is a plain function: the sliders call it, and so does the next cell, so a headless run
-# executes exactly what a drag does. It draws the response on the model and on the emulator and
-# prints, for the chosen gains, the ISE and the peak command on both beside the model's Ms, margins,
-# noise gain and load IAE: walk along the Pareto front by hand. The button returns to the
-# constrained optimum.
+# `eha.gain_panel` draws the response on the model and on the emulator and prints, for the gains
+# on the sliders, each run's criteria beside the model's Ms, margins, noise gain, load IAE and
+# overshoot: walk along the Pareto front by hand. The function the sliders drive is `panel.show`;
+# the cell after the panel calls it, so a headless run executes exactly what a drag does. The
+# button returns to the constrained optimum.
 
 # %% tags=["sliders"]
-def show(Kp, Ki, Kd, reference="step", plant="both"):
-    g = np.array([[Kp, Ki, Kd]])
-    c = eha.evaluate_criteria(model, g, duration=DURATION, load=LOAD_V)
-    runs = {"ARX model": eha.simulate_batch(model, g, reference=reference, duration=DURATION, u_limits=U_LIMITS,
-                                            **REFERENCES[reference])}
-    if EMULATOR and plant != "ARX model":
-        runs["emulator"] = eha.run_closed_loop(g, reference=reference, duration=DURATION, seed=SEED,
-                                               **rig.run_kw(), **REFERENCES[reference])
-    if plant != "both":
-        runs = {plant: runs[plant]}
-    first = next(iter(runs.values()))
-    eha.plot_overlay(first.t, {k: r.y[0] for k, r in runs.items()}, r=first.r,
-                     u={k: r.u[0] for k, r in runs.items()}, position_unit=pos_unit, u_limits=U_LIMITS)
-    plt.show()
-    for k, r in runs.items():
-        print(f"{k}, {reference}: ISE {r.ise[0]:.4f} {pos_unit}² s, peak |u| {r.peak_u[0]:.2f} {cmd_unit}")
-    print(f"model: Ms {c['Ms'][0]:.2f}, GM {c['gain_margin'][0]:.2f}, PM {c['phase_margin'][0]:.1f} deg, "
-          f"noise gain {c['noise_gain'][0]:.2f} {cmd_unit}/{pos_unit}, load IAE {c['load_iae'][0]:.3f} {pos_unit} s "
-          f"({LOAD_V:g} {cmd_unit} load), overshoot {c['overshoot'][0]:.1f} %")
-    return runs
-
-_ = show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
-
-# %% tags=["sliders"]
+simulators = {"ARX model": lambda g, ref: eha.simulate_batch(model, g, reference=ref, duration=DURATION,
+                                                             u_limits=U_LIMITS, **REFERENCES[ref])}
+if EMULATOR:
+    simulators["emulator"] = lambda g, ref: eha.run_closed_loop(g, reference=ref, duration=DURATION, seed=SEED,
+                                                                **rig.run_kw(), **REFERENCES[ref])
+model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin", "phase_margin", "noise_gain",
+                                                            "load_iae", "overshoot"), duration=DURATION, load=LOAD_V)
 (kp, ki, kd) = BOX
-eha.gain_sliders(show, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
-                 plants=("both", "ARX model", "emulator") if EMULATOR else ("ARX model",),
-                 tuned={"step": tuple(opt.gains), "sine": tuple(opt.gains)}, initial=tuple(opt.gains))
+panel = eha.gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
+                       references=tuple(REFERENCES), combined="both", tuned={r: tuple(opt.gains) for r in REFERENCES},
+                       initial=tuple(opt.gains), u_limits=U_LIMITS, position_unit=pos_unit, command_unit=cmd_unit)
+panel
+
+# %%
+_ = panel.show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
 
 # %% [markdown]
 # ## The chosen loop in frequency
