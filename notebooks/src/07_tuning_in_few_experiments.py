@@ -62,18 +62,17 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 
 # %% [markdown]
 # ## The identified model, the rig and the reference optimum
-# Identification by the same call as notebooks 01–06, the rig by `eha.emulated_rig` (as in notebook
-# 06), and notebook 06's constrained optimum of the model by brute force plus polish: $J^*$.
+# Identification by the same call as notebooks 01–06 and the rig by `eha.emulated_rig`, both through
+# `eha.notebook_setup` (as in notebook 06), and notebook 06's constrained optimum of the model by
+# brute force plus polish: $J^*$.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
-idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
-model = idn.model
-pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
-SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
-rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
-EMULATOR = rig is not None
+setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+                           CONTROLLER, CALIBRATION)
+model, rig = setup.model, setup.rig
+pos_unit, cmd_unit = setup.units              # position and command units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}; "
       f"J* = {opt.cost:.4f} {pos_unit}² s")

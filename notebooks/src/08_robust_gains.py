@@ -59,17 +59,16 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 
 # %% [markdown]
 # ## The identified model and the rig
-# Identification by the same call as notebooks 01–07; the rig by `eha.emulated_rig` (as in
-# notebook 06). Ms of every scenario comes from its own linearised emulator (`eha.linearise`).
+# Identification by the same call as notebooks 01–07 and the rig by `eha.emulated_rig`, both through
+# `eha.notebook_setup` (as in notebook 06). Ms of every scenario comes from its own linearised
+# emulator (`eha.linearise`).
 
 # %%
-data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
-idn = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset=OFFSET)
-model = idn.model
-pos_unit, cmd_unit = eha.unit_labels(data)    # position and command units of every label below
-SHIPPED = eha.is_shipped(CSV_PATH)            # the shipped record: its regression values are asserted
-rig = eha.emulated_rig(data, CALIBRATION, CONTROLLER, reference=(COLUMNS or {}).get("reference", "r"))
-EMULATOR = rig is not None
+setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+                           CONTROLLER, CALIBRATION)
+model, rig = setup.model, setup.rig
+pos_unit, cmd_unit = setup.units              # position and command units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
 
 # %% [markdown]
