@@ -14,8 +14,8 @@ import numpy as np
 
 from ._checks import constraint_bounds
 
-__all__ = ["CRITERIA", "RESPONSE_CRITERIA", "LABELS", "REFERENCE_KINDS", "criterion_unit", "criterion_label", "split_kind",
-           "gain_columns", "Criteria", "inf_where_unstable"]
+__all__ = ["CRITERIA", "RESPONSE_CRITERIA", "LABELS", "REFERENCE_KINDS", "criterion_unit", "criterion_label",
+           "split_kind", "gain_columns", "Criteria", "inf_where_unstable"]
 
 #: Criterion name -> (unit, group) of :func:`ehatools.criteria.evaluate_criteria`.  Every one can be
 #: a cost or carry an upper bound; a lower bound on a margin is an upper bound on
@@ -336,8 +336,8 @@ class Criteria:
                     and (self.gains is None) == (other.gains is None)
                     and (self.gains is None or np.array_equal(self.gains, other.gains)))
             if not same:
-                raise ValueError(f"join: table {i} is not of the same gain sets (gains, shape {np.shape(other.stable)}, "
-                                 f"axes {other.axes}, position unit {other.position_unit!r}) as this one "
+                raise ValueError(f"join: table {i} is not of the same gain sets (gains, shape "
+                                 f"{np.shape(other.stable)}, axes {other.axes}, position unit {other.position_unit!r}) as this one "
                                  f"(shape {stable.shape}, axes {self.axes}, {self.position_unit!r})")
             clash = [k for k in other.values if k in values]
             if clash:

@@ -148,6 +148,8 @@ class NotebookSetup:
         The position and command units of the labels (:func:`ehatools.unit_labels`).
     reference : str or int
         The reference column of a closed-loop record (``COLUMNS["reference"]``, default ``"r"``).
+    orders : tuple of int
+        ``(na, nb, nk)`` of the model.
     """
 
     data: IOData
@@ -156,6 +158,7 @@ class NotebookSetup:
     shipped: bool
     units: tuple
     reference: object
+    orders: tuple
 
     @property
     def model(self):
@@ -166,6 +169,11 @@ class NotebookSetup:
     def emulator(self) -> bool:
         """Whether there is an emulated rig (``rig is not None``)."""
         return self.rig is not None
+
+    def summary(self) -> str:
+        """One line: the model's orders, its Ts and the rig, e.g. ``"ARX331, Ts = 0.05 s; rig: emulated rig"``."""
+        return (f"ARX{''.join(map(str, self.orders))}, Ts = {self.model.Ts:g} s; "
+                f"rig: {self.rig.label if self.emulator else 'none'}")
 
 
 def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3, 1), estimation=None,
@@ -198,4 +206,4 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     idn = identify(data, orders, estimation, validation, offset=offset)
     reference = (columns or {}).get("reference", "r")
     rig = emulated_rig(data, calibration, controller, reference=reference, progress=progress)
-    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference)
+    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference, tuple(orders))

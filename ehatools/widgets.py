@@ -138,6 +138,11 @@ def readout_line(label, table, which=None, position_unit=None, command_unit="V")
         Each criterion as ``<label> <value> <unit>`` with :data:`DIGITS` decimals, the reference kind
         of the table's run left out of the labels; a load criterion of a table computed with a
         load step (``settings["load"]``) says it: ``load IAE 2.050 cm s (1 V load)``.
+
+    Raises
+    ------
+    ValueError
+        ``table`` is not a Criteria.
     """
     if not isinstance(table, Criteria):
         raise ValueError(f"readout_line({label!r}): need a Criteria, got {type(table).__name__}")
@@ -234,7 +239,7 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
         pu = first.position_unit if position_unit is None else position_unit
         r = None if first.r is None else np.asarray(first.r, dtype=float).reshape(-1, first.n_samples)[0]
         plot_overlay(first.t, {k: np.asarray(v.y).reshape(-1, v.n_samples)[0] for k, v in runs.items()}, r=r,
-                     u={k: np.asarray(v.u).reshape(-1, v.n_samples)[0] for k, v in runs.items()},
+                     u={k: np.asarray(v.u).reshape(-1, v.n_samples)[0] for k, v in runs.items() if v.u is not None},
                      position_unit=pu, u_limits=u_limits)
         plt.show()
         for name, res in runs.items():
