@@ -72,10 +72,9 @@ LOAD_N = 3000.0                                   # load force step on the emula
 # %% tags=["sliders"]
 setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION)
-model, rig = setup.model, setup.rig
-pos_unit, cmd_unit = setup.units              # position and command units of every label below
+model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
-print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
+print(setup.summary())
 if not EMULATOR:
     print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION; the shipped emulator runs at "
           f"Ts = {paper.TS} s: its columns and plots are skipped (set CALIBRATION to calibrate it on the record).")

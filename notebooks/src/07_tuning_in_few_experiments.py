@@ -70,12 +70,10 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 # NBVAL_CHECK_OUTPUT
 setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION)
-model, rig = setup.model, setup.rig
-pos_unit, cmd_unit = setup.units              # position and command units of every label below
+model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
-print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}; "
-      f"J* = {opt.cost:.4f} {pos_unit}² s")
+print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s")
 if not EMULATOR:
     print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION: the experiments run on the identified "
           "model (set CALIBRATION to calibrate the emulator on the record).")

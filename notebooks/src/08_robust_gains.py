@@ -66,10 +66,9 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 # %%
 setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION)
-model, rig = setup.model, setup.rig
-pos_unit, cmd_unit = setup.units              # position and command units of every label below
+model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
-print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if EMULATOR else 'none'}")
+print(setup.summary())
 
 # %% [markdown]
 # ## Uncertain rigs
@@ -89,7 +88,9 @@ print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if 
 # * **robust-optimal**: least CVaR$_{0.9}$ of the step ISE over `N_DESIGN` design scenarios
 #   (the mean of the worst 10 %), the constraints holding in *every* design scenario:
 #
-# $$\text{CVaR}_\alpha(pos_unit) = \text{VaR}_\alpha + \frac{E[(pos_unit - \text{VaR}_\alpha)_+]}{1-\alpha}.$$
+# $$\text{CVaR}_\alpha(J) = \text{VaR}_\alpha + \frac{E[(J - \text{VaR}_\alpha)_+]}{1-\alpha},$$
+#
+# with $J$ a scenario's step ISE and $\text{VaR}_\alpha$ its $\alpha$-quantile over the scenarios.
 #
 # Then both, and Table 2's gains, meet `N_SCENARIOS` fresh scenarios (another seed). Every scenario
 # is an emulated rig, in the emulator's units (cm and the command unit).
