@@ -393,6 +393,35 @@ class RobustSweep:
         """Gains of the robust optimum, (3,) [V/cm, V/(cm s), V s/cm]; None if nothing is feasible."""
         return None if self.best_index is None else self.gains[self.best_index]
 
+    def constraint_ratio(self) -> np.ndarray:
+        """The largest value / bound ratio over the constraints, per scenario and gain set [-].
+
+        At most 1: the gain set meets every bound on that scenario; 2: it exceeds the bound it
+        misses most by a factor of two.  A non-finite value counts as infinite.  A gain set is
+        feasible in every scenario iff its column's largest entry is at most 1, so
+        ``ratio.max(axis=0).argmin()`` is the gain set closest to robust feasibility.
+
+        Returns
+        -------
+        numpy.ndarray, shape (n_s, m)
+
+        Raises
+        ------
+        ValueError
+            A sweep without constraints.
+        """
+        bounds = self.settings["constraints"]
+        if not bounds:
+            raise ValueError("constraint_ratio needs a sweep with constraints (robust_sweep(constraints=...))")
+        worst = None
+        for name, bound in bounds.items():
+            v = np.asarray(self.per_scenario[name], dtype=float)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = v / bound if bound > 0 else np.where(v <= bound, 0.0, np.inf)
+            r = np.where(np.isfinite(v), r, np.inf)
+            worst = r if worst is None else np.maximum(worst, r)
+        return worst
+
 
 def robust_sweep(gains, scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
                  probability=None, extra=(), executor=None, chunk_size=None, **run_kw) -> RobustSweep:

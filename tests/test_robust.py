@@ -113,6 +113,20 @@ def test_robust_sweep_picks_feasible_and_reports_infeasible(scen):
     assert none.best_index is None and none.best is None and none.feasible_fraction == 0.0
 
 
+
+def test_constraint_ratio_is_the_worst_value_over_bound(scen):
+    g = paper.D_LARGE.gains[::40]
+    bounds = {"overshoot": 5.0, "peak_u": 4.0}
+    sw = robust_sweep(g, scen, constraints=bounds, duration=3.0)
+    ratio = sw.constraint_ratio()
+    expect = np.maximum(sw.per_scenario["overshoot"] / 5.0, sw.per_scenario["peak_u"] / 4.0)
+    np.testing.assert_allclose(ratio, expect, rtol=1e-12)
+    assert ratio.shape == (len(scen), len(g))
+    np.testing.assert_array_equal(ratio.max(axis=0) <= 1.0, sw.feasible)     # feasible in every scenario
+    unconstrained = robust_sweep(g[:2], scen, constraints=None, duration=3.0)
+    with pytest.raises(ValueError, match="constraint_ratio needs a sweep with constraints"):
+        unconstrained.constraint_ratio()
+
 def test_bad_objectives(scen):
     with pytest.raises(ValueError, match="cost"):
         robust_evaluator(scen, cost="H_inf")

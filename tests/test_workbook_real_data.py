@@ -61,6 +61,9 @@ def test_the_workbook_runs_on_hanging_load(tmp_path, capsys):
         assert "rig: calibrated emulator" in out[name], name
     assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", out["06_constrained_design.ipynb"])
     assert re.search(r"calibrated emulator: \d+ experiments", out["07_tuning_in_few_experiments.ipynb"])
+    nb08 = out["08_robust_gains.ipynb"]                        # robust or not, the scenario sections run
+    assert re.search(r"(robust optimum|closest to robust feasibility): Kp = [\d.]+ command unit/cm", nb08)
+    assert "hurts most: " in nb08 and "Table 2 (sine)   nominal ISE" in nb08
     assert Path(tmp_path / "index.html").exists()
 
 

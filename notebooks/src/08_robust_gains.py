@@ -90,7 +90,7 @@ print(f"ARX{''.join(map(str, ORDERS))}, Ts = {model.Ts:g} s; rig: {rig.label if 
 # * **robust-optimal**: least CVaR$_{0.9}$ of the step ISE over `N_DESIGN` design scenarios
 #   (the mean of the worst 10 %), the constraints holding in *every* design scenario:
 #
-# $$\text{CVaR}_\alpha(pos_unit) = \text{VaR}_\alpha + \frac{E[(pos_unit - \text{VaR}_\alpha)_+]}{1-\alpha}.$$
+# $$\text{CVaR}_\alpha(J) = \text{VaR}_\alpha + \frac{E[(J - \text{VaR}_\alpha)_+]}{1-\alpha},\qquad J:\ \text{the step ISE of one scenario}.$$
 #
 # Then both, and Table 2's gains, meet `N_SCENARIOS` fresh scenarios (another seed). Every scenario
 # is an emulated rig, in the emulator's units (cm and the command unit).
@@ -123,13 +123,35 @@ if EMULATOR:
     robust_sw = eha.robust_sweep(grid, design_scen, cost="step_ise", aggregate_kind="cvar", alpha=ALPHA,
                                  constraints=CONSTRAINTS, **run_kw)
 ROBUST = EMULATOR and nominal_sw.best is not None and robust_sw.best is not None
+candidates = {}                                 # the gain sets compared below
+if EMULATOR:
+    optimal = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best}
+    candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": np.array(paper.TABLE2["sine"])}
 if EMULATOR and not ROBUST:
     print(f"WARNING: no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
           f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
-          "ROBUST_KP/KI/KD or relax CONSTRAINTS; the sections below are skipped")
-if ROBUST:
-    candidates = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best,
-                  "Table 2 (sine)": np.array(paper.TABLE2["sine"])}
+          f"ROBUST_KP/KI/KD or relax CONSTRAINTS; compared below: {', '.join(candidates)}")
+
+# %% [markdown]
+# Which rigs make the bounds hard? `RobustSweep.constraint_ratio` gives, per design scenario and
+# gain set, the largest value / bound ratio over the constraints ($\le 1$: the bounds hold on
+# that rig). Take the robust optimum, or where there is none the gain set whose worst ratio
+# over the scenarios is least (the closest to robust feasibility): the rank correlation of its
+# ratio with each parameter names the parameters that make the bounds hard to meet.
+
+# %%
+if EMULATOR:
+    ratio = robust_sw.constraint_ratio()
+    k = robust_sw.best_index if ROBUST else int(ratio.max(axis=0).argmin())
+    scen_table = pd.DataFrame([[getattr(s, n) for n in model_u.names] for s in design_scen], columns=model_u.names)
+    drivers = scen_table.corrwith(pd.Series(ratio[:, k]), method="spearman").dropna()
+    drivers = drivers.sort_values(key=abs, ascending=False)
+    Kp, Ki, Kd = grid[k]
+    print(f"{'robust optimum' if ROBUST else 'closest to robust feasibility'}: Kp = {Kp:.3f} {cmd_unit}/{pos_unit}, "
+          f"Ki = {Ki:.3f} {cmd_unit}/({pos_unit} s), Kd = {Kd:.4f} {cmd_unit} s/{pos_unit}; its value/bound ratio "
+          f"over the design scenarios {ratio[:, k].min():.2f} .. {ratio[:, k].max():.2f} (feasible where <= 1)")
+    print("rank correlation of that ratio with each parameter (positive: a higher value makes the bounds harder):")
+    print(drivers.round(2).to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -140,22 +162,24 @@ if ROBUST:
         print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/cm, Ki = {g[1]:.3f} {cmd_unit}/(cm s), Kd = {g[2]:.4f} {cmd_unit} s/cm")
 
 # %% [markdown]
-# ### The three gain sets on fresh scenarios
+# ### The candidate gain sets on fresh scenarios
+# The nominal and the robust optimum (those the grid found) and Table 2's gains.
 # ISE, overshoot and peak |u| on the emulator (noise, quantisation, saturation on), Ms on each
 # scenario's linear model.
 
 # %%
-if ROBUST:
+if candidates:
     G3 = np.array(list(candidates.values()))
+    short = [k.split("-")[0] if k.endswith("-optimal") else k.split(" (")[0] for k in candidates]   # axis labels
     per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
     nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
-    labels = {"step_ise": "step ISE [cm² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
+    labels = {"step_ise": f"step ISE [{pos_unit}² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
               "peak_u": f"peak |u| [{cmd_unit}]"}
     fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
     for ax, (key, label) in zip(axes, labels.items()):
         vals = per[key]
-        ax.violinplot([vals[:, j][np.isfinite(vals[:, j])] for j in range(3)], showmedians=True)
-        ax.set_xticks([1, 2, 3], ["nominal", "robust", "Table 2"])
+        ax.violinplot([vals[:, j][np.isfinite(vals[:, j])] for j in range(len(G3))], showmedians=True)
+        ax.set_xticks(np.arange(1, len(G3) + 1), short)
         ax.set_ylabel(label)
         if key in CONSTRAINTS:
             ax.axhline(CONSTRAINTS[key], color="k", ls="--", lw=1)
@@ -164,14 +188,15 @@ if ROBUST:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if ROBUST:
+if candidates:
     broken = {k: (per[k] > v).mean(axis=0) for k, v in CONSTRAINTS.items()}
     for j, name in enumerate(candidates):
-        print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} cm² s; over scenarios: median ISE "
+        print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} {pos_unit}² s; over scenarios: median ISE "
               f"{np.median(per['step_ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['step_ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
-              f"cm² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
+              f"{pos_unit}² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
               f"Ms <= {CONSTRAINTS['Ms']:g}: {broken['Ms'][j]:.1%}; "
               f"max peak |u| {per['peak_u'][:, j].max():.2f} {cmd_unit}")
+if ROBUST:
     price = nominal_ise[1] / nominal_ise[0] - 1
     print(f"price of robustness: {price:+.1%} nominal ISE")
 
@@ -189,17 +214,20 @@ if ROBUST:
 # larger ISE change of the two, for the nominal-optimal and the robust-optimal gains.
 
 # %%
-if ROBUST:
+opt_names = [k for k in candidates if k.endswith("-optimal")]   # the grid's optima found above
+if opt_names:
+    n_opt = len(opt_names)
     oat = eha.uncertainty.one_at_a_time(model_u)
     oat_scen = [s for pair in oat.values() for s in pair]
-    oat_res = eha.run_scenarios(G3[:2], oat_scen, **run_kw)
-    d_ise = (oat_res.ise.reshape(len(oat), 2, 2) / nominal_ise[:2] - 1).max(axis=1) * 100   # (param, gains) [%]
+    oat_res = eha.run_scenarios(G3[:n_opt], oat_scen, **run_kw)
+    d_ise = (oat_res.ise.reshape(len(oat), 2, n_opt) / nominal_ise[:n_opt] - 1).max(axis=1) * 100   # (param, gains) [%]
     order = np.argsort(d_ise[:, 0])[::-1]
     names = np.array(list(oat))[order]
     fig, ax = plt.subplots(figsize=(7, 3.2))
     x = np.arange(len(names))
-    ax.bar(x - 0.2, d_ise[order, 0], 0.4, label="nominal-optimal")
-    ax.bar(x + 0.2, d_ise[order, 1], 0.4, label="robust-optimal")
+    width = 0.8 / n_opt
+    for j, label in enumerate(opt_names):
+        ax.bar(x + (j - (n_opt - 1) / 2) * width, d_ise[order, j], width, label=label)
     ax.set_xticks(x, names, rotation=30, ha="right")
     ax.set_ylabel("ISE increase at the worse bound [%]")
     ax.legend()
@@ -207,9 +235,9 @@ if ROBUST:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if ROBUST:
+if opt_names:
     for n, d in zip(names, d_ise[order]):
-        print(f"{n:17s} nominal-optimal {d[0]:+7.1f} %   robust-optimal {d[1]:+7.1f} %")
+        print(f"{n:17s} " + "   ".join(f"{label} {v:+7.1f} %" for label, v in zip(opt_names, d)))
     print(f"hurts most: {names[0]}")
 
 # %% [markdown]
