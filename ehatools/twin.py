@@ -171,7 +171,13 @@ class NotebookSetup:
         return self.rig is not None
 
     def summary(self) -> str:
-        """One line: the model's orders, its Ts and the rig, e.g. ``"ARX331, Ts = 0.05 s; rig: emulated rig"``."""
+        """One line on the model and the rig.
+
+        Returns
+        -------
+        str
+            The model's orders, its Ts [s] and the rig's label, e.g. ``"ARX331, Ts = 0.05 s; rig: emulated rig"``.
+        """
         return (f"ARX{''.join(map(str, self.orders))}, Ts = {self.model.Ts:g} s; "
                 f"rig: {self.rig.label if self.emulator else 'none'}")
 
