@@ -261,8 +261,9 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
 
     x (4, n) initial states (advanced in place to the end); r, d (n, N) reference [cm] (or the
     open-loop command [V]) and disturbance [N]; z (1 or n, N) sensor noise [V]; meas =
-    (gain [V/m], lsb [V], half codes, u_max [V]); pid (7, n) = feedthrough, ki*Ts, a_d, b_d,
-    c_d, lo, hi (lo > hi: no limits); rec (7, n, N) out: u_cmd, u, y, x_p, v_p, P_L, x_v.
+    (gain [V/m], lsb [V], half codes, u_max [V]); pid (9, n) = feedthrough, ki*Ts, a_d, b_d,
+    c_d, lo, hi (lo > hi: no limits), x_i, x_d (the controller's states: read at the start, written at
+    the end); rec (7, n, N) out: u_cmd, u, y, x_p, v_p, P_L, x_v.
     scale (3, n): 1 / tolerance of (x_p, v_p, P_L); h0 (n,) first trial steps [s].
     Returns (column, sample, status) of the first failure (status -1: a state is not finite, -2: the
     step limit), or (-1, -1, 0); and the number of accepted and rejected steps.
@@ -276,9 +277,9 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
     for j in range(n):
         for i in range(4):
             xs[i] = x[i, j]
-        xi = 0.0
-        xd = 0.0
         ft, kits, ad, bd, cd, lo, hi = pid[0, j], pid[1, j], pid[2, j], pid[3, j], pid[4, j], pid[5, j], pid[6, j]
+        xi = pid[7, j]
+        xd = pid[8, j]
         zj = 0 if shared else j
         h = h0[j]
         sj = scale[:, j]
@@ -319,4 +320,6 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
             total += steps
         for i in range(4):
             x[i, j] = xs[i]
+        pid[7, j] = xi
+        pid[8, j] = xd
     return -1, -1, 0, total

@@ -243,6 +243,23 @@ def test_pidbank_loop_compiled_equals_the_python_controller_loop():
     np.testing.assert_allclose(a.x_p, b.x_p, rtol=0, atol=1e-12)
 
 
+def test_pidbank_states_carry_into_and_out_of_the_compiled_loop():
+    """The compiled loop starts from the bank's integrator and derivative states and leaves them at
+    their final values, as the per-sample Python law does."""
+    from ehatools.emulator import run_loop
+    from ehatools.pid import PIDBank
+    g = np.array([[0.6, 0.05, 0.002], [0.9, 0.07, 0.005]])
+    r = np.r_[np.zeros(5), np.full(35, 1.0)] + P.stroke / 2 * 100
+    banks = [PIDBank(g, TS, u_limits=(-10, 10)) for _ in range(2)]
+    for b in banks:                                   # a controller already running: non-zero states
+        b.x_i, b.x_d = np.array([0.3, -0.2]), np.array([0.01, -0.02])
+    compiled = run_loop(banks[0], r, TS, P, n=2, seed=[4, 5])
+    python = run_loop(lambda e: banks[1].step(e), r, TS, P, n=2, seed=[4, 5])
+    np.testing.assert_allclose(compiled.u, python.u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(banks[0].x_i, banks[1].x_i, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(banks[0].x_d, banks[1].x_d, rtol=0, atol=1e-12)
+    assert not np.allclose(banks[0].x_i, [0.3, -0.2])
+
 def test_rosenbrock_spool_follows_the_exact_first_order_lag():
     """The spool is eq. (9)'s closed-form solution over each interval, also across a sign change."""
     u = np.r_[np.full(6, 4.0), np.full(6, -3.0), np.zeros(4)]
