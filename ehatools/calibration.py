@@ -56,7 +56,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .emulator import ParamColumns, run_loop
+from .emulator import ParamColumns, held_pressure, run_loop
 from .progress import progress_bar
 from .iodata import IOData
 from .measurement import M_TO_CM
@@ -378,7 +378,8 @@ def _reference_key(data):
 # ------------------------------------------------------------------------------ simulation
 
 def _rest_state(p, x_p):
-    return np.array([x_p, 0.0, p.load_force / p.area, 0.0])
+    """At rest at x_p [m]: still, the load held (eha.emulator.held_pressure), the spool centred."""
+    return np.array([x_p, 0.0, held_pressure(p), 0.0])
 
 
 def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record=False):
