@@ -546,8 +546,10 @@ def held_pressure(params):
 
 
 def _x0_array(x0, n, p: EHAParams):
-    if x0 is None:
-        x0 = (p.stroke / 2, 0.0, 0.0, 0.0)
+    if x0 is None:               # mid-stroke at rest, the constant load held
+        x = np.zeros((4, n))
+        x[0], x[2] = p.stroke / 2, held_pressure(p)
+        return x
     x0 = np.asarray(x0, dtype=float)
     if x0.shape[0] != 4:
         raise ValueError(f"x0 must have 4 states (x_p, v_p, P_L, x_v), got shape {x0.shape}")
@@ -644,7 +646,8 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     n : int
         Number of configurations (rows of the record).
     x0 : array_like, shape (4,) or (4, n), optional
-        Initial state [m, m/s, Pa, -]; default mid-stroke at rest.
+        Initial state [m, m/s, Pa, -]; default mid-stroke at rest, with the load pressure that
+        holds a constant ``load_force`` (:func:`held_pressure`; 0 without a load).
     disturbance : array_like, optional
         d_u [N], scalar, (N,) or (n, N), held over each interval.
     noise, quantise, saturate, friction, valve_lag : bool

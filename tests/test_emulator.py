@@ -243,6 +243,17 @@ def test_pidbank_loop_compiled_equals_the_python_controller_loop():
     np.testing.assert_allclose(a.x_p, b.x_p, rtol=0, atol=1e-12)
 
 
+def test_default_start_holds_a_constant_load():
+    """Without x0 a run starts at rest with the load pressure that holds load_force: with the valve
+    centred and no leakage the piston does not move; started at P_L = 0 the load first sinks."""
+    p = dataclasses.replace(P, load_force=3000.0, leakage=0.0)
+    u = np.zeros(40)
+    held = simulate(p, u, TS, noise=False, quantise=False)
+    unheld = simulate(p, u, TS, x0=(p.stroke / 2, 0.0, 0.0, 0.0), noise=False, quantise=False)
+    assert np.abs(held.x_p - p.stroke / 2).max() < 1e-9
+    assert np.abs(unheld.x_p - p.stroke / 2).max() > 1e-4                # [m]: 0.29 mm before the pressure builds
+    assert held.P_L[0] == pytest.approx(3000.0 / p.area, rel=1e-12)
+
 def test_pidbank_states_carry_into_and_out_of_the_compiled_loop():
     """The compiled loop starts from the bank's integrator and derivative states and leaves them at
     their final values, as the per-sample Python law does."""
