@@ -243,6 +243,34 @@ def test_pidbank_loop_compiled_equals_the_python_controller_loop():
     np.testing.assert_allclose(a.x_p, b.x_p, rtol=0, atol=1e-12)
 
 
+def test_default_start_holds_a_constant_load():
+    """Without x0 a run starts at rest with the load pressure that holds load_force: with the valve
+    centred and no leakage the piston does not move; started at P_L = 0 the load first sinks."""
+    p = dataclasses.replace(P, load_force=3000.0, leakage=0.0)
+    u = np.zeros(40)
+    held = simulate(p, u, TS, noise=False, quantise=False)
+    unheld = simulate(p, u, TS, x0=(p.stroke / 2, 0.0, 0.0, 0.0), noise=False, quantise=False)
+    assert np.abs(held.x_p - p.stroke / 2).max() < 1e-9
+    assert np.abs(unheld.x_p - p.stroke / 2).max() > 1e-4                # [m]: 0.29 mm before the pressure builds
+    assert held.P_L[0] == pytest.approx(3000.0 / p.area, rel=1e-12)
+
+def test_pidbank_states_carry_into_and_out_of_the_compiled_loop():
+    """The compiled loop starts from the bank's integrator and derivative states and leaves them at
+    their final values, as the per-sample Python law does."""
+    from ehatools.emulator import run_loop
+    from ehatools.pid import PIDBank
+    g = np.array([[0.6, 0.05, 0.002], [0.9, 0.07, 0.005]])
+    r = np.r_[np.zeros(5), np.full(35, 1.0)] + P.stroke / 2 * 100
+    banks = [PIDBank(g, TS, u_limits=(-10, 10)) for _ in range(2)]
+    for b in banks:                                   # a controller already running: non-zero states
+        b.x_i, b.x_d = np.array([0.3, -0.2]), np.array([0.01, -0.02])
+    compiled = run_loop(banks[0], r, TS, P, n=2, seed=[4, 5])
+    python = run_loop(lambda e: banks[1].step(e), r, TS, P, n=2, seed=[4, 5])
+    np.testing.assert_allclose(compiled.u, python.u, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(banks[0].x_i, banks[1].x_i, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(banks[0].x_d, banks[1].x_d, rtol=0, atol=1e-12)
+    assert not np.allclose(banks[0].x_i, [0.3, -0.2])
+
 def test_rosenbrock_spool_follows_the_exact_first_order_lag():
     """The spool is eq. (9)'s closed-form solution over each interval, also across a sign change."""
     u = np.r_[np.full(6, 4.0), np.full(6, -3.0), np.zeros(4)]
