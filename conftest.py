@@ -2,8 +2,35 @@
 
 The notebooks' kernels inherit this process's environment: ``EHATOOLS_PROGRESS=0`` keeps
 progress bars out of their outputs (:mod:`ehatools.progress`).
+
+With pytest-xdist (``-n``, see ``pyproject.toml``) each test module and each notebook goes whole
+to one worker, in collection order; the longest ones are collected first, so that no worker is
+left alone with a long module at the end.
 """
 
 import os
 
 os.environ.setdefault("EHATOOLS_PROGRESS", "0")
+
+# the longest scopes of a run, longest first (a serial run's durations on a 2-core machine); the
+# order of the rest is pytest's
+LONGEST_FIRST = (
+    "tests/test_workbook_real_data.py",
+    "notebooks/04_rbf_metamodel.ipynb",
+    "tests/test_experiment.py",
+    "notebooks/03_design_space_sweep.ipynb",
+    "notebooks/05_simulation_vs_experiment.ipynb",
+    "notebooks/07_tuning_in_few_experiments.ipynb",
+    "tests/test_emulator.py",
+    "tests/test_browser.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Move the scopes of LONGEST_FIRST to the front, in that order (a stable sort)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+
+    def key(item):
+        return rank.get(item.nodeid.split("::", 1)[0], len(rank))
+
+    items.sort(key=key)
