@@ -23,6 +23,7 @@ LONGEST_FIRST = (
     "notebooks/07_tuning_in_few_experiments.ipynb",
     "tests/test_emulator.py",
     "tests/test_browser.py",
+    "tests/test_browser_offline.py",
 )
 
 

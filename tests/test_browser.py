@@ -1,4 +1,4 @@
-"""The gain sliders of notebooks 05 and 06, moved in a real browser, and the rendered workbook offline.
+"""The gain sliders of notebooks 05 and 06, moved in a real browser.
 
 Run with ``pytest -m browser``.  It needs the optional extra (``pip install -e ".[browser]"``:
 Playwright and Voilà) and a Chromium (Debian's ``chromium``; Playwright's own browser download is
@@ -17,11 +17,10 @@ What it does, with every request that is not to localhost blocked:
   rise and settling time and overshoot of each plant's run; in 06 also the model's Ms, margins,
   noise gain, load IAE and overshoot) against what the package computes for the gains on the
   sliders, within the printed digits; and that the console shows no error;
-* writes a screenshot of each panel after the moves to ``build/browser/``;
-* opens the main job's HTML page of every notebook from disk (``EHATOOLS_WORKBOOK_HTML``: the
-  folder ``python -m ehatools.workbook`` wrote; default: the committed notebooks rendered with the
-  main job's :func:`ehatools.workbook.render_html`), checks that every figure loads and that no
-  equation is left as raw LaTeX.
+* writes a screenshot of each panel after the moves to ``build/browser/``.
+
+``tests/test_browser_offline.py`` opens the rendered workbook offline (its own module, so that
+pytest-xdist runs it beside this one).
 """
 
 from __future__ import annotations
@@ -73,7 +72,7 @@ if _MISSING:
 
 import ehatools as eha                      # noqa: E402  (after the skip: a plain pytest needs nothing above)
 from ehatools.widgets import DOM_CLASSES    # noqa: E402
-from ehatools.workbook import inject_parameters, kernel_environment, render_html  # noqa: E402
+from ehatools.workbook import inject_parameters, kernel_environment  # noqa: E402
 
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
@@ -447,65 +446,6 @@ def _drive(panel, oracle, lines, moves, screenshot):
 
 
 # ----------------------------------------------------------------------------- tests
-
-def _html_folder():
-    given = os.environ.get("EHATOOLS_WORKBOOK_HTML")
-    if given:
-        return Path(given).resolve(), "the main job's output folder (EHATOOLS_WORKBOOK_HTML)"
-    import nbformat
-
-    folder = OUT / "workbook"
-    folder.mkdir(parents=True, exist_ok=True)
-    for nb in sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb")):
-        shutil.copy(nb, folder / nb.name)
-        render_html(nbformat.read(nb, as_version=4), folder / f"{nb.stem}.html")
-    return folder, "the committed notebooks rendered with ehatools.workbook.render_html"
-
-
-RAW_TEX = re.compile(r"\$[^$\n]+\$|\\\(.+?\\\)|\\\[.+?\\\]")
-
-
-def test_rendered_workbook_offline(browser, panels, report):
-    """Every notebook's HTML from disk, no network: figures load, no equation left as raw LaTeX.
-
-    (``panels`` is requested so that the two Voila kernels run while this test reads the pages.)
-    """
-    import nbformat
-
-    folder, source = _html_folder()
-    pages = [folder / f"{nb.stem}.html" for nb in sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))]
-    missing = [p.name for p in pages if not p.exists()]
-    assert not missing, f"{folder} lacks the pages of {missing}"
-    found = {"source": source, "pages": {}}
-    p = Page(browser)
-    try:
-        for html in pages:
-            executed = nbformat.read(folder / f"{html.stem}.ipynb", as_version=4)
-            n_png = sum("image/png" in o.get("data", {}) for c in executed.cells if c.cell_type == "code"
-                        for o in c.outputs)
-            n_tex = sum(bool(re.search(r"\$|\\\(", c.source)) for c in executed.cells if c.cell_type == "markdown")
-            p.page.goto(html.as_uri(), wait_until="load", timeout=30_000)
-            p.page.wait_for_function("() => window.MathJax && MathJax.isReady", timeout=30_000)
-            p.page.evaluate("() => new Promise(done => MathJax.Hub.Queue(done))")   # after the queued typeset
-            got = p.page.evaluate("""() => {
-                const imgs = [...document.querySelectorAll('.jp-OutputArea-output img')];
-                const md = [...document.querySelectorAll('.jp-MarkdownOutput')].map(e => e.innerText);
-                return {imgs: imgs.length, loaded: imgs.filter(i => i.complete && i.naturalWidth > 0).length,
-                        text: md.join('\\n'), math: document.querySelectorAll('.MathJax, .MathJax_Display').length,
-                        errors: document.querySelectorAll('.MathJax_Error, merror, .merror').length};
-            }""")
-            raw = RAW_TEX.findall(got["text"])
-            found["pages"][html.name] = {"figures": got["imgs"], "loaded": got["loaded"], "png outputs": n_png,
-                                         "math": got["math"], "raw": raw[:5]}
-            assert got["imgs"] == n_png and got["loaded"] == n_png, (html.name, got["imgs"], got["loaded"], n_png)
-            assert not raw, f"{html.name}: equations left as raw LaTeX: {raw[:5]}"
-            assert got["errors"] == 0, f"{html.name}: {got['errors']} MathJax errors"
-            assert (got["math"] > 0) == (n_tex > 0), (html.name, got["math"], n_tex)
-        found["blocked"] = sorted(set(p.blocked))
-    finally:
-        p.context.close()
-        report["rendered workbook"] = found
-
 
 def test_notebook_06_sliders_over_the_wide_box(server, panels, report):
     oracle = Oracle(server["params"][NB06])
