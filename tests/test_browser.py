@@ -339,12 +339,18 @@ def panels(server, browser):
         p.context.close()
 
 
-@pytest.fixture(scope="module")
-def report():
-    data = {}
-    yield data
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "report.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+def report_fixture(filename):
+    """A module fixture: a dict the tests fill, written to build/browser/``filename`` at the end."""
+    @pytest.fixture(scope="module")
+    def report():
+        data = {}
+        yield data
+        OUT.mkdir(parents=True, exist_ok=True)
+        (OUT / filename).write_text(json.dumps(data, indent=2), encoding="utf-8")
+    return report
+
+
+report = report_fixture("report.json")
 
 
 # ----------------------------------------------------------------------------- the panel, as a reader uses it

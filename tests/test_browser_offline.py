@@ -11,7 +11,6 @@ checks that every figure loads and that no equation is left as raw LaTeX.  Its f
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil
@@ -19,19 +18,14 @@ from pathlib import Path
 
 import pytest
 
-from test_browser import NOTEBOOKS, OUT, Page, browser   # noqa: F401  (browser: the fixture; skips as it does)
+from test_browser import NOTEBOOKS, OUT, Page, browser, report_fixture   # noqa: F401  (browser: the fixture; skips as it does)
 
 from ehatools.workbook import render_html
 
 pytestmark = pytest.mark.browser
 
 
-@pytest.fixture(scope="module")
-def report():
-    data = {}
-    yield data
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "report_offline.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+report = report_fixture("report_offline.json")
 
 
 def _html_folder():
