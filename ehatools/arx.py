@@ -568,9 +568,11 @@ def arx(data, na, nb, nk=1, *, start=None, input_offset=False):
     tol = max(Phi.shape) * np.finfo(float).eps * sv[0]
     rank = int(np.sum(sv > tol))
     if rank < d:
+        # sv[-1] can be round-off (1e-300 with some BLAS kernels): the ratio is then reported as inf
+        cond = sv[0] / sv[-1] if sv[-1] > sv[0] / np.finfo(float).max else np.inf
         raise ValueError(f"regressor for [na nb nk] = [{na} {nb} {nk}] is rank deficient "
                          f"(rank {rank} < {d} parameters, condition number "
-                         f"{sv[0] / max(sv[-1], np.finfo(float).tiny):.3g}): input "
+                         f"{cond:.3g}): input "
                          f"'{data.input_name}' does not excite the system enough for these orders")
     theta = linalg.solve_triangular(R, Q.T @ Y)
     e = Y - Phi @ theta
