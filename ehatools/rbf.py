@@ -172,20 +172,27 @@ def _deflate(Pt, w, d, pp, c):
 
 
 @_jit
+def _unit(Z, j, b, out):
+    """Unit j of the network at every input, into out: exp(-(b ||z_i - z_j||)^2)."""
+    Q, R = Z.shape
+    for i in range(Q):
+        r2 = 0.0
+        for k in range(R):
+            dz = Z[i, k] - Z[j, k]
+            r2 += dz * dz
+        out[i] = math.exp(-(b * math.sqrt(r2)) ** 2)
+
+
+@_jit
 def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios, loos):
     """newrb's greedy OLS path on inputs Z (Q x R) and targets d, units exp(-(b r)^2).
 
     Fills picks, mses, ratios and loos (length max_neurons) and returns (number of
     neurons, stop-reason code into _REASONS).  ``stop_tol <= 0``: no conditioning stop."""
-    Q, R = Z.shape
+    Q = Z.shape[0]
     Pt = np.empty((Q, Q))                  # row j: candidate j at every input, orthogonalised so far
     for j in range(Q):
-        for i in range(Q):
-            r2 = 0.0
-            for k in range(R):
-                dz = Z[i, k] - Z[j, k]
-                r2 += dz * dz
-            Pt[j, i] = math.exp(-(b * math.sqrt(r2)) ** 2)
+        _unit(Z, j, b, Pt[j])
     pp, c = np.empty(Q), np.empty(Q)
     _deflate(Pt, np.zeros(Q), d, pp, c)
     pp0 = pp.copy()
@@ -210,13 +217,8 @@ def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios
                 j, best = i, sc
         if j < 0:
             return k, 1
-        for i in range(Q):                            # the unit at input j, then its part outside span{1, A}
-            r2 = 0.0
-            for q in range(R):
-                dz = Z[i, q] - Z[j, q]
-                r2 += dz * dz
-            a[i] = math.exp(-(b * math.sqrt(r2)) ** 2)
-            v[i] = a[i]
+        _unit(Z, j, b, a)                             # the unit at input j, then its part outside span{1, A}
+        v[:] = a
         for _ in range(2):                            # two classical Gram-Schmidt sweeps
             for r in range(nb):
                 g = _dot(basis[r], v)
