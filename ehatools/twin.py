@@ -148,8 +148,6 @@ class NotebookSetup:
         The position and command units of the labels (:func:`ehatools.unit_labels`).
     reference : str or int
         The reference column of a closed-loop record (``COLUMNS["reference"]``, default ``"r"``).
-    orders : tuple of int
-        ``(na, nb, nk)`` of the model.
     """
 
     data: IOData
@@ -158,7 +156,11 @@ class NotebookSetup:
     shipped: bool
     units: tuple
     reference: object
-    orders: tuple
+
+    @property
+    def orders(self) -> tuple:
+        """``(na, nb, nk)`` of the model (``idn.orders``)."""
+        return self.idn.orders
 
     @property
     def model(self):
@@ -212,4 +214,4 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     idn = identify(data, orders, estimation, validation, offset=offset)
     reference = (columns or {}).get("reference", "r")
     rig = emulated_rig(data, calibration, controller, reference=reference, progress=progress)
-    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference, tuple(orders))
+    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference)

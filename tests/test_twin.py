@@ -88,7 +88,8 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
     assert s.reference == "r" and s.data.N == 2000
     assert s.summary() == "ARX331, Ts = 0.05 s; rig: emulated rig"
     other = eha.IOData(u=s.data.u, y=s.data.y, Ts=0.02, input_unit="V", output_unit="cm")
-    no_rig = eha.twin.NotebookSetup(other, s.idn, None, False, ("cm", "V"), "r", (2, 2, 1))
+    idn221 = eha.identify(other, (2, 2, 1), (1, 1001))
+    no_rig = eha.twin.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r")
     assert not no_rig.emulator and no_rig.summary().endswith("rig: none") and no_rig.summary().startswith("ARX221")
     with pytest.raises(ValueError, match="CALIBRATION"):
         eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
