@@ -52,7 +52,7 @@ from .baselines import baselines, constrained_optimum, phase_margin_design, zieg
 from .design import DesignSpace, SIMCProposal, colon_range, propose_space
 from .params import EHAParams
 from .iodata import IOData, read_csv
-from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, nrmse, pareto_front,
+from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, fit_percent, nrmse, pareto_front,
                       relative_errors, step_metrics)
 from .pid import PID, PIDBank
 from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
@@ -84,7 +84,7 @@ __all__ = [
     "PID", "PIDBank",
     "Response", "make_reference", "simulate_batch", "BatchResponse", "sweep", "step_metrics", "error_integrals",
     "plot_ise_maps", "plot_response", "plot_overlay",
-    "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "plot_parity",
+    "StepMetrics", "ErrorIntegrals", "relative_errors", "RelativeErrors", "nrmse", "fit_percent", "plot_parity",
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
     "tune", "TuningResult", "Evaluator", "evaluator", "rig_evaluator", "plot_tuning",

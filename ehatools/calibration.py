@@ -60,7 +60,7 @@ from .emulator import ParamColumns, held_pressure, run_loop
 from .progress import progress_bar
 from .iodata import IOData
 from .measurement import M_TO_CM
-from .metrics import nrmse
+from .metrics import fit_percent
 from .params import EHAParams
 from .pid import PID, PIDBank
 from .record import reference_signal, sample_range
@@ -405,10 +405,6 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
                    x_p=run.x_p[0], v_p=run.v_p[0], P_L=run.P_L[0], x_v=run.x_v[0])
 
 
-def _fit(y, yhat):
-    return float(100.0 * (1.0 - nrmse(y, yhat)))
-
-
 # --------------------------------------------------------------------------------- the fit
 
 def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve_offset", "coulomb_friction"),
@@ -601,7 +597,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         ident[k] = bool(math.isfinite(hw) and hw <= tol and (not others or max(others) < CORRELATION_LIMIT))
     x0s = tuple(x0_of(q, xp, i) for i in range(len(exps)))
     e0 = exps[0]
-    fit = _fit(e0.y[e0.first:e0.last + 1], r[:e0.last - e0.first + 1] + e0.y[e0.first:e0.last + 1])
+    fit = fit_percent(e0.y[e0.first:e0.last + 1], r[:e0.last - e0.first + 1] + e0.y[e0.first:e0.last + 1])
     vfit = None
     if validation is not None:
         a, b = validation
@@ -610,7 +606,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         xv0 = x0s[0] if start == e0.first else _rest_state(q, e0.y[start] * ls)
         yv, _ = _run(q, ev, ctrl, ls, xv0, b)
         yv = yv[0][a - 1 - start:]
-        vfit = _fit(e0.y[a - 1:b], yv)
+        vfit = fit_percent(e0.y[a - 1:b], yv)
     reasons, report = _report(free, est, sd, corr_df, ident, q, Jp[:, :len(free)], s2, exps, ls, data,
                               lo, hi, converged, sol.message)
     return Calibration(params=q, free=free, estimates=est, ci95=ci, std=sd, covariance=cov[:len(free), :len(free)],

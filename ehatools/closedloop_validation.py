@@ -15,7 +15,7 @@ import numpy as np
 from ._checks import is_finite_real
 from .arx import ARXModel
 from .iodata import IOData
-from .metrics import nrmse
+from .metrics import fit_percent
 from .pid import PID
 from .record import Identification, reference_signal
 
@@ -144,7 +144,7 @@ def check_controller(controller, data, reference="r", initial="estimate"):
     r = reference_signal(data, reference)
     uhat, _ = _forced_with_initial(C, data.t - data.t0, (r - data.y)[None, :], data.u, initial)
     mismatch = data.u - uhat[0]
-    fit = 100.0 * (1.0 - nrmse(data.u, uhat[0], data.input_name))
+    fit = fit_percent(data.u, uhat[0], data.input_name)
     return float(fit), float(np.sqrt(np.mean(mismatch ** 2)))
 
 
@@ -320,7 +320,7 @@ def compare_closed_loop(model, data, controller, reference="r", initial="estimat
     U = np.vstack([r - y0, np.full(data.N, u0)])
     out, _ = _forced_with_initial(loop, T, U, data.y - y0, initial)
     yhat = out[0] + y0
-    fit = 100.0 * (1.0 - nrmse(data.y, yhat, data.output_name))
+    fit = fit_percent(data.y, yhat, data.output_name)
     return ClosedLoopCompare(fit=float(fit), t=data.t, r=r, y=data.y, yhat=yhat, u=data.u, uhat=out[1],
                              controller=C, command_fit=cfit, command_rms=crms,
                              command_tolerance=float(command_tolerance), controller_consistent=bool(consistent),

@@ -25,7 +25,7 @@ import numpy as np
 from ._checks import DataError, check_finite
 
 __all__ = ["ErrorIntegrals", "error_integrals", "StepMetrics", "step_metrics",
-           "RelativeErrors", "relative_errors", "nrmse", "pareto_front"]
+           "RelativeErrors", "relative_errors", "nrmse", "fit_percent", "pareto_front"]
 
 
 def _time_axis(axis):
@@ -324,6 +324,36 @@ def nrmse(y, yhat, name="y"):
         raise ValueError(f"output '{name}' is constant: the fit is undefined")
     return float(np.linalg.norm(y - yhat)) / dev
 
+
+
+def fit_percent(y, yhat, name="y"):
+    """MATLAB ``compare``'s percent fit, ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``.
+
+    Parameters
+    ----------
+    y : array_like, shape (N,)
+        Reference signal (measured output) [signal unit].
+    yhat : array_like, shape (N,)
+        Signal compared with it (simulated output) [signal unit].
+    name : str
+        Name of ``y`` used in error messages.
+
+    Returns
+    -------
+    float
+        Fit [%]; 100 for a perfect match, 0 for ``yhat = mean(y)``, negative for worse.
+
+    Raises
+    ------
+    ValueError
+        As :func:`nrmse`.
+
+    Examples
+    --------
+    >>> fit_percent([0.0, 1.0, 2.0], [0.0, 1.0, 2.0])
+    100.0
+    """
+    return 100.0 * (1.0 - nrmse(y, yhat, name))
 
 # ----------------------------------------------------------------------------- Pareto front
 

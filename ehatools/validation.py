@@ -19,7 +19,7 @@ import numpy as np
 
 from ._checks import check_bounded, integer
 from .arx import ARXModel, arx, nmax_of, fpe_paper
-from .metrics import nrmse
+from .metrics import fit_percent
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
            "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts"]
@@ -125,7 +125,7 @@ def compare(model, data, initial="estimate"):
     else:
         x0 = np.zeros(F.shape[1])
     yhat = yf + F @ x0
-    fit = 100.0 * (1.0 - nrmse(y, yhat, data.output_name))
+    fit = fit_percent(y, yhat, data.output_name)
     return CompareResult(fit=fit, y=y, yhat=yhat, t=data.t, initial=initial, x0=x0,
                          output_name=data.output_name, output_unit=data.output_unit,
                          time_unit=data.time_unit)

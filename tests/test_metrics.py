@@ -98,3 +98,20 @@ def test_nrmse_is_the_compare_fit_and_refuses_bad_signals():
         bad = yhat.copy(); bad[5] = np.nan; eha.nrmse(y, bad)
     with pytest.raises(ValueError, match="'pos' is constant"):
         eha.nrmse(np.ones(10), np.zeros(10), name="pos")
+
+
+def test_fit_percent_is_compares_fit():
+    import ehatools as eha
+
+    from pathlib import Path
+
+    data = eha.read_csv(Path(__file__).resolve().parents[1] / "data" / "eha_multisine.csv")
+    model = eha.arx(data[:1000], 3, 3, 1)
+    val = data[1000:2000]
+    cmp = eha.compare(model, val)
+    expected = 100 * (1 - np.linalg.norm(cmp.y - cmp.yhat) / np.linalg.norm(cmp.y - cmp.y.mean()))
+    assert eha.fit_percent(cmp.y, cmp.yhat) == pytest.approx(expected, rel=1e-12)
+    assert cmp.fit == pytest.approx(expected, rel=1e-12)
+    assert eha.fit_percent([0.0, 1.0, 2.0], [1.0, 1.0, 1.0]) == 0.0
+    with pytest.raises(ValueError, match="'pos' is constant"):
+        eha.fit_percent(np.ones(10), np.zeros(10), name="pos")
