@@ -227,7 +227,7 @@ class Response:
         prefixes = [", ".join(f"{n} {int(i[j])}" for n, i in zip(names, outer)) for j in range(outer[0].size)]
         return [f"{p}: {lab}" for p in prefixes for lab in labels]
 
-    def plot(self, ax=None, sets=None, u_limits=None):
+    def plot(self, ax=None, sets=None, u_limits=None, labels=None):
         """Reference and outputs (top), commands (bottom), with :func:`ehatools.plots.plot_response`.
 
         Parameters
@@ -238,6 +238,9 @@ class Response:
             Rows to draw (leading axes flattened, the set index fastest); default all.
         u_limits : (float, float), optional
             Command limits [V], drawn as dotted lines.
+        labels : sequence of str, optional
+            Legend label of each row drawn, in the order of ``sets``; default the rows' own
+            (the gains, e.g. ``"Kp=1.2, Ki=0.1, Kd=0"``).
 
         Returns
         -------
@@ -246,7 +249,8 @@ class Response:
         Raises
         ------
         ValueError
-            If the signals were not kept, or a set index is out of range.
+            If the signals were not kept, a set index is out of range, or ``labels`` does not
+            give one label per row drawn.
         """
         from .plots import plot_response
 
@@ -261,8 +265,12 @@ class Response:
             rr = self._rows(np.broadcast_to(self.r, np.shape(self.y)))[rows]
             r = rr[0] if np.all(rr == rr[0]) else None          # drawn when common to the rows shown
         u = None if self.u is None else self._rows(self.u)[rows]
-        labels = self._labels()
-        return plot_response(self.t, y[rows], r=r, u=u, ax=ax, label=[labels[i] for i in rows],
+        if labels is None:
+            own = self._labels()
+            labels = [own[i] for i in rows]
+        elif isinstance(labels, str) or len(labels) != rows.size:
+            raise ValueError(f"labels must give one label per row drawn ({rows.size}), got {labels!r}")
+        return plot_response(self.t, y[rows], r=r, u=u, ax=ax, label=list(labels),
                              position_unit=self.position_unit, u_limits=u_limits)
 
 

@@ -153,6 +153,11 @@ def test_plot_draws_each_set_with_the_common_reference(responses):
     plt.close("all")
     with pytest.raises(ValueError, match="sets must index"):
         rig.plot(sets=5)
+    ax = lin.plot(labels=["tuned", "Table 2"])
+    assert [line.get_label() for line in ax[0].get_lines()][1:] == ["tuned", "Table 2"]
+    plt.close("all")
+    with pytest.raises(ValueError, match="one label per row drawn"):
+        lin.plot(sets=0, labels=["a", "b"])
 
 
 def test_leading_axes_before_the_sets():
