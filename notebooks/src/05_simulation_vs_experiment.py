@@ -257,20 +257,24 @@ for r in exp:
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
 # %% [markdown]
+# Every run is also a table: `to_frame()` gives one row per sample, with the units in the column
+# names, ready for pandas or a CSV file. Here the step experiment every 2 s:
+
+# %%
+exp["step"].to_frame().iloc[::int(round(2.0 / exp["step"].Ts))].round(4) if EMULATOR else None
+
+# %% [markdown]
 # ## Side by side, and "almost similar" as a number
 # Agreement $= 100\,(1 - \lVert y_{exp} - y_{sim}\rVert / \lVert y_{sim} - \bar y_{sim}\rVert)$ %,
 # the fit measure of `compare`; NRMSE is the same ratio without the 100·(1 − ·).
 
 # %%
-def agreement(y_exp, y_sim):
-    e = eha.nrmse(y_sim, y_exp)
-    return 100 * (1 - e), e
-
 runs = {f"{r}: {k}": res for r in exp for k, res in (("simulation", sim[r]), ("experiment", exp[r]))}
 side = pd.concat([res.criteria().to_frame(labels=True, with_gains=False, command_unit=cmd_unit) for res in runs.values()],
                  keys=list(runs)).droplevel(1)
 for r in exp:
-    side.loc[f"{r}: experiment", ["agreement [%]", "NRMSE [-]"]] = agreement(exp[r].y[0], sim[r].y[0])
+    side.loc[f"{r}: experiment", ["agreement [%]", "NRMSE [-]"]] = (eha.fit_percent(sim[r].y[0], exp[r].y[0]),
+                                                                     eha.nrmse(sim[r].y[0], exp[r].y[0]))
 
 # %%
 side.round(3) if EMULATOR else None
@@ -295,14 +299,12 @@ side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]":
 # experiment closest to the simulation is the main cause of the gap.
 
 # %%
-effect_rows = []
-for r in exp:
-    study = eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
-                              u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[r])
-    for name, res in study.items():
-        effect_rows.append({"reference": r, "experiment": name, f"ISE [{pos_unit}² s]": res.ise[0],
-                            "agreement [%]": agreement(res.y[0], sim[r].y[0])[0]})
-effects = pd.DataFrame(effect_rows)
+study = {r: eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
+                              u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[r]) for r in exp}
+frames = {(r, name): res.criteria().to_frame(which=("ise", "iae", "peak_u"), labels=True, with_gains=False,
+                                             command_unit=cmd_unit) for r in exp for name, res in study[r].items()}
+effects = pd.concat(frames.values(), keys=list(frames), names=["reference", "experiment", None]).droplevel(-1)
+effects["agreement [%]"] = [eha.fit_percent(sim[r].y[0], study[r][name].y[0]) for r, name in effects.index]
 
 # %%
 effects.round(3) if EMULATOR else None
@@ -311,11 +313,11 @@ effects.round(3) if EMULATOR else None
 # NBVAL_CHECK_OUTPUT
 # compared between machines: the ISE to 0.01 (with sensor noise and the 16-bit ADC a sub-um integrator
 # difference can flip one ADC code and move the agreement's later decimals)
-effects[["reference", "experiment", f"ISE [{pos_unit}² s]"]].round(2) if EMULATOR else None
+effects.reset_index()[["reference", "experiment", f"ISE [{pos_unit}² s]"]].round(2) if EMULATOR else None
 
 # %%
 for r in exp:
-    e = effects[effects.reference == r].set_index("experiment")["agreement [%]"]
+    e = effects.loc[r, "agreement [%]"]
     print(f"{r}: all effects {e['all']:.2f} %; biggest gain from switching off "
           f"'{e.drop('all').idxmax()[3:]}' ({e.drop('all').max():.2f} %)")
 
@@ -342,29 +344,27 @@ if EMULATOR:
 
 # %% [markdown]
 # ## Tuning on "experiments" directly
-# The same Steps 1–7, with every plant evaluation an emulator run (all gain sets of a round in one batch).
+# The same Steps 1–7, with every plant evaluation an emulator run (all gain sets of a round in one batch):
+# `eha.tune` takes an `eha.Evaluator` whose cost is the experiment's ISE.
 
 # %%
-def rig_ise(reference):
-    return lambda gains: {"cost": experiment(gains, reference).ise}
-
-tuned_rig = {r: eha.tune(space=paper.D, large_space=paper.D_LARGE, reference=r, evaluate=rig_ise(r))
-             for r in exp}
+rig_ise = {r: eha.Evaluator(lambda gains, r=r: {"cost": experiment(gains, r).ise}, cost=f"{r}_ise",
+                            units={"cost": f"{pos_unit}² s"}) for r in exp}
+tuned_rig = {r: eha.tune(space=paper.D, large_space=paper.D_LARGE, reference=r, evaluate=rig_ise[r]) for r in exp}
 
 # %%
 # Steps 1-7 on noisy experiments follow an optimiser path: a flipped ADC code can move a pick to the
 # neighbouring grid point of a flat optimum, so this table is not compared between machines (the
 # checks below hold it to a tolerance)
-cmp_rows = []
-for r in tuned_rig:
-    for source, t in [("model-based (ARX331)", tuned[r]), ("experiment-based (emulator)", tuned_rig[r])]:
-        cmp_rows.append({"reference": r, "tuned on": source, "Kp": t.gains[0], "Ki": t.gains[1], "Kd": t.gains[2],
-                         f"rig ISE [{pos_unit}² s]": experiment(t.gains, r).ise[0]})
-pd.DataFrame(cmp_rows).round(4) if EMULATOR else None
+sources = {"model-based (ARX331)": tuned, "experiment-based (emulator)": tuned_rig}
+on_rig = {r: experiment(np.vstack([t[r].gains for t in sources.values()]), r) for r in tuned_rig}
+by_source = pd.concat([run.criteria().to_frame(which=("ise",), labels=True, command_unit=cmd_unit).set_index(
+    pd.Index(list(sources), name="tuned on")) for run in on_rig.values()], keys=list(on_rig), names=["reference"])
+by_source.round(4) if EMULATOR else None
 
 # %%
 # the number of rig runs is an optimiser-path figure (not compared between machines)
-print("rig evaluations of the experiment-based tuning:", {r: t.n_evaluations for r, t in tuned_rig.items()})
+print("rig evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in rig_ise.items()})
 
 # %% [markdown] tags=["sliders"]
 # ## Gain sliders
@@ -392,8 +392,8 @@ if EMULATOR:
     agree = side.loc[[f"{r}: experiment" for r in REFERENCES], "agreement [%]"]
     eha.finding((agree > 80).all(), f"simulation and {rig.label} agree by only {agree.min():.1f} % (80 % expected): "
                 "see the effects table for the nonlinearity that makes the difference", strict=SHIPPED)
-    rig_ise = pd.DataFrame(cmp_rows).pivot(index="reference", columns="tuned on", values=f"rig ISE [{pos_unit}² s]")
-    ratio = (rig_ise["experiment-based (emulator)"] / rig_ise["model-based (ARX331)"]).max()
+    ise_on_rig = by_source[f"ISE [{pos_unit}² s]"].unstack("tuned on")
+    ratio = (ise_on_rig["experiment-based (emulator)"] / ise_on_rig["model-based (ARX331)"]).max()
     eha.finding(ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (ratio - 1):.1f} % above the model-based "
                 "gains on the rig (5 % allowed)", strict=SHIPPED)
 print("checks done")

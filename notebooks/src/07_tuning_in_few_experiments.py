@@ -134,19 +134,17 @@ print(f"trials unstable on the identified model: {model_unstable} (failed runs: 
 # %% [markdown]
 # ### The recommended gains against Table 2's
 # Both step tests on the emulator with the same sensor-noise draw (`SEED`); without the emulator,
-# on the identified model with the command limits `U_LIMITS`.
+# on the identified model with the command limits `U_LIMITS`. The figure is the response's own
+# `plot()`: position and command of each gain set.
 
 # %%
 G2 = np.vstack([adaptive.gains, x_start])
 compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **rig.run_kw()) if EMULATOR else
            eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
 ise_rec, ise_t2 = compare.ise
-fig, ax = plt.subplots(figsize=(6, 3))
-ax.plot(compare.t, compare.r, "k:", label="reference")
-ax.plot(compare.t, compare.y[0], label=f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}")
-ax.plot(compare.t, compare.y[1], label=f"Table 2 {x_start.tolist()}")
-ax.set(xlabel="time [s]", ylabel=f"position deviation [{pos_unit}]", title=f"step on the {RIG}")
-ax.legend(fontsize=7)
+axs = compare.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}",
+                                              f"Table 2 {x_start.tolist()}"])
+axs[0].set_title(f"step on the {RIG}")
 plt.show()
 
 # %%
