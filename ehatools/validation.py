@@ -439,6 +439,20 @@ class ModelFacts:
             "minimum phase": self.minimum_phase,
         }
 
+    def describe(self) -> str:
+        """The facts in one sentence: stability, integrator and phase.
+
+        Returns
+        -------
+        str
+            E.g. ``"marginally stable (a pole on the unit circle); an integrator at z = 1; minimum
+            phase"``.
+        """
+        kind = ("marginally stable (a pole on the unit circle)" if self.marginally_stable else
+                "stable" if self.stable else "unstable")
+        return (f"{kind}; {'an integrator at z = 1' if self.integrator else 'no integrator'}; "
+                f"{'minimum phase' if self.minimum_phase else 'non-minimum phase'}")
+
 
 def model_facts(model, tol=1e-3):
     """Poles, zeros and stability facts of a discrete model.

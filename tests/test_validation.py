@@ -167,6 +167,9 @@ def test_model_facts_eq18():
     # python-control TF gives the same facts
     g = model_facts(paper.eq18_tf())
     assert (g.integrator, g.marginally_stable, g.minimum_phase) == (True, True, True)
+    assert f.describe() == "marginally stable (a pole on the unit circle); an integrator at z = 1; minimum phase"
+    assert model_facts(ARXModel([1, -0.5], [0, 1.0, 2.0], 0.05)).describe() == \
+        "stable; no integrator; non-minimum phase"
 
 
 @pytest.mark.parametrize("A, B, stable, marginal, integ, minphase", [

@@ -169,14 +169,8 @@ table = pd.DataFrame({ident_name: facts.summary(), "paper eq. (18)": facts18.sum
 table
 
 # %%
-def describe(f):
-    kind = "marginally stable (a pole on the unit circle)" if f.marginally_stable else (
-        "stable" if f.stable else "unstable")
-    return (f"{kind}; {'an integrator at z = 1' if f.integrator else 'no integrator'}; "
-            f"{'minimum phase' if f.minimum_phase else 'non-minimum phase'}")
-
-print(f"{ident_name}:", describe(facts))
-print("paper eq. (18): ", describe(facts18))
+print(f"{ident_name}:", facts.describe())
+print("paper eq. (18): ", facts18.describe())
 
 # %% [markdown]
 # ## Checks
