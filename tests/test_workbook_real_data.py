@@ -69,9 +69,10 @@ def test_the_workbook_runs_on_hanging_load(tmp_path, capsys):
 
 def test_the_model_notebooks_run_on_motor_rotation(tmp_path, capsys):
     """An open-loop record of another machine (ARX221 fits its validation half by 74 %): notebooks 01-04, where
-    such a record used to stop the workbook, print their findings as warnings with the number and go on.
+    such a record used to stop the workbook, print their findings as warnings with the number and go on, and
+    05, whose emulator parts are skipped with a note (no calibration, Ts = 0.02 s).
     (All eight run on it with ``python -m ehatools.workbook --params examples/motor_rotation.toml``.)"""
-    names = [p for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04")]
+    names = [p for p in find_notebooks(NOTEBOOKS) if p.name[:2] in ("01", "02", "03", "04", "05")]
     status = main(["--params", str(EXAMPLE.with_name("motor_rotation.toml")), "--out", str(tmp_path),
                    *map(str, names)])
     lines = capsys.readouterr().out.splitlines()
@@ -81,3 +82,5 @@ def test_the_model_notebooks_run_on_motor_rotation(tmp_path, capsys):
     assert status == 0
     nb02 = _stdout(nbformat.read(tmp_path / "02_validation.ipynb", as_version=4))
     assert re.search(r"WARNING: validation fit [\d.]+ % is poor for a model to design on", nb02)
+    nb05 = _stdout(nbformat.read(tmp_path / "05_simulation_vs_experiment.ipynb", as_version=4))
+    assert "NOTE:" in nb05 and "checks done" in nb05

@@ -65,6 +65,7 @@ setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMAT
 data, idn, model, rig, REF_COL = setup.data, setup.idn, setup.model, setup.rig, setup.reference
 pos_unit, cmd_unit = setup.units              # position and command units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+arx = "ARX" + "".join(map(str, ORDERS))      # the identified model's name in the labels
 
 @cache
 def tuning(reference):
@@ -251,8 +252,8 @@ exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 
 # %%
 for r in exp:
-    eha.plot_overlay(sim[r].t, {"simulation (ARX331)": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
-                     r=sim[r].r, u={"simulation (ARX331)": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
+    eha.plot_overlay(sim[r].t, {f"simulation ({arx})": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
+                     r=sim[r].r, u={f"simulation ({arx})": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
                      position_unit=pos_unit, u_limits=U_LIMITS)
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
@@ -269,7 +270,7 @@ exp["step"].to_frame().iloc[::int(round(2.0 / exp["step"].Ts))].round(4) if EMUL
 # the fit measure of `compare`; NRMSE is the same ratio without the 100·(1 − ·).
 
 # %%
-runs = {f"{r}: {k}": res for r in exp for k, res in (("simulation", sim[r]), ("experiment", exp[r]))}
+runs = {f"{r}: {k}": res for r in sim for k, res in (("simulation", sim[r]), ("experiment", exp.get(r))) if res is not None}
 side = pd.concat([res.criteria().to_frame(labels=True, with_gains=False, command_unit=cmd_unit) for res in runs.values()],
                  keys=list(runs)).droplevel(1)
 for r in exp:
@@ -277,7 +278,7 @@ for r in exp:
                                                                      eha.nrmse(sim[r].y[0], exp[r].y[0]))
 
 # %%
-side.round(3) if EMULATOR else None
+side.round(3)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -301,10 +302,11 @@ side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]":
 # %%
 study = {r: eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
                               u_limits=U_LIMITS, **rig.run_kw(), **REFERENCES[r]) for r in exp}
-frames = {(r, name): res.criteria().to_frame(which=("ise", "iae", "peak_u"), labels=True, with_gains=False,
-                                             command_unit=cmd_unit) for r in exp for name, res in study[r].items()}
-effects = pd.concat(frames.values(), keys=list(frames), names=["reference", "experiment", None]).droplevel(-1)
-effects["agreement [%]"] = [eha.fit_percent(sim[r].y[0], study[r][name].y[0]) for r, name in effects.index]
+if EMULATOR:
+    frames = {(r, name): res.criteria().to_frame(which=("ise", "iae", "peak_u"), labels=True, with_gains=False,
+                                                 command_unit=cmd_unit) for r in exp for name, res in study[r].items()}
+    effects = pd.concat(frames.values(), keys=list(frames), names=["reference", "experiment", None]).droplevel(-1)
+    effects["agreement [%]"] = [eha.fit_percent(sim[r].y[0], study[r][name].y[0]) for r, name in effects.index]
 
 # %%
 effects.round(3) if EMULATOR else None
@@ -356,10 +358,11 @@ tuned_rig = {r: eha.tune(space=paper.D, large_space=paper.D_LARGE, reference=r, 
 # Steps 1-7 on noisy experiments follow an optimiser path: a flipped ADC code can move a pick to the
 # neighbouring grid point of a flat optimum, so this table is not compared between machines (the
 # checks below hold it to a tolerance)
-sources = {"model-based (ARX331)": tuned, "experiment-based (emulator)": tuned_rig}
-on_rig = {r: experiment(np.vstack([t[r].gains for t in sources.values()]), r) for r in tuned_rig}
-by_source = pd.concat([run.criteria().to_frame(which=("ise",), labels=True, command_unit=cmd_unit).set_index(
-    pd.Index(list(sources), name="tuned on")) for run in on_rig.values()], keys=list(on_rig), names=["reference"])
+if EMULATOR:
+    sources = {f"model-based ({arx})": tuned, "experiment-based (emulator)": tuned_rig}
+    on_rig = {r: experiment(np.vstack([t[r].gains for t in sources.values()]), r) for r in tuned_rig}
+    by_source = pd.concat([run.criteria().to_frame(which=("ise",), labels=True, command_unit=cmd_unit).set_index(
+        pd.Index(list(sources), name="tuned on")) for run in on_rig.values()], keys=list(on_rig), names=["reference"])
 by_source.round(4) if EMULATOR else None
 
 # %%
@@ -393,7 +396,7 @@ if EMULATOR:
     eha.finding((agree > 80).all(), f"simulation and {rig.label} agree by only {agree.min():.1f} % (80 % expected): "
                 "see the effects table for the nonlinearity that makes the difference", strict=SHIPPED)
     ise_on_rig = by_source[f"ISE [{pos_unit}² s]"].unstack("tuned on")
-    ratio = (ise_on_rig["experiment-based (emulator)"] / ise_on_rig["model-based (ARX331)"]).max()
+    ratio = (ise_on_rig["experiment-based (emulator)"] / ise_on_rig[f"model-based ({arx})"]).max()
     eha.finding(ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (ratio - 1):.1f} % above the model-based "
                 "gains on the rig (5 % allowed)", strict=SHIPPED)
 print("checks done")
