@@ -331,12 +331,9 @@ def fit_percent(y, yhat, name="y"):
 
     Parameters
     ----------
-    y : array_like, shape (N,)
-        Reference signal (measured output) [signal unit].
-    yhat : array_like, shape (N,)
-        Signal compared with it (simulated output) [signal unit].
-    name : str
-        Name of ``y`` used in error messages.
+    y, yhat, name
+        As :func:`nrmse`: the measured and the compared (N,) signals [signal unit], and the name
+        of ``y`` in error messages.
 
     Returns
     -------
