@@ -124,7 +124,7 @@ def _error_scale(n, atol=None):
             from None
     if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
-    return np.ascontiguousarray(np.broadcast_to((1.0 / a)[:, None], (3, n)))
+    return np.array(np.broadcast_to((1.0 / a)[:, None], (3, n)), order="C")   # writable: one compiled signature
 
 
 def _rosenbrock_interval(x, u, d, Ts, p, h, consts, scale, friction, valve_lag):
@@ -770,8 +770,9 @@ def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise,
     x = _x0_array(x0, n, p)
     rec = np.empty((7, n, N))
     meas = np.array([gain, p.lsb, 2.0 ** (int(p.daq_bits) - 1), p.u_max])
+    # writable C copies of the inputs: a read-only view (a broadcast command) would compile a second signature
     j, k, status, _ = _fastcore.run_columns(
-        x, np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(d, dtype=float), z, float(Ts),
+        x, np.array(r, dtype=float, order="C"), np.array(d, dtype=float, order="C"), z, float(Ts),
         np.full(n, float(Ts)), _fast_consts(p, n), meas, pid, not open_loop, friction, valve_lag, noisy,
         quantise, saturate, rec, scale, MAX_STEPS)
     if j >= 0:
