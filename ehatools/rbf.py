@@ -184,30 +184,38 @@ def _unit(Z, j, b, out):
 
 
 @_jit
-def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios, loos):
+def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios, loos, Pt, basis, work, used):
     """newrb's greedy OLS path on inputs Z (Q x R) and targets d, units exp(-(b r)^2).
 
     Fills picks, mses, ratios and loos (length max_neurons) and returns (number of
-    neurons, stop-reason code into _REASONS).  ``stop_tol <= 0``: no conditioning stop."""
+    neurons, stop-reason code into _REASONS).  ``stop_tol <= 0``: no conditioning stop.
+    Workspace from the caller (no allocation here, so few library routines to compile): Pt (Q, Q),
+    basis (max_neurons + 1, Q), work (8, Q), used (Q,) bool all False."""
     Q = Z.shape[0]
-    Pt = np.empty((Q, Q))                  # row j: candidate j at every input, orthogonalised so far
-    for j in range(Q):
+    pp, c, pp0, resid, lev, a, v, w = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
+    for j in range(Q):                     # row j: candidate j at every input, orthogonalised so far
         _unit(Z, j, b, Pt[j])
-    pp, c = np.empty(Q), np.empty(Q)
-    _deflate(Pt, np.zeros(Q), d, pp, c)
-    pp0 = pp.copy()
+    for i in range(Q):
+        w[i] = 0.0
+    _deflate(Pt, w, d, pp, c)
+    for i in range(Q):
+        pp0[i] = pp[i]
     dd = _dot(d, d)
     tiny = (Q * 2.220446049250313e-16) ** 2          # below tiny * pp0: round-off only
-    used = np.zeros(Q, dtype=np.bool_)
-    basis = np.empty((max_neurons + 1, Q))           # rows < nb: orthonormal basis of span{1, a_1..a_k}
-    basis[0, :] = 1.0 / math.sqrt(Q)
+    b0 = 1.0 / math.sqrt(Q)                          # rows < nb of basis: orthonormal basis of span{1, a_1..a_k}
+    for i in range(Q):
+        basis[0, i] = b0
     nb = 1
-    resid = d - basis[0] * _dot(basis[0], d)
-    lev = basis[0] * basis[0]                         # hat-matrix diagonal
-    a, v = np.empty(Q), np.empty(Q)
+    g0 = _dot(basis[0], d)
+    for i in range(Q):                               # lev: the hat-matrix diagonal
+        resid[i] = d[i] - basis[0, i] * g0
+        lev[i] = basis[0, i] * basis[0, i]
     for k in range(max_neurons):
         if k > 0:                                     # orthogonalise against the last pick
-            _deflate(Pt, Pt[picks[k - 1]].copy(), d, pp, c)
+            last = picks[k - 1]
+            for i in range(Q):
+                w[i] = Pt[last, i]
+            _deflate(Pt, w, d, pp, c)
         j, best = -1, -1.0
         for i in range(Q):
             if used[i] or not pp[i] > tiny * pp0[i]:
@@ -218,7 +226,8 @@ def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios
         if j < 0:
             return k, 1
         _unit(Z, j, b, a)                             # the unit at input j, then its part outside span{1, A}
-        v[:] = a
+        for i in range(Q):
+            v[i] = a[i]
         for _ in range(2):                            # two classical Gram-Schmidt sweeps
             for r in range(nb):
                 g = _dot(basis[r], v)
@@ -230,7 +239,8 @@ def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios
         picks[k], ratios[k] = j, best
         used[j] = True
         if nv > 1e-12 * na:
-            basis[nb] = v / nv
+            for i in range(Q):
+                basis[nb, i] = v[i] / nv
             g = _dot(basis[nb], resid)
             for i in range(Q):
                 resid[i] -= g * basis[nb, i]
@@ -245,7 +255,7 @@ def _ols_core(Z, d, b, max_neurons, goal, use_sse, stop_tol, picks, mses, ratios
                 break
             e = resid[i] / (1.0 - lev[i])
             press += e * e
-        loos[k] = np.inf if exact else press / Q
+        loos[k] = math.inf if exact else press / Q
         if (sse if use_sse else sse / Q) < goal:
             return k + 1, 3
     return max_neurons, 0
@@ -259,9 +269,11 @@ def _ols_path(Z, y, spread, goal, max_neurons, error, stop_tol=None):
     """
     n = int(max_neurons)
     picks, mses, ratios, loos = np.zeros(n, dtype=np.int64), np.empty(n), np.empty(n), np.empty(n)
+    Q = Z.shape[0]
     k, code = _ols_core(np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(y, dtype=float),
                         float(np.sqrt(_LN2) / spread), n, float(goal), error == "sse",
-                        0.0 if stop_tol is None else float(stop_tol), picks, mses, ratios, loos)
+                        0.0 if stop_tol is None else float(stop_tol), picks, mses, ratios, loos,
+                        np.empty((Q, Q)), np.empty((n + 1, Q)), np.empty((8, Q)), np.zeros(Q, dtype=np.bool_))
     hist = RBFHistory(picks[:k].astype(int), mses[:k].copy(), ratios[:k].copy(), loos[:k].copy())
     return hist, _REASONS[code]
 
