@@ -9,7 +9,8 @@ Usage::
 Figures (each with its baseline timed in the same run, ratios printed):
 
 * ``d_large``: ``run_closed_loop(paper.D_LARGE.gains)``, 1560 gain sets, 10 s step, one process,
-  ``method="rosenbrock"`` against ``method="rk4"``; D'''s step ISE against RK4's, per gain set.
+  ``method="rosenbrock"`` against ``method="rk4"``, each timed as the best of 3 calls; D'''s step ISE
+  against RK4's, per gain set.
 * ``accuracy``: 20 seeded open-loop runs of 10 s (piecewise-constant commands within +-10 V from
   mid-stroke, away from the stops, friction and valve lag on, no noise or quantisation) against
   ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-10) on the same right-hand side, ZOH per interval.
@@ -39,14 +40,20 @@ def _timed(fn, *args, **kw):
     return out, time.perf_counter() - t0
 
 
+def _best_of(k, fn, *args, **kw):
+    """The result and the shortest of k timed calls [s]: the same number of calls for each method."""
+    runs = [_timed(fn, *args, **kw) for _ in range(k)]
+    return runs[0][0], min(t for _, t in runs)
+
+
 def bench_d_large():
     gains = eha.paper.D_LARGE.gains
     eha.run_closed_loop(gains[:2])                                    # load the compiled core
-    ros, t_ros = _timed(eha.run_closed_loop, gains)
-    rk4, t_rk4 = _timed(eha.run_closed_loop, gains, method="rk4")
+    ros, t_ros = _best_of(3, eha.run_closed_loop, gains)
+    rk4, t_rk4 = _best_of(3, eha.run_closed_loop, gains, method="rk4")
     rel = np.abs(ros.integrals.ise / rk4.integrals.ise - 1)
-    print(f"d_large: D' x 10 s step, 1560 runs: rosenbrock {t_ros:.2f} s, rk4 {t_rk4:.2f} s -> "
-          f"{t_rk4 / t_ros:.1f}x (target >= 10x)")
+    print(f"d_large: D' x 10 s step, 1560 runs: rosenbrock {t_ros:.2f} s, rk4 {t_rk4:.2f} s (each the best of 3) "
+          f"-> {t_rk4 / t_ros:.1f}x (target >= 10x)")
     print(f"  step ISE vs rk4, with noise and quantisation: max rel {rel.max():.2e}, median {np.median(rel):.1e}, "
           f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (an ADC code flipped by a sub-um difference)")
     quiet = {"noise": False, "quantise": False}
