@@ -129,6 +129,7 @@ def _error_scale(n, atol=None):
 
 def _rosenbrock_interval(x, u, d, Ts, p, h, consts, scale, friction, valve_lag):
     """One sample interval of every column of x (4, n), in place; h (n,) trial steps [s], updated."""
+    u, d = np.require(u, float, "CW"), np.require(d, float, "CW")   # a read-only view: another signature
     j, status = _fastcore.step_columns(x, u, d, Ts, h, consts, friction, valve_lag, scale, MAX_STEPS)
     if j >= 0:
         _integration_failure(p, j, status, None)
@@ -770,9 +771,10 @@ def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise,
     x = _x0_array(x0, n, p)
     rec = np.empty((7, n, N))
     meas = np.array([gain, p.lsb, 2.0 ** (int(p.daq_bits) - 1), p.u_max])
-    # writable C copies of the inputs: a read-only view (a broadcast command) would compile a second signature
+    # writable C arrays (copied only where needed): a read-only view (a broadcast command) would compile a
+    # second signature
     j, k, status, _ = _fastcore.run_columns(
-        x, np.array(r, dtype=float, order="C"), np.array(d, dtype=float, order="C"), z, float(Ts),
+        x, np.require(r, float, "CW"), np.require(d, float, "CW"), z, float(Ts),
         np.full(n, float(Ts)), _fast_consts(p, n), meas, pid, not open_loop, friction, valve_lag, noisy,
         quantise, saturate, rec, scale, MAX_STEPS)
     if j >= 0:
