@@ -325,7 +325,6 @@ def nrmse(y, yhat, name="y"):
     return float(np.linalg.norm(y - yhat)) / dev
 
 
-
 def fit_percent(y, yhat, name="y"):
     """MATLAB ``compare``'s percent fit, ``100 (1 - ||y - yhat|| / ||y - mean(y)||)``.
 
@@ -351,6 +350,7 @@ def fit_percent(y, yhat, name="y"):
     100.0
     """
     return 100.0 * (1.0 - nrmse(y, yhat, name))
+
 
 # ----------------------------------------------------------------------------- Pareto front
 

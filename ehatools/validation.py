@@ -450,8 +450,9 @@ class ModelFacts:
         """
         kind = ("marginally stable (a pole on the unit circle)" if self.marginally_stable else
                 "stable" if self.stable else "unstable")
-        return (f"{kind}; {'an integrator at z = 1' if self.integrator else 'no integrator'}; "
-                f"{'minimum phase' if self.minimum_phase else 'non-minimum phase'}")
+        integ = ("no integrator" if not self.integrator else "an integrator at z = 1" if self.n_integrators == 1
+                 else f"{self.n_integrators} integrators at z = 1")
+        return f"{kind}; {integ}; {'minimum phase' if self.minimum_phase else 'non-minimum phase'}"
 
 
 def model_facts(model, tol=1e-3):

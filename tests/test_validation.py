@@ -170,6 +170,8 @@ def test_model_facts_eq18():
     assert f.describe() == "marginally stable (a pole on the unit circle); an integrator at z = 1; minimum phase"
     assert model_facts(ARXModel([1, -0.5], [0, 1.0, 2.0], 0.05)).describe() == \
         "stable; no integrator; non-minimum phase"
+    assert model_facts(ARXModel(np.convolve([1, -1], [1, -1]), [0, 1.0], 0.05)).describe() == \
+        "unstable; 2 integrators at z = 1; minimum phase"
 
 
 @pytest.mark.parametrize("A, B, stable, marginal, integ, minphase", [
