@@ -259,10 +259,10 @@ for r in exp:
 
 # %% [markdown]
 # Every run is also a table: `to_frame()` gives one row per sample, with the units in the column
-# names, ready for pandas or a CSV file. Here the step experiment every 2 s:
+# names, ready for pandas or a CSV file. Here the step experiment about every 2 s:
 
 # %%
-exp["step"].to_frame().iloc[::int(round(2.0 / exp["step"].Ts))].round(4) if EMULATOR else None
+exp["step"].to_frame().iloc[::max(1, round(2.0 / exp["step"].Ts))].round(4) if EMULATOR else None
 
 # %% [markdown]
 # ## Side by side, and "almost similar" as a number
