@@ -30,6 +30,7 @@ from scipy.integrate import solve_ivp
 
 import ehatools as eha
 from ehatools import emulator
+from timing import best_of  # tests/benchmarks/timing.py, beside this script
 
 P = eha.EHAParams()
 
@@ -40,17 +41,11 @@ def _timed(fn, *args, **kw):
     return out, time.perf_counter() - t0
 
 
-def _best_of(k, fn, *args, **kw):
-    """The result and the shortest of k timed calls [s]: the same number of calls for each method."""
-    runs = [_timed(fn, *args, **kw) for _ in range(k)]
-    return runs[0][0], min(t for _, t in runs)
-
-
 def bench_d_large():
     gains = eha.paper.D_LARGE.gains
     eha.run_closed_loop(gains[:2])                                    # load the compiled core
-    ros, t_ros = _best_of(3, eha.run_closed_loop, gains)
-    rk4, t_rk4 = _best_of(3, eha.run_closed_loop, gains, method="rk4")
+    t_ros, ros = best_of(lambda: eha.run_closed_loop(gains), 3)
+    t_rk4, rk4 = best_of(lambda: eha.run_closed_loop(gains, method="rk4"), 3)
     rel = np.abs(ros.integrals.ise / rk4.integrals.ise - 1)
     print(f"d_large: D' x 10 s step, 1560 runs: rosenbrock {t_ros:.2f} s, rk4 {t_rk4:.2f} s (each the best of 3) "
           f"-> {t_rk4 / t_ros:.1f}x (target >= 10x)")
@@ -134,7 +129,7 @@ def bench_long_run():
     Ts, n = 0.02, 16060
     u = 2.0 * np.sin(2 * np.pi * 0.2 * np.arange(n) * Ts)
     emulator.simulate(P, u[:10], Ts)                                  # warm-up
-    best = min(_timed(emulator.simulate, P, u, Ts)[1] for _ in range(3))
+    best, _ = best_of(lambda: emulator.simulate(P, u, Ts), 3)
     _, t_rk4 = _timed(emulator.simulate, P, u, Ts, method="rk4")
     print(f"long_run: one open-loop run of {n} samples at Ts = {Ts} s: rosenbrock {best * 1e3:.1f} ms "
           f"(best of 3; target <= 50 ms), rk4 {t_rk4:.1f} s -> {t_rk4 / best:.0f}x")

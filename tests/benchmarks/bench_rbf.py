@@ -11,13 +11,13 @@ relative difference of the MSE and PRESS histories, the ratio and the load avera
 """
 
 import os
-import time
 
 import numpy as np
 from scipy.spatial.distance import cdist
 
 import ehatools as eha
 from ehatools import paper, rbf
+from timing import best_of  # tests/benchmarks/timing.py, beside this script
 
 __all__ = []
 
@@ -82,22 +82,13 @@ def problems():
     return Z, ys, grid, float(template.loo_tol)
 
 
-def _best(f, repeats=3):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
-
-
 def main():
     Z, ys, grid, tol = problems()
     n = min(Z.shape[0] - 1, 50)
     rbf._ols_path(Z, ys[0], grid[0], 0.0, 5, "mse", stop_tol=tol)          # compile (or load the cache)
     print(f"load average at the start: {os.getloadavg()[0]:.2f}")
-    t_np, ref = _best(lambda: [numpy_path(Z, y, s, 0.0, n, tol) for y in ys for s in grid])
-    t_nb, new = _best(lambda: [rbf._ols_path(Z, y, s, 0.0, n, "mse", stop_tol=tol)[0] for y in ys for s in grid])
+    t_np, ref = best_of(lambda: [numpy_path(Z, y, s, 0.0, n, tol) for y in ys for s in grid])
+    t_nb, new = best_of(lambda: [rbf._ols_path(Z, y, s, 0.0, n, "mse", stop_tol=tol)[0] for y in ys for s in grid])
     same = sum(np.array_equal(c, h.centres) for (c, _, _), h in zip(ref, new))
     d_mse = max(np.max(np.abs(h.mse - m) / m) for (c, m, _), h in zip(ref, new) if np.array_equal(c, h.centres))
     d_loo = max(np.max(np.abs(h.loo_mse - lo) / lo) for (c, _, lo), h in zip(ref, new)

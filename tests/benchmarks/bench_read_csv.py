@@ -15,12 +15,12 @@ The file is written into a temporary folder (never into data/).
 import argparse
 from pathlib import Path
 import tempfile
-import time
 
 import numpy as np
 import pandas as pd
 
 from ehatools import read_csv
+from timing import best_of  # tests/benchmarks/timing.py, beside this script
 
 
 def write_file(path, rows, Ts=0.05, seed=0):
@@ -30,15 +30,6 @@ def write_file(path, rows, Ts=0.05, seed=0):
     with open(path, "w", encoding="utf-8") as fh:
         fh.write("# experiment: benchmark\n# seed: 0\n")
         df.to_csv(fh, index=False, float_format="%.6f")
-
-
-def best_of(fn, repeat):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def main(argv=None):
