@@ -156,7 +156,7 @@ if EMULATOR and rig.calibration is not None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", eha.ControllerMismatchWarning)
             cl_c = eha.compare_closed_loop(idn_c, val_c, CONTROLLER, reference=REF_COL)
-        series[f"ARX{''.join(map(str, ORDERS[:2]))}{ORDERS[2]} in the loop"] = cl_c.yhat
+        series[f"{arx} in the loop"] = cl_c.yhat
         print(f"ARX model on the same split: closed-loop validation fit {cl_c.fit:.2f} %")
     eha.plot_overlay(val_c.t, series, r=val_c.extra.get(REF_COL) if CONTROLLER is not None else None,
                      position_unit=pos_unit)
