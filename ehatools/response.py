@@ -240,7 +240,7 @@ class Response:
             Command limits [V], drawn as dotted lines.
         labels : sequence of str, optional
             Legend label of each row drawn, in the order of ``sets``; default the rows' own
-            (the gains, e.g. ``"Kp=1.2, Ki=0.1, Kd=0"``).
+            (``"set 0"``, ...; a closed-loop response's gains, e.g. ``"Kp=1.2, Ki=0.1, Kd=0"``).
 
         Returns
         -------
