@@ -1,7 +1,9 @@
 """pytest configuration shared by the tests, the doctests and the notebooks (nbval).
 
 The notebooks' kernels inherit this process's environment: ``EHATOOLS_PROGRESS=0`` keeps
-progress bars out of their outputs (:mod:`ehatools.progress`).
+progress bars out of their outputs (:mod:`ehatools.progress`).  So do the pytest-xdist workers,
+one per core: each gets one BLAS thread (unless the caller sets the variables), since a
+multi-threaded OpenBLAS pool per worker would make the workers spin against each other.
 
 With pytest-xdist (``-n``, see ``pyproject.toml``) each test module and each notebook goes whole
 to one worker, in collection order; the longest ones are collected first, so that no worker is
@@ -11,6 +13,8 @@ left alone with a long module at the end.
 import os
 
 os.environ.setdefault("EHATOOLS_PROGRESS", "0")
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 # the longest scopes of a run, longest first (a serial run's durations on a 2-core machine); the
 # order of the rest is pytest's

@@ -40,7 +40,10 @@ warning does not apply).
 Kernel environment.  Kernels get the caller's environment without ``MPLBACKEND``
 (:func:`kernel_environment`): a non-inline backend such as ``MPLBACKEND=Agg``, which
 CI scripts export for plain test runs, would silently drop every figure from the
-executed and rendered notebooks.  ``--mpl-backend NAME`` sets one on purpose.
+executed and rendered notebooks.  ``--mpl-backend NAME`` sets one on purpose.  The
+kernels that run at once share the cores: each gets ``cores // jobs`` BLAS threads
+(``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``) unless the caller
+sets them, since two multi-threaded OpenBLAS pools on two cores spin against each other.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ __all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 REPO = PACKAGE_ROOT                # a checkout (or editable install): the package sits beside notebooks/
 NOTEBOOKS = REPO / "notebooks"
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 _NOT_LITERAL = object()            # a parameters-cell setting that is not a literal (e.g. range(1, 5))
 
 
@@ -381,7 +385,17 @@ def inject_parameters(nb, parameters: dict) -> None:
 
 # ----------------------------------------------------------------------------- running
 
-def kernel_environment(mpl_backend=None, base=None) -> dict:
+def _usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system reports it), at least 1."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
     """The environment a notebook kernel starts with.
 
     Parameters
@@ -391,6 +405,9 @@ def kernel_environment(mpl_backend=None, base=None) -> dict:
         draw with the inline backend and their figures are kept.
     base : mapping, optional
         Environment to start from [default ``os.environ``]; it is not changed.
+    threads : int, optional
+        BLAS threads per kernel (:data:`BLAS_THREAD_VARS`), for kernels that run side by side;
+        default none (the BLAS library's own choice).  A variable ``base`` sets is kept.
 
     Returns
     -------
@@ -398,12 +415,19 @@ def kernel_environment(mpl_backend=None, base=None) -> dict:
         ``base`` without ``MPLBACKEND``, or with ``MPLBACKEND = mpl_backend`` if given; with
         ``EHATOOLS_PROGRESS=0`` unless ``base`` sets it (no progress bars in the rendered pages).
 
+    Raises
+    ------
+    ValueError
+        ``threads < 1``.
+
     Examples
     --------
     >>> kernel_environment(base={"MPLBACKEND": "Agg", "HOME": "/h"})
     {'HOME': '/h', 'EHATOOLS_PROGRESS': '0'}
     >>> kernel_environment("Agg", base={"HOME": "/h"})["MPLBACKEND"]
     'Agg'
+    >>> kernel_environment(base={"OMP_NUM_THREADS": "4"}, threads=1)
+    {'OMP_NUM_THREADS': '4', 'EHATOOLS_PROGRESS': '0', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
     """
     import os
 
@@ -412,11 +436,17 @@ def kernel_environment(mpl_backend=None, base=None) -> dict:
     env.setdefault(PROGRESS_ENV, "0")
     if mpl_backend is not None:
         env["MPLBACKEND"] = str(mpl_backend)
+    if threads is not None:
+        if int(threads) < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        for var in BLAS_THREAD_VARS:
+            env.setdefault(var, str(int(threads)))
     return env
 
 
 def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = False,
-                 parameters: dict | None = None, mpl_backend: str | None = None) -> NotebookRun:
+                 parameters: dict | None = None, mpl_backend: str | None = None,
+                 threads: int | None = None) -> NotebookRun:
     """Execute one notebook in a fresh kernel and render it.
 
     Parameters
@@ -434,6 +464,8 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
     mpl_backend : str, optional
         ``MPLBACKEND`` for the kernel; default none, whatever the caller's environment says
         (see :func:`kernel_environment`).
+    threads : int, optional
+        BLAS threads of the kernel (see :func:`kernel_environment`); default the library's choice.
 
     Returns
     -------
@@ -477,7 +509,7 @@ def run_notebook(path: Path, out_dir: Path, timeout: int = 600, update: bool = F
         client = NotebookClient(nb, kernel_manager_class=IPCKernelManager, timeout=timeout, kernel_name="python3",
                                 record_timing=False, resources={"metadata": {"path": str(path.parent)}})
         try:
-            client.execute(env=kernel_environment(mpl_backend))
+            client.execute(env=kernel_environment(mpl_backend, threads=threads))
         except CellExecutionError as exc:  # keep the partial notebook: its HTML shows the failing cell
             error = f"{exc.ename}: {exc.evalue}"
         except Exception as exc:            # a dead kernel, a timeout, ...: that notebook's FAILED line
@@ -625,7 +657,8 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     notebooks : list of path-like, optional
         Notebooks to run (default: all numbered notebooks, see :func:`default_notebooks_dir`).
     jobs : int
-        Notebooks executed at once (each in its own kernel) [default 2, one per core here].
+        Notebooks executed at once (each in its own kernel) [default 2, one per core here]; each
+        kernel gets ``cores // jobs`` BLAS threads (at least 1) unless the environment sets them.
     timeout : int
         Per-cell time limit [s].
     update : bool
@@ -657,8 +690,9 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     plan = {p: {} for p in paths}
     if parameters:
         plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
+    threads = max(1, _usable_cores() // jobs)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
-        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend),
+        runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend, threads),
                              paths))
     _write_index(out_dir, runs)
     return runs

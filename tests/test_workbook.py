@@ -243,6 +243,36 @@ def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
     assert not any("image/png" in o.get("data", {}) for o in done.cells[1].outputs)
 
 
+def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypatch):
+    """run_notebook(threads=) gives the kernel that many BLAS threads; a variable the caller sets
+    wins; run_workbook splits the cores among its jobs; a bad count is refused."""
+    import nbformat
+
+    from ehatools import workbook
+    from ehatools.workbook import BLAS_THREAD_VARS, kernel_environment, run_notebook
+
+    for var in BLAS_THREAD_VARS:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+        "import os\nprint(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('OMP_NUM_THREADS'))")])
+    src = tmp_path / "01_threads.ipynb"
+    nbformat.write(nb, src)
+    run = run_notebook(src, tmp_path / "out", timeout=60, threads=2)
+    assert run.error is None
+    assert "".join(nbformat.read(run.executed, as_version=4).cells[0].outputs[0]["text"]).split() == ["2", "3"]
+    assert not set(BLAS_THREAD_VARS) & set(kernel_environment(base={}))      # no threads: the library's choice
+    with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
+        kernel_environment(threads=0)
+    seen = []
+    monkeypatch.setattr(workbook, "_usable_cores", lambda: 8)
+    monkeypatch.setattr(workbook, "run_notebook", lambda *a: seen.append(a[-1]) or workbook.NotebookRun(
+        a[0], a[0], a[0], 0.0))
+    monkeypatch.setattr(workbook, "_write_index", lambda *a: None)
+    workbook.run_workbook(tmp_path / "wb", [src], jobs=3)
+    assert seen == [2]                                                       # 8 cores // 3 jobs
+
+
 def test_the_shared_vocabulary_means_the_same_in_every_notebook():
     """The identification settings are set by every notebook 01-08, with one default each, so -p NAME
     reaches them all and a notebook cannot silently identify another model than its neighbours; the
