@@ -5,7 +5,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``iodata``      validated input/output data, ``read_csv``
 - ``arx``         ARX least squares in MATLAB's conventions, ``ARXModel``
 - ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
-- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10), RK4 batch integrator
+- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10): compiled Rosenbrock steps, RK4 reference
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
@@ -41,39 +41,79 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-from . import calibration, emulator, paper, peers, rig, robust, twin, uncertainty  # ehatools.experiment is run as a script: import it explicitly
-from .arx import ARXModel, arx, fpe_current, fpe_paper
-from .closedloop import BatchResponse, make_reference, simulate_batch, sweep
-from .criteria import evaluate_criteria
-from .evaluate import Evaluator, TuningResult, evaluator
-from .margins import Margins, margins
-from .table import CRITERIA, Criteria
-from .baselines import baselines, constrained_optimum, phase_margin_design, ziegler_nichols
-from .design import DesignSpace, SIMCProposal, colon_range, propose_space
-from .params import EHAParams
-from .iodata import IOData, read_csv
-from .metrics import (ErrorIntegrals, RelativeErrors, StepMetrics, error_integrals, fit_percent, nrmse, pareto_front,
-                      relative_errors, step_metrics)
-from .pid import PID, PIDBank
-from .plots import (plot_compare, plot_io, plot_ise_maps, plot_overlay, plot_parity, plot_pzmap, plot_resid,
-                    plot_response, plot_tuning, plot_pareto, plot_loop)
-from .rbf import RBFConditioningWarning, RBFNetwork, minmax_scale
-from .record import Identification, finding, identify, is_shipped, load_record, sample_range, unit_labels
-from .closedloop_validation import ClosedLoopCompare, ControllerMismatchWarning, compare_closed_loop
-from .response import Response
-from .linear import linearise
-from .rig import RigResponse, ScenarioResponse, effects_study, run_closed_loop, run_scenarios
-from .robust import RobustSweep, rig_evaluator, robust_evaluator, robust_sweep
-from .uncertainty import UncertaintyModel, sample_scenarios
-from .style import use_workbook_style
-from .tuning import tune
-from .adaptive import AdaptiveTuner, tune_adaptive
-from .faults import RecordCheck, RecordFaultWarning, check_record
-from .validation import (CompareResult, ModelFacts, OrderTable, ResidResult, arxstruc, compare, model_facts,
-                         resid, selstruc)
-from .widgets import gain_panel, gain_sliders
-from .calibration import Calibration, CalibrationWarning, calibrate
-from .twin import EmulatedRig, NotebookSetup, emulated_rig, notebook_setup
+import importlib
+import pkgutil
+import sys
+import types
+
+# The public names and the modules that define them.  They are imported on first use, so that
+# ``import ehatools`` (and ``python -m ehatools.workbook``, which runs this file first) does not
+# load numba, scipy and python-control before a name needs them.
+_PUBLIC = {
+    "arx": ("ARXModel", "arx", "fpe_current", "fpe_paper"),
+    "closedloop": ("BatchResponse", "make_reference", "simulate_batch", "sweep"),
+    "criteria": ("evaluate_criteria",),
+    "evaluate": ("Evaluator", "TuningResult", "evaluator"),
+    "margins": ("Margins", "margins"),
+    "table": ("CRITERIA", "Criteria"),
+    "baselines": ("baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols"),
+    "design": ("DesignSpace", "SIMCProposal", "colon_range", "propose_space"),
+    "params": ("EHAParams",),
+    "iodata": ("IOData", "read_csv"),
+    "metrics": ("ErrorIntegrals", "RelativeErrors", "StepMetrics", "error_integrals", "fit_percent", "nrmse",
+                "pareto_front", "relative_errors", "step_metrics"),
+    "pid": ("PID", "PIDBank"),
+    "plots": ("plot_compare", "plot_io", "plot_ise_maps", "plot_overlay", "plot_parity", "plot_pzmap", "plot_resid",
+              "plot_response", "plot_tuning", "plot_pareto", "plot_loop"),
+    "rbf": ("RBFConditioningWarning", "RBFNetwork", "minmax_scale"),
+    "record": ("Identification", "finding", "identify", "is_shipped", "load_record", "sample_range", "unit_labels"),
+    "closedloop_validation": ("ClosedLoopCompare", "ControllerMismatchWarning", "compare_closed_loop"),
+    "response": ("Response",),
+    "linear": ("linearise",),
+    "rig": ("RigResponse", "ScenarioResponse", "effects_study", "run_closed_loop", "run_scenarios"),
+    "robust": ("RobustSweep", "rig_evaluator", "robust_evaluator", "robust_sweep"),
+    "uncertainty": ("UncertaintyModel", "sample_scenarios"),
+    "style": ("use_workbook_style",),
+    "tuning": ("tune",),
+    "adaptive": ("AdaptiveTuner", "tune_adaptive"),
+    "faults": ("RecordCheck", "RecordFaultWarning", "check_record"),
+    "validation": ("CompareResult", "ModelFacts", "OrderTable", "ResidResult", "arxstruc", "compare", "model_facts",
+                   "resid", "selstruc"),
+    "widgets": ("gain_panel", "gain_sliders"),
+    "calibration": ("Calibration", "CalibrationWarning", "calibrate"),
+    "twin": ("EmulatedRig", "NotebookSetup", "emulated_rig", "notebook_setup"),
+}
+_WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
+_SUBMODULES = frozenset(m.name for m in pkgutil.iter_modules(__path__))   # ehatools.experiment is run as a script
+# names that are both a module and the function it defines: the function wins, as it did when every
+# module was imported here, even after the import system has bound the module to the name
+_SHADOWED = frozenset(_WHERE) & _SUBMODULES
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    if name in _SUBMODULES and not name.startswith("_"):
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package's module: a name of _SHADOWED is the function, never the submodule of that name."""
+
+    def __getattribute__(self, name):
+        if name in _SHADOWED:
+            return getattr(importlib.import_module(f".{name}", __name__), name)
+        return super().__getattribute__(name)
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "paper",

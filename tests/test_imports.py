@@ -92,3 +92,29 @@ def test_the_walker_finds_a_cycle_and_a_private_import(tmp_path):
 @pytest.mark.parametrize("module", sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"))
 def test_every_module_imports(module):
     importlib.import_module(f"ehatools.{module}")
+
+
+def test_the_public_names_load_on_first_use():
+    """``import ehatools`` loads none of the heavy libraries; every name of ``__all__`` resolves, to
+    the object its module defines; a name that is both a module and its function is the function,
+    before and after the module is imported; an unknown name is an AttributeError."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ehatools as eha\n"
+            "heavy = sorted(m for m in ('numba', 'control', 'scipy', 'pandas', 'matplotlib') if m in sys.modules)\n"
+            "print(heavy)\n"
+            "f = eha.margins\n"
+            "import ehatools.margins, ehatools.arx\n"
+            "print(callable(eha.margins) and eha.margins is f and eha.arx.__module__ == 'ehatools.arx')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[:2] == ["[]", "True"], out
+    import ehatools as eha
+
+    where = {name: module for module, names in eha._PUBLIC.items() for name in names}
+    for name in eha.__all__:
+        home = importlib.import_module(f"ehatools.{where.get(name, name)}")
+        assert getattr(eha, name) is (getattr(home, name) if name in where else home), name
+    assert set(eha.__all__) <= set(dir(eha))
+    with pytest.raises(AttributeError, match="module 'ehatools' has no attribute 'no_such_name'"):
+        eha.no_such_name
