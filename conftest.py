@@ -2,8 +2,9 @@
 
 The notebooks' kernels inherit this process's environment: ``EHATOOLS_PROGRESS=0`` keeps
 progress bars out of their outputs (:mod:`ehatools.progress`).  So do the pytest-xdist workers,
-one per core: each gets one BLAS thread (unless the caller sets the variables), since a
-multi-threaded OpenBLAS pool per worker would make the workers spin against each other.
+one per core up to 4: each gets cores // workers BLAS threads (unless the caller sets one of the
+variables), since a multi-threaded OpenBLAS pool per worker would make the workers spin against
+each other.  A serial run (``-n 0``) gets the same count.
 
 With pytest-xdist (``-n``, see ``pyproject.toml``) each test module and each notebook goes whole
 to one worker, in collection order; the longest ones are collected first, so that no worker is
@@ -13,8 +14,11 @@ left alone with a long module at the end.
 import os
 
 os.environ.setdefault("EHATOOLS_PROGRESS", "0")
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+_BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+if not any(var in os.environ for var in _BLAS_THREAD_VARS):       # OpenBLAS reads its own variable first
+    _cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    _workers = min(_cores, 4)                                      # -n auto --maxprocesses=4 (pyproject.toml)
+    os.environ.update(dict.fromkeys(_BLAS_THREAD_VARS, str(max(1, _cores // _workers))))
 
 # the longest scopes of a run, longest first (a serial run's durations on a 2-core machine); the
 # order of the rest is pytest's

@@ -41,10 +41,10 @@ See the README for the public API.
 
 __version__ = "0.1.0"
 
-import importlib
-import pkgutil
-import sys
-import types
+import importlib as _importlib
+import pkgutil as _pkgutil
+import sys as _sys
+import types as _types
 
 # The public names and the modules that define them.  They are imported on first use, so that
 # ``import ehatools`` (and ``python -m ehatools.workbook``, which runs this file first) does not
@@ -84,36 +84,38 @@ _PUBLIC = {
     "twin": ("EmulatedRig", "NotebookSetup", "emulated_rig", "notebook_setup"),
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
-_SUBMODULES = frozenset(m.name for m in pkgutil.iter_modules(__path__))   # ehatools.experiment is run as a script
+_SUBMODULES = frozenset(m.name for m in _pkgutil.iter_modules(__path__))   # ehatools.experiment is run as a script
 # names that are both a module and the function it defines: the function wins, as it did when every
 # module was imported here, even after the import system has bound the module to the name
 _SHADOWED = frozenset(_WHERE) & _SUBMODULES
 
 
 def __getattr__(name):
-    if name in _WHERE:
-        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    if name in _WHERE:   # bound here on first use: later reads are plain attribute reads
+        value = getattr(_importlib.import_module(f".{_WHERE[name]}", __name__), name)
         globals()[name] = value
         return value
     if name in _SUBMODULES and not name.startswith("_"):
-        return importlib.import_module(f".{name}", __name__)
+        return _importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | {m for m in _SUBMODULES if not m.startswith("_")})
 
 
-class _Package(types.ModuleType):
-    """The package's module: a name of _SHADOWED is the function, never the submodule of that name."""
+class _Package(_types.ModuleType):
+    """The package's module: when the import system binds a submodule of _SHADOWED to its name, the
+    function of that name is bound instead."""
 
-    def __getattribute__(self, name):
-        if name in _SHADOWED:
-            return getattr(importlib.import_module(f".{name}", __name__), name)
-        return super().__getattribute__(name)
+    def __setattr__(self, name, value):
+        if (name in _SHADOWED and isinstance(value, _types.ModuleType)
+                and value.__name__ == f"{__name__}.{name}"):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
 
 
-sys.modules[__name__].__class__ = _Package
+_sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "paper",

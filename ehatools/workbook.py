@@ -43,7 +43,7 @@ CI scripts export for plain test runs, would silently drop every figure from the
 executed and rendered notebooks.  ``--mpl-backend NAME`` sets one on purpose.  The
 kernels that run at once share the cores: each gets ``cores // jobs`` BLAS threads
 (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``) unless the caller
-sets them, since two multi-threaded OpenBLAS pools on two cores spin against each other.
+sets one of them, since two multi-threaded OpenBLAS pools on two cores spin against each other.
 """
 
 from __future__ import annotations
@@ -407,7 +407,8 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
         Environment to start from [default ``os.environ``]; it is not changed.
     threads : int, optional
         BLAS threads per kernel (:data:`BLAS_THREAD_VARS`), for kernels that run side by side;
-        default none (the BLAS library's own choice).  A variable ``base`` sets is kept.
+        default none (the BLAS library's own choice).  If ``base`` sets any of these variables,
+        none is added.
 
     Returns
     -------
@@ -426,8 +427,10 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
     {'HOME': '/h', 'EHATOOLS_PROGRESS': '0'}
     >>> kernel_environment("Agg", base={"HOME": "/h"})["MPLBACKEND"]
     'Agg'
+    >>> kernel_environment(base={}, threads=1)
+    {'EHATOOLS_PROGRESS': '0', 'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
     >>> kernel_environment(base={"OMP_NUM_THREADS": "4"}, threads=1)
-    {'OMP_NUM_THREADS': '4', 'EHATOOLS_PROGRESS': '0', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1'}
+    {'OMP_NUM_THREADS': '4', 'EHATOOLS_PROGRESS': '0'}
     """
     import os
 
@@ -439,8 +442,8 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
     if threads is not None:
         if int(threads) < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
-        for var in BLAS_THREAD_VARS:
-            env.setdefault(var, str(int(threads)))
+        if not any(var in env for var in BLAS_THREAD_VARS):   # OpenBLAS reads its own variable first
+            env.update(dict.fromkeys(BLAS_THREAD_VARS, str(int(threads))))
     return env
 
 
@@ -658,7 +661,8 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
         Notebooks to run (default: all numbered notebooks, see :func:`default_notebooks_dir`).
     jobs : int
         Notebooks executed at once (each in its own kernel) [default 2, one per core here]; each
-        kernel gets ``cores // jobs`` BLAS threads (at least 1) unless the environment sets them.
+        kernel gets ``cores // min(jobs, notebooks)`` BLAS threads (at least 1) unless the
+        environment sets any of :data:`BLAS_THREAD_VARS`.
     timeout : int
         Per-cell time limit [s].
     update : bool
@@ -690,7 +694,7 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     plan = {p: {} for p in paths}
     if parameters:
         plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
-    threads = max(1, _usable_cores() // jobs)
+    threads = max(1, _usable_cores() // min(jobs, len(paths)))   # the kernels that run at once share the cores
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend, threads),
                              paths))

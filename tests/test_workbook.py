@@ -244,8 +244,9 @@ def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
 
 
 def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypatch):
-    """run_notebook(threads=) gives the kernel that many BLAS threads; a variable the caller sets
-    wins; run_workbook splits the cores among its jobs; a bad count is refused."""
+    """run_notebook(threads=) gives the kernel that many BLAS threads, unless the caller sets one of
+    the variables; run_workbook splits the cores among the kernels that run at once; a bad count
+    is refused."""
     import nbformat
 
     from ehatools import workbook
@@ -253,14 +254,16 @@ def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypa
 
     for var in BLAS_THREAD_VARS:
         monkeypatch.delenv(var, raising=False)
-    monkeypatch.setenv("OMP_NUM_THREADS", "3")
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
         "import os\nprint(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('OMP_NUM_THREADS'))")])
     src = tmp_path / "01_threads.ipynb"
     nbformat.write(nb, src)
-    run = run_notebook(src, tmp_path / "out", timeout=60, threads=2)
-    assert run.error is None
-    assert "".join(nbformat.read(run.executed, as_version=4).cells[0].outputs[0]["text"]).split() == ["2", "3"]
+    for given, seen_by_kernel in ((None, ["2", "2"]), ("3", ["None", "3"])):
+        if given:
+            monkeypatch.setenv("OMP_NUM_THREADS", given)
+        run = run_notebook(src, tmp_path / "out", timeout=60, threads=2)
+        assert run.error is None
+        assert "".join(nbformat.read(run.executed, as_version=4).cells[0].outputs[0]["text"]).split() == seen_by_kernel
     assert not set(BLAS_THREAD_VARS) & set(kernel_environment(base={}))      # no threads: the library's choice
     with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
         kernel_environment(threads=0)
@@ -269,8 +272,11 @@ def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypa
     monkeypatch.setattr(workbook, "run_notebook", lambda *a: seen.append(a[-1]) or workbook.NotebookRun(
         a[0], a[0], a[0], 0.0))
     monkeypatch.setattr(workbook, "_write_index", lambda *a: None)
-    workbook.run_workbook(tmp_path / "wb", [src], jobs=3)
-    assert seen == [2]                                                       # 8 cores // 3 jobs
+    other = tmp_path / "02_other.ipynb"
+    nbformat.write(nb, other)
+    workbook.run_workbook(tmp_path / "wb", [src, other], jobs=3)
+    workbook.run_workbook(tmp_path / "wb", [src, other, src], jobs=3)
+    assert seen == [4, 4, 2, 2, 2]              # 8 cores // 2 notebooks at once, then // 3 jobs
 
 
 def test_the_shared_vocabulary_means_the_same_in_every_notebook():
