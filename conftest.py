@@ -13,12 +13,11 @@ left alone with a long module at the end.
 
 import os
 
+from ehatools.workbook import blas_thread_settings, usable_cores   # loads no numpy: the variables still count
+
 os.environ.setdefault("EHATOOLS_PROGRESS", "0")
-_BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-if not any(var in os.environ for var in _BLAS_THREAD_VARS):       # OpenBLAS reads its own variable first
-    _cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    _workers = min(_cores, 4)                                      # -n auto --maxprocesses=4 (pyproject.toml)
-    os.environ.update(dict.fromkeys(_BLAS_THREAD_VARS, str(max(1, _cores // _workers))))
+_cores = usable_cores()
+os.environ.update(blas_thread_settings(os.environ, _cores // min(_cores, 4)))   # --maxprocesses=4 (pyproject.toml)
 
 # the longest scopes of a run, longest first (a serial run's durations on a 2-core machine); the
 # order of the rest is pytest's

@@ -41,9 +41,9 @@ Kernel environment.  Kernels get the caller's environment without ``MPLBACKEND``
 (:func:`kernel_environment`): a non-inline backend such as ``MPLBACKEND=Agg``, which
 CI scripts export for plain test runs, would silently drop every figure from the
 executed and rendered notebooks.  ``--mpl-backend NAME`` sets one on purpose.  The
-kernels that run at once share the cores: each gets ``cores // jobs`` BLAS threads
-(``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``) unless the caller
-sets one of them, since two multi-threaded OpenBLAS pools on two cores spin against each other.
+kernels that run at once share the cores: each gets ``cores // kernels at once`` BLAS
+threads (``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``) unless the
+caller sets one of them, since two multi-threaded OpenBLAS pools on two cores spin against each other.
 """
 
 from __future__ import annotations
@@ -60,7 +60,8 @@ from pathlib import Path
 from .progress import ENV_VAR as PROGRESS_ENV
 
 __all__ = ["NotebookRun", "find_notebooks", "default_notebooks_dir", "parameter_defaults", "read_params",
-           "parse_value", "plan_parameters", "inject_parameters", "kernel_environment", "run_notebook", "run_workbook",
+           "parse_value", "plan_parameters", "inject_parameters", "usable_cores", "blas_thread_settings",
+           "kernel_environment", "run_notebook", "run_workbook",
            "mathjax_source", "install_mathjax", "render_html", "main"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
@@ -385,14 +386,57 @@ def inject_parameters(nb, parameters: dict) -> None:
 
 # ----------------------------------------------------------------------------- running
 
-def _usable_cores() -> int:
-    """Cores this process may run on (its CPU affinity where the system reports it), at least 1."""
+def usable_cores() -> int:
+    """Cores this process may run on.
+
+    Returns
+    -------
+    int
+        The size of its CPU affinity set where the system reports one, else ``os.cpu_count()``;
+        at least 1.
+    """
     import os
 
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
+
+
+def blas_thread_settings(env, threads: int) -> dict:
+    """The BLAS thread variables to add to ``env`` so that a process uses ``threads`` threads.
+
+    Parameters
+    ----------
+    env : mapping
+        The process's environment; it is not changed.
+    threads : int
+        BLAS threads [-], at least 1.
+
+    Returns
+    -------
+    dict
+        Every name of :data:`BLAS_THREAD_VARS` set to ``threads``, or nothing if ``env`` sets
+        any of them (OpenBLAS reads its own variable before ``OMP_NUM_THREADS``, so one added
+        variable would override the caller's).
+
+    Raises
+    ------
+    ValueError
+        ``threads < 1``.
+
+    Examples
+    --------
+    >>> blas_thread_settings({}, 2)
+    {'OPENBLAS_NUM_THREADS': '2', 'OMP_NUM_THREADS': '2', 'MKL_NUM_THREADS': '2'}
+    >>> blas_thread_settings({"OMP_NUM_THREADS": "4"}, 1)
+    {}
+    """
+    if int(threads) < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    if any(var in env for var in BLAS_THREAD_VARS):
+        return {}
+    return dict.fromkeys(BLAS_THREAD_VARS, str(int(threads)))
 
 
 def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
@@ -407,8 +451,7 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
         Environment to start from [default ``os.environ``]; it is not changed.
     threads : int, optional
         BLAS threads per kernel (:data:`BLAS_THREAD_VARS`), for kernels that run side by side;
-        default none (the BLAS library's own choice).  If ``base`` sets any of these variables,
-        none is added.
+        default none (the BLAS library's own choice); see :func:`blas_thread_settings`.
 
     Returns
     -------
@@ -419,7 +462,7 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
     Raises
     ------
     ValueError
-        ``threads < 1``.
+        As :func:`blas_thread_settings`.
 
     Examples
     --------
@@ -440,10 +483,7 @@ def kernel_environment(mpl_backend=None, base=None, threads=None) -> dict:
     if mpl_backend is not None:
         env["MPLBACKEND"] = str(mpl_backend)
     if threads is not None:
-        if int(threads) < 1:
-            raise ValueError(f"threads must be >= 1, got {threads}")
-        if not any(var in env for var in BLAS_THREAD_VARS):   # OpenBLAS reads its own variable first
-            env.update(dict.fromkeys(BLAS_THREAD_VARS, str(int(threads))))
+        env.update(blas_thread_settings(env, threads))
     return env
 
 
@@ -694,7 +734,7 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     plan = {p: {} for p in paths}
     if parameters:
         plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
-    threads = max(1, _usable_cores() // min(jobs, len(paths)))   # the kernels that run at once share the cores
+    threads = max(1, usable_cores() // min(jobs, len(paths)))   # the kernels that run at once share the cores
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend, threads),
                              paths))

@@ -268,7 +268,7 @@ def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypa
     with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
         kernel_environment(threads=0)
     seen = []
-    monkeypatch.setattr(workbook, "_usable_cores", lambda: 8)
+    monkeypatch.setattr(workbook, "usable_cores", lambda: 8)
     monkeypatch.setattr(workbook, "run_notebook", lambda *a: seen.append(a[-1]) or workbook.NotebookRun(
         a[0], a[0], a[0], 0.0))
     monkeypatch.setattr(workbook, "_write_index", lambda *a: None)
