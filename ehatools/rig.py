@@ -126,7 +126,7 @@ def _reference_and_load(reference, t, amplitude, frequency, phase, disturbance):
 def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0,
                     derivative="backward", N=None, u_limits=None, method=DEFAULT_METHOD,
-                    n_sub=None) -> RigResponse:
+                    n_sub=None, atol=None) -> RigResponse:
     """Run the PID loop on the emulated rig for n gain sets at once.
 
     Parameters
@@ -173,6 +173,9 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     n_sub : int or array of int, optional
         ``method="rk4"`` only: RK4 substeps per sample (default from the fastest eigenvalue;
         per column: see :func:`ehatools.emulator.step_batch`).
+    atol : (float, float, float), optional
+        ``method="rosenbrock"`` only: the step control's tolerances for (x_p [m], v_p [m/s],
+        P_L [Pa]); default :data:`ehatools.emulator.ROSENBROCK_ATOL`.
 
     Returns
     -------
@@ -220,7 +223,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         x0 = np.broadcast_to(x0.reshape(4, 1), (4, n)).copy()
         x0[2] = held_pressure(params)
     run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, seed=seed, n_sub=n_sub,
-                   method=method, **on)
+                   method=method, atol=atol, **on)
     y = run.y - op
     e = r[None, :] - y
     integ = error_integrals(t, e)
@@ -230,7 +233,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         step = step_metrics(t, y, final_value=np.full(n, amplitude), reference=amplitude)
     settings = dict(reference=kind, duration=duration, Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase,
                     effects=on, seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative,
-                    N=N, disturbance=disturbance is not None, method=method)
+                    N=N, disturbance=disturbance is not None, method=method,
+                    atol=None if atol is None else [float(v) for v in atol])
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
                        integrals=integ, step=step, reference_kind=kind, operating_point=op, settings=settings,
                        run=run)
@@ -330,8 +334,8 @@ def _scenario_chunk(task):
 
 def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x0=None, amplitude=1.0,
                   frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0, derivative="backward", N=None,
-                  u_limits=None, method=DEFAULT_METHOD, n_sub=None, executor=None, chunk_size=None, traces=False,
-                  progress=None) -> ScenarioResponse:
+                  u_limits=None, method=DEFAULT_METHOD, n_sub=None, atol=None, executor=None, chunk_size=None,
+                  traces=False, progress=None) -> ScenarioResponse:
     """Run the PID loop of n gain sets on each of n_s rig scenarios, in chunks, serially or on an executor.
 
     Every gain set runs on every scenario (loop columns (scenario, gain set)); scenario i's row
@@ -345,7 +349,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
     scenarios : sequence of EHAParams
         The n_s rig scenarios (e.g. :func:`ehatools.uncertainty.sample_scenarios`).
-    reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub
+    reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub, atol
         As in :func:`run_closed_loop` (``reference="load"``: a load force step of ``amplitude`` [N]).
     disturbance : float or array_like, optional
         Disturbance force [N], a scalar or (nt,) (the same in every column).
@@ -378,7 +382,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     """
     kw = dict(reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude, frequency=frequency,
               phase=phase, disturbance=disturbance, effects=effect_switches(effects), seed=seed,
-              derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method)
+              derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method, atol=atol)
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
                          "run_closed_loop(gains, params=...))")
@@ -455,6 +459,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     settings = dict(reference=kind,
                     **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "effects",
                                           "derivative", "N", "method")},
+                    atol=None if atol is None else [float(v) for v in atol],
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,

@@ -222,3 +222,20 @@ def test_u_limits_reach_the_rig_pid_and_are_checked_against_the_valve():
     assert np.array_equal(same.u, free.u)
     with pytest.raises(ValueError, match="u_limits"):
         run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0, u_limits=(-12.0, 12.0))
+
+
+def test_the_rosenbrock_tolerances_reach_the_loop_and_the_scenario_batch():
+    g = [paper.TABLE2["step"]]
+    with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):
+        run_closed_loop(g, duration=1.0, method="rk4", atol=(1e-7, 1e-5, 1e9))
+    with pytest.raises(ValueError, match=r"atol must be 3 positive tolerances"):
+        run_scenarios(g, [P], duration=1.0, atol=(1e-7, 1e-5))
+    quiet = {"noise": False, "quantise": False}
+    ref = run_closed_loop(g, effects=quiet, method="rk4").x_p
+    loose = run_closed_loop(g, effects=quiet)
+    tight = run_closed_loop(g, effects=quiet, atol=(3e-9, 3e-7, 1e9))
+    assert loose.settings["atol"] is None and tight.settings["atol"] == [3e-9, 3e-7, 1e9]
+    assert np.abs(tight.x_p - ref).max() < 0.1 * np.abs(loose.x_p - ref).max()
+    batch = run_scenarios(g, [P], effects=quiet, atol=(3e-9, 3e-7, 1e9))
+    assert batch.settings["atol"] == [3e-9, 3e-7, 1e9]
+    np.testing.assert_allclose(batch.integrals.ise[0], tight.integrals.ise, rtol=1e-12)

@@ -10,7 +10,8 @@ Figures (each with its baseline timed in the same run, ratios printed):
 
 * ``d_large``: ``run_closed_loop(paper.D_LARGE.gains)``, 1560 gain sets, 10 s step, one process,
   ``method="rosenbrock"`` against ``method="rk4"``, each timed as the best of 3 calls; D'''s step ISE
-  against RK4's, per gain set.
+  against RK4's, per gain set, beside RK4's own spread when its trajectory moves by 0.2-200 nm (the
+  ISE is taken on the quantised measurement), and the same at tighter Rosenbrock tolerances.
 * ``accuracy``: 20 seeded open-loop runs of 10 s (piecewise-constant commands within +-10 V from
   mid-stroke, away from the stops, friction and valve lag on, no noise or quantisation) against
   ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-10) on the same right-hand side, ZOH per interval.
@@ -33,6 +34,9 @@ from ehatools import emulator
 from timing import best_of  # tests/benchmarks/timing.py, beside this script
 
 P = eha.EHAParams()
+#: Rosenbrock tolerances (x_p [m], v_p [m/s], P_L [Pa]) tighter than emulator.ROSENBROCK_ATOL: the
+#: trade-off between the D' speed-up and how closely its noisy step ISE follows RK4's
+TIGHTER = ((3e-8, 3e-6, 1e9), (3e-9, 3e-7, 1e9), (3e-10, 3e-8, 1e9))
 
 
 def _timed(fn, *args, **kw):
@@ -50,13 +54,50 @@ def bench_d_large():
     print(f"d_large: D' x 10 s step, 1560 runs: rosenbrock {t_ros:.2f} s, rk4 {t_rk4:.2f} s (each the best of 3) "
           f"-> {t_rk4 / t_ros:.1f}x (target >= 10x)")
     print(f"  step ISE vs rk4, with noise and quantisation: max rel {rel.max():.2e}, median {np.median(rel):.1e}, "
-          f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (an ADC code flipped by a sub-um difference)")
+          f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4; {int((np.abs(ros.y - rk4.y) > 0).any(axis=1).sum())} "
+          f"sets with a flipped ADC code, max |dx_p| {np.abs(ros.x_p - rk4.x_p).max() * 1e4:.2f} um")
+    for atol in TIGHTER:
+        t_tight, tight = best_of(lambda: eha.run_closed_loop(gains, atol=atol), 3)
+        rel_t = np.abs(tight.integrals.ise / rk4.integrals.ise - 1)
+        print(f"  tighter atol={atol}: {t_tight:.2f} s -> {t_rk4 / t_tight:.1f}x rk4; {int((rel_t > 1e-4).sum())} of "
+              f"{rel_t.size} sets > 1e-4 (max rel {rel_t.max():.2e}), max |dx_p| "
+              f"{np.abs(tight.x_p - rk4.x_p).max() * 1e4:.3f} um")
     quiet = {"noise": False, "quantise": False}
     ros0 = eha.run_closed_loop(gains, effects=quiet)
     rk40 = eha.run_closed_loop(gains, effects=quiet, method="rk4")
+    _ise_conditioning(gains, rk4, rk40)
     rel0 = np.abs(ros0.integrals.ise / rk40.integrals.ise - 1)
     print(f"  step ISE vs rk4, no noise or quantisation: max rel {rel0.max():.2e} (target <= 1e-4); "
           f"max |dx_p| {np.abs(ros0.x_p - rk40.x_p).max() * 1e4:.4f} um")
+
+
+def _ise_conditioning(gains, rk4, rk4_quiet):
+    """How far RK4's own noisy, quantised step ISE moves when its trajectory moves by nanometres.
+
+    The ISE is taken on the measured (quantised) position, so a trajectory difference far below one
+    ADC code can flip a code and change the gain set's ISE by more than 1e-4.  RK4 started with a
+    small piston velocity v_p(0) (the reference and the operating point unchanged) shows how close
+    to RK4's trajectory another integrator would have to stay; the move of x_p is measured without
+    noise and quantisation.
+    """
+    quiet = {"noise": False, "quantise": False}
+    lsb_um = P.lsb / (P.sensor_span / P.stroke) * 1e6
+    for v0 in (1e-4, 1e-3, 1e-2, 1e-1):
+        x0 = np.array([P.stroke / 2, v0, emulator.held_pressure(P), 0.0])
+        moved = eha.run_closed_loop(gains, method="rk4", x0=x0)
+        move_nm = np.abs(eha.run_closed_loop(gains, method="rk4", x0=x0, effects=quiet).x_p - rk4_quiet.x_p).max() * 1e7
+        rel = np.abs(moved.integrals.ise / rk4.integrals.ise - 1)
+        flipped = int((np.abs(moved.y - rk4.y) > 0).any(axis=1).sum())
+        print(f"  conditioning: rk4 from v_p(0) = {v0:g} m/s (x_p moved by at most {move_nm:.3g} nm without noise; "
+              f"one ADC code is {lsb_um:.2f} um): {int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (max rel "
+              f"{rel.max():.2e}), {flipped} sets with a flipped code")
+    n_sub = 2 * emulator.substeps(P, 0.05)
+    finer = eha.run_closed_loop(gains, method="rk4", n_sub=n_sub)
+    move_nm = np.abs(eha.run_closed_loop(gains, method="rk4", n_sub=n_sub, effects=quiet).x_p - rk4_quiet.x_p).max() * 1e7
+    rel = np.abs(finer.integrals.ise / rk4.integrals.ise - 1)
+    print(f"  conditioning: rk4 with twice the substeps ({n_sub}; x_p moved by at most {move_nm:.3g} nm without noise): "
+          f"{int((rel > 1e-4).sum())} of {rel.size} sets > 1e-4 (max rel {rel.max():.2e}), "
+          f"{int((np.abs(finer.y - rk4.y) > 0).any(axis=1).sum())} sets with a flipped code")
 
 
 def _commands(seed, n_samples, Ts):
