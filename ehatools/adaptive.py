@@ -7,6 +7,7 @@ an :class:`ehatools.evaluate.TuningResult`.
 
 from __future__ import annotations
 
+import copy
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as _FutureTimeout
@@ -419,7 +420,8 @@ class AdaptiveTuner:
         return self._violation(self.F, self.C) == 0.0
 
     # ----- surrogates
-    def _fit(self):
+    def _fit(self, rng=None):
+        """Fit the surrogates; the smoothing's cross-validation folds draw from rng (default the tuner's)."""
         U = self.U
         F = self.F
         fin = np.isfinite(F)
@@ -441,7 +443,7 @@ class AdaptiveTuner:
             cols.extend(np.minimum(g, _G_CAP).T)
         Y = np.column_stack(cols)
         if self.noise:                          # one smoothing per output: one model per column
-            smooth = _cv_smoothing(U, Y, self.rng)
+            smooth = _cv_smoothing(U, Y, self.rng if rng is None else rng)
             self._models = [CubicRBF(U, Y[:, j], s) for j, s in enumerate(smooth)]
         else:
             self._models = [CubicRBF(U, Y)]
@@ -737,7 +739,9 @@ class AdaptiveTuner:
         """
         if len(self.F) == 0:
             raise ValueError("no evaluations recorded yet")
-        self._fit()
+        # a copy of the random stream: result() may be called at any time without moving the session's
+        # draws (a resumed or uninterrupted session proposes the same), and twice gives the same result
+        self._fit(copy.deepcopy(self.rng))
         best, _ = self._recommend()
         pred, _ = self._pred_raw(self.U[best][None, :])
         col = {k: [r[k] for r in self.rows] for k in self.rows[0]}

@@ -272,3 +272,22 @@ def test_tell_checks_the_gains_are_the_asked_ones():
         t.tell(g[[1, 0, 2, 3, 4]], Counter()(g))          # the asked ones, in another order
     t.tell(g, Counter()(g))                              # the asked gains are still pending, and accepted
     assert t.n_told == 5
+
+
+def test_result_mid_session_changes_neither_the_next_proposals_nor_itself():
+    """result() refits the noisy surrogates (cross-validated smoothing) on a copy of the tuner's random
+    stream: calling it between tells leaves the session's proposals as they were, and two calls agree."""
+    def noisy(g):
+        out = Counter()(g)
+        out["cost"] = out["cost"] + 0.01 * np.sin(40 * np.asarray(g).sum(axis=1))
+        return out
+    kw = dict(x0=(0.2, 0.2, 0.2), constraints={"total": 1.5}, seed=3, noise=True)
+    plain, peeked = AdaptiveTuner(BOX, **kw), AdaptiveTuner(BOX, **kw)
+    for _ in range(6):
+        g = plain.ask(2)
+        assert np.array_equal(g, peeked.ask(2))
+        plain.tell(g, noisy(g))
+        peeked.tell(g, noisy(g))
+        first, second = peeked.result(), peeked.result()
+        assert np.array_equal(first.gains, second.gains)
+        assert first.info == second.info
