@@ -29,11 +29,11 @@ import numpy as np
 
 from . import paper as _paper
 from ._checks import box_bounds
-from ._optim import polish_cobyqa
 from .criteria import check_constraints, evaluate_criteria
 from .margins import margins
 from .design import propose_space
 from .evaluate import TuningResult, criteria_units, tuning_result
+from .peers import polish_cobyqa
 from .progress import progress_bar
 
 __all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "baselines",

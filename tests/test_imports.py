@@ -1,5 +1,5 @@
 """The package's imports run one way: no cycles, and no private helper imported across modules
-except from ``ehatools/_checks.py`` and ``ehatools/_optim.py``.
+except from ``ehatools/_checks.py``; any other private module (a compiled core) has one importer.
 
 The imports are read from the source with :mod:`ast` (module level, function level and
 ``if TYPE_CHECKING:`` blocks alike), so a cycle hidden behind a lazy import is found too.
@@ -75,8 +75,18 @@ def test_no_import_cycles():
 def test_private_names_only_from_checks():
     offenders = [f"{m}.py imports {name} from {t}"
                  for m, edges in package_imports().items() for t, names in edges
-                 for name in names if name.startswith("_") and t not in ("_checks", "_optim")]
+                 for name in names if name.startswith("_") and t != "_checks"]
     assert offenders == []
+
+
+def test_a_private_module_other_than_checks_has_one_importer():
+    importers = {}
+    for m, edges in package_imports().items():
+        for t, _ in edges:
+            if t.startswith("_") and not t.startswith("__") and t != "_checks" and m != "__init__":
+                importers.setdefault(t, set()).add(m)
+    assert {t: sorted(ms) for t, ms in importers.items() if len(ms) > 1} == {}
+    assert importers == {"_fastcore": {"emulator"}, "_linearcore": {"closedloop"}}
 
 
 def test_the_walker_finds_a_cycle_and_a_private_import(tmp_path):

@@ -51,7 +51,7 @@ import pandas as pd
 import ehatools as eha
 from ehatools import peers
 from ehatools.adaptive import AdaptiveTuner
-from ehatools._optim import polish_cobyqa
+from ehatools.peers import polish_cobyqa
 
 BOUNDS = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
 X0 = np.array(eha.paper.TABLE2["sine"])
