@@ -63,7 +63,7 @@ from .measurement import M_TO_CM
 from .metrics import fit_percent
 from .params import EHAParams
 from .pid import PID, PIDBank
-from .record import reference_signal, sample_range
+from .record import reference_name, reference_signal, sample_range
 
 __all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "ABSOLUTE_TOLERANCE",
            "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "LENGTH_UNITS", "read_back_paper_rig", "PaperRigReadBack",
@@ -168,8 +168,9 @@ class Calibration:
         The estimation range of ``data``, 1-based inclusive [samples].
     validation : (int, int) or None
         The validation range [samples].
-    reference : str or int
-        The reference signal of a closed-loop record (:func:`ehatools.record.reference_signal`).
+    reference : str, int or None
+        The ``data.extra`` key of a closed-loop record's reference (:func:`ehatools.record.reference_name`);
+        None in open loop.
     """
 
     params: EHAParams
@@ -196,7 +197,7 @@ class Calibration:
     report: tuple
     estimation: tuple = field(default=(1, 1))
     validation: tuple | None = None
-    reference: str | int = "r"
+    reference: str | int | None = None
 
     def simulate(self, data, x0=None, noise=False, seed=0):
         """The calibrated emulator on a record: its command (open loop) or its reference in the loop.
@@ -345,7 +346,7 @@ def _controller(controller, Ts):
                      f"got {type(controller).__name__}")
 
 
-def _experiment(data, rng, controller, length_scale, params, reference="r"):
+def _experiment(data, rng, controller, length_scale, params, reference=None):
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
     first, last = (0, data.N - 1) if rng is None else (rng[0] - 1, rng[1] - 1)
@@ -366,13 +367,6 @@ def _experiment(data, rng, controller, length_scale, params, reference="r"):
                          f"0 .. {params.stroke:g} m: set EHAParams.stroke, or length_scale (positions are "
                          f"absolute, 0 at the retracted stop)")
     return _Experiment(data, drive, y, first, last)
-
-
-def _reference_key(data):
-    if "r" in data.extra:
-        return "r"
-    keys = list(data.extra)
-    return keys[0] if len(keys) == 1 else "r"
 
 
 # ------------------------------------------------------------------------------ simulation
@@ -438,7 +432,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     length_scale : float, optional
         The record's position unit in metres; default from ``data.output_unit`` (m, cm, mm).
     reference : str or int, optional
-        The reference signal of a closed-loop record (:func:`ehatools.record.reference_signal`);
+        The reference signal of a closed-loop record (:func:`ehatools.record.reference_name`);
         default ``"r"``, or the record's only extra column.
     max_nfev : int
         Budget of cost evaluations of ``least_squares`` [-].
@@ -474,12 +468,12 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     lo, hi = _bounds(free, params, bounds)
     ls = _length_scale(data, length_scale)
     ctrl = _controller(controller, data.Ts)
-    ref = _reference_key(data) if reference is None else reference
-    exps = [_experiment(data, estimation, ctrl, ls, params, ref)]
+    exps = [_experiment(data, estimation, ctrl, ls, params, reference)]
+    ref = reference_name(data, reference) if ctrl is not None else reference    # the key found, kept in the result
     for i, ex in enumerate(experiments or ()):
         if not isinstance(ex, IOData):
             raise ValueError(f"experiments[{i}] must be an IOData record, got {type(ex).__name__}")
-        exps.append(_experiment(ex, None, ctrl, ls, params, _reference_key(ex) if reference is None else reference))
+        exps.append(_experiment(ex, None, ctrl, ls, params, reference))
     if validation is not None:
         sample_range(data, validation, "validation")
     est_x0 = isinstance(x0, str) and x0 == "estimate"

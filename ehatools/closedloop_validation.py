@@ -114,7 +114,7 @@ def _forced_with_initial(sys, T, U, target, initial):
     return out, x0
 
 
-def check_controller(controller, data, reference="r", initial="estimate"):
+def check_controller(controller, data, reference=None, initial="estimate"):
     """How well a controller spec reproduces a record's command: u vs C(r - y).
 
     Parameters
@@ -124,8 +124,9 @@ def check_controller(controller, data, reference="r", initial="estimate"):
     data : IOData
         The closed-loop record: command ``u`` [input_unit], position ``y`` [output_unit], and
         the reference in ``data.extra`` [output_unit].
-    reference : str or int
-        The reference signal (see :func:`reference_signal`).
+    reference : str, int or None
+        The reference signal (see :func:`ehatools.record.reference_name`; None: ``"r"``, else the
+        record's only extra signal).
     initial : {"estimate", "zero"}
         Controller initial state (an integrator holds the steady command at the start).
 
@@ -201,7 +202,7 @@ class ClosedLoopCompare:
     time_unit: str = "s"
 
 
-def compare_closed_loop(model, data, controller, reference="r", initial="estimate", input_level=None,
+def compare_closed_loop(model, data, controller, reference=None, initial="estimate", input_level=None,
                         output_level=0.0, command_tolerance=50.0, on_mismatch="warn"):
     """Validate a model on a closed-loop record: simulate it in the loop with the record's controller.
 
@@ -215,8 +216,9 @@ def compare_closed_loop(model, data, controller, reference="r", initial="estimat
         ``y`` [output_unit], reference in ``data.extra`` [output_unit].
     controller : dict, PID or control.TransferFunction
         The controller the record was taken under (see :func:`controller_tf`).
-    reference : str or int
-        The reference signal (see :func:`reference_signal`); default ``"r"``.
+    reference : str, int or None
+        The reference signal (see :func:`ehatools.record.reference_name`); default None: the
+        signal ``"r"``, else the record's only extra signal (a ``COLUMNS["reference"]`` column).
     initial : {"estimate", "zero"}
         Loop initial state: least squares on the measured output (``compare``'s default) or 0.
     input_level : float, optional

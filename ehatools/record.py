@@ -17,7 +17,7 @@ from .faults import fault_warning
 from .iodata import IOData, read_csv
 
 __all__ = ["OFFSETS", "SHIPPED_RECORD", "is_shipped", "finding", "Identification", "load_record", "unit_labels",
-           "reference_signal", "sample_range", "identify"]
+           "reference_name", "reference_signal", "sample_range", "identify"]
 
 OFFSETS = ("keep", "remove", "estimate")
 _COLUMN_KEYS = ("time", "input", "output", "reference")
@@ -159,16 +159,62 @@ def unit_labels(data):
     return data.output_unit or "position unit", data.input_unit or "command unit"
 
 
-def reference_signal(data, reference="r"):
+def reference_name(data, reference=None):
+    """The ``data.extra`` key of a closed-loop record's reference.
+
+    Parameters
+    ----------
+    data : IOData
+        The record.
+    reference : str, int or None
+        Name of the reference column (case-insensitive), or the 0-based index it had in a
+        headerless file (read_csv keeps it in ``extra`` as ``"column <index>"``).  None: the
+        signal named ``"r"``, else the record's only extra signal (as :func:`load_record` keeps
+        a ``COLUMNS["reference"]`` column).
+
+    Returns
+    -------
+    str
+        The key in ``data.extra``.
+
+    Raises
+    ------
+    ValueError
+        If ``data.extra`` holds no such signal, or (``reference=None``) no ``"r"`` and not
+        exactly one extra signal (the signals it does hold are listed).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rec = IOData(np.zeros(3), np.zeros(3), 0.02, extra={"column 1": np.ones(3)})
+    >>> reference_name(rec), reference_name(rec, 1)
+    ('column 1', 'column 1')
+    """
+    if reference is None:
+        keys = {k.lower(): k for k in data.extra}
+        if "r" in keys:
+            return keys["r"]
+        if len(data.extra) == 1:
+            return next(iter(data.extra))
+        raise ValueError(f"no reference column named 'r' in the record and {len(data.extra)} other extra signals "
+                         f"{list(data.extra)}; name one (reference=..., or COLUMNS['reference'])")
+    name = _extra_key(data, reference)
+    if name is None:
+        raise ValueError(f"reference column {reference!r} not found in the record; its extra signals are "
+                         f"{list(data.extra)} (set COLUMNS['reference'] to one of them)")
+    return name
+
+
+def reference_signal(data, reference=None):
     """The recorded reference of a closed-loop record, from ``data.extra``.
 
     Parameters
     ----------
     data : IOData
         The record.
-    reference : str or int
-        Name of the reference column (case-insensitive), or the 0-based index it had in a
-        headerless file (read_csv keeps it in ``extra`` as ``"column <index>"``).
+    reference : str, int or None
+        The reference column, as :func:`reference_name` reads it (None: ``"r"``, else the
+        record's only extra signal).
 
     Returns
     -------
@@ -180,11 +226,7 @@ def reference_signal(data, reference="r"):
     ValueError
         If ``data.extra`` holds no such signal (the signals it does hold are listed).
     """
-    name = _extra_key(data, reference)
-    if name is not None:
-        return data.extra[name]
-    raise ValueError(f"reference column {reference!r} not found in the record; its extra signals are "
-                     f"{list(data.extra)} (set COLUMNS['reference'] to one of them)")
+    return data.extra[reference_name(data, reference)]
 
 
 def _extra_key(data, reference):

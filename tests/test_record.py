@@ -195,3 +195,34 @@ def test_position_unit_fills_a_missing_unit_and_refuses_a_contradiction(tmp_path
     g.write_text("time [s],u [V],y [cm]\n" + "\n".join(f"{0.1 * k:.1f},{np.sin(k)},{0.1 * k}" for k in range(20)))
     with pytest.raises(ValueError, match="POSITION_UNIT = 'mm' but the file's output column is in 'cm'"):
         load_record(g, position_unit="mm")
+
+
+def test_the_reference_is_found_the_same_way_by_compare_closed_loop_and_calibrate():
+    """reference=None: the signal "r", else the record's only extra signal; a name or a headerless
+    file's index finds it too; an unknown one, or several candidates, is a ValueError naming them."""
+    from ehatools.record import reference_name
+    from ehatools.iodata import IOData
+    z = np.zeros(4)
+    one = IOData(z, z, 0.02, extra={"column 1": np.ones(4)})
+    assert reference_name(one) == reference_name(one, 1) == reference_name(one, "COLUMN 1") == "column 1"
+    both = IOData(z, z, 0.02, extra={"R": np.ones(4), "load": z})
+    assert reference_name(both) == "R"
+    two = IOData(z, z, 0.02, extra={"a": z, "b": z})
+    with pytest.raises(ValueError, match=r"no reference column named 'r' .* 2 other extra signals \['a', 'b'\]"):
+        reference_name(two)
+    with pytest.raises(ValueError, match=r"reference column 'x' not found .* \['a', 'b'\]"):
+        reference_name(two, "x")
+    ramp = np.arange(4.0)
+    with pytest.raises(ValueError, match="no reference column named 'r'"):
+        compare_closed_loop(eha.ARXModel([1.0, -0.5], [0.0, 0.1, 0.2], 0.02),
+                            IOData(ramp, ramp, 0.02, extra={"a": z, "b": z}), {"Kp": 2.0})
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parent.parent / HANGING
+    data = load_record(path, columns={"time": 0, "input": 3, "output": 2, "reference": 1}, position_unit="cm")
+    assert list(data.extra) == ["column 1"]
+    idn = identify(data, (2, 2, 1), (1, 8000), (8001, 16060), offset="estimate")
+    val = sample_range(data, (8001, 16060))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert compare_closed_loop(idn, val, {"Kp": 3.0}).fit == compare_closed_loop(idn, val, {"Kp": 3.0},
+                                                                                      reference=1).fit
