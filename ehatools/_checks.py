@@ -21,7 +21,8 @@ import numpy as np
 
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
-    "gains_array", "discrete_siso", "position_unit", "check_bounded", "constraint_bounds", "box_bounds", "noise_seeds",
+    "gains_array", "discrete_siso", "position_unit", "command_unit", "check_bounded", "constraint_bounds",
+    "box_bounds", "noise_seeds",
     "METHODS", "DEFAULT_METHOD", "integrator_method",
 ]
 
@@ -329,6 +330,14 @@ def discrete_siso(plant, where="plant"):
 def position_unit(plant):
     """The position unit of a plant: its ``output_unit`` (an ARX model's), else ``"cm"``."""
     return getattr(plant, "output_unit", "") or "cm"
+
+
+def command_unit(plant):
+    """The command unit of a plant: an ARX model's ``input_unit``, ``"command unit"`` where that is
+    empty (a headerless record), else ``"V"`` (a transfer function such as eq. (18): the valve)."""
+    if not hasattr(plant, "input_unit"):
+        return "V"
+    return plant.input_unit or "command unit"
 
 
 def check_bounded(model, values, where, limit=math.inf):

@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import _linearcore
-from ._checks import check_finite, gains_array, position_unit, positive_ts
+from ._checks import check_finite, command_unit, gains_array, position_unit, positive_ts
 from .defaults import HORIZON
 from .loop import char_polynomials, deflate_integrator, plant_polynomials, schur_stable
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
@@ -351,7 +351,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
                          peak_u=peak_u, reference_kind=reference if isinstance(reference, str) else "array",
-                         position_unit=position_unit(plant))
+                         position_unit=position_unit(plant), command_unit=command_unit(plant))
 
 
 # ----------------------------------------------------------------------------- sweep

@@ -235,17 +235,17 @@ def _position_command_axes(ax, name):
     return ax
 
 
-def _finish_position_command(ax, position_unit, u_limits, ls):
-    """Unit labels of the pair and the command limits [V] as horizontal lines of style ``ls``."""
+def _finish_position_command(ax, position_unit, u_limits, ls, command_unit="V"):
+    """Unit labels of the pair and the command limits [command unit] as horizontal lines of style ``ls``."""
     if u_limits is not None:
         for v in u_limits:
             ax[1].axhline(v, color="gray", ls=ls)
     ax[0].set_ylabel(f"position [{position_unit}]")
-    ax[1].set_ylabel("command [V]")
+    ax[1].set_ylabel(f"command [{command_unit}]")
     ax[1].set_xlabel("time [s]")
 
 
-def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", u_limits=None):
+def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", u_limits=None, command_unit="V"):
     """Closed-loop response: reference and output (top), command (bottom).
 
     Parameters
@@ -257,7 +257,7 @@ def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", 
     r : array_like, shape (nt,), optional
         Reference [position unit].
     u : array_like, shape (nt,) or (m, nt), optional
-        Command(s) [V].
+        Command(s) [command unit].
     ax : pair of matplotlib Axes, optional
         (output axes, command axes); created if None.
     label : str or list of str
@@ -265,7 +265,9 @@ def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", 
     position_unit : str
         Unit shown on the output axis.
     u_limits : (float, float), optional
-        Command limits [V], drawn as dotted lines.
+        Command limits [command unit], drawn as dotted lines.
+    command_unit : str
+        Unit shown on the command axis (default V, the rig's valve command).
 
     Returns
     -------
@@ -285,7 +287,7 @@ def plot_response(t, y, r=None, u=None, ax=None, label="y", position_unit="cm", 
     if u is not None:
         for ui in np.atleast_2d(u):
             ax[1].step(t, ui, where="post")
-    _finish_position_command(ax, position_unit, u_limits, ":")
+    _finish_position_command(ax, position_unit, u_limits, ":", command_unit)
     return ax
 
 
@@ -297,7 +299,7 @@ def _series(name, values, nt):
     return v
 
 
-def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=U_LIMITS):
+def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=U_LIMITS, command_unit="V"):
     """Overlay of several responses to one reference, e.g. simulation vs experiment (Figs. 12-13).
 
     Top: the reference (dashed black) and every position response; bottom: the
@@ -314,13 +316,15 @@ def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_li
     r : array_like, shape (nt,), optional
         Reference [position unit].
     u : dict of str -> array_like, shape (nt,), optional
-        Valve command per label [V]; its labels must be labels of ``responses``.
+        Valve command per label [command unit]; its labels must be labels of ``responses``.
     ax : pair of matplotlib Axes, optional
         (position axes, command axes); created if None.
     position_unit : str
         Unit of the positions, shown on the axis (default cm).
     u_limits : (float, float) or None
-        Command limits drawn [V]; default the rig's +-10 V, None for none.
+        Command limits drawn [command unit]; default the rig's +-10 V, None for none.
+    command_unit : str
+        Unit of the commands, shown on the axis (default V, the rig's valve command).
 
     Returns
     -------
@@ -353,7 +357,7 @@ def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_li
         if lab in us:
             ax[1].step(t, us[lab], where="post", color=f"C{i}", label=lab)
     ax[0].legend(fontsize="small")
-    _finish_position_command(ax, position_unit, u_limits, "--")
+    _finish_position_command(ax, position_unit, u_limits, "--", command_unit)
     return ax
 
 

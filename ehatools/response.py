@@ -46,7 +46,7 @@ class Response:
     y : numpy.ndarray or None, shape (..., n_sets, n_samples)
         Output (position) [position unit]; None if the signals were not kept.
     u : numpy.ndarray or None, shape (..., n_sets, n_samples)
-        Command [V].
+        Command [command unit].
     e : numpy.ndarray or None, shape (..., n_sets, n_samples)
         Error r - y [position unit]; None for an open-loop run.
     integrals : ErrorIntegrals or None
@@ -54,13 +54,16 @@ class Response:
     step : StepMetrics or None
         Step metrics per set (step references only).
     peak_u : numpy.ndarray or None, shape (..., n_sets)
-        Peak command ``max_k |u(k)|`` per set [V]; when not given, ``np.abs(u).max(axis=-1)``
+        Peak command ``max_k |u(k)|`` per set [command unit]; when not given, ``np.abs(u).max(axis=-1)``
         (None if u was not kept either).
     reference_kind : str or None
         ``"step"``, ``"sine"``, ``"load"`` or ``"array"`` (the prefix of the criteria's names in
         :meth:`criteria`); None for an open-loop run.
     position_unit : str
         Unit of the positions (default ``"cm"``).
+    command_unit : str
+        Unit of the command (default ``"V"``, the rig's valve command; an identified model's
+        input unit in :func:`ehatools.simulate_batch`).
     """
 
     t: np.ndarray
@@ -73,6 +76,7 @@ class Response:
     peak_u: np.ndarray | None = None
     reference_kind: str | None = None
     position_unit: str = "cm"
+    command_unit: str = "V"
 
     #: Names of the axes before time, innermost last (``to_frame`` columns); more leading axes
     #: than names get ``axis0``, ``axis1``, ...
@@ -174,7 +178,7 @@ class Response:
 
     def _signals(self) -> dict:
         pu = self.position_unit
-        signals = {f"r [{pu}]": self.r, f"y [{pu}]": self.y, "u [V]": self.u, f"e [{pu}]": self.e,
+        signals = {f"r [{pu}]": self.r, f"y [{pu}]": self.y, f"u [{self.command_unit}]": self.u, f"e [{pu}]": self.e,
                    **self._extra_signals()}
         return {k: np.asarray(v, dtype=float) for k, v in signals.items() if v is not None}
 
@@ -187,7 +191,7 @@ class Response:
             Columns: one integer index column per axis before time (``set``, or e.g.
             ``scenario`` and ``set``), the per-set columns of the response type (e.g.
             ``Kp [V/cm]``), ``time [s]``, then the signals with their units in the names:
-            ``r``, ``y``, ``e`` [position unit], ``u`` [V] and the type's further signals.
+            ``r``, ``y``, ``e`` [position unit], ``u`` [command unit] and the type's further signals.
             Rows run through the samples of set 0 first.
 
         Raises
@@ -227,7 +231,7 @@ class Response:
         prefixes = [", ".join(f"{n} {int(i[j])}" for n, i in zip(names, outer)) for j in range(outer[0].size)]
         return [f"{p}: {lab}" for p in prefixes for lab in labels]
 
-    def plot(self, ax=None, sets=None, u_limits=None, labels=None):
+    def plot(self, ax=None, sets=None, u_limits=None, labels=None, command_unit=None):
         """Reference and outputs (top), commands (bottom), with :func:`ehatools.plots.plot_response`.
 
         Parameters
@@ -237,10 +241,13 @@ class Response:
         sets : int or sequence of int, optional
             Rows to draw (leading axes flattened, the set index fastest); default all.
         u_limits : (float, float), optional
-            Command limits [V], drawn as dotted lines.
+            Command limits [command unit], drawn as dotted lines.
         labels : sequence of str, optional
             Legend label of each row drawn, in the order of ``sets``; default the rows' own
             (``"set 0"``, ...; a closed-loop response's gains, e.g. ``"Kp=1.2, Ki=0.1, Kd=0"``).
+        command_unit : str, optional
+            Unit on the command axis; default the response's ``command_unit`` (give a record's
+            unit for a rig whose ``command_gain`` turns the record's command into valve volts).
 
         Returns
         -------
@@ -271,7 +278,8 @@ class Response:
         elif isinstance(labels, str) or len(labels) != rows.size:
             raise ValueError(f"labels must give one label per row drawn ({rows.size}), got {labels!r}")
         return plot_response(self.t, y[rows], r=r, u=u, ax=ax, label=list(labels),
-                             position_unit=self.position_unit, u_limits=u_limits)
+                             position_unit=self.position_unit, u_limits=u_limits,
+                             command_unit=self.command_unit if command_unit is None else command_unit)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -281,15 +289,16 @@ class ClosedLoopResponse(Response):
     Attributes
     ----------
     gains : numpy.ndarray, shape (n_sets, 3)
-        Kp [V/position unit], Ki [V/(position unit s)], Kd [V s/position unit] per set.
+        Kp [command unit/position unit], Ki [command unit/(position unit s)], Kd [command unit s/
+        position unit] per set.
     """
 
     gains: np.ndarray
 
     def _set_columns(self) -> dict:
-        pu = self.position_unit
+        pu, cu = self.position_unit, self.command_unit
         g = np.asarray(self.gains, dtype=float)
-        return {f"Kp [V/{pu}]": g[:, 0], f"Ki [V/({pu} s)]": g[:, 1], f"Kd [V s/{pu}]": g[:, 2]}
+        return {f"Kp [{cu}/{pu}]": g[:, 0], f"Ki [{cu}/({pu} s)]": g[:, 1], f"Kd [{cu} s/{pu}]": g[:, 2]}
 
     def _set_labels(self) -> list:
         return [f"Kp={kp:.4g}, Ki={ki:.4g}, Kd={kd:.4g}" for kp, ki, kd in np.asarray(self.gains, dtype=float)]

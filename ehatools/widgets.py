@@ -184,13 +184,13 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
     tuned, initial
         As :func:`gain_sliders`.
     u_limits : (float, float), optional
-        Command limits drawn [V].
+        Command limits drawn [command unit].
     readout : sequence of str
         The criteria of a simulator's line (:data:`READOUT`; :func:`readout_line`).
     position_unit : str, optional
         Unit of the positions in the figure and the readouts; default the first response's.
     command_unit : str
-        Unit of the command in the readouts.
+        Unit of the command in the figure and the readouts (default V, the rig's valve command).
 
     Returns
     -------
@@ -240,7 +240,7 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
         r = None if first.r is None else np.asarray(first.r, dtype=float).reshape(-1, first.n_samples)[0]
         plot_overlay(first.t, {k: np.asarray(v.y).reshape(-1, v.n_samples)[0] for k, v in runs.items()}, r=r,
                      u={k: np.asarray(v.u).reshape(-1, v.n_samples)[0] for k, v in runs.items() if v.u is not None},
-                     position_unit=pu, u_limits=u_limits)
+                     position_unit=pu, u_limits=u_limits, command_unit=command_unit)
         plt.show()
         for name, res in runs.items():
             print(readout_line(f"{name}, {reference}", res.criteria(), readout, pu, command_unit))

@@ -192,3 +192,23 @@ def test_peak_u_is_the_largest_command_magnitude(responses):
     # the linear batch keeps its stored peak without u (keep=False)
     bare = simulate_batch(paper.eq18_tf(), GAINS, "step", duration=2.0, keep=False)
     assert bare.u is None and np.array_equal(bare.peak_u, lin.peak_u)
+
+
+def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
+    """simulate_batch on an identified model labels the command in the record's input unit (a
+    headerless record: "command unit"); a transfer function such as eq. (18) keeps the valve's V."""
+    from ehatools import IOData, arx
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal(400)
+    y = np.cumsum(0.02 * u)
+    for unit, expected in (("mA", "mA"), ("", "command unit")):
+        m = arx(IOData(u, y, 0.05, input_unit=unit, output_unit="mm"), 1, 1, 1)
+        res = simulate_batch(m, [[0.5, 0.05, 0.001]], duration=2.0)
+        assert res.command_unit == expected and res.position_unit == "mm"
+        cols = list(res.to_frame().columns)
+        assert f"u [{expected}]" in cols and f"Kp [{expected}/mm]" in cols and f"Kd [{expected} s/mm]" in cols
+        ax = res.plot()
+        assert ax[1].get_ylabel() == f"command [{expected}]"
+        assert res.plot(command_unit="%")[1].get_ylabel() == "command [%]"
+        plt.close("all")
+    assert simulate_batch(paper.eq18_tf(), [[0.5, 0.05, 0.001]], duration=2.0).command_unit == "V"

@@ -92,7 +92,7 @@ else:
                                  reference=reference, initial=INITIAL)
     eha.plot_overlay(cl.t, {"measured": cl.y, "model in the loop": cl.yhat}, r=cl.r,
                      u={"measured": cl.u, "model in the loop": cl.uhat}, position_unit=data.output_unit,
-                     u_limits=None)
+                     u_limits=None, command_unit=cmd_unit)
     print(f"closed-loop fit: {cl.fit:6.2f} %   (open loop: {cmp.fit:6.2f} %)")
     print(f"controller check: C(r - y) fits the recorded command by {cl.command_fit:.1f} % "
           f"(RMS mismatch {cl.command_rms:.4g} {cmd_unit}; consistent: {cl.controller_consistent})")

@@ -225,7 +225,7 @@ resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, d
         for r, kw in REFERENCES.items()}
 for r, res in resp.items():
     eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}",
-                      position_unit=pos_unit)
+                      position_unit=pos_unit, command_unit=cmd_unit)
 
 # %%
 # NBVAL_CHECK_OUTPUT

@@ -96,7 +96,8 @@ else:
     rec = eha.sample_range(data, VALIDATION, "VALIDATION")
     cl = eha.compare_closed_loop(idn, rec, CONTROLLER, reference=REF_COL)
     eha.plot_overlay(cl.t, {"measured": cl.y, "model, recorded controller": cl.yhat}, r=cl.r,
-                     u={"measured": cl.u, "model, recorded controller": cl.uhat}, position_unit=pos_unit, u_limits=None)
+                     u={"measured": cl.u, "model, recorded controller": cl.uhat}, position_unit=pos_unit, u_limits=None,
+                     command_unit=cmd_unit)
     print(f"model in the recorded loop: fit {cl.fit:.2f} % to the measured position")
 
 # %% [markdown]
@@ -116,7 +117,8 @@ if CONTROLLER is not None:
     pred = {k: eha.simulate_batch(model, np.atleast_2d(g), reference=steps, duration=horizon, u_limits=U_LIMITS)
             for k, g in gains.items()}
     eha.plot_overlay(pred[next(iter(pred))].t, {k: p.y[0] for k, p in pred.items()}, r=steps,
-                     u={k: p.u[0] for k, p in pred.items()}, position_unit=pos_unit, u_limits=U_LIMITS)
+                     u={k: p.u[0] for k, p in pred.items()}, position_unit=pos_unit, u_limits=U_LIMITS,
+                     command_unit=cmd_unit)
     print(pd.DataFrame({k: {"Kp": g[0], "Ki": g[1], "Kd": g[2], f"ISE [{pos_unit}² s]": pred[k].ise[0],
                             f"peak |u| [{cmd_unit}]": pred[k].peak_u[0]} for k, g in gains.items()}).T.round(4))
 
@@ -159,7 +161,7 @@ if EMULATOR and rig.calibration is not None:
         series[f"{arx} in the loop"] = cl_c.yhat
         print(f"ARX model on the same split: closed-loop validation fit {cl_c.fit:.2f} %")
     eha.plot_overlay(val_c.t, series, r=val_c.extra.get(REF_COL) if CONTROLLER is not None else None,
-                     position_unit=pos_unit)
+                     position_unit=pos_unit, command_unit=cmd_unit)
     print(cal.to_frame()[["parameter", "unit", "estimate", "ci95_low", "ci95_high", "identifiable"]].to_string())
 
 # %% [markdown]
@@ -254,7 +256,7 @@ exp = {r: experiment(t.gains, r) for r, t in tuned.items()} if EMULATOR else {}
 for r in exp:
     eha.plot_overlay(sim[r].t, {f"simulation ({arx})": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
                      r=sim[r].r, u={f"simulation ({arx})": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
-                     position_unit=pos_unit, u_limits=U_LIMITS)
+                     position_unit=pos_unit, u_limits=U_LIMITS, command_unit=cmd_unit)
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
 # %% [markdown]
@@ -336,7 +338,8 @@ if EMULATOR:
     dist = experiment(tuned["step"].gains, "step", disturbance=d)
     label = f"{DISTURBANCE_N:.0f} N from {times[k]:g} s"
     eha.plot_overlay(dist.t, {"no load": exp["step"].y[0], label: dist.y[0]}, r=dist.r,
-                     u={"no load": exp["step"].u[0], label: dist.u[0]}, position_unit=pos_unit, u_limits=U_LIMITS);
+                     u={"no load": exp["step"].u[0], label: dist.u[0]}, position_unit=pos_unit, u_limits=U_LIMITS,
+                     command_unit=cmd_unit);
 
 # %%
 # NBVAL_CHECK_OUTPUT
