@@ -16,7 +16,7 @@ from .calibration import Calibration, calibrate
 from .defaults import TS
 from .iodata import IOData
 from .params import EHAParams
-from .record import Identification, identify, is_shipped, load_record, unit_labels
+from .record import Identification, identify, is_shipped, load_record, reference_name, unit_labels
 from .uncertainty import UncertaintyModel
 
 __all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS", "NotebookSetup", "notebook_setup"]
@@ -146,8 +146,9 @@ class NotebookSetup:
         The record is the shipped one (:func:`ehatools.is_shipped`): its regression values apply.
     units : (str, str)
         The position and command units of the labels (:func:`ehatools.unit_labels`).
-    reference : str or int
-        The reference column of a closed-loop record (``COLUMNS["reference"]``, default ``"r"``).
+    reference : str or None
+        The key in ``data.extra`` of a closed-loop record's reference (``COLUMNS["reference"]``,
+        read by :func:`ehatools.record.reference_name`); None for an open-loop record.
     """
 
     data: IOData
@@ -212,6 +213,8 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     """
     data = load_record(path, columns, Ts=Ts, position_unit=position_unit)
     idn = identify(data, orders, estimation, validation, offset=offset)
-    reference = (columns or {}).get("reference", "r")
+    # the key of the reference in data.extra (a headerless file's index becomes "column <index>"), so a
+    # notebook reads it as data.extra[setup.reference]; None for an open-loop record
+    reference = None if controller is None else reference_name(data, (columns or {}).get("reference"))
     rig = emulated_rig(data, calibration, controller, reference=reference, progress=progress)
     return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference)

@@ -85,7 +85,7 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
     ref = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001), (1001, 2000), offset="keep").model
     assert np.array_equal(s.model.A, ref.A) and np.array_equal(s.model.B, ref.B)
     assert s.units == ("cm", "V") and s.shipped and s.emulator and s.rig.params == eha.EHAParams()
-    assert s.reference == "r" and s.data.N == 2000
+    assert s.reference is None and s.data.N == 2000            # an open-loop record has no reference
     assert s.summary() == "ARX331, Ts = 0.05 s; rig: emulated rig"
     other = eha.IOData(u=s.data.u, y=s.data.y, Ts=0.02, input_unit="V", output_unit="cm")
     idn221 = eha.identify(other, (2, 2, 1), (1, 1001))
@@ -93,3 +93,17 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
     assert not no_rig.emulator and no_rig.summary().endswith("rig: none") and no_rig.summary().startswith("ARX221")
     with pytest.raises(ValueError, match="CALIBRATION"):
         eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
+
+
+def test_notebook_setup_gives_a_closed_loop_records_reference_as_its_key():
+    """COLUMNS["reference"] = 1 of a headerless file: setup.reference is the key "column 1", so
+    data.extra[setup.reference] is the recorded reference (an index would find nothing there)."""
+    import pathlib
+    import warnings
+    path = pathlib.Path(__file__).resolve().parent.parent / "data" / "HangingLoad.csv"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = eha.notebook_setup(path, {"time": 0, "reference": 1, "output": 2, "input": 3}, None, "cm", (2, 2, 1),
+                               (1, 8000), (8001, 16060), "estimate", controller={"Kp": 3.0})
+    assert s.reference == "column 1" and s.rig is None
+    assert np.array_equal(s.data.extra[s.reference], np.loadtxt(path, delimiter=",")[:, 1])

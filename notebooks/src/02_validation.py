@@ -87,9 +87,8 @@ if CONTROLLER is None:
     cl = None
     print("CONTROLLER = None: an open-loop record, validated in open loop only")
 else:
-    reference = (COLUMNS or {}).get("reference", "r")
     cl = eha.compare_closed_loop(idn, eha.sample_range(data, VALIDATION, "VALIDATION"), CONTROLLER,
-                                 reference=reference, initial=INITIAL)
+                                 reference=(COLUMNS or {}).get("reference"), initial=INITIAL)
     eha.plot_overlay(cl.t, {"measured": cl.y, "model in the loop": cl.yhat}, r=cl.r,
                      u={"measured": cl.u, "model in the loop": cl.uhat}, position_unit=data.output_unit,
                      u_limits=None, command_unit=cmd_unit)
