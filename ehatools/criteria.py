@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import constraint_bounds, position_unit
+from ._checks import command_unit, constraint_bounds, position_unit
 from .closedloop import sweep
 from .loop import loop_polynomials
 from .margins import margins
@@ -147,7 +147,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     values = {k: np.asarray(v[k], float) for k in names}
     settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N)
-    return Criteria(g.copy(), values, stable.copy(), settings, position_unit(plant))
+    return Criteria(g.copy(), values, stable.copy(), settings, position_unit(plant), command_unit=command_unit(plant))
 
 
 def parse_evaluation(values, g, names):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .loop import deflate_integrator, loop_polynomials, schur_stable
-from ._checks import position_unit
+from ._checks import command_unit, position_unit
 from .table import Criteria, inf_where_unstable
 
 __all__ = ["Margins", "margins", "frequency_grid", "h2_norm"]
@@ -52,6 +52,8 @@ class Margins:
     position_unit : str
         The plant's output unit (its ``output_unit``, else ``"cm"``): the unit of the gains'
         and the noise gain's "cm" above.
+    command_unit : str
+        The plant's input unit (an identified model's ``input_unit``, else ``"V"``): their "V".
     """
 
     gains: np.ndarray
@@ -67,6 +69,7 @@ class Margins:
     stable: np.ndarray
     Ts: float
     position_unit: str = "cm"
+    command_unit: str = "V"
 
     def criteria(self) -> Criteria:
         """The margins as a :class:`ehatools.table.Criteria` table.
@@ -83,7 +86,8 @@ class Margins:
                           inverse_gain_margin=inf_where_unstable(1.0 / self.gain_margin, self.stable),
                           negative_phase_margin=inf_where_unstable(-self.phase_margin, self.stable),
                           noise_gain=self.noise_gain)
-        return Criteria(self.gains, values, self.stable, {"Ts": self.Ts}, self.position_unit)
+        return Criteria(self.gains, values, self.stable, {"Ts": self.Ts}, self.position_unit,
+                        command_unit=self.command_unit)
 
     def to_frame(self):
         """The margins as a ``pandas.DataFrame``, one row per gain set (units in column names).
@@ -365,10 +369,10 @@ def margins(plant, gains, derivative="backward", N=None) -> Margins:
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
-        return _margins(lp, position_unit(plant))
+        return _margins(lp, position_unit(plant), command_unit(plant))
 
 
-def _margins(lp, unit="cm"):
+def _margins(lp, unit="cm", cunit="V"):
     g = lp.bank.gains
     n = g.shape[0]
     loop = _Loop(lp)
@@ -442,7 +446,7 @@ def _margins(lp, unit="cm"):
         noise[stable] = h2_norm(qn[stable], lp.char[stable])
     Ms = np.where(stable, Ms, np.inf)
     Mt = np.where(stable, Mt, np.inf)
-    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts, unit)
+    return Margins(g.copy(), Ms, Mt, w_ms, w_mt, gm, phase_margin, w_pc, w_gc, noise, stable, lp.Ts, unit, cunit)
 
 
 def _abs2(x):

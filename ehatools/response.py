@@ -156,7 +156,7 @@ class Response:
         axes = tuple(self._axis_names(np.ndim(stable)))
         settings = {"reference": kind, "duration": self.n_samples * self.Ts}
         return Criteria(None if gains is None else np.asarray(gains, dtype=float), v, stable, settings,
-                        self.position_unit, axes or ("set",))
+                        self.position_unit, axes or ("set",), self.command_unit)
 
     # ------------------------------------------------------------------ hooks for subclasses
     def _set_columns(self) -> dict:

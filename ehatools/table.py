@@ -179,6 +179,9 @@ class Criteria:
         The plant's output unit; :func:`criterion_unit` gives each criterion's unit with it.
     axes : tuple of str
         Names of the value arrays' axes: ``("set",)`` or ``("scenario", "set")``.
+    command_unit : str
+        The plant's input unit (an identified model's, ``"V"`` for the rig and eq. (18)): the
+        unit of the gains' and the commands' "V" in :func:`criterion_unit`.
     """
 
     gains: np.ndarray | None
@@ -187,6 +190,7 @@ class Criteria:
     settings: dict = field(default_factory=dict)
     position_unit: str = "cm"
     axes: tuple = ("set",)
+    command_unit: str = "V"
 
     def __getitem__(self, name):
         if name not in self.values:
@@ -332,13 +336,14 @@ class Criteria:
             if not isinstance(other, Criteria):
                 raise ValueError(f"join: argument {i} is a {type(other).__name__}, not a Criteria")
             same = (np.shape(other.stable) == stable.shape and other.axes == self.axes
-                    and other.position_unit == self.position_unit
+                    and other.position_unit == self.position_unit and other.command_unit == self.command_unit
                     and (self.gains is None) == (other.gains is None)
                     and (self.gains is None or np.array_equal(self.gains, other.gains)))
             if not same:
                 raise ValueError(f"join: table {i} is not of the same gain sets (gains, shape "
-                                 f"{np.shape(other.stable)}, axes {other.axes}, position unit {other.position_unit!r}) as this one "
-                                 f"(shape {stable.shape}, axes {self.axes}, {self.position_unit!r})")
+                                 f"{np.shape(other.stable)}, axes {other.axes}, units {other.position_unit!r}, "
+                                 f"{other.command_unit!r}) as this one (shape {stable.shape}, axes {self.axes}, "
+                                 f"{self.position_unit!r}, {self.command_unit!r})")
             clash = [k for k in other.values if k in values]
             if clash:
                 raise ValueError(f"join: criterion {clash[0]!r} of table {i} is already in the table")
@@ -346,9 +351,9 @@ class Criteria:
             stable &= np.asarray(other.stable, dtype=bool)
         settings = {"parts": [self.settings, *(o.settings for o in others)]}
         return Criteria(None if self.gains is None else self.gains.copy(), values, stable, settings,
-                        self.position_unit, self.axes)
+                        self.position_unit, self.axes, self.command_unit)
 
-    def to_frame(self, which=None, labels=False, with_gains=True, command_unit="V"):
+    def to_frame(self, which=None, labels=False, with_gains=True, command_unit=None):
         """The table as a ``pandas.DataFrame``, one row per gain set (per scenario and gain set).
 
         Parameters
@@ -362,8 +367,8 @@ class Criteria:
             ``"step_ise [cm² s]"``.
         with_gains : bool
             Put in the gain columns.
-        command_unit : str
-            The command's unit in the column names (the emulator's, and default: V).
+        command_unit : str, optional
+            The command's unit in the column names; default the table's :attr:`command_unit`.
 
         Returns
         -------
@@ -385,6 +390,7 @@ class Criteria:
                              f"it holds {self.names}")
         shape = np.shape(self.stable)
         pu = self.position_unit
+        command_unit = self.command_unit if command_unit is None else command_unit
         cols = {}
         if len(shape) > 1:
             lead = np.unravel_index(np.arange(int(np.prod(shape))), shape)

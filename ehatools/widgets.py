@@ -115,7 +115,7 @@ def gain_sliders(callback, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 
     return panel
 
 
-def readout_line(label, table, which=None, position_unit=None, command_unit="V"):
+def readout_line(label, table, which=None, position_unit=None, command_unit=None):
     """One readout line of a table's first gain set: ``"label: ISE 0.2315 cm² s, peak |u| 1.10 V"``.
 
     Parameters
@@ -129,8 +129,8 @@ def readout_line(label, table, which=None, position_unit=None, command_unit="V")
         are left out); default every criterion of ``table``.
     position_unit : str, optional
         Default ``table.position_unit``.
-    command_unit : str
-        Unit of the command [V on the emulator].
+    command_unit : str, optional
+        Default ``table.command_unit`` (V on the emulator, an identified model's input unit).
 
     Returns
     -------
@@ -147,6 +147,7 @@ def readout_line(label, table, which=None, position_unit=None, command_unit="V")
     if not isinstance(table, Criteria):
         raise ValueError(f"readout_line({label!r}): need a Criteria, got {type(table).__name__}")
     pu = table.position_unit if position_unit is None else position_unit
+    command_unit = table.command_unit if command_unit is None else command_unit
     names = [n for n in (table.names if which is None else (table.lookup(k) for k in which)) if n is not None]
     load = table.settings.get("load")
     parts = []
@@ -164,7 +165,7 @@ def readout_line(label, table, which=None, position_unit=None, command_unit="V")
 
 def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.02, 0.0001),
                references=("step", "sine"), combined=None, tuned=None, initial=None, u_limits=None,
-               readout=READOUT, position_unit=None, command_unit="V"):
+               readout=READOUT, position_unit=None, command_unit=None):
     """Gain sliders over named simulators: the overlay of their responses and one readout line each.
 
     Parameters
@@ -189,8 +190,9 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
         The criteria of a simulator's line (:data:`READOUT`; :func:`readout_line`).
     position_unit : str, optional
         Unit of the positions in the figure and the readouts; default the first response's.
-    command_unit : str
-        Unit of the command in the figure and the readouts (default V, the rig's valve command).
+    command_unit : str, optional
+        Unit of the command in the figure and the readouts; default the first response's (the
+        figure) and each table's own (the readouts).
 
     Returns
     -------
@@ -240,7 +242,8 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
         r = None if first.r is None else np.asarray(first.r, dtype=float).reshape(-1, first.n_samples)[0]
         plot_overlay(first.t, {k: np.asarray(v.y).reshape(-1, v.n_samples)[0] for k, v in runs.items()}, r=r,
                      u={k: np.asarray(v.u).reshape(-1, v.n_samples)[0] for k, v in runs.items() if v.u is not None},
-                     position_unit=pu, u_limits=u_limits, command_unit=command_unit)
+                     position_unit=pu, u_limits=u_limits,
+                     command_unit=first.command_unit if command_unit is None else command_unit)
         plt.show()
         for name, res in runs.items():
             print(readout_line(f"{name}, {reference}", res.criteria(), readout, pu, command_unit))

@@ -211,4 +211,13 @@ def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
         assert ax[1].get_ylabel() == f"command [{expected}]"
         assert res.plot(command_unit="%")[1].get_ylabel() == "command [%]"
         plt.close("all")
+        # the criteria tables carry it too: the response's, evaluate_criteria's and the margins'
+        import ehatools as eha
+        from ehatools.widgets import readout_line
+        for table in (res.criteria(), eha.evaluate_criteria(m, [[0.5, 0.05, 0.001]], duration=2.0),
+                      eha.margins(m, [[0.5, 0.05, 0.001]]).criteria()):
+            assert table.command_unit == expected and f"Kp [{expected}/mm]" in table.to_frame().columns
+        line = readout_line("model", res.criteria(), which=("peak_u",))
+        assert line.endswith(f" {expected}") and "V" not in line.replace("model", "")
+        assert f"Kp [V/mm]" in res.criteria().to_frame(command_unit="V").columns
     assert simulate_batch(paper.eq18_tf(), [[0.5, 0.05, 0.001]], duration=2.0).command_unit == "V"
