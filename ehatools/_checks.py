@@ -23,7 +23,7 @@ __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
     "gains_array", "discrete_siso", "position_unit", "command_unit", "check_bounded", "constraint_bounds",
     "box_bounds", "noise_seeds",
-    "METHODS", "DEFAULT_METHOD", "integrator_method",
+    "METHODS", "DEFAULT_METHOD", "integrator_method", "rosenbrock_atol",
 ]
 
 #: The emulator's integrators: "rosenbrock", the compiled error-controlled ROS34PW2 (default), and
@@ -53,6 +53,36 @@ def integrator_method(method, n_sub=None):
         raise DataError("n_sub (RK4 substeps per sample) applies to method='rk4' only; the Rosenbrock "
                         "method chooses its own steps")
     return method
+
+
+def rosenbrock_atol(atol, method):
+    """Check the Rosenbrock step control's tolerances ``atol`` given with integrator ``method``.
+
+    Parameters
+    ----------
+    atol : array_like of 3 float, or None
+        Tolerances for (x_p [m], v_p [m/s], P_L [Pa]); None for the default.
+    method : str
+        The integrator, already checked by :func:`integrator_method`.
+
+    Returns
+    -------
+    numpy.ndarray of shape (3,), or None
+        The tolerances [m, m/s, Pa], or None where none were given.
+    """
+    if atol is None:
+        return None
+    if method != "rosenbrock":
+        raise DataError(f"atol (the Rosenbrock step control's tolerances) applies to method='rosenbrock' only, "
+                        f"got method={method!r}")
+    try:
+        a = np.asarray(atol, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}") \
+            from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
+    return a
 
 
 class DataError(ValueError):

@@ -77,7 +77,8 @@ import math
 import numpy as np
 
 from . import _fastcore
-from ._checks import DEFAULT_METHOD, METHODS, check_finite, integrator_method, noise_seeds, positive_ts
+from ._checks import (DEFAULT_METHOD, METHODS, check_finite, integrator_method, noise_seeds, positive_ts,
+                      rosenbrock_atol)
 from .measurement import dac, sensor
 from .pid import PIDBank
 from .metrics import error_integrals
@@ -115,15 +116,9 @@ def _fast_consts(p, n):
 
 
 def _error_scale(n, atol=None):
-    """1 / atol (default :data:`ROSENBROCK_ATOL`) per integrated state (x_p, v_p, P_L) and column, (3, n)."""
-    a = ROSENBROCK_ATOL if atol is None else atol
-    try:
-        a = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}") \
-            from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
+    """1 / atol (checked by _checks.rosenbrock_atol; default :data:`ROSENBROCK_ATOL`) per integrated
+    state (x_p, v_p, P_L) and column, (3, n)."""
+    a = np.asarray(ROSENBROCK_ATOL if atol is None else atol, dtype=float)
     return np.array(np.broadcast_to((1.0 / a)[:, None], (3, n)), order="C")   # writable: one compiled signature
 
 
@@ -686,9 +681,7 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     p = params
     Ts = positive_ts(Ts)
     method = integrator_method(method, n_sub)
-    if atol is not None and method != "rosenbrock":
-        raise ValueError(f"atol (the Rosenbrock step control's tolerances) applies to method='rosenbrock' only, "
-                         f"got method={method!r}")
+    atol = rosenbrock_atol(atol, method)
     scale = _error_scale(n, atol) if method == "rosenbrock" else None
     r_given = check_finite(r, "r")
     N = r_given.shape[-1]

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds
+from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds, rosenbrock_atol
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, ParamColumns, held_pressure, run_loop, scenario_substeps
@@ -400,9 +400,9 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
         raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
                          f"got shape {np.shape(kw['disturbance'])}")
+    rosenbrock_atol(kw["atol"], integrator_method(kw["method"], kw["n_sub"]))   # before any chunk runs
     rk4 = kw["method"] == "rk4"
     if not rk4:
-        integrator_method(kw["method"], kw["n_sub"])
         subs = np.zeros(n_s, dtype=int)
     elif kw["n_sub"] is None:        # each scenario its own substeps (the stiff-scenario check names it)
         subs = np.array([scenario_substeps([s], kw["Ts"], kw["effects"]["friction"], index0=i) for i, s in enumerate(scen)])

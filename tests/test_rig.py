@@ -228,8 +228,12 @@ def test_the_rosenbrock_tolerances_reach_the_loop_and_the_scenario_batch():
     g = [paper.TABLE2["step"]]
     with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):
         run_closed_loop(g, duration=1.0, method="rk4", atol=(1e-7, 1e-5, 1e9))
-    with pytest.raises(ValueError, match=r"atol must be 3 positive tolerances"):
-        run_scenarios(g, [P], duration=1.0, atol=(1e-7, 1e-5))
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(1) as ex:          # checked before any chunk runs: a ValueError, not a chunk's failure
+        with pytest.raises(ValueError, match=r"atol must be 3 positive tolerances"):
+            run_scenarios(g, [P], duration=1.0, atol=(1e-7, 1e-5), executor=ex)
+        with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):
+            run_scenarios(g, [P], duration=1.0, atol=(1e-7, 1e-5, 1e9), method="rk4", executor=ex)
     quiet = {"noise": False, "quantise": False}
     ref = run_closed_loop(g, effects=quiet, method="rk4").x_p
     loose = run_closed_loop(g, effects=quiet)
