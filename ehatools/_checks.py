@@ -363,11 +363,14 @@ def position_unit(plant):
 
 
 def command_unit(plant):
-    """The command unit of a plant: an ARX model's ``input_unit``, ``"command unit"`` where that is
-    empty (a headerless record), else ``"V"`` (a transfer function such as eq. (18): the valve)."""
-    if not hasattr(plant, "input_unit"):
-        return "V"
-    return plant.input_unit or "command unit"
+    """The command unit of a plant: an ARX model's ``input_unit``; where that is empty,
+    ``"command unit"`` if the model has a position unit (a record that named only that), else
+    ``"V"`` (as :func:`position_unit` takes ``"cm"``: the paper's units; also a transfer function
+    such as eq. (18))."""
+    unit = getattr(plant, "input_unit", "") or ""
+    if unit:
+        return unit
+    return "command unit" if getattr(plant, "output_unit", "") else "V"
 
 
 def check_bounded(model, values, where, limit=math.inf):

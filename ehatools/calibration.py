@@ -431,9 +431,9 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         Sensor-noise seed of the fitted simulations (used with ``noise=True`` only).
     length_scale : float, optional
         The record's position unit in metres; default from ``data.output_unit`` (m, cm, mm).
-    reference : str or int, optional
+    reference : str, int or None
         The reference signal of a closed-loop record (:func:`ehatools.record.reference_name`);
-        default ``"r"``, or the record's only extra column.
+        default ``"r"``, or the record's only extra column; ignored in open loop.
     max_nfev : int
         Budget of cost evaluations of ``least_squares`` [-].
     noise : bool
@@ -469,7 +469,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     ls = _length_scale(data, length_scale)
     ctrl = _controller(controller, data.Ts)
     exps = [_experiment(data, estimation, ctrl, ls, params, reference)]
-    ref = reference_name(data, reference) if ctrl is not None else reference    # the key found, kept in the result
+    ref = reference_name(data, reference) if ctrl is not None else None    # the key found, kept in the result
     for i, ex in enumerate(experiments or ()):
         if not isinstance(ex, IOData):
             raise ValueError(f"experiments[{i}] must be an IOData record, got {type(ex).__name__}")

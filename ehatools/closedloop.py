@@ -156,8 +156,11 @@ class BatchResponse(ClosedLoopResponse):
         Closed-loop DC gain r -> y [-] (NaN where unstable).
     position_unit : str
         The plant's ``output_unit`` (an ARX model's), else ``"cm"``.
+    command_unit : str
+        The plant's ``input_unit`` (an ARX model's; ``"command unit"`` where a record gave a
+        position unit but none for the command), else ``"V"``.
 
-    ``peak_u`` (peak |u| [V], inf where not stable) is formed by the simulation even when u is
+    ``peak_u`` (peak |u| [command unit], inf where not stable) is formed by the simulation even when u is
     not kept; it is None only for a linear ``keep=False, step_info=False`` run (the ISE-only
     path does not form u).
     """

@@ -299,7 +299,7 @@ def _series(name, values, nt):
     return v
 
 
-def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits=U_LIMITS, command_unit="V"):
+def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_limits="valve", command_unit="V"):
     """Overlay of several responses to one reference, e.g. simulation vs experiment (Figs. 12-13).
 
     Top: the reference (dashed black) and every position response; bottom: the
@@ -321,8 +321,9 @@ def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_li
         (position axes, command axes); created if None.
     position_unit : str
         Unit of the positions, shown on the axis (default cm).
-    u_limits : (float, float) or None
-        Command limits drawn [command unit]; default the rig's +-10 V, None for none.
+    u_limits : (float, float), None or "valve"
+        Command limits drawn [command unit]; None for none; ``"valve"`` (default): the rig's
+        +-10 V where ``command_unit`` is V, else none.
     command_unit : str
         Unit of the commands, shown on the axis (default V, the rig's valve command).
 
@@ -349,6 +350,10 @@ def plot_overlay(t, responses, r=None, u=None, ax=None, position_unit="cm", u_li
     ys = {k: _series(f"responses[{k!r}]", v, t.size) for k, v in responses.items()}
     us = {k: _series(f"u[{k!r}]", v, t.size) for k, v in u.items()}
     r = None if r is None else _series("r", r, t.size)
+    if isinstance(u_limits, str):
+        if u_limits != "valve":
+            raise ValueError(f"u_limits must be (low, high), None or 'valve', got {u_limits!r}")
+        u_limits = U_LIMITS if command_unit == "V" else None
     ax = _position_command_axes(ax, "ax")
     if r is not None:
         ax[0].plot(t, r, "k--", lw=1.0, label="reference")

@@ -192,6 +192,8 @@ def reference_name(data, reference=None):
     """
     if reference is None:
         keys = {k.lower(): k for k in data.extra}
+        if "r" in data.extra:                 # an exact "r" before an "R"
+            return "r"
         if "r" in keys:
             return keys["r"]
         if len(data.extra) == 1:

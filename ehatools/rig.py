@@ -126,7 +126,7 @@ def _reference_and_load(reference, t, amplitude, frequency, phase, disturbance):
 def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0,
                     derivative="backward", N=None, u_limits=None, method=DEFAULT_METHOD,
-                    n_sub=None, atol=None) -> RigResponse:
+                    n_sub=None, atol=None, command_unit="V") -> RigResponse:
     """Run the PID loop on the emulated rig for n gain sets at once.
 
     Parameters
@@ -176,6 +176,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     atol : (float, float, float), optional
         ``method="rosenbrock"`` only: the step control's tolerances for (x_p [m], v_p [m/s],
         P_L [Pa]); default :data:`ehatools.emulator.ROSENBROCK_ATOL`.
+    command_unit : str
+        Unit of the PID's command, for the response's labels: V (default) for the valve; a
+        record's unit for a rig whose ``params.command_gain`` turns it into valve volts (a
+        calibrated twin, :meth:`ehatools.twin.EmulatedRig.run_kw`).
 
     Returns
     -------
@@ -203,6 +207,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         raise ValueError(f"params must be one EHAParams, got {type(params).__name__}; run several scenarios "
                          "with ehatools.rig.run_scenarios(gains, scenarios, ...)")
     on = effect_switches(effects)
+    if not isinstance(command_unit, str) or not command_unit:
+        raise ValueError(f"command_unit must be a non-empty unit name, got {command_unit!r}")
     g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
@@ -237,7 +243,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
                     atol=None if atol is None else [float(v) for v in atol])
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
                        integrals=integ, step=step, reference_kind=kind, operating_point=op, settings=settings,
-                       run=run)
+                       run=run, command_unit=command_unit)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,7 +341,7 @@ def _scenario_chunk(task):
 def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x0=None, amplitude=1.0,
                   frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0, derivative="backward", N=None,
                   u_limits=None, method=DEFAULT_METHOD, n_sub=None, atol=None, executor=None, chunk_size=None,
-                  traces=False, progress=None) -> ScenarioResponse:
+                  traces=False, progress=None, command_unit="V") -> ScenarioResponse:
     """Run the PID loop of n gain sets on each of n_s rig scenarios, in chunks, serially or on an executor.
 
     Every gain set runs on every scenario (loop columns (scenario, gain set)); scenario i's row
@@ -349,7 +355,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
     scenarios : sequence of EHAParams
         The n_s rig scenarios (e.g. :func:`ehatools.uncertainty.sample_scenarios`).
-    reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub, atol
+    reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub, atol,
+    command_unit
         As in :func:`run_closed_loop` (``reference="load"``: a load force step of ``amplitude`` [N]).
     disturbance : float or array_like, optional
         Disturbance force [N], a scalar or (nt,) (the same in every column).
@@ -382,7 +389,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     """
     kw = dict(reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude, frequency=frequency,
               phase=phase, disturbance=disturbance, effects=effect_switches(effects), seed=seed,
-              derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method, atol=atol)
+              derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method, atol=atol,
+              command_unit=command_unit)
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
                          "run_closed_loop(gains, params=...))")
@@ -465,6 +473,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,
                             u=shape(cat["u"]) if traces else None, e=None, integrals=integ, step=step,
                             peak_u=shape(cat["peak_u"]), reference_kind=kind, n_sub=subs if rk4 else None,
+                            command_unit=command_unit,
                             settings=settings)
 
 

@@ -42,22 +42,26 @@ class EmulatedRig:
         that made ``data/eha_multisine.csv``).
     label : str
         ``"emulated rig"`` or ``"calibrated emulator"``, for a notebook's text and figure titles.
+    command_unit : str
+        Unit of the command its PID sends: V for the shipped rig; the record's command unit for a
+        calibrated twin (whose ``command_gain`` [V per command unit] turns it into valve volts).
     """
 
     params: EHAParams
     Ts: float
     calibration: Calibration | None
     label: str
+    command_unit: str = "V"
 
     def run_kw(self) -> dict:
-        """``params=`` and ``Ts=`` for :func:`ehatools.run_closed_loop` on this rig.
+        """``params=``, ``Ts=`` and ``command_unit=`` for :func:`ehatools.run_closed_loop` on this rig.
 
         Returns
         -------
         dict
-            ``{"params": EHAParams, "Ts": float [s]}``.
+            ``{"params": EHAParams, "Ts": float [s], "command_unit": str}``.
         """
-        return {"params": self.params, "Ts": self.Ts}
+        return {"params": self.params, "Ts": self.Ts, "command_unit": self.command_unit}
 
     def uncertainty(self) -> UncertaintyModel:
         """The scenario ranges: from the calibration's intervals where there is one, else the defaults.
@@ -127,7 +131,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
         raise ValueError(f"the record's positions are in {cal.position_unit!r}; the emulator's loop (gains in "
                          "V/cm) needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
                          "where the values are cm")
-    return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator")
+    return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator", unit_labels(data)[1])
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,7 +213,9 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     ------
     ValueError
         Everything :func:`ehatools.load_record`, :func:`ehatools.identify` and :func:`emulated_rig`
-        reject, named by them.
+        reject, named by them; a ``controller`` with a record whose reference column is not found
+        (:func:`ehatools.record.reference_name`: ``COLUMNS["reference"]``, else ``"r"`` or the only
+        extra column).
     """
     data = load_record(path, columns, Ts=Ts, position_unit=position_unit)
     idn = identify(data, orders, estimation, validation, offset=offset)

@@ -83,6 +83,18 @@ def test_plot_overlay():
         plot_overlay(b.t, y, u={"rig": b.u[0]})
     with pytest.raises(ValueError, match="non-empty"):
         plot_overlay(b.t, {})
+    with pytest.raises(ValueError, match="u_limits must be"):
+        plot_overlay(b.t, y, u_limits="rig")
+
+
+def test_plot_overlay_draws_the_valves_limits_only_on_a_command_in_volts():
+    b = simulate_batch(G, GAINS)
+    dashed = lambda ax: sorted(ln.get_ydata()[0] for ln in ax[1].lines if ln.get_linestyle() == "--")
+    assert dashed(plot_overlay(b.t, {"a": b.y[0]})) == [-10.0, 10.0]
+    ax = plot_overlay(b.t, {"a": b.y[0]}, command_unit="mA")
+    assert dashed(ax) == [] and ax[1].get_ylabel() == "command [mA]"
+    assert dashed(plot_overlay(b.t, {"a": b.y[0]}, command_unit="mA", u_limits=(-4, 20))) == [-4, 20]
+    plt.close("all")
 
 
 def test_plot_parity():

@@ -207,6 +207,7 @@ def test_the_reference_is_found_the_same_way_by_compare_closed_loop_and_calibrat
     assert reference_name(one) == reference_name(one, 1) == reference_name(one, "COLUMN 1") == "column 1"
     both = IOData(z, z, 0.02, extra={"R": np.ones(4), "load": z})
     assert reference_name(both) == "R"
+    assert reference_name(IOData(z, z, 0.02, extra={"r": z, "R": z})) == "r"
     two = IOData(z, z, 0.02, extra={"a": z, "b": z})
     with pytest.raises(ValueError, match=r"no reference column named 'r' .* 2 other extra signals \['a', 'b'\]"):
         reference_name(two)

@@ -221,3 +221,5 @@ def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
         assert line.endswith(f" {expected}") and "V" not in line.replace("model", "")
         assert f"Kp [V/mm]" in res.criteria().to_frame(command_unit="V").columns
     assert simulate_batch(paper.eq18_tf(), [[0.5, 0.05, 0.001]], duration=2.0).command_unit == "V"
+    bare = arx(IOData(u, y, 0.05), 1, 1, 1)                 # no units at all: the paper's cm and V
+    assert simulate_batch(bare, [[0.5, 0.05, 0.001]], duration=2.0).to_frame().columns[1] == "Kp [V/cm]"

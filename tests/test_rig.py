@@ -224,6 +224,17 @@ def test_u_limits_reach_the_rig_pid_and_are_checked_against_the_valve():
         run_closed_loop([[3.0, 0.1, 0.0]], duration=1.0, u_limits=(-12.0, 12.0))
 
 
+def test_the_command_unit_labels_the_rig_response_and_the_scenario_batch():
+    g = [paper.TABLE2["step"]]
+    res = run_closed_loop(g, duration=1.0, command_unit="mA")
+    assert res.command_unit == "mA" and "u [mA]" in res.to_frame().columns and "Kp [mA/cm]" in res.to_frame().columns
+    assert res.criteria().command_unit == "mA" and run_closed_loop(g, duration=1.0).command_unit == "V"
+    assert run_scenarios(g, [P], duration=1.0, command_unit="mA").criteria().command_unit == "mA"
+    for bad in ("", None, 3):
+        with pytest.raises(ValueError, match="command_unit must be a non-empty unit name"):
+            run_closed_loop(g, duration=1.0, command_unit=bad)
+
+
 def test_the_rosenbrock_tolerances_reach_the_loop_and_the_scenario_batch():
     g = [paper.TABLE2["step"]]
     with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):

@@ -17,7 +17,7 @@ def shipped():
 def test_shipped_record_gets_the_shipped_rig(shipped):
     rig = eha.emulated_rig(shipped)
     assert rig.params == eha.EHAParams() and rig.Ts == 0.05 and rig.calibration is None
-    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05}
+    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V"}
     assert rig.uncertainty().nominal == eha.EHAParams()
 
 
@@ -34,6 +34,7 @@ def test_calibration_on_the_shipped_record_gives_back_the_generating_parameters(
                            controller={"Kp": 1.0}, reference="r")
     cal, true = rig.calibration, eha.EHAParams()
     assert rig.label == "calibrated emulator" and rig.Ts == 0.05
+    assert rig.command_unit == "V" and rig.run_kw()["command_unit"] == "V"     # the shipped record's command unit
     for name in cal.free:
         lo, hi = cal.ci95[name]
         assert lo <= getattr(true, name) <= hi, (name, cal.ci95[name], getattr(true, name))

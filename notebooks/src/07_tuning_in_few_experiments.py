@@ -142,8 +142,8 @@ G2 = np.vstack([adaptive.gains, x_start])
 compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **rig.run_kw()) if EMULATOR else
            eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS))
 ise_rec, ise_t2 = compare.ise
-axs = compare.plot(u_limits=U_LIMITS, command_unit=cmd_unit,
-                   labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}", f"Table 2 {x_start.tolist()}"])
+axs = compare.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}",
+                                              f"Table 2 {x_start.tolist()}"])
 axs[0].set_title(f"step on the {RIG}")
 plt.show()
 

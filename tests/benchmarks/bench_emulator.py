@@ -10,7 +10,7 @@ Figures (each with its baseline timed in the same run, ratios printed):
 
 * ``d_large``: ``run_closed_loop(paper.D_LARGE.gains)``, 1560 gain sets, 10 s step, one process,
   ``method="rosenbrock"`` against ``method="rk4"``, each timed as the best of 3 calls; D'''s step ISE
-  against RK4's, per gain set, beside RK4's own spread when its trajectory moves by 0.2-200 nm (the
+  against RK4's, per gain set, beside RK4's own spread when its trajectory moves by 0.2 to about 220 nm (the
   ISE is taken on the quantised measurement), and the same at tighter Rosenbrock tolerances.
 * ``accuracy``: 20 seeded open-loop runs of 10 s (piecewise-constant commands within +-10 V from
   mid-stroke, away from the stops, friction and valve lag on, no noise or quantisation) against
