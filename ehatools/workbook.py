@@ -742,11 +742,25 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     return runs
 
 
-def _gather_parameters(paths, pairs, params_file):
-    """All overrides, checked: the params file first, then ``-p`` pairs over it."""
+def _workbook_notebooks(paths):
+    """The selected notebooks, then the other numbered notebooks of their folders (the workbook
+    the settings are written for)."""
+    out = list(paths)
+    for folder in dict.fromkeys(p.parent for p in paths):
+        out += [q.resolve() for q in sorted(folder.glob("[0-9][0-9]_*.ipynb")) if q.resolve() not in out]
+    return out
+
+
+def _gather_parameters(paths, pairs, params_file, note=None):
+    """All overrides, checked: the params file first, then ``-p`` pairs over it.
+
+    A name is checked against every numbered notebook beside the selected ones, so a params file
+    written for the whole workbook also runs a few of its notebooks; the names only notebooks left
+    out set are dropped, and ``note`` (a callable) is told which.
+    """
     import nbformat
 
-    defaults = {p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}
+    defaults = {p: parameter_defaults(nbformat.read(p, as_version=4)) for p in _workbook_notebooks(paths)}
     by_name = {}
     for p, d in defaults.items():
         for k, v in d.items():
@@ -765,7 +779,12 @@ def _gather_parameters(paths, pairs, params_file):
     for k, v in params.items():
         if source[k] != "-p":
             _check_kind(k, v, by_name[k], f"{source[k]}: {k}")
-    return params
+    chosen = {p.resolve() for p in paths}
+    used = {k for p, d in defaults.items() if p.resolve() in chosen for k in d}
+    unused = sorted(k for k in params if k not in used)
+    if unused and note is not None:
+        note(f"not used by the notebooks run here (their other notebooks set them): {', '.join(unused)}")
+    return {k: v for k, v in params.items() if k in used}
 
 
 def main(argv=None) -> int:
@@ -803,7 +822,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     try:
         paths = _resolve_notebooks(args.notebooks)
-        params = _gather_parameters(paths, args.parameter, args.params)
+        params = _gather_parameters(paths, args.parameter, args.params, note=lambda m: print(f"{ap.prog}: {m}"))
         if params and args.update_notebooks:
             raise ValueError("--update-notebooks cannot be combined with parameter overrides")
         if args.jobs < 1:

@@ -157,6 +157,26 @@ def test_params_file_is_read_and_p_overrides_it(tmp_path, capsys):
     assert status == 2 and "ORDERS" in out.err and "a tuple" in out.err
 
 
+def test_a_params_file_for_the_whole_workbook_runs_one_of_its_notebooks(tmp_path, capsys):
+    """A key only a notebook left out sets is not an error: it is left out, with a note; a key no
+    notebook of the folder sets still is one."""
+    import ehatools.workbook as wb
+
+    a, b = _two_notebooks(tmp_path)
+    f = tmp_path / "rig.toml"
+    f.write_text('CSV_PATH = "x.csv"\nORDERS = [2, 2, 1]\nVALIDATION = [1, 10]\n')
+    notes = []
+    got = wb._gather_parameters([b], [], str(f), note=notes.append)
+    assert set(got) == {"CSV_PATH", "VALIDATION"} and notes == [
+        "not used by the notebooks run here (their other notebooks set them): ORDERS"]
+    status, out = _main([str(b), "--params", str(f), "--out", str(tmp_path / "out")], capsys)
+    assert status == 0, out.err
+    assert "not used by the notebooks run here (their other notebooks set them): ORDERS" in out.out
+    f.write_text('CSV_PATH = "x.csv"\nORDRES = [2, 2, 1]\n')
+    status, out = _main([str(b), "--params", str(f)], capsys)
+    assert status == 2 and f"unknown key 'ORDRES' in {f}" in out.err
+
+
 def test_an_injection_error_is_that_notebooks_failed_line(tmp_path):
     import nbformat
 
