@@ -154,14 +154,16 @@ if EMULATOR and rig.calibration is not None:
     val_c = eha.sample_range(data, c_val, "validation")
     run_c = cal.simulate(data[:c_val[1]], x0=cal.x0[0] if cal.estimation[0] == 1 else None)
     series = {"record": val_c.y, "calibrated emulator": run_c.y[c_val[0] - 1:]}
+    commands = {"record": val_c.u, "calibrated emulator": run_c.u[c_val[0] - 1:]}
     if CONTROLLER is not None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", eha.ControllerMismatchWarning)
             cl_c = eha.compare_closed_loop(idn_c, val_c, CONTROLLER, reference=REF_COL)
         series[f"{arx} in the loop"] = cl_c.yhat
+        commands[f"{arx} in the loop"] = cl_c.uhat
         print(f"ARX model on the same split: closed-loop validation fit {cl_c.fit:.2f} %")
     eha.plot_overlay(val_c.t, series, r=val_c.extra.get(REF_COL) if CONTROLLER is not None else None,
-                     position_unit=pos_unit, command_unit=cmd_unit)
+                     u=commands, position_unit=pos_unit, command_unit=cmd_unit)
     print(cal.to_frame()[["parameter", "unit", "estimate", "ci95_low", "ci95_high", "identifiable"]].to_string())
 
 # %% [markdown]
