@@ -708,7 +708,8 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     update : bool
         Write executed outputs back into the source notebooks.
     parameters : dict, optional
-        Overrides for the workbook: each notebook gets the names its parameters cell sets.
+        Overrides for the workbook: each notebook gets the names its parameters cell sets; a name
+        only the folder's other numbered notebooks set is left out, one no notebook sets is refused.
     mpl_backend : str, optional
         ``MPLBACKEND`` for the kernels; default none (see :func:`kernel_environment`).
 
@@ -732,8 +733,9 @@ def run_workbook(out_dir: Path | str | None = None, notebooks=None, jobs: int = 
     out_dir = (paths[0].parent.parent / "build" / "workbook") if out_dir is None else Path(out_dir)
     out_dir = out_dir.resolve()
     plan = {p: {} for p in paths}
-    if parameters:
-        plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4)) for p in paths}, parameters)
+    if parameters:       # checked against the whole workbook, each selected notebook given its own names
+        plan = plan_parameters({p: parameter_defaults(nbformat.read(p, as_version=4))
+                                for p in _workbook_notebooks(paths)}, parameters)
     threads = max(1, usable_cores() // min(jobs, len(paths)))   # the kernels that run at once share the cores
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         runs = list(pool.map(lambda p: run_notebook(p, out_dir, timeout, update, plan[p], mpl_backend, threads),
@@ -746,8 +748,12 @@ def _workbook_notebooks(paths):
     """The selected notebooks, then the other numbered notebooks of their folders (the workbook
     the settings are written for)."""
     out = list(paths)
+    seen = {p.resolve() for p in paths}
     for folder in dict.fromkeys(p.parent for p in paths):
-        out += [q.resolve() for q in sorted(folder.glob("[0-9][0-9]_*.ipynb")) if q.resolve() not in out]
+        for q in sorted(folder.glob("[0-9][0-9]_*.ipynb")):
+            if q.resolve() not in seen:
+                seen.add(q.resolve())
+                out.append(q)
     return out
 
 

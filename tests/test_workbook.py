@@ -171,6 +171,8 @@ def test_a_params_file_for_the_whole_workbook_runs_one_of_its_notebooks(tmp_path
         "not used by the notebooks run here (their other notebooks set them): ORDERS"]
     status, out = _main([str(b), "--params", str(f), "--out", str(tmp_path / "out")], capsys)
     assert status == 0, out.err
+    runs = wb.run_workbook(tmp_path / "api", [b], parameters=wb.read_params(f))     # the API takes it as well
+    assert runs[0].error is None
     assert "not used by the notebooks run here (their other notebooks set them): ORDERS" in out.out
     f.write_text('CSV_PATH = "x.csv"\nORDRES = [2, 2, 1]\n')
     status, out = _main([str(b), "--params", str(f)], capsys)
