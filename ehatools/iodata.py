@@ -203,9 +203,14 @@ class IOData:
                 if isinstance(label, (int, np.integer)):      # headerless: name it by its role
                     cols[key] = (label, default_name, unit)
                 return key
-            key = str(spec).lower()
+            name, unit = parse_column_name(spec)       # the header's text works too: "pos [mm]" is "pos"
+            key = name.lower()
             if key not in cols:
-                raise DataError(f"column '{spec}' not found; columns found: {found}")
+                raise DataError(f"{role}: column '{spec}' not found; columns found: {found} (names are matched "
+                                f"without their [unit], case-insensitively)")
+            if unit and cols[key][2] and unit != cols[key][2]:
+                raise DataError(f"{role}: column '{spec}' is in '{cols[key][2]}' in the file ({cols[key][0]!r}), "
+                                f"not '{unit}'")
             return key
 
         def column(key):
@@ -218,7 +223,7 @@ class IOData:
         out_name, out_unit, y = column(kout)
         used = {kin, kout}
         time_unit, t0 = "s", 0.0
-        has_time = time is not None and (not isinstance(time, str) or str(time).lower() in cols)
+        has_time = time is not None and (not isinstance(time, str) or parse_column_name(time)[0].lower() in cols)
         if has_time:
             kt = key_of(time, "time", "time")
             used.add(kt)

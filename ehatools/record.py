@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .arx import ARXModel, arx
 from .faults import fault_warning
-from .iodata import IOData, read_csv
+from .iodata import IOData, parse_column_name, read_csv
 
 __all__ = ["OFFSETS", "SHIPPED_RECORD", "is_shipped", "finding", "Identification", "load_record", "unit_labels",
            "reference_name", "reference_signal", "sample_range", "identify"]
@@ -111,8 +111,9 @@ def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
     Raises
     ------
     ValueError
-        An unknown key in ``columns`` (the known keys are listed), a ``position_unit`` that
-        contradicts the file's header, or any read_csv error.
+        An unknown key in ``columns`` (the known keys are listed), a ``reference`` that is not a
+        column of the file, a ``position_unit`` that contradicts the file's header, or any read_csv
+        error.
     """
     if columns is not None and not hasattr(columns, "items"):
         raise ValueError(f"columns must be a dict {{key: column name or index}} with keys {sorted(_COLUMN_KEYS)}, "
@@ -123,6 +124,9 @@ def load_record(path, columns=None, Ts=None, position_unit=None, **csv_kw):
         raise ValueError(f"COLUMNS: unknown key(s) {unknown}; known keys are {list(_COLUMN_KEYS)}")
     kw = {k: columns[k] for k in ("time", "input", "output") if k in columns}
     data = read_csv(path, Ts=Ts, **kw, **csv_kw)
+    if "reference" in columns and _extra_key(data, columns["reference"]) is None:
+        raise ValueError(f"{path}: COLUMNS['reference'] = {columns['reference']!r} is not a column of the file; "
+                         f"the columns besides time, input and output are {list(data.extra)}")
     if position_unit is not None:
         if data.output_unit and data.output_unit != position_unit:
             raise ValueError(f"{path}: POSITION_UNIT = {position_unit!r} but the file's output column is in "
@@ -237,7 +241,7 @@ def _extra_key(data, reference):
     keys = {k.lower(): k for k in data.extra}
     if isinstance(reference, numbers.Integral) and not isinstance(reference, bool):
         return keys.get(f"column {int(reference)}")
-    return keys.get(str(reference).lower())
+    return keys.get(str(reference).lower(), keys.get(parse_column_name(reference)[0].lower()))
 
 
 def sample_range(data, rng, name="range"):

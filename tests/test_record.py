@@ -227,3 +227,20 @@ def test_the_reference_is_found_the_same_way_by_compare_closed_loop_and_calibrat
         warnings.simplefilter("ignore")
         assert compare_closed_loop(idn, val, {"Kp": 3.0}).fit == compare_closed_loop(idn, val, {"Kp": 3.0},
                                                                                       reference=1).fit
+
+
+def test_columns_may_be_named_as_the_header_writes_them(tmp_path):
+    """A header's own text ("pos [mm]") names a column as well as its bare name; a unit that contradicts
+    the file's, or a reference that is not a column, is refused where the record is read."""
+    f = tmp_path / "rig.csv"
+    f.write_text("pos [mm],time [s],cmd [%],ref [mm]\n1,0,0.5,2\n2,0.02,0.4,2\n3,0.04,0.3,2\n4,0.06,0.2,2\n")
+    a = load_record(f, columns={"time": "time [s]", "input": "cmd [%]", "output": "pos [mm]", "reference": "ref [mm]"})
+    b = load_record(f, columns={"time": "time", "input": "cmd", "output": "pos", "reference": "ref"})
+    assert np.array_equal(a.y, b.y) and a.output_unit == "mm" and a.input_unit == "%" and a.Ts == pytest.approx(0.02)
+    assert list(a.extra) == ["ref"]
+    with pytest.raises(ValueError, match=r"output: column 'pos \[cm\]' is in 'mm' in the file"):
+        load_record(f, columns={"time": "time", "input": "cmd", "output": "pos [cm]"})
+    with pytest.raises(ValueError, match=r"input: column 'command' not found; columns found: .* without their \[unit\]"):
+        load_record(f, columns={"time": "time", "input": "command", "output": "pos"})
+    with pytest.raises(ValueError, match=r"COLUMNS\['reference'\] = 'reference' is not a column of the file; .*\['ref'\]"):
+        load_record(f, columns={"time": "time", "input": "cmd", "output": "pos", "reference": "reference"})
