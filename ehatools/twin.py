@@ -118,6 +118,12 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
         raise ValueError(f"CALIBRATION: unknown key(s) {unknown}; known: {CALIBRATION_KEYS}")
     if "free" not in calibration:
         raise ValueError("CALIBRATION: 'free' (the parameters to fit) is required")
+    unit = (data.output_unit or "").strip()
+    if unit and unit != "cm":     # checked before the fit: it would be refused after it
+        raise ValueError(f"CALIBRATION needs the record's positions in cm (the emulator's loop, its gains per cm "
+                         f"and the notebooks' rig runs use cm); this record's are in {unit!r}: convert the position "
+                         f"and reference columns to cm in a copy of the file, or leave CALIBRATION out (the rig "
+                         f"sections are then skipped)")
     kw = {}
     for key in ("estimation", "validation"):
         if calibration.get(key) is not None:
@@ -128,8 +134,8 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     cal = calibrate(data, free=tuple(calibration["free"]), bounds=bounds or None, controller=controller,
                     reference=reference if controller is not None else None, progress=progress, **kw)
     if not np.isclose(cal.length_scale, _CM):
-        raise ValueError(f"the record's positions are in {cal.position_unit!r}; the emulator's loop (gains in "
-                         "V/cm) needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
+        raise ValueError(f"the record's positions are in {cal.position_unit!r}; the emulator's loop (gains per cm) "
+                         "needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
                          "where the values are cm")
     return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator", unit_labels(data)[1])
 

@@ -42,7 +42,7 @@ def test_calibration_on_the_shipped_record_gives_back_the_generating_parameters(
     assert cal.validation_fit > 99.0
 
 
-def test_bad_calibration_settings_are_named(shipped):
+def test_bad_calibration_settings_are_named(shipped, monkeypatch):
     with pytest.raises(ValueError, match="unknown key"):
         eha.emulated_rig(shipped, {"free": ["rated_flow"], "bound": {}})
     with pytest.raises(ValueError, match="'free'"):
@@ -51,8 +51,11 @@ def test_bad_calibration_settings_are_named(shipped):
         eha.emulated_rig(shipped, ["rated_flow"])
     mm = eha.IOData(u=shipped.u, y=shipped.y * 10, Ts=0.05, input_unit="V", output_unit="mm",
                     extra={"r": shipped.extra["r"] * 10})
-    with pytest.raises(ValueError, match="needs cm"):
-        eha.emulated_rig(mm, {"free": ["valve_offset"], "max_nfev": 3}, controller={"Kp": 0.1}, reference="r")
+    calls = []
+    monkeypatch.setattr(eha.twin, "calibrate", lambda *a, **k: calls.append(a))
+    with pytest.raises(ValueError, match=r"CALIBRATION needs the record's positions in cm .* in 'mm': convert"):
+        eha.emulated_rig(mm, {"free": ["valve_offset"], "max_nfev": 30}, controller={"Kp": 0.1}, reference="r")
+    assert calls == []                                  # refused before the fit, not after it
 
 
 def test_a_run_starts_with_the_load_held():
