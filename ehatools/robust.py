@@ -206,7 +206,8 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
             stable[i] &= m.stable
         out["Ms"] = ms
     settings = {k: v for k, v in run_kw.items() if k != "seed"} | {"n_scenarios": len(scen)}
-    return Criteria(g, {n: out[n] for n in names}, stable, settings, "cm", ("scenario", "set"))
+    return Criteria(g, {n: out[n] for n in names}, stable, settings, "cm", ("scenario", "set"),
+                    run_kw.get("command_unit", "V"))
 
 
 def _check_objective(cost, aggregate_kind, alpha, constraints, probability):

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .calibration import Calibration, calibrate
-from .defaults import TS
+from .defaults import TS, U_LIMITS
 from .iodata import IOData
 from .params import EHAParams
-from .record import Identification, identify, is_shipped, load_record, reference_name, unit_labels
+from .record import Identification, finding, identify, is_shipped, load_record, reference_name, unit_labels
 from .uncertainty import UncertaintyModel
 
 __all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS", "NotebookSetup", "notebook_setup"]
@@ -182,6 +182,27 @@ class NotebookSetup:
     def emulator(self) -> bool:
         """Whether there is an emulated rig (``rig is not None``)."""
         return self.rig is not None
+
+    def check_u_limits(self, u_limits) -> bool:
+        """Warn where the command limits are the paper valve's +-10 V but the record's command is not in V.
+
+        Parameters
+        ----------
+        u_limits : (float, float)
+            The notebook's ``U_LIMITS`` [command unit].
+
+        Returns
+        -------
+        bool
+            True where the limits fit the record's unit as far as can be told (the command is in V, or
+            the limits were set); otherwise False, with a printed ``WARNING`` (:func:`ehatools.finding`).
+        """
+        unit = self.units[1]
+        default = tuple(float(v) for v in u_limits) == tuple(float(v) for v in U_LIMITS)
+        return finding(unit == "V" or not default,
+                       f"U_LIMITS = {tuple(u_limits)} is the paper valve's range in V, but this record's command is "
+                       f"in {unit!r}: set U_LIMITS to the command's own range (the limits clip every simulated "
+                       f"command and are drawn on the command axes)")
 
     def summary(self) -> str:
         """One line on the model and the rig.

@@ -99,6 +99,16 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
         eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
 
 
+def test_check_u_limits_warns_only_for_the_volt_default_on_another_unit(capsys):
+    s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
+    assert s.check_u_limits((-10, 10)) and capsys.readouterr().out == ""          # the record is in V
+    pct = eha.twin.NotebookSetup(s.data, s.idn, None, False, ("mm", "%"), None)
+    assert not pct.check_u_limits((-10.0, 10.0))
+    assert "WARNING: U_LIMITS = (-10.0, 10.0) is the paper valve's range in V, but this record's command is in '%'" \
+        in capsys.readouterr().out
+    assert pct.check_u_limits((-100, 100)) and capsys.readouterr().out == ""      # set by the user
+
+
 def test_notebook_setup_gives_a_closed_loop_records_reference_as_its_key():
     """COLUMNS["reference"] = 1 of a headerless file: setup.reference is the key "column 1", so
     data.extra[setup.reference] is the recorded reference (an index would find nothing there)."""
