@@ -104,7 +104,7 @@ coef = pd.DataFrame({   # the paper's ARX331 beside ours, whatever our orders (b
     "ehatools B": pd.Series(np.round(model.B, 4)), "paper B (eq. 18)": pd.Series(paper.B),
 })
 coef.index = [f"q^-{k}" for k in range(len(coef))]
-coef
+coef.fillna("")
 
 # %% [markdown]
 # ## Loss, FPE and AIC

@@ -105,8 +105,9 @@ print(f"the validation that fits this record: {which} ({fits[which]:.2f} %)")
 
 # %% [markdown]
 # **Why the means stay in.** The same estimation and validation with each half's means removed
-# (what MATLAB's demos do): the input mean of each half is real motion of an integrating plant, and
-# removing it makes the simulation drift.
+# (what MATLAB's demos do). On the shipped record the input mean of each half is real motion of an
+# integrating plant, and removing it makes the simulation drift; the two fits below say how it goes
+# on this record.
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -139,8 +140,8 @@ print("autocorrelation outside the band at lags", res.lags[1:][np.abs(res.auto[1
 print("cross-correlation outside the band at lags", res.cross_lags[np.abs(res.cross) > res.cross_band].tolist())
 
 # %% [markdown]
-# The paper reports its correlations as "mostly within the range of confidence interval"; ours are
-# too. The lags outside the bands (listed above) say the residuals are not quite white: the sensor
+# The paper reports its correlations as "mostly within the range of confidence interval"; on the
+# shipped record ours are too (the check above says it for this record). The lags outside the bands (listed above) say the residuals are not quite white: the sensor
 # noise and the 16-bit quantisation enter the equation error of an ARX model as coloured noise, which
 # an ARX structure cannot model. That also biases the two fast poles (see the pole-zero map), while
 # the integrator stays at z = 1.

@@ -43,8 +43,9 @@ TAU_C = 0.2              # SIMC closed-loop time constant [s] for the proposed s
 
 # %% [markdown]
 # ## The plants
-# The identified model (by the same call as notebook 01) and the paper's eq. (18).
-# Both map valve command [V] to position; ours in the data's unit.
+# The identified model (by the same call as notebook 01) and the paper's eq. (18). Eq. (18) maps the
+# valve command [V] to position [cm]; ours maps the record's command to its position, in the record's
+# units, and each plant's results below carry its own units.
 
 # %%
 data = eha.load_record(CSV_PATH, COLUMNS, Ts=TS, position_unit=POSITION_UNIT)
@@ -98,9 +99,9 @@ for (pname, ref, sname), s in sweeps.items():
     kp, ki, kd = s.best(f"{ref}_ise")
     ise = s[f"{ref}_ise"]
     rows.append({"plant": pname, "reference": ref, "space": sname, "stable": f"{s.stable.sum()}/{s.stable.size}",
-                 f"least ISE [{pos_unit}² s]": round(float(ise.min()), 5), "ISE range": f"{np.min(ise):.3g}..{np.max(ise):.3g}",
+                 f"least ISE [{s.position_unit}² s]": round(float(ise.min()), 5), "ISE range": f"{np.min(ise):.3g}..{np.max(ise):.3g}",
                  "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
-best_table = pd.DataFrame(rows)
+best_table = pd.DataFrame(rows).fillna("")        # a record in another unit than eq. (18)'s: two ISE columns
 best_table
 
 # %% [markdown]
@@ -111,11 +112,12 @@ best_table
 eha.plot_ise_maps(sweeps[ident_name, "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=pos_unit, input_unit=cmd_unit);
 
 # %%
-eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE, position_unit=pos_unit, input_unit=cmd_unit);
+eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_LARGE, position_unit="cm", input_unit="V");
 
 # %% [markdown]
-# Over Table 1's spaces the ISE falls monotonically with Kp and Kd and rises with Ki, on both
-# plants: the least ISE sits at a corner of the grid. The spaces lie in the region where a
+# On the shipped record, over Table 1's spaces the ISE falls monotonically with Kp and Kd and rises
+# with Ki, on both plants: the least ISE sits at a corner of the grid (the table above says where it
+# sits for this record). The spaces lie in the region where a
 # stiffer loop always tracks better; nothing inside them trades speed against damping.
 # The step metrics of the whole space show how gentle these loops are. Many of them do not settle
 # into the 2 % band within the horizon: the small Ki leaves a slow integral tail.

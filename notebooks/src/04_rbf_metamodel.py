@@ -154,7 +154,7 @@ shown["regret [%]"] += 0.0      # a last-bit negative regret rounds to -0.00 on 
 shown
 
 # %% [markdown]
-# **Where we differ from the paper, and why.** On both plants the ISE over Table 1's spaces falls
+# **Where we differ from the paper, and why.** On the shipped record's model and on eq. (18) the ISE over Table 1's spaces falls
 # monotonically towards the corner (largest Kp, smallest Ki, largest Kd), so the brute-force best on D′
 # is (0.968, 0.04, 0.0091): exactly the paper's *sine* gains of Table 2. The paper's *step* gains
 # (0.709, 0.07, 0.0091) are not all on the D or D′ grids (Table 1's ranges read literally as MATLAB colon ranges); they are

@@ -48,7 +48,7 @@ CONTROLLER = None        # a closed-loop record's controller, as in notebook 02;
 CALIBRATION = None       # calibrate the emulator on the record: {"free": [...], "bounds": {...}, "estimation": ..., "validation": ...}
 DURATION = 10.0                                  # [s]
 REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
-U_LIMITS = (-10.0, 10.0)                         # valve command range [V]
+U_LIMITS = (-10.0, 10.0)                         # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                         # sensor-noise seed of every "experiment"
 DISTURBANCE_N = 3000.0                           # load step for the disturbance run [N]
 DISTURBANCE_AT = 5.0                             # ... applied at [s]
@@ -66,6 +66,7 @@ data, idn, model, rig, REF_COL = setup.data, setup.idn, setup.model, setup.rig, 
 pos_unit, cmd_unit = setup.units              # position and command units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
 arx = "ARX" + "".join(map(str, ORDERS))      # the identified model's name in the labels
+setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 
 @cache
 def tuning(reference):
@@ -214,7 +215,7 @@ print(f"flow at full command {rb.flow_full_command * 60000:.0f} L/min, i.e. "
       f"{rb.flow_at_datasheet_dp * 60000:.0f} L/min at 10 bar (RE 29105: 4-32 L/min, at most 80 L/min)")
 print(f"a 2.2 Hz hydraulic mode needs m = {rb.mass_for_pair / 1000:.0f} t at beta_e = "
       f"{rb.free.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
-      f"pressure on this record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
+      f"pressure on eq. (18)'s record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
       f"m = {rb.free.params.mass:.0f} kg")
 
 # %%
@@ -223,7 +224,7 @@ print(rb.free.summary())
 run_rb = rb.free.simulate(rb.record)
 eha.plot_overlay(rb.record.t, {"eq. (18)": rb.record.y, "emulator, free": run_rb.y,
                                "emulator, pair pinned": rb.pinned.simulate(rb.record).y},
-                 r=rb.record.extra["r"], position_unit="cm")
+                 r=rb.record.extra["r"], position_unit="cm");
 
 # %% [markdown]
 # The pair does not read back as a physical hydraulic mode. Pinned on the emulator by its bulk
@@ -292,7 +293,8 @@ side.round(3)
 side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]": 2, "agreement [%]": 1}) if EMULATOR else None
 
 # %% [markdown]
-# ISE, rise time, overshoot and the peak command agree closely. The settling time is the fragile
+# On the shipped rig, ISE, rise time, overshoot and the peak command agree closely (the table above
+# is this run's). The settling time is the fragile
 # figure: the 2 % band of a 1 cm step is ±0.02 cm, and the measured position carries sensor noise and
 # quantisation of the same order as the slow integral tail, so it re-enters the band later or earlier
 # than the noise-free simulation. The next section shows that the noise, not the hydraulics, is the
@@ -372,7 +374,8 @@ by_source.round(4) if EMULATOR else None
 
 # %%
 # the number of rig runs is an optimiser-path figure (not compared between machines)
-print("rig evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in rig_ise.items()})
+print("rig evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in rig_ise.items()}
+      if EMULATOR else "none: there is no rig for this record")
 
 # %% [markdown] tags=["sliders"]
 # ## Gain sliders

@@ -55,9 +55,9 @@ CONTROLLER = None        # a closed-loop record's controller, as in notebook 02;
 CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
 DURATION = 10.0                                   # [s]
 REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
-U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
-BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (data's units)
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd in the data's units (the paper: V/cm, V/(cm s), V s/cm)
 GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
 LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
@@ -74,6 +74,7 @@ setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMAT
                            CONTROLLER, CALIBRATION)
 model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 print(setup.summary())
 if not EMULATOR:
     print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION; the shipped emulator runs at "

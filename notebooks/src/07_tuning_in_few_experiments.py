@@ -50,9 +50,9 @@ OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
 CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
 DURATION = 10.0                                   # [s]
-U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
-BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (data's units)
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd in the data's units (the paper: V/cm, V/(cm s), V s/cm)
 GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
 LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
@@ -72,6 +72,7 @@ setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMAT
                            CONTROLLER, CALIBRATION)
 model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s")
 if not EMULATOR:
@@ -232,7 +233,7 @@ print(f"Steps 1-7: {t_steps:.1f} s; {RIG} experiments: {experiment.n_evaluations
 # %% [markdown]
 # On the shipped data Steps 1–7 stay inside Table 1's spaces, which do not reach the constrained
 # optimum of the wide box: after 1000+ rig runs their best feasible ISE is about three times
-# what `tune_adaptive` reaches in `BUDGET` = 50. On the identified model, where the peers run,
+# what `tune_adaptive` reaches in `BUDGET` = 50. On its identified model, where the peers run,
 # `tune_adaptive`'s median is within 1 % of the brute-force optimum at 50 evaluations and below
 # every peer's median; COBYQA from the safe start is the closest peer, the global methods
 # (differential evolution, random search) are still far off at 50.

@@ -46,7 +46,7 @@ OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
 CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
 DURATION = 10.0                                   # [s]
-U_LIMITS = (-10.0, 10.0)                          # valve command range [V]
+U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
 QUICK = False            # True runs fewer scenarios and a coarser grid (for CI); the full run is the default
@@ -106,7 +106,7 @@ if EMULATOR:
     design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
     eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
     grid = np.array(np.meshgrid(np.geomspace(*ROBUST_KP), ROBUST_KI, ROBUST_KD, indexing="ij")).reshape(3, -1).T
-    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts)
+    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts, u_limits=U_LIMITS, command_unit=rig.command_unit)
     print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]
