@@ -59,7 +59,7 @@ from scipy.optimize import least_squares
 from .emulator import ParamColumns, held_pressure, run_loop
 from .progress import progress_bar
 from .iodata import IOData
-from .measurement import M_TO_CM
+from .measurement import LENGTH_UNITS, M_TO_CM
 from .metrics import fit_percent
 from .params import EHAParams
 from .pid import PID, PIDBank
@@ -75,8 +75,6 @@ RELATIVE_TOLERANCE = 0.05
 ABSOLUTE_TOLERANCE = {"valve_offset": 0.02}
 #: |correlation| with another free parameter from which a parameter is not identifiable.
 CORRELATION_LIMIT = 0.99
-#: Metres per position unit, for the units a record's output may name.
-LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 1e-3}
 
 #: Default bounds of the free parameters, as (low, high) factors of the starting value for the
 #: positive fields, or absolute [field unit] for the signed ones and those that may be zero.

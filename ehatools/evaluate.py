@@ -40,7 +40,7 @@ def gain_units(position_unit="cm", command_unit="V"):
     return {"Kp": f"{u}/{x}", "Ki": f"{u}/({x} s)", "Kd": f"{u} s/{x}"}
 
 
-def criteria_units(plant, cost, constraints=()):
+def criteria_units(plant, cost, constraints=(), position_unit=None, command_unit=None):
     """Units of a cost criterion, its constraints and the gains for a plant.
 
     Parameters
@@ -51,14 +51,18 @@ def criteria_units(plant, cost, constraints=()):
         Cost criterion (:data:`ehatools.criteria.CRITERIA`).
     constraints : iterable of str
         Constrained criteria.
+    position_unit, command_unit : str, optional
+        The units, where given (a rig run's); default the plant's position unit and V.
 
     Returns
     -------
     dict
         ``{"cost": unit, name: unit, ..., "Kp": ..., "Ki": ..., "Kd": ...}``.
     """
-    x = getattr(plant, "output_unit", "") or "cm"
-    return {"cost": criterion_unit(cost, x), **{k: criterion_unit(k, x) for k in constraints}, **gain_units(x)}
+    x = position_unit or getattr(plant, "output_unit", "") or "cm"
+    c = command_unit or "V"
+    return {"cost": criterion_unit(cost, x, c), **{k: criterion_unit(k, x, c) for k in constraints},
+            **gain_units(x, c)}
 
 
 class Evaluator:

@@ -34,14 +34,15 @@ import control as ct
 from dataclasses import replace
 
 from .emulator import EHAParams, held_pressure, rhs
-from .measurement import M_TO_CM
+from .measurement import M_TO_CM, cm_per_unit
 
 __all__ = ["linearise", "load_voltage", "FRICTION_MODES"]
 
 FRICTION_MODES = ("local", "viscous", False)
 
 
-def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local") -> ct.StateSpace:
+def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local",
+              position_unit="cm") -> ct.StateSpace:
     """Discrete linear model command [V] -> measured position [cm] of one rig scenario.
 
     Parameters
@@ -56,12 +57,14 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
         command_gain`` [command unit] (the spool at rest).
     friction : {"local", "viscous", False}
         Friction in the Jacobian (module docstring).
+    position_unit : {"cm", "mm", "m"}
+        Unit of the output (default cm, the emulator's).
 
     Returns
     -------
     control.StateSpace
         Discrete (dt = Ts) SISO model, states deviations of x_p [m], v_p [m/s], P_L [Pa],
-        x_v [-]; input [V]; output [cm].
+        x_v [-]; input [V]; output [position_unit].
 
     Raises
     ------
@@ -73,7 +76,7 @@ def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local
     if friction not in FRICTION_MODES:
         raise ValueError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
     A, B, _ = _jacobian(params, x0, friction)
-    C = np.array([[M_TO_CM, 0.0, 0.0, 0.0]])
+    C = np.array([[M_TO_CM / cm_per_unit(position_unit), 0.0, 0.0, 0.0]])
     sysc = ct.ss(A, B.reshape(4, 1), C, [[0.0]])
     return ct.c2d(sysc, Ts, method="zoh")
 

@@ -27,9 +27,40 @@ import numpy as np
 if TYPE_CHECKING:
     from .params import EHAParams
 
-__all__ = ["dac", "sensor", "M_TO_CM"]
+__all__ = ["dac", "sensor", "M_TO_CM", "LENGTH_UNITS", "cm_per_unit"]
 
 M_TO_CM = 100.0  # measured positions are reported in cm
+#: Metres per position unit, for the units a record's output may name.
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 1e-3}
+
+
+def cm_per_unit(position_unit):
+    """Centimetres per ``position_unit``, one of :data:`LENGTH_UNITS` (the emulator's loop runs in cm).
+
+    Parameters
+    ----------
+    position_unit : str
+        ``"m"``, ``"cm"`` or ``"mm"``.
+
+    Returns
+    -------
+    float
+        cm per unit [cm/unit].
+
+    Raises
+    ------
+    ValueError
+        Not one of :data:`LENGTH_UNITS` (they are listed).
+
+    Examples
+    --------
+    >>> cm_per_unit("mm")
+    0.1
+    """
+    if not isinstance(position_unit, str) or position_unit not in LENGTH_UNITS:
+        raise ValueError(f"position_unit must be a length the emulator knows, one of {tuple(LENGTH_UNITS)}; "
+                         f"got {position_unit!r}")
+    return LENGTH_UNITS[position_unit] * M_TO_CM
 
 
 def _quantise(volts, params: EHAParams, clip=True):

@@ -30,7 +30,7 @@ from ._checks import DEFAULT_METHOD, gains_array, integrator_method, noise_seeds
 from .closedloop import make_reference, sample_times
 from .defaults import HORIZON, TS
 from .emulator import EHAParams, EmulatorRun, ParamColumns, held_pressure, run_loop, scenario_substeps
-from .measurement import M_TO_CM
+from .measurement import M_TO_CM, cm_per_unit
 from .metrics import ErrorIntegrals, StepMetrics, error_integrals, step_metrics
 from .pid import PIDBank
 from .progress import progress_bar
@@ -50,16 +50,16 @@ class RigResponse(ClosedLoopResponse):
 
     A :class:`ehatools.response.ClosedLoopResponse` (``to_frame()``, ``plot()``): ``t`` and
     ``r`` (nt,), ``gains`` (n, 3), ``y`` (the measured position), ``u`` (the command applied
-    after saturation and DAC [V]) and ``e = r - y`` (n, nt); positions are deviations from
-    the operating point [cm].  ``integrals`` are over k = 0 .. duration/Ts - 1; ``step``
+    after saturation and DAC [command unit]) and ``e = r - y`` (n, nt); positions are deviations
+    from the operating point [position unit: cm unless ``position_unit`` says otherwise].  ``integrals`` are over k = 0 .. duration/Ts - 1; ``step``
     (step references only) has final value = the step amplitude.
 
     Attributes
     ----------
     x_p : numpy.ndarray, shape (n, nt)
-        True piston position, deviation from the operating point [cm].
+        True piston position, deviation from the operating point [position unit].
     operating_point : float
-        x0 position [cm].
+        x0 position [position unit].
     settings : dict
         The switches and reference settings used.
     run : EmulatorRun
@@ -126,7 +126,7 @@ def _reference_and_load(reference, t, amplitude, frequency, phase, disturbance):
 def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams = EHAParams(), Ts=TS,
                     x0=None, amplitude=1.0, frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0,
                     derivative="backward", N=None, u_limits=None, method=DEFAULT_METHOD,
-                    n_sub=None, atol=None, command_unit="V") -> RigResponse:
+                    n_sub=None, atol=None, command_unit="V", position_unit="cm") -> RigResponse:
     """Run the PID loop on the emulated rig for n gain sets at once.
 
     Parameters
@@ -180,6 +180,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         Unit of the PID's command, for the response's labels: V (default) for the valve; a
         record's unit for a rig whose ``params.command_gain`` turns it into valve volts (a
         calibrated twin, :meth:`ehatools.twin.EmulatedRig.run_kw`).
+    position_unit : {"cm", "mm", "m"}
+        Unit of the positions of the gains, the reference, the amplitude and the response (default
+        cm, the emulator's own): a twin of a record in mm runs with gains per mm and answers in
+        mm, ISE in mm² s (the loop runs in cm, with the gains converted).
 
     Returns
     -------
@@ -209,6 +213,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     on = effect_switches(effects)
     if not isinstance(command_unit, str) or not command_unit:
         raise ValueError(f"command_unit must be a non-empty unit name, got {command_unit!r}")
+    f = cm_per_unit(position_unit)           # the loop runs in cm: gains per unit / f, positions * f
     g = gains_array(gains)
     n = g.shape[0]
     t = sample_times(duration, Ts)
@@ -217,20 +222,20 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     x0 = np.array((params.stroke / 2, 0.0, 0.0, 0.0) if held else x0, dtype=float)
     if x0.shape != (4,):
         raise ValueError(f"x0 must be one operating point of 4 states, got shape {x0.shape}")
-    op = x0[0] * M_TO_CM
+    op = x0[0] * M_TO_CM                   # [cm]
     if u_limits is None:
         u_limits = (-params.u_max, params.u_max)
     lo, hi = (float(v) for v in u_limits)
     if not (-params.u_max <= lo < hi <= params.u_max):
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
-    bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if on["saturate"] else None)
+    bank = PIDBank(g / f, Ts, derivative=derivative, N=N, u_limits=(lo, hi) if on["saturate"] else None)
     if held:     # at rest, the load pressure holding a constant load force (per column in a scenario batch)
         x0 = np.broadcast_to(x0.reshape(4, 1), (4, n)).copy()
         x0[2] = held_pressure(params)
-    run = run_loop(bank, op + r, Ts, params, n=n, x0=x0, disturbance=disturbance, seed=seed, n_sub=n_sub,
+    run = run_loop(bank, op + r * f, Ts, params, n=n, x0=x0, disturbance=disturbance, seed=seed, n_sub=n_sub,
                    method=method, atol=atol, **on)
-    y = run.y - op
+    y = (run.y - op) / f
     e = r[None, :] - y
     integ = error_integrals(t, e)
     step = None
@@ -240,10 +245,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     settings = dict(reference=kind, duration=duration, Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase,
                     effects=on, seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative,
                     N=N, disturbance=disturbance is not None, method=method,
-                    atol=None if atol is None else [float(v) for v in atol])
-    return RigResponse(t=t, r=r, gains=g, y=y, x_p=run.x_p * M_TO_CM - op, u=run.u, e=e,
-                       integrals=integ, step=step, reference_kind=kind, operating_point=op, settings=settings,
-                       run=run, command_unit=command_unit)
+                    atol=None if atol is None else [float(v) for v in atol], position_unit=position_unit)
+    return RigResponse(t=t, r=r, gains=g, y=y, x_p=(run.x_p * M_TO_CM - op) / f, u=run.u, e=e,
+                       integrals=integ, step=step, reference_kind=kind, operating_point=op / f, settings=settings,
+                       run=run, command_unit=command_unit, position_unit=position_unit)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -341,7 +346,7 @@ def _scenario_chunk(task):
 def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x0=None, amplitude=1.0,
                   frequency=0.1, phase=0.0, disturbance=None, effects=None, seed=0, derivative="backward", N=None,
                   u_limits=None, method=DEFAULT_METHOD, n_sub=None, atol=None, executor=None, chunk_size=None,
-                  traces=False, progress=None, command_unit="V") -> ScenarioResponse:
+                  traces=False, progress=None, command_unit="V", position_unit="cm") -> ScenarioResponse:
     """Run the PID loop of n gain sets on each of n_s rig scenarios, in chunks, serially or on an executor.
 
     Every gain set runs on every scenario (loop columns (scenario, gain set)); scenario i's row
@@ -356,7 +361,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     scenarios : sequence of EHAParams
         The n_s rig scenarios (e.g. :func:`ehatools.uncertainty.sample_scenarios`).
     reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub, atol,
-    command_unit
+    command_unit, position_unit
         As in :func:`run_closed_loop` (``reference="load"``: a load force step of ``amplitude`` [N]).
     disturbance : float or array_like, optional
         Disturbance force [N], a scalar or (nt,) (the same in every column).
@@ -390,7 +395,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     kw = dict(reference=reference, duration=duration, Ts=Ts, x0=x0, amplitude=amplitude, frequency=frequency,
               phase=phase, disturbance=disturbance, effects=effect_switches(effects), seed=seed,
               derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method, atol=atol,
-              command_unit=command_unit)
+              command_unit=command_unit, position_unit=position_unit)
+    cm_per_unit(position_unit)                              # checked before any chunk runs
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
                          "run_closed_loop(gains, params=...))")
@@ -473,7 +479,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,
                             u=shape(cat["u"]) if traces else None, e=None, integrals=integ, step=step,
                             peak_u=shape(cat["peak_u"]), reference_kind=kind, n_sub=subs if rk4 else None,
-                            command_unit=command_unit,
+                            command_unit=command_unit, position_unit=position_unit,
                             settings=settings)
 
 

@@ -196,7 +196,7 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     if "Ms" in names:
         Ts = run_kw.get("Ts", 0.05)
         if plants is None:
-            plants = [linearise(s, Ts=Ts) for s in scen]
+            plants = [linearise(s, Ts=Ts, position_unit=run_kw.get("position_unit", "cm")) for s in scen]
         if len(plants) != len(scen):
             raise ValueError(f"plants: {len(plants)} models for {len(scen)} scenarios")
         ms = np.empty((len(scen), g.shape[0]))
@@ -206,8 +206,8 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
             stable[i] &= m.stable
         out["Ms"] = ms
     settings = {k: v for k, v in run_kw.items() if k != "seed"} | {"n_scenarios": len(scen)}
-    return Criteria(g, {n: out[n] for n in names}, stable, settings, "cm", ("scenario", "set"),
-                    run_kw.get("command_unit", "V"))
+    return Criteria(g, {n: out[n] for n in names}, stable, settings, run_kw.get("position_unit", "cm"),
+                    ("scenario", "set"), run_kw.get("command_unit", "V"))
 
 
 def _check_objective(cost, aggregate_kind, alpha, constraints, probability):
@@ -273,7 +273,8 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         if len(plants) != len(scen):
             raise ValueError(f"robust_evaluator: plants has {len(plants)} models for {len(scen)} scenarios")
     elif "Ms" in names:
-        plants = [linearise(s, Ts=run_kw.get("Ts", 0.05)) for s in scen]
+        plants = [linearise(s, Ts=run_kw.get("Ts", 0.05), position_unit=run_kw.get("position_unit", "cm"))
+                  for s in scen]
 
     def values(gains, seed=None):
         kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_scenarios
@@ -283,7 +284,8 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
             out[name] = constraint_level(per[name], probability)
         return out
 
-    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints), info={"scenarios": scen})
+    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints, run_kw.get("position_unit"),
+                                                              run_kw.get("command_unit")), info={"scenarios": scen})
 
 
 def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, seed=0, **run_kw) -> Evaluator:
@@ -341,7 +343,8 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
     names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
     plants = None
     if "Ms" in names:
-        plants = [plant if plant is not None else linearise(rig, Ts=run_kw.get("Ts", 0.05))]
+        plants = [plant if plant is not None else linearise(rig, Ts=run_kw.get("Ts", 0.05),
+                                                            position_unit=run_kw.get("position_unit", "cm"))]
     seeds = []
 
     def values(gains):
@@ -350,7 +353,8 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
         per = scenario_criteria(gains, [rig], names, plants=plants, seed=own, **run_kw)
         return {"cost": per[cost][0], **{n: per[n][0] for n in constraints}}
 
-    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints),
+    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints, run_kw.get("position_unit"),
+                                                              run_kw.get("command_unit")),
                      info={"params": rig, "seeds": seeds})
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from .calibration import Calibration, calibrate
 from .defaults import TS, U_LIMITS
 from .iodata import IOData
+from .measurement import LENGTH_UNITS
 from .params import EHAParams
 from .record import Identification, finding, identify, is_shipped, load_record, reference_name, unit_labels
 from .uncertainty import UncertaintyModel
@@ -23,8 +24,6 @@ __all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS", "NotebookSetup", "
 
 #: The keys of a notebook's ``CALIBRATION`` mapping (``free`` is required).
 CALIBRATION_KEYS = ("free", "bounds", "estimation", "validation", "max_nfev")
-
-_CM = 0.01   # the emulator's loop runs in cm: gains [V/cm], positions [cm]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +44,9 @@ class EmulatedRig:
     command_unit : str
         Unit of the command its PID sends: V for the shipped rig; the record's command unit for a
         calibrated twin (whose ``command_gain`` [V per command unit] turns it into valve volts).
+    position_unit : str
+        Unit of its positions and gains: cm for the shipped rig; the record's (cm, mm or m) for a
+        calibrated twin.
     """
 
     params: EHAParams
@@ -52,16 +54,18 @@ class EmulatedRig:
     calibration: Calibration | None
     label: str
     command_unit: str = "V"
+    position_unit: str = "cm"
 
     def run_kw(self) -> dict:
-        """``params=``, ``Ts=`` and ``command_unit=`` for :func:`ehatools.run_closed_loop` on this rig.
+        """``params=``, ``Ts=``, ``command_unit=`` and ``position_unit=`` for :func:`ehatools.run_closed_loop`.
 
         Returns
         -------
         dict
-            ``{"params": EHAParams, "Ts": float [s], "command_unit": str}``.
+            ``{"params": EHAParams, "Ts": float [s], "command_unit": str, "position_unit": str}``.
         """
-        return {"params": self.params, "Ts": self.Ts, "command_unit": self.command_unit}
+        return {"params": self.params, "Ts": self.Ts, "command_unit": self.command_unit,
+                "position_unit": self.position_unit}
 
     def uncertainty(self) -> UncertaintyModel:
         """The scenario ranges: from the calibration's intervals where there is one, else the defaults.
@@ -81,8 +85,8 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     Parameters
     ----------
     data : IOData
-        The record the notebook identified its model on (positions in cm for a calibration: the
-        emulator's loop runs in cm).
+        The record the notebook identified its model on (positions in cm, mm or m for a
+        calibration; the twin's runs answer in the record's unit).
     calibration : dict, optional
         The notebook's ``CALIBRATION`` setting: ``{"free": [...], "bounds": {name: [low, high]},
         "estimation": [first, last], "validation": [first, last], "max_nfev": n}`` (``free``
@@ -104,7 +108,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     ------
     ValueError
         ``calibration`` not a mapping, with an unknown key or without ``free``; a record whose
-        positions are not in cm; everything :func:`ehatools.calibrate` rejects.
+        positions are not in a length unit; everything :func:`ehatools.calibrate` rejects.
     """
     if calibration is None:
         if np.isclose(data.Ts, TS, rtol=1e-6):
@@ -119,11 +123,9 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     if "free" not in calibration:
         raise ValueError("CALIBRATION: 'free' (the parameters to fit) is required")
     unit = (data.output_unit or "").strip()
-    if unit and unit != "cm":     # checked before the fit: it would be refused after it
-        raise ValueError(f"CALIBRATION needs the record's positions in cm (the emulator's loop, its gains per cm "
-                         f"and the notebooks' rig runs use cm); this record's are in {unit!r}: convert the position "
-                         f"and reference columns to cm in a copy of the file, or leave CALIBRATION out (the rig "
-                         f"sections are then skipped)")
+    if unit not in LENGTH_UNITS:   # checked before the fit (calibrate would say it too, after reading the record)
+        raise ValueError(f"CALIBRATION needs the record's positions in a length unit, one of {tuple(LENGTH_UNITS)}; "
+                         f"this record's are in {unit!r} (a file without units: set POSITION_UNIT)")
     kw = {}
     for key in ("estimation", "validation"):
         if calibration.get(key) is not None:
@@ -133,11 +135,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     bounds = {k: tuple(v) for k, v in (calibration.get("bounds") or {}).items()}
     cal = calibrate(data, free=tuple(calibration["free"]), bounds=bounds or None, controller=controller,
                     reference=reference if controller is not None else None, progress=progress, **kw)
-    if not np.isclose(cal.length_scale, _CM):
-        raise ValueError(f"the record's positions are in {cal.position_unit!r}; the emulator's loop (gains per cm) "
-                         "needs cm: convert the position column to cm, or give POSITION_UNIT = 'cm' "
-                         "where the values are cm")
-    return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator", unit_labels(data)[1])
+    return EmulatedRig(cal.params, float(data.Ts), cal, "calibrated emulator", unit_labels(data)[1], unit)
 
 
 @dataclass(frozen=True, eq=False)

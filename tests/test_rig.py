@@ -235,6 +235,31 @@ def test_the_command_unit_labels_the_rig_response_and_the_scenario_batch():
             run_closed_loop(g, duration=1.0, command_unit=bad)
 
 
+def test_a_position_unit_scales_gains_reference_and_response():
+    """position_unit="mm": gains per mm, amplitude in mm; the loop is the cm loop (the same commands), the
+    answer in mm (ISE x 100, IAE x 10); the linear model answers in mm too; an unknown unit is refused."""
+    from ehatools.linear import linearise
+    g = np.array([paper.TABLE2["step"]])
+    cm = run_closed_loop(g, duration=2.0)
+    mm = run_closed_loop(g / 10, duration=2.0, amplitude=10.0, position_unit="mm")
+    np.testing.assert_allclose(mm.u, cm.u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(mm.y, 10 * cm.y, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(mm.integrals.ise, 100 * cm.integrals.ise, rtol=1e-12)
+    np.testing.assert_allclose(mm.integrals.iae, 10 * cm.integrals.iae, rtol=1e-12)
+    assert mm.step.overshoot[0] == pytest.approx(cm.step.overshoot[0], rel=1e-9)
+    assert mm.position_unit == "mm" and mm.criteria().position_unit == "mm" and "Kp [V/mm]" in mm.to_frame().columns
+    assert "step_ise [mm² s]" in mm.criteria().to_frame().columns
+    batch = run_scenarios(g / 10, [P], duration=2.0, amplitude=10.0, position_unit="mm")
+    np.testing.assert_allclose(batch.integrals.ise[0], mm.integrals.ise, rtol=1e-12)
+    assert batch.position_unit == "mm"
+    a, b = linearise(P), linearise(P, position_unit="mm")
+    np.testing.assert_allclose(b.C, 10 * a.C)
+    with pytest.raises(ValueError, match=r"position_unit must be a length the emulator knows, one of \('m', 'cm', 'mm'\)"):
+        run_closed_loop(g, duration=1.0, position_unit="in")
+    with pytest.raises(ValueError, match="position_unit must be a length"):
+        run_scenarios(g, [P], duration=1.0, position_unit="")
+
+
 def test_the_rosenbrock_tolerances_reach_the_loop_and_the_scenario_batch():
     g = [paper.TABLE2["step"]]
     with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):

@@ -17,7 +17,8 @@ def shipped():
 def test_shipped_record_gets_the_shipped_rig(shipped):
     rig = eha.emulated_rig(shipped)
     assert rig.params == eha.EHAParams() and rig.Ts == 0.05 and rig.calibration is None
-    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V"}
+    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V",
+                                                            "position_unit": "cm"}
     assert rig.uncertainty().nominal == eha.EHAParams()
 
 
@@ -53,9 +54,33 @@ def test_bad_calibration_settings_are_named(shipped, monkeypatch):
                     extra={"r": shipped.extra["r"] * 10})
     calls = []
     monkeypatch.setattr(eha.twin, "calibrate", lambda *a, **k: calls.append(a))
-    with pytest.raises(ValueError, match=r"CALIBRATION needs the record's positions in cm .* in 'mm': convert"):
-        eha.emulated_rig(mm, {"free": ["valve_offset"], "max_nfev": 30}, controller={"Kp": 0.1}, reference="r")
+    bare = eha.IOData(u=shipped.u, y=shipped.y, Ts=0.05, input_unit="V", extra={"r": shipped.extra["r"]})
+    with pytest.raises(ValueError, match=r"CALIBRATION needs the record's positions in a length unit, one of .* in ''"):
+        eha.emulated_rig(bare, {"free": ["valve_offset"], "max_nfev": 30}, controller={"Kp": 0.1}, reference="r")
     assert calls == []                                  # refused before the fit, not after it
+
+
+def test_a_twin_of_a_record_in_mm_answers_in_mm(shipped):
+    """The shipped record with its positions in mm: the calibrated twin's runs take gains per mm and give
+    the cm twin's responses scaled (ISE x 100), and its linear Ms is the same."""
+    cal = {"free": ["rated_flow", "valve_offset"], "estimation": [1, 1001], "validation": [1001, 2000], "max_nfev": 20}
+    mm = eha.IOData(u=shipped.u, y=shipped.y * 10, Ts=0.05, input_unit="V", output_unit="mm",
+                    extra={"r": shipped.extra["r"] * 10})
+    cm_rig = eha.emulated_rig(shipped, cal, controller={"Kp": 1.0}, reference="r")
+    mm_rig = eha.emulated_rig(mm, cal, controller={"Kp": 0.1}, reference="r")
+    assert mm_rig.position_unit == "mm" and mm_rig.run_kw()["position_unit"] == "mm" and cm_rig.position_unit == "cm"
+    for name in cal["free"]:
+        assert getattr(mm_rig.params, name) == pytest.approx(getattr(cm_rig.params, name), rel=1e-6)
+    g = np.array([[0.9, 0.05, 0.01]])
+    a = eha.run_closed_loop(g, duration=3.0, seed=1, **cm_rig.run_kw())
+    b = eha.run_closed_loop(g / 10, amplitude=10.0, duration=3.0, seed=1, **{**cm_rig.run_kw(), "position_unit": "mm"})
+    np.testing.assert_allclose(b.y, 10 * a.y, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(b.integrals.ise, 100 * a.integrals.ise, rtol=1e-9)
+    assert b.position_unit == "mm" and "Kp [V/mm]" in b.to_frame().columns
+    ms_cm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05)(g)["Ms"]
+    ms_mm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05,
+                              position_unit="mm")(g / 10)["Ms"]
+    np.testing.assert_allclose(ms_mm, ms_cm, rtol=1e-9)
 
 
 def test_a_run_starts_with_the_load_held():

@@ -110,7 +110,7 @@ if not EMULATOR:
 x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
 RIG = rig.label if EMULATOR else "identified model"
 experiment = (eha.rig_evaluator(rig.params, "step_ise", CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
-                                Ts=rig.Ts) if EMULATOR
+                                Ts=rig.Ts, position_unit=rig.position_unit, command_unit=rig.command_unit) if EMULATOR
               else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION))
 adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
 adaptive.history.round(4).tail(5)
@@ -218,8 +218,10 @@ plt.show()
 # machines can move a path, so they are printed here and asserted with tolerances below, not compared
 print(f"the constrained optimum of the model: J* = {opt.cost:.3f} {pos_unit}² s; this run's pick on the {RIG}: "
       f"{100 * (ise_rec - opt.cost) / opt.cost:+.1f} %" + (" (noisy measurement)" if EMULATOR else ""))
-print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {steps_trace[-1]:.3f} {pos_unit}² s "
-      f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: {np.nanmin(adaptive_trace):.3f} {pos_unit}² s "
+feasible_ise = lambda v: f"{v:.3f} {pos_unit}² s" if np.isfinite(v) else "none feasible"
+print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {feasible_ise(steps_trace[-1])} "
+      f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: "
+      f"{feasible_ise(np.nanmin(adaptive_trace) if np.isfinite(adaptive_trace).any() else np.inf)} "
       f"in {adaptive.n_evaluations}")
 print(f"median regret against J* on the identified model ({N_SEEDS} seeds) [%]:")
 checks = [n for n in (10, 30, BUDGET) if n <= BUDGET]

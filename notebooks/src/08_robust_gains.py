@@ -106,7 +106,8 @@ if EMULATOR:
     design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
     eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
     grid = np.array(np.meshgrid(np.geomspace(*ROBUST_KP), ROBUST_KI, ROBUST_KD, indexing="ij")).reshape(3, -1).T
-    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts, u_limits=U_LIMITS, command_unit=rig.command_unit)
+    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts, u_limits=U_LIMITS, command_unit=rig.command_unit,
+                  position_unit=rig.position_unit)
     print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]
