@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import constraint_bounds, integer
+from ._checks import command_unit as plant_command_unit, constraint_bounds, integer
 from .criteria import check_constraints, evaluate_criteria, parse_evaluation, violation
 from .table import CRITERIA, criterion_unit
 
@@ -52,7 +52,8 @@ def criteria_units(plant, cost, constraints=(), position_unit=None, command_unit
     constraints : iterable of str
         Constrained criteria.
     position_unit, command_unit : str, optional
-        The units, where given (a rig run's); default the plant's position unit and V.
+        The units, where given (a rig run's); default the plant's (its ``output_unit``, cm where it has
+        none; its ``input_unit``, as :func:`ehatools.simulate_batch` labels it, V for a transfer function).
 
     Returns
     -------
@@ -60,7 +61,7 @@ def criteria_units(plant, cost, constraints=(), position_unit=None, command_unit
         ``{"cost": unit, name: unit, ..., "Kp": ..., "Ki": ..., "Kd": ...}``.
     """
     x = position_unit or getattr(plant, "output_unit", "") or "cm"
-    c = command_unit or "V"
+    c = command_unit or plant_command_unit(plant)
     return {"cost": criterion_unit(cost, x, c), **{k: criterion_unit(k, x, c) for k in constraints},
             **gain_units(x, c)}
 

@@ -220,6 +220,8 @@ def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
         line = readout_line("model", res.criteria(), which=("peak_u",))
         assert line.endswith(f" {expected}") and "V" not in line.replace("model", "")
         assert f"Kp [V/mm]" in res.criteria().to_frame(command_unit="V").columns
+        units = eha.evaluator(m, "step_ise", {"peak_u": 5.0}, duration=2.0).units     # a tuner's labels
+        assert units["Kp"] == f"{expected}/mm" and units["peak_u"] == expected and units["cost"] == "mm² s"
     assert simulate_batch(paper.eq18_tf(), [[0.5, 0.05, 0.001]], duration=2.0).command_unit == "V"
     bare = arx(IOData(u, y, 0.05), 1, 1, 1)                 # no units at all: the paper's cm and V
     assert simulate_batch(bare, [[0.5, 0.05, 0.001]], duration=2.0).to_frame().columns[1] == "Kp [V/cm]"
