@@ -6,7 +6,7 @@ on each scenario of :mod:`ehatools.uncertainty`, the nonlinear emulator
 (default mid-stroke at rest, ``P_L = 0``, ``x_v = 0``, ``u = 0``):
 
     dx/dt = A dx + B du,   A = d rhs/dx,  B = d rhs/du   (central differences)
-    y = C x,               C = [100, 0, 0, 0]            (metres -> centimetres)
+    y = C x,               C = [100, 0, 0, 0]            (metres -> centimetres; 1000 for mm, 1 for m)
 
 The valve lag is the state ``x_v`` (eq. (9)), so it is inside A and B.  The
 model is then discretised with a zero-order hold at Ts (``control.c2d``,
@@ -43,7 +43,7 @@ FRICTION_MODES = ("local", "viscous", False)
 
 def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local",
               position_unit="cm") -> ct.StateSpace:
-    """Discrete linear model command [V] -> measured position [cm] of one rig scenario.
+    """Discrete linear model command [V] -> measured position [cm, or position_unit] of one rig scenario.
 
     Parameters
     ----------

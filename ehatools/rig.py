@@ -51,8 +51,9 @@ class RigResponse(ClosedLoopResponse):
     A :class:`ehatools.response.ClosedLoopResponse` (``to_frame()``, ``plot()``): ``t`` and
     ``r`` (nt,), ``gains`` (n, 3), ``y`` (the measured position), ``u`` (the command applied
     after saturation and DAC [command unit]) and ``e = r - y`` (n, nt); positions are deviations
-    from the operating point [position unit: cm unless ``position_unit`` says otherwise].  ``integrals`` are over k = 0 .. duration/Ts - 1; ``step``
-    (step references only) has final value = the step amplitude.
+    from the operating point [position unit: cm unless ``position_unit`` says otherwise].
+    ``integrals`` are over k = 0 .. duration/Ts - 1; ``step`` (step references only) has final
+    value = the step amplitude.
 
     Attributes
     ----------
@@ -132,9 +133,10 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     Parameters
     ----------
     gains : DesignSpace or array_like, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
+        Kp [command unit/position unit], Ki [.../(position unit s)], Kd [... s/position unit] per
+        gain set (V/cm by default).
     reference : {"step", "sine", "load"} or array_like
-        Reference deviation from the operating point [cm]
+        Reference deviation from the operating point [position unit]
         (:func:`ehatools.closedloop.make_reference`).  ``"load"``: r = 0 and a step load force
         of ``amplitude`` [N] from k = 0 on (the linear side's ``reference="load"`` takes the
         load at the valve input in V; :func:`ehatools.linear.load_voltage` converts).
@@ -148,7 +150,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         Operating point (x_p [m], v_p [m/s], P_L [Pa], x_v [-]); default mid-stroke at rest, the
         load pressure holding the rig's constant ``load_force`` (:func:`ehatools.emulator.held_pressure`).
     amplitude, frequency, phase : float
-        Reference step height / sine amplitude [cm] (the load force [N] for ``"load"``), sine
+        Reference step height / sine amplitude [position unit] (the load force [N] for ``"load"``), sine
         frequency [Hz], phase [rad].
     disturbance : array_like, optional
         Disturbance force d_u [N] (opposes positive motion): scalar, (nt,) or (n, nt), held over
@@ -256,8 +258,8 @@ class ScenarioResponse(ClosedLoopResponse):
     """Closed-loop responses of n gain sets on each of n_s rig scenarios.
 
     A :class:`ehatools.response.ClosedLoopResponse` with the axes ``("scenario", "set")``:
-    ``t`` and ``r`` (nt,) (deviation from the operating point [cm]), ``gains`` (n, 3),
-    ``integrals``, ``step`` (step references only; overshoot in [%]) and ``peak_u`` [V] as
+    ``t`` and ``r`` (nt,) (deviation from the operating point [position unit]), ``gains`` (n, 3),
+    ``integrals``, ``step`` (step references only; overshoot in [%]) and ``peak_u`` [command unit] as
     arrays (n_s, n); ``y`` and ``u`` (n_s, n, nt) with ``traces=True`` only (else None);
     ``criteria()`` gives the table with a scenario axis.
 
@@ -357,7 +359,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     Parameters
     ----------
     gains : DesignSpace or array_like, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per gain set.
+        Kp, Ki, Kd per gain set, as in :func:`run_closed_loop` (V/cm by default).
     scenarios : sequence of EHAParams
         The n_s rig scenarios (e.g. :func:`ehatools.uncertainty.sample_scenarios`).
     reference, duration, Ts, x0, amplitude, frequency, phase, effects, derivative, N, u_limits, method, n_sub, atol,
@@ -475,7 +477,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
                                           "derivative", "N", "method")},
                     atol=None if atol is None else [float(v) for v in atol],
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
-                    disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks))
+                    disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks),
+                    position_unit=position_unit)
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,
                             u=shape(cat["u"]) if traces else None, e=None, integrals=integ, step=step,
                             peak_u=shape(cat["peak_u"]), reference_kind=kind, n_sub=subs if rk4 else None,
@@ -489,7 +492,7 @@ def effects_study(gains, which=EFFECTS, **kw) -> dict:
     Parameters
     ----------
     gains : array_like, shape (n, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
     which : sequence of str
         Effects from :data:`EFFECTS` to switch off in turn.
     **kw

@@ -155,12 +155,12 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     Parameters
     ----------
     gains : array_like, shape (m, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
     scenarios : sequence of EHAParams
         Rig scenarios.
     names : sequence of str
         From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.table.CRITERIA`):
-        ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²], ``overshoot`` [%],
+        ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²] (cm: or ``position_unit``), ``overshoot`` [%],
         ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
         (step reference), ``Ms`` [-] on each scenario's linear model.
     executor : concurrent.futures.Executor, optional
@@ -307,7 +307,7 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
     constraints : dict, optional
         ``{name: upper bound}`` [criterion units], names from :data:`SCENARIO_CRITERIA`.
     plant : control.TransferFunction or object with ``to_tf()``, optional
-        Linear model for ``"Ms"``, [V] -> [cm].
+        Linear model for ``"Ms"``, [V] -> [cm] (or ``position_unit``, the gains' unit).
     seed : int
         Root of the experiments' noise seeds (>= 0).
     **run_kw
@@ -365,7 +365,7 @@ class RobustSweep:
     Attributes
     ----------
     gains : numpy.ndarray, shape (m, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
     cost : numpy.ndarray, shape (m,)
         Robust cost [unit of the cost criterion].
     levels : dict
@@ -435,7 +435,7 @@ def robust_sweep(gains, scenarios, cost="step_ise", aggregate_kind="cvar", alpha
     Parameters
     ----------
     gains : DesignSpace or array_like, shape (m, 3)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
     scenarios, cost, aggregate_kind, alpha, constraints, probability, executor, chunk_size, **run_kw
         As in :func:`robust_evaluator`.
     extra : sequence of str

@@ -15,7 +15,7 @@ import numpy as np
 from .calibration import Calibration, calibrate
 from .defaults import TS, U_LIMITS
 from .iodata import IOData
-from .measurement import LENGTH_UNITS
+from .measurement import LENGTH_UNITS, cm_per_unit
 from .params import EHAParams
 from .record import Identification, finding, identify, is_shipped, load_record, reference_name, unit_labels
 from .uncertainty import UncertaintyModel
@@ -180,6 +180,24 @@ class NotebookSetup:
     def emulator(self) -> bool:
         """Whether there is an emulated rig (``rig is not None``)."""
         return self.rig is not None
+
+    def per_unit(self, gains_per_cm):
+        """Gains given per cm (the paper's, e.g. Table 2's) in the record's position unit.
+
+        Parameters
+        ----------
+        gains_per_cm : array_like, shape (3,) or (n, 3)
+            Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+
+        Returns
+        -------
+        numpy.ndarray
+            The same gains per the record's position unit (times cm per unit, e.g. 0.1 for mm); as
+            they are where the unit is not a length (a record without units).
+        """
+        g = np.asarray(gains_per_cm, dtype=float)
+        unit = self.units[0]
+        return g * cm_per_unit(unit) if unit in LENGTH_UNITS else g.copy()
 
     def check_u_limits(self, u_limits) -> bool:
         """Warn where the command limits are the paper valve's +-10 V but the record's command is not in V.

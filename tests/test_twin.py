@@ -132,6 +132,10 @@ def test_check_u_limits_warns_only_for_the_volt_default_on_another_unit(capsys):
     assert "WARNING: U_LIMITS = (-10.0, 10.0) is the paper valve's range in V, but this record's command is in '%'" \
         in capsys.readouterr().out
     assert pct.check_u_limits((-100, 100)) and capsys.readouterr().out == ""      # set by the user
+    np.testing.assert_array_equal(s.per_unit(eha.paper.TABLE2["sine"]), eha.paper.TABLE2["sine"])   # cm: as given
+    np.testing.assert_allclose(pct.per_unit([[1.0, 0.1, 0.01]]), [[0.1, 0.01, 0.001]])             # per mm
+    bare = eha.twin.NotebookSetup(s.data, s.idn, None, False, ("position unit", "command unit"), None)
+    np.testing.assert_array_equal(bare.per_unit([1.0, 0.1, 0.01]), [1.0, 0.1, 0.01])             # no length
 
 
 def test_notebook_setup_gives_a_closed_loop_records_reference_as_its_key():

@@ -107,7 +107,7 @@ if not EMULATOR:
 # result is the model's, labelled so.
 
 # %%
-x_start = np.array(paper.TABLE2["sine"])                 # Table 2's gains, the safe start
+x_start = setup.per_unit(paper.TABLE2["sine"])   # Table 2's gains in the record's unit: the safe start
 RIG = rig.label if EMULATOR else "identified model"
 experiment = (eha.rig_evaluator(rig.params, "step_ise", CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
                                 Ts=rig.Ts, position_unit=rig.position_unit, command_unit=rig.command_unit) if EMULATOR

@@ -53,8 +53,8 @@ QUICK = False            # True runs fewer scenarios and a coarser grid (for CI)
 N_SCENARIOS = 200        # fresh evaluation scenarios (60 with QUICK)
 N_DESIGN = 16            # design scenarios of the robust optimum (8 with QUICK)
 ALPHA = 0.9              # CVaR level [-]
-ROBUST_KP = (0.5, 8.0, 13)               # grid: Kp geometric from, to [V/cm], points (7 with QUICK)
-ROBUST_KI = (0.0, 0.04)                  # ... Ki values [V/(cm s)]
+ROBUST_KP = (0.5, 8.0, 13)               # grid: Kp geometric from, to [V/cm], points (7 with QUICK); per cm,
+ROBUST_KI = (0.0, 0.04)                  # ... Ki values [V/(cm s)]      converted to the record's length unit
 ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 
 # %% [markdown]
@@ -105,7 +105,8 @@ if EMULATOR:
         print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
     design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
     eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
-    grid = np.array(np.meshgrid(np.geomspace(*ROBUST_KP), ROBUST_KI, ROBUST_KD, indexing="ij")).reshape(3, -1).T
+    grid = setup.per_unit(np.array(np.meshgrid(np.geomspace(*ROBUST_KP), ROBUST_KI, ROBUST_KD,
+                                               indexing="ij")).reshape(3, -1).T)
     run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts, u_limits=U_LIMITS, command_unit=rig.command_unit,
                   position_unit=rig.position_unit)
     print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
@@ -125,7 +126,7 @@ ROBUST = EMULATOR and nominal_sw.best is not None and robust_sw.best is not None
 candidates = {}                                 # the gain sets compared below
 if EMULATOR:
     optimal = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best}
-    candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": np.array(paper.TABLE2["sine"])}
+    candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": setup.per_unit(paper.TABLE2["sine"])}
 if EMULATOR and not ROBUST:
     print(f"WARNING: no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
           f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
@@ -158,7 +159,8 @@ if ROBUST:
     print(f"feasible on the nominal rig: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
           f"{robust_sw.feasible_fraction:.2f}")
     for name, g in candidates.items():
-        print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/cm, Ki = {g[1]:.3f} {cmd_unit}/(cm s), Kd = {g[2]:.4f} {cmd_unit} s/cm")
+        print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {g[1]:.3f} {cmd_unit}/({pos_unit} s), "
+              f"Kd = {g[2]:.4f} {cmd_unit} s/{pos_unit}")
 
 # %% [markdown]
 # ### The candidate gain sets on fresh scenarios
