@@ -182,18 +182,21 @@ class NotebookSetup:
         return self.rig is not None
 
     def per_unit(self, gains_per_cm):
-        """Gains given per cm (the paper's, e.g. Table 2's) in the record's position unit.
+        """Gains (or gain bounds) given per cm, as the paper's, in the record's position unit.
 
         Parameters
         ----------
-        gains_per_cm : array_like, shape (3,) or (n, 3)
-            Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+        gains_per_cm : array_like, shape (3,), (n, 3) or (3, 2)
+            Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], or a box of their bounds: every gain is per
+            position unit, so all scale alike.
 
         Returns
         -------
         numpy.ndarray
             The same gains per the record's position unit (times cm per unit, e.g. 0.1 for mm); as
-            they are where the unit is not a length (a record without units).
+            they are where the unit is not a length (a record without units).  The command unit is
+            taken as it is: exact for a command in V, a start only for one in another unit (no
+            conversion is known).
         """
         g = np.asarray(gains_per_cm, dtype=float)
         unit = self.units[0]

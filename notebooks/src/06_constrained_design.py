@@ -57,7 +57,7 @@ DURATION = 10.0                                   # [s]
 REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
-BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd in the data's units (the paper: V/cm, V/(cm s), V s/cm)
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd bounds per cm: V/cm, V/(cm s), V s/cm (converted)
 GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
 LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
@@ -74,6 +74,7 @@ setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMAT
                            CONTROLLER, CALIBRATION)
 model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+box = setup.per_unit(BOX)                     # the gain bounds in the record's length unit (x 0.1 for mm)
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 print(setup.summary())
 if not EMULATOR:
@@ -98,7 +99,7 @@ if not EMULATOR:
 
 # %% tags=["sliders"]
 t0 = time.perf_counter()
-opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
+opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 elapsed = time.perf_counter() - t0
 batch = opt.info["batch"]                      # the criteria of every grid point
 J = np.where(batch.stable, batch["step_ise"], np.inf)
@@ -215,7 +216,7 @@ if EMULATOR:
                                                                 **rig.run_kw(), **REFERENCES[ref])
 model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin", "phase_margin", "noise_gain",
                                                             "load_iae", "overshoot"), duration=DURATION, load=LOAD_V)
-(kp, ki, kd) = BOX
+(kp, ki, kd) = box
 panel = eha.gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
                        references=tuple(REFERENCES), combined="both", tuned={r: tuple(opt.gains) for r in REFERENCES},
                        initial=tuple(opt.gains), u_limits=U_LIMITS, position_unit=pos_unit, command_unit=cmd_unit)
@@ -251,9 +252,11 @@ plt.show()
 # %%
 co, t2 = table.loc["constrained optimum"], table.loc["Table 2 sine (paper)"]
 zn = list(base).index("Ziegler-Nichols")
-assert opt.feasible and opt.cost >= J[free] - 1e-12                       # the polish starts from the grid's best
-assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
+if eha.finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
+               "or relax CONSTRAINTS", strict=SHIPPED):
+    assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
 if SHIPPED:                                                                 # the shipped data's regression values
+    assert opt.cost >= J[free] - 1e-12                                      # the bounds bind: above the grid's best
     assert 0.06 < opt.cost < 0.08, opt.cost
 breaks = {k: batch[k][free] > b for k, b in CONSTRAINTS.items()}       # the unconstrained best against each bound
 eha.finding(any(breaks.values()), f"the unconstrained best of the grid already meets the bounds (Ms "

@@ -52,7 +52,7 @@ CALIBRATION = None       # calibrate the emulator on the record, as in notebook 
 DURATION = 10.0                                   # [s]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
-BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd in the data's units (the paper: V/cm, V/(cm s), V s/cm)
+BOX = [[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]]        # Kp, Ki, Kd bounds per cm: V/cm, V/(cm s), V s/cm (converted)
 GRID = (36, 11, 31)                               # brute-force grid points per gain (12 276 sets)
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
 LOAD_V = 1.0                                      # load step at the valve input, model [command unit]
@@ -72,8 +72,9 @@ setup = eha.notebook_setup(CSV_PATH, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMAT
                            CONTROLLER, CALIBRATION)
 model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+box = setup.per_unit(BOX)                     # the gain bounds in the record's length unit (x 0.1 for mm)
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
-opt = eha.constrained_optimum(model, BOX, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
+opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V)
 print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s")
 if not EMULATOR:
     print(f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION: the experiments run on the identified "
@@ -112,7 +113,7 @@ RIG = rig.label if EMULATOR else "identified model"
 experiment = (eha.rig_evaluator(rig.params, "step_ise", CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
                                 Ts=rig.Ts, position_unit=rig.position_unit, command_unit=rig.command_unit) if EMULATOR
               else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION))
-adaptive = eha.tune_adaptive(experiment, BOX, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
+adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
 adaptive.history.round(4).tail(5)
 
 # %% [markdown]
@@ -189,10 +190,10 @@ model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION)
 seeds = range(SEED, SEED + N_SEEDS)
 traces = {"tune_adaptive": []}
 for s in seeds:
-    ha = eha.tune_adaptive(model_eval, BOX, x0=x_start, budget=BUDGET, seed=s).history
+    ha = eha.tune_adaptive(model_eval, box, x0=x_start, budget=BUDGET, seed=s).history
     traces["tune_adaptive"].append(ha["best_cost"].to_numpy())
 for name in eha.peers.PEERS:
-    runs = [eha.peers.run_peer(name, model_eval, BOX, x0=x_start, budget=BUDGET, seed=s)
+    runs = [eha.peers.run_peer(name, model_eval, box, x0=x_start, budget=BUDGET, seed=s)
             for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
     traces[name] = [np.pad(r.history["best_cost"].to_numpy(), (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
 median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
