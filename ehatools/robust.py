@@ -71,6 +71,17 @@ def _check_run_kw(run_kw, where):
                          f"{run_kw['reference']!r}")
 
 
+def _linear_plants(scenarios, run_kw):
+    """Each scenario's linear model (for ``Ms``) at the runs' Ts and in their position unit."""
+    return [linearise(s, Ts=run_kw.get("Ts", 0.05), position_unit=run_kw.get("position_unit", "cm"))
+            for s in scenarios]
+
+
+def _run_units(cost, constraints, run_kw):
+    """An Evaluator's units for runs with these settings (:func:`ehatools.evaluate.criteria_units`)."""
+    return criteria_units(None, cost, constraints, run_kw.get("position_unit"), run_kw.get("command_unit"))
+
+
 def _check_scenarios(scenarios, where):
     scen = tuple(scenarios)
     if not scen:
@@ -194,9 +205,8 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
         stable &= table.stable
         out.update({n: table[n] for n in timed})
     if "Ms" in names:
-        Ts = run_kw.get("Ts", 0.05)
         if plants is None:
-            plants = [linearise(s, Ts=Ts, position_unit=run_kw.get("position_unit", "cm")) for s in scen]
+            plants = _linear_plants(scen, run_kw)
         if len(plants) != len(scen):
             raise ValueError(f"plants: {len(plants)} models for {len(scen)} scenarios")
         ms = np.empty((len(scen), g.shape[0]))
@@ -273,8 +283,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         if len(plants) != len(scen):
             raise ValueError(f"robust_evaluator: plants has {len(plants)} models for {len(scen)} scenarios")
     elif "Ms" in names:
-        plants = [linearise(s, Ts=run_kw.get("Ts", 0.05), position_unit=run_kw.get("position_unit", "cm"))
-                  for s in scen]
+        plants = _linear_plants(scen, run_kw)
 
     def values(gains, seed=None):
         kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_scenarios
@@ -284,8 +293,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
             out[name] = constraint_level(per[name], probability)
         return out
 
-    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints, run_kw.get("position_unit"),
-                                                              run_kw.get("command_unit")), info={"scenarios": scen})
+    return Evaluator(values, cost, constraints, _run_units(cost, constraints, run_kw), info={"scenarios": scen})
 
 
 def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, seed=0, **run_kw) -> Evaluator:
@@ -343,8 +351,7 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
     names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
     plants = None
     if "Ms" in names:
-        plants = [plant if plant is not None else linearise(rig, Ts=run_kw.get("Ts", 0.05),
-                                                            position_unit=run_kw.get("position_unit", "cm"))]
+        plants = [plant] if plant is not None else _linear_plants([rig], run_kw)
     seeds = []
 
     def values(gains):
@@ -353,8 +360,7 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
         per = scenario_criteria(gains, [rig], names, plants=plants, seed=own, **run_kw)
         return {"cost": per[cost][0], **{n: per[n][0] for n in constraints}}
 
-    return Evaluator(values, cost, constraints, criteria_units(None, cost, constraints, run_kw.get("position_unit"),
-                                                              run_kw.get("command_unit")),
+    return Evaluator(values, cost, constraints, _run_units(cost, constraints, run_kw),
                      info={"params": rig, "seeds": seeds})
 
 
