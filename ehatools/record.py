@@ -195,11 +195,9 @@ def reference_name(data, reference=None):
     ('column 1', 'column 1')
     """
     if reference is None:
-        keys = {k.lower(): k for k in data.extra}
-        if "r" in data.extra:                 # an exact "r" before an "R"
-            return "r"
-        if "r" in keys:
-            return keys["r"]
+        name = _extra_key(data, "r")
+        if name is not None:
+            return name
         if len(data.extra) == 1:
             return next(iter(data.extra))
         raise ValueError(f"no reference column named 'r' in the record and {len(data.extra)} other extra signals "
@@ -241,6 +239,8 @@ def _extra_key(data, reference):
     keys = {k.lower(): k for k in data.extra}
     if isinstance(reference, numbers.Integral) and not isinstance(reference, bool):
         return keys.get(f"column {int(reference)}")
+    if isinstance(reference, str) and reference in data.extra:   # an exact name before a case-only match
+        return reference
     return keys.get(str(reference).lower(), keys.get(parse_column_name(reference)[0].lower()))
 
 
