@@ -76,6 +76,11 @@ class RigResponse(ClosedLoopResponse):
         return {f"x_p [{self.position_unit}]": self.x_p}
 
 
+def _check_command_unit(command_unit):
+    if not isinstance(command_unit, str) or not command_unit:
+        raise ValueError(f"command_unit must be a non-empty unit name, got {command_unit!r}")
+
+
 def effect_switches(effects=None) -> dict:
     """Every effect's switch: all on, except those a mapping switches off.
 
@@ -213,8 +218,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
         raise ValueError(f"params must be one EHAParams, got {type(params).__name__}; run several scenarios "
                          "with ehatools.rig.run_scenarios(gains, scenarios, ...)")
     on = effect_switches(effects)
-    if not isinstance(command_unit, str) or not command_unit:
-        raise ValueError(f"command_unit must be a non-empty unit name, got {command_unit!r}")
+    _check_command_unit(command_unit)
+    tolerances = rosenbrock_atol(atol, integrator_method(method, n_sub))
     f = cm_per_unit(position_unit)           # the loop runs in cm: gains per unit / f, positions * f
     g = gains_array(gains)
     n = g.shape[0]
@@ -247,7 +252,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     settings = dict(reference=kind, duration=duration, Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase,
                     effects=on, seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative,
                     N=N, disturbance=disturbance is not None, method=method,
-                    atol=None if atol is None else [float(v) for v in atol], position_unit=position_unit)
+                    atol=None if tolerances is None else tolerances.tolist(), position_unit=position_unit)
     return RigResponse(t=t, r=r, gains=g, y=y, x_p=(run.x_p * M_TO_CM - op) / f, u=run.u, e=e,
                        integrals=integ, step=step, reference_kind=kind, operating_point=op / f, settings=settings,
                        run=run, command_unit=command_unit, position_unit=position_unit)
@@ -399,6 +404,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
               derivative=derivative, N=N, n_sub=n_sub, u_limits=u_limits, method=method, atol=atol,
               command_unit=command_unit, position_unit=position_unit)
     cm_per_unit(position_unit)                              # checked before any chunk runs
+    _check_command_unit(command_unit)
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
         raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
                          "run_closed_loop(gains, params=...))")
@@ -416,7 +422,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     if kw["disturbance"] is not None and np.ndim(kw["disturbance"]) > 1:
         raise ValueError("disturbance: a scenario batch takes a scalar or an (nt,) force [N], "
                          f"got shape {np.shape(kw['disturbance'])}")
-    rosenbrock_atol(kw["atol"], integrator_method(kw["method"], kw["n_sub"]))   # before any chunk runs
+    tolerances = rosenbrock_atol(kw["atol"], integrator_method(kw["method"], kw["n_sub"]))   # before any chunk runs
     rk4 = kw["method"] == "rk4"
     if not rk4:
         subs = np.zeros(n_s, dtype=int)
@@ -475,7 +481,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     settings = dict(reference=kind,
                     **{k: kw[k] for k in ("duration", "Ts", "amplitude", "frequency", "phase", "effects",
                                           "derivative", "N", "method")},
-                    atol=None if atol is None else [float(v) for v in atol],
+                    atol=None if tolerances is None else tolerances.tolist(),
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
                     disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks),
                     position_unit=position_unit)

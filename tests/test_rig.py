@@ -230,9 +230,12 @@ def test_the_command_unit_labels_the_rig_response_and_the_scenario_batch():
     assert res.command_unit == "mA" and "u [mA]" in res.to_frame().columns and "Kp [mA/cm]" in res.to_frame().columns
     assert res.criteria().command_unit == "mA" and run_closed_loop(g, duration=1.0).command_unit == "V"
     assert run_scenarios(g, [P], duration=1.0, command_unit="mA").criteria().command_unit == "mA"
+    from concurrent.futures import ThreadPoolExecutor
     for bad in ("", None, 3):
         with pytest.raises(ValueError, match="command_unit must be a non-empty unit name"):
             run_closed_loop(g, duration=1.0, command_unit=bad)
+        with ThreadPoolExecutor(1) as ex, pytest.raises(ValueError, match="command_unit must be a non-empty"):
+            run_scenarios(g, [P], duration=1.0, command_unit=bad, executor=ex)      # before any chunk runs
 
 
 def test_a_position_unit_scales_gains_reference_and_response():
