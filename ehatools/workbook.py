@@ -750,7 +750,11 @@ def _workbook_notebooks(paths):
     out = list(paths)
     seen = {p.resolve() for p in paths}
     for folder in dict.fromkeys(p.parent for p in paths):
-        for q in sorted(folder.glob("[0-9][0-9]_*.ipynb")):
+        try:
+            siblings = find_notebooks(folder)
+        except ValueError:          # selected notebooks in a folder without numbered ones
+            siblings = []
+        for q in siblings:
             if q.resolve() not in seen:
                 seen.add(q.resolve())
                 out.append(q)
@@ -785,8 +789,7 @@ def _gather_parameters(paths, pairs, params_file, note=None):
     for k, v in params.items():
         if source[k] != "-p":
             _check_kind(k, v, by_name[k], f"{source[k]}: {k}")
-    chosen = {p.resolve() for p in paths}
-    used = {k for p, d in defaults.items() if p.resolve() in chosen for k in d}
+    used = {k for p in paths for k in defaults[p]}       # the names the selected notebooks set
     unused = sorted(k for k in params if k not in used)
     if unused and note is not None:
         note(f"not used by the notebooks run here (their other notebooks set them): {', '.join(unused)}")
