@@ -171,8 +171,8 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
         Rig scenarios.
     names : sequence of str
         From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.table.CRITERIA`):
-        ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²] (cm: or ``position_unit``), ``overshoot`` [%],
-        ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
+        ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²] (cm: or ``position_unit``),
+        ``overshoot`` [%], ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
         (step reference), ``Ms`` [-] on each scenario's linear model.
     executor : concurrent.futures.Executor, optional
         Runs the emulator chunks (:func:`ehatools.rig.run_scenarios`).

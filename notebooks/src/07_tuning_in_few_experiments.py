@@ -110,8 +110,8 @@ if not EMULATOR:
 # %%
 x_start = setup.per_unit(paper.TABLE2["sine"])   # Table 2's gains in the record's unit: the safe start
 RIG = rig.label if EMULATOR else "identified model"
-experiment = (eha.rig_evaluator(rig.params, "step_ise", CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
-                                Ts=rig.Ts, position_unit=rig.position_unit, command_unit=rig.command_unit) if EMULATOR
+experiment = (eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
+                                **rig.run_kw()) if EMULATOR
               else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION))
 adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
 adaptive.history.round(4).tail(5)
