@@ -46,11 +46,11 @@ OTHER = "other"
 
 #: module (under ``ehatools``) -> stage slug of :data:`STAGE_TITLES`; the one place modules are grouped.
 STAGES = {
-    "iodata": "identification", "record": "identification", "faults": "identification", "arx": "identification",
+    "iodata": "identification", "record": "identification", "faults": "identification", "arxmodel": "identification",
     "filetype": "identification", "formats": "identification", "timeaxis": "identification",
-    "validation": "validation", "closedloop_validation": "validation", "metrics": "validation", "paper": "validation",
+    "validation": "validation", "recordedloop": "validation", "metrics": "validation", "paper": "validation",
     "operating": "validation",
-    "defaults": "design", "pid": "design", "loop": "design", "closedloop": "design", "response": "design",
+    "defaults": "design", "pid": "design", "loopalgebra": "design", "closedloop": "design", "response": "design",
     "table": "design", "margins": "design", "criteria": "design", "evaluate": "design", "baselines": "design",
     "design": "design", "rbf": "design", "tuning": "design", "adaptive": "design", "peers": "design",
     "plan": "design",
@@ -264,7 +264,7 @@ def pages() -> dict[str, str]:
     -------
     dict
         path relative to the reference's folder (``"index.rst"``, ``"design.rst"``,
-        ``"generated/ehatools.arx.arx.rst"``, ...) -> its reStructuredText.
+        ``"generated/ehatools.arxmodel.arx.rst"``, ...) -> its reStructuredText.
     """
     ent = entries()
     stages = {slug: [] for slug in STAGE_TITLES}

@@ -6,7 +6,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``filetype``    what a record file is, from its first bytes (``sniff``)
 - ``formats``     MAT, HDF5, TDMS and MDF4 records channel by channel, ``list_channels``
 - ``timeaxis``    logged time stamps checked against a uniform grid, multi-rate channels resampled
-- ``arx``         ARX least squares in MATLAB's conventions, ``ARXModel``
+- ``arxmodel``    ARX least squares in MATLAB's conventions, ``ARXModel``
 - ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
 - ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10): compiled Rosenbrock steps, RK4 reference
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
@@ -14,8 +14,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
 - ``record``      a rig's record: ``load_record``, ``identify`` (one call for every notebook)
 - ``operating``   a closed-loop record's operating point and P law, ``reference_deviation``, ``p_law_fit``
-- ``closedloop_validation``  a model validated in the loop of a closed-loop record, ``compare_closed_loop``
-- ``loop``        the loop algebra: plant and loop polynomials, closed-loop poles, Schur-Cohn stability
+- ``recordedloop`` a model validated in the loop of a closed-loop record, ``compare_closed_loop``
+- ``loopalgebra`` the loop algebra: plant and loop polynomials, closed-loop poles, Schur-Cohn stability
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
 - ``table``       ``Criteria``: the per-gain-set table of every result, criterion names and units
 - ``margins``     Ms, Mt, gain/phase margins and the noise gain (H2 norm) of many gain sets
@@ -54,20 +54,18 @@ __version__ = "0.1.0"
 
 import importlib as _importlib
 import pkgutil as _pkgutil
-import sys as _sys
-import types as _types
 
 # The public names and the modules that define them.  They are imported on first use, so that
 # ``import ehatools`` (and ``python -m ehatools.workbook``, which runs this file first) does not
 # load numba, scipy and python-control before a name needs them.
 _PUBLIC = {
-    "arx": ("ARXModel", "arx", "fpe_current", "fpe_paper"),
+    "arxmodel": ("ARXModel", "arx", "fpe_current", "fpe_paper"),
     "closedloop": ("BatchResponse", "make_reference", "simulate_batch", "sweep"),
     "criteria": ("evaluate_criteria",),
     "evaluate": ("Evaluator", "TuningResult", "evaluator"),
-    "margins": ("Margins", "gain_margin_notes", "margins"),
+    "margins": ("Margins", "gain_margin_notes", "loop_margins"),
     "table": ("CRITERIA", "Criteria"),
-    "baselines": ("baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols"),
+    "baselines": ("classical_baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols"),
     "design": ("DesignSpace", "SIMCProposal", "colon_range", "propose_space"),
     "plan": ("DesignPlan", "check_references", "design_plan", "record_references"),
     "display": ("blank_missing", "engineering"),
@@ -83,7 +81,7 @@ _PUBLIC = {
               "plot_response", "plot_tuning", "plot_pareto", "plot_loop", "plot_convergence"),
     "rbf": ("RBFConditioningWarning", "RBFNetwork", "minmax_scale"),
     "record": ("Identification", "finding", "identify", "is_shipped", "load_record", "sample_range", "unit_labels"),
-    "closedloop_validation": ("ClosedLoopCompare", "ControllerMismatchWarning", "compare_closed_loop"),
+    "recordedloop": ("ClosedLoopCompare", "ControllerMismatchWarning", "compare_closed_loop"),
     "response": ("Response",),
     "linear": ("linearise",),
     "rig": ("RigResponse", "ScenarioResponse", "effects_study", "run_closed_loop", "run_scenarios"),
@@ -105,9 +103,6 @@ _PUBLIC = {
 }
 _WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
 _SUBMODULES = frozenset(m.name for m in _pkgutil.iter_modules(__path__))   # ehatools.experiment is run as a script
-# names that are both a module and the function it defines: the function wins, as it did when every
-# module was imported here, even after the import system has bound the module to the name
-_SHADOWED = frozenset(_WHERE) & _SUBMODULES
 
 
 def __getattr__(name):
@@ -123,19 +118,6 @@ def __getattr__(name):
 def __dir__():
     return sorted(set(globals()) | set(__all__) | {m for m in _SUBMODULES if not m.startswith("_")})
 
-
-class _Package(_types.ModuleType):
-    """The package's module: when the import system binds a submodule of _SHADOWED to its name, the
-    function of that name is bound instead."""
-
-    def __setattr__(self, name, value):
-        if (name in _SHADOWED and isinstance(value, _types.ModuleType)
-                and value.__name__ == f"{__name__}.{name}"):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-_sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "paper",
@@ -160,12 +142,12 @@ __all__ = [
     "gain_sliders", "gain_panel", "use_workbook_style",
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
-    "margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
+    "margins", "loop_margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
     "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
     "notebook_setup", "NotebookSetup",
     "is_shipped", "finding", "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
     "p_law_fit", "PLawFit",
-    "baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",
+    "baselines", "classical_baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",
     "export_pid", "resample_pid", "Export", "IOScaling", "TARGETS", "check_in_loop", "LoopCheck", "ExportWarning", "resample",
     "pid_program", "write_code",
     "report", "report_design", "report_calibration",

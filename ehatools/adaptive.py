@@ -16,7 +16,7 @@ import numpy as np
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
 from .criteria import parse_evaluation, violation
 from .evaluate import TuningResult, resolve, tuning_result
-from .margins import margins
+from .margins import loop_margins
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
 
@@ -37,7 +37,7 @@ SAFE_LIMITS = {"stable": None, "Ms": "max", "Mt": "max", "noise_gain": "max",
                "gain_margin": "min", "phase_margin": "min"}
 """The names ``safe_limits=`` accepts: ``"stable"`` (True), upper bounds on Ms, Mt and the noise gain
 [V/cm], lower bounds on the (absolute) gain margin and the phase margin [deg], all of
-:func:`ehatools.margins.margins` on the safe model."""
+:func:`ehatools.margins.loop_margins` on the safe model."""
 
 
 # ----------------------------------------------------------------------------- surrogate
@@ -271,7 +271,7 @@ class AdaptiveTuner:
                 continue
             clean[name] = finite_real(v, f"safe_limits[{name!r}]")
         try:
-            margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._span))
+            loop_margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._span))
         except ValueError as e:
             raise ValueError(f"safe_model: {e}") from None
         self.safe_model, self.safe_limits = safe_model, clean
@@ -279,7 +279,7 @@ class AdaptiveTuner:
 
     def _safe(self, G):
         """Whether each gain set (m, 3) meets the safe limits on the safe model."""
-        m = margins(self.safe_model, G)
+        m = loop_margins(self.safe_model, G)
         ok = np.asarray(m.stable, bool).copy()
         with np.errstate(invalid="ignore"):
             for name, lim in self.safe_limits.items():

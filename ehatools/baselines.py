@@ -39,13 +39,13 @@ import numpy as np
 from . import paper as _paper
 from ._checks import box_bounds
 from .criteria import check_constraints, evaluate_criteria
-from .margins import margins
+from .margins import loop_margins
 from .design import propose_space
 from .evaluate import TuningResult, criteria_units, tuning_result
 from .peers import polish_cobyqa
 from .progress import progress_bar
 
-__all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "baselines",
+__all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "classical_baselines",
            "WIDE_BOX"]
 
 #: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
@@ -78,7 +78,7 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
     ValueError
         If no crossover on the grid satisfies the rule.
     """
-    from .loop import loop_polynomials
+    from .loopalgebra import loop_polynomials
 
     lp = loop_polynomials(plant, [[1.0, 0.0, 0.0]])
     Ts = lp.Ts
@@ -104,7 +104,7 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
     w2 = np.r_[wc, wc]
     ok = np.isfinite(g).all(axis=1) & (g >= 0).all(axis=1)
     if ok.any():
-        m = margins(plant, g[ok])
+        m = loop_margins(plant, g[ok])
         good = m.stable & (m.gain_margin >= min_gain_margin) & np.isclose(m.w_gc, w2[ok], rtol=1e-3) \
             & np.isclose(m.phase_margin, pm, atol=1e-3)
         if good.any():
@@ -133,7 +133,7 @@ def ziegler_nichols(plant):
     ValueError
         If P alone has no phase crossover (no finite ultimate gain).
     """
-    m = margins(plant, [[1.0, 0.0, 0.0]])
+    m = loop_margins(plant, [[1.0, 0.0, 0.0]])
     Ku, wu = float(m.gain_margin[0]), float(m.w_pc[0])
     if not np.isfinite(Ku) or not np.isfinite(wu) or wu <= 0:
         raise ValueError("ziegler_nichols: the plant has no phase crossover, so no ultimate gain")
@@ -227,7 +227,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     return dataclasses.replace(res, info=info)
 
 
-def baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
+def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
               spaces=None, per_unit=1.0, controller=None, **settings):
     """Every baseline's gains for a plant (module docstring), in a fixed order.
 

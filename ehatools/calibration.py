@@ -15,7 +15,7 @@ The simulation
       emulator, ``u`` [command unit] -> valve volts ``command_gain * u``.
     * **Closed-loop record** (``controller`` given): the recorded reference drives the
       emulator inside the loop with the controller, as
-      :func:`ehatools.closedloop_validation.compare_closed_loop` does for the linear model; the loop
+      :func:`ehatools.recordedloop.compare_closed_loop` does for the linear model; the loop
       runs compiled (:class:`ehatools.pid.PIDBank`).
     * Positions are absolute (0 .. stroke) in the record's unit; ``length_scale`` is the
       record's position unit in metres (taken from ``data.output_unit`` for m, cm, mm).
@@ -1188,7 +1188,7 @@ def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed
         unstable, or a reference that leaves the stroke; and :func:`calibrate`'s errors.
     """
     from . import paper
-    from .arx import ARXModel, arx
+    from .arxmodel import ARXModel, arx
     from .closedloop import simulate_batch
     from .experiment import MultisineDesign, multisine
 

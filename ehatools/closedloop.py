@@ -37,7 +37,7 @@ DC gain times the step (as ``step_info(sys)``), while
 
 Plants: a discrete SISO ``control.TransferFunction``/``StateSpace`` with a
 numeric ``dt`` [s], or any object with ``.to_tf()`` returning one (e.g.
-:class:`ehatools.arx.ARXModel`).  It must be strictly proper (at least one
+:class:`ehatools.arxmodel.ARXModel`).  It must be strictly proper (at least one
 sample of delay), as every sampled physical plant is.
 """
 
@@ -51,7 +51,7 @@ import numpy as np
 from . import _linearcore
 from ._checks import check_finite, command_unit, gains_array, position_unit, positive_ts
 from .defaults import HORIZON
-from .loop import char_polynomials, deflate_integrator, plant_polynomials, schur_stable
+from .loopalgebra import char_polynomials, deflate_integrator, plant_polynomials, schur_stable
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse

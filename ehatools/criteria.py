@@ -12,8 +12,8 @@ import numpy as np
 
 from ._checks import command_unit, constraint_bounds, position_unit
 from .closedloop import sweep
-from .loop import loop_polynomials
-from .margins import margins
+from .loopalgebra import loop_polynomials
+from .margins import loop_margins
 from .table import CRITERIA, Criteria
 
 __all__ = ["evaluate_criteria", "check_constraints", "violation", "parse_evaluation"]
@@ -97,7 +97,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
 
     Step (r = ``step_amplitude``), sine (``sine_amplitude`` at ``sine_frequency``) and load
     (r = 0, ``load`` V at the plant input) responses by :func:`ehatools.closedloop.sweep` (the
-    linear discrete loop), and :func:`margins`.  Only the groups needed for ``which`` are run.
+    linear discrete loop), and :func:`loop_margins`.  Only the groups needed for ``which`` are run.
 
     Parameters
     ----------
@@ -132,7 +132,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     Raises
     ------
     ValueError
-        Unknown criterion name (names ``which``), or as :func:`margins` / ``sweep``.
+        Unknown criterion name (names ``which``), or as :func:`loop_margins` / ``sweep``.
     """
     names = list(CRITERIA) if which is None else [which] if isinstance(which, str) else list(which)
     _check_names(names, "which")
@@ -152,7 +152,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     if "load" in groups:
         v.update(sweep(plant, g, "load", duration=duration, amplitude=load, **sim).values)
     if "margins" in groups:
-        v.update(margins(plant, g, **pid).criteria().values)
+        v.update(loop_margins(plant, g, **pid).criteria().values)
     values = {k: np.asarray(v[k], float) for k in names}
     settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N, **weights)

@@ -1,7 +1,7 @@
 """Validated single-input single-output identification data.
 
 :class:`IOData` is the container the identification functions
-(:mod:`ehatools.arx`, :mod:`ehatools.validation`) accept.  It plays the role
+(:mod:`ehatools.arxmodel`, :mod:`ehatools.validation`) accept.  It plays the role
 of MATLAB's ``iddata``: a uniformly sampled input ``u`` and output ``y`` with a
 sampling time ``Ts``, names and units.  Every check happens when the object is
 built, so bad data fails early with a ValueError that names the column and

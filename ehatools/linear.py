@@ -1,6 +1,6 @@
 """Linear models of an emulated rig scenario: Jacobian at the operating point, ZOH at Ts.
 
-For the frequency-domain criteria (Ms, margins, :func:`ehatools.margins.margins`)
+For the frequency-domain criteria (Ms, margins, :func:`ehatools.margins.loop_margins`)
 on each scenario of :mod:`ehatools.uncertainty`, the nonlinear emulator
 (:func:`ehatools.emulator.rhs`) is linearised at an operating point x0
 (default mid-stroke at rest, ``P_L = 0``, ``x_v = 0``, ``u = 0``):

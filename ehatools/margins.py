@@ -1,6 +1,6 @@
 """Loop criteria of the discrete PID loop for many gain sets: sensitivity peaks, margins, noise gain.
 
-:func:`margins` computes them exactly for the simulated discrete loop (definitions and the
+:func:`loop_margins` computes them exactly for the simulated discrete loop (definitions and the
 frequency search in its Notes) on the grid of :func:`frequency_grid`; :func:`h2_norm` is the
 noise gain's H2 norm.
 """
@@ -11,11 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .loop import deflate_integrator, loop_polynomials, schur_stable
+from .loopalgebra import deflate_integrator, loop_polynomials, schur_stable
 from ._checks import command_unit, discrete_siso, position_unit
 from .table import Criteria, inf_where_unstable
 
-__all__ = ["Margins", "margins", "frequency_grid", "h2_norm", "gain_margin_notes"]
+__all__ = ["Margins", "loop_margins", "frequency_grid", "h2_norm", "gain_margin_notes"]
 
 _ZOOM_POINTS = 11
 _KEEP = 0.2          # grid maxima below (1 - _KEEP) x the row's best are not refined (broad peaks)
@@ -106,7 +106,7 @@ class Margins:
 
 
 def frequency_grid(Ts, n_log=160, n_lin=140):
-    """The base frequency grid of :func:`margins` on (0, pi/Ts].
+    """The base frequency grid of :func:`loop_margins` on (0, pi/Ts].
 
     Parameters
     ----------
@@ -293,7 +293,7 @@ def h2_norm(num, den):
     return np.sqrt(np.maximum(r, 0.0))
 
 
-def margins(plant, gains, derivative="backward", N=None) -> Margins:
+def loop_margins(plant, gains, derivative="backward", N=None) -> Margins:
     """Sensitivity peaks, gain/phase margins and noise gain of the PID loop for many gain sets.
 
     Parameters

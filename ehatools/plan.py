@@ -343,14 +343,14 @@ def _robust_proposal(plant, controller, min_gain_margin=2.0, max_doublings=10):
     Where a slower centre turns a stable one unstable (a conditionally stable loop: a real pole just
     outside z = 1 needs a minimum gain), the last stable centre is kept.
     """
-    from .margins import margins
+    from .margins import loop_margins
 
     proposal = propose_space(plant, controller=controller, name="proposed")
     if proposal.kind == "unstable":
         return proposal
     last_stable = None
     for _ in range(max_doublings):
-        m = margins(plant, [proposal.centre])
+        m = loop_margins(plant, [proposal.centre])
         if m.stable[0]:
             if m.gain_margin[0] >= min_gain_margin:
                 return proposal

@@ -526,7 +526,7 @@ def plot_loop(plant, gains, ax=None, n_points=600, position_unit="cm", input_uni
     Left: |L| and its phase with the gain margin (at the phase crossover) and the phase margin
     (at the gain crossover) marked.  Right: |S|, |T|, |PS| and |CS| with Ms marked.  Everything
     here comes from python-control (``frequency_response``, ``stability_margins``), independently of
-    :func:`ehatools.margins.margins`, so a notebook can set the two side by side.
+    :func:`ehatools.margins.loop_margins`, so a notebook can set the two side by side.
 
     Parameters
     ----------

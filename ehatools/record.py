@@ -3,7 +3,7 @@
 :func:`load_record` reads a record with the workbook's column mapping (``COLUMNS``);
 :func:`sample_range` turns the workbook's 1-based inclusive ranges into slices; :func:`identify`
 fits the ARX model every notebook uses (offset choices in its docstring).  Closed-loop
-validation of such a record: :mod:`ehatools.closedloop_validation`.
+validation of such a record: :mod:`ehatools.recordedloop`.
 
 A record without a command channel (only the set point r and the position y: the loop closed
 inside the rig's own controller) is read with the reference as the model's input
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ._checks import DataError, is_finite_real
-from .arx import ARXModel, arx
+from .arxmodel import ARXModel, arx
 from .faults import fault_warning
 from .filetype import describe, sniff
 from .formats import open_record
@@ -664,7 +664,7 @@ def identify(data, orders, estimation=None, validation=None, offset="keep", max_
     ------
     ValueError
         Unknown ``offset``, ``orders`` not three integers, a range outside the record, or any
-        error of :func:`ehatools.arx.arx` (orders too large, non-exciting input, ...).
+        error of :func:`ehatools.arxmodel.arx` (orders too large, non-exciting input, ...).
     """
     if offset not in OFFSETS:
         raise ValueError(f"OFFSET must be one of {OFFSETS}, got {offset!r}")

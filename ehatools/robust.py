@@ -2,7 +2,7 @@
 
 A gain set is judged on n_s rig scenarios (:mod:`ehatools.uncertainty`) at once,
 through :func:`ehatools.rig.run_scenarios` (time-domain criteria on the nonlinear
-emulator) and, for ``"Ms"``, through :func:`ehatools.margins.margins` on each scenario's linear model
+emulator) and, for ``"Ms"``, through :func:`ehatools.margins.loop_margins` on each scenario's linear model
 (:func:`ehatools.linear.linearise`).
 
 Cost over scenarios (per gain set, on the (n_s,) column of a criterion X):
@@ -35,7 +35,7 @@ from ._checks import constraint_bounds, gains_array, integer, is_finite_real
 from .evaluate import Evaluator, criteria_units
 from .params import EHAParams
 from .linear import linearise
-from .margins import margins
+from .margins import loop_margins
 from .rig import run_scenarios
 from .table import Criteria
 
@@ -211,7 +211,7 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
             raise ValueError(f"plants: {len(plants)} models for {len(scen)} scenarios")
         ms = np.empty((len(scen), g.shape[0]))
         for i, plant in enumerate(plants):
-            m = margins(plant, g, derivative=run_kw.get("derivative", "backward"), N=run_kw.get("N"))
+            m = loop_margins(plant, g, derivative=run_kw.get("derivative", "backward"), N=run_kw.get("N"))
             ms[i] = np.where(m.stable, m.Ms, np.inf)
             stable[i] &= m.stable
         out["Ms"] = ms

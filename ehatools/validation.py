@@ -18,7 +18,7 @@ import itertools
 import numpy as np
 
 from ._checks import check_bounded, integer
-from .arx import ARXModel, arx, check_orders, nmax_of, fpe_paper
+from .arxmodel import ARXModel, arx, check_orders, nmax_of, fpe_paper
 from .metrics import fit_percent
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
@@ -51,7 +51,7 @@ class CompareResult:
         ``"estimate"`` or ``"zero"``.
     x0 : numpy.ndarray
         Initial filter state used (zeros for ``"zero"``), see
-        :meth:`ehatools.arx.ARXModel.free_response`.
+        :meth:`ehatools.arxmodel.ARXModel.free_response`.
     output_name, output_unit, time_unit : str
         Labels for plots.
     """
@@ -74,7 +74,7 @@ def compare(model, data, initial="estimate"):
     measured input only.  ``initial="estimate"`` is the default, as in
     MATLAB: the simulated output is affine in the initial filter state x0,
     ``yhat = simulate(u) + F x0`` (``F`` from
-    :meth:`~ehatools.arx.ARXModel.free_response`), so x0 is the linear
+    :meth:`~ehatools.arxmodel.ARXModel.free_response`), so x0 is the linear
     least-squares solution that minimises ||y - yhat||.  Its fit is therefore
     never below that of ``initial="zero"`` (x0 = 0).  Models with an
     integrator (a pole at z = 1) are sensitive to this choice.

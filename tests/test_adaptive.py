@@ -8,7 +8,7 @@ from scipy.interpolate import RBFInterpolator
 
 import ehatools as eha
 from ehatools.adaptive import AdaptiveTuner, CubicRBF, tune_adaptive
-from ehatools.margins import margins
+from ehatools.margins import loop_margins
 
 BOX = np.array([[0.0, 1.0]] * 3)
 
@@ -90,7 +90,7 @@ def test_eq18_constrained_optimum_with_few_unstable_trials():
 
     def ev(g):
         r = eha.sweep(P, g, step_info=True)
-        m = margins(P, g)
+        m = loop_margins(P, g)
         return {"cost": r["step_ise"], "overshoot": r["overshoot"], "Ms": m.Ms}   # inf where unstable
 
     res = tune_adaptive(ev, [[0.1, 6], [0, 1], [0, 0.3]], x0=eha.paper.TABLE2["sine"], budget=30,

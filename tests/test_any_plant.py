@@ -62,7 +62,7 @@ def test_steps_1_7_on_a_stage_in_metres_near_the_brute_force(tmp_path):
     assert plan.references["step"]["amplitude"] == pytest.approx(0.018, rel=1e-6)     # 10 % of 0.18 m
     kw = dict(reference="step", duration=0.3, **plan.sim_kw("step"))
     res = eha.tune(setup.model, plan.space, plan.large_space, max_rounds=2, **kw)
-    assert eha.margins(setup.model, [res.gains]).stable[0]
+    assert eha.loop_margins(setup.model, [res.gains]).stable[0]
     axes = [np.geomspace(c / 100, c * 100, 7) for c in plan.proposal.centre]
     grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
     best = np.min(eha.sweep(setup.model, grid, step_info=False, **kw)["step_ise"])
@@ -138,12 +138,12 @@ def test_baselines_on_self_regulating_and_unstable_plants():
     G = ct.tf([2.0 * (1 - a)], [1, -a, 0], Ts)                      # a lag, self-regulating
     p = eha.propose_space(G)
     opt = eha.constrained_optimum(G, [[0.01, 2.0], [0.0, 5.0], [0.0, 0.1]], shape=(3, 3, 3), polish=False)
-    base = eha.baselines(G, optimum=opt, spaces=(p.space, p.large_space), tune_kw=dict(refine=False, duration=2.0))
+    base = eha.classical_baselines(G, optimum=opt, spaces=(p.space, p.large_space), tune_kw=dict(refine=False, duration=2.0))
     assert base["SIMC"] == pytest.approx(p.centre) and "Steps 1-7 (proposed)" in base
-    assert eha.margins(G, [base["Steps 1-7 (proposed)"]]).stable[0]
+    assert eha.loop_margins(G, [base["Steps 1-7 (proposed)"]]).stable[0]
     U = ct.tf([0.05], [1, -1.1, 0], Ts)                             # open-loop unstable
     with pytest.warns(UserWarning, match=r"SIMC left out: .*pole at z = 1.1"):
-        eha.baselines(U, optimum=opt, spaces=(p.space, p.large_space), tune_kw=dict(refine=False, duration=2.0))
+        eha.classical_baselines(U, optimum=opt, spaces=(p.space, p.large_space), tune_kw=dict(refine=False, duration=2.0))
 
 
 def test_engineering_notation_and_blank_missing():
@@ -206,7 +206,7 @@ def test_the_proposal_is_slowed_where_the_tight_centre_has_no_gain_margin():
                                orders=(2, 2, 1), estimation=(1, 7600), offset="estimate")
     plan = setup.design()
     assert plan.proposal.tau_c > 2 * plan.proposal.theta and "slowed from the tight" in plan.notes[0]
-    assert eha.margins(setup.model, [plan.proposal.centre]).gain_margin[0] >= 2.0
+    assert eha.loop_margins(setup.model, [plan.proposal.centre]).gain_margin[0] >= 2.0
     assert eha.sweep(setup.model, plan.large_space, **plan.sim_kw("step")).stable.all()
 
 
@@ -238,4 +238,4 @@ def test_a_held_set_point_and_a_pole_just_outside_z1():
     assert eha.check_references(refs, data, "r")
     plant = ct.tf([0.0007864, 0.001971], [1, -1.896, 0.8958], 1e-3)      # poles 1.0019 and 0.894
     proposal = _robust_proposal(plant, None)
-    assert eha.margins(plant, [proposal.centre]).stable[0]
+    assert eha.loop_margins(plant, [proposal.centre]).stable[0]

@@ -1,4 +1,4 @@
-"""Tests for ehatools.arx against MATLAB's published numbers, scipy and python-control."""
+"""Tests for ehatools.arxmodel against MATLAB's published numbers, scipy and python-control."""
 
 from decimal import Decimal
 from pathlib import Path
@@ -9,7 +9,7 @@ import pytest
 from scipy import signal
 
 from ehatools import paper
-from ehatools.arx import ARXModel, arx, check_excitation, fpe_current, fpe_paper
+from ehatools.arxmodel import ARXModel, arx, check_excitation, fpe_current, fpe_paper
 from ehatools.iodata import IOData
 
 DATA = Path(__file__).resolve().parents[1] / "data"

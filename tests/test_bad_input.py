@@ -218,7 +218,7 @@ P18 = eha.paper.eq18_tf()
 
 
 @pytest.mark.parametrize("call", [
-    lambda: eha.margins(P18, np.zeros((0, 3))),
+    lambda: eha.loop_margins(P18, np.zeros((0, 3))),
     lambda: eha.evaluate_criteria(P18, np.zeros((0, 3))),
     lambda: eha.run_scenarios(np.zeros((0, 3)), [eha.EHAParams()], duration=1.0),
     lambda: eha.robust_sweep(np.zeros((0, 3)), [eha.EHAParams()], duration=1.0),

@@ -7,7 +7,7 @@ import pytest
 from ehatools import paper
 from ehatools.baselines import constrained_optimum, phase_margin_design, ziegler_nichols
 from ehatools.criteria import evaluate_criteria
-from ehatools.margins import margins
+from ehatools.margins import loop_margins
 from ehatools.pid import PID
 
 P = paper.eq18_tf()
@@ -19,7 +19,7 @@ def test_phase_margin_design_meets_its_target_on_python_control():
     assert abs(L(np.exp(1j * wc * paper.TS))) == pytest.approx(1.0, rel=1e-9)
     pm = np.rad2deg(np.angle(L(np.exp(1j * wc * paper.TS)))) + 180
     assert pm == pytest.approx(60.0, abs=1e-6)
-    m = margins(P, g[None, :])
+    m = loop_margins(P, g[None, :])
     assert m.stable[0] and m.gain_margin[0] >= 2.0 and (g >= 0).all()
 
 

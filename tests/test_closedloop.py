@@ -6,7 +6,7 @@ import pytest
 
 from ehatools import paper
 from ehatools.closedloop import make_reference, simulate_batch, sweep
-from ehatools.loop import closed_loop_poles, schur_stable
+from ehatools.loopalgebra import closed_loop_poles, schur_stable
 from ehatools.pid import PID
 
 G = paper.eq18_tf()
@@ -163,7 +163,7 @@ def test_batch_equals_python_control_on_an_identified_arx_model_with_delay():
     """A real ARXModel with nk = 3 and nb + nk - 1 > na (dryer.dat, MATLAB's [2 2 3]), not only eq. (18)."""
     from pathlib import Path
 
-    from ehatools.arx import arx
+    from ehatools.arxmodel import arx
     from ehatools.iodata import IOData
 
     raw = np.loadtxt(Path(__file__).resolve().parents[1] / "data" / "dryer.dat")

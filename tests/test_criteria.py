@@ -1,4 +1,4 @@
-"""ehatools.margins.margins and the load sweep against python-control, on eq. (18) and an ARX with nk = 3."""
+"""ehatools.margins.loop_margins and the load sweep against python-control, on eq. (18) and an ARX with nk = 3."""
 
 import warnings
 from pathlib import Path
@@ -10,12 +10,12 @@ from scipy.optimize import minimize_scalar
 
 from ehatools import paper
 from ehatools.closedloop import simulate_batch, sweep
-from ehatools.margins import frequency_grid, h2_norm, margins
+from ehatools.margins import frequency_grid, h2_norm, loop_margins
 from ehatools.pid import PID, PIDBank
 
 
 def _dryer():
-    from ehatools.arx import arx
+    from ehatools.arxmodel import arx
     from ehatools.iodata import IOData
 
     raw = np.loadtxt(Path(__file__).resolve().parents[1] / "data" / "dryer.dat")
@@ -73,7 +73,7 @@ def test_margins_against_python_control(plant_name, derivative, N):
     P, box = PLANTS[plant_name]
     Ts = P.dt
     gains = _random_gains(box, 70, seed=7)
-    m = margins(P, gains, derivative=derivative, N=N)
+    m = loop_margins(P, gains, derivative=derivative, N=N)
     assert m.stable.sum() >= 50
     wmin = frequency_grid(Ts)[0]
     checked = 0
@@ -105,7 +105,7 @@ def test_noise_gain_against_impulse_response(plant_name, derivative, N):
     P, box = PLANTS[plant_name]
     Ts = P.dt
     gains = _random_gains(box, 60, seed=11)
-    m = margins(P, gains, derivative=derivative, N=N)
+    m = loop_margins(P, gains, derivative=derivative, N=N)
     for i in np.flatnonzero(m.stable)[:50]:
         C = PID(*gains[i], Ts, derivative, N).to_tf()
         Q = -ct.feedback(C, P)                  # noise at y -> u:  -C/(1 + C P)
@@ -127,7 +127,7 @@ def test_unstable_loops_flagged_without_warnings():
     gains = np.array([[0.709, 0.07, 0.0091], [5.0, 0.0, 0.0], [200.0, 50.0, 3.0]])
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        m = margins(paper.eq18_tf(), gains)
+        m = loop_margins(paper.eq18_tf(), gains)
     np.testing.assert_array_equal(m.stable, [True, False, False])
     assert np.isinf(m.Ms[1:]).all() and np.isinf(m.Mt[1:]).all() and np.isinf(m.noise_gain[1:]).all()
     np.testing.assert_array_equal(m.stable, simulate_batch(paper.eq18_tf(), gains, duration=20.0).stable)
@@ -135,10 +135,10 @@ def test_unstable_loops_flagged_without_warnings():
 
 def test_margins_on_table1_large_space_is_vectorised_and_matches_one_by_one():
     g = paper.D_LARGE.gains
-    m = margins(paper.eq18_tf(), g)
+    m = loop_margins(paper.eq18_tf(), g)
     assert m.Ms.shape == (1560,) and m.stable.all()
     for i in (0, 400, 1559):
-        one = margins(paper.eq18_tf(), g[i:i + 1])
+        one = loop_margins(paper.eq18_tf(), g[i:i + 1])
         for f in ("Ms", "Mt", "gain_margin", "phase_margin", "noise_gain"):
             assert getattr(one, f)[0] == pytest.approx(getattr(m, f)[i], rel=1e-9)
     df = m.to_frame()
@@ -148,18 +148,18 @@ def test_margins_on_table1_large_space_is_vectorised_and_matches_one_by_one():
 def test_bad_plants_and_ts_mismatch_name_the_argument():
     g = np.array([[0.7, 0.07, 0.0091]])
     with pytest.raises(ValueError, match="plant"):
-        margins(ct.tf([1], [1, 1]), g)                       # continuous time
+        loop_margins(ct.tf([1], [1, 1]), g)                       # continuous time
     with pytest.raises(ValueError, match="plant"):
-        margins(ct.rss(2, 2, 2, dt=0.05), g)                 # MIMO
+        loop_margins(ct.rss(2, 2, 2, dt=0.05), g)                 # MIMO
     with pytest.raises(ValueError, match="gains"):
-        margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, 0.1))
+        loop_margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, 0.1))
     with pytest.raises(ValueError, match="gains"):
-        margins(paper.eq18_tf(), PIDBank(g, 0.01))
+        loop_margins(paper.eq18_tf(), PIDBank(g, 0.01))
     with pytest.raises(ValueError, match="gains"):
-        margins(paper.eq18_tf(), np.ones((2, 2)))
+        loop_margins(paper.eq18_tf(), np.ones((2, 2)))
     # a PID with the right Ts gives the same numbers as the bare gains
-    a = margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, paper.TS))
-    b = margins(paper.eq18_tf(), g)
+    a = loop_margins(paper.eq18_tf(), PID(0.7, 0.07, 0.0091, paper.TS))
+    b = loop_margins(paper.eq18_tf(), g)
     assert a.Ms[0] == b.Ms[0] and a.noise_gain[0] == b.noise_gain[0]
 
 
@@ -172,7 +172,7 @@ def test_load_response_against_forced_response(plant_name, derivative, N, method
     P, box = PLANTS[plant_name]
     Ts = P.dt
     gains = _random_gains(box, 60, seed=3)
-    st = margins(P, gains, derivative=derivative, N=N).stable
+    st = loop_margins(P, gains, derivative=derivative, N=N).stable
     gains = gains[st][:50]
     assert gains.shape[0] == 50
     nt = 150
@@ -226,7 +226,7 @@ def test_criteria_agree_with_sweep_and_margins():
     np.testing.assert_array_equal(c["peak_u"], st["peak_u"])
     np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load")["load_iae"])
     np.testing.assert_array_equal(c["sine_ise"], sweep(P, g, "sine", frequency=0.1)["sine_ise"])
-    m = margins(P, g)
+    m = loop_margins(P, g)
     np.testing.assert_array_equal(c["Ms"], m.Ms)
     np.testing.assert_array_equal(c["noise_gain"], m.noise_gain)
     # unstable rows: inf everywhere a bound would be checked
@@ -288,7 +288,7 @@ def test_pareto_front_against_brute_force_and_plot():
 @pytest.mark.parametrize("plant_name", list(PLANTS))
 def test_narrow_resonances_are_not_missed(plant_name):
     """Loops with a closed-loop pole very close to the unit circle (a peak narrower than the grid)."""
-    from ehatools.loop import closed_loop_poles
+    from ehatools.loopalgebra import closed_loop_poles
 
     P, box = PLANTS[plant_name]
     Ts = P.dt
@@ -298,7 +298,7 @@ def test_narrow_resonances_are_not_missed(plant_name):
     ang = np.abs(np.angle(poles))
     sel = np.flatnonzero((r.max(axis=1) < 1) & np.any((r > 0.99) & (ang > 0.05) & (ang < 3.0), axis=1))[:8]
     assert sel.size >= 3
-    m = margins(P, g[sel])
+    m = loop_margins(P, g[sel])
     assert m.stable.all()
     for k, i in enumerate(sel):
         S = ct.feedback(1, PID(*g[i], Ts).to_tf() * P)
@@ -315,11 +315,11 @@ def test_near_critical_loop_on_the_arx331():
     # (5.756, 0.466, 0.197) on the ARX331 of data/eha_multisine.csv passes within 1.4e-4 of -1:
     # the float32 scan's |1 + L|^2 = |L|^2 + 2 Re L + 1 cancelled to an inf/NaN |T| row and margins
     # raised IndexError (found by differential evolution in bench_tuners). Ms, Mt against python-control.
-    from ehatools.arx import arx
+    from ehatools.arxmodel import arx
     from ehatools.iodata import read_csv
     P = arx(read_csv(Path(__file__).resolve().parents[1] / "data" / "eha_multisine.csv")[:1001], 3, 3, 1).to_tf()
     g = np.array([[5.75556056, 0.46578851, 0.19706388]])
-    m = margins(P, g)
+    m = loop_margins(P, g)
     assert m.stable[0] and m.Ms[0] > 1000
     L = PID(*g[0], P.dt).to_tf() * P
     assert m.Ms[0] == pytest.approx(_peak(ct.feedback(1, L), P.dt, np.abs), rel=1e-6)
@@ -329,11 +329,11 @@ def test_near_critical_loop_on_the_arx331():
 def test_gain_margin_notes_name_why_a_stable_loop_has_gm_below_1():
     import control as ct
 
-    from ehatools.margins import gain_margin_notes, margins
+    from ehatools.margins import gain_margin_notes, loop_margins
 
     # an unstable plant (pole at z = -1.05) stabilised by P: |L| = 2 at the phase crossover (Nyquist), GM = 0.5
     plant = ct.tf([-0.1], [1, 1.05], 0.05)
-    m = margins(plant, [[1.0, 0.0, 0.0]])
+    m = loop_margins(plant, [[1.0, 0.0, 0.0]])
     assert m.stable[0] and m.gain_margin[0] == pytest.approx(0.5, rel=1e-3)
     notes = gain_margin_notes(plant, m.gain_margin, m.stable)
     assert notes[0].startswith("GM 0.5 < 1: unstable open loop (plant pole at z = -1.05)")

@@ -6,7 +6,7 @@ import pytest
 
 from ehatools import paper
 from ehatools.closedloop import simulate_batch
-from ehatools.loop import closed_loop_poles
+from ehatools.loopalgebra import closed_loop_poles
 from ehatools.design import DesignSpace, colon_range, propose_space
 
 

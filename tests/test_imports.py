@@ -107,8 +107,8 @@ def test_every_module_imports(module):
 def test_the_public_names_load_on_first_use():
     """``import ehatools`` loads none of the heavy libraries (nor the record readers, nor do the record
     modules themselves); every name of ``__all__`` resolves, to
-    the object its module defines; a name that is both a module and its function is the function,
-    before and after the module is imported; an unknown name is an AttributeError."""
+    the object its module defines; no public name is also the name of a module (one would hide the
+    other once the module is imported); an unknown name is an AttributeError."""
     import subprocess
     import sys
 
@@ -118,14 +118,15 @@ def test_the_public_names_load_on_first_use():
             "print(heavy)\n"
             "import ehatools.formats, ehatools.timeaxis, ehatools.iodata\n"   # a reader is imported by the file that needs it
             "print(sorted(m for m in ('h5py', 'nptdms', 'asammdf', 'scipy', 'pandas') if m in sys.modules))\n"
-            "f = eha.margins\n"
-            "import ehatools.margins, ehatools.arx\n"
-            "print(callable(eha.margins) and eha.margins is f and eha.arx.__module__ == 'ehatools.arx')\n")
+            "f = eha.loop_margins\n"
+            "import ehatools.margins, ehatools.arxmodel\n"
+            "print(eha.loop_margins is f and eha.arx.__module__ == 'ehatools.arxmodel')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[:3] == ["[]", "[]", "True"], out
     import ehatools as eha
 
     where = {name: module for module, names in eha._PUBLIC.items() for name in names}
+    assert not set(where) & eha._SUBMODULES, "a public name that is also a module's name"
     for name in eha.__all__:
         home = importlib.import_module(f"ehatools.{where.get(name, name)}")
         assert getattr(eha, name) is (getattr(home, name) if name in where else home), name

@@ -75,7 +75,7 @@ def test_controller_weights_are_the_designs_settings():
 def test_no_controller_check_without_a_command(tmp_path):
     data = eha.load_record(_write(tmp_path / "axis.csv"), {"reference": "r"})
     with pytest.raises(ValueError, match="no command channel"):
-        eha.closedloop_validation.check_controller({"Kp": 1.0}, data)
+        eha.recordedloop.check_controller({"Kp": 1.0}, data)
 
 
 def test_a_record_without_a_command_scales_its_reference_as_the_input(tmp_path):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ehatools.arx import arx
+from ehatools.arxmodel import arx
 from ehatools.emulator import EHAParams
 from ehatools.experiment import MultisineDesign, run_experiment
 from ehatools.iodata import IOData

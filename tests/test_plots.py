@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.arx import arx
+from ehatools.arxmodel import arx
 from ehatools.closedloop import simulate_batch, sweep
 from ehatools.iodata import read_csv
 from ehatools.metrics import relative_errors
@@ -150,7 +150,7 @@ def test_plot_loop_marks_agree_with_margins():
     for g in ([4.844, 0.0, 0.00667], [0.968, 0.04, 0.0091], [3.0, 0.5, 0.05], [1.0, 0.0, 0.0]):
         ax = eha.plot_loop(model, g)
         labels = " ".join(t.get_text() for a in ax if a.get_legend() for t in a.get_legend().get_texts())
-        m = eha.margins(model, [g])
+        m = eha.loop_margins(model, [g])
         assert float(re.search(r"GM ([\d.]+)", labels).group(1)) == pytest.approx(m.gain_margin[0], abs=0.006)
         assert float(re.search(r"PM ([\d.]+)", labels).group(1)) == pytest.approx(m.phase_margin[0], abs=0.06)
         assert float(re.search(r"Ms ([\d.]+)", labels).group(1)) == pytest.approx(m.Ms[0], abs=0.006)

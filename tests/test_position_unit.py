@@ -3,7 +3,7 @@
 import numpy as np
 import ehatools as eha
 from ehatools import paper
-from ehatools.loop import closed_loop_poles
+from ehatools.loopalgebra import closed_loop_poles
 
 DATA = eha.read_csv(__import__("pathlib").Path(__file__).resolve().parents[1] / "data" / "eha_multisine.csv")
 

@@ -1,4 +1,4 @@
-"""ehatools.record and ehatools.closedloop_validation: one identification call, input offset, closed-loop
+"""ehatools.record and ehatools.recordedloop: one identification call, input offset, closed-loop
 validation of a closed-loop record."""
 
 import warnings
@@ -9,7 +9,7 @@ from scipy.signal import lfilter
 
 import ehatools as eha
 from ehatools.iodata import IOData
-from ehatools.closedloop_validation import (ControllerMismatchWarning, check_controller, compare_closed_loop,
+from ehatools.recordedloop import (ControllerMismatchWarning, check_controller, compare_closed_loop,
                                            controller_tf)
 from ehatools.record import identify, load_record, sample_range
 

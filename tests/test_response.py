@@ -215,7 +215,7 @@ def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
         import ehatools as eha
         from ehatools.widgets import readout_line
         for table in (res.criteria(), eha.evaluate_criteria(m, [[0.5, 0.05, 0.001]], duration=2.0),
-                      eha.margins(m, [[0.5, 0.05, 0.001]]).criteria()):
+                      eha.loop_margins(m, [[0.5, 0.05, 0.001]]).criteria()):
             assert table.command_unit == expected and f"Kp [{expected}/mm]" in table.to_frame().columns
         line = readout_line("model", res.criteria(), which=("peak_u",))
         assert line.endswith(f" {expected}") and "V" not in line.replace("model", "")

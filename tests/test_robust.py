@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.margins import margins
+from ehatools.margins import loop_margins
 from ehatools.linear import linearise
 from ehatools.rig import run_closed_loop
 from ehatools.evaluate import Evaluator
@@ -77,7 +77,7 @@ def test_scenario_criteria_and_evaluate_contract(scen):
     res = run_closed_loop(g, params=scen[3], duration=3.0)
     np.testing.assert_allclose(per["step_ise"][3], res.ise, rtol=1e-12)
     np.testing.assert_allclose(per["overshoot"][3], res.step.overshoot, rtol=1e-12)
-    np.testing.assert_allclose(per["Ms"][3], margins(linearise(scen[3]), g).Ms, rtol=1e-12)
+    np.testing.assert_allclose(per["Ms"][3], loop_margins(linearise(scen[3]), g).Ms, rtol=1e-12)
     ev = robust_evaluator(scen, cost="step_ise", aggregate_kind="cvar", alpha=0.5,
                           constraints={"overshoot": 5.0, "Ms": 1.6}, probability=0.8, duration=3.0)
     out = ev(g)
@@ -177,7 +177,7 @@ def test_rig_evaluator_gives_every_experiment_its_own_seed():
         one = run_closed_loop(g[:1], duration=2.0, seed=s)
         assert first["cost"][i] == pytest.approx(one.ise[0], rel=1e-12)
         assert first["overshoot"][i] == pytest.approx(one.step.overshoot[0], rel=1e-12)
-    np.testing.assert_allclose(first["Ms"], margins(model, g).Ms, rtol=1e-12)
+    np.testing.assert_allclose(first["Ms"], loop_margins(model, g).Ms, rtol=1e-12)
     again = rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0,
                           seed=7)
     np.testing.assert_array_equal(again(g)["cost"], first["cost"])    # same root seed, same experiments

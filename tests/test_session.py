@@ -223,9 +223,9 @@ def test_safety_gate_never_sends_an_unsafe_gain_set():
 
     res = tune_adaptive(rec, B, x0=(0.968, 0.04, 0.0091), budget=25, constraints={"overshoot": 5.0}, batch=4,
                         safe_model=model, safe_limits={"stable": True, "Ms": 1.8})
-    m = eha.margins(model, np.vstack(seen))
+    m = eha.loop_margins(model, np.vstack(seen))
     assert m.stable.all() and np.all(m.Ms <= 1.8)
     assert res.n_unstable == 0
     assert res.info["n_replaced"] == res.details["replaced"].sum() > 0
     plain = tune_adaptive(ev, B, x0=(0.968, 0.04, 0.0091), budget=25, constraints={"overshoot": 5.0}, batch=4)
-    assert np.any(eha.margins(model, plain.evaluated).Ms > 1.8)     # without the gate some would be unsafe
+    assert np.any(eha.loop_margins(model, plain.evaluated).Ms > 1.8)     # without the gate some would be unsafe

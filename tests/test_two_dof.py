@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import ehatools as eha
-from ehatools.arx import ARXModel
+from ehatools.arxmodel import ARXModel
 from ehatools.calibration import _controller
-from ehatools.closedloop_validation import ControllerMismatchWarning, compare_closed_loop
-from ehatools.loop import loop_polynomials
+from ehatools.recordedloop import ControllerMismatchWarning, compare_closed_loop
+from ehatools.loopalgebra import loop_polynomials
 from ehatools.pid import PID, PIDBank
 
 GAINS = np.array([[0.9, 0.05, 0.005], [0.7, 0.0, 0.01], [0.5, 0.07, 0.0]])   # [V/cm, V/(cm s), V s/cm]

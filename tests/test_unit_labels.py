@@ -64,7 +64,7 @@ def test_criteria_and_sweep_tables_take_the_plant_unit():
     cols = list(c.to_frame().columns)
     assert cols == ["Kp [V/mm]", "Ki [V/(mm s)]", "Kd [V s/mm]", "step_ise [mm² s]", "step_itae [mm s²]",
                     "noise_gain [V/mm]", "Ms", "stable"]
-    assert "noise_gain [V/mm]" in eha.margins(model, g).to_frame()
+    assert "noise_gain [V/mm]" in eha.loop_margins(model, g).to_frame()
     assert criterion_unit("load_iae", "m") == "m s" and criterion_unit("overshoot", "mm") == "%"
     s = sweep(model, paper.D)
     assert s.position_unit == "mm" and "step_ise [mm² s]" in s.to_frame()

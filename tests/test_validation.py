@@ -7,7 +7,7 @@ import pytest
 from scipy import signal
 
 from ehatools import paper
-from ehatools.arx import ARXModel, arx
+from ehatools.arxmodel import ARXModel, arx
 from ehatools.iodata import IOData
 from ehatools.validation import arxstruc, compare, model_facts, resid, selstruc, xcorr_biased
 

@@ -141,7 +141,7 @@ eha.report_design("constrained_optimum", opt.gains, model, DURATION, **plan.sim_
 # Steps 1–7 on Table 1, and the constrained optimum.
 
 # %%
-base = eha.baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURATION, **plan.sim_kw("step"), **setup.weights),
+base = eha.classical_baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURATION, **plan.sim_kw("step"), **setup.weights),
                      spaces=(plan.space, plan.large_space), per_unit=plan.per_unit, controller=getattr(plan.proposal, "centre", None),
                      **setup.weights)
 steps_name = next(k for k in base if k.startswith("Steps 1-7"))   # "(Table 1)" or "(proposed)"

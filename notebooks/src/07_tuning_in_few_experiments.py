@@ -139,7 +139,7 @@ print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} round
 print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
 print(f"observed ISE {adaptive.cost:.4g} {pos_unit}² s, overshoot {adaptive.values['overshoot']:.1f} %, "
       f"Ms {adaptive.values['Ms']:.2f}")
-model_unstable = int((~eha.margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
+model_unstable = int((~eha.loop_margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
 print(f"trials unstable on the identified model: {model_unstable} (failed runs: {adaptive.n_unstable}); "
       f"constraint-breaking trials: {adaptive.n_infeasible}")
 eha.report_design("tune_adaptive", adaptive.gains, model, DURATION, **plan.sim_kw("step"),

@@ -61,7 +61,7 @@ def study(name, plant, kp, span, path):
     others = {"the record's P loop": [kp, 0.0, 0.0], "Table 2 step (paper, per m)": np.asarray(paper.TABLE2["step"]) * 100,
               "Steps 1-7 without the command limits": unsaturated.gains}
     ise_o = eha.sweep(setup.model, np.array(list(others.values())), step_info=False, **kw)["step_ise"]
-    stable = bool(eha.margins(setup.model, [steps.gains]).stable[0])
+    stable = bool(eha.loop_margins(setup.model, [steps.gains]).stable[0])
     print(f"\n{name}: {plan.proposal.kind} model, step {plan.references['step']['amplitude']:.4g} m, "
           f"limits {STAGE_LIMITS} V, {DURATION:g} s")
     print(f"  brute force ({len(grid)} gain sets, {t_brute:.1f} s): ISE {brute[best]:.4e} m² s at "

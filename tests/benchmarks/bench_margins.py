@@ -3,7 +3,7 @@
 Run ``python tests/benchmarks/bench_margins.py [n_baseline]``.  Both run in the same process on
 eq. (18), backward-difference derivative:
 
-* batch: :func:`ehatools.margins.margins` on all of ``paper.D_LARGE`` at once (Ms, Mt, gain and
+* batch: :func:`ehatools.margins.loop_margins` on all of ``paper.D_LARGE`` at once (Ms, Mt, gain and
   phase margins with their crossovers, noise gain), best of 21 runs (the machine is shared);
 * baseline: per configuration, ``ct.stability_margins(L)`` (gain/phase margins, polynomial
   method) plus ``ct.frequency_response`` of S and T on the same number of frequencies for Ms and
@@ -21,7 +21,7 @@ import control as ct
 import numpy as np
 
 from ehatools import paper
-from ehatools.margins import frequency_grid, margins
+from ehatools.margins import frequency_grid, loop_margins
 from ehatools.pid import PID
 
 __all__ = []
@@ -45,11 +45,11 @@ def baseline(P, gains, w):
 def main(n_baseline=100):
     P = paper.eq18_tf()
     g = paper.D_LARGE.gains
-    margins(P, g)
+    loop_margins(P, g)
     times = []
     for _ in range(21):
         t0 = time.perf_counter()
-        m = margins(P, g)
+        m = loop_margins(P, g)
         times.append(time.perf_counter() - t0)
     t_batch = min(times)
     idx = np.linspace(0, len(g) - 1, n_baseline).round().astype(int)

@@ -349,7 +349,7 @@ def run_problem(name, truth, J, method_names, seeds, budget, noise, plant, batch
         walls[mname] = (time.perf_counter() - t0) / len(ss)
         R, bad, excess, unst = [], [], [], []
         for X, rows in runs:
-            unst.append(float(np.mean(~eha.margins(plant, np.asarray(X)[:budget]).stable)))
+            unst.append(float(np.mean(~eha.loop_margins(plant, np.asarray(X)[:budget]).stable)))
             rows = np.asarray(rows)
             rows = np.concatenate([rows, np.full(budget - len(rows), rows[-1] if len(rows) else -1)])
             X = np.asarray(X)

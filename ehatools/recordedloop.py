@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import is_finite_real
-from .arx import ARXModel
+from .arxmodel import ARXModel
 from .iodata import IOData
 from .metrics import fit_percent
 from .pid import PID

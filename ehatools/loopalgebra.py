@@ -1,7 +1,7 @@
 """The algebra of the discrete PID loop C(z) P(z): polynomials, closed-loop poles, stability.
 
 The loop is the paper's Fig. 8 (unity feedback, ``e = r - y``), the loop that
-:func:`ehatools.closedloop.simulate_batch` simulates and :func:`ehatools.margins.margins`
+:func:`ehatools.closedloop.simulate_batch` simulates and :func:`ehatools.margins.loop_margins`
 analyses.  With Ki = 0 the factor ``z - 1`` cancels in C(z): that mode is removed from the
 characteristic polynomial (:func:`deflate_integrator`).
 
