@@ -11,7 +11,8 @@ comparison.  Run from the repository root::
     python notebooks/printed_numbers.py compare build/before.json build/after.json
 
 ``compare`` prints, per notebook, the lines only in the first snapshot (``-``) and only in the
-second (``+``), and exits 1 when there are any.
+second (``+``), and exits 1 when there are any.  A line that left one notebook and appears in
+another (a cell moved between notebooks) is listed as moved (``>``) and is not a difference.
 """
 import json
 import re
@@ -46,20 +47,31 @@ def collect(folder, dest):
 
 
 def compare(a, b):
-    """Print the lines that differ between two snapshots; return their count."""
+    """Print the lines that differ between two snapshots; return their count (moved lines excluded)."""
     A, B = json.loads(Path(a).read_text()), json.loads(Path(b).read_text())
-    bad = 0
-    for name in sorted(set(A) | set(B)):
+    names = sorted(set(A) | set(B))
+    gone, new = {}, {}
+    for name in names:
         la, lb = A.get(name, []), B.get(name, [])
         sa, sb = set(la), set(lb)
-        gone = [l for l in la if l not in sb and not TIMING.search(l)]
-        new = [l for l in lb if l not in sa and not TIMING.search(l)]
-        print(f"== {name}: {len(la)} -> {len(lb)} lines; {len(gone)} gone, {len(new)} new")
-        for l in gone[:40]:
+        gone[name] = [l for l in la if l not in sb and not TIMING.search(l)]
+        new[name] = [l for l in lb if l not in sa and not TIMING.search(l)]
+    arrived = {l: n for n in names for l in B.get(n, [])}
+    left = {l for n in names for l in A.get(n, [])}
+    bad = 0
+    for name in names:
+        moved = [l for l in gone[name] if l in arrived and arrived[l] != name]
+        g = [l for l in gone[name] if l not in arrived or arrived[l] == name]
+        n_ = [l for l in new[name] if l not in left]
+        print(f"== {name}: {len(A.get(name, []))} -> {len(B.get(name, []))} lines; {len(g)} gone, {len(n_)} new, "
+              f"{len(moved)} moved out")
+        for l in moved[:40]:
+            print(f"  > {arrived[l]}: " + l[:150])
+        for l in g[:40]:
             print("  - " + l[:160])
-        for l in new[:40]:
+        for l in n_[:40]:
             print("  + " + l[:160])
-        bad += len(gone) + len(new)
+        bad += len(g) + len(n_)
     return bad
 
 
