@@ -56,7 +56,7 @@ STAGES = {
     "plan": "design",
     "params": "emulator", "emulator": "emulator", "measurement": "emulator", "experiment": "emulator",
     "rig": "emulator", "linear": "emulator", "uncertainty": "emulator", "robust": "emulator",
-    "calibration": "emulator", "identifiability": "emulator",
+    "calibration": "emulator", "identifiability": "emulator", "paperrig": "emulator",
     "session": "sessions",
     "export": "export", "targets": "export", "loopcheck": "export", "codegen": "export",
     "plots": "plots", "widgets": "plots", "style": "plots",

@@ -8,7 +8,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``timeaxis``    logged time stamps checked against a uniform grid, multi-rate channels resampled
 - ``arxmodel``    ARX least squares in MATLAB's conventions, ``ARXModel``
 - ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
-- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-10): compiled Rosenbrock steps, RK4 reference
+- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-9): compiled Rosenbrock steps, RK4 reference
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
@@ -143,7 +143,7 @@ __all__ = [
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "loop_margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
-    "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
+    "calibration", "calibrate", "Calibration", "CalibrationWarning", "paperrig", "twin", "emulated_rig", "EmulatedRig",
     "notebook_setup", "NotebookSetup",
     "is_shipped", "finding", "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
     "p_law_fit", "PLawFit",

@@ -81,7 +81,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 import math
-import numbers
 import time
 import warnings
 
@@ -89,7 +88,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .emulator import ParamColumns, held_pressure, run_loop
+from ._checks import is_finite_real, length_unit
+from .emulator import COMMON_FIELDS, ParamColumns, held_pressure, run_loop
 from .identifiability import CHI2_95, Whiteness, profile_check, profile_points, whiteness
 from .progress import progress_bar
 from .iodata import IOData
@@ -100,8 +100,7 @@ from .pid import PID, PIDBank
 from .record import reference_name, reference_signal, sample_range
 
 __all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "ABSOLUTE_TOLERANCE",
-           "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "LENGTH_UNITS", "read_back_paper_rig", "PaperRigReadBack",
-           "integrating_gain", "DATASHEET_DP", "SENSITIVITY_LIMIT", "STROKE_SLACK", "noise_sigma"]
+           "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "SENSITIVITY_LIMIT", "STROKE_SLACK", "noise_sigma"]
 
 #: The 95 % half-width a parameter may have to count as identifiable, as a share of its value.
 RELATIVE_TOLERANCE = 0.05
@@ -126,8 +125,6 @@ DEFAULT_BOUNDS = {
 }
 _SCALE = {"coulomb_friction": 100.0, "viscous_friction": 1000.0, "leakage": 1e-12, "load_force": 1000.0,
           "valve_offset": 0.1}
-#: Fields a calibration cannot free: the measurement chain, the geometry the positions are measured in.
-_FIXED = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
 _STEP = 1e-3          # forward-difference step, share of each parameter's scale
 #: The Rosenbrock tolerances of the calibration's simulations (x_p [m], v_p [m/s], P_L [Pa]): a tenth of
 #: the emulator's default, so that the forward differences of the Jacobian see a parameter's effect and not
@@ -282,7 +279,7 @@ class Calibration:
         x = (_rest_state(self.params, _inside(exp.y[0] - self.position_offset, self.length_scale, self.params))
              if x0 is None else np.asarray(x0, float))
         return _run(self.params, exp, self.controller, self.length_scale, x, len(exp.y), noise=noise,
-                    seed=seed, record=True, offset=self.position_offset)
+                    seed=seed, full=True, offset=self.position_offset)
 
     def to_frame(self) -> pd.DataFrame:
         """One row per free parameter: estimate, 95 % interval, half-width, identifiable, reason.
@@ -345,7 +342,7 @@ def _free_names(free, params):
     for k in free:
         if not isinstance(k, str) or k not in names:
             raise ValueError(f"free: {k!r} is not an EHAParams field (fields: {', '.join(sorted(names))})")
-        if k in _FIXED:
+        if k in COMMON_FIELDS:     # the measurement chain and the stroke the positions are measured in
             raise ValueError(f"free: {k!r} is a setting of the measurement chain or the stroke, not a "
                              f"calibration parameter; set it in params")
     if len(set(free)) != len(free):
@@ -387,13 +384,11 @@ def _bounds(free, params, bounds):
 
 
 def _length_scale(data, length_scale):
+    """The record's position unit in metres: ``length_scale``, or the unit's (:data:`~ehatools.measurement.LENGTH_UNITS`)."""
     if length_scale is None:
-        unit = (data.output_unit or "").strip()
-        if unit not in LENGTH_UNITS:
-            raise ValueError(f"the record's position unit {unit!r} is not a length the calibration knows "
-                             f"({', '.join(LENGTH_UNITS)}): give length_scale, the position unit in metres")
-        return LENGTH_UNITS[unit]
-    if not (isinstance(length_scale, numbers.Real) and math.isfinite(length_scale) and length_scale > 0):
+        return LENGTH_UNITS[length_unit(data.output_unit, LENGTH_UNITS, "calibrate",
+                                        ": give length_scale, the position unit in metres")]
+    if not (is_finite_real(length_scale) and length_scale > 0):
         raise ValueError(f"length_scale must be a positive number of metres per position unit, got {length_scale!r}")
     return float(length_scale)
 
@@ -455,12 +450,17 @@ def _inside(y, length_scale, params):
     return float(np.clip(y * length_scale, 0.0, params.stroke))
 
 
-def _experiment(data, rng, controller, length_scale, params, reference=None, offset=0.0, check=True):
+def _experiment(data, span, controller, length_scale, params, reference=None, offset=0.0, check=True):
+    """One record as the fit sees it: its drive, its positions and ``span`` (1-based inclusive samples, None: all).
+
+    ``offset`` [record unit] is the record's reading at the emulator's zero; with ``check`` the
+    positions must lie on the stroke, within :func:`_slack`.
+    """
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
-    first, last = (0, data.N - 1) if rng is None else (rng[0] - 1, rng[1] - 1)
-    if rng is not None:
-        sample_range(data, rng, "estimation")
+    first, last = (0, data.N - 1) if span is None else (span[0] - 1, span[1] - 1)
+    if span is not None:
+        sample_range(data, span, "estimation")
     if controller is not None:
         try:
             r = reference_signal(data, reference)
@@ -490,8 +490,12 @@ def _rest_state(p, x_p):
     return np.array([x_p, 0.0, held_pressure(p), 0.0])
 
 
-def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record=False, offset=0.0):
-    """Simulate experiment ``exp`` from its first sample to ``stop`` (exclusive), columns per parameter set.
+def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, full=False, offset=0.0):
+    """Simulate experiment ``exp`` to ``stop`` (exclusive), one column per parameter set.
+
+    By default from the first sample of its estimation span, returning the simulated positions
+    [record unit] and the piston paths [m]; ``full=True`` runs one parameter set from the record's
+    first sample and returns the whole :class:`~ehatools.emulator.EmulatorRun`, in the record's unit.
 
     ``offset`` [record unit], scalar or one per parameter set: the record's reading at the emulator's
     zero; the reference of a closed loop is moved by it, and the simulated position returned with it.
@@ -501,7 +505,7 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
     params = ps[0] if n == 1 else ParamColumns(ps, np.arange(n))
     x0 = np.asarray(x0, dtype=float).reshape(4, -1)
     off = np.broadcast_to(np.asarray(offset, dtype=float), (n,))
-    drive = exp.drive[exp.first if not record else 0:stop]
+    drive = exp.drive[0 if full else exp.first:stop]
     if controller is None:
         bank = None
     else:
@@ -514,7 +518,7 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
     run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed,
                    atol=_ATOL)
     to_rec = 1.0 / (length_scale * M_TO_CM)
-    if not record:
+    if not full:
         return run.y * to_rec + off[:, None], run.x_p
     r = None if controller is None else exp.drive[:stop] * to_rec
     y = run.y[0] * to_rec + off[0]
@@ -606,8 +610,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     ls = _length_scale(data, length_scale)
     ctrl = _controller(controller, data.Ts)
     est_off = isinstance(position_offset, str) and position_offset == "estimate"
-    if not est_off and not (isinstance(position_offset, numbers.Real) and not isinstance(position_offset, bool)
-                            and math.isfinite(position_offset)):
+    if not est_off and not is_finite_real(position_offset):
         raise ValueError(f"position_offset must be a finite number [position unit] or 'estimate', "
                          f"got {position_offset!r}")
     records = [data] + list(experiments or ())
@@ -1017,229 +1020,3 @@ def _report(free, est, sd, corr, ident, linear, sens, profiles, tol, one_way, di
     if not converged:
         lines.append(f"The fit did not converge ({message}); the intervals are those of the last iterate.")
     return reasons, tuple(lines)
-
-
-# ------------------------------------------------------------------- the paper's rig, read back
-
-#: Pressure drop at which RE 29105 rates the 4WREE6's flow (4-32 L/min at 10 bar) [Pa].
-DATASHEET_DP = 10e5
-
-
-@dataclass(frozen=True, eq=False)
-class PaperRigReadBack:
-    """What eq. (18) implies for the emulator's physical rig (:func:`read_back_paper_rig`).
-
-    Attributes
-    ----------
-    record : IOData
-        The record simulated from eq. (18): closed loop ``u = Kp (r - y)`` [V], position [cm].
-    integrating_gain : float
-        Eq. (18)'s velocity gain ``B(1) / (A(q) / (1 - q^-1))(1) / Ts`` [cm/(s V)], computed.
-    pair : complex
-        Eq. (18)'s upper complex pole [-].
-    pair_frequency, pair_damping : float
-        Its natural frequency ``|ln z| / Ts / (2 pi)`` [Hz] and damping ``-Re(ln z)/|ln z|`` [-].
-    flow_full_command : float
-        Flow for eq. (18)'s velocity at full command, ``gain u_max A_p`` [m^3/s].
-    flow_at_datasheet_dp : float
-        The same, scaled by ``sqrt(10 bar / P_s)`` (``q ~ sqrt(dp)``, the whole supply across the
-        valve at no load) to RE 29105's rating drop [m^3/s].
-    mass_for_pair : float
-        The moving mass that puts ``omega_h = sqrt(4 beta_e A_p^2 / (V_t m))`` on the pair, at the
-        starting ``bulk_modulus`` [kg].
-    bulk_modulus_for_pair : float
-        The effective bulk modulus that does so at the starting ``mass`` [Pa].
-    pressure_for_mass_pair : float
-        Peak load pressure ``mass_for_pair |y''| / A_p`` that the record's acceleration would need
-        with that mass [Pa].
-    pinned : Calibration
-        The emulator with ``bulk_modulus_for_pair`` and the viscous friction of the pair's damping,
-        ``rated_flow`` fitted.
-    free : Calibration
-        The emulator from the starting rig, ``free_fields`` fitted.
-    arx_pinned, arx_free : ARXModel
-        ARX331 of each calibrated emulator's simulated record (``eha.arx``, as notebook 01); a
-        model without a complex pair shows NaN pair columns in :meth:`to_frame`.
-    """
-
-    record: IOData
-    integrating_gain: float
-    pair: complex
-    pair_frequency: float
-    pair_damping: float
-    flow_full_command: float
-    flow_at_datasheet_dp: float
-    mass_for_pair: float
-    bulk_modulus_for_pair: float
-    pressure_for_mass_pair: float
-    pinned: Calibration
-    free: Calibration
-    arx_pinned: object
-    arx_free: object
-
-    def summary(self) -> str:
-        """The free fit's report, titled as what it is: the emulator fitted to eq. (18)'s simulated record.
-
-        Not a calibration of the user's record: a notebook prints this whatever its ``CALIBRATION``.
-
-        Returns
-        -------
-        str
-        """
-        return self.free.summary(title=f"eq. (18) read back: the emulator fitted to eq. (18)'s simulated record "
-                                       f"(free: {', '.join(self.free.free)})")
-
-    def to_frame(self) -> pd.DataFrame:
-        """Eq. (18) and the two calibrated emulators side by side.
-
-        Returns
-        -------
-        pandas.DataFrame
-            Rows ``eq. (18)``, ``emulator, pair pinned``, ``emulator, free``; columns
-            ``velocity gain [cm/(s V)]`` (from each ARX331), ``pair |z|``, ``pair angle [rad]``,
-            ``pair [Hz]``, ``fit [%]`` (the emulator's output-error fit to the eq. (18) record).
-        """
-        rows = {"eq. (18)": (self.integrating_gain, self.pair, None)}
-        for name, cal, m in (("emulator, pair pinned", self.pinned, self.arx_pinned),
-                             ("emulator, free", self.free, self.arx_free)):
-            rows[name] = (integrating_gain(m.A, m.B, m.Ts), _upper_pole(m.A), cal.fit)
-        return pd.DataFrame({k: {"velocity gain [cm/(s V)]": g, "pair |z|": abs(z), "pair angle [rad]": np.angle(z),
-                                 "pair [Hz]": _pair_hz(z, self.record.Ts)[0], "fit [%]": f}
-                             for k, (g, z, f) in rows.items()}).T
-
-
-def integrating_gain(A, B, Ts):
-    """Velocity gain of a discrete model with a pole at z = 1: ``B(1) / A_r(1) / Ts``, ``A = (1 - q^-1) A_r``.
-
-    Parameters
-    ----------
-    A, B : array_like
-        Polynomials in q^-1 (MATLAB convention); ``A``'s pole nearest z = 1 is divided out.
-    Ts : float
-        Sample interval [s].
-
-    Returns
-    -------
-    float
-        [output unit / (s input unit)].
-    """
-    A = np.asarray(A, dtype=float)
-    roots = np.roots(A)
-    one = roots[np.argmin(np.abs(roots - 1.0))].real
-    A_r = np.polydiv(A, [1.0, -one])[0]
-    return float(np.sum(B) / np.sum(A_r) / Ts)
-
-
-def _upper_pole(A):
-    """The complex pole with the largest imaginary part; NaN when every pole is real."""
-    roots = np.roots(np.asarray(A, dtype=float))
-    roots = roots[roots.imag > 1e-9]
-    return complex(roots[np.argmax(roots.imag)]) if roots.size else complex(np.nan, np.nan)
-
-
-def _pair_hz(z, Ts):
-    s = np.log(z) / Ts
-    return float(abs(s) / (2 * math.pi)), float(-s.real / abs(s))
-
-
-def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed=0,
-                        free=("rated_flow", "valve_tau"), max_nfev=30):
-    """Calibrate the emulator to a record simulated from eq. (18), and read back the rig it implies.
-
-    The record: eq. (18) (:func:`ehatools.paper.eq18_tf`, positions taken as cm) in the closed
-    loop ``u = kp (r - y)``, ``r`` = mid-stroke plus the shipped experiment's multisine
-    (``MultisineDesign().frequencies``, 0.05-2 Hz), at the paper's Ts = 0.05 s, noise free.
-    Eq. (18)'s figures: its velocity gain (:func:`integrating_gain`) and its complex pole pair.
-    The hydraulic natural frequency (Merritt 1967, *Hydraulic Control Systems*)
-    ``omega_h = sqrt(4 beta_e A_p^2 / (V_t m))`` gives the mass, or the bulk modulus, that would
-    put the emulator's hydraulic mode on that pair; the velocity gain gives the flow at full
-    command. Two calibrations (:func:`calibrate`, output error, in the loop):
-
-    * **pinned**: ``bulk_modulus`` set for the pair, ``viscous_friction`` for its damping
-      (``2 zeta omega = b/m + 4 beta_e C_T / V_t``), ``rated_flow`` fitted;
-    * **free**: ``free`` fitted from ``params``.
-
-    Parameters
-    ----------
-    params : EHAParams, optional
-        The starting rig; default the shipped rig without Coulomb friction (eq. (18) is linear,
-        and the tanh friction acts as a viscous ``F_c / v_s`` near rest).
-    kp : float
-        Gain of the stabilising P loop [V/cm] (eq. (18) integrates).
-    amplitude : float
-        Amplitude of each sine of the reference [cm].
-    n_samples : int
-        Record length [samples].
-    seed : int
-        Seed of the multisine's phases.
-    free : sequence of str
-        The fields of the free calibration [-].
-    max_nfev : int
-        Budget of each calibration [simulations].
-
-    Returns
-    -------
-    PaperRigReadBack
-
-    Raises
-    ------
-    ValueError
-        ``kp`` or ``amplitude`` not positive, ``n_samples`` below 100, a loop that eq. (18) makes
-        unstable, or a reference that leaves the stroke; and :func:`calibrate`'s errors.
-    """
-    from . import paper
-    from .arxmodel import ARXModel, arx
-    from .closedloop import simulate_batch
-    from .experiment import MultisineDesign, multisine
-
-    p0 = replace(EHAParams(), coulomb_friction=0.0) if params is None else params
-    if not isinstance(p0, EHAParams):
-        raise ValueError(f"params must be an EHAParams, got {type(p0).__name__}")
-    for name, v in (("kp", kp), ("amplitude", amplitude)):
-        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-    if not isinstance(n_samples, numbers.Integral) or n_samples < 100:
-        raise ValueError(f"n_samples must be an integer >= 100, got {n_samples!r}")
-    Ts = paper.TS
-    eq18 = ARXModel(paper.A, paper.B, Ts)
-    t = np.arange(n_samples) * Ts
-    r0 = 0.5 * p0.stroke * M_TO_CM
-    dr = multisine(t, MultisineDesign().frequencies, amplitude, seed)
-    res = simulate_batch(eq18, [[kp, 0.0, 0.0]], reference=dr, duration=n_samples * Ts, step_info=False)
-    if not bool(np.all(res.stable)):
-        raise ValueError(f"eq. (18) in the loop u = {kp} (r - y) is unstable: choose a smaller kp")
-    y = r0 + res.y[0][:n_samples]
-    if y.min() <= 0 or y.max() >= p0.stroke * M_TO_CM:
-        raise ValueError(f"the record leaves the stroke ({y.min():.3g} .. {y.max():.3g} cm): lower amplitude")
-    data = IOData(u=res.u[0][:n_samples], y=y, Ts=Ts, extra={"r": r0 + dr}, input_unit="V", output_unit="cm")
-
-    gain = integrating_gain(paper.A, paper.B, Ts)
-    z = _upper_pole(paper.A)
-    f_pair, zeta = _pair_hz(z, Ts)
-    w = 2 * math.pi * f_pair
-    A_p, V_t = p0.area, p0.total_volume
-    leak = 4 * p0.leakage / V_t                     # 4 C_T / V_t [1/(s Pa)]
-    m_pair = 4 * p0.bulk_modulus * A_p ** 2 / (V_t * w ** 2)
-    beta_pair = w ** 2 * V_t * p0.mass / (4 * A_p ** 2)
-    b_pair = max(p0.mass * (2 * zeta * w - beta_pair * leak), 0.0)
-    acc = np.abs(np.diff(y, 2)).max() / Ts ** 2 / M_TO_CM
-    q_full = gain / M_TO_CM * p0.u_max * A_p
-
-    ctrl = {"Kp": kp}
-    pinned_p = replace(p0, bulk_modulus=beta_pair, viscous_friction=b_pair)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        pinned = calibrate(data, params=pinned_p, free=("rated_flow",), controller=ctrl, max_nfev=max_nfev,
-                           progress=False)
-        freecal = calibrate(data, params=p0, free=free, controller=ctrl, max_nfev=max_nfev, progress=False)
-
-    def arx331(cal):
-        run = cal.simulate(data)
-        return arx(IOData(u=run.u, y=run.y, Ts=Ts), *paper.ORDERS)
-
-    return PaperRigReadBack(record=data, integrating_gain=gain, pair=z, pair_frequency=f_pair, pair_damping=zeta,
-                            flow_full_command=q_full,
-                            flow_at_datasheet_dp=q_full * math.sqrt(DATASHEET_DP / p0.supply_pressure),
-                            mass_for_pair=m_pair, bulk_modulus_for_pair=beta_pair,
-                            pressure_for_mass_pair=m_pair * acc / A_p, pinned=pinned, free=freecal,
-                            arx_pinned=arx331(pinned), arx_free=arx331(freecal))

@@ -23,7 +23,7 @@ from .metrics import fit_percent
 
 __all__ = ["CompareResult", "compare", "ResidResult", "resid", "xcorr_biased",
            "OrderTable", "arxstruc", "selstruc", "ModelFacts", "model_facts",
-           "persistence_loss"]
+           "persistence_loss", "integrating_gain"]
 
 Z99 = 2.58  # two-sided 99 % point of the normal distribution (MATLAB resid)
 
@@ -576,3 +576,25 @@ def model_facts(model, tol=1e-3, integrator_tol=1e-2):
                       max_pole_radius=float(r.max()) if r.size else 0.0,
                       max_zero_radius=float(zr.max()) if zr.size else 0.0, tol=float(tol),
                       integrator_tol=float(integrator_tol))
+
+
+def integrating_gain(A, B, Ts):
+    """Velocity gain of a discrete model with a pole at z = 1: ``B(1) / A_r(1) / Ts``, ``A = (1 - q^-1) A_r``.
+
+    Parameters
+    ----------
+    A, B : array_like
+        Polynomials in q^-1 (MATLAB convention); ``A``'s pole nearest z = 1 is divided out.
+    Ts : float
+        Sample interval [s].
+
+    Returns
+    -------
+    float
+        The gain from the input to the output's rate of change [output unit / (s input unit)].
+    """
+    A = np.asarray(A, dtype=float)
+    roots = np.roots(A)
+    one = roots[np.argmin(np.abs(roots - 1.0))].real
+    A_r = np.polydiv(A, [1.0, -one])[0]
+    return float(np.sum(B) / np.sum(A_r) / Ts)

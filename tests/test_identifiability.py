@@ -141,16 +141,21 @@ def test_noise_below_zero_is_accepted_and_far_outside_refused():
 
 
 def test_read_back_of_eq18_is_not_called_a_calibrated_emulator(small):
-    """Notebook 05 prints the eq. (18) read-back's report whatever CALIBRATION is: titled as the read-back."""
+    """The notebook prints the eq. (18) read-back's report whatever CALIBRATION is: titled as the read-back."""
     cal = small[2]
-    rb = eha.calibration.PaperRigReadBack(None, 0.0, 0j, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pinned=cal, free=cal,
-                                          arx_pinned=None, arx_free=None)
+    rb = eha.paperrig.PaperRigReadBack(None, 0.0, 0j, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pinned=cal,
+                                       calibration=cal, arx_pinned=None, arx_free=None)
     assert cal.summary().startswith("calibrated emulator (closed-loop record, 3 free parameters")
     text = rb.summary()
     assert text.startswith("eq. (18) read back") and "calibrated emulator" not in text
-    src = (Path(__file__).resolve().parents[1] / "notebooks" / "src" / "05_simulation_vs_experiment.py").read_text()
-    section = src[src.index("## The paper's rig, read back"):src.index("## Simulation and \"experiment\"")]
-    assert "rb.summary()" in section and ".free.summary()" not in section
+    heading = "# ## The paper's rig, read back"
+    sources = [p.read_text() for p in sorted((Path(__file__).resolve().parents[1] / "notebooks" / "src").glob("*.py"))]
+    src = next(text for text in sources if heading in text)            # the notebook that reads the rig back
+    section = src[src.index(heading):]
+    end = section.find("\n# ## ", len(heading))                       # the next heading, if any
+    section = section if end < 0 else section[:end]
+    assert "rb.summary()" in section
+    assert ".calibration.summary()" not in section and ".pinned.summary()" not in section
 
 
 def test_a_notebook_rig_on_a_stiff_loop_claims_no_twin(capsys):

@@ -1,4 +1,4 @@
-"""Tests of ehatools.calibration.read_back_paper_rig: eq. (18)'s figures and the emulator calibrated to it."""
+"""Tests of ehatools.paperrig.read_back_paper_rig: eq. (18)'s figures and the emulator calibrated to it."""
 
 import math
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.calibration import integrating_gain, read_back_paper_rig
+from ehatools.paperrig import read_back_paper_rig
+from ehatools.validation import integrating_gain
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +20,7 @@ def test_eq18_figures(rb):
     assert rb.pair == pytest.approx(0.6185 + 0.4455j, abs=1e-4)
     assert rb.pair_frequency == pytest.approx(2.167, abs=1e-3) and rb.pair_damping == pytest.approx(0.399, abs=1e-3)
     # omega_h = sqrt(4 beta_e A^2 / (V_t m)) at the implied values reproduces the pair
-    p = rb.free.params
+    p = rb.calibration.params
     w = 2 * math.pi * rb.pair_frequency
     assert math.sqrt(4 * p.bulk_modulus * p.area ** 2 / (p.total_volume * rb.mass_for_pair)) == pytest.approx(w)
     assert math.sqrt(4 * rb.bulk_modulus_for_pair * p.area ** 2 / (p.total_volume * p.mass)) == pytest.approx(w)
@@ -36,7 +37,7 @@ def test_free_emulator_reads_back_the_flow(rb):
     frame = rb.to_frame()
     g = frame.loc["emulator, free", "velocity gain [cm/(s V)]"]
     assert 0.7 * rb.integrating_gain < g < 1.05 * rb.integrating_gain
-    assert rb.free.fit > 80 > rb.pinned.fit                               # the free emulator fits better than the pinned pair
+    assert rb.calibration.fit > 80 > rb.pinned.fit                               # the free emulator fits better than the pinned pair
     assert math.isnan(frame.loc["emulator, free", "pair [Hz]"])          # no complex pair in its ARX331
 
 
