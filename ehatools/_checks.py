@@ -22,7 +22,7 @@ import numpy as np
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
     "gains_array", "discrete_siso", "position_unit", "command_unit", "check_bounded", "constraint_bounds",
-    "box_bounds", "noise_seeds",
+    "box_bounds", "noise_seeds", "length_unit",
     "METHODS", "DEFAULT_METHOD", "integrator_method", "rosenbrock_atol",
 ]
 
@@ -481,3 +481,29 @@ def box_bounds(bounds, where="bounds", d=None, open_high=False, strict=False):
         fin = "finite low and high (high may be inf)" if open_high else "finite"
         raise DataError(f"{where} must be {fin} with low {rel} high per gain, got {b.tolist()}")
     return b
+
+
+def length_unit(unit, lengths, where, advice=""):
+    """A record's position unit, if it is a length: the package's one check of it.
+
+    Parameters
+    ----------
+    unit : str or None
+        The record's position unit (``IOData.output_unit``); surrounding blanks are ignored.
+    lengths : mapping of str to float
+        The known lengths and their size [m] (:data:`ehatools.measurement.LENGTH_UNITS`).
+    where : str
+        Who needs the length, for the message (e.g. ``"CALIBRATION"``, ``"calibrate"``).
+    advice : str
+        What the user can do instead, appended to the message.
+
+    Returns
+    -------
+    str
+        The unit, stripped: a key of ``lengths``.
+    """
+    unit = (unit or "").strip()
+    if unit not in lengths:
+        raise DataError(f"{where} needs the record's positions in a length unit, one of {tuple(lengths)}; "
+                        f"this record's are in {unit!r}{advice}")
+    return unit

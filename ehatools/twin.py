@@ -13,6 +13,7 @@ import warnings
 
 import numpy as np
 
+from ._checks import length_unit
 from .calibration import Calibration, CalibrationWarning, calibrate
 from .defaults import TS, U_LIMITS
 from .iodata import IOData
@@ -140,10 +141,8 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
         raise ValueError(f"CALIBRATION: unknown key(s) {unknown}; known: {CALIBRATION_KEYS}")
     if "free" not in calibration:
         raise ValueError("CALIBRATION: 'free' (the parameters to fit) is required")
-    unit = (data.output_unit or "").strip()
-    if unit not in LENGTH_UNITS:   # checked before the fit (calibrate would say it too, after reading the record)
-        raise ValueError(f"CALIBRATION needs the record's positions in a length unit, one of {tuple(LENGTH_UNITS)}; "
-                         f"this record's are in {unit!r} (a file without units: set POSITION_UNIT)")
+    # checked before the fit (calibrate would say it too, after reading the record)
+    unit = length_unit(data.output_unit, LENGTH_UNITS, "CALIBRATION", " (a file without units: set POSITION_UNIT)")
     kw = {}
     for key in ("estimation", "validation"):
         if calibration.get(key) is not None:
