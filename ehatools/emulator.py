@@ -1,4 +1,4 @@
-"""Nonlinear emulator of the paper's electro-hydraulic rig (eqs. (1)-(10)).
+"""Nonlinear emulator of the paper's electro-hydraulic rig (eqs. (1)-(9)).
 
 The plant is the paper's symmetric load-pressure model of a valve-controlled
 cylinder, with the states
