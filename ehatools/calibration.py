@@ -33,40 +33,14 @@ The Jacobian
     batch (:class:`ehatools.emulator.ParamColumns`), steps of 1e-3 of each parameter's
     scale.
 
-Covariance and the identifiability rule
-    ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (N - p)`` (the residual variance; the
-    Gauss-Newton covariance of ``nlgreyest``), ``ci95 = estimate +- 1.96 sqrt(cov_ii)``.
-    Directions of ``J^T J`` with singular value below 1e-12 of the largest are not
-    determined at all: the parameters in them get an infinite interval.  Each parameter is
-    judged by its **own marginal interval**, which already accounts for its correlations
-    with the others:
-
-    1. **interval**: its 95 % half-width is at most 5 % of its value (at most 0.02 V for
-       ``valve_offset``, :data:`ABSOLUTE_TOLERANCE`);
-    2. **sensitivity**: a change of it by that tolerance moves the simulated position by at
-       least :data:`SENSITIVITY_LIMIT` % of the record's motion (``||dy|| / ||y - mean(y)||``),
-       i.e. it can move the fit by that many points.  A record on which no free parameter
-       does (a stiff loop: the position follows the reference whatever the rig) determines
-       no twin, and says so (:attr:`Calibration.insensitive`);
-    3. **structure**: on a record that moves in one direction only (less than 5 % of its
-       motion the other way, in moves over 10 samples above 3 sqrt(2) sigma of the record's
-       noise, so that a slow creep counts), the load force (or the supply) and the flow gain enter as one
-       product, ``K sqrt(P_s -+ load_force / A_p)``; both are flagged, whatever their intervals;
-    4. **profile** (``profile=True``, :func:`ehatools.identifiability.profile_check`): the
-       parameter fixed at its estimate -+ 1.5 half-widths, the others re-fitted, the cost
-       ``SSR / 2`` must rise on each side by at least ``chi2_{1,0.95} s^2 / 2``
-       (the likelihood-ratio threshold of Raue et al., *Bioinformatics* 25 (2009) 1923-1929).
-       The re-fit: Gauss-Newton steps on the fit's own Jacobian, from the others' conditional
-       means (the linearised profile path), every point of every parameter in one emulator batch
-       per step, the lowest cost kept (a re-fit that stops early overstates the rise).
-       A linearised interval can be wrong both ways; a flat profile leaves the interval open.
-
-    Correlations ``|rho| >= 0.99`` (:data:`CORRELATION_LIMIT`) are reported; the advice to fix
-    one goes to the more poorly determined parameter of the pair (the larger half-width per
-    tolerance), never to one that the record determines.  The intervals are those of white
-    output noise; model error (correlated residuals) makes them optimistic, so the
-    residuals' whiteness on the validation range is checked (MATLAB ``resid``'s lags 1..25
-    against ``+-2.58 / sqrt(N)``, :func:`ehatools.identifiability.whiteness`).
+Covariance and the identifiability rule (:mod:`ehatools.identifiability`)
+    ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (N - p)``; each parameter judged by its own
+    marginal interval, its sensitivity, the record's structure and, with ``profile=True``, its
+    profile.  The profile's re-fit here: Gauss-Newton steps on the fit's own Jacobian, from the
+    others' conditional means (the linearised profile path), every point of every parameter in
+    one emulator batch per step, the lowest cost kept (a re-fit that stops early overstates the
+    rise).  The residuals' whiteness is checked on the validation range (the estimation range
+    without one).
 
 The record's position zero and the stroke
     The emulator's position runs 0 .. ``params.stroke`` (the retracted stop at 0).  A record
@@ -90,7 +64,8 @@ from scipy.optimize import least_squares
 
 from ._checks import is_finite_real, length_unit
 from .emulator import COMMON_FIELDS, ParamColumns, held_pressure, run_loop
-from .identifiability import CHI2_95, Whiteness, profile_check, profile_points, whiteness
+from .identifiability import (CHI2_95, SENSITIVITY_LIMIT, Whiteness, covariance, directions, noise_sigma,
+                              parameter_report, profile_check, profile_points, screen, whiteness)
 from .progress import progress_bar
 from .iodata import IOData
 from .measurement import LENGTH_UNITS, M_TO_CM
@@ -99,18 +74,8 @@ from .params import EHAParams
 from .pid import PID, PIDBank
 from .record import reference_name, reference_signal, sample_range
 
-__all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "ABSOLUTE_TOLERANCE",
-           "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "SENSITIVITY_LIMIT", "STROKE_SLACK", "noise_sigma"]
+__all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "STROKE_SLACK"]
 
-#: The 95 % half-width a parameter may have to count as identifiable, as a share of its value.
-RELATIVE_TOLERANCE = 0.05
-#: Absolute half-widths instead, for fields whose value may be zero [field unit].
-ABSOLUTE_TOLERANCE = {"valve_offset": 0.02}
-#: |correlation| with another free parameter that the report names [-].
-CORRELATION_LIMIT = 0.99
-#: The least share of the record's motion [%] that a change of a parameter by its tolerance must move
-#: the simulated position by, for the record to depend on it.
-SENSITIVITY_LIMIT = 0.1
 #: How far a record may lie outside the stroke: (noise sigmas, share of the stroke) [-, -].
 STROKE_SLACK = (5.0, 1e-3)
 _PROFILE_STEPS = 4    # Gauss-Newton steps of each profile point's re-fit [-]
@@ -123,6 +88,8 @@ DEFAULT_BOUNDS = {
     "coulomb_friction": ("abs", 0.0, 5000.0), "viscous_friction": ("abs", 0.0, 1e5),
     "leakage": ("abs", 0.0, 1e-9), "load_force": ("abs", -1e5, 1e5), "valve_offset": ("abs", -5.0, 5.0),
 }
+#: Typical magnitudes [field unit] of the fields that may be zero: the fit's scale of them, and the least
+#: size of a sensitivity's change (:func:`ehatools.identifiability.screen`).
 _SCALE = {"coulomb_friction": 100.0, "viscous_friction": 1000.0, "leakage": 1e-12, "load_force": 1000.0,
           "valve_offset": 0.1}
 _STEP = 1e-3          # forward-difference step, share of each parameter's scale
@@ -168,7 +135,7 @@ class Calibration:
     correlation : pandas.DataFrame
         Correlations of the free parameters [-].
     identifiable : dict
-        ``{name: bool}`` by the rule of the module docstring (interval, sensitivity, profile).
+        ``{name: bool}`` by the rule of :mod:`ehatools.identifiability` (interval, sensitivity, structure, profile).
     reasons : dict
         ``{name: str}``: the report line of each free parameter, in the record's terms.
     fit : float
@@ -210,7 +177,7 @@ class Calibration:
         ``{name: points}``: how far a change of the parameter by its tolerance moves the simulated
         position, ``100 ||dy|| / ||y - mean(y)||`` [% of the record's motion, i.e. fit points at most].
     insensitive : bool
-        No free parameter reaches :data:`SENSITIVITY_LIMIT`: the record determines no twin.
+        No free parameter reaches :data:`ehatools.identifiability.SENSITIVITY_LIMIT`: the record determines no twin.
     profiles : dict
         ``{name: ehatools.identifiability.Profile}`` of the parameters the profile checked (those
         whose interval and sensitivity pass); empty with ``profile=False``.
@@ -409,36 +376,6 @@ def _controller(controller, Ts):
                      f"got {type(controller).__name__}")
 
 
-def noise_sigma(y):
-    """The noise of a sampled position, from its second differences: ``1.4826 MAD(d2y) / sqrt(6)``.
-
-    White noise of variance ``sigma^2`` gives second differences of variance ``6 sigma^2``; a motion
-    that is smooth at the sampling rate adds little to them, and the median absolute deviation
-    ignores its few fast samples.  A quantised record whose second differences are mostly zero
-    (MAD 0) takes the mean absolute deviation instead, ``1.2533 mean|d2y - median| / sqrt(6)``.
-
-    Parameters
-    ----------
-    y : array_like
-        The positions [position unit].
-
-    Returns
-    -------
-    float
-        sigma [position unit]; 0 for fewer than 3 samples.
-    """
-    y = np.asarray(y, dtype=float)
-    if y.size < 3:
-        return 0.0
-    d2 = np.diff(y, 2)
-    dev = np.abs(d2 - np.median(d2))
-    mad = float(np.median(dev))
-    if mad > 0:
-        return 1.4826 * mad / math.sqrt(6.0)
-    # a quantised record that mostly repeats its reading: the mean absolute deviation instead
-    return float(1.2533 * np.mean(dev) / math.sqrt(6.0))
-
-
 def _slack(y, length_scale, params):
     """How far [m] a record may lie outside 0 .. stroke (:data:`STROKE_SLACK`)."""
     n_sigma, share = STROKE_SLACK
@@ -577,7 +514,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         fixed (default 0, positions absolute), or ``"estimate"``, fitted with the others, within
         the values that keep the record on the stroke.
     profile : bool
-        Check each interval that passes by the profile of the cost (module docstring); False
+        Check each interval that passes by the profile of the cost (:mod:`ehatools.identifiability`); False
         skips it (faster; the flags then rest on the linearised intervals alone).
 
     Returns
@@ -758,7 +695,8 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     dof = max(n_res - p, 1)
     s2 = ssr / dof
     Jp = J / units[None, :]                                            # d residual / d physical value
-    cov, corr = _covariance(Jp, s2)
+    c = covariance(Jp, s2)
+    cov, corr = c.covariance, c.correlation
     est = {k: float(getattr(q, k)) for k in free}
     sd = {k: float(math.sqrt(cov[i, i])) for i, k in enumerate(free)}
     ci = {k: (est[k] - 1.96 * sd[k], est[k] + 1.96 * sd[k]) for k in free}
@@ -768,29 +706,18 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         sd_o = math.sqrt(cov[nf, nf])
         off_ci = (off - 1.96 * sd_o, off + 1.96 * sd_o)
 
-    # 1. the interval, 2. the sensitivity
+    # 1. the interval, 2. the sensitivity, 3. the structure
     motion = math.sqrt(sum(float(np.sum((e.y[e.first:e.last + 1] - e.y[e.first:e.last + 1].mean()) ** 2))
                            for e in exps))
-    tol, linear, sens = {}, {}, {}
-    for i, k in enumerate(free):
-        tol[k] = ABSOLUTE_TOLERANCE.get(k, RELATIVE_TOLERANCE * abs(est[k]))
-        linear[k] = bool(math.isfinite(sd[k]) and 1.96 * sd[k] <= tol[k])
-        delta = ABSOLUTE_TOLERANCE.get(k, RELATIVE_TOLERANCE * max(abs(est[k]), _SCALE.get(k, 0.0)))
-        sens[k] = float(100 * np.linalg.norm(Jp[:, i]) * delta / motion) if motion > 0 else 0.0
-    insensitive = all(v < SENSITIVITY_LIMIT for v in sens.values())
-    # a structural limit no interval shows: on moves in one direction only, the load force (or the supply) and
-    # the flow gain enter as one product, K sqrt(P_s -+ load_force / A_p)
-    up, down = _directions(exps)
-    load_side = [k for k in free if k in ("load_force", "supply_pressure")]
-    flow_side = [k for k in free if k in ("rated_flow", "command_gain")]
-    one_way = set(load_side + flow_side) if (min(up, down) < 0.05 and load_side and flow_side) else set()
+    screened = screen(est, sd, Jp[:, :nf], motion, directions([e.y[e.first:e.last + 1] for e in exps]),
+                      typical=_SCALE)
+    sens, insensitive = screened.sensitivity, screened.insensitive
 
-    # 3. the profile of every parameter whose interval and sensitivity pass: each parameter fixed at its two
+    # 4. the profile of every parameter whose interval and sensitivity pass: each parameter fixed at its two
     # points, the others re-fitted by Gauss-Newton steps on the fit's own Jacobian (started on the linearised
     # profile path, the others' conditional means), all points of all parameters in one emulator batch per step
     profiles = {}
-    checked = ([i for i, k in enumerate(free) if linear[k] and sens[k] >= SENSITIVITY_LIMIT and k not in one_way]
-               if profile else [])
+    checked = [i for i, k in enumerate(free) if k in screened.passed] if profile else []
     if checked and not insensitive:
         fields_units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
         pts = {i: profile_points(est[free[i]], sd[free[i]], (lo[i], hi[i])) for i in checked}
@@ -832,9 +759,6 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             rises = [(best[2 * m + s] - ssr) / s2 for s in (0, 1)]
             profiles[free[i]] = profile_check(free[i], est[free[i]], sd[free[i]], pts[i], rises,
                                               threshold=CHI2_95, unit=fields_units[free[i]])
-    ident = {k: bool(linear[k] and sens[k] >= SENSITIVITY_LIMIT and k not in one_way
-                     and (k not in profiles or profiles[k].passed)) for k in free}
-
     x0s = tuple(x0_of(q, off, xp, i) for i in range(len(exps)))
     e0 = exps[0]
     fit = fit_percent(e0.y[e0.first:e0.last + 1], r[:e0.last - e0.first + 1] + e0.y[e0.first:e0.last + 1])
@@ -852,8 +776,10 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             white = whiteness(e0.y[a - 1:b] - yv, first=a)
     elif e0.last - e0.first + 1 >= 50:
         white = whiteness(-r[:e0.last - e0.first + 1], first=e0.first + 1)
-    reasons, report = _report(free, est, sd, corr_df, ident, linear, sens, profiles, tol, one_way, (up, down), q,
-                              Jp[:, :nf], s2, data, lo, hi, converged, sol.message)
+    verdict = parameter_report(screened, profiles, est, sd, corr_df, Jp[:, :nf], s2, q, data.Ts,
+                               {k: (lo[i], hi[i]) for i, k in enumerate(free)},
+                               unit=data.output_unit or "position unit", converged=converged, message=sol.message,
+                               typical=_SCALE)
     extra = []
     if est_off:
         unit = data.output_unit or "position unit"
@@ -879,144 +805,11 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         warnings.warn(f"calibrate: {msg}", CalibrationWarning, stacklevel=2)
     elapsed = time.perf_counter() - t0
     return Calibration(params=q, free=free, estimates=est, ci95=ci, std=sd, covariance=cov[:nf, :nf],
-                       correlation=corr_df, identifiable=ident, reasons=reasons, fit=fit, validation_fit=vfit,
+                       correlation=corr_df, identifiable=verdict.identifiable, reasons=verdict.reasons, fit=fit, validation_fit=vfit,
                        sigma=math.sqrt(s2), x0=x0s, history=pd.DataFrame(history), converged=converged,
                        message=str(sol.message), n_evaluations=int(sol.nfev), elapsed=elapsed, controller=ctrl,
                        length_scale=ls, position_unit=data.output_unit or "position unit",
-                       report=report + tuple(extra), estimation=(e0.first + 1, e0.last + 1),
+                       report=verdict.lines + tuple(extra), estimation=(e0.first + 1, e0.last + 1),
                        validation=None if validation is None else tuple(validation), reference=ref,
                        sensitivity=sens, insensitive=insensitive, profiles=profiles, whiteness=white,
                        position_offset=off, position_offset_ci95=off_ci)
-
-
-def _covariance(J, s2, rcond=1e-6):
-    """``s2 (J^T J)^-1`` and the correlations, from the SVD of J with its columns normalised.
-
-    Singular values of the normalised J below ``rcond`` times the largest (1e-12 of ``J^T J``'s)
-    are null directions: the parameters that load on one get an infinite variance (row and column
-    of the covariance), and correlation +-1 with the others on it.
-    """
-    d = np.sqrt(np.sum(J * J, axis=0))
-    d[d == 0] = 1.0
-    _, sv, Vt = np.linalg.svd(J / d[None, :], full_matrices=False)
-    keep = sv > rcond * sv[0]
-    inv = (Vt[keep].T / sv[keep] ** 2) @ Vt[keep]
-    var = np.diag(inv).copy()
-    var[var <= 0] = 1.0
-    corr = inv / np.sqrt(np.outer(var, var))
-    cov = s2 * inv / np.outer(d, d)
-    for v in Vt[~keep]:
-        on = np.nonzero(np.abs(v) > 1e-3)[0]
-        cov[on, :] = np.inf
-        cov[:, on] = np.inf
-        for i in on:
-            for j in on:
-                if i != j:
-                    corr[i, j] = np.sign(v[i] * v[j])
-    return cov, np.clip(corr, -1.0, 1.0)
-
-
-# ------------------------------------------------------------------------------ the report
-
-_PAIRS = {frozenset(("rated_flow", "command_gain")): "enter only as their product (the valve's flow per command "
-                                                     "unit); fix one",
-          frozenset(("valve_offset", "command_gain")): "enter as the valve's null in command units "
-                                                       "(valve_offset / command_gain) once the flow gain is free; "
-                                                       "fix one"}
-
-
-def _directions(exps, stride=10):
-    """Share of the motion in each direction over the experiments' estimation ranges.
-
-    The motion is the sum of the moves over ``stride`` samples that exceed 3 sqrt(2) sigma of the
-    record's noise (:func:`noise_sigma`), so that a slow creep counts as well as a fast step.
-    """
-    up = down = 0.0
-    for e in exps:
-        y = e.y[e.first:e.last + 1]
-        m = stride if y.size > 4 * stride else 1
-        dy = y[m::m] - y[:-m:m]
-        dy = dy[np.abs(dy) > 3 * math.sqrt(2) * noise_sigma(y)]
-        up += float(dy[dy > 0].sum())
-        down += float(-dy[dy < 0].sum())
-    tot = up + down
-    return (up / tot, down / tot) if tot > 0 else (0.0, 0.0)
-
-
-def _report(free, est, sd, corr, ident, linear, sens, profiles, tol, one_way, directions, q, Jp, s2, data, lo,
-            hi, converged, message):
-    units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
-    unit = data.output_unit or "position unit"
-    sigma = math.sqrt(s2)
-    nyq = 0.5 / data.Ts
-    f_h = q.hydraulic_frequency / (2 * math.pi)
-    up, down = directions
-    way = "up (increasing position)" if up > down else "down (decreasing position)"
-    # how poorly each is determined: its half-width per tolerance (infinite where not determined)
-    poor = {k: (1.96 * sd[k] / tol[k] if tol[k] > 0 else math.inf) if math.isfinite(sd[k]) else math.inf
-            for k in free}
-    reasons, lines = {}, []
-    for i, k in enumerate(free):
-        v, hw = est[k], 1.96 * sd[k]
-        if k in ABSOLUTE_TOLERANCE:
-            width = f"{v:.4g} {units[k]} +- {hw:.3g} {units[k]}" if math.isfinite(hw) else f"{v:.4g} {units[k]}, not determined"
-        else:
-            width = (f"{v:.4g} {units[k]} +- {100 * hw / abs(v):.3g} %" if math.isfinite(hw) and v != 0
-                     else f"{v:.4g} {units[k]}, not determined")
-        partners = [j for j in free if j != k and abs(corr.loc[k, j]) >= CORRELATION_LIMIT]
-        at_bound = bool(np.isclose(v, lo[i], rtol=1e-6, atol=1e-12) or np.isclose(v, hi[i], rtol=1e-6, atol=1e-12))
-        moved = f"a change by its tolerance moves the simulated position by {sens[k]:.2g} % of the record's motion"
-        if ident[k]:
-            why = "identifiable"
-            if k in profiles:
-                why += f" ({profiles[k].verdict})"
-            else:
-                why += " (by its linearised interval; the profile was not run)"
-            if partners:
-                j = partners[0]
-                why += (f"; correlated {corr.loc[k, j]:+.3f} with {j}, which its own interval already accounts "
-                        f"for" + (f" (fix {j}, not {k}, to narrow the pair)" if not ident[j] else ""))
-        elif k in one_way:
-            others = ", ".join(j for j in sorted(one_way) if j != k)
-            why = (f"{k} and {others} (this record moves {way} only, {100 * max(up, down):.0f} % of its motion): "
-                   f"on moves in one direction the load force and the flow gain enter as one product, "
-                   f"K sqrt(P_s -+ load_force/A_p), whatever their intervals say; a record with moves in both "
-                   f"directions separates them")
-        elif linear[k] and sens[k] < SENSITIVITY_LIMIT:
-            why = (f"the record hardly depends on it: {moved}, below the {SENSITIVITY_LIMIT:g} % that counts "
-                   f"(a fit that cannot move says nothing about the parameter)")
-        elif linear[k] and k in profiles:
-            why = f"not identifiable: {profiles[k].verdict}"
-        elif partners:
-            j = partners[0]
-            pair = frozenset((k, j))
-            rho = corr.loc[k, j]
-            if pair in _PAIRS and not math.isfinite(poor[k]) and not math.isfinite(poor[j]):
-                why = f"{k} and {j} {_PAIRS[pair]}"
-            elif ident[j] or poor[k] >= poor[j]:
-                why = (f"correlated {rho:+.3f} with {j}" + (", which the record determines" if ident[j] else "")
-                       + f": the record determines mainly a combination of the two; fix {k} (at a value known "
-                         f"from elsewhere), or add a record that excites them differently")
-            else:
-                why = (f"correlated {rho:+.3f} with {j}, which is the more poorly determined of the two: fix {j}, "
-                       f"or add a record that excites them differently")
-        else:
-            effect = float(np.sqrt(np.mean((Jp[:, i] * RELATIVE_TOLERANCE * max(abs(v), _SCALE.get(k, 0.0))) ** 2)))
-            eff = f"a 5 % change moves the simulated position by {effect:.2g} {unit} RMS, against the residual {sigma:.2g} {unit}"
-            if k in ("mass", "bulk_modulus"):
-                why = (f"its effect on the sampled position is small ({eff}), because the hydraulic mode "
-                       f"({f_h:.0f} Hz) lies above the record's Nyquist frequency ({nyq:.0f} Hz)"
-                       if f_h > nyq else f"weakly determined ({eff})")
-            elif k == "valve_tau":
-                fv = 1 / (2 * math.pi * v)
-                why = (f"weakly determined ({eff}); the valve's corner ({fv:.0f} Hz) "
-                       + ("lies above" if fv > nyq else "lies below") + f" the Nyquist frequency ({nyq:.0f} Hz)")
-            else:
-                why = f"weakly determined ({eff})"
-        if at_bound:
-            why += "; at its bound (the interval assumes an interior optimum)"
-        reasons[k] = why
-        lines.append(f"{k}: {width} from this record. {why if why.split()[0] in free else why[0].upper() + why[1:]}.")
-    if not converged:
-        lines.append(f"The fit did not converge ({message}); the intervals are those of the last iterate.")
-    return reasons, tuple(lines)

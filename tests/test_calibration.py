@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 import ehatools as eha
-from ehatools.calibration import CalibrationWarning, _covariance, calibrate
+from ehatools.calibration import CalibrationWarning, calibrate
 from ehatools.emulator import run_loop
 from ehatools.experiment import _FREQS, multisine
+from ehatools.identifiability import covariance
 from ehatools.pid import PIDBank
 from ehatools.uncertainty import UncertaintyModel
 
@@ -104,7 +105,8 @@ def test_from_calibration(closed):
 def test_covariance_against_numpy():
     rng = np.random.default_rng(3)
     J = rng.normal(size=(200, 3)) * np.array([1e3, 1.0, 1e-4])
-    cov, corr = _covariance(J, 0.25)
+    c = covariance(J, 0.25)
+    cov, corr = c.covariance, c.correlation
     ref = 0.25 * np.linalg.inv(J.T @ J)
     np.testing.assert_allclose(cov, ref, rtol=1e-9)
     sd = np.sqrt(np.diag(ref))
@@ -115,7 +117,8 @@ def test_covariance_product_is_undetermined():
     rng = np.random.default_rng(4)
     a, b = rng.normal(size=100), rng.normal(size=100)
     J = np.column_stack([a, 2.0 * a, b])          # parameters 0 and 1 enter only together
-    cov, corr = _covariance(J, 1.0)
+    c = covariance(J, 1.0)
+    cov, corr = c.covariance, c.correlation
     assert np.isinf(cov[0, 0]) and np.isinf(cov[1, 1]) and np.isfinite(cov[2, 2])
     assert corr[0, 1] == -1.0
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import ehatools as eha
-from ehatools.calibration import CalibrationWarning, calibrate, noise_sigma
+from ehatools.calibration import CalibrationWarning, calibrate
 from ehatools.emulator import run_loop
-from ehatools.identifiability import CHI2_95, profile_check, profile_points, whiteness
+from ehatools.identifiability import CHI2_95, directions, noise_sigma, profile_check, profile_points, whiteness
 from ehatools.pid import PIDBank
 from test_calibration import record, truth
 
@@ -85,7 +85,7 @@ def test_stiff_loop_claims_no_twin():
     # the linearised intervals alone would call both identifiable; the sensitivity says otherwise
     for k in ("rated_flow", "valve_offset"):
         assert 1.96 * cal.std[k] <= (0.02 if k == "valve_offset" else 0.05 * cal.estimates[k])
-        assert cal.sensitivity[k] < eha.calibration.SENSITIVITY_LIMIT
+        assert cal.sensitivity[k] < eha.identifiability.SENSITIVITY_LIMIT
         assert not cal.identifiable[k] and "hardly depends" in cal.reasons[k]
     assert cal.insensitive and "NOT DETERMINED" in cal.summary()
 
@@ -172,12 +172,10 @@ def test_a_notebook_rig_on_a_stiff_loop_claims_no_twin(capsys):
 
 def test_slow_creep_counts_as_motion():
     """Fast steps up and a slow creep back down move both ways (the one-way product rule must not fire)."""
-    from ehatools.calibration import _directions, _Experiment
     rng = np.random.default_rng(1)
     up = np.repeat([10.0, 12.0, 14.0, 16.0], 250)                  # four steps up, 1000 samples
     down = np.linspace(16.0, 10.0, 3000)                          # 6 cm back down at 0.002 cm per sample
     y = np.round(np.r_[up, down] + rng.normal(0, 0.004, 4000), 3)  # noise 0.04 mm, 0.01 mm quantisation
-    exp = _Experiment(None, y, y, 0, y.size - 1)
-    share_up, share_down = _directions([exp])
+    share_up, share_down = directions([y])
     assert share_down > 0.3 and share_up + share_down == pytest.approx(1.0)     # far from one-way (< 5 %)
     assert noise_sigma(y) == pytest.approx(0.004, rel=0.3)
