@@ -62,7 +62,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from ._checks import is_finite_real, length_unit
+from ._checks import finite_real, integer, is_finite_real, length_unit
 from .emulator import COMMON_FIELDS, ParamColumns, held_pressure, run_loop
 from .identifiability import (CHI2_95, SENSITIVITY_LIMIT, Whiteness, covariance, directions, noise_sigma,
                               parameter_report, profile_check, profile_points, screen, whiteness)
@@ -370,8 +370,8 @@ def _controller(controller, Ts):
         if extra:
             raise ValueError(f"controller: the calibration runs PID controllers {{'Kp', 'Ki', 'Kd'}} (set-point "
                              f"weights 'b', 'c' optional); got the keys {sorted(extra)}")
-        return PID(float(controller.get("Kp", 0.0)), float(controller.get("Ki", 0.0)),
-                   float(controller.get("Kd", 0.0)), Ts, b=controller.get("b", 1.0), c=controller.get("c", 1.0))
+        Kp, Ki, Kd = (finite_real(controller.get(k, 0.0), f"controller[{k!r}]") for k in ("Kp", "Ki", "Kd"))
+        return PID(Kp, Ki, Kd, Ts, b=controller.get("b", 1.0), c=controller.get("c", 1.0))
     raise ValueError(f"controller must be None (open loop), a PID or a dict {{'Kp', 'Ki', 'Kd'}}; "
                      f"got {type(controller).__name__}")
 
@@ -543,6 +543,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
     free = _free_names(free, params)
+    max_nfev = integer(max_nfev, "max_nfev", minimum=1)
     lo, hi = _bounds(free, params, bounds)
     ls = _length_scale(data, length_scale)
     ctrl = _controller(controller, data.Ts)
@@ -556,11 +557,11 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             raise ValueError(f"experiments[{i}] must be an IOData record, got {type(ex).__name__}")
     if est_off:
         # the offsets that keep every record on the stroke (with its slack), and a start inside them
-        span = params.stroke / ls
-        off_lo = max(float(np.max(r.y)) - span - _slack(r.y, ls, params) / ls for r in records)
+        stroke = params.stroke / ls                              # [position unit]
+        off_lo = max(float(np.max(r.y)) - stroke - _slack(r.y, ls, params) / ls for r in records)
         off_hi = min(float(np.min(r.y)) + _slack(r.y, ls, params) / ls for r in records)
         if off_lo > off_hi:
-            raise ValueError(f"the records span more than the stroke ({params.stroke:g} m = {span:.4g} "
+            raise ValueError(f"the records span more than the stroke ({params.stroke:g} m = {stroke:.4g} "
                              f"{data.output_unit or 'position units'}): no position_offset puts them on it; "
                              f"set the stroke or length_scale")
         off0 = float(np.clip(0.0, off_lo, off_hi))
@@ -587,7 +588,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
                          f"parameters ({nf} free + {n_o} position offset + {n_x} initial positions); need at "
                          f"least {_MIN_PER_PARAM * p}")
     scale = np.array([abs(getattr(params, k)) if getattr(params, k) != 0 else _SCALE.get(k, 1.0) for k in free])
-    o_scale = max(float(np.ptp(data.y)), 1e-12)                 # the offset in units of the record's span
+    o_scale = max(float(np.ptp(data.y)), 1e-12)                 # the offset in units of the record's range of positions
     xs = (np.array([_inside(e.y[e.first] - off0, ls, params) for e in exps]) if est_x0 else np.zeros(0))
     th0 = np.concatenate([np.array([getattr(params, k) for k in free]) / scale,
                           [off0 / o_scale] if est_off else [], xs / 1e-3])
