@@ -1,4 +1,4 @@
-"""Grey-box calibration of the rig emulator to a user's record (:func:`calibrate`).
+"""Grey-box calibration of the emulator to a user's record (:func:`calibrate`).
 
 The emulator (:mod:`ehatools.emulator`, the paper's eqs. (1)-(9)) becomes a twin of the
 rig a record comes from: the ``free`` fields of :class:`~ehatools.params.EHAParams` are
@@ -477,7 +477,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         The record: command ``u`` [command unit], position ``y`` [position unit], and for
         a closed-loop record the reference in ``data.extra``.
     params : EHAParams
-        The starting rig; its fixed fields (geometry, stroke, supply, measurement chain) are what is
+        The starting emulator; its fixed fields (geometry, stroke, supply, measurement chain) are what is
         known.
     free : sequence of str
         The fields to fit [-].
@@ -718,7 +718,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     # points, the others re-fitted by Gauss-Newton steps on the fit's own Jacobian (started on the linearised
     # profile path, the others' conditional means), all points of all parameters in one emulator batch per step
     profiles = {}
-    checked = [i for i, k in enumerate(free) if k in screened.passed] if profile else []
+    checked = [i for i, k in enumerate(free) if k in screened.for_profile] if profile else []
     if checked and not insensitive:
         fields_units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
         pts = {i: profile_points(est[free[i]], sd[free[i]], (lo[i], hi[i])) for i in checked}

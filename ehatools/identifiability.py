@@ -345,7 +345,7 @@ class Screen:
     insensitive: bool
 
     @property
-    def passed(self) -> tuple:
+    def for_profile(self) -> tuple:
         """The parameters that pass all three tests, in the fit's order: those the profile checks.
 
         Returns

@@ -64,7 +64,7 @@ class PaperRigReadBack:
         The emulator with ``bulk_modulus_for_pair`` and the viscous friction of the pair's damping,
         ``rated_flow`` fitted.
     calibration : Calibration
-        The emulator from the starting rig, the fields ``free`` of :func:`read_back_paper_rig`
+        The emulator from the starting ``params``, the fields ``free`` of :func:`read_back_paper_rig`
         fitted (``calibration.free`` names them): the read-back's own calibration, beside the
         ``pinned`` variant.
     arx_pinned, arx_free : ARXModel

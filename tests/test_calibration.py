@@ -173,8 +173,13 @@ def test_stop_throughout(short):
 
 def test_unknown_unit(short):
     d = eha.IOData(u=short.u, y=short.y, Ts=short.Ts, output_unit="V", extra={"r": short.extra["r"]})
-    with pytest.raises(ValueError, match="length_scale"):
+    with pytest.raises(ValueError, match=r"calibrate needs the record's positions in a length unit, .* in 'V': "
+                                         r"give length_scale"):
         calibrate(d, free=("rated_flow",), controller={"Kp": 1.0})
+    with pytest.raises(ValueError, match="max_nfev must be >= 1"):
+        calibrate(d, free=("rated_flow",), max_nfev=0, length_scale=0.01)
+    with pytest.raises(ValueError, match=r"controller\['Ki'\] must be a finite real number"):
+        calibrate(d, free=("rated_flow",), controller={"Kp": 1.0, "Ki": "0.1"}, length_scale=0.01)
 
 
 def test_not_converged_is_reported(short):
