@@ -528,7 +528,8 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         field's physical range, or a start outside its bounds; a record too short for the number
         of parameters (fewer than 10 samples each); ``controller`` for a record without a
         reference column; positions outside the stroke by more than :data:`STROKE_SLACK`; a
-        ``position_offset`` that is neither a finite number nor ``"estimate"``; a simulation at
+        ``position_offset`` that is neither a finite number nor ``"estimate"``; ``max_nfev`` not a
+        whole number >= 1, or a controller gain that is not a finite number; a simulation at
         the start that diverges or rests on an end stop throughout.
 
     Warns
