@@ -1,4 +1,4 @@
-"""Grey-box calibration of the rig emulator to a user's record (:func:`calibrate`).
+"""Grey-box calibration of the emulator to a user's record (:func:`calibrate`).
 
 The emulator (:mod:`ehatools.emulator`, the paper's eqs. (1)-(9)) becomes a twin of the
 rig a record comes from: the ``free`` fields of :class:`~ehatools.params.EHAParams` are
@@ -33,40 +33,14 @@ The Jacobian
     batch (:class:`ehatools.emulator.ParamColumns`), steps of 1e-3 of each parameter's
     scale.
 
-Covariance and the identifiability rule
-    ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (N - p)`` (the residual variance; the
-    Gauss-Newton covariance of ``nlgreyest``), ``ci95 = estimate +- 1.96 sqrt(cov_ii)``.
-    Directions of ``J^T J`` with singular value below 1e-12 of the largest are not
-    determined at all: the parameters in them get an infinite interval.  Each parameter is
-    judged by its **own marginal interval**, which already accounts for its correlations
-    with the others:
-
-    1. **interval**: its 95 % half-width is at most 5 % of its value (at most 0.02 V for
-       ``valve_offset``, :data:`ABSOLUTE_TOLERANCE`);
-    2. **sensitivity**: a change of it by that tolerance moves the simulated position by at
-       least :data:`SENSITIVITY_LIMIT` % of the record's motion (``||dy|| / ||y - mean(y)||``),
-       i.e. it can move the fit by that many points.  A record on which no free parameter
-       does (a stiff loop: the position follows the reference whatever the rig) determines
-       no twin, and says so (:attr:`Calibration.insensitive`);
-    3. **structure**: on a record that moves in one direction only (less than 5 % of its
-       motion the other way, in moves over 10 samples above 3 sqrt(2) sigma of the record's
-       noise, so that a slow creep counts), the load force (or the supply) and the flow gain enter as one
-       product, ``K sqrt(P_s -+ load_force / A_p)``; both are flagged, whatever their intervals;
-    4. **profile** (``profile=True``, :func:`ehatools.identifiability.profile_check`): the
-       parameter fixed at its estimate -+ 1.5 half-widths, the others re-fitted, the cost
-       ``SSR / 2`` must rise on each side by at least ``chi2_{1,0.95} s^2 / 2``
-       (the likelihood-ratio threshold of Raue et al., *Bioinformatics* 25 (2009) 1923-1929).
-       The re-fit: Gauss-Newton steps on the fit's own Jacobian, from the others' conditional
-       means (the linearised profile path), every point of every parameter in one emulator batch
-       per step, the lowest cost kept (a re-fit that stops early overstates the rise).
-       A linearised interval can be wrong both ways; a flat profile leaves the interval open.
-
-    Correlations ``|rho| >= 0.99`` (:data:`CORRELATION_LIMIT`) are reported; the advice to fix
-    one goes to the more poorly determined parameter of the pair (the larger half-width per
-    tolerance), never to one that the record determines.  The intervals are those of white
-    output noise; model error (correlated residuals) makes them optimistic, so the
-    residuals' whiteness on the validation range is checked (MATLAB ``resid``'s lags 1..25
-    against ``+-2.58 / sqrt(N)``, :func:`ehatools.identifiability.whiteness`).
+Covariance and the identifiability rule (:mod:`ehatools.identifiability`)
+    ``cov = s^2 (J^T J)^-1`` with ``s^2 = SSR / (N - p)``; each parameter judged by its own
+    marginal interval, its sensitivity, the record's structure and, with ``profile=True``, its
+    profile.  The profile's re-fit here: Gauss-Newton steps on the fit's own Jacobian, from the
+    others' conditional means (the linearised profile path), every point of every parameter in
+    one emulator batch per step, the lowest cost kept (a re-fit that stops early overstates the
+    rise).  The residuals' whiteness is checked on the validation range (the estimation range
+    without one).
 
 The record's position zero and the stroke
     The emulator's position runs 0 .. ``params.stroke`` (the retracted stop at 0).  A record
@@ -81,7 +55,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
 import math
-import numbers
 import time
 import warnings
 
@@ -89,8 +62,10 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .emulator import ParamColumns, held_pressure, run_loop
-from .identifiability import CHI2_95, Whiteness, profile_check, profile_points, whiteness
+from ._checks import finite_real, integer, is_finite_real, length_unit
+from .emulator import COMMON_FIELDS, ParamColumns, held_pressure, run_loop
+from .identifiability import (CHI2_95, SENSITIVITY_LIMIT, Whiteness, covariance, directions, noise_sigma,
+                              parameter_report, profile_check, profile_points, screen, whiteness)
 from .progress import progress_bar
 from .iodata import IOData
 from .measurement import LENGTH_UNITS, M_TO_CM
@@ -99,19 +74,8 @@ from .params import EHAParams
 from .pid import PID, PIDBank
 from .record import reference_name, reference_signal, sample_range
 
-__all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "ABSOLUTE_TOLERANCE",
-           "RELATIVE_TOLERANCE", "CORRELATION_LIMIT", "LENGTH_UNITS", "read_back_paper_rig", "PaperRigReadBack",
-           "integrating_gain", "DATASHEET_DP", "SENSITIVITY_LIMIT", "STROKE_SLACK", "noise_sigma"]
+__all__ = ["calibrate", "Calibration", "CalibrationWarning", "DEFAULT_BOUNDS", "STROKE_SLACK"]
 
-#: The 95 % half-width a parameter may have to count as identifiable, as a share of its value.
-RELATIVE_TOLERANCE = 0.05
-#: Absolute half-widths instead, for fields whose value may be zero [field unit].
-ABSOLUTE_TOLERANCE = {"valve_offset": 0.02}
-#: |correlation| with another free parameter that the report names [-].
-CORRELATION_LIMIT = 0.99
-#: The least share of the record's motion [%] that a change of a parameter by its tolerance must move
-#: the simulated position by, for the record to depend on it.
-SENSITIVITY_LIMIT = 0.1
 #: How far a record may lie outside the stroke: (noise sigmas, share of the stroke) [-, -].
 STROKE_SLACK = (5.0, 1e-3)
 _PROFILE_STEPS = 4    # Gauss-Newton steps of each profile point's re-fit [-]
@@ -124,10 +88,10 @@ DEFAULT_BOUNDS = {
     "coulomb_friction": ("abs", 0.0, 5000.0), "viscous_friction": ("abs", 0.0, 1e5),
     "leakage": ("abs", 0.0, 1e-9), "load_force": ("abs", -1e5, 1e5), "valve_offset": ("abs", -5.0, 5.0),
 }
+#: Typical magnitudes [field unit] of the fields that may be zero: the fit's scale of them, and the least
+#: size of a sensitivity's change (:func:`ehatools.identifiability.screen`).
 _SCALE = {"coulomb_friction": 100.0, "viscous_friction": 1000.0, "leakage": 1e-12, "load_force": 1000.0,
           "valve_offset": 0.1}
-#: Fields a calibration cannot free: the measurement chain, the geometry the positions are measured in.
-_FIXED = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sensor_noise")
 _STEP = 1e-3          # forward-difference step, share of each parameter's scale
 #: The Rosenbrock tolerances of the calibration's simulations (x_p [m], v_p [m/s], P_L [Pa]): a tenth of
 #: the emulator's default, so that the forward differences of the Jacobian see a parameter's effect and not
@@ -171,7 +135,7 @@ class Calibration:
     correlation : pandas.DataFrame
         Correlations of the free parameters [-].
     identifiable : dict
-        ``{name: bool}`` by the rule of the module docstring (interval, sensitivity, profile).
+        ``{name: bool}`` by the rule of :mod:`ehatools.identifiability` (interval, sensitivity, structure, profile).
     reasons : dict
         ``{name: str}``: the report line of each free parameter, in the record's terms.
     fit : float
@@ -213,7 +177,7 @@ class Calibration:
         ``{name: points}``: how far a change of the parameter by its tolerance moves the simulated
         position, ``100 ||dy|| / ||y - mean(y)||`` [% of the record's motion, i.e. fit points at most].
     insensitive : bool
-        No free parameter reaches :data:`SENSITIVITY_LIMIT`: the record determines no twin.
+        No free parameter reaches :data:`ehatools.identifiability.SENSITIVITY_LIMIT`: the record determines no twin.
     profiles : dict
         ``{name: ehatools.identifiability.Profile}`` of the parameters the profile checked (those
         whose interval and sensitivity pass); empty with ``profile=False``.
@@ -282,7 +246,7 @@ class Calibration:
         x = (_rest_state(self.params, _inside(exp.y[0] - self.position_offset, self.length_scale, self.params))
              if x0 is None else np.asarray(x0, float))
         return _run(self.params, exp, self.controller, self.length_scale, x, len(exp.y), noise=noise,
-                    seed=seed, record=True, offset=self.position_offset)
+                    seed=seed, full=True, offset=self.position_offset)
 
     def to_frame(self) -> pd.DataFrame:
         """One row per free parameter: estimate, 95 % interval, half-width, identifiable, reason.
@@ -345,7 +309,7 @@ def _free_names(free, params):
     for k in free:
         if not isinstance(k, str) or k not in names:
             raise ValueError(f"free: {k!r} is not an EHAParams field (fields: {', '.join(sorted(names))})")
-        if k in _FIXED:
+        if k in COMMON_FIELDS:     # the measurement chain and the stroke the positions are measured in
             raise ValueError(f"free: {k!r} is a setting of the measurement chain or the stroke, not a "
                              f"calibration parameter; set it in params")
     if len(set(free)) != len(free):
@@ -387,13 +351,11 @@ def _bounds(free, params, bounds):
 
 
 def _length_scale(data, length_scale):
+    """The record's position unit in metres: ``length_scale``, or the unit's (:data:`~ehatools.measurement.LENGTH_UNITS`)."""
     if length_scale is None:
-        unit = (data.output_unit or "").strip()
-        if unit not in LENGTH_UNITS:
-            raise ValueError(f"the record's position unit {unit!r} is not a length the calibration knows "
-                             f"({', '.join(LENGTH_UNITS)}): give length_scale, the position unit in metres")
-        return LENGTH_UNITS[unit]
-    if not (isinstance(length_scale, numbers.Real) and math.isfinite(length_scale) and length_scale > 0):
+        return LENGTH_UNITS[length_unit(data.output_unit, LENGTH_UNITS, "calibrate",
+                                        ": give length_scale, the position unit in metres")]
+    if not (is_finite_real(length_scale) and length_scale > 0):
         raise ValueError(f"length_scale must be a positive number of metres per position unit, got {length_scale!r}")
     return float(length_scale)
 
@@ -408,40 +370,10 @@ def _controller(controller, Ts):
         if extra:
             raise ValueError(f"controller: the calibration runs PID controllers {{'Kp', 'Ki', 'Kd'}} (set-point "
                              f"weights 'b', 'c' optional); got the keys {sorted(extra)}")
-        return PID(float(controller.get("Kp", 0.0)), float(controller.get("Ki", 0.0)),
-                   float(controller.get("Kd", 0.0)), Ts, b=controller.get("b", 1.0), c=controller.get("c", 1.0))
+        Kp, Ki, Kd = (finite_real(controller.get(k, 0.0), f"controller[{k!r}]") for k in ("Kp", "Ki", "Kd"))
+        return PID(Kp, Ki, Kd, Ts, b=controller.get("b", 1.0), c=controller.get("c", 1.0))
     raise ValueError(f"controller must be None (open loop), a PID or a dict {{'Kp', 'Ki', 'Kd'}}; "
                      f"got {type(controller).__name__}")
-
-
-def noise_sigma(y):
-    """The noise of a sampled position, from its second differences: ``1.4826 MAD(d2y) / sqrt(6)``.
-
-    White noise of variance ``sigma^2`` gives second differences of variance ``6 sigma^2``; a motion
-    that is smooth at the sampling rate adds little to them, and the median absolute deviation
-    ignores its few fast samples.  A quantised record whose second differences are mostly zero
-    (MAD 0) takes the mean absolute deviation instead, ``1.2533 mean|d2y - median| / sqrt(6)``.
-
-    Parameters
-    ----------
-    y : array_like
-        The positions [position unit].
-
-    Returns
-    -------
-    float
-        sigma [position unit]; 0 for fewer than 3 samples.
-    """
-    y = np.asarray(y, dtype=float)
-    if y.size < 3:
-        return 0.0
-    d2 = np.diff(y, 2)
-    dev = np.abs(d2 - np.median(d2))
-    mad = float(np.median(dev))
-    if mad > 0:
-        return 1.4826 * mad / math.sqrt(6.0)
-    # a quantised record that mostly repeats its reading: the mean absolute deviation instead
-    return float(1.2533 * np.mean(dev) / math.sqrt(6.0))
 
 
 def _slack(y, length_scale, params):
@@ -455,12 +387,17 @@ def _inside(y, length_scale, params):
     return float(np.clip(y * length_scale, 0.0, params.stroke))
 
 
-def _experiment(data, rng, controller, length_scale, params, reference=None, offset=0.0, check=True):
+def _experiment(data, span, controller, length_scale, params, reference=None, offset=0.0, check=True):
+    """One record as the fit sees it: its drive, its positions and ``span`` (1-based inclusive samples, None: all).
+
+    ``offset`` [record unit] is the record's reading at the emulator's zero; with ``check`` the
+    positions must lie on the stroke, within :func:`_slack`.
+    """
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
-    first, last = (0, data.N - 1) if rng is None else (rng[0] - 1, rng[1] - 1)
-    if rng is not None:
-        sample_range(data, rng, "estimation")
+    first, last = (0, data.N - 1) if span is None else (span[0] - 1, span[1] - 1)
+    if span is not None:
+        sample_range(data, span, "estimation")
     if controller is not None:
         try:
             r = reference_signal(data, reference)
@@ -490,8 +427,12 @@ def _rest_state(p, x_p):
     return np.array([x_p, 0.0, held_pressure(p), 0.0])
 
 
-def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record=False, offset=0.0):
-    """Simulate experiment ``exp`` from its first sample to ``stop`` (exclusive), columns per parameter set.
+def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, full=False, offset=0.0):
+    """Simulate experiment ``exp`` to ``stop`` (exclusive), one column per parameter set.
+
+    By default from the first sample of its estimation span, returning the simulated positions
+    [record unit] and the piston paths [m]; ``full=True`` runs one parameter set from the record's
+    first sample and returns the whole :class:`~ehatools.emulator.EmulatorRun`, in the record's unit.
 
     ``offset`` [record unit], scalar or one per parameter set: the record's reading at the emulator's
     zero; the reference of a closed loop is moved by it, and the simulated position returned with it.
@@ -501,7 +442,7 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
     params = ps[0] if n == 1 else ParamColumns(ps, np.arange(n))
     x0 = np.asarray(x0, dtype=float).reshape(4, -1)
     off = np.broadcast_to(np.asarray(offset, dtype=float), (n,))
-    drive = exp.drive[exp.first if not record else 0:stop]
+    drive = exp.drive[0 if full else exp.first:stop]
     if controller is None:
         bank = None
     else:
@@ -514,7 +455,7 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
     run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed,
                    atol=_ATOL)
     to_rec = 1.0 / (length_scale * M_TO_CM)
-    if not record:
+    if not full:
         return run.y * to_rec + off[:, None], run.x_p
     r = None if controller is None else exp.drive[:stop] * to_rec
     y = run.y[0] * to_rec + off[0]
@@ -536,7 +477,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         The record: command ``u`` [command unit], position ``y`` [position unit], and for
         a closed-loop record the reference in ``data.extra``.
     params : EHAParams
-        The starting rig; its fixed fields (geometry, stroke, supply, measurement chain) are what is
+        The starting emulator; its fixed fields (geometry, stroke, supply, measurement chain) are what is
         known.
     free : sequence of str
         The fields to fit [-].
@@ -573,7 +514,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         fixed (default 0, positions absolute), or ``"estimate"``, fitted with the others, within
         the values that keep the record on the stroke.
     profile : bool
-        Check each interval that passes by the profile of the cost (module docstring); False
+        Check each interval that passes by the profile of the cost (:mod:`ehatools.identifiability`); False
         skips it (faster; the flags then rest on the linearised intervals alone).
 
     Returns
@@ -587,7 +528,8 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         field's physical range, or a start outside its bounds; a record too short for the number
         of parameters (fewer than 10 samples each); ``controller`` for a record without a
         reference column; positions outside the stroke by more than :data:`STROKE_SLACK`; a
-        ``position_offset`` that is neither a finite number nor ``"estimate"``; a simulation at
+        ``position_offset`` that is neither a finite number nor ``"estimate"``; ``max_nfev`` not a
+        whole number >= 1, or a controller gain that is not a finite number; a simulation at
         the start that diverges or rests on an end stop throughout.
 
     Warns
@@ -602,12 +544,12 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     if not isinstance(data, IOData):
         raise ValueError(f"data must be an IOData record (ehatools.read_csv / load_record), got {type(data).__name__}")
     free = _free_names(free, params)
+    max_nfev = integer(max_nfev, "max_nfev", minimum=1)
     lo, hi = _bounds(free, params, bounds)
     ls = _length_scale(data, length_scale)
     ctrl = _controller(controller, data.Ts)
     est_off = isinstance(position_offset, str) and position_offset == "estimate"
-    if not est_off and not (isinstance(position_offset, numbers.Real) and not isinstance(position_offset, bool)
-                            and math.isfinite(position_offset)):
+    if not est_off and not is_finite_real(position_offset):
         raise ValueError(f"position_offset must be a finite number [position unit] or 'estimate', "
                          f"got {position_offset!r}")
     records = [data] + list(experiments or ())
@@ -616,11 +558,11 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             raise ValueError(f"experiments[{i}] must be an IOData record, got {type(ex).__name__}")
     if est_off:
         # the offsets that keep every record on the stroke (with its slack), and a start inside them
-        span = params.stroke / ls
-        off_lo = max(float(np.max(r.y)) - span - _slack(r.y, ls, params) / ls for r in records)
+        stroke = params.stroke / ls                              # [position unit]
+        off_lo = max(float(np.max(r.y)) - stroke - _slack(r.y, ls, params) / ls for r in records)
         off_hi = min(float(np.min(r.y)) + _slack(r.y, ls, params) / ls for r in records)
         if off_lo > off_hi:
-            raise ValueError(f"the records span more than the stroke ({params.stroke:g} m = {span:.4g} "
+            raise ValueError(f"the records span more than the stroke ({params.stroke:g} m = {stroke:.4g} "
                              f"{data.output_unit or 'position units'}): no position_offset puts them on it; "
                              f"set the stroke or length_scale")
         off0 = float(np.clip(0.0, off_lo, off_hi))
@@ -647,7 +589,7 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
                          f"parameters ({nf} free + {n_o} position offset + {n_x} initial positions); need at "
                          f"least {_MIN_PER_PARAM * p}")
     scale = np.array([abs(getattr(params, k)) if getattr(params, k) != 0 else _SCALE.get(k, 1.0) for k in free])
-    o_scale = max(float(np.ptp(data.y)), 1e-12)                 # the offset in units of the record's span
+    o_scale = max(float(np.ptp(data.y)), 1e-12)                 # the offset in units of the record's range of positions
     xs = (np.array([_inside(e.y[e.first] - off0, ls, params) for e in exps]) if est_x0 else np.zeros(0))
     th0 = np.concatenate([np.array([getattr(params, k) for k in free]) / scale,
                           [off0 / o_scale] if est_off else [], xs / 1e-3])
@@ -755,7 +697,8 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
     dof = max(n_res - p, 1)
     s2 = ssr / dof
     Jp = J / units[None, :]                                            # d residual / d physical value
-    cov, corr = _covariance(Jp, s2)
+    c = covariance(Jp, s2)
+    cov, corr = c.covariance, c.correlation
     est = {k: float(getattr(q, k)) for k in free}
     sd = {k: float(math.sqrt(cov[i, i])) for i, k in enumerate(free)}
     ci = {k: (est[k] - 1.96 * sd[k], est[k] + 1.96 * sd[k]) for k in free}
@@ -765,29 +708,18 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         sd_o = math.sqrt(cov[nf, nf])
         off_ci = (off - 1.96 * sd_o, off + 1.96 * sd_o)
 
-    # 1. the interval, 2. the sensitivity
+    # 1. the interval, 2. the sensitivity, 3. the structure
     motion = math.sqrt(sum(float(np.sum((e.y[e.first:e.last + 1] - e.y[e.first:e.last + 1].mean()) ** 2))
                            for e in exps))
-    tol, linear, sens = {}, {}, {}
-    for i, k in enumerate(free):
-        tol[k] = ABSOLUTE_TOLERANCE.get(k, RELATIVE_TOLERANCE * abs(est[k]))
-        linear[k] = bool(math.isfinite(sd[k]) and 1.96 * sd[k] <= tol[k])
-        delta = ABSOLUTE_TOLERANCE.get(k, RELATIVE_TOLERANCE * max(abs(est[k]), _SCALE.get(k, 0.0)))
-        sens[k] = float(100 * np.linalg.norm(Jp[:, i]) * delta / motion) if motion > 0 else 0.0
-    insensitive = all(v < SENSITIVITY_LIMIT for v in sens.values())
-    # a structural limit no interval shows: on moves in one direction only, the load force (or the supply) and
-    # the flow gain enter as one product, K sqrt(P_s -+ load_force / A_p)
-    up, down = _directions(exps)
-    load_side = [k for k in free if k in ("load_force", "supply_pressure")]
-    flow_side = [k for k in free if k in ("rated_flow", "command_gain")]
-    one_way = set(load_side + flow_side) if (min(up, down) < 0.05 and load_side and flow_side) else set()
+    screened = screen(est, sd, Jp[:, :nf], motion, directions([e.y[e.first:e.last + 1] for e in exps]),
+                      typical=_SCALE)
+    sens, insensitive = screened.sensitivity, screened.insensitive
 
-    # 3. the profile of every parameter whose interval and sensitivity pass: each parameter fixed at its two
+    # 4. the profile of every parameter whose interval and sensitivity pass: each parameter fixed at its two
     # points, the others re-fitted by Gauss-Newton steps on the fit's own Jacobian (started on the linearised
     # profile path, the others' conditional means), all points of all parameters in one emulator batch per step
     profiles = {}
-    checked = ([i for i, k in enumerate(free) if linear[k] and sens[k] >= SENSITIVITY_LIMIT and k not in one_way]
-               if profile else [])
+    checked = [i for i, k in enumerate(free) if k in screened.for_profile] if profile else []
     if checked and not insensitive:
         fields_units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
         pts = {i: profile_points(est[free[i]], sd[free[i]], (lo[i], hi[i])) for i in checked}
@@ -829,9 +761,6 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             rises = [(best[2 * m + s] - ssr) / s2 for s in (0, 1)]
             profiles[free[i]] = profile_check(free[i], est[free[i]], sd[free[i]], pts[i], rises,
                                               threshold=CHI2_95, unit=fields_units[free[i]])
-    ident = {k: bool(linear[k] and sens[k] >= SENSITIVITY_LIMIT and k not in one_way
-                     and (k not in profiles or profiles[k].passed)) for k in free}
-
     x0s = tuple(x0_of(q, off, xp, i) for i in range(len(exps)))
     e0 = exps[0]
     fit = fit_percent(e0.y[e0.first:e0.last + 1], r[:e0.last - e0.first + 1] + e0.y[e0.first:e0.last + 1])
@@ -849,8 +778,10 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
             white = whiteness(e0.y[a - 1:b] - yv, first=a)
     elif e0.last - e0.first + 1 >= 50:
         white = whiteness(-r[:e0.last - e0.first + 1], first=e0.first + 1)
-    reasons, report = _report(free, est, sd, corr_df, ident, linear, sens, profiles, tol, one_way, (up, down), q,
-                              Jp[:, :nf], s2, data, lo, hi, converged, sol.message)
+    verdict = parameter_report(screened, profiles, est, sd, corr_df, Jp[:, :nf], s2, q, data.Ts,
+                               {k: (lo[i], hi[i]) for i, k in enumerate(free)},
+                               unit=data.output_unit or "position unit", converged=converged, message=sol.message,
+                               typical=_SCALE)
     extra = []
     if est_off:
         unit = data.output_unit or "position unit"
@@ -876,370 +807,11 @@ def calibrate(data, params=EHAParams(), free=("rated_flow", "load_force", "valve
         warnings.warn(f"calibrate: {msg}", CalibrationWarning, stacklevel=2)
     elapsed = time.perf_counter() - t0
     return Calibration(params=q, free=free, estimates=est, ci95=ci, std=sd, covariance=cov[:nf, :nf],
-                       correlation=corr_df, identifiable=ident, reasons=reasons, fit=fit, validation_fit=vfit,
+                       correlation=corr_df, identifiable=verdict.identifiable, reasons=verdict.reasons, fit=fit, validation_fit=vfit,
                        sigma=math.sqrt(s2), x0=x0s, history=pd.DataFrame(history), converged=converged,
                        message=str(sol.message), n_evaluations=int(sol.nfev), elapsed=elapsed, controller=ctrl,
                        length_scale=ls, position_unit=data.output_unit or "position unit",
-                       report=report + tuple(extra), estimation=(e0.first + 1, e0.last + 1),
+                       report=verdict.lines + tuple(extra), estimation=(e0.first + 1, e0.last + 1),
                        validation=None if validation is None else tuple(validation), reference=ref,
                        sensitivity=sens, insensitive=insensitive, profiles=profiles, whiteness=white,
                        position_offset=off, position_offset_ci95=off_ci)
-
-
-def _covariance(J, s2, rcond=1e-6):
-    """``s2 (J^T J)^-1`` and the correlations, from the SVD of J with its columns normalised.
-
-    Singular values of the normalised J below ``rcond`` times the largest (1e-12 of ``J^T J``'s)
-    are null directions: the parameters that load on one get an infinite variance (row and column
-    of the covariance), and correlation +-1 with the others on it.
-    """
-    d = np.sqrt(np.sum(J * J, axis=0))
-    d[d == 0] = 1.0
-    _, sv, Vt = np.linalg.svd(J / d[None, :], full_matrices=False)
-    keep = sv > rcond * sv[0]
-    inv = (Vt[keep].T / sv[keep] ** 2) @ Vt[keep]
-    var = np.diag(inv).copy()
-    var[var <= 0] = 1.0
-    corr = inv / np.sqrt(np.outer(var, var))
-    cov = s2 * inv / np.outer(d, d)
-    for v in Vt[~keep]:
-        on = np.nonzero(np.abs(v) > 1e-3)[0]
-        cov[on, :] = np.inf
-        cov[:, on] = np.inf
-        for i in on:
-            for j in on:
-                if i != j:
-                    corr[i, j] = np.sign(v[i] * v[j])
-    return cov, np.clip(corr, -1.0, 1.0)
-
-
-# ------------------------------------------------------------------------------ the report
-
-_PAIRS = {frozenset(("rated_flow", "command_gain")): "enter only as their product (the valve's flow per command "
-                                                     "unit); fix one",
-          frozenset(("valve_offset", "command_gain")): "enter as the valve's null in command units "
-                                                       "(valve_offset / command_gain) once the flow gain is free; "
-                                                       "fix one"}
-
-
-def _directions(exps, stride=10):
-    """Share of the motion in each direction over the experiments' estimation ranges.
-
-    The motion is the sum of the moves over ``stride`` samples that exceed 3 sqrt(2) sigma of the
-    record's noise (:func:`noise_sigma`), so that a slow creep counts as well as a fast step.
-    """
-    up = down = 0.0
-    for e in exps:
-        y = e.y[e.first:e.last + 1]
-        m = stride if y.size > 4 * stride else 1
-        dy = y[m::m] - y[:-m:m]
-        dy = dy[np.abs(dy) > 3 * math.sqrt(2) * noise_sigma(y)]
-        up += float(dy[dy > 0].sum())
-        down += float(-dy[dy < 0].sum())
-    tot = up + down
-    return (up / tot, down / tot) if tot > 0 else (0.0, 0.0)
-
-
-def _report(free, est, sd, corr, ident, linear, sens, profiles, tol, one_way, directions, q, Jp, s2, data, lo,
-            hi, converged, message):
-    units = {f.name: f.metadata["unit"] for f in fields(EHAParams)}
-    unit = data.output_unit or "position unit"
-    sigma = math.sqrt(s2)
-    nyq = 0.5 / data.Ts
-    f_h = q.hydraulic_frequency / (2 * math.pi)
-    up, down = directions
-    way = "up (increasing position)" if up > down else "down (decreasing position)"
-    # how poorly each is determined: its half-width per tolerance (infinite where not determined)
-    poor = {k: (1.96 * sd[k] / tol[k] if tol[k] > 0 else math.inf) if math.isfinite(sd[k]) else math.inf
-            for k in free}
-    reasons, lines = {}, []
-    for i, k in enumerate(free):
-        v, hw = est[k], 1.96 * sd[k]
-        if k in ABSOLUTE_TOLERANCE:
-            width = f"{v:.4g} {units[k]} +- {hw:.3g} {units[k]}" if math.isfinite(hw) else f"{v:.4g} {units[k]}, not determined"
-        else:
-            width = (f"{v:.4g} {units[k]} +- {100 * hw / abs(v):.3g} %" if math.isfinite(hw) and v != 0
-                     else f"{v:.4g} {units[k]}, not determined")
-        partners = [j for j in free if j != k and abs(corr.loc[k, j]) >= CORRELATION_LIMIT]
-        at_bound = bool(np.isclose(v, lo[i], rtol=1e-6, atol=1e-12) or np.isclose(v, hi[i], rtol=1e-6, atol=1e-12))
-        moved = f"a change by its tolerance moves the simulated position by {sens[k]:.2g} % of the record's motion"
-        if ident[k]:
-            why = "identifiable"
-            if k in profiles:
-                why += f" ({profiles[k].verdict})"
-            else:
-                why += " (by its linearised interval; the profile was not run)"
-            if partners:
-                j = partners[0]
-                why += (f"; correlated {corr.loc[k, j]:+.3f} with {j}, which its own interval already accounts "
-                        f"for" + (f" (fix {j}, not {k}, to narrow the pair)" if not ident[j] else ""))
-        elif k in one_way:
-            others = ", ".join(j for j in sorted(one_way) if j != k)
-            why = (f"{k} and {others} (this record moves {way} only, {100 * max(up, down):.0f} % of its motion): "
-                   f"on moves in one direction the load force and the flow gain enter as one product, "
-                   f"K sqrt(P_s -+ load_force/A_p), whatever their intervals say; a record with moves in both "
-                   f"directions separates them")
-        elif linear[k] and sens[k] < SENSITIVITY_LIMIT:
-            why = (f"the record hardly depends on it: {moved}, below the {SENSITIVITY_LIMIT:g} % that counts "
-                   f"(a fit that cannot move says nothing about the parameter)")
-        elif linear[k] and k in profiles:
-            why = f"not identifiable: {profiles[k].verdict}"
-        elif partners:
-            j = partners[0]
-            pair = frozenset((k, j))
-            rho = corr.loc[k, j]
-            if pair in _PAIRS and not math.isfinite(poor[k]) and not math.isfinite(poor[j]):
-                why = f"{k} and {j} {_PAIRS[pair]}"
-            elif ident[j] or poor[k] >= poor[j]:
-                why = (f"correlated {rho:+.3f} with {j}" + (", which the record determines" if ident[j] else "")
-                       + f": the record determines mainly a combination of the two; fix {k} (at a value known "
-                         f"from elsewhere), or add a record that excites them differently")
-            else:
-                why = (f"correlated {rho:+.3f} with {j}, which is the more poorly determined of the two: fix {j}, "
-                       f"or add a record that excites them differently")
-        else:
-            effect = float(np.sqrt(np.mean((Jp[:, i] * RELATIVE_TOLERANCE * max(abs(v), _SCALE.get(k, 0.0))) ** 2)))
-            eff = f"a 5 % change moves the simulated position by {effect:.2g} {unit} RMS, against the residual {sigma:.2g} {unit}"
-            if k in ("mass", "bulk_modulus"):
-                why = (f"its effect on the sampled position is small ({eff}), because the hydraulic mode "
-                       f"({f_h:.0f} Hz) lies above the record's Nyquist frequency ({nyq:.0f} Hz)"
-                       if f_h > nyq else f"weakly determined ({eff})")
-            elif k == "valve_tau":
-                fv = 1 / (2 * math.pi * v)
-                why = (f"weakly determined ({eff}); the valve's corner ({fv:.0f} Hz) "
-                       + ("lies above" if fv > nyq else "lies below") + f" the Nyquist frequency ({nyq:.0f} Hz)")
-            else:
-                why = f"weakly determined ({eff})"
-        if at_bound:
-            why += "; at its bound (the interval assumes an interior optimum)"
-        reasons[k] = why
-        lines.append(f"{k}: {width} from this record. {why if why.split()[0] in free else why[0].upper() + why[1:]}.")
-    if not converged:
-        lines.append(f"The fit did not converge ({message}); the intervals are those of the last iterate.")
-    return reasons, tuple(lines)
-
-
-# ------------------------------------------------------------------- the paper's rig, read back
-
-#: Pressure drop at which RE 29105 rates the 4WREE6's flow (4-32 L/min at 10 bar) [Pa].
-DATASHEET_DP = 10e5
-
-
-@dataclass(frozen=True, eq=False)
-class PaperRigReadBack:
-    """What eq. (18) implies for the emulator's physical rig (:func:`read_back_paper_rig`).
-
-    Attributes
-    ----------
-    record : IOData
-        The record simulated from eq. (18): closed loop ``u = Kp (r - y)`` [V], position [cm].
-    integrating_gain : float
-        Eq. (18)'s velocity gain ``B(1) / (A(q) / (1 - q^-1))(1) / Ts`` [cm/(s V)], computed.
-    pair : complex
-        Eq. (18)'s upper complex pole [-].
-    pair_frequency, pair_damping : float
-        Its natural frequency ``|ln z| / Ts / (2 pi)`` [Hz] and damping ``-Re(ln z)/|ln z|`` [-].
-    flow_full_command : float
-        Flow for eq. (18)'s velocity at full command, ``gain u_max A_p`` [m^3/s].
-    flow_at_datasheet_dp : float
-        The same, scaled by ``sqrt(10 bar / P_s)`` (``q ~ sqrt(dp)``, the whole supply across the
-        valve at no load) to RE 29105's rating drop [m^3/s].
-    mass_for_pair : float
-        The moving mass that puts ``omega_h = sqrt(4 beta_e A_p^2 / (V_t m))`` on the pair, at the
-        starting ``bulk_modulus`` [kg].
-    bulk_modulus_for_pair : float
-        The effective bulk modulus that does so at the starting ``mass`` [Pa].
-    pressure_for_mass_pair : float
-        Peak load pressure ``mass_for_pair |y''| / A_p`` that the record's acceleration would need
-        with that mass [Pa].
-    pinned : Calibration
-        The emulator with ``bulk_modulus_for_pair`` and the viscous friction of the pair's damping,
-        ``rated_flow`` fitted.
-    free : Calibration
-        The emulator from the starting rig, ``free_fields`` fitted.
-    arx_pinned, arx_free : ARXModel
-        ARX331 of each calibrated emulator's simulated record (``eha.arx``, as notebook 01); a
-        model without a complex pair shows NaN pair columns in :meth:`to_frame`.
-    """
-
-    record: IOData
-    integrating_gain: float
-    pair: complex
-    pair_frequency: float
-    pair_damping: float
-    flow_full_command: float
-    flow_at_datasheet_dp: float
-    mass_for_pair: float
-    bulk_modulus_for_pair: float
-    pressure_for_mass_pair: float
-    pinned: Calibration
-    free: Calibration
-    arx_pinned: object
-    arx_free: object
-
-    def summary(self) -> str:
-        """The free fit's report, titled as what it is: the emulator fitted to eq. (18)'s simulated record.
-
-        Not a calibration of the user's record: a notebook prints this whatever its ``CALIBRATION``.
-
-        Returns
-        -------
-        str
-        """
-        return self.free.summary(title=f"eq. (18) read back: the emulator fitted to eq. (18)'s simulated record "
-                                       f"(free: {', '.join(self.free.free)})")
-
-    def to_frame(self) -> pd.DataFrame:
-        """Eq. (18) and the two calibrated emulators side by side.
-
-        Returns
-        -------
-        pandas.DataFrame
-            Rows ``eq. (18)``, ``emulator, pair pinned``, ``emulator, free``; columns
-            ``velocity gain [cm/(s V)]`` (from each ARX331), ``pair |z|``, ``pair angle [rad]``,
-            ``pair [Hz]``, ``fit [%]`` (the emulator's output-error fit to the eq. (18) record).
-        """
-        rows = {"eq. (18)": (self.integrating_gain, self.pair, None)}
-        for name, cal, m in (("emulator, pair pinned", self.pinned, self.arx_pinned),
-                             ("emulator, free", self.free, self.arx_free)):
-            rows[name] = (integrating_gain(m.A, m.B, m.Ts), _upper_pole(m.A), cal.fit)
-        return pd.DataFrame({k: {"velocity gain [cm/(s V)]": g, "pair |z|": abs(z), "pair angle [rad]": np.angle(z),
-                                 "pair [Hz]": _pair_hz(z, self.record.Ts)[0], "fit [%]": f}
-                             for k, (g, z, f) in rows.items()}).T
-
-
-def integrating_gain(A, B, Ts):
-    """Velocity gain of a discrete model with a pole at z = 1: ``B(1) / A_r(1) / Ts``, ``A = (1 - q^-1) A_r``.
-
-    Parameters
-    ----------
-    A, B : array_like
-        Polynomials in q^-1 (MATLAB convention); ``A``'s pole nearest z = 1 is divided out.
-    Ts : float
-        Sample interval [s].
-
-    Returns
-    -------
-    float
-        [output unit / (s input unit)].
-    """
-    A = np.asarray(A, dtype=float)
-    roots = np.roots(A)
-    one = roots[np.argmin(np.abs(roots - 1.0))].real
-    A_r = np.polydiv(A, [1.0, -one])[0]
-    return float(np.sum(B) / np.sum(A_r) / Ts)
-
-
-def _upper_pole(A):
-    """The complex pole with the largest imaginary part; NaN when every pole is real."""
-    roots = np.roots(np.asarray(A, dtype=float))
-    roots = roots[roots.imag > 1e-9]
-    return complex(roots[np.argmax(roots.imag)]) if roots.size else complex(np.nan, np.nan)
-
-
-def _pair_hz(z, Ts):
-    s = np.log(z) / Ts
-    return float(abs(s) / (2 * math.pi)), float(-s.real / abs(s))
-
-
-def read_back_paper_rig(params=None, kp=1.0, amplitude=1.5, n_samples=1000, seed=0,
-                        free=("rated_flow", "valve_tau"), max_nfev=30):
-    """Calibrate the emulator to a record simulated from eq. (18), and read back the rig it implies.
-
-    The record: eq. (18) (:func:`ehatools.paper.eq18_tf`, positions taken as cm) in the closed
-    loop ``u = kp (r - y)``, ``r`` = mid-stroke plus the shipped experiment's multisine
-    (``MultisineDesign().frequencies``, 0.05-2 Hz), at the paper's Ts = 0.05 s, noise free.
-    Eq. (18)'s figures: its velocity gain (:func:`integrating_gain`) and its complex pole pair.
-    The hydraulic natural frequency (Merritt 1967, *Hydraulic Control Systems*)
-    ``omega_h = sqrt(4 beta_e A_p^2 / (V_t m))`` gives the mass, or the bulk modulus, that would
-    put the emulator's hydraulic mode on that pair; the velocity gain gives the flow at full
-    command. Two calibrations (:func:`calibrate`, output error, in the loop):
-
-    * **pinned**: ``bulk_modulus`` set for the pair, ``viscous_friction`` for its damping
-      (``2 zeta omega = b/m + 4 beta_e C_T / V_t``), ``rated_flow`` fitted;
-    * **free**: ``free`` fitted from ``params``.
-
-    Parameters
-    ----------
-    params : EHAParams, optional
-        The starting rig; default the shipped rig without Coulomb friction (eq. (18) is linear,
-        and the tanh friction acts as a viscous ``F_c / v_s`` near rest).
-    kp : float
-        Gain of the stabilising P loop [V/cm] (eq. (18) integrates).
-    amplitude : float
-        Amplitude of each sine of the reference [cm].
-    n_samples : int
-        Record length [samples].
-    seed : int
-        Seed of the multisine's phases.
-    free : sequence of str
-        The fields of the free calibration [-].
-    max_nfev : int
-        Budget of each calibration [simulations].
-
-    Returns
-    -------
-    PaperRigReadBack
-
-    Raises
-    ------
-    ValueError
-        ``kp`` or ``amplitude`` not positive, ``n_samples`` below 100, a loop that eq. (18) makes
-        unstable, or a reference that leaves the stroke; and :func:`calibrate`'s errors.
-    """
-    from . import paper
-    from .arxmodel import ARXModel, arx
-    from .closedloop import simulate_batch
-    from .experiment import MultisineDesign, multisine
-
-    p0 = replace(EHAParams(), coulomb_friction=0.0) if params is None else params
-    if not isinstance(p0, EHAParams):
-        raise ValueError(f"params must be an EHAParams, got {type(p0).__name__}")
-    for name, v in (("kp", kp), ("amplitude", amplitude)):
-        if not (isinstance(v, numbers.Real) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-    if not isinstance(n_samples, numbers.Integral) or n_samples < 100:
-        raise ValueError(f"n_samples must be an integer >= 100, got {n_samples!r}")
-    Ts = paper.TS
-    eq18 = ARXModel(paper.A, paper.B, Ts)
-    t = np.arange(n_samples) * Ts
-    r0 = 0.5 * p0.stroke * M_TO_CM
-    dr = multisine(t, MultisineDesign().frequencies, amplitude, seed)
-    res = simulate_batch(eq18, [[kp, 0.0, 0.0]], reference=dr, duration=n_samples * Ts, step_info=False)
-    if not bool(np.all(res.stable)):
-        raise ValueError(f"eq. (18) in the loop u = {kp} (r - y) is unstable: choose a smaller kp")
-    y = r0 + res.y[0][:n_samples]
-    if y.min() <= 0 or y.max() >= p0.stroke * M_TO_CM:
-        raise ValueError(f"the record leaves the stroke ({y.min():.3g} .. {y.max():.3g} cm): lower amplitude")
-    data = IOData(u=res.u[0][:n_samples], y=y, Ts=Ts, extra={"r": r0 + dr}, input_unit="V", output_unit="cm")
-
-    gain = integrating_gain(paper.A, paper.B, Ts)
-    z = _upper_pole(paper.A)
-    f_pair, zeta = _pair_hz(z, Ts)
-    w = 2 * math.pi * f_pair
-    A_p, V_t = p0.area, p0.total_volume
-    leak = 4 * p0.leakage / V_t                     # 4 C_T / V_t [1/(s Pa)]
-    m_pair = 4 * p0.bulk_modulus * A_p ** 2 / (V_t * w ** 2)
-    beta_pair = w ** 2 * V_t * p0.mass / (4 * A_p ** 2)
-    b_pair = max(p0.mass * (2 * zeta * w - beta_pair * leak), 0.0)
-    acc = np.abs(np.diff(y, 2)).max() / Ts ** 2 / M_TO_CM
-    q_full = gain / M_TO_CM * p0.u_max * A_p
-
-    ctrl = {"Kp": kp}
-    pinned_p = replace(p0, bulk_modulus=beta_pair, viscous_friction=b_pair)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CalibrationWarning)
-        pinned = calibrate(data, params=pinned_p, free=("rated_flow",), controller=ctrl, max_nfev=max_nfev,
-                           progress=False)
-        freecal = calibrate(data, params=p0, free=free, controller=ctrl, max_nfev=max_nfev, progress=False)
-
-    def arx331(cal):
-        run = cal.simulate(data)
-        return arx(IOData(u=run.u, y=run.y, Ts=Ts), *paper.ORDERS)
-
-    return PaperRigReadBack(record=data, integrating_gain=gain, pair=z, pair_frequency=f_pair, pair_damping=zeta,
-                            flow_full_command=q_full,
-                            flow_at_datasheet_dp=q_full * math.sqrt(DATASHEET_DP / p0.supply_pressure),
-                            mass_for_pair=m_pair, bulk_modulus_for_pair=beta_pair,
-                            pressure_for_mass_pair=m_pair * acc / A_p, pinned=pinned, free=freecal,
-                            arx_pinned=arx331(pinned), arx_free=arx331(freecal))
