@@ -51,7 +51,7 @@ STAGES = {
     "validation": "validation", "recordedloop": "validation", "metrics": "validation", "paper": "validation",
     "operating": "validation",
     "defaults": "design", "pid": "design", "loopalgebra": "design", "closedloop": "design", "response": "design",
-    "table": "design", "margins": "design", "criteria": "design", "evaluate": "design", "baselines": "design",
+    "criteria": "design", "margins": "design", "evaluate": "design", "baselines": "design",
     "design": "design", "rbf": "design", "tuning": "design", "adaptive": "design", "peers": "design",
     "plan": "design",
     "params": "emulator", "emulator": "emulator", "measurement": "emulator", "experiment": "emulator",

@@ -17,10 +17,11 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``recordedloop`` a model validated in the loop of a closed-loop record, ``compare_closed_loop``
 - ``loopalgebra`` the loop algebra: plant and loop polynomials, closed-loop poles, Schur-Cohn stability
 - ``closedloop``  batch closed-loop simulation of many gain sets, ISE and step metrics, ``sweep``
-- ``table``       ``Criteria``: the per-gain-set table of every result, criterion names and units
+- ``criteria``    the criteria of gain sets: names and units, ``Criteria`` (the per-gain-set table of every
+                  result), the constraint check and the scaled violation
 - ``margins``     Ms, Mt, gain/phase margins and the noise gain (H2 norm) of many gain sets
-- ``criteria``    the objectives: all criteria of many gain sets, constraint violation
-- ``evaluate``    the tuners' contract: ``Evaluator`` (``evaluator`` on a model) in, ``TuningResult`` out
+- ``evaluate``    the tuners' contract: ``Evaluator`` in (``evaluator`` on a model, from ``evaluate_criteria``),
+                  ``TuningResult`` out
 - ``baselines``   classical PID baselines (SIMC, PM 60 deg, Ziegler-Nichols, ...) and the constrained optimum
 - ``design``      PID design spaces (the paper's Table 1, SIMC proposals)
 - ``display``     numbers and tables as a notebook prints them (engineering notation, blanks)
@@ -61,10 +62,9 @@ import pkgutil as _pkgutil
 _PUBLIC = {
     "arxmodel": ("ARXModel", "arx", "fpe_current", "fpe_paper"),
     "closedloop": ("BatchResponse", "make_reference", "simulate_batch", "sweep"),
-    "criteria": ("evaluate_criteria",),
-    "evaluate": ("Evaluator", "TuningResult", "evaluator"),
+    "criteria": ("CRITERIA", "Criteria"),
+    "evaluate": ("Evaluator", "TuningResult", "evaluate_criteria", "evaluator"),
     "margins": ("Margins", "gain_margin_notes", "loop_margins"),
-    "table": ("CRITERIA", "Criteria"),
     "baselines": ("classical_baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols"),
     "design": ("DesignSpace", "SIMCProposal", "colon_range", "propose_space"),
     "plan": ("DesignPlan", "check_references", "design_plan", "record_references"),

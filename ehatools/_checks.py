@@ -406,7 +406,7 @@ def check_bounded(model, values, where, limit=math.inf):
 def constraint_bounds(constraints, known=None, where="constraints"):
     """The package's one check of upper bounds ``{constraint name: bound}``.
 
-    The rule (every tuner, evaluator and :meth:`ehatools.table.Criteria.feasible` uses it):
+    The rule (every tuner, evaluator and :meth:`ehatools.criteria.Criteria.feasible` uses it):
     names are strings other than ``"cost"`` (and, with ``known``, one of those names); a bound
     is a finite real number -- int, float or numpy int/float incl. float32; bool, text and
     complex are refused; NaN is refused; an infinite bound is refused with the advice to drop
@@ -417,7 +417,7 @@ def constraint_bounds(constraints, known=None, where="constraints"):
     constraints : mapping or None
         ``{name: upper bound}``, each bound in its criterion's unit.
     known : collection of str, optional
-        Accepted names (e.g. :data:`ehatools.table.CRITERIA`); default any string.
+        Accepted names (e.g. :data:`ehatools.criteria.CRITERIA`); default any string.
     where : str
         Name of the argument, for the message.
 

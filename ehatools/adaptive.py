@@ -14,8 +14,8 @@ from concurrent.futures import TimeoutError as _FutureTimeout
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
-from .criteria import parse_evaluation, violation
-from .evaluate import TuningResult, resolve, tuning_result
+from .criteria import violation
+from .evaluate import TuningResult, parse_evaluation, resolve, tuning_result
 from .margins import loop_margins
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
@@ -767,7 +767,7 @@ def _reasons(failed, m):
 def _told(values, g, names, reasons):
     """(cost (m,), constraints (m, k), reasons) of a tell: NaN values and failed gain sets become
     failures (cost inf, constraints NaN) with their reason; the rest of the contract is
-    :func:`ehatools.criteria.parse_evaluation`'s."""
+    :func:`ehatools.evaluate.parse_evaluation`'s."""
     m = g.shape[0]
     reasons = list(reasons)
     if values is None:

@@ -38,10 +38,10 @@ import numpy as np
 
 from . import paper as _paper
 from ._checks import box_bounds
-from .criteria import check_constraints, evaluate_criteria
+from .criteria import check_constraints, criteria_units
 from .margins import loop_margins
 from .design import propose_space
-from .evaluate import TuningResult, criteria_units, tuning_result
+from .evaluate import TuningResult, evaluate_criteria, tuning_result
 from .peers import polish_cobyqa
 from .progress import progress_bar
 
@@ -159,7 +159,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     box : array_like, shape (3, 2)
         (low, high) of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     cost : str
-        Criterion to minimise (:data:`ehatools.table.CRITERIA`).
+        Criterion to minimise (:data:`ehatools.criteria.CRITERIA`).
     constraints : dict, optional
         Upper bounds ``{criterion: bound}``.
     shape : (int, int, int)
@@ -173,7 +173,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
         A progress bar over the grid and the polish's evaluations
         (:func:`ehatools.progress.progress_bar`; None: in a notebook or terminal, silent in tests).
     **settings
-        Passed to :func:`ehatools.criteria.evaluate_criteria`.
+        Passed to :func:`ehatools.evaluate.evaluate_criteria`.
 
     Returns
     -------
@@ -256,7 +256,7 @@ def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", 
         Gains known to stabilise the plant (the recorded controller's): the SIMC row of an
         open-loop-unstable plant (:func:`ehatools.design.propose_space`); ignored for the others.
     **settings
-        Passed to :func:`ehatools.criteria.evaluate_criteria` (``duration`` [s] ...).
+        Passed to :func:`ehatools.evaluate.evaluate_criteria` (``duration`` [s] ...).
 
     Returns
     -------

@@ -55,7 +55,7 @@ from .loopalgebra import char_polynomials, deflate_integrator, plant_polynomials
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse
-from .table import Criteria
+from .criteria import Criteria
 
 __all__ = ["sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse"]
 

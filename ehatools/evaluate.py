@@ -1,9 +1,12 @@
 """The tuners' contract: an :class:`Evaluator` in, a :class:`TuningResult` out.
 
 An evaluator maps gain sets to ``{"cost": (m,), "<constraint>": (m,), ...}`` and knows its cost
-name, its constraint bounds and their units; :func:`evaluator` builds one on an identified model
-(:func:`ehatools.robust.rig_evaluator` and :func:`ehatools.robust.robust_evaluator` on the emulator).
-Every tuner returns a :class:`TuningResult`, built from its evaluation log by :func:`tuning_result`.
+name, its constraint bounds and their units; :func:`parse_evaluation` is the one check of what it
+returns.  :func:`evaluator` builds one on an identified model from :func:`evaluate_criteria`, every
+criterion of :data:`~ehatools.criteria.CRITERIA` of many gain sets in one batch per experiment
+(:func:`ehatools.robust.rig_evaluator` and :func:`ehatools.robust.robust_evaluator` build one on
+the emulator).  Every tuner returns a :class:`TuningResult`, built from its evaluation log by
+:func:`tuning_result`.
 """
 
 from __future__ import annotations
@@ -12,58 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import command_unit as plant_command_unit, constraint_bounds, integer
-from .criteria import check_constraints, evaluate_criteria, parse_evaluation, violation
-from .table import CRITERIA, criterion_unit
+from ._checks import command_unit, constraint_bounds, integer, position_unit
+from .closedloop import sweep
+from .criteria import CRITERIA, GAIN_NAMES, Criteria, check_constraints, criteria_units, gain_units, violation
+from .loopalgebra import loop_polynomials
+from .margins import loop_margins
 
-__all__ = ["Evaluator", "evaluator", "resolve", "TuningResult", "tuning_result", "gain_units", "criteria_units",
-           "GAIN_NAMES"]
-
-#: The gains' column names in every tuning history (d = 3; other d: g0, g1, ...).
-GAIN_NAMES = ("Kp", "Ki", "Kd")
-
-
-def gain_units(position_unit="cm", command_unit="V"):
-    """Units of the PID gains for a plant of the given position and command units.
-
-    Parameters
-    ----------
-    position_unit, command_unit : str
-        The plant's output and input units.
-
-    Returns
-    -------
-    dict
-        ``{"Kp": "V/cm", "Ki": "V/(cm s)", "Kd": "V s/cm"}`` for the defaults.
-    """
-    x, u = position_unit, command_unit
-    return {"Kp": f"{u}/{x}", "Ki": f"{u}/({x} s)", "Kd": f"{u} s/{x}"}
-
-
-def criteria_units(plant, cost, constraints=(), position_unit=None, command_unit=None):
-    """Units of a cost criterion, its constraints and the gains for a plant.
-
-    Parameters
-    ----------
-    plant : object with ``output_unit``, or None
-        The plant (its ``output_unit``; cm where it has none, and for None).
-    cost : str
-        Cost criterion (:data:`ehatools.criteria.CRITERIA`).
-    constraints : iterable of str
-        Constrained criteria.
-    position_unit, command_unit : str, optional
-        The units, where given (a rig run's); default the plant's (its ``output_unit``, cm where it has
-        none; its ``input_unit``, as :func:`ehatools.simulate_batch` labels it, V for a transfer function).
-
-    Returns
-    -------
-    dict
-        ``{"cost": unit, name: unit, ..., "Kp": ..., "Ki": ..., "Kd": ...}``.
-    """
-    x = position_unit or getattr(plant, "output_unit", "") or "cm"
-    c = command_unit or plant_command_unit(plant)
-    return {"cost": criterion_unit(cost, x, c), **{k: criterion_unit(k, x, c) for k in constraints},
-            **gain_units(x, c)}
+__all__ = ["Evaluator", "evaluator", "evaluate_criteria", "parse_evaluation", "resolve", "TuningResult",
+           "tuning_result"]
 
 
 class Evaluator:
@@ -130,7 +89,7 @@ class Evaluator:
         ------
         ValueError
             Gains of the wrong shape; the function returning missing keys, wrong lengths or NaN
-            (:func:`ehatools.criteria.parse_evaluation`; the gain set is named).
+            (:func:`parse_evaluation`; the gain set is named).
         """
         g = np.atleast_2d(np.asarray(gains, dtype=float))
         if g.ndim != 2 or g.shape[1] != self.d or g.shape[0] == 0:
@@ -155,6 +114,136 @@ class Evaluator:
         return self.units.get(name, "")
 
 
+def _check_names(names, where):
+    bad = [k for k in names if k not in CRITERIA]
+    if bad:
+        raise ValueError(f"{where}: unknown criterion {bad[0]!r}; known: {sorted(CRITERIA)}")
+
+
+def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.0, sine_amplitude=1.0,
+                      sine_frequency=0.1, load=1.0, derivative="backward", N=None, u_limits=None, b=1.0, c=1.0) -> Criteria:
+    """Evaluate loop criteria of many gain sets in one batch per experiment.
+
+    Step (r = ``step_amplitude``), sine (``sine_amplitude`` at ``sine_frequency``) and load
+    (r = 0, ``load`` V at the plant input) responses by :func:`ehatools.closedloop.sweep` (the
+    linear discrete loop), and :func:`~ehatools.margins.loop_margins`.  Only the groups needed for ``which`` are run.
+
+    Parameters
+    ----------
+    plant : control.TransferFunction or object with ``to_tf()``
+        Discrete plant, [V] -> [cm].
+    gains : DesignSpace or array_like, shape (n, 3)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    which : str or iterable of str, optional
+        Criterion name or names (:data:`~ehatools.criteria.CRITERIA`); default all.
+    duration : float
+        Horizon of the simulations [s].
+    step_amplitude, sine_amplitude : float
+        Reference step [cm] and sine amplitude [cm].
+    sine_frequency : float
+        Sine frequency [Hz].
+    load : float
+        Load step at the plant input [V].
+    derivative, N
+        Derivative form and filter coefficient [1/s] (:mod:`ehatools.pid`).
+    u_limits : (float, float), optional
+        Command saturation of the step, sine and load simulations [command unit] (a rig's valve
+        range); the margins stay those of the linear loop.  None: unsaturated.
+    b, c : float
+        Set-point weights [-] of the rig's PID (:class:`ehatools.pid.PID`): settings kept for
+        every gain set; they shape the step and sine responses, not the load response or the
+        margins (which depend on the feedback part C(z) only).
+
+    Returns
+    -------
+    Criteria
+
+    Raises
+    ------
+    ValueError
+        Unknown criterion name (names ``which``), or as :func:`~ehatools.margins.loop_margins` / ``sweep``.
+    """
+    names = list(CRITERIA) if which is None else [which] if isinstance(which, str) else list(which)
+    _check_names(names, "which")
+    groups = {CRITERIA[k][1] for k in names}
+    pid = dict(derivative=derivative, N=N)
+    weights = {} if (b, c) == (1.0, 1.0) else dict(b=b, c=c)
+    lp = loop_polynomials(plant, gains, **pid)
+    g = lp.bank.gains
+    stable = lp.stable
+    v = {}
+    sim = dict(pid) if u_limits is None else dict(pid, u_limits=u_limits)
+    if "step" in groups:
+        v.update(sweep(plant, g, "step", duration=duration, amplitude=step_amplitude, **sim, **weights).values)
+    if "sine" in groups:
+        v.update(sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
+                       frequency=sine_frequency, step_info=False, **sim, **weights).values)
+    if "load" in groups:
+        v.update(sweep(plant, g, "load", duration=duration, amplitude=load, **sim).values)
+    if "margins" in groups:
+        v.update(loop_margins(plant, g, **pid).criteria().values)
+    values = {k: np.asarray(v[k], float) for k in names}
+    settings = dict(duration=duration, step_amplitude=step_amplitude, sine_amplitude=sine_amplitude,
+                    sine_frequency=sine_frequency, load=load, derivative=derivative, N=N, **weights)
+    if u_limits is not None:
+        settings["u_limits"] = tuple(float(x) for x in u_limits)
+    return Criteria(g.copy(), values, stable.copy(), settings, position_unit(plant), command_unit=command_unit(plant))
+
+
+def parse_evaluation(values, g, names):
+    """The one parser of the evaluate contract (:class:`Evaluator`): ``(cost (m,), constraints (m, k))``.
+
+    ``values`` must be a mapping with ``"cost"`` and every name in ``names``, each of m values.
+    The cost may be ``inf`` (an unstable or failed run), never NaN or ``-inf``; a constraint value
+    may be NaN only where the cost is not finite.  Every ValueError names the gain set.
+
+    Parameters
+    ----------
+    values : mapping
+        What ``evaluate(g)`` returned [criterion units].
+    g : numpy.ndarray, shape (m, d)
+        The gain sets evaluated [gain units].
+    names : list of str
+        Constraint names expected.
+
+    Returns
+    -------
+    F : numpy.ndarray, shape (m,)
+        Cost [its unit].
+    C : numpy.ndarray, shape (m, len(names))
+        Constraint values [their units].
+    """
+    m = g.shape[0]
+    try:
+        keys = set(values.keys())
+    except AttributeError:
+        keys = "the key 'cost'" + (f" and the constraints {names}" if names else "")
+        raise ValueError(f"evaluate must return a mapping with {keys}, got {type(values).__name__} "
+                         f"for gain set {g[0].tolist()}") from None
+    missing = [k for k in ["cost"] + names if k not in keys]
+    if missing:
+        raise ValueError(f"evaluate returned no {missing} for the gain sets starting {g[0].tolist()} "
+                         f"(keys {sorted(map(str, keys))})")
+    cols = {}
+    for k in ["cost"] + names:
+        a = np.asarray(values[k], dtype=float).ravel()
+        if a.shape != (m,):
+            raise ValueError(f"evaluate returned {a.size} values of {k!r} for {m} gain sets "
+                             f"(starting {g[0].tolist()})")
+        cols[k] = a
+    F = cols["cost"]
+    bad = np.flatnonzero(np.isnan(F) | (F == -np.inf))
+    if bad.size:
+        raise ValueError(f"evaluate returned cost {F[bad[0]]} for gain set {g[bad[0]].tolist()}: "
+                         "return inf for an unstable or failed run")
+    C = np.column_stack([cols[n] for n in names]) if names else np.empty((m, 0))
+    bad = np.argwhere(np.isnan(C) & np.isfinite(F)[:, None])
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"evaluate returned NaN for {names[j]!r} at gain set {g[i].tolist()} with a finite cost")
+    return F, C
+
+
 def evaluator(plant, cost="step_ise", constraints=None, **settings) -> Evaluator:
     """An :class:`Evaluator` of the exact loop criteria of an identified model.
 
@@ -167,7 +256,7 @@ def evaluator(plant, cost="step_ise", constraints=None, **settings) -> Evaluator
     constraints : dict, optional
         ``{criterion: upper bound}`` [criterion units]; their values are returned by name.
     **settings
-        Passed to :func:`ehatools.criteria.evaluate_criteria` (``duration`` [s], amplitudes,
+        Passed to :func:`evaluate_criteria` (``duration`` [s], amplitudes,
         ``load`` [V], ``derivative``, ``u_limits`` [command unit], the set-point
         weights ``b``, ``c`` [-] ...).
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from .loopalgebra import deflate_integrator, loop_polynomials, schur_stable
 from ._checks import command_unit, discrete_siso, position_unit
-from .table import Criteria, inf_where_unstable
+from .criteria import Criteria, inf_where_unstable
 
 __all__ = ["Margins", "loop_margins", "frequency_grid", "h2_norm", "gain_margin_notes"]
 
@@ -72,7 +72,7 @@ class Margins:
     command_unit: str = "V"
 
     def criteria(self) -> Criteria:
-        """The margins as a :class:`ehatools.table.Criteria` table.
+        """The margins as a :class:`ehatools.criteria.Criteria` table.
 
         Returns
         -------

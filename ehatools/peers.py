@@ -18,8 +18,8 @@ import warnings
 import numpy as np
 
 from ._checks import box_bounds, integer
-from .criteria import parse_evaluation, violation
-from .evaluate import TuningResult, resolve, tuning_result
+from .criteria import violation
+from .evaluate import TuningResult, parse_evaluation, resolve, tuning_result
 
 __all__ = ["BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP", "RoundedCache",

@@ -488,7 +488,7 @@ def plot_pareto(x, y, feasible=None, marks=None, ax=None, xlabel=("Ms", ""), yla
     """
     import matplotlib.pyplot as plt
 
-    if ylabel is None:   # the ISE's unit, as ehatools.table.criterion_unit("step_ise", position_unit)
+    if ylabel is None:   # the ISE's unit, as ehatools.criteria.criterion_unit("step_ise", position_unit)
         ylabel = ("step ISE", f"{position_unit}² s")
     if ax is None:
         _, ax = plt.subplots(figsize=(5.6, 3.8))

@@ -27,7 +27,7 @@ from typing import ClassVar
 import numpy as np
 
 from .metrics import ErrorIntegrals, StepMetrics
-from .table import Criteria, inf_where_unstable
+from .criteria import Criteria, inf_where_unstable
 
 __all__ = ["Response", "ClosedLoopResponse"]
 
@@ -127,7 +127,7 @@ class Response:
         return np.ones(self.set_shape, dtype=bool)
 
     def criteria(self) -> Criteria:
-        """The run's per-set results as a :class:`ehatools.table.Criteria`.
+        """The run's per-set results as a :class:`ehatools.criteria.Criteria`.
 
         Names: ``<kind>_ise``, ``<kind>_iae``, ``<kind>_itae`` with ``<kind>`` the reference kind
         (``step``, ``sine``, ``load``; ``array`` for a reference given as an array, also a closed-loop

@@ -32,18 +32,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import constraint_bounds, gains_array, integer, is_finite_real
-from .evaluate import Evaluator, criteria_units
+from .evaluate import Evaluator
 from .params import EHAParams
 from .linear import linearise
 from .margins import loop_margins
 from .rig import run_scenarios
-from .table import Criteria
+from .criteria import Criteria, criteria_units
 
 __all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
            "rig_evaluator", "robust_sweep", "RobustSweep"]
 
 AGGREGATES = ("mean", "worst", "cvar")
-#: The criteria per (scenario, gain set), by their :data:`ehatools.table.CRITERIA` names (same
+#: The criteria per (scenario, gain set), by their :data:`ehatools.criteria.CRITERIA` names (same
 #: units): step-response criteria on the emulator, ``"Ms"`` on each scenario's linear model.
 SCENARIO_CRITERIA = ("step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
 _STEP = ("overshoot", "rise_time", "settling_time")
@@ -78,7 +78,7 @@ def _linear_plants(scenarios, run_kw):
 
 
 def _run_units(cost, constraints, run_kw):
-    """An Evaluator's units for runs with these settings (:func:`ehatools.evaluate.criteria_units`)."""
+    """An Evaluator's units for runs with these settings (:func:`ehatools.criteria.criteria_units`)."""
     return criteria_units(None, cost, constraints, run_kw.get("position_unit"), run_kw.get("command_unit"))
 
 
@@ -170,7 +170,7 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     scenarios : sequence of EHAParams
         Rig scenarios.
     names : sequence of str
-        From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.table.CRITERIA`):
+        From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.criteria.CRITERIA`):
         ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²] (cm: or ``position_unit``),
         ``overshoot`` [%], ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
         (step reference), ``Ms`` [-] on each scenario's linear model.

@@ -120,7 +120,7 @@ def report_design(name, gains, model, duration=10.0, **sim_kw):
         model, goes to ``<name>_step_ise``).
     """
     from .closedloop import sweep
-    from .evaluate import criteria_units
+    from .criteria import criteria_units
 
     units = criteria_units(model, "step_ise")
     gain_u = [units["Kp"], units["Ki"], units["Kd"]]

@@ -24,7 +24,7 @@ The plant evaluations are the linear batch simulation of
 The rounds are plotted by :func:`ehatools.plots.plot_tuning`.
 
 Constrained design (``constraints=`` and/or ``cost=``): any criterion of
-:data:`ehatools.table.CRITERIA` can be the cost and any can carry an upper bound
+:data:`ehatools.criteria.CRITERIA` can be the cost and any can carry an upper bound
 (e.g. step ISE subject to overshoot <= 5 %, Ms <= 1.6, peak |u| <= 10 V).  Each round fits
 one RBF metamodel to the cost AND one per constraint, on the evaluated points of D with
 finite values (a metamodel per constraint, not a penalty: the bounds stay hard).  The pick is
@@ -47,9 +47,9 @@ import numpy as np
 
 from ._checks import box_bounds, integer
 from .closedloop import sweep
-from .criteria import parse_evaluation, violation
+from .criteria import criteria_units, violation
 from .design import DesignSpace, propose_space
-from .evaluate import Evaluator, TuningResult, criteria_units, evaluator, resolve, tuning_result
+from .evaluate import Evaluator, TuningResult, evaluator, parse_evaluation, resolve, tuning_result
 from .rbf import RBFNetwork
 
 __all__ = ["tune", "RoundResult", "refine_space"]
@@ -216,7 +216,7 @@ def tune(plant=None, space=None, large_space=None, reference="step", rbf=None, r
         on with the pick, so the search can leave D' (gains stay >= 0).  An array gives
         (low, high) per gain.
     constraints : dict, optional
-        Upper bounds ``{criterion: bound}`` (:data:`ehatools.table.CRITERIA`, their units),
+        Upper bounds ``{criterion: bound}`` (:data:`ehatools.criteria.CRITERIA`, their units),
         e.g. ``{"overshoot": 5.0, "Ms": 1.6}``; see the module docstring.  Default: those of an
         :class:`~ehatools.evaluate.Evaluator` ``evaluate`` (others than its: ValueError).
     cost : str, optional
@@ -225,7 +225,7 @@ def tune(plant=None, space=None, large_space=None, reference="step", rbf=None, r
         Passed to :func:`ehatools.closedloop.sweep` (``duration``, ``u_limits``,
         ``derivative``, ``N``, the set-point weights ``b``, ``c``, ``amplitude``, ``frequency`` ...);
         constrained design:
-        :func:`ehatools.criteria.evaluate_criteria` settings (``duration``, ``derivative``, ``N``, ...).
+        :func:`ehatools.evaluate.evaluate_criteria` settings (``duration``, ``derivative``, ``N``, ...).
 
     Returns
     -------

@@ -14,11 +14,11 @@ import math
 import numpy as np
 
 from .response import Response
-from .table import Criteria, criterion_label, criterion_unit, split_kind
+from .criteria import Criteria, criterion_label, criterion_unit, split_kind
 
 __all__ = ["gain_sliders", "gain_panel", "readout_line", "DOM_CLASSES", "READOUT", "DIGITS"]
 
-#: The criteria of a simulator's readout line (:meth:`ehatools.table.Criteria.lookup` names;
+#: The criteria of a simulator's readout line (:meth:`ehatools.criteria.Criteria.lookup` names;
 #: those a run does not have, e.g. the step metrics of a sine run, are left out).
 READOUT = ("ise", "peak_u", "rise_time", "settling_time", "overshoot")
 
@@ -125,7 +125,7 @@ def readout_line(label, table, which=None, position_unit=None, command_unit=None
     table : Criteria
         E.g. ``response.criteria()`` or :func:`ehatools.evaluate_criteria` of one gain set.
     which : sequence of str, optional
-        Criteria to print, in order (:meth:`~ehatools.table.Criteria.lookup` names; missing ones
+        Criteria to print, in order (:meth:`~ehatools.criteria.Criteria.lookup` names; missing ones
         are left out); default every criterion of ``table``.
     position_unit : str, optional
         Default ``table.position_unit``.

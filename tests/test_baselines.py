@@ -6,7 +6,7 @@ import pytest
 
 from ehatools import paper
 from ehatools.baselines import constrained_optimum, phase_margin_design, ziegler_nichols
-from ehatools.criteria import evaluate_criteria
+from ehatools.evaluate import evaluate_criteria
 from ehatools.margins import loop_margins
 from ehatools.pid import PID
 

@@ -214,8 +214,8 @@ def test_step_sweep_reports_peak_command():
 # ----------------------------------------------------------------------------- all criteria, evaluate contract
 
 def test_criteria_agree_with_sweep_and_margins():
-    from ehatools.criteria import evaluate_criteria
-    from ehatools.table import CRITERIA
+    from ehatools.evaluate import evaluate_criteria
+    from ehatools.criteria import CRITERIA
 
     P = paper.eq18_tf()
     g = np.vstack([_random_gains(PLANTS["eq18"][1], 40, seed=5), [[5.0, 0.0, 0.0], [200.0, 50.0, 3.0]]])
@@ -243,7 +243,7 @@ def test_criteria_agree_with_sweep_and_margins():
 
 
 def test_evaluator_contract_and_bad_names():
-    from ehatools.criteria import evaluate_criteria
+    from ehatools.evaluate import evaluate_criteria
     from ehatools.evaluate import evaluator
 
     P = paper.eq18_tf()

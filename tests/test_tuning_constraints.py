@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ehatools import paper
-from ehatools.criteria import evaluate_criteria
+from ehatools.evaluate import evaluate_criteria
 from ehatools.design import DesignSpace
 from ehatools.evaluate import evaluator
 from ehatools.tuning import tune

@@ -56,7 +56,7 @@ def _mm_model():
 
 def test_criteria_and_sweep_tables_take_the_plant_unit():
     import ehatools as eha
-    from ehatools.table import criterion_unit
+    from ehatools.criteria import criterion_unit
 
     model = _mm_model()
     g = [[0.968, 0.04, 0.0091]]
@@ -83,7 +83,7 @@ def test_pareto_label_follows_the_unit():
 def test_criterion_labels_and_command_unit():
     import pytest
 
-    from ehatools.table import criterion_label, criterion_unit
+    from ehatools.criteria import criterion_label, criterion_unit
 
     assert criterion_label("step_ise") == "step ISE [cm² s]"
     assert criterion_label("step_ise", kind="step") == "ISE [cm² s]"
