@@ -272,9 +272,8 @@ def tune(plant=None, space=None, large_space=None, reference="step", rbf=None, r
     template = RBFNetwork.scaled() if rbf is None else rbf
     box = _box(large_space) if isinstance(bounds, str) and bounds == "large_space" else _check_bounds(bounds)
     max_rounds = integer(max_rounds, "max_rounds", minimum=1)
-    loop = _rounds_constrained if constrained else _rounds
-    rows, rounds, stop, best = loop(evaluate, cons, space, large_space, template, refine, max_rounds, shrink, tol, box,
-                                    cost_name)
+    rows, rounds, stop, best = _rounds(evaluate, cons, space, large_space, template, refine, max_rounds, shrink, tol,
+                                       box, cost_name, constrained)
     if not refine and stop == "max_rounds":
         stop = "single pass"
     col = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
@@ -282,9 +281,17 @@ def tune(plant=None, space=None, large_space=None, reference="step", rbf=None, r
                         cost_name, units, details={"predicted cost": col["predicted"]})
     source = ("least violating" if not res.feasible else "rbf pick" if col["role"][res.row] == "verify"
               else "training point")
-    info = {"rounds": tuple(rounds), "source": source, "rbf_gains": np.asarray(best[1], float),
-            "rbf_cost": float(best[0])}
+    info = {"rounds": tuple(rounds), "source": source, "rbf_gains": np.asarray(best.gains, float),
+            "rbf_cost": float(best.cost)}
     return dataclasses.replace(res, info=info)
+
+
+@dataclass(frozen=True)
+class _Pick:
+    """An evaluated gain set and its observed cost."""
+
+    cost: float
+    gains: np.ndarray | None
 
 
 def _log(G, cost, values, r, role, predicted):
@@ -308,52 +315,25 @@ def _too_few_finite(r, D, ok, cost_name):
             "of stabilising gains (eha.propose_space)")
 
 
-def _rounds(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, box, cost_name):
-    """Unconstrained Steps 1-7: Step 7 re-centres on the best verified RBF pick."""
-    def run(g):
-        g = np.atleast_2d(np.asarray(g, dtype=float))
-        return parse_evaluation(evaluate(g), g, [])[0]
+def _rounds(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, box, cost_name, constrained):
+    """Steps 1-7 with a cost metamodel and one metamodel per constraint (none without constraints).
 
-    rows, rounds = [], []
-    best_v, best_pick = np.inf, None
-    stop = "max_rounds"
-    for r in range(int(max_rounds) if refine else 1):
-        G = D.gains
-        ise = run(G)
-        ok = np.isfinite(ise)
-        if ok.sum() < 2:
-            raise ValueError(_too_few_finite(r, D, ok, cost_name))
-        net = copy.deepcopy(template).fit(G[ok], ise[ok])
-        pred_large = net.predict(Dl.gains)
-        k = int(np.argmin(pred_large))
-        pick = Dl.gains[k].copy()
-        v = float(run(pick)[0])
-        ib = int(np.argmin(ise))
-        rounds.append(RoundResult(r + 1, D, Dl, net, pick, float(pred_large[k]), v, G[ib].copy(), float(ise[ib]),
-                                  int((~ok).sum())))
-        rows.append(_log(G, ise, np.empty((len(G), 0)), r, "train", net.predict(G)))
-        rows.append(_log(pick[None, :], np.array([v]), np.empty((1, 0)), r, "verify", [pred_large[k]]))
-        improved = v < best_v * (1 - tol) if np.isfinite(best_v) else np.isfinite(v)
-        if v < best_v:
-            best_v, best_pick = v, pick
-        if r > 0 and not improved:
-            stop = "no improvement"
-            break
-        if best_pick is None:
-            stop = "no stable pick"
-            break
-        edge = _edge(Dl, best_pick, box)
-        D = refine_space(D, best_pick, shrink, edge, name=f"D round {r + 2}", bounds=box)
-        Dl = refine_space(Dl, best_pick, shrink, edge, name=f"D' round {r + 2}", bounds=box)
-    if best_pick is None:
-        best_pick = rounds[0].pick
-    return rows, rounds, stop, (best_v, best_pick)
+    Step 7 re-centres on the best verified RBF pick, or, in the constrained design, on the best
+    feasible evaluated point, training points included (the least violating one while none is
+    feasible; module docstring).
 
-
-def _rounds_constrained(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, box, cost_name):
-    """Steps 1-7 with a cost metamodel and one metamodel per constraint (module docstring)."""
+    Returns
+    -------
+    rows : list of dict
+        The evaluation log, two parts per round (:func:`_log`).
+    rounds : list of RoundResult
+    stop : str
+        Why the rounds stopped.
+    best_pick : _Pick
+        The best feasible verified RBF pick (the first round's pick, cost inf, if none is).
+    """
     names = list(cons)
-    bvec = np.array([cons[k] for k in names])
+    bounds = np.array([cons[k] for k in names])
 
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))
@@ -361,8 +341,8 @@ def _rounds_constrained(evaluate, cons, D, Dl, template, refine, max_rounds, shr
         return c, V, violation({"cost": c, **dict(zip(names, V.T))}, cons)
 
     rows, rounds = [], []
-    best = None          # (cost, gains) of the best feasible evaluated point
-    best_rbf = (np.inf, None)
+    centre_on = None             # the point Step 7 re-centres on: the best feasible one so far
+    best_pick = _Pick(np.inf, None)
     stop = "max_rounds"
     for r in range(int(max_rounds) if refine else 1):
         G = D.gains
@@ -379,7 +359,7 @@ def _rounds_constrained(evaluate, cons, D, Dl, template, refine, max_rounds, shr
                 pred_v[:, j] = copy.deepcopy(template).fit(G[okj], V[okj, j]).predict(Dl.gains)
             else:
                 pred_v[:, j] = np.inf
-        pred_feas = (pred_v <= bvec).all(axis=1)
+        pred_feas = (pred_v <= bounds).all(axis=1)
         if pred_feas.any():
             k = int(np.argmin(np.where(pred_feas, pred_c, np.inf)))
         else:
@@ -390,27 +370,32 @@ def _rounds_constrained(evaluate, cons, D, Dl, template, refine, max_rounds, shr
         pick_feas = bool(np.isfinite(cv[0]) and violv[0] == 0)
         rows.append(_log(G, c, V, r, "train", net.predict(G)))
         rows.append(_log(pick[None, :], cv, Vv, r, "verify", [pred_c[k]]))
-        if pick_feas and cv[0] < best_rbf[0]:
-            best_rbf = (float(cv[0]), pick)
-        # best feasible evaluated point of this round
-        cand_c = np.r_[np.where(feas_train, c, np.inf), cv[0] if pick_feas else np.inf]
-        cand_g = np.vstack([G, pick])
-        i = int(np.argmin(cand_c))
+        if pick_feas and cv[0] < best_pick.cost:
+            best_pick = _Pick(float(cv[0]), pick)
         ib = int(np.argmin(np.where(feas_train, c, np.inf)))
         rounds.append(RoundResult(r + 1, D, Dl, net, pick, float(pred_c[k]), float(cv[0]), G[ib].copy(),
                                   float(c[ib]) if feas_train[ib] else float("inf"), int((~ok).sum())))
-        prev = np.inf if best is None else best[0]
+        # this round's candidates for Step 7's centre: the feasible evaluated points (constrained) or the pick
+        cand_c = np.r_[np.where(feas_train, c, np.inf) if constrained else [], cv[0] if pick_feas else np.inf]
+        cand_g = np.vstack([G, pick]) if constrained else pick[None, :]
+        i = int(np.argmin(cand_c))
+        prev = np.inf if centre_on is None else centre_on.cost
         improved = cand_c[i] < prev * (1 - tol) if np.isfinite(prev) else np.isfinite(cand_c[i])
         if np.isfinite(cand_c[i]) and cand_c[i] < prev:
-            best = (float(cand_c[i]), cand_g[i].copy())
+            centre_on = _Pick(float(cand_c[i]), cand_g[i].copy())
         if r > 0 and not improved:
             stop = "no improvement"
             break
-        # no feasible point yet: re-centre on the least violating evaluated point
-        centre = cand_g[int(np.argmin(np.r_[viol, violv[0]]))] if best is None else best[1]
+        if centre_on is not None:
+            centre = centre_on.gains
+        elif constrained:        # no feasible point yet: re-centre on the least violating evaluated point
+            centre = cand_g[int(np.argmin(np.r_[viol, violv[0]]))]
+        else:
+            stop = "no stable pick"
+            break
         edge = _edge(Dl, centre, box)
         D = refine_space(D, centre, shrink, edge, name=f"D round {r + 2}", bounds=box)
         Dl = refine_space(Dl, centre, shrink, edge, name=f"D' round {r + 2}", bounds=box)
-    if best_rbf[1] is None:
-        best_rbf = (float("inf"), rounds[0].pick)
-    return rows, rounds, stop, best_rbf
+    if best_pick.gains is None:
+        best_pick = _Pick(float("inf"), rounds[0].pick)
+    return rows, rounds, stop, best_pick
