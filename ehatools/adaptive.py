@@ -8,14 +8,17 @@ an :class:`ehatools.evaluate.TuningResult`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as _FutureTimeout
+from dataclasses import dataclass
+
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
-from .criteria import violation
-from .evaluate import TuningResult, parse_evaluation, resolve, tuning_result
+from .criteria import constraint_scales, violation
+from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 from .margins import loop_margins
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
@@ -150,6 +153,31 @@ def _cv_smoothing(x, Y, rng, grid=_SMOOTHING_GRID):
 
 # ----------------------------------------------------------------------------- tuner
 
+@dataclass(frozen=True)
+class _Asked:
+    """A batch returned by :meth:`AdaptiveTuner.ask` and awaiting its ``tell``.
+
+    Attributes
+    ----------
+    U : numpy.ndarray, shape (m, d)
+        The gain sets, scaled to the box [-].
+    kinds : list of str
+        What proposed each one (x0, initial, opt, merit w=...).
+    predicted_cost : numpy.ndarray, shape (m,)
+        The cost surrogate at each [cost unit]; NaN for the initial design.
+    predicted_constraints : numpy.ndarray, shape (m, k)
+        The constraint surrogates at each [criterion units]; NaN for the initial design.
+    replaced : numpy.ndarray of bool, shape (m,)
+        The safety gate replaced the proposal.
+    """
+
+    U: np.ndarray
+    kinds: list
+    predicted_cost: np.ndarray
+    predicted_constraints: np.ndarray
+    replaced: np.ndarray
+
+
 class AdaptiveTuner:
     """Ask/tell interface of :func:`tune_adaptive` (for running experiments yourself).
 
@@ -202,15 +230,7 @@ class AdaptiveTuner:
         self.seed = integer(seed, "seed", minimum=0)
         self.rng = np.random.default_rng(self.seed)
         self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float).ravel()
-            if x0.shape != (self.d,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f"x0 must be {self.d} finite gains, got {x0.tolist()}")
-            out = np.flatnonzero((x0 < self.bounds[:, 0]) | (x0 > self.bounds[:, 1]))
-            if out.size:
-                raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
-                                 f"bounds {self.bounds[out].tolist()}")
-        self.x0 = x0
+        self.x0 = start_gains(x0, self.bounds)
         self._gate_setup(safe_model, safe_limits)
         self.n_init = self.d + 2 if x0 is not None else 2 * (self.d + 1)
         self.U = np.empty((0, self.d))
@@ -224,9 +244,9 @@ class AdaptiveTuner:
         self._succ = self._fail = 0
         self._k = 0                     # position in the strategy cycle
         self._best_f = np.inf
-        self._pending = []              # proposals' (U, kinds, predictions, replaced) awaiting tell
+        self._pending = None            # the _Asked batch awaiting tell
         self._models = None
-        self._best_row = None
+        self._log_cost = False          # the cost surrogate models log(cost) (every finite cost > 0)
         self._session = None
         if log is not None:
             self._attach(log)
@@ -352,9 +372,8 @@ class AdaptiveTuner:
                 if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._span.max()):
                     warnings.warn(f"resume: round {rec['round']} re-proposed other gains than the log holds "
                                   "(another machine or library?); the logged gains are kept", UserWarning)
-                self._pending[0] = self._to_u(logged)
-                self._pending[1] = list(asked["kinds"])
-                self._pending[4] = np.asarray(asked["replaced"], bool)
+                self._pending = dataclasses.replace(self._pending, U=self._to_u(logged), kinds=list(asked["kinds"]),
+                                                    replaced=np.asarray(asked["replaced"], bool))
                 self.tell(np.asarray(rec["gains"], float), rec["values"], failed=rec["failed"])
                 asked = None
 
@@ -412,8 +431,6 @@ class AdaptiveTuner:
     # ----- observed feasibility
     def _violation(self, F, C):
         """Sum of scaled positive violations per row (inf for an unstable run)."""
-        if not self.names:
-            return np.where(np.isfinite(F), 0.0, np.inf)
         return violation({"cost": F, **dict(zip(self.names, np.asarray(C, float).T))}, self.constraints)
 
     def _feasible(self):
@@ -427,16 +444,15 @@ class AdaptiveTuner:
         fin = np.isfinite(F)
         if fin.sum() == 0:
             yf = np.zeros(len(F))
-            self._log = False
+            self._log_cost = False
         else:
-            self._log = bool(np.all(F[fin] > 0))
-            t = np.log(F[fin]) if self._log else F[fin]
+            self._log_cost = bool(np.all(F[fin] > 0))
+            t = np.log(F[fin]) if self._log_cost else F[fin]
             yf = np.full(len(F), t.max())
             yf[fin] = t
         cols = [yf]
         if self.names:
-            b = np.array([self.constraints[n] for n in self.names])
-            s = np.maximum(np.abs(b), 1.0)
+            b, s = constraint_scales(self.constraints)
             with np.errstate(invalid="ignore"):
                 g = (self.C - b) / s
             g = np.where(np.isfinite(F)[:, None] & np.isfinite(g), g, _G_CAP)
@@ -456,9 +472,8 @@ class AdaptiveTuner:
 
     def _pred_raw(self, u):
         f, g = self._predict(u)
-        fr = np.exp(np.minimum(f, 700.0)) if self._log else f
-        b = np.array([self.constraints[n] for n in self.names])
-        s = np.maximum(np.abs(b), 1.0)
+        fr = np.exp(np.minimum(f, 700.0)) if self._log_cost else f
+        b, s = constraint_scales(self.constraints)
         return fr, g * s + b
 
     # ----- incumbent and recommendation
@@ -613,7 +628,7 @@ class AdaptiveTuner:
         -------
         numpy.ndarray, shape (m, d)
         """
-        if self._pending:
+        if self._pending is not None:
             raise RuntimeError("ask called twice without tell")
         if len(self.F) == 0:
             U, kinds = self._initial()
@@ -626,7 +641,7 @@ class AdaptiveTuner:
         if self._session is not None:
             self._session.append({"event": "ask", "round": self.round + 1, "kinds": kinds, "gains": G,
                               "replaced": replaced, "seed": self.seed})
-        self._pending = [U, kinds, fr, gr, replaced]
+        self._pending = _Asked(U, kinds, fr, gr, replaced)
         return G
 
     def tell(self, gains, values=None, failed=None):
@@ -644,10 +659,12 @@ class AdaptiveTuner:
             Failure reason of every gain set (one str: all), or per gain set (None or "": not
             failed).  A failed gain set counts in the budget and is treated as infeasible.
         """
-        if not self._pending:
+        if self._pending is None:
             raise ValueError("tell called before ask: there are no asked gain sets to tell; "
                              "call ask(k) first and tell the values of the gain sets it returns")
-        U, kinds, fr, gr, replaced = self._pending
+        batch = self._pending
+        U, kinds, fr, gr, replaced = (batch.U, batch.kinds, batch.predicted_cost, batch.predicted_constraints,
+                                      batch.replaced)
         m = len(U)
         g = np.asarray(gains, float)
         if g.shape != (m, self.d):
@@ -665,7 +682,7 @@ class AdaptiveTuner:
             self._session.append({"event": "tell", "round": self.round + 1, "kinds": kinds, "gains": g,
                               "values": {"cost": F, **{n: C[:, j] for j, n in enumerate(self.names)}},
                               "failed": reasons, "seed": self.seed})
-        self._pending = []
+        self._pending = None
         self.round += 1
         if self.round == 1 and self.x0 is not None:
             v = self._violation(F[:1], C[:1])[0]
@@ -707,7 +724,6 @@ class AdaptiveTuner:
                 if kind == "opt":
                     self.margin = min(2 * self.margin, 0.2) if v > 0 else max(self.margin / 2, _MARGIN_MIN)
         self._best_f = self.F[best] if feas else np.inf
-        self._best_row = best
 
     def result(self, stop_reason="budget", cost_name="cost", units=None):
         """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.
@@ -926,8 +942,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     :func:`ehatools.closedloop.sweep` reports them.  If no evaluated point is feasible the
     result says so (``feasible=False``) and recommends the least-violating point.
     """
-    if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
-        raise ValueError(f"batch must be a positive integer, got {batch!r}")
+    batch = integer(batch, "batch", minimum=1)
     budget = integer(budget, "budget")
     if max_failures is not None:
         max_failures = integer(max_failures, "max_failures", minimum=1)

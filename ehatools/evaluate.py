@@ -21,8 +21,8 @@ from .criteria import CRITERIA, GAIN_NAMES, Criteria, check_constraints, criteri
 from .loopalgebra import loop_polynomials
 from .margins import loop_margins
 
-__all__ = ["Evaluator", "evaluator", "evaluate_criteria", "parse_evaluation", "resolve", "TuningResult",
-           "tuning_result"]
+__all__ = ["Evaluator", "evaluator", "evaluate_criteria", "parse_evaluation", "resolve", "start_gains",
+           "TuningResult", "tuning_result"]
 
 
 class Evaluator:
@@ -326,6 +326,39 @@ def resolve(evaluate, constraints=None, cost=None, where="tuner"):
     return (cost or "cost"), constraint_bounds(constraints), {}
 
 
+def start_gains(x0, bounds):
+    """A tuner's start ``x0`` checked against its box (the one check of every tuner that takes one).
+
+    Parameters
+    ----------
+    x0 : array_like, shape (d,), or None
+        The start [gain units].
+    bounds : numpy.ndarray, shape (d, 2)
+        (low, high) per gain, already checked [gain units].
+
+    Returns
+    -------
+    numpy.ndarray, shape (d,), or None
+        ``x0`` as floats (None for None) [gain units].
+
+    Raises
+    ------
+    ValueError
+        Not d finite gains, or outside ``bounds`` (the gains named).
+    """
+    if x0 is None:
+        return None
+    d = bounds.shape[0]
+    x0 = np.asarray(x0, dtype=float).ravel()
+    if x0.shape != (d,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be {d} finite gains, got {x0.tolist()}")
+    out = np.flatnonzero((x0 < bounds[:, 0]) | (x0 > bounds[:, 1]))
+    if out.size:
+        raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
+                         f"bounds {bounds[out].tolist()}")
+    return x0
+
+
 # ----------------------------------------------------------------------------- the result
 
 @dataclass(frozen=True)
@@ -528,8 +561,7 @@ def tuning_result(gains, cost, values, constraints, rounds, kinds, stop_reason, 
         raise ValueError("tuning_result: no evaluations recorded")
     names = list(constraints)
     C = np.asarray(values, dtype=float).reshape(n, len(names))
-    viol = (violation({"cost": F, **{k: C[:, j] for j, k in enumerate(names)}}, constraints) if names
-            else np.where(np.isfinite(F), 0.0, np.inf))
+    viol = violation({"cost": F, **{k: C[:, j] for j, k in enumerate(names)}}, constraints)
     feas = viol == 0.0
     rows = _best_rows(F, feas) if best_rows is None else np.asarray(best_rows, dtype=int)
     if pick is None:

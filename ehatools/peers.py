@@ -19,7 +19,7 @@ import numpy as np
 
 from ._checks import box_bounds, integer
 from .criteria import violation
-from .evaluate import TuningResult, parse_evaluation, resolve, tuning_result
+from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 
 __all__ = ["BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP", "RoundedCache",
@@ -242,17 +242,8 @@ def _setup(evaluate, bounds, x0, budget, constraints, seed):
     integer(seed, "seed", 0)
     obs = BudgetedEvaluate(evaluate, budget, constraints, d=d)
     lo, span = box[:, 0], box[:, 1] - box[:, 0]
-    if x0 is not None:
-        x0 = np.asarray(x0, dtype=float).ravel()
-        if x0.shape != (d,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 must be {d} finite gains, got {x0.tolist()}")
-        out = np.flatnonzero((x0 < box[:, 0]) | (x0 > box[:, 1]))
-        if out.size:
-            raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
-                             f"bounds {box[out].tolist()}")
-        u0 = (x0 - lo) / span
-    else:
-        u0 = None
+    x0 = start_gains(x0, box)
+    u0 = None if x0 is None else (x0 - lo) / span
 
     def unscale(u):
         return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * span

@@ -131,7 +131,7 @@ def test_unstable_x0_warns():
     (dict(x0=(0.5, 0.5)), "x0 must be 3 finite gains"),
     (dict(budget=4), "smaller than the initial design of 5"),
     (dict(budget=4.5), "smaller than the initial design|budget"),
-    (dict(batch=0), "batch must be a positive integer"),
+    (dict(batch=0), "batch must be >= 1"),
     (dict(constraints={"total": np.nan}), "constraint 'total': bound must be finite"),
     (dict(constraints={"cost": 1.0}), "other than 'cost'"),
 ])
