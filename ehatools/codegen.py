@@ -241,29 +241,27 @@ def _expr(node, lang, context=0, right=False):
     return f"({text})" if prec < context or (right and prec == context) else text
 
 
+#: The words of an if statement per language: its head (the condition put in), its else and its end.
+_IF_WORDS = {"c": ("if ({}) {{", "} else {", "}"), "st": ("IF {} THEN", "ELSE", "END_IF;")}
+
+
 def _statements(stmts, lang, indent):
     pad = " " * indent
     lines = []
+    if_, else_, end = _IF_WORDS[lang]
     for st in stmts:
         if st[0] == "set":
-            target = f"s->{st[1]}" if lang == "c" and st[1] in STATE else st[1]
-            lines.append(f"{pad}{target} {'=' if lang == 'c' else ':='} {_expr(st[2], lang)};")
+            _, name, value = st
+            target = f"s->{name}" if lang == "c" and name in STATE else name
+            lines.append(f"{pad}{target} {'=' if lang == 'c' else ':='} {_expr(value, lang)};")
             continue
         _, cond, then, orelse = st
-        if lang == "c":
-            lines.append(f"{pad}if ({_expr(cond, lang)}) {{")
-            lines += _statements(then, lang, indent + 4)
-            if orelse:
-                lines.append(f"{pad}}} else {{")
-                lines += _statements(orelse, lang, indent + 4)
-            lines.append(f"{pad}}}")
-        else:
-            lines.append(f"{pad}IF {_expr(cond, lang)} THEN")
-            lines += _statements(then, lang, indent + 4)
-            if orelse:
-                lines.append(f"{pad}ELSE")
-                lines += _statements(orelse, lang, indent + 4)
-            lines.append(f"{pad}END_IF;")
+        lines.append(pad + if_.format(_expr(cond, lang)))
+        lines += _statements(then, lang, indent + 4)
+        if orelse:
+            lines.append(pad + else_)
+            lines += _statements(orelse, lang, indent + 4)
+        lines.append(pad + end)
     return lines
 
 
@@ -272,12 +270,12 @@ def _describe(program, comment):
     y, u = program.units
     form = f"derivative {p.derivative}" + (f", N = {p.N!r} 1/s" if p.N is not None else "")
     rate = f"rate limit {program.rate_limit!r} {u} per sample" if program.rate_limit is not None else "no rate limit"
-    rng = (f"measurement range {program.measurement_range} {y}" if program.measurement_range is not None
-           else "no measurement range")
+    range_text = (f"measurement range {program.measurement_range} {y}" if program.measurement_range is not None
+                  else "no measurement range")
     lines = [f"PID of ehatools: Kp = {p.Kp!r} {u}/{y}, Ki = {p.Ki!r} {u}/({y} s), Kd = {p.Kd!r} {u} s/{y}, "
              f"Ts = {p.Ts!r} s, {form}; r, y in {y}, output in {u}",
              f"set-point weights b = {p.b!r}, c = {p.c!r}; output limits {p.u_limits} {u} (clamping anti-windup); "
-             f"{rate}; {rng}",
+             f"{rate}; {range_text}",
              "The same operations in the same order as ehatools.pid.PIDBank.step (compile C with -ffp-contract=off).",
              "Bumpless start: after preset(u_hold) the next step outputs u_hold, its integrator taking up the rest.",
              "Fault: a non-finite r or y, or y outside the measurement range, holds the last output until init/preset."]

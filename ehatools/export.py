@@ -113,20 +113,34 @@ class IOScaling:
     @property
     def pv_gain(self) -> float:
         """PV units per position unit [pv_unit/position unit] (1 without a sensor span)."""
-        s = self.sensor
-        return 1.0 if s is None else (s[3] - s[2]) / (s[1] - s[0])
+        if self.sensor is None:
+            return 1.0
+        y_lo, y_hi, pv_lo, pv_hi = self.sensor
+        return (pv_hi - pv_lo) / (y_hi - y_lo)
+
+    @property
+    def pv_range(self):
+        """``(pv_lo, pv_hi)`` of the sensor span [pv_unit], or None without one."""
+        if self.sensor is None:
+            return None
+        _, _, pv_lo, pv_hi = self.sensor
+        return (pv_lo, pv_hi)
 
     @property
     def output_gain(self) -> float:
         """Output units per command unit [output_unit/command unit] (1 without an output span)."""
-        o = self.output
-        return 1.0 if o is None else (o[3] - o[2]) / (o[1] - o[0])
+        if self.output is None:
+            return 1.0
+        u_lo, u_hi, out_lo, out_hi = self.output
+        return (out_hi - out_lo) / (u_hi - u_lo)
 
     @property
     def output_offset(self) -> float:
         """The block output at a zero command [output_unit] (e.g. 12 mA for +-10 V on 4-20 mA)."""
-        o = self.output
-        return 0.0 if o is None else o[2] - self.output_gain * o[0]
+        if self.output is None:
+            return 0.0
+        u_lo, _, out_lo, _ = self.output
+        return out_lo - self.output_gain * u_lo
 
     def pv(self, y):
         """Process value [pv_unit] of a position ``y`` [position unit].
@@ -140,8 +154,10 @@ class IOScaling:
         -------
         float or numpy.ndarray
         """
-        s = self.sensor
-        return y if s is None else s[2] + self.pv_gain * (y - s[0])
+        if self.sensor is None:
+            return y
+        y_lo, _, pv_lo, _ = self.sensor
+        return pv_lo + self.pv_gain * (y - y_lo)
 
     def position(self, pv):
         """Position [position unit] of a process value ``pv`` [pv_unit] (the inverse of :meth:`pv`).
@@ -155,8 +171,10 @@ class IOScaling:
         -------
         float or numpy.ndarray
         """
-        s = self.sensor
-        return pv if s is None else s[0] + (pv - s[2]) / self.pv_gain
+        if self.sensor is None:
+            return pv
+        y_lo, _, pv_lo, _ = self.sensor
+        return y_lo + (pv - pv_lo) / self.pv_gain
 
     def out(self, u):
         """Block output [output_unit] of a command ``u`` [command unit].
@@ -453,7 +471,6 @@ def export_pid(controller, target, io=None, cycle=None, exact=False, position_un
     out_u = io.output_unit or (command_unit if io.output is None else "output unit")
     units = (position_unit, command_unit, pv_u, out_u)
     gain_u, int_u, der_u = f"{out_u}/{pv_u}", f"{out_u}/({pv_u} s)", f"{out_u} s/{pv_u}"
-    rng = None if io.sensor is None else (io.sensor[2], io.sensor[3])
     if io.output_offset != 0 and target != "codesys_pid_fixcycle":
         notes.append(f"the output span has an offset of {io.output_offset:g} {out_u} at zero command: the output "
                      f"channel's scaling must add it (the parameters below are offset-free)")
@@ -584,7 +601,7 @@ def export_pid(controller, target, io=None, cycle=None, exact=False, position_un
             law = PIDFixCycleLaw(kp, tn, kd / kp, h, lim, law_offset, real32=True)
             is_exact = not filtered and not p.two_dof
     return Export(target=target, parameters=tuple(par), notes=tuple(notes), exact=is_exact, design=design,
-                  block=block, law=law, law_offset=law_offset, io=io, cycle=h, units=units, measurement_range=rng)
+                  block=block, law=law, law_offset=law_offset, io=io, cycle=h, units=units, measurement_range=io.pv_range)
 
 
 def _controller_from_toml(cfg, where):
