@@ -151,6 +151,11 @@ def _cv_smoothing(x, Y, rng, grid=_SMOOTHING_GRID):
     return np.asarray(grid)[np.argmin(err, axis=0)]
 
 
+def _reflect(u):
+    """Points reflected into [0, 1] at 0 and at 1 (for steps off the scaled box of at most 1) [-]."""
+    return 1.0 - np.abs(1.0 - np.abs(u))
+
+
 # ----------------------------------------------------------------------------- tuner
 
 @dataclass(frozen=True)
@@ -229,7 +234,7 @@ class AdaptiveTuner:
         self.noise = bool(noise)
         self.seed = integer(seed, "seed", minimum=0)
         self.rng = np.random.default_rng(self.seed)
-        self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
+        self._lo, self._width = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]   # the box [gain units]
         self.x0 = start_gains(x0, self.bounds)
         self._gate_setup(safe_model, safe_limits)
         self.n_init = self.d + 2 if x0 is not None else 2 * (self.d + 1)
@@ -291,7 +296,7 @@ class AdaptiveTuner:
                 continue
             clean[name] = finite_real(v, f"safe_limits[{name!r}]")
         try:
-            loop_margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._span))
+            loop_margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._width))
         except ValueError as e:
             raise ValueError(f"safe_model: {e}") from None
         self.safe_model, self.safe_limits = safe_model, clean
@@ -320,7 +325,7 @@ class AdaptiveTuner:
             others = np.vstack([self.U, np.delete(U, i, axis=0)])
             pool = [u + r * self.rng.standard_normal((_N_SAFE, self.d)) for r in _SAFE_RADII]
             pool = np.vstack(pool + [self.rng.random((_N_SAFE, self.d))])
-            pool = self._to_u(self._to_g(1.0 - np.abs(1.0 - np.abs(pool))))   # reflect, snap
+            pool = self._to_u(self._to_g(_reflect(pool)))   # reflect, snap
             ok = self._safe(self._to_g(pool))
             if len(others):
                 ok &= np.min(np.linalg.norm(pool[:, None, :] - others[None, :, :], axis=-1), axis=1) > _MIN_DIST
@@ -369,7 +374,7 @@ class AdaptiveTuner:
                                      "that was not asked just before it")
                 logged = np.asarray(asked["gains"], float)
                 G = self.ask(len(logged))
-                if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._span.max()):
+                if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._width.max()):
                     warnings.warn(f"resume: round {rec['round']} re-proposed other gains than the log holds "
                                   "(another machine or library?); the logged gains are kept", UserWarning)
                 self._pending = dataclasses.replace(self._pending, U=self._to_u(logged), kinds=list(asked["kinds"]),
@@ -421,12 +426,12 @@ class AdaptiveTuner:
 
     # ----- scaling
     def _to_u(self, g):
-        return (np.asarray(g, float) - self._lo) / self._span
+        return (np.asarray(g, float) - self._lo) / self._width
 
     def _to_g(self, u):
         u = np.clip(u, 0.0, 1.0)
         u = np.where(u < _SNAP, 0.0, np.where(u > 1.0 - _SNAP, 1.0, u))  # Ki = 1e-20 is Ki = 0
-        return self._lo + u * self._span
+        return self._lo + u * self._width
 
     # ----- observed feasibility
     def _violation(self, F, C):
@@ -527,24 +532,20 @@ class AdaptiveTuner:
             u0 = self._to_u(self.x0)
             pts.append(u0)
             kinds.append("x0")
-            m = self.n_init - 1
-            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
-                   + self.rng.random((m, self.d))) / m              # LHS in [0, 1)
-            for p in u0 + _TR0 * (2.0 * lhs - 1.0):
+            for p in u0 + _TR0 * (2.0 * self._latin_hypercube(self.n_init - 1) - 1.0):
                 pts.append(np.clip(p, 0.0, 1.0))
                 kinds.append("initial")
         else:
-            m = self.n_init
-            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
-                   + self.rng.random((m, self.d))) / m
-            pts.extend(lhs)
-            kinds.extend(["initial"] * m)
+            pts.extend(self._latin_hypercube(self.n_init))
+            kinds.extend(["initial"] * self.n_init)
         return np.array(pts), kinds
 
+    def _latin_hypercube(self, m):
+        """``m`` points of a Latin hypercube in [0, 1)^d, drawn from the tuner's random stream."""
+        return (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T + self.rng.random((m, self.d))) / m
+
     def _candidates(self, centre):
-        local = centre + self.tr * self.rng.standard_normal((_N_LOCAL, self.d))
-        local = np.abs(local)                                     # reflect at 0 ...
-        local = 1.0 - np.abs(1.0 - local)                          # ... and at 1
+        local = _reflect(centre + self.tr * self.rng.standard_normal((_N_LOCAL, self.d)))
         return np.clip(np.vstack([local, self.rng.random((_N_GLOBAL, self.d))]), 0.0, 1.0)
 
     def _solve_sub(self, centre, starts):
@@ -671,7 +672,7 @@ class AdaptiveTuner:
             raise ValueError(f"tell: gains must be the {m} gain sets of the last ask, shape ({m}, {self.d}); "
                              f"got shape {g.shape}")
         asked = self._to_g(U)
-        same = np.isclose(g, asked, rtol=1e-9, atol=1e-12 * float(self._span.max())).all(axis=1)
+        same = np.isclose(g, asked, rtol=1e-9, atol=1e-12 * float(self._width.max())).all(axis=1)
         if not same.all():
             i = int(np.flatnonzero(~same)[0])
             raise ValueError(f"tell: gain set {i} is {g[i].tolist()}, but ask returned {asked[i].tolist()} "

@@ -241,12 +241,12 @@ def _setup(evaluate, bounds, x0, budget, constraints, seed):
     d = box.shape[0]
     integer(seed, "seed", 0)
     obs = BudgetedEvaluate(evaluate, budget, constraints, d=d)
-    lo, span = box[:, 0], box[:, 1] - box[:, 0]
+    lo, width = box[:, 0], box[:, 1] - box[:, 0]
     x0 = start_gains(x0, box)
-    u0 = None if x0 is None else (x0 - lo) / span
+    u0 = None if x0 is None else (x0 - lo) / width
 
     def unscale(u):
-        return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * span
+        return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * width
 
     return obs, u0, unscale, d
 
