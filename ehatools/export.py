@@ -50,6 +50,14 @@ def _span(values, what):
     return (a, b, c, d)
 
 
+def _gain(span):
+    """Block units per design unit of a span ``(lo, hi, block_lo, block_hi)``; 1 for None."""
+    if span is None:
+        return 1.0
+    lo, hi, block_lo, block_hi = span
+    return (block_hi - block_lo) / (hi - lo)
+
+
 @dataclass(frozen=True)
 class IOScaling:
     """Affine maps between the design's units and the block's: the sensor and the output span.
@@ -113,10 +121,7 @@ class IOScaling:
     @property
     def pv_gain(self) -> float:
         """PV units per position unit [pv_unit/position unit] (1 without a sensor span)."""
-        if self.sensor is None:
-            return 1.0
-        y_lo, y_hi, pv_lo, pv_hi = self.sensor
-        return (pv_hi - pv_lo) / (y_hi - y_lo)
+        return _gain(self.sensor)
 
     @property
     def pv_range(self):
@@ -129,10 +134,7 @@ class IOScaling:
     @property
     def output_gain(self) -> float:
         """Output units per command unit [output_unit/command unit] (1 without an output span)."""
-        if self.output is None:
-            return 1.0
-        u_lo, u_hi, out_lo, out_hi = self.output
-        return (out_hi - out_lo) / (u_hi - u_lo)
+        return _gain(self.output)
 
     @property
     def output_offset(self) -> float:

@@ -71,7 +71,18 @@ class PackageLaw:
         return _store(u, self.real32)
 
 
-class PIDCompactLaw:
+class _BlockLaw:
+    """What every target block's law holds beside its parameters: its cycle [s], its output limits
+    [output unit] (None: none) and its arithmetic (binary32 or not); its states start at zero."""
+
+    def __init__(self, cycle, limits, real32):
+        self.Ts = cycle
+        self.limits = limits
+        self.real32 = real32
+        self.reset()
+
+
+class PIDCompactLaw(_BlockLaw):
     """Siemens PID_Compact: a PIDT1 with anti-windup and set-point weights.
 
     The law of the S7-1200/S7-1500 PID control function manual (A5E35300227), with ``w`` the set
@@ -106,10 +117,7 @@ class PIDCompactLaw:
 
     def __init__(self, gain, ti, td, a, b, c, cycle, limits=None, real32=False):
         self.gain, self.ti, self.td, self.a, self.b, self.c = gain, ti, td, a, b, c
-        self.Ts = cycle
-        self.limits = limits
-        self.real32 = real32
-        self.reset()
+        super().__init__(cycle, limits, real32)
 
     def reset(self):
         """Zero the states."""
@@ -141,7 +149,7 @@ class PIDCompactLaw:
         return _store(u, self.real32)
 
 
-class FBCtrlPIDLaw:
+class FBCtrlPIDLaw(_BlockLaw):
     """Beckhoff TwinCAT FB_CTRL_PID (Tc2_ControllerToolbox), discretised with the trapezoidal rule.
 
     The transfer function of the Infosys page of FB_CTRL_PID::
@@ -171,10 +179,7 @@ class FBCtrlPIDLaw:
 
     def __init__(self, kp, tn, tv, td, cycle, limits=None, real32=False):
         self.kp, self.tn, self.tv, self.td = kp, tn, tv, td
-        self.Ts = cycle
-        self.limits = limits
-        self.real32 = real32
-        self.reset()
+        super().__init__(cycle, limits, real32)
 
     def reset(self):
         """Zero the states."""
@@ -208,7 +213,7 @@ class FBCtrlPIDLaw:
         return _store(u, self.real32)
 
 
-class PIDFixCycleLaw:
+class PIDFixCycleLaw(_BlockLaw):
     """CODESYS Util PID_FIXCYCLE: Y = KP (e + 1/TN ∫e dt + TV de/dt) + Y_OFFSET, cycle CYCLE [s].
 
     The law and parameters of the CODESYS Util library documentation (PID, PID_FIXCYCLE: KP, TN
@@ -235,11 +240,8 @@ class PIDFixCycleLaw:
 
     def __init__(self, kp, tn, tv, cycle, limits=None, y_offset=0.0, real32=False):
         self.kp, self.tn, self.tv = kp, tn, tv
-        self.Ts = cycle
-        self.limits = limits
         self.y_offset = y_offset
-        self.real32 = real32
-        self.reset()
+        super().__init__(cycle, limits, real32)
 
     def reset(self):
         """Zero the states."""
