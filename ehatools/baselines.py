@@ -199,36 +199,38 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     feas = c.feasible(cons)
     J = np.where(c.stable, c[cost], np.inf)
     V = np.column_stack([c[k] for k in cons]) if cons else np.empty((G.shape[0], 0))
-    log = [(G, J, V, np.ones(G.shape[0], int), ["grid"] * G.shape[0])]
+    parts = [dict(gains=G, cost=J, values=V, round=np.ones(G.shape[0], int), kind=["grid"] * G.shape[0])]
     if polish and feas.any():
         g0 = G[int(np.argmin(np.where(feas, J, np.inf)))]
-        lo, span = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
+        lo, width = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
         keys = [cost, *cons]
 
         def f(x):
-            g = lo + span * np.clip(x, 0, 1)
+            g = lo + width * np.clip(x, 0, 1)
             cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
             bar.update(1)
             return float(cc[cost][0]) if cc.stable[0] else np.inf, [float(cc[k][0]) for k in cons]
 
-        cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": max_polish})
+        cache = polish_cobyqa(f, (g0 - lo) / width, list(cons.values()), options={"maxfev": max_polish})
         n = len(cache)
-        Gp = lo + span * np.clip(np.array(list(cache), float).reshape(n, 3), 0, 1)
-        Jp = np.array([v[0] for v in cache.values()], float)
-        Vp = np.array([v[1] for v in cache.values()], float).reshape(n, len(cons))
-        log.append((Gp, Jp, Vp, np.full(n, 2), ["polish"] * n))
+        Gp = lo + width * np.clip(np.array(list(cache), float).reshape(n, 3), 0, 1)
+        Jp = np.array([j for j, _ in cache.values()], float)
+        Vp = np.array([v for _, v in cache.values()], float).reshape(n, len(cons))
+        parts.append(dict(gains=Gp, cost=Jp, values=Vp, round=np.full(n, 2), kind=["polish"] * n))
     bar.close()
-    cols = [np.concatenate([part[j] for part in log]) for j in range(4)]
-    res = tuning_result(*cols[:3], cons, cols[3], sum((part[4] for part in log), []), "brute force + polish"
-                        if len(log) > 1 else "brute force", cost, criteria_units(plant, cost, cons))
+    col = {k: np.concatenate([part[k] for part in parts]) for k in ("gains", "cost", "values", "round")}
+    res = tuning_result(col["gains"], col["cost"], col["values"], cons, col["round"],
+                        sum((part["kind"] for part in parts), []),
+                        "brute force + polish" if len(parts) > 1 else "brute force", cost,
+                        criteria_units(plant, cost, cons))
     grid_best = int(res.details["best_row"].iloc[G.shape[0] - 1]) if feas.any() else res.row
     info = {"batch": c, "grid_gains": G[grid_best].copy(), "grid_cost": float(J[grid_best]),
             "grid_feasible_fraction": float(feas.mean())}
     return dataclasses.replace(res, info=info)
 
 
-def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
-              spaces=None, per_unit=1.0, controller=None, **settings):
+def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None,
+                        simc_tau_c=None, spaces=None, per_unit=1.0, controller=None, **settings):
     """Every baseline's gains for a plant (module docstring), in a fixed order.
 
     Parameters

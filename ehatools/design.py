@@ -258,12 +258,14 @@ def _self_regulating_fit(num, den, poles, Ts):
     return float(n1 / d1), float(tau1), _first_moment(num, den, Ts)
 
 
-def _axes(centre, kp_span):
-    """Per gain (low, high): Kp over kp_span x Kc, Ki from 0 to the centre's, Kd from 0 to twice the centre's."""
-    return ((kp_span[0] * centre[0], kp_span[1] * centre[0]), (0.0, centre[1]), (0.0, 2.0 * centre[2]))
+def _axes(centre, kp_factors):
+    """Per gain (low, high): Kp over kp_factors x Kc, Ki from 0 to the centre's, Kd from 0 to twice the centre's."""
+    kp, ki, kd = centre
+    low, high = kp_factors
+    return ((low * kp, high * kp), (0.0, ki), (0.0, 2.0 * kd))
 
 
-def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0),
+def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_factors=(0.5, 2.0),
                   n=(27, 2, 10), n_large=(39, 4, 10), name="SIMC proposal", integrator_tol=0.02,
                   controller=None):
     """Propose a PID design space for a plant, around Skogestad's SIMC tuning.
@@ -303,7 +305,7 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
     runs, which keep it stable) the space is centred on those gains; without, ValueError naming
     the unstable pole.
 
-    The proposed ranges: Kp from ``kp_span[0] Kc`` to ``kp_span[1] Kc`` (the ISE optimum of
+    The proposed ranges: Kp from ``kp_factors[0] Kc`` to ``kp_factors[1] Kc`` (the ISE optimum of
     a set-point step usually lies above Kc, the integral mainly serves offsets);
     Ki from 0 to the centre's value; Kd from 0 to twice the centre's.
 
@@ -315,7 +317,7 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
         Desired closed-loop time constant [s]; default theta.
     derivative_fraction : float
         tau_D / theta [-]; 0 for a PI centre.
-    kp_span : (float, float)
+    kp_factors : (float, float)
         Kp range as multiples of Kc [-].
     n, n_large : tuple of int
         Values along (Kp, Ki, Kd) of ``space`` and ``large_space`` (defaults: Table 1's sizes).
@@ -336,7 +338,7 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
     ValueError
         A plant that is not discrete SISO; a reverse-acting plant (negative gain); a zero at
         z = 1; an open-loop-unstable plant without ``controller`` (the message names the pole and
-        its time constant); bad ``tau_c`` or ``kp_span``.
+        its time constant); bad ``tau_c`` or ``kp_factors``.
 
     Examples
     --------
@@ -347,8 +349,8 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
     ('self-regulating', 1.0, 2.47)
     """
     _, num, den, Ts = discrete_siso(plant, "propose_space")
-    if not (0 < kp_span[0] < kp_span[1]):
-        raise ValueError(f"kp_span must be (lo, hi) with 0 < lo < hi, got {kp_span}")
+    if not (0 < kp_factors[0] < kp_factors[1]):
+        raise ValueError(f"kp_factors must be (lo, hi) with 0 < lo < hi, got {kp_factors}")
     poles = np.roots(den)
     kind, p = _plant_kind(poles, integrator_tol)
     if kind == "unstable":
@@ -393,14 +395,14 @@ def propose_space(plant, tau_c=None, derivative_fraction=0.5, kp_span=(0.5, 2.0)
         tau_d = derivative_fraction * theta
         centre = (kc, kc / tau_i, kc * tau_d)
         out = (k_prime, theta, tau_c, kc, tau_i, tau_d, centre, kind, gain, tau1)
-    if not out[6][0] > 0:
-        raise ValueError(f"propose_space: the {kind} plant's centre has Kp = {out[6][0]:g}; no space can be proposed")
-    axes = _axes(out[6], kp_span)
+    k_prime, theta, tau_c, kc, tau_i, tau_d, centre, kind, gain, tau1 = out
+    if not centre[0] > 0:
+        raise ValueError(f"propose_space: the {kind} plant's centre has Kp = {centre[0]:g}; no space can be proposed")
+    axes = _axes(centre, kp_factors)
 
     def grid(sizes, label):
         return DesignSpace(*(np.linspace(lo, hi, k) if hi > lo else [lo] for (lo, hi), k in zip(axes, sizes)),
                            name=f"{name} ({label})")
 
-    k_prime, theta, tau_c, kc, tau_i, tau_d, centre, kind, gain, tau1 = out
     return SIMCProposal(k_prime, theta, tau_c, kc, tau_i, tau_d, centre, grid(n, "D"), grid(n_large, "D'"),
                         kind, gain, tau1)

@@ -43,20 +43,21 @@ ROBUST_GRID = ((0.5, 8.0, 13), (0.0, 0.04), (0.0, 0.005, 0.01, 0.015))
 BOX_FACTORS = ((0.02, 2.0), (0.0, 1.0), (0.0, 4.0))
 
 
-def _span(x):
+def _peak_to_peak(x):
+    """max - min of the finite values of ``x`` [its unit]; 0 for none."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     return float(x.max() - x.min()) if x.size else 0.0
 
 
 def _record_range(data, reference):
-    """``(which, span)``: the span [position unit] of the record's reference, or of its positions where it
-    has none or holds it over the record (a set-point step logged from its first sample)."""
+    """``(which, extent)``: the peak-to-peak range [position unit] of the record's reference, or of its
+    positions where it has none or holds it over the record (a set-point step logged from its first sample)."""
     if reference is not None:
-        span = _span(data.extra[reference])
-        if span > 0:
-            return "reference", span
-    return "position", _span(data.y)
+        extent = _peak_to_peak(data.extra[reference])
+        if extent > 0:
+            return "reference", extent
+    return "position", _peak_to_peak(data.y)
 
 
 def record_references(data, reference=None, stroke=None, fraction=0.1, frequency=0.1):
@@ -68,11 +69,11 @@ def record_references(data, reference=None, stroke=None, fraction=0.1, frequency
         The record (positions in ``data.output_unit``).
     reference : str, optional
         The key in ``data.extra`` of its reference; None, or a reference that is constant over the
-        record (a set-point step logged from its first sample): the position span is used.
+        record (a set-point step logged from its first sample): the positions' range is used.
     stroke : float, optional
         The axis' stroke [position unit] where it is known; the amplitude is capped at half of it.
     fraction : float
-        Share of the span taken as the amplitude [-] (default 10 %).
+        Share of the range taken as the amplitude [-] (default 10 %).
     frequency : float
         Sine frequency [Hz] (the paper's 0.1 Hz).
 
@@ -85,15 +86,15 @@ def record_references(data, reference=None, stroke=None, fraction=0.1, frequency
     Raises
     ------
     ValueError
-        A record whose span is zero (nothing moved), a ``fraction`` outside (0, 1], a stroke <= 0.
+        A record whose range is zero (nothing moved), a ``fraction`` outside (0, 1], a stroke <= 0.
     """
     if not 0 < fraction <= 1:
         raise ValueError(f"fraction must be in (0, 1], got {fraction}")
-    which, span = _record_range(data, reference)
-    if not span > 0:
-        raise ValueError(f"the record's {which} span is 0 {data.output_unit or 'position unit'}: nothing to size "
+    which, extent = _record_range(data, reference)
+    if not extent > 0:
+        raise ValueError(f"the record's {which} range is 0 {data.output_unit or 'position unit'}: nothing to size "
                          "the references from; set REFERENCES")
-    amp = fraction * span
+    amp = fraction * extent
     if stroke is not None:
         if not stroke > 0:
             raise ValueError(f"stroke must be > 0 [position unit], got {stroke}")
@@ -105,7 +106,7 @@ def check_references(references, data, reference=None, stroke=None) -> bool:
     """Warn about a reference beyond the record's range or beyond the stroke.
 
     A step's excursion is its amplitude, a sine's its peak-to-peak 2 x amplitude; the record's
-    range is the span of its reference (of its positions where there is none).
+    range is the peak-to-peak range of its reference (of its positions where there is none).
 
     Parameters
     ----------
@@ -125,13 +126,13 @@ def check_references(references, data, reference=None, stroke=None) -> bool:
         (:func:`ehatools.finding`).
     """
     unit = data.output_unit or "position unit"
-    which, span = _record_range(data, reference)
+    which, extent = _record_range(data, reference)
     ok = True
     for name, kw in references.items():
         amp = abs(float(kw.get("amplitude", 1.0)))
         excursion = amp * (2 if name == "sine" else 1)
-        ok &= finding(excursion <= span, f"the {name} reference moves {excursion:.4g} {unit}, beyond the record's "
-                      f"{which} range of {span:.4g} {unit}: the model was not identified there (set REFERENCES)")
+        ok &= finding(excursion <= extent, f"the {name} reference moves {excursion:.4g} {unit}, beyond the record's "
+                      f"{which} range of {extent:.4g} {unit}: the model was not identified there (set REFERENCES)")
         if stroke is not None:
             ok &= finding(excursion <= stroke, f"the {name} reference moves {excursion:.4g} {unit}, beyond the "
                           f"stroke of {stroke:.4g} {unit} (set REFERENCES)")
@@ -402,7 +403,7 @@ def design_plan(plant, shipped, data=None, units=("cm", "V"), u_limits=(-10.0, 1
     ------
     ValueError
         On a user's record: everything :func:`ehatools.propose_space` refuses (an open-loop-unstable
-        plant without ``controller`` names its pole), a record with zero span and no REFERENCES.
+        plant without ``controller`` names its pole), a record with a zero range and no REFERENCES.
     """
     from . import paper
     from .baselines import WIDE_BOX
@@ -439,7 +440,7 @@ def design_plan(plant, shipped, data=None, units=("cm", "V"), u_limits=(-10.0, 1
         if data is None:
             raise ValueError("design_plan: the record (data=) is needed to size the references on a user's record")
         refs = record_references(data, reference, stroke)
-        ref_note = (f"references: 10 % of the record's {_record_range(data, reference)[0]} span"
+        ref_note = (f"references: 10 % of the record's {_record_range(data, reference)[0]} range"
                     + (" (capped at half the stroke)" if stroke is not None else ""))
     else:
         refs = {k: dict(v) for k, v in references.items()}

@@ -51,7 +51,7 @@ _LN2 = np.log(2.0)
 
 
 def _minmax(X):
-    """Per-column offset and span of min-max scaling; a constant column gets span 1 (shift only)."""
+    """Per-column offset and width of min-max scaling; a constant column gets width 1 (shift only)."""
     lo, hi = X.min(axis=0), X.max(axis=0)
     return lo, np.where(hi > lo, hi - lo, 1.0)
 
@@ -85,8 +85,8 @@ def minmax_scale(X, reference=None):
     ref = X if reference is None else RBFNetwork._check_X(reference, "reference")
     if ref.shape[1] != X.shape[1]:
         raise ValueError(f"X has {X.shape[1]} columns, reference has {ref.shape[1]}")
-    lo, span = _minmax(ref)
-    return (X - lo) / span
+    lo, width = _minmax(ref)
+    return (X - lo) / width
 
 
 class RBFConditioningWarning(UserWarning):
