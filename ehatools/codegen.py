@@ -317,6 +317,7 @@ def emit_c(program: Program) -> dict:
         unit] out), ``int NAME_fault(s)`` and ``size_t NAME_state_size(void)``.
     """
     n = program.name
+    _, u_unit = program.units
     guard = f"{n.upper()}_H"
     desc = "\n".join(_describe(program, " * {}"))
     header = f"""/*
@@ -328,9 +329,9 @@ def emit_c(program: Program) -> dict:
 #include <stddef.h>
 
 typedef struct {{
-    double x_i;     /* integrator [{program.units[1]}] */
+    double x_i;     /* integrator [{u_unit}] */
     double x_d;     /* derivative state */
-    double u_last;  /* last output [{program.units[1]}] */
+    double u_last;  /* last output [{u_unit}] */
     int fault;      /* 1 after a fault, until {n}_init or {n}_preset */
     int pending;    /* 1 after {n}_preset: the next step engages at u_last */
 }} {n}_state;

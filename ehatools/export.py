@@ -325,8 +325,9 @@ class Export:
         """
         from .codegen import pid_program, write_code
 
+        _, _, pv_unit, output_unit = self.units
         program = pid_program(self.block, name=name, measurement_range=self.measurement_range,
-                              rate_limit=rate_limit, units=self.units[2:])
+                              rate_limit=rate_limit, units=(pv_unit, output_unit))
         return write_code(program, folder, force=force, real=real)
 
 

@@ -141,7 +141,7 @@ class LoopCheck:
             ref = "rig design" if key.startswith("rig") else "design"
             d_ise = 100 * (self.ise[key] - self.ise[ref]) / self.ise[ref]
             rows.append((key, self.ise[key], self.overshoot[key], d_ise, self.overshoot[key] - self.overshoot[ref]))
-        pos = self.units[0]
+        pos, _ = self.units
         return pd.DataFrame(rows, columns=["run", f"ISE [{pos}² s]", "overshoot [%]", "ΔISE [%]",
                                            "Δovershoot [points]"]).set_index("run")
 
@@ -152,7 +152,7 @@ class LoopCheck:
         -------
         str
         """
-        pos = self.units[0]
+        pos, _ = self.units
         lines = [f"{self.target}: {self.amplitude:g} {pos} step, I/O delay {self.delay} cycle(s)"]
         lines += [f"  {n}" for n in self.notes if n.startswith("not representable")]
         for key, row in self.table().iterrows():
@@ -183,7 +183,8 @@ class LoopCheck:
             ax.plot(self.t, y, styles[key], label=key, alpha=0.6 if key.startswith("rig") else 1.0)
         ax.axhline(self.amplitude, color="0.6", lw=0.8)
         ax.set_xlabel("time [s]")
-        ax.set_ylabel(f"position [{self.units[0]}]")
+        pos, _ = self.units
+        ax.set_ylabel(f"position [{pos}]")
         ax.set_title(f"{self.target} beside the design")
         ax.legend(fontsize="small")
         return ax
@@ -280,7 +281,8 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
         from .emulator import run_loop
         from .measurement import cm_per_unit
 
-        f = cm_per_unit(export.units[0])
+        position_unit, _, _, _ = export.units
+        f = cm_per_unit(position_unit)
         op = rig.params.stroke / 2 * 100.0                      # mid-stroke [cm]
         for key, make in (("rig design", lambda: _design_controller(export)),
                           ("rig target+delay", lambda: _law_controller(export, delay))):
@@ -306,8 +308,10 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
         d_over = over[key] - over[ref]
         if abs(d_ise) > ise_tolerance or abs(d_over) > overshoot_tolerance:
             material.append(f"{key}: ISE {100 * d_ise:+.1f} %, overshoot {d_over:+.2f} points")
+    position_unit, command_unit, _, _ = export.units
     check = LoopCheck(target=export.target, t=t, amplitude=float(amplitude), delay=delay, y=y, u=u, ise=ise,
-                      overshoot=over, material=tuple(material), units=export.units[:2], notes=export.notes)
+                      overshoot=over, material=tuple(material), units=(position_unit, command_unit),
+                      notes=export.notes)
     if warn and material:
         warnings.warn(f"{export.target} in the loop differs materially from the design: {'; '.join(material)}",
                       ExportWarning, stacklevel=2)
