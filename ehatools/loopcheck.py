@@ -155,9 +155,9 @@ class LoopCheck:
         pos, _ = self.units
         lines = [f"{self.target}: {self.amplitude:g} {pos} step, I/O delay {self.delay} cycle(s)"]
         lines += [f"  {n}" for n in self.notes if n.startswith("not representable")]
-        for key, row in self.table().iterrows():
-            lines.append(f"  {key:18s} ISE {row.iloc[0]:.4g} {pos}² s ({row.iloc[2]:+.1f} %), "
-                         f"overshoot {row.iloc[1]:.2f} % ({row.iloc[3]:+.2f} points)")
+        for key, (ise, overshoot, d_ise, d_overshoot) in self.table().iterrows():
+            lines.append(f"  {key:18s} ISE {ise:.4g} {pos}² s ({d_ise:+.1f} %), "
+                         f"overshoot {overshoot:.2f} % ({d_overshoot:+.2f} points)")
         if self.material:
             lines.append("  WARNING: material change: " + "; ".join(self.material))
         return "\n".join(lines)
