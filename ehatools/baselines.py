@@ -45,11 +45,46 @@ from .evaluate import TuningResult, evaluate_criteria, tuning_result
 from .peers import polish_cobyqa
 from .progress import progress_bar
 
-__all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "classical_baselines",
-           "WIDE_BOX"]
+__all__ = ["phase_margin_design", "PhaseMarginDesign", "ziegler_nichols", "ZieglerNichols", "constrained_optimum",
+           "classical_baselines", "WIDE_BOX"]
 
 #: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
 WIDE_BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseMarginDesign:
+    """The PID of :func:`phase_margin_design`.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    crossover : float
+        The gain crossover wc [rad/s].
+    """
+
+    gains: np.ndarray
+    crossover: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ZieglerNichols:
+    """The PID of :func:`ziegler_nichols` and the ultimate point it comes from.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    ultimate_gain : float
+        Ku, the gain margin of P alone [V/cm].
+    ultimate_period : float
+        Tu = 2 pi / w_pc [s].
+    """
+
+    gains: np.ndarray
+    ultimate_gain: float
+    ultimate_period: float
 
 
 def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0, n_grid=400):
@@ -70,8 +105,8 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
 
     Returns
     -------
-    (gains, wc) : (numpy.ndarray of shape (3,), float)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], and the crossover [rad/s].
+    PhaseMarginDesign
+        The gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], and the crossover [rad/s].
 
     Raises
     ------
@@ -110,7 +145,7 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
         if good.any():
             cand = np.flatnonzero(ok)[good]
             i = cand[np.argmax(w2[cand] * (1 + 1e-9 * (cand < n_grid)))]   # largest wc, PID first
-            return g[i].copy(), float(w2[i])
+            return PhaseMarginDesign(g[i].copy(), float(w2[i]))
     raise ValueError(f"phase_margin_design: no crossover up to 0.5 pi/Ts gives PM = {pm} deg with "
                      f"non-negative gains, a stable loop and GM >= {min_gain_margin}")
 
@@ -125,8 +160,8 @@ def ziegler_nichols(plant):
 
     Returns
     -------
-    (gains, Ku, Tu) : (numpy.ndarray of shape (3,), float, float)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]; ultimate gain [V/cm] and period [s].
+    ZieglerNichols
+        The gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]; the ultimate gain [V/cm] and period [s].
 
     Raises
     ------
@@ -139,7 +174,7 @@ def ziegler_nichols(plant):
         raise ValueError("ziegler_nichols: the plant has no phase crossover, so no ultimate gain")
     Tu = 2 * np.pi / wu
     kp = 0.6 * Ku
-    return np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu
+    return ZieglerNichols(np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu)
 
 
 def _box_grid(box, shape):
@@ -269,8 +304,8 @@ def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", 
 
     cons = {"overshoot": 5.0, "Ms": 1.6} if constraints is None else constraints
     rules = {"SIMC": lambda: np.array(propose_space(plant, tau_c=simc_tau_c, controller=controller).centre, float),
-             "PM 60 deg": lambda: phase_margin_design(plant)[0],
-             "Ziegler-Nichols": lambda: ziegler_nichols(plant)[0]}
+             "PM 60 deg": lambda: phase_margin_design(plant).gains,
+             "Ziegler-Nichols": lambda: ziegler_nichols(plant).gains}
     out = {}
     for name, rule in rules.items():
         try:

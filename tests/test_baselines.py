@@ -14,7 +14,8 @@ P = paper.eq18_tf()
 
 
 def test_phase_margin_design_meets_its_target_on_python_control():
-    g, wc = phase_margin_design(P, pm=60.0)
+    design = phase_margin_design(P, pm=60.0)
+    g, wc = design.gains, design.crossover
     L = PID(*g, paper.TS).to_tf() * P
     assert abs(L(np.exp(1j * wc * paper.TS))) == pytest.approx(1.0, rel=1e-9)
     pm = np.rad2deg(np.angle(L(np.exp(1j * wc * paper.TS)))) + 180
@@ -24,7 +25,8 @@ def test_phase_margin_design_meets_its_target_on_python_control():
 
 
 def test_ziegler_nichols_from_the_ultimate_gain():
-    g, Ku, Tu = ziegler_nichols(P)
+    zn = ziegler_nichols(P)
+    g, Ku, Tu = zn.gains, zn.ultimate_gain, zn.ultimate_period
     # Ku: the P-only loop is marginally stable there
     poles = ct.poles(ct.feedback(Ku * P, 1))
     assert np.max(np.abs(poles)) == pytest.approx(1.0, abs=1e-6)
