@@ -592,7 +592,8 @@ class AdaptiveTuner:
             if strat == "opt":
                 order = np.argsort(np.where((viol == 0) & ok, f, np.inf))[:3]
                 u = self._solve_sub(centre, [centre] + [cand[i] for i in order if np.isfinite(f[i])])
-                if u is not None and self._far_enough(u[None, :], chosen)[1][0]:
+                _, far = self._far_enough(u[None, :], chosen) if u is not None else (None, [False])
+                if far[0]:
                     pick, kind = u, "opt"
                 else:
                     strat = 0.95

@@ -107,7 +107,7 @@ def criterion_unit(name, position_unit="cm", command_unit="V"):
         An unknown name.
     """
     if name in CRITERIA:
-        unit = CRITERIA[name][0]
+        unit, _ = CRITERIA[name]
     elif name in RESPONSE_CRITERIA:
         unit = RESPONSE_CRITERIA[name]
     else:

@@ -165,7 +165,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
     """
     names = list(CRITERIA) if which is None else [which] if isinstance(which, str) else list(which)
     _check_names(names, "which")
-    groups = {CRITERIA[k][1] for k in names}
+    groups = {group for _, group in (CRITERIA[k] for k in names)}
     pid = dict(derivative=derivative, N=N)
     weights = {} if (b, c) == (1.0, 1.0) else dict(b=b, c=c)
     lp = loop_polynomials(plant, gains, **pid)

@@ -84,12 +84,16 @@ def polish_cobyqa(f, u0, upper, options=None, cap=1e6):
 
     ev = RoundedCache(f)
 
+    def cost(u):
+        J, _ = ev(u)
+        return min(J, cap)
+
     def part(u, j):
         J, v = ev(u)
         return min(v[j], cap) if np.isfinite(J) else cap
 
     nl = [NonlinearConstraint(lambda u, j=j: part(u, j), -np.inf, b) for j, b in enumerate(upper)]
-    minimize(lambda u: min(ev(u)[0], cap), np.asarray(u0, float), method="COBYQA",
+    minimize(cost, np.asarray(u0, float), method="COBYQA",
              bounds=[(0, 1)] * len(u0), constraints=nl, options=dict(options or {}))
     return ev.cache
 
