@@ -592,7 +592,8 @@ def read_csv(path, input="u", output="y", time="time", Ts=None, rtol=1e-6, *, se
         if decimal != ".":          # cells pandas left as text: parse them with the decimal mark
             for c in df.columns:
                 if df[c].dtype.kind not in "fiu":
-                    df[c] = _numeric_column(df[c], parse_column_name(c)[0], decimal)
+                    name, _ = parse_column_name(c)
+                    df[c] = _numeric_column(df[c], name, decimal)
         data = IOData.from_frame(df, input=input, output=output, time=time, Ts=Ts,
                                  rtol=rtol, meta=meta, time_tolerance=time_tolerance)
         if from_preamble and data.meta.get("time source") == "Ts given":

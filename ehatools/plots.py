@@ -212,8 +212,9 @@ def plot_ise_maps(result, space, ax=None, log=True, cmap="viridis", position_uni
             img = np.where(np.isfinite(g), np.log10(np.where(np.isfinite(g), g, 1.0)) if log else g, np.nan)
         im = ax.pcolormesh(space.kp, space.kd, np.ma.masked_invalid(img), shading="nearest",
                            vmin=vmin, vmax=vmax, cmap=cmap)
-        if best is not None and best[1] == j:
-            ax.plot(space.kp[best[0]], space.kd[best[2]], "r*", ms=12, label="least ISE")
+        if best is not None and best[1] == j:          # best: (Kp, Ki, Kd) indices of the least ISE
+            i_kp, _, i_kd = best
+            ax.plot(space.kp[i_kp], space.kd[i_kd], "r*", ms=12, label="least ISE")
             ax.legend(loc="upper right", fontsize="small")
         ax.set_title(f"Ki = {space.ki[j]:.4g} {input_unit}/({position_unit} s)")
         ax.set_xlabel(f"Kp [{input_unit}/{position_unit}]")

@@ -132,7 +132,8 @@ def refine_space(space, centre, shrink=0.5, boundary=None, name=None, bounds=Non
         w = min((v.max() - v.min()) * (1.0 if boundary[j] else shrink), bmax - bmin)
         lo = min(max(c[j] - w / 2, bmin), bmax - w)
         axes.append(np.linspace(lo, lo + w, v.size))
-    return DesignSpace(kp_spec=axes[0], ki_spec=axes[1], kd_spec=axes[2], name=name or f"refined {space.name}")
+    kp, ki, kd = axes
+    return DesignSpace(kp_spec=kp, ki_spec=ki, kd_spec=kd, name=name or f"refined {space.name}")
 
 
 def _check_bounds(bounds):
