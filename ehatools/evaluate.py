@@ -2,10 +2,11 @@
 
 An evaluator maps gain sets to ``{"cost": (m,), "<constraint>": (m,), ...}`` and knows its cost
 name, its constraint bounds and their units; :func:`parse_evaluation` is the one check of what it
-returns.  :func:`evaluator` builds one on an identified model from :func:`evaluate_criteria`, every
-criterion of :data:`~ehatools.criteria.CRITERIA` of many gain sets in one batch per experiment
-(:func:`ehatools.robust.rig_evaluator` and :func:`ehatools.robust.robust_evaluator` build one on
-the emulator).  Every tuner returns a :class:`TuningResult`, built from its evaluation log by
+returns and :func:`resolve` what a tuner takes from it.  :func:`evaluator` builds one on an
+identified model from :func:`evaluate_criteria`, every criterion of
+:data:`~ehatools.criteria.CRITERIA` of many gain sets in one batch per experiment
+(``rig_evaluator`` and ``robust_evaluator`` build one on the emulator).  Every tuner checks its
+start by :func:`start_gains` and returns a :class:`TuningResult`, built from its evaluation log by
 :func:`tuning_result`.
 """
 
