@@ -135,13 +135,13 @@ def test_the_walk_finds_the_public_api():
     names = {n for n, _, _ in CALLABLES}
     for expected in ("iodata.read_csv", "arxmodel.arx", "validation.compare", "design.DesignSpace",
                      "closedloop.sweep", "rbf.RBFNetwork", "rbf.RBFNetwork.fit", "tuning.tune",
-                     "rig.run_closed_loop", "rig.run_scenarios", "table.Criteria.best", "margins.loop_margins",
+                     "rig.run_closed_loop", "rig.run_scenarios", "criteria.Criteria.best", "margins.loop_margins",
                      "params.EHAParams.table", "pid.PID.bank"):
         assert expected in names
     assert len(names) > 80
     properties = {n for n, _ in PROPERTIES}
     for expected in ("arxmodel.ARXModel.fpe", "design.DesignSpace.gains", "iodata.IOData.t",
-                     "response.Response.ise", "params.EHAParams.area", "table.Criteria.names"):
+                     "response.Response.ise", "params.EHAParams.area", "criteria.Criteria.names"):
         assert expected in properties
     assert len(properties) > 35
 
