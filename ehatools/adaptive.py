@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
-from .criteria import constraint_scales, violation
+from .criteria import constraint_scales, violation_of
 from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 from .margins import loop_margins
 from .progress import progress_bar
@@ -436,7 +436,7 @@ class AdaptiveTuner:
     # ----- observed feasibility
     def _violation(self, F, C):
         """Sum of scaled positive violations per row (inf for an unstable run)."""
-        return violation({"cost": F, **dict(zip(self.names, np.asarray(C, float).T))}, self.constraints)
+        return violation_of(F, C, self.constraints)
 
     def _feasible(self):
         return self._violation(self.F, self.C) == 0.0

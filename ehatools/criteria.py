@@ -20,7 +20,7 @@ from ._checks import command_unit as plant_command_unit, constraint_bounds
 
 __all__ = ["CRITERIA", "RESPONSE_CRITERIA", "LABELS", "REFERENCE_KINDS", "GAIN_NAMES", "criterion_unit",
            "criterion_label", "split_kind", "gain_units", "gain_columns", "criteria_units", "Criteria",
-           "inf_where_unstable", "check_constraints", "constraint_scales", "violation"]
+           "inf_where_unstable", "check_constraints", "constraint_scales", "violation", "violation_of"]
 
 #: Criterion name -> (unit, group) of :func:`ehatools.evaluate.evaluate_criteria`.  Every one can be
 #: a cost or carry an upper bound; a lower bound on a margin is an upper bound on
@@ -570,3 +570,23 @@ def violation(values, constraints):
     if "cost" in values:
         total = np.where(np.isfinite(np.asarray(values["cost"], float).ravel()), total, np.inf)
     return total
+
+
+def violation_of(cost, values, constraints):
+    """:func:`violation` of m evaluations held as arrays, as the tuners log them.
+
+    Parameters
+    ----------
+    cost : array_like, shape (m,)
+        Observed costs (inf: unstable or failed) [cost unit].
+    values : array_like, shape (m, k)
+        Observed constrained criteria, columns in the order of ``constraints`` [their units].
+    constraints : mapping
+        ``{name: upper bound}``, already checked.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m,)
+        0 where every bound holds and the cost is finite [-].
+    """
+    return violation({"cost": cost, **dict(zip(constraints, np.asarray(values, float).T))}, constraints)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ._checks import command_unit, constraint_bounds, integer, position_unit
 from .closedloop import sweep
-from .criteria import CRITERIA, GAIN_NAMES, Criteria, check_constraints, criteria_units, gain_units, violation
+from .criteria import CRITERIA, GAIN_NAMES, Criteria, check_constraints, criteria_units, gain_units, violation_of
 from .loopalgebra import loop_polynomials
 from .margins import loop_margins
 
@@ -562,7 +562,7 @@ def tuning_result(gains, cost, values, constraints, rounds, kinds, stop_reason, 
         raise ValueError("tuning_result: no evaluations recorded")
     names = list(constraints)
     C = np.asarray(values, dtype=float).reshape(n, len(names))
-    viol = violation({"cost": F, **{k: C[:, j] for j, k in enumerate(names)}}, constraints)
+    viol = violation_of(F, C, constraints)
     feas = viol == 0.0
     rows = _best_rows(F, feas) if best_rows is None else np.asarray(best_rows, dtype=int)
     if pick is None:

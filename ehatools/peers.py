@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 
 from ._checks import box_bounds, integer
-from .criteria import violation
+from .criteria import violation, violation_of
 from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 
 __all__ = ["BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
@@ -189,7 +189,7 @@ class BudgetedEvaluate:
         numpy.ndarray, shape (n_evaluations,)
             ``sum max((c - b) / max(|b|, 1), 0)`` [-]; 0 means feasible.
         """
-        return violation({"cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)}}, self.constraints)
+        return violation_of(self.F, self.C, self.constraints)
 
     def result(self, method, stop_reason="budget"):
         """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.

@@ -47,7 +47,7 @@ import numpy as np
 
 from ._checks import box_bounds, integer
 from .closedloop import sweep
-from .criteria import criteria_units, violation
+from .criteria import criteria_units, violation, violation_of
 from .design import DesignSpace, propose_space
 from .evaluate import Evaluator, TuningResult, evaluator, parse_evaluation, resolve, tuning_result
 from .rbf import RBFNetwork
@@ -339,7 +339,7 @@ def _rounds(evaluate, cons, D, Dl, template, refine, max_rounds, shrink, tol, bo
     def run(g):
         g = np.atleast_2d(np.asarray(g, dtype=float))
         c, V = parse_evaluation(evaluate(g), g, names)
-        return c, V, violation({"cost": c, **dict(zip(names, V.T))}, cons)
+        return c, V, violation_of(c, V, cons)
 
     rows, rounds = [], []
     centre_on = None             # the point Step 7 re-centres on: the best feasible one so far
