@@ -8,11 +8,10 @@ an :class:`ehatools.evaluate.TuningResult`.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as _FutureTimeout
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -377,8 +376,8 @@ class AdaptiveTuner:
                 if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._width.max()):
                     warnings.warn(f"resume: round {rec['round']} re-proposed other gains than the log holds "
                                   "(another machine or library?); the logged gains are kept", UserWarning)
-                self._pending = dataclasses.replace(self._pending, U=self._to_u(logged), kinds=list(asked["kinds"]),
-                                                    replaced=np.asarray(asked["replaced"], bool))
+                self._pending = replace(self._pending, U=self._to_u(logged), kinds=list(asked["kinds"]),
+                                        replaced=np.asarray(asked["replaced"], bool))
                 self.tell(np.asarray(rec["gains"], float), rec["values"], failed=rec["failed"])
                 asked = None
 

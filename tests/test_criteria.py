@@ -344,3 +344,19 @@ def test_gain_margin_notes_name_why_a_stable_loop_has_gm_below_1():
     assert gain_margin_notes(stable_plant, [0.7, 2.0, np.inf, 0.7], [True, True, True, False]) == (
         "GM 0.7 < 1: conditionally stable (stable open loop): stable only while the loop gain stays above 0.7 "
         "times its value", "", "", "")
+
+
+def test_violation_of_arrays_is_the_violation_of_the_mapping():
+    """The tuners' adaptor: a cost array and a (m, k) array in the constraints' order; an infinite
+    cost is an infinite violation, and without constraints a finite cost is 0."""
+    from ehatools.criteria import constraint_scales, violation, violation_of
+
+    cons = {"overshoot": 5.0, "Ms": 0.5}
+    F = np.array([1.0, 2.0, np.inf])
+    C = np.array([[4.0, 0.4], [7.5, 0.9], [1.0, 0.1]])
+    v = violation_of(F, C, cons)
+    assert v.tolist() == violation({"cost": F, "overshoot": C[:, 0], "Ms": C[:, 1]}, cons).tolist()
+    np.testing.assert_allclose(v, [0.0, 0.5 + 0.4, np.inf], rtol=1e-12)
+    assert violation_of(F, np.empty((3, 0)), {}).tolist() == [0.0, 0.0, np.inf]
+    b, s = constraint_scales(cons)
+    assert b.tolist() == [5.0, 0.5] and s.tolist() == [5.0, 1.0]
