@@ -11,11 +11,13 @@ import copy
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as _FutureTimeout
+from dataclasses import dataclass, replace
+
 import numpy as np
 
 from ._checks import box_bounds, constraint_bounds, discrete_siso, finite_real, integer
-from .criteria import parse_evaluation, violation
-from .evaluate import TuningResult, resolve, tuning_result
+from .criteria import constraint_scales, violation_of
+from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 from .margins import loop_margins
 from .progress import progress_bar
 from .session import SessionLog, decode, encode, read_log
@@ -148,7 +150,37 @@ def _cv_smoothing(x, Y, rng, grid=_SMOOTHING_GRID):
     return np.asarray(grid)[np.argmin(err, axis=0)]
 
 
+def _reflect(u):
+    """Points reflected into [0, 1] at 0 and at 1 (for steps off the scaled box of at most 1) [-]."""
+    return 1.0 - np.abs(1.0 - np.abs(u))
+
+
 # ----------------------------------------------------------------------------- tuner
+
+@dataclass(frozen=True)
+class _Asked:
+    """A batch returned by :meth:`AdaptiveTuner.ask` and awaiting its ``tell``.
+
+    Attributes
+    ----------
+    U : numpy.ndarray, shape (m, d)
+        The gain sets, scaled to the box [-].
+    kinds : list of str
+        What proposed each one (x0, initial, opt, merit w=...).
+    predicted_cost : numpy.ndarray, shape (m,)
+        The cost surrogate at each [cost unit]; NaN for the initial design.
+    predicted_constraints : numpy.ndarray, shape (m, k)
+        The constraint surrogates at each [criterion units]; NaN for the initial design.
+    replaced : numpy.ndarray of bool, shape (m,)
+        The safety gate replaced the proposal.
+    """
+
+    U: np.ndarray
+    kinds: list
+    predicted_cost: np.ndarray
+    predicted_constraints: np.ndarray
+    replaced: np.ndarray
+
 
 class AdaptiveTuner:
     """Ask/tell interface of :func:`tune_adaptive` (for running experiments yourself).
@@ -201,16 +233,8 @@ class AdaptiveTuner:
         self.noise = bool(noise)
         self.seed = integer(seed, "seed", minimum=0)
         self.rng = np.random.default_rng(self.seed)
-        self._lo, self._span = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float).ravel()
-            if x0.shape != (self.d,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f"x0 must be {self.d} finite gains, got {x0.tolist()}")
-            out = np.flatnonzero((x0 < self.bounds[:, 0]) | (x0 > self.bounds[:, 1]))
-            if out.size:
-                raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
-                                 f"bounds {self.bounds[out].tolist()}")
-        self.x0 = x0
+        self._lo, self._width = self.bounds[:, 0], self.bounds[:, 1] - self.bounds[:, 0]   # the box [gain units]
+        self.x0 = start_gains(x0, self.bounds)
         self._gate_setup(safe_model, safe_limits)
         self.n_init = self.d + 2 if x0 is not None else 2 * (self.d + 1)
         self.U = np.empty((0, self.d))
@@ -224,9 +248,9 @@ class AdaptiveTuner:
         self._succ = self._fail = 0
         self._k = 0                     # position in the strategy cycle
         self._best_f = np.inf
-        self._pending = []              # proposals' (U, kinds, predictions, replaced) awaiting tell
+        self._pending = None            # the _Asked batch awaiting tell
         self._models = None
-        self._best_row = None
+        self._log_cost = False          # the cost surrogate models log(cost) (every finite cost > 0)
         self._session = None
         if log is not None:
             self._attach(log)
@@ -271,7 +295,7 @@ class AdaptiveTuner:
                 continue
             clean[name] = finite_real(v, f"safe_limits[{name!r}]")
         try:
-            loop_margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._span))
+            loop_margins(safe_model, np.atleast_2d(self._lo + 0.5 * self._width))
         except ValueError as e:
             raise ValueError(f"safe_model: {e}") from None
         self.safe_model, self.safe_limits = safe_model, clean
@@ -300,7 +324,7 @@ class AdaptiveTuner:
             others = np.vstack([self.U, np.delete(U, i, axis=0)])
             pool = [u + r * self.rng.standard_normal((_N_SAFE, self.d)) for r in _SAFE_RADII]
             pool = np.vstack(pool + [self.rng.random((_N_SAFE, self.d))])
-            pool = self._to_u(self._to_g(1.0 - np.abs(1.0 - np.abs(pool))))   # reflect, snap
+            pool = self._to_u(self._to_g(_reflect(pool)))   # reflect, snap
             ok = self._safe(self._to_g(pool))
             if len(others):
                 ok &= np.min(np.linalg.norm(pool[:, None, :] - others[None, :, :], axis=-1), axis=1) > _MIN_DIST
@@ -349,12 +373,11 @@ class AdaptiveTuner:
                                      "that was not asked just before it")
                 logged = np.asarray(asked["gains"], float)
                 G = self.ask(len(logged))
-                if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._span.max()):
+                if G.shape != logged.shape or not np.allclose(G, logged, rtol=1e-9, atol=1e-12 * self._width.max()):
                     warnings.warn(f"resume: round {rec['round']} re-proposed other gains than the log holds "
                                   "(another machine or library?); the logged gains are kept", UserWarning)
-                self._pending[0] = self._to_u(logged)
-                self._pending[1] = list(asked["kinds"])
-                self._pending[4] = np.asarray(asked["replaced"], bool)
+                self._pending = replace(self._pending, U=self._to_u(logged), kinds=list(asked["kinds"]),
+                                        replaced=np.asarray(asked["replaced"], bool))
                 self.tell(np.asarray(rec["gains"], float), rec["values"], failed=rec["failed"])
                 asked = None
 
@@ -402,19 +425,17 @@ class AdaptiveTuner:
 
     # ----- scaling
     def _to_u(self, g):
-        return (np.asarray(g, float) - self._lo) / self._span
+        return (np.asarray(g, float) - self._lo) / self._width
 
     def _to_g(self, u):
         u = np.clip(u, 0.0, 1.0)
         u = np.where(u < _SNAP, 0.0, np.where(u > 1.0 - _SNAP, 1.0, u))  # Ki = 1e-20 is Ki = 0
-        return self._lo + u * self._span
+        return self._lo + u * self._width
 
     # ----- observed feasibility
     def _violation(self, F, C):
         """Sum of scaled positive violations per row (inf for an unstable run)."""
-        if not self.names:
-            return np.where(np.isfinite(F), 0.0, np.inf)
-        return violation({"cost": F, **dict(zip(self.names, np.asarray(C, float).T))}, self.constraints)
+        return violation_of(F, C, self.constraints)
 
     def _feasible(self):
         return self._violation(self.F, self.C) == 0.0
@@ -427,16 +448,15 @@ class AdaptiveTuner:
         fin = np.isfinite(F)
         if fin.sum() == 0:
             yf = np.zeros(len(F))
-            self._log = False
+            self._log_cost = False
         else:
-            self._log = bool(np.all(F[fin] > 0))
-            t = np.log(F[fin]) if self._log else F[fin]
+            self._log_cost = bool(np.all(F[fin] > 0))
+            t = np.log(F[fin]) if self._log_cost else F[fin]
             yf = np.full(len(F), t.max())
             yf[fin] = t
         cols = [yf]
         if self.names:
-            b = np.array([self.constraints[n] for n in self.names])
-            s = np.maximum(np.abs(b), 1.0)
+            b, s = constraint_scales(self.constraints)
             with np.errstate(invalid="ignore"):
                 g = (self.C - b) / s
             g = np.where(np.isfinite(F)[:, None] & np.isfinite(g), g, _G_CAP)
@@ -456,9 +476,8 @@ class AdaptiveTuner:
 
     def _pred_raw(self, u):
         f, g = self._predict(u)
-        fr = np.exp(np.minimum(f, 700.0)) if self._log else f
-        b = np.array([self.constraints[n] for n in self.names])
-        s = np.maximum(np.abs(b), 1.0)
+        fr = np.exp(np.minimum(f, 700.0)) if self._log_cost else f
+        b, s = constraint_scales(self.constraints)
         return fr, g * s + b
 
     # ----- incumbent and recommendation
@@ -512,24 +531,20 @@ class AdaptiveTuner:
             u0 = self._to_u(self.x0)
             pts.append(u0)
             kinds.append("x0")
-            m = self.n_init - 1
-            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
-                   + self.rng.random((m, self.d))) / m              # LHS in [0, 1)
-            for p in u0 + _TR0 * (2.0 * lhs - 1.0):
+            for p in u0 + _TR0 * (2.0 * self._latin_hypercube(self.n_init - 1) - 1.0):
                 pts.append(np.clip(p, 0.0, 1.0))
                 kinds.append("initial")
         else:
-            m = self.n_init
-            lhs = (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T
-                   + self.rng.random((m, self.d))) / m
-            pts.extend(lhs)
-            kinds.extend(["initial"] * m)
+            pts.extend(self._latin_hypercube(self.n_init))
+            kinds.extend(["initial"] * self.n_init)
         return np.array(pts), kinds
 
+    def _latin_hypercube(self, m):
+        """``m`` points of a Latin hypercube in [0, 1)^d, drawn from the tuner's random stream."""
+        return (self.rng.permuted(np.tile(np.arange(m), (self.d, 1)), axis=1).T + self.rng.random((m, self.d))) / m
+
     def _candidates(self, centre):
-        local = centre + self.tr * self.rng.standard_normal((_N_LOCAL, self.d))
-        local = np.abs(local)                                     # reflect at 0 ...
-        local = 1.0 - np.abs(1.0 - local)                          # ... and at 1
+        local = _reflect(centre + self.tr * self.rng.standard_normal((_N_LOCAL, self.d)))
         return np.clip(np.vstack([local, self.rng.random((_N_GLOBAL, self.d))]), 0.0, 1.0)
 
     def _solve_sub(self, centre, starts):
@@ -576,7 +591,8 @@ class AdaptiveTuner:
             if strat == "opt":
                 order = np.argsort(np.where((viol == 0) & ok, f, np.inf))[:3]
                 u = self._solve_sub(centre, [centre] + [cand[i] for i in order if np.isfinite(f[i])])
-                if u is not None and self._far_enough(u[None, :], chosen)[1][0]:
+                _, far = self._far_enough(u[None, :], chosen) if u is not None else (None, [False])
+                if far[0]:
                     pick, kind = u, "opt"
                 else:
                     strat = 0.95
@@ -613,7 +629,7 @@ class AdaptiveTuner:
         -------
         numpy.ndarray, shape (m, d)
         """
-        if self._pending:
+        if self._pending is not None:
             raise RuntimeError("ask called twice without tell")
         if len(self.F) == 0:
             U, kinds = self._initial()
@@ -626,7 +642,7 @@ class AdaptiveTuner:
         if self._session is not None:
             self._session.append({"event": "ask", "round": self.round + 1, "kinds": kinds, "gains": G,
                               "replaced": replaced, "seed": self.seed})
-        self._pending = [U, kinds, fr, gr, replaced]
+        self._pending = _Asked(U, kinds, fr, gr, replaced)
         return G
 
     def tell(self, gains, values=None, failed=None):
@@ -644,17 +660,19 @@ class AdaptiveTuner:
             Failure reason of every gain set (one str: all), or per gain set (None or "": not
             failed).  A failed gain set counts in the budget and is treated as infeasible.
         """
-        if not self._pending:
+        if self._pending is None:
             raise ValueError("tell called before ask: there are no asked gain sets to tell; "
                              "call ask(k) first and tell the values of the gain sets it returns")
-        U, kinds, fr, gr, replaced = self._pending
+        batch = self._pending
+        U, kinds, fr, gr, replaced = (batch.U, batch.kinds, batch.predicted_cost, batch.predicted_constraints,
+                                      batch.replaced)
         m = len(U)
         g = np.asarray(gains, float)
         if g.shape != (m, self.d):
             raise ValueError(f"tell: gains must be the {m} gain sets of the last ask, shape ({m}, {self.d}); "
                              f"got shape {g.shape}")
         asked = self._to_g(U)
-        same = np.isclose(g, asked, rtol=1e-9, atol=1e-12 * float(self._span.max())).all(axis=1)
+        same = np.isclose(g, asked, rtol=1e-9, atol=1e-12 * float(self._width.max())).all(axis=1)
         if not same.all():
             i = int(np.flatnonzero(~same)[0])
             raise ValueError(f"tell: gain set {i} is {g[i].tolist()}, but ask returned {asked[i].tolist()} "
@@ -665,7 +683,7 @@ class AdaptiveTuner:
             self._session.append({"event": "tell", "round": self.round + 1, "kinds": kinds, "gains": g,
                               "values": {"cost": F, **{n: C[:, j] for j, n in enumerate(self.names)}},
                               "failed": reasons, "seed": self.seed})
-        self._pending = []
+        self._pending = None
         self.round += 1
         if self.round == 1 and self.x0 is not None:
             v = self._violation(F[:1], C[:1])[0]
@@ -707,7 +725,6 @@ class AdaptiveTuner:
                 if kind == "opt":
                     self.margin = min(2 * self.margin, 0.2) if v > 0 else max(self.margin / 2, _MARGIN_MIN)
         self._best_f = self.F[best] if feas else np.inf
-        self._best_row = best
 
     def result(self, stop_reason="budget", cost_name="cost", units=None):
         """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.
@@ -767,7 +784,7 @@ def _reasons(failed, m):
 def _told(values, g, names, reasons):
     """(cost (m,), constraints (m, k), reasons) of a tell: NaN values and failed gain sets become
     failures (cost inf, constraints NaN) with their reason; the rest of the contract is
-    :func:`ehatools.criteria.parse_evaluation`'s."""
+    :func:`ehatools.evaluate.parse_evaluation`'s."""
     m = g.shape[0]
     reasons = list(reasons)
     if values is None:
@@ -926,8 +943,7 @@ def tune_adaptive(evaluate, bounds, x0=None, budget=30, constraints=None, seed=0
     :func:`ehatools.closedloop.sweep` reports them.  If no evaluated point is feasible the
     result says so (``feasible=False``) and recommends the least-violating point.
     """
-    if not (isinstance(batch, (int, np.integer)) and not isinstance(batch, bool) and batch >= 1):
-        raise ValueError(f"batch must be a positive integer, got {batch!r}")
+    batch = integer(batch, "batch", minimum=1)
     budget = integer(budget, "budget")
     if max_failures is not None:
         max_failures = integer(max_failures, "max_failures", minimum=1)

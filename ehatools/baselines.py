@@ -38,18 +38,53 @@ import numpy as np
 
 from . import paper as _paper
 from ._checks import box_bounds
-from .criteria import check_constraints, evaluate_criteria
+from .criteria import check_constraints, criteria_units
 from .margins import loop_margins
 from .design import propose_space
-from .evaluate import TuningResult, criteria_units, tuning_result
+from .evaluate import TuningResult, evaluate_criteria, tuning_result
 from .peers import polish_cobyqa
 from .progress import progress_bar
 
-__all__ = ["phase_margin_design", "ziegler_nichols", "constrained_optimum", "classical_baselines",
-           "WIDE_BOX"]
+__all__ = ["phase_margin_design", "PhaseMarginDesign", "ziegler_nichols", "ZieglerNichols", "constrained_optimum",
+           "classical_baselines", "WIDE_BOX"]
 
 #: The wide box of notebook 06: Kp 0.1-6 V/cm, Ki 0-1 V/(cm s), Kd 0-0.3 V s/cm.
 WIDE_BOX = np.array([[0.1, 6.0], [0.0, 1.0], [0.0, 0.3]])
+
+
+@dataclasses.dataclass(frozen=True)
+class PhaseMarginDesign:
+    """The PID of :func:`phase_margin_design`.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    crossover : float
+        The gain crossover wc [rad/s].
+    """
+
+    gains: np.ndarray
+    crossover: float
+
+
+@dataclasses.dataclass(frozen=True)
+class ZieglerNichols:
+    """The PID of :func:`ziegler_nichols` and the ultimate point it comes from.
+
+    Attributes
+    ----------
+    gains : numpy.ndarray, shape (3,)
+        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
+    ultimate_gain : float
+        Ku, the gain margin of P alone [V/cm].
+    ultimate_period : float
+        Tu = 2 pi / w_pc [s].
+    """
+
+    gains: np.ndarray
+    ultimate_gain: float
+    ultimate_period: float
 
 
 def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0, n_grid=400):
@@ -70,8 +105,8 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
 
     Returns
     -------
-    (gains, wc) : (numpy.ndarray of shape (3,), float)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], and the crossover [rad/s].
+    PhaseMarginDesign
+        The gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm], and the crossover [rad/s].
 
     Raises
     ------
@@ -110,7 +145,7 @@ def phase_margin_design(plant, pm=60.0, integral_ratio=10.0, min_gain_margin=2.0
         if good.any():
             cand = np.flatnonzero(ok)[good]
             i = cand[np.argmax(w2[cand] * (1 + 1e-9 * (cand < n_grid)))]   # largest wc, PID first
-            return g[i].copy(), float(w2[i])
+            return PhaseMarginDesign(g[i].copy(), float(w2[i]))
     raise ValueError(f"phase_margin_design: no crossover up to 0.5 pi/Ts gives PM = {pm} deg with "
                      f"non-negative gains, a stable loop and GM >= {min_gain_margin}")
 
@@ -125,8 +160,8 @@ def ziegler_nichols(plant):
 
     Returns
     -------
-    (gains, Ku, Tu) : (numpy.ndarray of shape (3,), float, float)
-        Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]; ultimate gain [V/cm] and period [s].
+    ZieglerNichols
+        The gains, Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm]; the ultimate gain [V/cm] and period [s].
 
     Raises
     ------
@@ -139,7 +174,7 @@ def ziegler_nichols(plant):
         raise ValueError("ziegler_nichols: the plant has no phase crossover, so no ultimate gain")
     Tu = 2 * np.pi / wu
     kp = 0.6 * Ku
-    return np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu
+    return ZieglerNichols(np.array([kp, kp / (Tu / 2), kp * Tu / 8]), Ku, Tu)
 
 
 def _box_grid(box, shape):
@@ -159,7 +194,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     box : array_like, shape (3, 2)
         (low, high) of Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     cost : str
-        Criterion to minimise (:data:`ehatools.table.CRITERIA`).
+        Criterion to minimise (:data:`ehatools.criteria.CRITERIA`).
     constraints : dict, optional
         Upper bounds ``{criterion: bound}``.
     shape : (int, int, int)
@@ -173,7 +208,7 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
         A progress bar over the grid and the polish's evaluations
         (:func:`ehatools.progress.progress_bar`; None: in a notebook or terminal, silent in tests).
     **settings
-        Passed to :func:`ehatools.criteria.evaluate_criteria`.
+        Passed to :func:`ehatools.evaluate.evaluate_criteria`.
 
     Returns
     -------
@@ -199,36 +234,38 @@ def constrained_optimum(plant, box=WIDE_BOX, cost="step_ise", constraints=None, 
     feas = c.feasible(cons)
     J = np.where(c.stable, c[cost], np.inf)
     V = np.column_stack([c[k] for k in cons]) if cons else np.empty((G.shape[0], 0))
-    log = [(G, J, V, np.ones(G.shape[0], int), ["grid"] * G.shape[0])]
+    parts = [dict(gains=G, cost=J, values=V, round=np.ones(G.shape[0], int), kind=["grid"] * G.shape[0])]
     if polish and feas.any():
         g0 = G[int(np.argmin(np.where(feas, J, np.inf)))]
-        lo, span = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
+        lo, width = box[:, 0], np.where(box[:, 1] > box[:, 0], box[:, 1] - box[:, 0], 1.0)
         keys = [cost, *cons]
 
         def f(x):
-            g = lo + span * np.clip(x, 0, 1)
+            g = lo + width * np.clip(x, 0, 1)
             cc = evaluate_criteria(plant, g[None, :], which=keys, **settings)
             bar.update(1)
             return float(cc[cost][0]) if cc.stable[0] else np.inf, [float(cc[k][0]) for k in cons]
 
-        cache = polish_cobyqa(f, (g0 - lo) / span, list(cons.values()), options={"maxfev": max_polish})
+        cache = polish_cobyqa(f, (g0 - lo) / width, list(cons.values()), options={"maxfev": max_polish})
         n = len(cache)
-        Gp = lo + span * np.clip(np.array(list(cache), float).reshape(n, 3), 0, 1)
-        Jp = np.array([v[0] for v in cache.values()], float)
-        Vp = np.array([v[1] for v in cache.values()], float).reshape(n, len(cons))
-        log.append((Gp, Jp, Vp, np.full(n, 2), ["polish"] * n))
+        Gp = lo + width * np.clip(np.array(list(cache), float).reshape(n, 3), 0, 1)
+        Jp = np.array([j for j, _ in cache.values()], float)
+        Vp = np.array([v for _, v in cache.values()], float).reshape(n, len(cons))
+        parts.append(dict(gains=Gp, cost=Jp, values=Vp, round=np.full(n, 2), kind=["polish"] * n))
     bar.close()
-    cols = [np.concatenate([part[j] for part in log]) for j in range(4)]
-    res = tuning_result(*cols[:3], cons, cols[3], sum((part[4] for part in log), []), "brute force + polish"
-                        if len(log) > 1 else "brute force", cost, criteria_units(plant, cost, cons))
+    col = {k: np.concatenate([part[k] for part in parts]) for k in ("gains", "cost", "values", "round")}
+    res = tuning_result(col["gains"], col["cost"], col["values"], cons, col["round"],
+                        sum((part["kind"] for part in parts), []),
+                        "brute force + polish" if len(parts) > 1 else "brute force", cost,
+                        criteria_units(plant, cost, cons))
     grid_best = int(res.details["best_row"].iloc[G.shape[0] - 1]) if feas.any() else res.row
     info = {"batch": c, "grid_gains": G[grid_best].copy(), "grid_cost": float(J[grid_best]),
             "grid_feasible_fraction": float(feas.mean())}
     return dataclasses.replace(res, info=info)
 
 
-def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None, simc_tau_c=None,
-              spaces=None, per_unit=1.0, controller=None, **settings):
+def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", optimum=None, tune_kw=None,
+                        simc_tau_c=None, spaces=None, per_unit=1.0, controller=None, **settings):
     """Every baseline's gains for a plant (module docstring), in a fixed order.
 
     Parameters
@@ -256,7 +293,7 @@ def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", 
         Gains known to stabilise the plant (the recorded controller's): the SIMC row of an
         open-loop-unstable plant (:func:`ehatools.design.propose_space`); ignored for the others.
     **settings
-        Passed to :func:`ehatools.criteria.evaluate_criteria` (``duration`` [s] ...).
+        Passed to :func:`ehatools.evaluate.evaluate_criteria` (``duration`` [s] ...).
 
     Returns
     -------
@@ -267,8 +304,8 @@ def classical_baselines(plant, constraints=None, box=WIDE_BOX, cost="step_ise", 
 
     cons = {"overshoot": 5.0, "Ms": 1.6} if constraints is None else constraints
     rules = {"SIMC": lambda: np.array(propose_space(plant, tau_c=simc_tau_c, controller=controller).centre, float),
-             "PM 60 deg": lambda: phase_margin_design(plant)[0],
-             "Ziegler-Nichols": lambda: ziegler_nichols(plant)[0]}
+             "PM 60 deg": lambda: phase_margin_design(plant).gains,
+             "Ziegler-Nichols": lambda: ziegler_nichols(plant).gains}
     out = {}
     for name, rule in rules.items():
         try:

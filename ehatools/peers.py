@@ -18,8 +18,8 @@ import warnings
 import numpy as np
 
 from ._checks import box_bounds, integer
-from .criteria import parse_evaluation, violation
-from .evaluate import TuningResult, resolve, tuning_result
+from .criteria import violation, violation_of
+from .evaluate import TuningResult, parse_evaluation, resolve, start_gains, tuning_result
 
 __all__ = ["BudgetedEvaluate", "BudgetExhausted", "penalised", "cobyqa", "nelder_mead",
            "differential_evolution", "random_search", "PEERS", "run_peer", "CAP", "RoundedCache",
@@ -84,12 +84,16 @@ def polish_cobyqa(f, u0, upper, options=None, cap=1e6):
 
     ev = RoundedCache(f)
 
+    def cost(u):
+        J, _ = ev(u)
+        return min(J, cap)
+
     def part(u, j):
         J, v = ev(u)
         return min(v[j], cap) if np.isfinite(J) else cap
 
     nl = [NonlinearConstraint(lambda u, j=j: part(u, j), -np.inf, b) for j, b in enumerate(upper)]
-    minimize(lambda u: min(ev(u)[0], cap), np.asarray(u0, float), method="COBYQA",
+    minimize(cost, np.asarray(u0, float), method="COBYQA",
              bounds=[(0, 1)] * len(u0), constraints=nl, options=dict(options or {}))
     return ev.cache
 
@@ -185,7 +189,7 @@ class BudgetedEvaluate:
         numpy.ndarray, shape (n_evaluations,)
             ``sum max((c - b) / max(|b|, 1), 0)`` [-]; 0 means feasible.
         """
-        return violation({"cost": self.F, **{n: self.C[:, j] for j, n in enumerate(self.names)}}, self.constraints)
+        return violation_of(self.F, self.C, self.constraints)
 
     def result(self, method, stop_reason="budget"):
         """The :class:`~ehatools.evaluate.TuningResult` of the evaluations so far.
@@ -241,21 +245,12 @@ def _setup(evaluate, bounds, x0, budget, constraints, seed):
     d = box.shape[0]
     integer(seed, "seed", 0)
     obs = BudgetedEvaluate(evaluate, budget, constraints, d=d)
-    lo, span = box[:, 0], box[:, 1] - box[:, 0]
-    if x0 is not None:
-        x0 = np.asarray(x0, dtype=float).ravel()
-        if x0.shape != (d,) or not np.all(np.isfinite(x0)):
-            raise ValueError(f"x0 must be {d} finite gains, got {x0.tolist()}")
-        out = np.flatnonzero((x0 < box[:, 0]) | (x0 > box[:, 1]))
-        if out.size:
-            raise ValueError(f"x0 = {x0.tolist()} lies outside bounds on gain(s) {out.tolist()}: "
-                             f"bounds {box[out].tolist()}")
-        u0 = (x0 - lo) / span
-    else:
-        u0 = None
+    lo, width = box[:, 0], box[:, 1] - box[:, 0]
+    x0 = start_gains(x0, box)
+    u0 = None if x0 is None else (x0 - lo) / width
 
     def unscale(u):
-        return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * span
+        return lo + np.clip(np.asarray(u, dtype=float), 0.0, 1.0) * width
 
     return obs, u0, unscale, d
 
