@@ -13,7 +13,7 @@ left alone with a long module at the end.
 
 import os
 
-from ehatools.workbook import blas_thread_settings, usable_cores   # loads no numpy: the variables still count
+from ehatools.notebook.kernels import blas_thread_settings, usable_cores   # loads no numpy: the variables still count
 
 os.environ.setdefault("EHATOOLS_PROGRESS", "0")
 _cores = usable_cores()

@@ -39,8 +39,10 @@ STAGE_TITLES = {
                  "robust design and calibration on a record."),
     "sessions": ("Sessions", "The tuner's persistent, resumable session log."),
     "export": ("Export", "Tuned gains written out for the controllers that rigs run."),
-    "plots": ("Plots and widgets", "Plot helpers (``ax=None`` in, axes out), the gain sliders and the figure style."),
-    "tooling": ("Notebook tooling", "The headless workbook runner, the notebooks' emulated rig and progress bars."),
+    "plots": ("Plots", "Plot helpers (``ax=None`` in, axes out)."),
+    "tooling": ("Notebook tooling", "The notebooks' own tooling (``ehatools.notebook``): the headless workbook runner, "
+                "the assertion policy, the gain sliders and the figure style; the notebooks' emulated rig, "
+                "progress bars and key results."),
 }
 OTHER = "other"
 
@@ -59,23 +61,29 @@ STAGES = {
     "calibration": "emulator", "identifiability": "emulator",
     "session": "sessions",
     "export": "export", "targets": "export", "loopcheck": "export", "codegen": "export",
-    "plots": "plots", "widgets": "plots", "style": "plots",
+    "plots": "plots",
     "workbook": "tooling", "twin": "tooling", "progress": "tooling", "summary": "tooling", "display": "tooling",
+    "notebook": "tooling", "notebook.cli": "tooling", "notebook.locate": "tooling", "notebook.cells": "tooling",
+    "notebook.parameters": "tooling", "notebook.kernels": "tooling", "notebook.render": "tooling",
+    "notebook.runner": "tooling", "notebook.findings": "tooling", "notebook.widgets": "tooling",
+    "notebook.style": "tooling",
 }
 
 PACKAGE = "ehatools"
 
 
 def public_modules() -> list[str]:
-    """The package's public modules: every module of ``ehatools/`` whose name has no leading underscore.
+    """The package's public modules: every module of ``ehatools/`` and of its subpackages
+    (``ehatools/notebook/``) no part of whose name has a leading underscore.
 
     Returns
     -------
     list of str
-        Their short names (``"arx"``, ...), sorted.
+        Their names under ``ehatools`` (``"arxmodel"``, ``"notebook"``, ``"notebook.cli"``, ...), sorted.
     """
     pkg = importlib.import_module(PACKAGE)
-    return sorted(m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_"))
+    names = (m.name.removeprefix(f"{PACKAGE}.") for m in pkgutil.walk_packages(pkg.__path__, f"{PACKAGE}."))
+    return sorted(n for n in names if not any(part.startswith("_") for part in n.split(".")))
 
 
 def _kind(obj) -> str:

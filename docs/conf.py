@@ -10,7 +10,7 @@ Build offline, warnings as errors: ``sphinx-build -W --keep-going -n docs build/
   docstrings are listed once, in ``nitpick_ignore_regex``, so that ``-n`` reports every broken
   reference inside the package.
 - MathJax 2.7 is served from the copy of the ``jupyter-server-mathjax`` package, installed into the
-  site by :func:`ehatools.workbook.install_mathjax`, as the workbook's HTML does.
+  site by :func:`ehatools.notebook.render.install_mathjax`, as the workbook's HTML does.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ sys.path.insert(0, str(DOCS))
 import apigen                          # noqa: E402
 import quoted                          # noqa: E402
 import ehatools                        # noqa: E402
-from ehatools.workbook import MATHJAX_CONFIG, MATHJAX_FOLDER, install_mathjax   # noqa: E402
+from ehatools.notebook.render import MATHJAX_CONFIG, MATHJAX_FOLDER, install_mathjax   # noqa: E402
 
 project = "ehatools"
 author = "the ehatools developers"

@@ -45,7 +45,8 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``loopcheck``   the target's law in the loop beside the design, ``check_in_loop``; ``resample`` (MATLAB d2d)
 - ``codegen``     C99 and IEC 61131-3 Structured Text of a PID from one description of its arithmetic
 - ``summary``     a notebook's key results (``report``, ``report_design``), gathered by the runner into ``summary.json``
-- ``widgets``, ``style``, ``workbook``   sliders, figure style, the headless workbook runner
+- ``notebook``    the workbook's tooling, apart from the methods: the notebooks' setup, the assertion
+                  policy, the sliders, the figure style and the headless runner (``python -m ehatools.workbook``)
 
 See the README for the public API.
 """
@@ -80,20 +81,18 @@ _PUBLIC = {
     "plots": ("plot_compare", "plot_io", "plot_ise_maps", "plot_overlay", "plot_parity", "plot_pzmap", "plot_resid",
               "plot_response", "plot_tuning", "plot_pareto", "plot_loop", "plot_convergence"),
     "rbf": ("RBFConditioningWarning", "RBFNetwork", "minmax_scale"),
-    "record": ("Identification", "finding", "identify", "is_shipped", "load_record", "sample_range", "unit_labels"),
+    "record": ("Identification", "identify", "load_record", "sample_range", "unit_labels"),
     "recordedloop": ("ClosedLoopCompare", "ControllerMismatchWarning", "compare_closed_loop"),
     "response": ("Response",),
     "linear": ("linearise",),
     "rig": ("RigResponse", "ScenarioResponse", "effects_study", "run_closed_loop", "run_scenarios"),
     "robust": ("RobustSweep", "rig_evaluator", "robust_evaluator", "robust_sweep"),
     "uncertainty": ("UncertaintyModel", "sample_scenarios"),
-    "style": ("use_workbook_style",),
     "tuning": ("tune",),
     "adaptive": ("AdaptiveTuner", "tune_adaptive"),
     "faults": ("RecordCheck", "RecordFaultWarning", "check_record"),
     "validation": ("CompareResult", "ModelFacts", "OrderTable", "ResidResult", "arxstruc", "compare", "model_facts",
                    "persistence_loss", "resid", "selstruc"),
-    "widgets": ("gain_panel", "gain_sliders"),
     "calibration": ("Calibration", "CalibrationWarning", "calibrate"),
     "twin": ("EmulatedRig", "NotebookSetup", "emulated_rig", "notebook_setup"),
     "export": ("Export", "IOScaling", "TARGETS", "export_pid", "resample_pid"),
@@ -139,13 +138,12 @@ __all__ = [
     "emulator", "rig", "EHAParams", "run_closed_loop", "run_scenarios", "RigResponse", "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
-    "gain_sliders", "gain_panel", "use_workbook_style",
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "loop_margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
     "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
-    "notebook_setup", "NotebookSetup",
-    "is_shipped", "finding", "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
+    "notebook_setup", "NotebookSetup", "notebook",
+    "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
     "p_law_fit", "PLawFit",
     "baselines", "classical_baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",
     "export_pid", "resample_pid", "Export", "IOScaling", "TARGETS", "check_in_loop", "LoopCheck", "ExportWarning", "resample",

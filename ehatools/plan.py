@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .design import DesignSpace, SIMCProposal, propose_space
-from .record import finding
+from .notebook.findings import finding
 
 __all__ = ["PAPER_REFERENCES", "ROBUST_GRID", "BOX_FACTORS", "DesignPlan", "design_plan", "record_references",
            "check_references"]

@@ -28,7 +28,7 @@ from .iodata import IOData, parse_column_name, read_csv
 from .timeaxis import DEFAULT_TOLERANCE, RESAMPLE_METHODS, TimeGrid, check_grid
 from .timeaxis import resample as resample_channels
 
-__all__ = ["OFFSETS", "READ_KEYS", "SCALE_KEYS", "SHIPPED_RECORD", "is_shipped", "finding", "Identification",
+__all__ = ["OFFSETS", "READ_KEYS", "SCALE_KEYS", "SHIPPED_RECORD", "Identification",
            "load_record", "INNER_LOOP_KEY", "is_inner_loop", "inner_loop_note", "unit_labels",
            "reference_name", "reference_signal", "sample_range", "identify"]
 
@@ -47,61 +47,9 @@ INNER_LOOP_KEY = "ehatools input role"
 
 # ---------------------------------------------------------------------------------- loading
 
-#: The workbook's shipped record: its regression values (and the paper's comparisons) are for this file.
+#: The workbook's shipped record: its regression values (and the paper's comparisons) are for this file
+#: (:func:`ehatools.notebook.is_shipped`).
 SHIPPED_RECORD = Path(__file__).resolve().parent.parent / "data" / "eha_multisine.csv"
-
-
-def is_shipped(path) -> bool:
-    """Whether ``path`` holds the shipped record (:data:`SHIPPED_RECORD`, byte for byte).
-
-    Parameters
-    ----------
-    path : str or path-like
-        A notebook's ``RECORD``.
-
-    Returns
-    -------
-    bool
-        True for the shipped file or an exact copy of it; the notebooks then assert their regression
-        values, and report findings on any other record as warnings (:func:`finding`).
-    """
-    p = Path(path)
-    try:
-        return p.resolve() == SHIPPED_RECORD or (p.stat().st_size == SHIPPED_RECORD.stat().st_size
-                                                  and p.read_bytes() == SHIPPED_RECORD.read_bytes())
-    except OSError:
-        return False
-
-
-def finding(ok, message, strict=False) -> bool:
-    """A quality finding of a notebook: an assertion on the shipped data, a visible warning otherwise.
-
-    Parameters
-    ----------
-    ok : bool
-        Whether the check holds.
-    message : str
-        What was found, with the number, and what to try.
-    strict : bool
-        True (the shipped record, :func:`is_shipped`): a failed check raises; False (a user's record):
-        it prints ``WARNING: <message>`` and the notebook goes on.
-
-    Returns
-    -------
-    bool
-        ``ok``.
-
-    Raises
-    ------
-    AssertionError
-        ``strict`` and not ``ok``.
-    """
-    ok = bool(ok)
-    if not ok:
-        if strict:
-            raise AssertionError(message)
-        print(f"WARNING: {message}")
-    return ok
 
 
 def load_record(path, columns=None, Ts=None, position_unit=None, *, read=None, scale=None,
@@ -564,14 +512,14 @@ def _extra_key(data, reference):
     return keys.get(str(reference).lower(), keys.get(parse_column_name(reference)[0].lower()))
 
 
-def sample_range(data, rng, name="range"):
+def sample_range(data, span, name="range"):
     """Samples ``a .. b`` (1-based, inclusive, the workbook's convention) of ``data``.
 
     Parameters
     ----------
     data : IOData
         The record.
-    rng : (int, int) or None
+    span : (int, int) or None
         First and last sample, 1-based inclusive; None means the whole record.  The
         paper's ranges 1-1001 and 1001-2000 are ``(1, 1001)`` and ``(1001, 2000)``.
     name : str
@@ -585,18 +533,18 @@ def sample_range(data, rng, name="range"):
     Raises
     ------
     ValueError
-        If ``rng`` is not two integers with ``1 <= a < b <= data.N``.
+        If ``span`` is not two integers with ``1 <= a < b <= data.N``.
     """
-    if rng is None:
+    if span is None:
         return data
     try:
-        a, b = rng
+        a, b = span
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be (first, last) sample numbers (1-based), got {rng!r}") from None
+        raise ValueError(f"{name} must be (first, last) sample numbers (1-based), got {span!r}") from None
     if not all(isinstance(v, numbers.Integral) and not isinstance(v, bool) for v in (a, b)):
-        raise ValueError(f"{name} must be two integers (1-based sample numbers), got {rng!r}")
+        raise ValueError(f"{name} must be two integers (1-based sample numbers), got {span!r}")
     if not 1 <= a < b <= data.N:
-        raise ValueError(f"{name} = {tuple(rng)} must satisfy 1 <= first < last <= N = {data.N} "
+        raise ValueError(f"{name} = {tuple(span)} must satisfy 1 <= first < last <= N = {data.N} "
                          f"(the record has {data.N} samples)")
     return data[a - 1:b]
 

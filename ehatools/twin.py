@@ -18,9 +18,9 @@ from .defaults import TS, U_LIMITS
 from .iodata import IOData
 from .measurement import LENGTH_UNITS, cm_per_unit
 from .params import EHAParams
+from .notebook.findings import finding, is_shipped
 from .pid import PID
-from .record import (Identification, finding, identify, is_inner_loop, is_shipped, load_record, reference_name,
-                     unit_labels)
+from .record import Identification, identify, is_inner_loop, load_record, reference_name, unit_labels
 from .timeaxis import DEFAULT_TOLERANCE
 from .uncertainty import UncertaintyModel
 

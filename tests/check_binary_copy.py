@@ -55,7 +55,8 @@ def checked_outputs(executed):
 
 
 def main() -> int:
-    from ehatools.workbook import read_params, run_workbook
+    from ehatools.notebook.parameters import read_params
+    from ehatools.notebook.runner import run_workbook
 
     start = time.perf_counter()
     paths = [ROOT / "notebooks" / f"{name}.ipynb" for name in NOTEBOOKS]

@@ -71,8 +71,9 @@ if _MISSING:
     pytest.skip(HOW, allow_module_level=True)
 
 import ehatools as eha                      # noqa: E402  (after the skip: a plain pytest needs nothing above)
-from ehatools.widgets import DOM_CLASSES    # noqa: E402
-from ehatools.workbook import inject_parameters, kernel_environment  # noqa: E402
+from ehatools.notebook.cells import inject_parameters  # noqa: E402
+from ehatools.notebook.kernels import kernel_environment  # noqa: E402
+from ehatools.notebook.widgets import DOM_CLASSES    # noqa: E402
 
 PANEL_TIMEOUT = 240_000   # [ms] bound for a notebook's slider cells to run in Voila (about 20 s on a quiet machine)
 MOVE_TIMEOUT = 60_000     # [ms] bound for one callback (an emulator run) to redraw the panel
@@ -101,7 +102,8 @@ def _slider_notebook(name, folder):
 
 BROKEN = "broken_panel"
 _BROKEN_SHOW = """\
-from ehatools.widgets import READOUT, readout_line
+from ehatools.notebook import gain_sliders
+from ehatools.notebook.widgets import READOUT, readout_line
 
 def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     # a deliberately broken panel: the ISE printed 2 % high, and no figure once Kd is above 0.03
@@ -114,8 +116,8 @@ def show(Kp, Ki, Kd, reference="step", plant="ARX model"):
     c.values[f"{reference}_ise"] = 1.02 * c.values[f"{reference}_ise"]
     print(readout_line(f"{plant}, {reference}", c, READOUT, pos_unit, cmd_unit))
 
-eha.gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), plants=("ARX model",),
-                 initial=(1.0, 0.05, 0.01))
+gain_sliders(show, kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), plants=("ARX model",),
+             initial=(1.0, 0.05, 0.01))
 """
 
 
@@ -131,7 +133,7 @@ def _broken_notebook(folder):
 
 
 def _response_line(res):
-    """The numbers of a run's readout line (``eha.gain_panel``), from the run's own fields."""
+    """The numbers of a run's readout line (``ehatools.notebook.gain_panel``), from the run's own fields."""
     line = {"ISE": res.ise[0], "peak |u|": res.peak_u[0]}
     if res.step is not None:
         line |= {"rise time": res.step.rise_time[0], "settling time": res.step.settling_time[0],

@@ -4,7 +4,7 @@ Run with ``pytest -m browser`` (with ``tests/test_browser.py``, whose requiremen
 importing it skips this module too when Playwright, Voila or a Chromium is missing).  It opens the main
 job's HTML page of every notebook from disk (``EHATOOLS_WORKBOOK_HTML``: the folder
 ``python -m ehatools.workbook`` wrote; default: the committed notebooks rendered with the main job's
-:func:`ehatools.workbook.render_html`) with every request that is not to localhost blocked, and
+:func:`ehatools.notebook.render.render_html`) with every request that is not to localhost blocked, and
 checks that every figure loads and that no equation is left as raw LaTeX.  Its findings go to
 ``build/browser/report_offline.json``.
 """
@@ -20,7 +20,7 @@ import pytest
 
 from test_browser import NOTEBOOKS, OUT, Page, browser, report_fixture   # noqa: F401  (browser: the fixture; skips as it does)
 
-from ehatools.workbook import render_html
+from ehatools.notebook.render import render_html
 
 pytestmark = pytest.mark.browser
 
@@ -39,7 +39,7 @@ def _html_folder():
     for nb in sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb")):
         shutil.copy(nb, folder / nb.name)
         render_html(nbformat.read(nb, as_version=4), folder / f"{nb.stem}.html")
-    return folder, "the committed notebooks rendered with ehatools.workbook.render_html"
+    return folder, "the committed notebooks rendered with ehatools.notebook.render.render_html"
 
 
 RAW_TEX = re.compile(r"\$[^$\n]+\$|\\\(.+?\\\)|\\\[.+?\\\]")

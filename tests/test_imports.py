@@ -1,5 +1,6 @@
 """The package's imports run one way: no cycles, and no private helper imported across modules
 except from ``ehatools/_checks.py``; any other private module (a compiled core) has one importer.
+The subpackages' modules (``ehatools/notebook/``) count as modules of their own (``notebook.cli``).
 
 The imports are read from the source with :mod:`ast` (module level, function level and
 ``if TYPE_CHECKING:`` blocks alike), so a cycle hidden behind a lazy import is found too.
@@ -14,26 +15,47 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "ehatools"
 
 
+def _module_name(path, package):
+    """``record`` for ``ehatools/record.py``, ``notebook.cli`` for ``ehatools/notebook/cli.py``, ``notebook``
+    for ``ehatools/notebook/__init__.py`` (the package's own ``__init__`` stays ``__init__``)."""
+    parts = list(path.relative_to(package).with_suffix("").parts)
+    if parts[-1] == "__init__" and len(parts) > 1:
+        parts.pop()
+    return ".".join(parts)
+
+
 def package_imports(package=PACKAGE):
-    """{module: [(imported module, [names])]} of the package's relative and absolute self-imports."""
+    """{module: [(imported module, [names])]} of the package's relative and absolute self-imports, its
+    subpackages' modules included (named as :func:`_module_name` names them)."""
+    paths = sorted(package.rglob("*.py"))
+    modules = {_module_name(p, package) for p in paths}
+
+    def known(parts):            # the longest prefix of a dotted name that is one of the package's modules
+        for k in range(len(parts), 0, -1):
+            if ".".join(parts[:k]) in modules:
+                return ".".join(parts[:k])
+        return parts[0]
+
     out = {}
-    for path in sorted(package.glob("*.py")):
-        mod = path.stem
+    for path in paths:
+        mod = _module_name(path, package)
+        here = list(path.relative_to(package).parent.parts)        # the package a relative import starts from
         edges = []
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ImportFrom):
-                if node.level == 1:
-                    target = node.module
-                    if target is None:                        # from . import a, b
-                        edges += [(a.name, []) for a in node.names]
+                if node.level >= 1:
+                    base = here[:len(here) - (node.level - 1)]
+                    if node.module is None:                   # from . import a, b
+                        edges += [(known(base + [a.name]), []) for a in node.names]
                         continue
+                    parts = base + node.module.split(".")
                 elif node.level == 0 and (node.module or "").startswith("ehatools."):
-                    target = node.module.split(".", 1)[1]
+                    parts = node.module.split(".")[1:]
                 else:
                     continue
-                edges.append((target.split(".")[0], [a.name for a in node.names]))
+                edges.append((known(parts), [a.name for a in node.names]))
             elif isinstance(node, ast.Import):
-                edges += [(a.name.split(".")[1], []) for a in node.names if a.name.startswith("ehatools.")]
+                edges += [(known(a.name.split(".")[1:]), []) for a in node.names if a.name.startswith("ehatools.")]
         out[mod] = edges
     return out
 
@@ -99,7 +121,8 @@ def test_the_walker_finds_a_cycle_and_a_private_import(tmp_path):
     assert imports["a"] == [("b", ["_helper"])]
 
 
-@pytest.mark.parametrize("module", sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"))
+@pytest.mark.parametrize("module", sorted(_module_name(p, PACKAGE) for p in PACKAGE.rglob("*.py") if p.parent != PACKAGE
+                                           or p.stem != "__init__"))
 def test_every_module_imports(module):
     importlib.import_module(f"ehatools.{module}")
 

@@ -173,7 +173,7 @@ def test_hanging_load_closed_loop_fit_and_offset():
 def test_hanging_load_through_load_record_as_the_example_params_say():
     import pathlib
 
-    from ehatools.workbook import read_params
+    from ehatools.notebook.parameters import read_params
 
     root = pathlib.Path(__file__).resolve().parent.parent
     p = read_params(root / "examples" / "hanging_load.toml")

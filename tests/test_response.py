@@ -213,7 +213,7 @@ def test_a_models_command_unit_reaches_the_response_its_table_and_its_figure():
         plt.close("all")
         # the criteria tables carry it too: the response's, evaluate_criteria's and the margins'
         import ehatools as eha
-        from ehatools.widgets import readout_line
+        from ehatools.notebook.widgets import readout_line
         for table in (res.criteria(), eha.evaluate_criteria(m, [[0.5, 0.05, 0.001]], duration=2.0),
                       eha.loop_margins(m, [[0.5, 0.05, 0.001]]).criteria()):
             assert table.command_unit == expected and f"Kp [{expected}/mm]" in table.to_frame().columns

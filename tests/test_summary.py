@@ -23,7 +23,7 @@ def _notebook(path, cells):
 def test_write_summary_statuses_warnings_and_results_by_name(tmp_path):
     """The runner's summary.json (the kernel side: tests/test_workbook.py's run of two notebooks)."""
     from ehatools.summary import write_summary
-    from ehatools.workbook import NotebookRun
+    from ehatools.notebook.kernels import NotebookRun
 
     def executed(name, outputs):
         cell = nbformat.v4.new_code_cell("x = 1")

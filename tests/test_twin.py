@@ -115,20 +115,6 @@ def test_a_run_starts_with_the_load_held():
     np.testing.assert_allclose(held.ise[:, 0], single, rtol=1e-12)
 
 
-def test_is_shipped_and_finding(tmp_path, capsys):
-    assert eha.is_shipped(SHIPPED_RECORD)
-    copy = tmp_path / "copy.csv"
-    copy.write_bytes(SHIPPED_RECORD.read_bytes())
-    assert eha.is_shipped(copy)
-    copy.write_bytes(SHIPPED_RECORD.read_bytes()[:-10])
-    assert not eha.is_shipped(copy) and not eha.is_shipped(tmp_path / "missing.csv")
-    assert eha.finding(True, "fine", strict=True)
-    assert not eha.finding(False, "fit 67.4 % is poor: try other orders")
-    assert "WARNING: fit 67.4 % is poor: try other orders" in capsys.readouterr().out
-    with pytest.raises(AssertionError, match="poor"):
-        eha.finding(False, "fit 67.4 % is poor", strict=True)
-
-
 def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
     s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
     ref = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001), (1001, 2000), offset="keep").model

@@ -8,7 +8,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import ehatools as eha  # noqa: E402
-from ehatools.widgets import DIGITS, READOUT, gain_panel, gain_sliders, readout_line  # noqa: E402
+from ehatools.notebook.widgets import DIGITS, READOUT, gain_panel, gain_sliders, readout_line  # noqa: E402
 
 
 def test_sliders_call_the_plain_callback_and_button_sets_tuned_gains():
@@ -36,7 +36,7 @@ def test_bad_slider_range_and_callback_raise():
 
 
 def test_every_control_carries_its_dom_class():
-    from ehatools.widgets import DOM_CLASSES
+    from ehatools.notebook.widgets import DOM_CLASSES
 
     panel = gain_sliders(lambda **kw: None, tuned={"step": (0.7, 0.07, 0.0091)})
     s_kp, s_ki, s_kd, s_ref, s_plant = panel.sliders

@@ -6,7 +6,7 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from ehatools.workbook import NOTEBOOKS, find_notebooks
+from ehatools.notebook.locate import NOTEBOOKS, find_notebooks
 
 
 def test_finds_the_numbered_notebooks_in_order():
@@ -22,7 +22,8 @@ def test_empty_folder_is_a_clear_error(tmp_path):
 def test_parameter_override_is_injected_after_the_parameters_cell_and_executed(tmp_path):
     import nbformat
 
-    from ehatools.workbook import inject_parameters, run_notebook
+    from ehatools.notebook.cells import inject_parameters
+    from ehatools.notebook.kernels import run_notebook
 
     nb = nbformat.v4.new_notebook(cells=[
         nbformat.v4.new_code_cell("import math"),
@@ -38,7 +39,7 @@ def test_parameter_override_is_injected_after_the_parameters_cell_and_executed(t
     assert done.cells[2].metadata["tags"] == ["injected-parameters"]
     assert "".join(done.cells[3].outputs[0]["text"]).strip() == "my_rig.csv 5"
     assert src.read_bytes() == before                         # the source notebook is untouched
-    with pytest.raises(ValueError, match="identifiers"):
+    with pytest.raises(ValueError, match="not a Python identifier"):
         inject_parameters(nb, {"not a name": 1})
     with pytest.raises(ValueError, match="tagged 'parameters'"):
         inject_parameters(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")]), {"x": 2})
@@ -47,7 +48,8 @@ def test_parameter_override_is_injected_after_the_parameters_cell_and_executed(t
 def test_unknown_parameter_is_an_error_and_failing_cells_leave_no_stale_output(tmp_path):
     import nbformat
 
-    from ehatools.workbook import inject_parameters, run_notebook
+    from ehatools.notebook.cells import inject_parameters
+    from ehatools.notebook.kernels import run_notebook
 
     params = nbformat.v4.new_code_cell("CSV_PATH = 'x.csv'", metadata={"tags": ["parameters"]})
     stale = nbformat.v4.new_code_cell("print('never runs')")
@@ -85,7 +87,7 @@ def _two_notebooks(tmp_path):
 
 
 def _main(argv, capsys):
-    from ehatools.workbook import main
+    from ehatools.notebook.cli import main
 
     status = main(argv)
     return status, capsys.readouterr()
@@ -99,10 +101,10 @@ def _main(argv, capsys):
     (["-p", "GRID", "range(1, 3)"], "-p GRID 'range(1, 3)': not a Python literal"),
 ])
 def test_bad_command_lines_are_one_line_errors_before_any_kernel(tmp_path, capsys, monkeypatch, argv, message):
-    import ehatools.workbook as wb
+    from ehatools.notebook import runner
 
     paths = _two_notebooks(tmp_path)
-    monkeypatch.setattr(wb, "run_notebook", lambda *a, **k: pytest.fail("a kernel was started"))
+    monkeypatch.setattr(runner, "run_notebook", lambda *a, **k: pytest.fail("a kernel was started"))
     status, out = _main([str(p) for p in paths] + argv, capsys)
     assert status == 2 and out.out == ""
     lines = out.err.strip().splitlines()
@@ -118,10 +120,10 @@ def test_missing_notebook_is_one_line(tmp_path, capsys):
 @pytest.mark.parametrize("name", ["03", "03_design_space_sweep", "03_design_space_sweep.ipynb",
                                   str(NOTEBOOKS / "03_design_space_sweep.ipynb")])
 def test_a_notebook_is_named_by_number_stem_file_name_or_path(name, capsys, monkeypatch):
-    import ehatools.workbook as wb
+    from ehatools.notebook import cli
 
     seen = []
-    monkeypatch.setattr(wb, "run_workbook", lambda out, paths, *a: seen.extend(paths) or [])
+    monkeypatch.setattr(cli, "run_workbook", lambda out, paths, *a: seen.extend(paths) or [])
     status, out = _main([name], capsys)
     assert status == 0, out.err
     assert seen == [(NOTEBOOKS / "03_design_space_sweep.ipynb").resolve()]
@@ -134,8 +136,8 @@ def test_an_error_shown_by_a_cell_that_ran_fails_the_notebook(tmp_path, monkeypa
     import nbclient
     import nbformat
 
-    import ehatools.workbook as wb
-    from ehatools.workbook import run_notebook
+    from ehatools.notebook import kernels
+    from ehatools.notebook.kernels import run_notebook
 
     def execute(self, **kw):
         self.nb.cells[1].outputs = [nbformat.v4.new_output(
@@ -145,7 +147,7 @@ def test_an_error_shown_by_a_cell_that_ran_fails_the_notebook(tmp_path, monkeypa
         return self.nb
 
     monkeypatch.setattr(nbclient.NotebookClient, "execute", execute)
-    monkeypatch.setattr(wb, "render_html", lambda nb, html: html)
+    monkeypatch.setattr(kernels, "render_html", lambda nb, html: html)
     path = tmp_path / "01_log.ipynb"
     cells = [nbformat.v4.new_code_cell("import matplotlib.pyplot as plt"),
              nbformat.v4.new_code_cell("fig, ax = plt.subplots()\nax.set(yscale='log')\nplt.show()"),
@@ -184,7 +186,7 @@ def test_a_name_only_some_notebooks_set_goes_to_those(tmp_path, capfd):
 
 
 def test_params_file_is_read_and_p_overrides_it(tmp_path, capsys):
-    from ehatools.workbook import read_params
+    from ehatools.notebook.parameters import gather_parameters, read_params
 
     paths = _two_notebooks(tmp_path)
     (tmp_path / "rig").mkdir()
@@ -193,8 +195,7 @@ def test_params_file_is_read_and_p_overrides_it(tmp_path, capsys):
     params = read_params(f)
     assert params == {"CSV_PATH": str(tmp_path / "data" / "rig.csv"), "ORDERS": (2, 2, 1),
                       "CONTROLLER": {"Kp": 3.0}}
-    import ehatools.workbook as wb
-    got = wb._gather_parameters(paths, [("ORDERS", "(4, 4, 1)")], str(f))
+    got = gather_parameters(paths, [("ORDERS", "(4, 4, 1)")], str(f))
     assert got["ORDERS"] == (4, 4, 1) and got["CONTROLLER"] == {"Kp": 3.0}
 
     f.write_text('CSV_PATH = "x.csv"\nORDRES = [2, 2, 1]\n')
@@ -212,18 +213,19 @@ def test_params_file_is_read_and_p_overrides_it(tmp_path, capsys):
 def test_a_params_file_for_the_whole_workbook_runs_one_of_its_notebooks(tmp_path, capsys):
     """A key only a notebook left out sets is not an error: it is left out, with a note; a key no
     notebook of the folder sets still is one."""
-    import ehatools.workbook as wb
+    from ehatools.notebook.parameters import gather_parameters, read_params
+    from ehatools.notebook.runner import run_workbook
 
     a, b = _two_notebooks(tmp_path)
     f = tmp_path / "rig.toml"
     f.write_text('CSV_PATH = "x.csv"\nORDERS = [2, 2, 1]\nVALIDATION = [1, 10]\n')
     notes = []
-    got = wb._gather_parameters([b], [], str(f), note=notes.append)
+    got = gather_parameters([b], [], str(f), note=notes.append)
     assert set(got) == {"CSV_PATH", "VALIDATION"} and notes == [
         "not used by the notebooks run here (their other notebooks set them): ORDERS"]
     status, out = _main([str(b), "--params", str(f), "--out", str(tmp_path / "out")], capsys)
     assert status == 0, out.err
-    runs = wb.run_workbook(tmp_path / "api", [b], parameters=wb.read_params(f))     # the API takes it as well
+    runs = run_workbook(tmp_path / "api", [b], parameters=read_params(f))     # the API takes it as well
     assert runs[0].error is None
     assert "not used by the notebooks run here (their other notebooks set them): ORDERS" in out.out
     f.write_text('CSV_PATH = "x.csv"\nORDRES = [2, 2, 1]\n')
@@ -234,7 +236,7 @@ def test_a_params_file_for_the_whole_workbook_runs_one_of_its_notebooks(tmp_path
 def test_an_injection_error_is_that_notebooks_failed_line(tmp_path):
     import nbformat
 
-    from ehatools.workbook import run_notebook
+    from ehatools.notebook.kernels import run_notebook
 
     src = tmp_path / "03_noparams.ipynb"
     nbformat.write(nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("x = 1")]), src)
@@ -245,7 +247,7 @@ def test_an_injection_error_is_that_notebooks_failed_line(tmp_path):
 
 def test_default_notebooks_dir_outside_a_checkout(tmp_path):
     """A non-editable install has no notebooks/ beside the package: ./notebooks, else a clear error."""
-    from ehatools.workbook import default_notebooks_dir
+    from ehatools.notebook.locate import default_notebooks_dir
 
     site = tmp_path / "site-packages"
     site.mkdir()
@@ -259,7 +261,7 @@ def test_default_notebooks_dir_outside_a_checkout(tmp_path):
 
 
 def test_parse_value_rules(tmp_path, monkeypatch):
-    from ehatools.workbook import parse_value
+    from ehatools.notebook.parameters import parse_value
 
     (tmp_path / "mine.csv").write_text("time,u,y\n")
     monkeypatch.chdir(tmp_path)
@@ -281,7 +283,8 @@ def test_parse_value_rules(tmp_path, monkeypatch):
 
 def test_example_params_files_use_the_workbook_vocabulary():
     """The example files read, point at records in data/ and use only names the notebooks set."""
-    from ehatools.workbook import parameter_defaults, read_params
+    from ehatools.notebook.cells import parameter_defaults
+    from ehatools.notebook.parameters import read_params
 
     known = set().union(*(parameter_defaults(nbformat.read(p, as_version=4)) for p in find_notebooks(NOTEBOOKS)))
     params = read_params(NOTEBOOKS.parent / "examples" / "hanging_load.toml")
@@ -301,7 +304,7 @@ def test_kernels_do_not_inherit_mplbackend_unless_asked(tmp_path, monkeypatch):
     executed notebooks would carry no figures.  --mpl-backend sets one on purpose."""
     import nbformat
 
-    from ehatools.workbook import kernel_environment, run_notebook
+    from ehatools.notebook.kernels import kernel_environment, run_notebook
 
     monkeypatch.setenv("MPLBACKEND", "Agg")
     assert "MPLBACKEND" not in kernel_environment() and kernel_environment("svg")["MPLBACKEND"] == "svg"
@@ -328,8 +331,8 @@ def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypa
     is refused."""
     import nbformat
 
-    from ehatools import workbook
-    from ehatools.workbook import BLAS_THREAD_VARS, kernel_environment, run_notebook
+    from ehatools.notebook import runner
+    from ehatools.notebook.kernels import BLAS_THREAD_VARS, NotebookRun, kernel_environment, run_notebook
 
     for var in BLAS_THREAD_VARS:
         monkeypatch.delenv(var, raising=False)
@@ -347,14 +350,13 @@ def test_kernels_side_by_side_share_the_cores_in_blas_threads(tmp_path, monkeypa
     with pytest.raises(ValueError, match="threads must be >= 1, got 0"):
         kernel_environment(threads=0)
     seen = []
-    monkeypatch.setattr(workbook, "usable_cores", lambda: 8)
-    monkeypatch.setattr(workbook, "run_notebook", lambda *a: seen.append(a[-1]) or workbook.NotebookRun(
-        a[0], a[0], a[0], 0.0))
-    monkeypatch.setattr(workbook, "_write_index", lambda *a: None)
+    monkeypatch.setattr(runner, "usable_cores", lambda: 8)
+    monkeypatch.setattr(runner, "run_notebook", lambda *a: seen.append(a[-1]) or NotebookRun(a[0], a[0], a[0], 0.0))
+    monkeypatch.setattr(runner, "write_index", lambda *a: None)
     other = tmp_path / "02_other.ipynb"
     nbformat.write(nb, other)
-    workbook.run_workbook(tmp_path / "wb", [src, other], jobs=3)
-    workbook.run_workbook(tmp_path / "wb", [src, other, src], jobs=3)
+    runner.run_workbook(tmp_path / "wb", [src, other], jobs=3)
+    runner.run_workbook(tmp_path / "wb", [src, other, src], jobs=3)
     assert seen == [4, 4, 2, 2, 2]              # 8 cores // 2 notebooks at once, then // 3 jobs
 
 
@@ -364,7 +366,7 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
     run settings (horizon, command limits, seed) have one default wherever they are set."""
     import nbformat
 
-    from ehatools.workbook import parameter_defaults
+    from ehatools.notebook.cells import parameter_defaults
 
     shared = ("RECORD", "COLUMNS", "TS", "POSITION_UNIT", "READ", "SCALE", "TIME_TOLERANCE", "RESAMPLE", "ORDERS",
               "ESTIMATION", "OFFSET")
@@ -390,7 +392,7 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
 def test_rendered_html_loads_mathjax_from_the_copy_beside_it(tmp_path):
     import nbformat
 
-    from ehatools.workbook import MATHJAX_FOLDER, render_html
+    from ehatools.notebook.render import MATHJAX_FOLDER, render_html
 
     nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell(r"$M_s=\max|1/(1+L)|$")])
     html = render_html(nb, tmp_path / "page.html").read_text(encoding="utf-8")
@@ -407,7 +409,7 @@ def test_the_former_name_csv_path_sets_record(tmp_path):
     absolute as for RECORD); both names with different values are refused."""
     import nbformat
 
-    import ehatools.workbook as wb
+    from ehatools.notebook.parameters import gather_parameters
 
     cells = [nbformat.v4.new_code_cell("RECORD = 'x.csv'\nORDERS = (3, 3, 1)", metadata={"tags": ["parameters"]})]
     nb = tmp_path / "01_a.ipynb"
@@ -415,8 +417,8 @@ def test_the_former_name_csv_path_sets_record(tmp_path):
     (tmp_path / "rig.mat").write_bytes(b"")
     f = tmp_path / "rig.toml"
     f.write_text('CSV_PATH = "rig.mat"\n')
-    assert wb._gather_parameters([nb], [], str(f)) == {"RECORD": str(tmp_path / "rig.mat")}
-    assert wb._gather_parameters([nb], [("CSV_PATH", "other.csv")], None) == {"RECORD": "other.csv"}
+    assert gather_parameters([nb], [], str(f)) == {"RECORD": str(tmp_path / "rig.mat")}
+    assert gather_parameters([nb], [("CSV_PATH", "other.csv")], None) == {"RECORD": "other.csv"}
     f.write_text('CSV_PATH = "rig.mat"\nRECORD = "other.mat"\n')
     with pytest.raises(ValueError, match=r"CSV_PATH \(the former name of RECORD\) = .* and RECORD = .* disagree"):
-        wb._gather_parameters([nb], [], str(f))
+        gather_parameters([nb], [], str(f))

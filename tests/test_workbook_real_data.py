@@ -13,7 +13,8 @@ from pathlib import Path
 
 import nbformat
 
-from ehatools.workbook import NOTEBOOKS, find_notebooks, main
+from ehatools.notebook.cli import main
+from ehatools.notebook.locate import NOTEBOOKS, find_notebooks
 
 EXAMPLE = NOTEBOOKS.parent / "examples" / "hanging_load.toml"
 

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from .response import Response
-from .table import Criteria, criterion_label, criterion_unit, split_kind
+from ..response import Response
+from ..table import Criteria, criterion_label, criterion_unit, split_kind
 
 __all__ = ["gain_sliders", "gain_panel", "readout_line", "DOM_CLASSES", "READOUT", "DIGITS"]
 
@@ -209,7 +209,7 @@ def gain_panel(simulators, criteria=None, kp=(0.1, 1.5, 0.001), ki=(0.0, 0.2, 0.
     """
     import matplotlib.pyplot as plt
 
-    from .plots import plot_overlay
+    from ..plots import plot_overlay
 
     if not isinstance(simulators, dict) or not simulators:
         raise ValueError("gain_panel: simulators must be a non-empty dict name -> f(gains, reference) -> Response")
