@@ -3,7 +3,7 @@
 The decision is made once, here, for every design step of notebooks 03-08 (the sweep, Steps 1-7,
 the constrained box, the start of the few-experiment tuner, the robust grid):
 
-* the shipped record (:func:`ehatools.is_shipped`): the paper's Table 1 spaces, notebook 06's wide
+* the shipped record (:func:`ehatools.notebook.is_shipped`): the paper's Table 1 spaces, notebook 06's wide
   box, Table 2's gains as the start, the linear loop without command limits and the references
   the notebook gives (the paper's reproduction, unchanged);
 * any other record: a space proposed from the identified plant (:func:`ehatools.propose_space`:
@@ -122,7 +122,7 @@ def check_references(references, data, reference=None, stroke=None) -> bool:
     -------
     bool
         True where every reference fits; otherwise False, with a printed ``WARNING`` per reference
-        (:func:`ehatools.finding`).
+        (:func:`ehatools.notebook.finding`).
     """
     unit = data.output_unit or "position unit"
     which, span = _record_range(data, reference)
@@ -370,7 +370,7 @@ def design_plan(plant, shipped, data=None, units=("cm", "V"), u_limits=(-10.0, 1
     plant : control.TransferFunction or object with ``to_tf()``
         The identified discrete model [command unit -> position unit].
     shipped : bool
-        The record is the shipped one (:func:`ehatools.is_shipped`).
+        The record is the shipped one (:func:`ehatools.notebook.is_shipped`).
     data : IOData, optional
         The record; needed on a user's record to size the references.
     units : (str, str)

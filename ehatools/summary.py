@@ -206,7 +206,7 @@ def notebook_warnings(nb) -> list:
     Returns
     -------
     list of str
-        Every stdout line that starts with ``WARNING`` (:func:`ehatools.finding` on a user's
+        Every stdout line that starts with ``WARNING`` (:func:`ehatools.notebook.finding` on a user's
         record) and every stderr text (Python warnings), in cell order, without duplicates.
     """
     found = []
@@ -231,7 +231,7 @@ def write_summary(out_dir, runs, results) -> Path:
     ----------
     out_dir : path-like
         The workbook's output folder (beside ``index.html``).
-    runs : list of ehatools.workbook.NotebookRun
+    runs : list of ehatools.notebook.kernels.NotebookRun
         The notebooks run, in order.
     results : dict
         ``{notebook stem: [result, ...]}`` (:func:`read_results` of each run).

@@ -20,6 +20,14 @@ Give notebook names (``01_identification`` or a path) to act on some only.  Buil
 deterministic: cell ids are derived from the notebook's name and the cell's type and source, and a
 code cell whose source is unchanged keeps its committed outputs; an edited or new cell has none
 until ``--execute`` (which runs ``python -m ehatools.workbook --update-notebooks``) refreshes them all.
+
+Why its own converter and not jupytext: the reading and writing of the percent format is the
+small part here (:func:`parse` and :func:`render`, the subset above); what makes the committed
+notebooks reproducible byte for byte is the rest, the cell ids derived from the cells and the
+outputs carried over to unchanged cells, which jupytext does not do and which would stay either
+way.  And jupytext cannot live in the environment that runs the workbook: installed there, it
+registers its JupyterLab and server extensions, which break Voila's widget loading (the slider
+browser tests); isolating it would take a second environment for the sake of those two functions.
 """
 
 from __future__ import annotations
@@ -165,10 +173,6 @@ def cells_of(nb) -> list[dict]:
     return out
 
 
-def _ids(nb) -> list[str]:
-    return [c.get("id") for c in nb.cells]
-
-
 def _names(args) -> list[str]:
     if args:
         return [Path(a).stem for a in args]
@@ -217,7 +221,7 @@ def check(names) -> list[str]:
                          min(len(have_cells), len(want_cells)))
             problems.append(f"{target.name}: cell {first} differs from {source.relative_to(HERE)} "
                             f"(run python notebooks/build.py {name})")
-        elif _ids(nb) != _ids(want):
+        elif [c.get("id") for c in nb.cells] != [c.get("id") for c in want.cells]:
             problems.append(f"{target.name}: cell ids are not the ones built from its source "
                             f"(run python notebooks/build.py {name})")
     return problems
