@@ -20,7 +20,9 @@ import pytest
 
 import ehatools
 
-MODULES = sorted(m.name for m in pkgutil.iter_modules(ehatools.__path__) if not m.name.startswith("_"))
+MODULES = sorted(name for name in (m.name.removeprefix("ehatools.")    # the subpackages' modules too (notebook.cli)
+                                   for m in pkgutil.walk_packages(ehatools.__path__, "ehatools."))
+                 if not any(part.startswith("_") for part in name.split(".")))
 SECTION = re.compile(r"^\s*([A-Z][A-Za-z ]+)\n\s*-{3,}\s*$", re.M)
 
 
