@@ -120,7 +120,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     -----
     The calibration's caveats (:class:`ehatools.calibration.CalibrationWarning`: no convergence,
     a record that determines no twin, residuals that are not white) are printed as the notebook's
-    findings, ``WARNING: ...`` (:func:`ehatools.record.finding`), not raised as warnings.
+    findings, ``WARNING: ...`` (:func:`ehatools.notebook.finding`), not raised as warnings.
 
     Raises
     ------
@@ -187,7 +187,7 @@ class NotebookSetup:
     rig : EmulatedRig or None
         :func:`emulated_rig` of the record; None where there is no rig to run on.
     shipped : bool
-        The record is the shipped one (:func:`ehatools.is_shipped`): its regression values apply.
+        The record is the shipped one (:func:`ehatools.notebook.is_shipped`): its regression values apply.
     units : (str, str)
         The position and command units of the labels (:func:`ehatools.unit_labels`).
     reference : str or None
@@ -274,7 +274,7 @@ class NotebookSetup:
         -------
         bool
             True where the limits fit the record's unit as far as can be told (the command is in V, or
-            the limits were set); otherwise False, with a printed ``WARNING`` (:func:`ehatools.finding`).
+            the limits were set); otherwise False, with a printed ``WARNING`` (:func:`ehatools.notebook.finding`).
             For a record without a command the outer loop's command is the set point [position unit],
             so the default +-10 V limits are always flagged.
         """
