@@ -19,9 +19,9 @@ from .defaults import TS, U_LIMITS
 from .iodata import IOData
 from .measurement import LENGTH_UNITS, cm_per_unit
 from .params import EHAParams
+from .notebook.findings import finding, is_shipped
 from .pid import PID
-from .record import (Identification, finding, identify, is_inner_loop, is_shipped, load_record, reference_name,
-                     unit_labels)
+from .record import Identification, identify, is_inner_loop, load_record, reference_name, unit_labels
 from .timeaxis import DEFAULT_TOLERANCE
 from .uncertainty import UncertaintyModel
 
@@ -121,7 +121,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     -----
     The calibration's caveats (:class:`ehatools.calibration.CalibrationWarning`: no convergence,
     a record that determines no twin, residuals that are not white) are printed as the notebook's
-    findings, ``WARNING: ...`` (:func:`ehatools.record.finding`), not raised as warnings.
+    findings, ``WARNING: ...`` (:func:`ehatools.notebook.finding`), not raised as warnings.
 
     Raises
     ------
@@ -186,7 +186,7 @@ class NotebookSetup:
     rig : EmulatedRig or None
         :func:`emulated_rig` of the record; None where there is no rig to run on.
     shipped : bool
-        The record is the shipped one (:func:`ehatools.is_shipped`): its regression values apply.
+        The record is the shipped one (:func:`ehatools.notebook.is_shipped`): its regression values apply.
     units : (str, str)
         The position and command units of the labels (:func:`ehatools.unit_labels`).
     reference : str or None
@@ -273,7 +273,7 @@ class NotebookSetup:
         -------
         bool
             True where the limits fit the record's unit as far as can be told (the command is in V, or
-            the limits were set); otherwise False, with a printed ``WARNING`` (:func:`ehatools.finding`).
+            the limits were set); otherwise False, with a printed ``WARNING`` (:func:`ehatools.notebook.finding`).
             For a record without a command the outer loop's command is the set point [position unit],
             so the default +-10 V limits are always flagged.
         """
