@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .design import DesignSpace, SIMCProposal, propose_space
-from .notebook.findings import finding
 
 __all__ = ["PAPER_REFERENCES", "ROBUST_GRID", "BOX_FACTORS", "DesignPlan", "design_plan", "record_references",
            "check_references"]
@@ -102,8 +101,8 @@ def record_references(data, reference=None, stroke=None, fraction=0.1, frequency
     return {"step": {"amplitude": amp}, "sine": {"amplitude": amp, "frequency": float(frequency)}}
 
 
-def check_references(references, data, reference=None, stroke=None) -> bool:
-    """Warn about a reference beyond the record's range or beyond the stroke.
+def check_references(references, data, reference=None, stroke=None) -> tuple:
+    """The references that go beyond the record's range or beyond the stroke.
 
     A step's excursion is its amplitude, a sine's its peak-to-peak 2 x amplitude; the record's
     range is the peak-to-peak range of its reference (of its positions where there is none).
@@ -121,22 +120,24 @@ def check_references(references, data, reference=None, stroke=None) -> bool:
 
     Returns
     -------
-    bool
-        True where every reference fits; otherwise False, with a printed ``WARNING`` per reference
-        (:func:`ehatools.notebook.finding`).
+    tuple of str
+        One message per reference that does not fit, naming its excursion and the limit [position
+        unit]; empty where every reference fits.  A notebook prints them as ``WARNING`` lines
+        (:attr:`DesignPlan.warnings`).
     """
     unit = data.output_unit or "position unit"
     which, extent = _record_range(data, reference)
-    ok = True
+    problems = []
     for name, kw in references.items():
         amp = abs(float(kw.get("amplitude", 1.0)))
         excursion = amp * (2 if name == "sine" else 1)
-        ok &= finding(excursion <= extent, f"the {name} reference moves {excursion:.4g} {unit}, beyond the record's "
-                      f"{which} range of {extent:.4g} {unit}: the model was not identified there (set REFERENCES)")
-        if stroke is not None:
-            ok &= finding(excursion <= stroke, f"the {name} reference moves {excursion:.4g} {unit}, beyond the "
-                          f"stroke of {stroke:.4g} {unit} (set REFERENCES)")
-    return bool(ok)
+        if excursion > extent:
+            problems.append(f"the {name} reference moves {excursion:.4g} {unit}, beyond the record's {which} range "
+                            f"of {extent:.4g} {unit}: the model was not identified there (set REFERENCES)")
+        if stroke is not None and excursion > stroke:
+            problems.append(f"the {name} reference moves {excursion:.4g} {unit}, beyond the stroke of "
+                            f"{stroke:.4g} {unit} (set REFERENCES)")
+    return tuple(problems)
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +171,9 @@ class DesignPlan:
         paper's per-cm gains.
     notes : tuple of str
         What was decided and why, one line each (printed by :meth:`describe`).
+    warnings : tuple of str
+        References beyond the record's range or the stroke (:func:`check_references`), for the
+        notebook to print as ``WARNING`` lines.
     """
 
     source: str
@@ -183,6 +187,7 @@ class DesignPlan:
     units: tuple
     per_unit: float = 1.0
     notes: tuple = field(default=())
+    warnings: tuple = field(default=())
 
     @property
     def shipped(self) -> bool:
@@ -445,8 +450,7 @@ def design_plan(plant, shipped, data=None, units=("cm", "V"), u_limits=(-10.0, 1
     else:
         refs = {k: dict(v) for k, v in references.items()}
         ref_note = "references: REFERENCES as given"
-    if data is not None:
-        check_references(refs, data, reference, stroke)
+    warnings = check_references(refs, data, reference, stroke) if data is not None else ()
     kind = {"integrating": "an integrating plant: SIMC on k' e^(-theta s)/s",
             "self-regulating": "a self-regulating plant: SIMC on k e^(-theta s)/(tau1 s + 1)",
             "unstable": "an open-loop-unstable plant: around the recorded controller's gains"}[proposal.kind]
@@ -457,4 +461,4 @@ def design_plan(plant, shipped, data=None, units=("cm", "V"), u_limits=(-10.0, 1
              f"box {box_note}; {ref_note}; the loop simulated with U_LIMITS",
              f"proposal centre: Kp {c[0]:.4g} {cu}/{pu}, Ki {c[1]:.4g} {cu}/({pu} s), Kd {c[2]:.4g} {cu} s/{pu}")
     return DesignPlan("proposed", proposal.space, proposal.large_space, box_arr, start, refs,
-                      tuple(float(v) for v in u_limits), proposal, tuple(units), float(per_unit), notes)
+                      tuple(float(v) for v in u_limits), proposal, tuple(units), float(per_unit), notes, warnings)

@@ -93,13 +93,12 @@ def test_record_references_and_their_checks(tmp_path, capsys):
     assert refs["step"]["amplitude"] == pytest.approx(0.1 * span) and refs["sine"]["amplitude"] == pytest.approx(0.1 * span)
     assert record_references(data)["step"]["amplitude"] == pytest.approx(0.1 * np.ptp(data.y))   # no reference column
     assert record_references(data, "r", stroke=0.01)["step"]["amplitude"] == pytest.approx(0.005)  # half the stroke
-    assert eha.check_references(refs, data, "r", stroke=0.25)
-    assert capsys.readouterr().out == ""
+    assert eha.check_references(refs, data, "r", stroke=0.25) == ()
     # the paper's 1-unit step is a 1 m step here: beyond the record's range and the stroke
-    assert not eha.check_references(PAPER_REFERENCES, data, "r", stroke=0.25)
-    out = capsys.readouterr().out
-    assert "WARNING: the step reference moves 1 m, beyond the record's reference range" in out
+    out = "\n".join(eha.check_references(PAPER_REFERENCES, data, "r", stroke=0.25))
+    assert "the step reference moves 1 m, beyond the record's reference range" in out
     assert "beyond the stroke of 0.25 m" in out
+    assert capsys.readouterr().out == ""                          # the library reports; a notebook prints
     # REFERENCES given by the user are taken as given
     plan = design_plan(stage_plant(), False, data, ("m", "V"), references={"step": {"amplitude": 0.01},
                                                                    "sine": {"amplitude": 0.01, "frequency": 1.0}},
@@ -235,7 +234,7 @@ def test_a_held_set_point_and_a_pole_just_outside_z1():
     data = eha.IOData(np.ones_like(t), y, 1e-3, output_unit="mm", extra={"r": np.full_like(t, 100.0)})
     refs = eha.record_references(data, "r")
     assert refs["step"]["amplitude"] == pytest.approx(0.1 * (y.max() - y.min()))
-    assert eha.check_references(refs, data, "r")
+    assert eha.check_references(refs, data, "r") == ()
     plant = ct.tf([0.0007864, 0.001971], [1, -1.896, 0.8958], 1e-3)      # poles 1.0019 and 0.894
     proposal = _robust_proposal(plant, None)
     assert eha.loop_margins(plant, [proposal.centre]).stable[0]
