@@ -35,7 +35,7 @@ STAGE_TITLES = {
                "The discrete PID, the loop, batch sweeps, criteria and margins, design spaces, RBF metamodels "
                "and the tuners."),
     "emulator": ("The emulator and calibration",
-                 "The nonlinear rig emulator, its measurement chain, rig runs and scenarios, linearisation, "
+                 "The nonlinear emulator, its measurement chain, loops and scenarios on it, linearisation, "
                  "robust design and calibration on a record."),
     "sessions": ("Sessions", "The tuner's persistent, resumable session log."),
     "export": ("Export", "Tuned gains written out for the controllers that rigs run."),
@@ -55,7 +55,7 @@ STAGES = {
     "design": "design", "rbf": "design", "tuning": "design", "adaptive": "design", "peers": "design",
     "plan": "design",
     "params": "emulator", "emulator": "emulator", "measurement": "emulator", "experiment": "emulator",
-    "rig": "emulator", "linear": "emulator", "uncertainty": "emulator", "robust": "emulator",
+    "emulated_loop": "emulator", "scenarios": "emulator", "linear": "emulator", "uncertainty": "emulator", "robust": "emulator",
     "calibration": "emulator", "identifiability": "emulator",
     "session": "sessions",
     "export": "export", "targets": "export", "loopcheck": "export", "codegen": "export",

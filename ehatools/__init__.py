@@ -31,12 +31,13 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``session``     the tuner's persistent, resumable JSON-lines session log
 - ``faults``      records checked for saturation, spikes, stuck sensors and quantisation, ``check_record``
 - ``peers``       its comparison tuners (COBYQA, Nelder-Mead, differential evolution, random search), budgeted
-- ``rig``         the PID on the nonlinear emulator: ``run_closed_loop`` (one rig), ``run_scenarios`` (gains x scenarios)
+- ``emulated_loop`` the PID on the nonlinear emulator, many gain sets on one configuration: ``run_closed_loop``
+- ``scenarios``   every gain set on many emulator scenarios, in chunks on an executor: ``run_scenarios``
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
 - ``twin``        the emulated rig of a notebook: the shipped one, or the emulator calibrated on the record
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
-- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios; ``rig_evaluator``
+- ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios, ``robust_sweep``; ``emulator_evaluator``
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
 - ``plots``       every plot helper (``ax=None`` in, axes out)
 - ``paper``       the paper's published numbers, for comparison only
@@ -84,8 +85,9 @@ _PUBLIC = {
     "recordedloop": ("ClosedLoopCompare", "ControllerMismatchWarning", "compare_closed_loop"),
     "response": ("Response",),
     "linear": ("linearise",),
-    "rig": ("RigResponse", "ScenarioResponse", "effects_study", "run_closed_loop", "run_scenarios"),
-    "robust": ("RobustSweep", "rig_evaluator", "robust_evaluator", "robust_sweep"),
+    "emulated_loop": ("EmulatedLoopResponse", "effects_study", "run_closed_loop"),
+    "scenarios": ("ScenarioResponse", "run_scenarios"),
+    "robust": ("RobustSweep", "emulator_evaluator", "robust_evaluator", "robust_sweep"),
     "uncertainty": ("UncertaintyModel", "sample_scenarios"),
     "style": ("use_workbook_style",),
     "tuning": ("tune",),
@@ -133,10 +135,11 @@ __all__ = [
     "DesignSpace", "colon_range", "propose_space", "SIMCProposal",
     "DesignPlan", "design_plan", "record_references", "check_references", "engineering", "blank_missing",
     "RBFNetwork", "RBFConditioningWarning", "minmax_scale",
-    "tune", "TuningResult", "Evaluator", "evaluator", "rig_evaluator", "plot_tuning",
+    "tune", "TuningResult", "Evaluator", "evaluator", "emulator_evaluator", "plot_tuning",
     "tune_adaptive", "AdaptiveTuner", "peers",
     "check_record", "RecordCheck", "RecordFaultWarning",
-    "emulator", "rig", "EHAParams", "run_closed_loop", "run_scenarios", "RigResponse", "effects_study",
+    "emulator", "emulated_loop", "scenarios", "EHAParams", "run_closed_loop", "run_scenarios", "EmulatedLoopResponse",
+    "effects_study",
     "uncertainty", "UncertaintyModel", "sample_scenarios", "ScenarioResponse", "linearise",
     "robust", "robust_evaluator", "robust_sweep", "RobustSweep",
     "gain_sliders", "gain_panel", "use_workbook_style",

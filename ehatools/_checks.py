@@ -21,69 +21,9 @@ import numpy as np
 
 __all__ = [
     "DataError", "is_finite_real", "finite_real", "positive_ts", "integer", "check_finite", "real_array",
-    "gains_array", "discrete_siso", "position_unit", "command_unit", "check_bounded", "constraint_bounds",
-    "box_bounds", "noise_seeds",
-    "METHODS", "DEFAULT_METHOD", "integrator_method", "rosenbrock_atol",
+    "gains_array", "discrete_siso", "check_bounded", "constraint_bounds",
+    "box_bounds", "noise_seeds", "unit_name",
 ]
-
-#: The emulator's integrators: "rosenbrock", the compiled error-controlled ROS34PW2 (default), and
-#: "rk4", the fixed-step classical Runge-Kutta reference (numpy, substeps from the fastest eigenvalue).
-METHODS = ("rosenbrock", "rk4")
-DEFAULT_METHOD = "rosenbrock"
-
-
-def integrator_method(method, n_sub=None):
-    """Check an emulator integrator name (and that RK4 substeps come only with ``"rk4"``).
-
-    Parameters
-    ----------
-    method : str
-        One of :data:`METHODS`.
-    n_sub : int or array_like of int, optional
-        RK4 substeps per sample, if given.
-
-    Returns
-    -------
-    str
-        ``method``.
-    """
-    if not isinstance(method, str) or method not in METHODS:
-        raise DataError(f"method must be one of {METHODS}, got {method!r}")
-    if method == "rosenbrock" and n_sub is not None:
-        raise DataError("n_sub (RK4 substeps per sample) applies to method='rk4' only; the Rosenbrock "
-                        "method chooses its own steps")
-    return method
-
-
-def rosenbrock_atol(atol, method):
-    """Check the Rosenbrock step control's tolerances ``atol`` given with integrator ``method``.
-
-    Parameters
-    ----------
-    atol : array_like of 3 float, or None
-        Tolerances for (x_p [m], v_p [m/s], P_L [Pa]); None for the default.
-    method : str
-        The integrator, already checked by :func:`integrator_method`.
-
-    Returns
-    -------
-    numpy.ndarray of shape (3,), or None
-        The tolerances [m, m/s, Pa], or None where none were given.
-    """
-    if atol is None:
-        return None
-    if method != "rosenbrock":
-        raise DataError(f"atol (the Rosenbrock step control's tolerances) applies to method='rosenbrock' only, "
-                        f"got method={method!r}")
-    try:
-        a = np.asarray(atol, dtype=float)
-    except (TypeError, ValueError):
-        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}") \
-            from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
-    return a
-
 
 class DataError(ValueError):
     """A ValueError that knows where the bad value is.
@@ -357,20 +297,23 @@ def discrete_siso(plant, where="plant"):
     return sys, num, den, float(dt)
 
 
-def position_unit(plant):
-    """The position unit of a plant: its ``output_unit`` (an ARX model's), else ``"cm"``."""
-    return getattr(plant, "output_unit", "") or "cm"
+def unit_name(value, name):
+    """``value`` if it is a non-empty unit name, else DataError.
 
+    Parameters
+    ----------
+    value : object
+        The unit name to check (e.g. ``"V"``).
+    name : str
+        Its argument's name in the message (e.g. ``"command_unit"``).
 
-def command_unit(plant):
-    """The command unit of a plant: an ARX model's ``input_unit``; where that is empty,
-    ``"command unit"`` if the model has a position unit (a record that named only that), else
-    ``"V"`` (as :func:`position_unit` takes ``"cm"``: the paper's units; also a transfer function
-    such as eq. (18))."""
-    unit = getattr(plant, "input_unit", "") or ""
-    if unit:
-        return unit
-    return "command unit" if getattr(plant, "output_unit", "") else "V"
+    Returns
+    -------
+    str
+    """
+    if not isinstance(value, str) or not value:
+        raise DataError(f"{name} must be a non-empty unit name, got {value!r}")
+    return value
 
 
 def check_bounded(model, values, where, limit=math.inf):

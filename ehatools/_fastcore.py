@@ -20,9 +20,38 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["N_CONSTS", "step_columns", "run_columns"]
+__all__ = ["N_CONSTS", "C_PS", "C_KQ", "C_DP_LAM", "C_AREA", "C_MASS", "C_VISCOUS", "C_COULOMB", "C_INV_VS",
+           "C_GAMMA", "C_LEAKAGE", "C_INV_UMAX", "C_INV_TAU", "C_STROKE", "C_LOAD_FORCE", "C_VALVE_OFFSET",
+           "C_COMMAND_GAIN", "PID_FT", "PID_KI_TS", "PID_A_D", "PID_B_D", "PID_C_D", "PID_LO", "PID_HI",
+           "PID_X_I", "PID_X_D", "PID_KP", "PID_D_D", "PID_WB", "PID_WC", "PID_R0", "PID_ROWS_1DOF",
+           "PID_ROWS_2DOF", "M_GAIN", "M_LSB", "M_HALF", "M_UMAX", "N_MEAS", "REC_U_CMD", "REC_U", "REC_Y",
+           "REC_STATES", "N_REC", "step_columns", "run_columns"]
 
-N_CONSTS = 16   # rows of the constants array, in the order of emulator._consts_one
+# Rows of the constants array c (N_CONSTS, n), one column per state column (emulator._consts_one gives
+# them in this order).  Module-level ints: numba compiles them as constants.
+C_PS, C_KQ, C_DP_LAM, C_AREA, C_MASS = 0, 1, 2, 3, 4          # P_s [Pa], K [m^3/(s Pa^0.5)], dp_lam [Pa], A_p [m^2], m [kg]
+C_VISCOUS, C_COULOMB, C_INV_VS = 5, 6, 7                     # b [N s/m], F_c [N], 1/v_s [s/m]
+C_GAMMA, C_LEAKAGE = 8, 9                                    # 4 beta_e / V_t [Pa/m^3], C_T [m^3/(s Pa)]
+C_INV_UMAX, C_INV_TAU, C_STROKE = 10, 11, 12                 # 1/u_max [1/V], 1/tau_v [1/s], stroke [m]
+C_LOAD_FORCE, C_VALVE_OFFSET, C_COMMAND_GAIN = 13, 14, 15    # constant load [N], null offset [V], [V/unit]
+N_CONSTS = 16
+
+# Rows of the PID array pid (PID_ROWS_1DOF or PID_ROWS_2DOF, n), one column per gain set: the
+# coefficients of PIDBank (feedthrough, ki*Ts, a_d, b_d, c_d), the command limits (lo > hi: none), the
+# controller's states x_i, x_d (read at the start, written at the end), and for a 2-DOF PID kp, d_d,
+# the weights 1 - b, 1 - c and the reference origin r0 [cm].
+PID_FT, PID_KI_TS, PID_A_D, PID_B_D, PID_C_D, PID_LO, PID_HI, PID_X_I, PID_X_D = range(9)
+PID_KP, PID_D_D, PID_WB, PID_WC, PID_R0 = range(9, 14)
+PID_ROWS_1DOF, PID_ROWS_2DOF = 9, 14
+
+# Entries of the measurement chain's array meas: sensor gain [V/m], ADC step [V], half the codes, u_max [V].
+M_GAIN, M_LSB, M_HALF, M_UMAX = range(4)
+N_MEAS = 4
+
+# Rows of the record rec (N_REC, n, N): requested and applied command [V], measurement [cm], then the
+# four states x_p, v_p, P_L, x_v from row REC_STATES on.
+REC_U_CMD, REC_U, REC_Y, REC_STATES = 0, 1, 2, 3
+N_REC = 7
 
 # ROS34PW2 (Rang & Angermann 2005, Table 4): stages k_i solve
 #   (I - h g J) k_i = h f(t + alpha_i h, x + sum_j a_ij k_j) + h J sum_j c_ij k_j + gamma_i h^2 f_t,
@@ -58,17 +87,17 @@ def _rhs(xp, vp, pl, xv, sg, d, c, j, friction, jac):
     """Derivatives of column j's (x_p, v_p, P_L) at spool xv of sign sg: the equations and contact
     rule of emulator.rhs.  With jac, also the non-zero entries (j11, j12, j21, j22, j2v) of the
     Jacobian, j2v = d(dP_L/dt)/dx_v, from the same square roots and tanh (else zeros)."""
-    ps, kq, dlam, area, mass = c[0, j], c[1, j], c[2, j], c[3, j], c[4, j]
-    gam, ct, stroke = c[8, j], c[9, j], c[12, j]
+    ps, kq, dlam, area, mass = c[C_PS, j], c[C_KQ, j], c[C_DP_LAM, j], c[C_AREA, j], c[C_MASS, j]
+    gam, ct, stroke = c[C_GAMMA, j], c[C_LEAKAGE, j], c[C_STROKE, j]
     dp = ps - sg * pl
     r2 = dp * dp + dlam * dlam
     root4 = math.sqrt(math.sqrt(r2))
     s = dp / root4
-    force = area * pl - d - c[13, j]
+    force = area * pl - d - c[C_LOAD_FORCE, j]
     th = 0.0
     if friction:
-        th = math.tanh(vp * c[7, j])
-        force = force - c[5, j] * vp - c[6, j] * th
+        th = math.tanh(vp * c[C_INV_VS, j])
+        force = force - c[C_VISCOUS, j] * vp - c[C_COULOMB, j] * th
     acc = force / mass
     blocked = (xp >= stroke and vp >= 0 and force > 0) or (xp <= 0 and vp <= 0 and force < 0)
     if blocked:
@@ -79,7 +108,7 @@ def _rhs(xp, vp, pl, xv, sg, d, c, j, friction, jac):
     ds = (0.5 * dp * dp + dlam * dlam) / (r2 * root4)     # d s / d dp
     j11, j12 = 0.0, 0.0                    # against a stop the acceleration row is zero
     if not blocked:
-        j11 = -(c[5, j] + c[6, j] * c[7, j] * (1.0 - th * th)) / mass if friction else 0.0
+        j11 = -(c[C_VISCOUS, j] + c[C_COULOMB, j] * c[C_INV_VS, j] * (1.0 - th * th)) / mass if friction else 0.0
         j12 = area / mass
     return vp, acc, f2, j11, j12, -gam * area, gam * (-kq * sg * xv * ds - ct), gam * kq * s
 
@@ -87,7 +116,7 @@ def _rhs(xp, vp, pl, xv, sg, d, c, j, friction, jac):
 @_jit
 def _project(x, c, j):
     """The stops and the pressure bound of emulator._project, on column j."""
-    stroke, ps = c[12, j], c[0, j]
+    stroke, ps = c[C_STROKE, j], c[C_PS, j]
     if x[0] <= 0.0:
         x[0] = 0.0
         if x[1] < 0:
@@ -175,8 +204,8 @@ def _interval(x, u, d, Ts, h0, c, j, friction, lag, scale, max_steps, xs):
     the state is not finite, -2 if max_steps were not enough.  Every interval starts with a new
     command, so the next one starts with the step this one's first step asked for.
     """
-    inv_tau = c[11, j]
-    x_inf = (c[15, j] * u - c[14, j]) * c[10, j]
+    inv_tau = c[C_INV_TAU, j]
+    x_inf = (c[C_COMMAND_GAIN, j] * u - c[C_VALVE_OFFSET, j]) * c[C_INV_UMAX, j]
     xv0 = x[3] if lag else x_inf
     sg1 = _sign(xv0) if xv0 != 0 else _sign(x_inf)      # the spool's sign before and after a crossing
     sg2 = _sign(x_inf) if x_inf != 0 else sg1
@@ -261,32 +290,33 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
 
     x (4, n) initial states (advanced in place to the end); r, d (n, N) reference [cm] (or the
     open-loop command [V]) and disturbance [N]; z (1 or n, N) sensor noise [V]; meas =
-    (gain [V/m], lsb [V], half codes, u_max [V]); pid (9, n) = feedthrough, ki*Ts, a_d, b_d,
-    c_d, lo, hi (lo > hi: no limits), x_i, x_d (the controller's states: read at the start, written at
-    the end); a 2-DOF PID (set-point weights b, c) adds the rows kp, d_d, 1 - b, 1 - c and the
-    reference origin r0 [cm] (pid (14, n)): its proportional and derivative terms take
-    e - (1 - b)(r - r0) and e - (1 - c)(r - r0), as PIDBank.step; rec (7, n, N) out: u_cmd, u, y,
-    x_p, v_p, P_L, x_v.
+    (gain [V/m], lsb [V], half codes, u_max [V]) at M_GAIN .. M_UMAX; pid (PID_ROWS_1DOF, n) = feedthrough,
+    ki*Ts, a_d, b_d, c_d, lo, hi (lo > hi: no limits), x_i, x_d (the controller's states: read at the
+    start, written at the end) at PID_FT .. PID_X_D; a 2-DOF PID (set-point weights b, c) adds the rows
+    kp, d_d, 1 - b, 1 - c and the reference origin r0 [cm] (PID_KP .. PID_R0, pid (PID_ROWS_2DOF, n)): its
+    proportional and derivative terms take e - (1 - b)(r - r0) and e - (1 - c)(r - r0), as
+    PIDBank.step; rec (N_REC, n, N) out: u_cmd, u, y, x_p, v_p, P_L, x_v.
     scale (3, n): 1 / tolerance of (x_p, v_p, P_L); h0 (n,) first trial steps [s].
     Returns (column, sample, status) of the first failure (status -1: a state is not finite, -2: the
     step limit), or (-1, -1, 0); and the number of accepted and rejected steps.
     """
     n, N = r.shape
-    gain, lsb, half, umax = meas[0], meas[1], meas[2], meas[3]
+    gain, lsb, half, umax = meas[M_GAIN], meas[M_LSB], meas[M_HALF], meas[M_UMAX]
     xs = np.empty(4)
     trial = np.empty(3)
     total = 0
     shared = z.shape[0] == 1
-    two_dof = pid.shape[0] > 9
+    two_dof = pid.shape[0] > PID_ROWS_1DOF
     for j in range(n):
         for i in range(4):
             xs[i] = x[i, j]
-        ft, kits, ad, bd, cd, lo, hi = pid[0, j], pid[1, j], pid[2, j], pid[3, j], pid[4, j], pid[5, j], pid[6, j]
-        xi = pid[7, j]
-        xd = pid[8, j]
+        ft, kits, ad, bd, cd = pid[PID_FT, j], pid[PID_KI_TS, j], pid[PID_A_D, j], pid[PID_B_D, j], pid[PID_C_D, j]
+        lo, hi = pid[PID_LO, j], pid[PID_HI, j]
+        xi = pid[PID_X_I, j]
+        xd = pid[PID_X_D, j]
         kp, dd, wb, wc, r0 = 0.0, 0.0, 0.0, 0.0, 0.0
         if two_dof:
-            kp, dd, wb, wc, r0 = pid[9, j], pid[10, j], pid[11, j], pid[12, j], pid[13, j]
+            kp, dd, wb, wc, r0 = pid[PID_KP, j], pid[PID_D_D, j], pid[PID_WB, j], pid[PID_WC, j], pid[PID_R0, j]
         zj = 0 if shared else j
         h = h0[j]
         sj = scale[:, j]
@@ -322,17 +352,17 @@ def run_columns(x, r, d, z, Ts, h0, c, meas, pid, closed, friction, lag, noise, 
                 ua = min(max(ua, -umax), umax)
             if quantise:
                 ua = _quantise(ua, lsb, half, saturate)
-            rec[0, j, k] = ucmd
-            rec[1, j, k] = ua
-            rec[2, j, k] = y
+            rec[REC_U_CMD, j, k] = ucmd
+            rec[REC_U, j, k] = ua
+            rec[REC_Y, j, k] = y
             for i in range(4):
-                rec[3 + i, j, k] = xs[i]
+                rec[REC_STATES + i, j, k] = xs[i]
             h, steps = _interval(xs, ua, d[j, k], Ts, h, c, j, friction, lag, sj, max_steps, trial)
             if steps < 0:
                 return j, k, steps, total
             total += steps
         for i in range(4):
             x[i, j] = xs[i]
-        pid[7, j] = xi
-        pid[8, j] = xd
+        pid[PID_X_I, j] = xi
+        pid[PID_X_D, j] = xd
     return -1, -1, 0, total

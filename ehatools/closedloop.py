@@ -49,15 +49,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import _linearcore
-from ._checks import check_finite, command_unit, gains_array, position_unit, positive_ts
-from .defaults import HORIZON
+from ._checks import check_finite, gains_array, is_finite_real, positive_ts
+from .defaults import HORIZON, plant_command_unit, plant_position_unit
 from .loopalgebra import char_polynomials, deflate_integrator, plant_polynomials, schur_stable
 from .metrics import ErrorIntegrals, error_integrals, step_metrics
 from .pid import PIDBank
 from .response import ClosedLoopResponse
 from .table import Criteria
 
-__all__ = ["sample_times", "make_reference", "simulate_batch", "sweep", "BatchResponse"]
+__all__ = ["sample_times", "make_reference", "reference_and_load", "simulate_batch", "sweep", "BatchResponse"]
 
 _DIVERGE = 1e12  # |y| bound [x amplitude] beyond which a row counts as diverged
 
@@ -138,6 +138,57 @@ def make_reference(kind, t, amplitude=1.0, frequency=0.1, phase=0.0, offset=0.0)
     if kind == "sine":
         return offset + amplitude * np.sin(2 * np.pi * frequency * t + phase)
     raise ValueError(f"reference kind must be 'step', 'sine' or an array, got {kind!r}")
+
+
+def reference_and_load(reference, t, amplitude=1.0, frequency=0.1, phase=0.0, load=None, load_name="load_voltage",
+                       load_unit="V"):
+    """The reference and the load step of a loop run: ``reference="load"`` is r = 0 and a load from k = 0.
+
+    The one reading of ``reference="load"`` for the model (:func:`simulate_batch`, a load at the
+    plant input in the command unit) and the emulator (:func:`ehatools.emulated_loop.run_closed_loop`,
+    a load force in N): each side names its load argument for what it is, in its own unit.
+
+    Parameters
+    ----------
+    reference : {"step", "sine", "load"} or array_like
+        Reference kind (:func:`make_reference`) or an array of nt values [position unit].
+    t : array_like, shape (nt,)
+        Sample times [s].
+    amplitude, frequency, phase : float
+        Step height or sine amplitude [position unit], sine frequency [Hz], phase [rad]; unused for
+        ``"load"``.
+    load : float, optional
+        The load step [``load_unit``]: required with ``reference="load"``, refused otherwise.
+    load_name : str
+        The caller's name of the load argument, for the messages.
+    load_unit : str
+        Its unit, for the messages (``"V"`` on the model, ``"N"`` on the emulator).
+
+    Returns
+    -------
+    r : numpy.ndarray, shape (nt,)
+        The reference [position unit] (zeros for ``"load"``).
+    load : numpy.ndarray, shape (nt,), or None
+        The load at every sample [``load_unit``]; None without a load.
+
+    Raises
+    ------
+    ValueError
+        A load with another reference, ``"load"`` without one, a load that is not finite or is zero,
+        or a bad reference (:func:`make_reference`).
+    """
+    t = np.asarray(t, dtype=float)
+    if not (isinstance(reference, str) and reference == "load"):
+        if load is not None:
+            raise ValueError(f"{load_name} is the load step of reference='load' [{load_unit}]; got it with "
+                             f"reference={reference!r}")
+        return make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase), None
+    if load is None:
+        raise ValueError(f"reference='load' needs the load step as {load_name}= [{load_unit}]")
+    if not is_finite_real(load) or load == 0:
+        raise ValueError(f"{load_name} must be a finite, non-zero load step [{load_unit}], got {load!r} (a zero "
+                         f"load would give y = 0 and ISE = 0 for every gain set)")
+    return np.zeros(t.size), np.full(t.size, float(load))
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -237,7 +288,7 @@ def _loop_rows(p, bank, r, bound, load=None):
 
 def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=None, derivative="backward",
                    N=None, keep=True, amplitude=1.0, frequency=0.1, phase=0.0, step_info=True,
-                   method="auto", b=1.0, c=1.0):
+                   method="auto", b=1.0, c=1.0, load_voltage=None):
     """Simulate the unity-feedback PID loop for many gain sets at once.
 
     Parameters
@@ -248,7 +299,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] per configuration.
     reference : {"step", "sine", "load"} or array_like
         Reference kind (see :func:`make_reference`) or an explicit array of nt values [cm].
-        ``"load"``: r = 0 and a step load disturbance of ``amplitude`` [V] at the plant input
+        ``"load"``: r = 0 and a step load disturbance of ``load_voltage`` [V] at the plant input
         from k = 0 on, ``y = P (u + d)`` (the hanging-load case); e = -y, so ISE/IAE/ITAE are
         those of y; no step metrics.
     duration : float
@@ -261,8 +312,8 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         Return the y, u, e arrays (n, nt); a row that diverged (|y| beyond 1e12 times the
         reference) is NaN from that sample on (and flagged in ``stable``).  False saves memory in large sweeps.
     amplitude, frequency, phase
-        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`); for
-        ``reference="load"`` the load step [V].
+        Reference parameters [cm], [Hz], [rad] (see :func:`make_reference`); unused for
+        ``reference="load"``.
     method : {"auto", "loop"}
         ``"loop"``: every row through the :class:`~ehatools.pid.PIDBank` time loop.
         ``"auto"``: the stable rows through the closed-loop difference equations built from
@@ -278,6 +329,10 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         sets (:class:`~ehatools.pid.PID`; ``c = 0``: derivative on the measurement).  The
         default ``b = c = 1`` is the PID on the error.  Other weights run every row through the
         PIDBank loop.
+    load_voltage : float, optional
+        ``reference="load"`` only (and required there): the load step at the plant input [V, the
+        plant's command unit]; a load force [N] on the emulated rig converts with
+        :func:`ehatools.linear.load_voltage`.
 
     Returns
     -------
@@ -298,26 +353,17 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     if method not in ("auto", "loop"):
         raise ValueError(f"method must be 'auto' or 'loop', got {method!r}")
     is_load = isinstance(reference, str) and reference == "load"
-    if is_load:
-        if not np.isfinite(amplitude):
-            raise ValueError(f"load amplitude must be finite [V], got {amplitude!r}")
-        if amplitude == 0:
-            raise ValueError("load amplitude is 0 V: every gain set would give y = 0 and ISE = 0; give a non-zero "
-                             "load step [V]")
-        r, load = np.zeros(nt), np.full(nt, float(amplitude))
-    else:
-        r = make_reference(reference, t, amplitude=amplitude, frequency=frequency, phase=phase)
-        if not np.any(r):
-            raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
-                             "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
-                             "amplitude or reference array [position unit]")
-        load = None
+    r, load = reference_and_load(reference, t, amplitude, frequency, phase, load_voltage, "load_voltage", "V")
+    if not is_load and not np.any(r):
+        raise ValueError("the reference is zero at every sample (amplitude = 0?): the loop starts at rest, so "
+                         "every gain set would give y = 0, ISE = 0 and undefined step metrics; give a non-zero "
+                         "amplitude or reference array [position unit]")
     bank = PIDBank(g, Ts, derivative=derivative, N=N, u_limits=u_limits, b=b, c=c)
     n = bank.n
     char = char_polynomials(p.num, p.den, bank)
     char_red = deflate_integrator(char, bank.ki_ts == 0)
     lin_stable = schur_stable(char_red)
-    bound = _DIVERGE * max(1.0, np.abs(r).max(), abs(float(amplitude)) if is_load else 0.0)
+    bound = _DIVERGE * max(1.0, np.abs(r).max(), abs(float(load_voltage)) if is_load else 0.0)
 
     if u_limits is None and method == "auto" and not bank.two_dof:
         # exact linear loop: stable rows by the closed-loop difference equations; unstable rows,
@@ -385,7 +431,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
     y, u, e = (None, None, None) if not keep else ((r[:, None] - E).T, U.T, E.T)
     return BatchResponse(t=t, r=r, gains=g, y=y, u=u, e=e, stable=stable, dc_gain=dc, integrals=integ, step=step,
                          peak_u=peak_u, reference_kind=reference if isinstance(reference, str) else "array",
-                         position_unit=position_unit(plant), command_unit=command_unit(plant))
+                         position_unit=plant_position_unit(plant), command_unit=plant_command_unit(plant))
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -400,13 +446,14 @@ def sweep(plant, space, reference="step", duration=HORIZON, **kw) -> Criteria:
     space : DesignSpace or array_like, shape (n, 3)
         Gain sets Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm].
     reference : {"step", "sine", "load"} or array_like
-        See :func:`make_reference`; ``"load"``: r = 0 and a step load of ``amplitude`` [V]
-        (default 1 V) at the plant input from k = 0 (see :func:`simulate_batch`).
+        See :func:`make_reference`; ``"load"``: r = 0 and a step load of ``load_voltage`` [V]
+        at the plant input from k = 0 (see :func:`simulate_batch`).
     duration : float
         Horizon [s].
     **kw
         Passed to :func:`simulate_batch` (``u_limits``, ``derivative``, ``N``,
-        ``amplitude``, ``frequency``, ``phase``, ``step_info``, the set-point weights ``b``, ``c``).
+        ``amplitude``, ``frequency``, ``phase``, ``step_info``, the set-point weights ``b``, ``c``,
+        ``load_voltage`` [V] for ``reference="load"``).
 
     Returns
     -------

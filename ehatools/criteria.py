@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import command_unit, constraint_bounds, position_unit
+from ._checks import constraint_bounds
+from .defaults import plant_command_unit, plant_position_unit
 from .closedloop import sweep
 from .loopalgebra import loop_polynomials
 from .margins import loop_margins
@@ -150,7 +151,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
         v.update(sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
                        frequency=sine_frequency, step_info=False, **sim, **weights).values)
     if "load" in groups:
-        v.update(sweep(plant, g, "load", duration=duration, amplitude=load, **sim).values)
+        v.update(sweep(plant, g, "load", duration=duration, load_voltage=load, **sim).values)
     if "margins" in groups:
         v.update(loop_margins(plant, g, **pid).criteria().values)
     values = {k: np.asarray(v[k], float) for k in names}
@@ -158,7 +159,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N, **weights)
     if u_limits is not None:
         settings["u_limits"] = tuple(float(x) for x in u_limits)
-    return Criteria(g.copy(), values, stable.copy(), settings, position_unit(plant), command_unit=command_unit(plant))
+    return Criteria(g.copy(), values, stable.copy(), settings, plant_position_unit(plant), command_unit=plant_command_unit(plant))
 
 
 def parse_evaluation(values, g, names):

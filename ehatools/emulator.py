@@ -65,7 +65,10 @@ Sampling: the command is held over each sample interval (zero-order hold).
 The measurement chain at the sample instants -- saturation and 16-bit DAC on
 the command, the draw-wire sensor with noise and 16-bit ADC on the position,
 measured positions in centimetres [cm] -- is :mod:`ehatools.measurement`;
-:func:`run_loop` closes the loop through it.
+:func:`run_open_loop` drives the emulator through it with a command, :func:`run_loop` closes a
+loop through it with any controller law (the engine beneath
+:func:`ehatools.emulated_loop.run_closed_loop`); docs/guide/simulation.md has the table of the
+levels of simulation.
 """
 
 from __future__ import annotations
@@ -77,20 +80,82 @@ import math
 import numpy as np
 
 from . import _fastcore
-from ._checks import (DEFAULT_METHOD, METHODS, check_finite, integrator_method, noise_seeds, positive_ts,
-                      rosenbrock_atol)
+from ._checks import DataError, check_finite, noise_seeds, positive_ts
+from ._fastcore import (C_AREA, C_COMMAND_GAIN, C_INV_UMAX, C_LOAD_FORCE, C_PS, C_STROKE, C_VALVE_OFFSET, M_GAIN,
+                        M_HALF, M_LSB, M_UMAX, N_MEAS, N_REC, PID_A_D, PID_B_D, PID_C_D, PID_D_D, PID_FT, PID_HI,
+                        PID_KI_TS, PID_KP, PID_LO, PID_R0, PID_ROWS_1DOF, PID_ROWS_2DOF, PID_WB, PID_WC, PID_X_D,
+                        PID_X_I)
 from .measurement import dac, sensor
 from .pid import PIDBank
 from .metrics import error_integrals
 from .response import Response
-from .params import EHAParams, orifice_sqrt  # EHAParams: also importable from here (compatibility)
+from .params import EHAParams, orifice_sqrt
 
 __all__ = [
-    "EHAParams", "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
-    "step_batch", "simulate", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
+    "rhs", "orifice_sqrt", "fastest_eigenvalue", "substeps",
+    "step_batch", "run_open_loop", "run_loop", "EmulatorRun", "MAX_SUBSTEPS", "ParamColumns",
     "scenario_substeps", "COMMON_FIELDS", "METHODS", "DEFAULT_METHOD", "ROSENBROCK_ATOL", "MAX_STEPS",
-    "held_pressure",
+    "held_pressure", "integrator_method", "rosenbrock_atol",
 ]
+
+#: The emulator's integrators: "rosenbrock", the compiled error-controlled ROS34PW2 (default), and
+#: "rk4", the fixed-step classical Runge-Kutta reference (numpy, substeps from the fastest eigenvalue).
+METHODS = ("rosenbrock", "rk4")
+DEFAULT_METHOD = "rosenbrock"
+
+
+def integrator_method(method, n_sub=None):
+    """Check an emulator integrator name (and that RK4 substeps come only with ``"rk4"``).
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`METHODS`.
+    n_sub : int or array_like of int, optional
+        RK4 substeps per sample, if given.
+
+    Returns
+    -------
+    str
+        ``method``.
+    """
+    if not isinstance(method, str) or method not in METHODS:
+        raise DataError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "rosenbrock" and n_sub is not None:
+        raise DataError("n_sub (RK4 substeps per sample) applies to method='rk4' only; the Rosenbrock "
+                        "method chooses its own steps")
+    return method
+
+
+def rosenbrock_atol(atol, method):
+    """Check the Rosenbrock step control's tolerances ``atol`` given with integrator ``method``.
+
+    Parameters
+    ----------
+    atol : array_like of 3 float, or None
+        Tolerances for (x_p [m], v_p [m/s], P_L [Pa]); None for the default.
+    method : str
+        The integrator, already checked by :func:`integrator_method`.
+
+    Returns
+    -------
+    numpy.ndarray of shape (3,), or None
+        The tolerances [m, m/s, Pa], or None where none were given.
+    """
+    if atol is None:
+        return None
+    if method != "rosenbrock":
+        raise DataError(f"atol (the Rosenbrock step control's tolerances) applies to method='rosenbrock' only, "
+                        f"got method={method!r}")
+    try:
+        a = np.asarray(atol, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}") \
+            from None
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise DataError(f"atol must be 3 positive tolerances for (x_p [m], v_p [m/s], P_L [Pa]), got {atol!r}")
+    return a
+
 
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
 # Why 2000: one RK4 substep of one configuration costs about 0.1 ms here (measured: 1000 substeps of one
@@ -110,13 +175,14 @@ MAX_STEPS = 100_000
 
 
 def _fast_consts(p, n):
-    """The RHS constants as a contiguous (16, n) array, one column per state column."""
+    """The RHS constants as a contiguous (N_CONSTS, n) array, one column per state column (rows
+    :data:`ehatools._fastcore.C_PS` ...)."""
     c = _consts(p)
     return np.ascontiguousarray(np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in c]))
 
 
 def _error_scale(n, atol=None):
-    """1 / atol (checked by _checks.rosenbrock_atol; default :data:`ROSENBROCK_ATOL`) per integrated
+    """1 / atol (checked by :func:`rosenbrock_atol`; default :data:`ROSENBROCK_ATOL`) per integrated
     state (x_p, v_p, P_L) and column, (3, n)."""
     a = np.asarray(ROSENBROCK_ATOL if atol is None else atol, dtype=float)
     return np.array(np.broadcast_to((1.0 / a)[:, None], (3, n)), order="C")   # writable: one compiled signature
@@ -163,7 +229,7 @@ COMMON_FIELDS = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sen
 class ParamColumns:
     """Rig parameters per state column: column j is integrated with ``scenarios[index[j]]``.
 
-    The scenario batch of :func:`ehatools.rig.run_scenarios`: the constants of
+    The scenario batch of :func:`ehatools.scenarios.run_scenarios`: the constants of
     :func:`rhs` become arrays of shape (n,) (one value per column), so gain sets
     times scenarios run as one state array (4, n).  Column j of a batch gives the
     same floating-point result as a run with ``scenarios[index[j]]`` alone (the
@@ -200,14 +266,14 @@ class ParamColumns:
                 idx.min() < 0 or idx.max() >= len(scen))):
             raise ValueError(f"index must be a 1-D integer array in 0..{len(scen) - 1}, got {index!r}")
         self.scenarios, self.index = scen, idx
-        per = np.array([_consts_one(s) for s in scen]).T          # (16, n_scenarios)
-        common = {10, 12}                                          # 1/u_max and stroke: scalars
+        per = np.array([_consts_one(s) for s in scen]).T          # (N_CONSTS, n_scenarios)
+        common = {C_INV_UMAX, C_STROKE}                            # 1/u_max and stroke: scalars
         self.consts = tuple(float(per[i, 0]) if i in common else per[i][idx] for i in range(per.shape[0]))
         ref = scen[0]
         for name in COMMON_FIELDS:
             setattr(self, name, getattr(ref, name))
         self.lsb = ref.lsb
-        self.supply_pressure = self.consts[0]
+        self.supply_pressure = self.consts[C_PS]
 
     def __len__(self):
         return self.index.size
@@ -229,7 +295,7 @@ class ParamColumns:
         new.__dict__.update(self.__dict__)
         new.index = self.index[:k]
         new.consts = tuple(c[:k] if isinstance(c, np.ndarray) else c for c in self.consts)
-        new.supply_pressure = new.consts[0]
+        new.supply_pressure = new.consts[C_PS]
         return new
 
 
@@ -240,7 +306,7 @@ def scenario_substeps(scenarios, Ts: float, friction: bool = True, max_substeps:
     The default of :func:`run_loop` on a :class:`ParamColumns` without ``n_sub``: every
     column then takes the substeps the stiffest scenario needs (:func:`substeps`), a
     smaller step than the others need, never a larger one.
-    (:func:`ehatools.rig.run_scenarios` instead passes each column its own
+    (:func:`ehatools.scenarios.run_scenarios` instead passes each column its own
     scenario's substeps, :func:`step_batch` with an ``n_sub`` array.)
 
     Parameters
@@ -475,7 +541,7 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
 def _spool(u, p):
     """Spool position without valve lag: (command_gain u - valve_offset) / u_max [-]."""
     c = _consts(p)
-    return (c[15] * u - c[14]) / p.u_max
+    return (c[C_COMMAND_GAIN] * u - c[C_VALVE_OFFSET]) / p.u_max
 
 
 def _rk4_step(x, u, d, p, h, friction, valve_lag):
@@ -537,7 +603,7 @@ def held_pressure(params):
     """
     if isinstance(params, ParamColumns):
         c = params.consts
-        return np.clip(c[13] / c[3], -c[0], c[0])
+        return np.clip(c[C_LOAD_FORCE] / c[C_AREA], -c[C_PS], c[C_PS])
     return float(np.clip(params.load_force / params.area, -params.supply_pressure, params.supply_pressure))
 
 
@@ -620,20 +686,22 @@ def _per_sample(arr, N, n, name):
 def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, disturbance=None,
              noise=True, quantise=True, saturate=True, friction=True, valve_lag=True, seed=0,
              n_sub=None, method=DEFAULT_METHOD, atol=None, reference_origin=0.0):
-    """Sampled feedback loop on the emulator for n configurations at once.
+    """Sampled feedback loop on the emulator for n configurations at once, with any controller law.
 
-    At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k))
+    The engine beneath :func:`ehatools.emulated_loop.run_closed_loop`, which runs PID gains in the
+    record's units as deviations from an operating point; here the controller is any law and the
+    positions are absolute [cm].  At each sample k: ``y_k`` = sensor(x(t_k)); ``u_k`` = dac(controller(r_k - y_k))
     (:func:`ehatools.measurement.sensor`, :func:`ehatools.measurement.dac`);
     the state is advanced over one interval with ``u_k`` and the disturbance held.
 
     Parameters
     ----------
-    controller : PIDBank, callable or None
+    controller : PIDBank or callable
         A :class:`ehatools.pid.PIDBank` of n gain sets (or its ``step`` method), whose law then
         runs compiled with the plant; or any ``controller(e) -> u`` with e of shape (n,) [cm]
-        and u [V]; ``None`` means open loop, in which case ``r`` is the command [V] itself.
+        and u [V].  An open-loop run (a command, no controller) is :func:`run_open_loop`.
     r : array_like, shape (N,) or (n, N)
-        Reference position [cm] (or open-loop command [V]); (N,) is shared by every configuration.
+        Reference position [cm]; (N,) is shared by every configuration.
     Ts : float
         Sample interval [s].
     params : EHAParams or ParamColumns
@@ -672,17 +740,28 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     Returns
     -------
     EmulatorRun
-        Arrays of shape (n, N); ``e = r - y`` and its integrals in closed loop.
+        Arrays of shape (n, N); ``e = r - y`` and its integrals.
 
     Raises
     ------
     ValueError
-        ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
+        No controller (None: use :func:`run_open_loop`); ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
         (the first one is named); an ``x0`` that is not finite, outside the stroke, or
         with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry; an
         unknown ``method``; ``atol`` with ``method="rk4"``, or not 3 positive numbers; a column that
         diverges or is too stiff (named).
     """
+    if controller is None:
+        raise ValueError("controller is None: an open-loop run (a command [V], no controller) is "
+                         "run_open_loop(params, u, Ts)")
+    return _run(controller, r, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed,
+                n_sub, method, atol, reference_origin)
+
+
+def _run(controller, r, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed,
+         n_sub, method, atol, reference_origin=0.0):
+    """The sampled loop of :func:`run_loop` and :func:`run_open_loop` (``controller=None``: ``r`` is the
+    command [V])."""
     p = params
     Ts = positive_ts(Ts)
     method = integrator_method(method, n_sub)
@@ -720,16 +799,11 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
 
         def advance(x, u, dk):
             return step_batch(x, u, Ts, p, dk, n_sub, friction, valve_lag, method="rk4")
-    z = None
-    if isinstance(seed, np.ndarray):   # one noise sequence per column: the draws a single run makes
-        rng = None
-        z = np.stack([np.random.default_rng(s).standard_normal(N) for s in seed]) if noise else None
-    else:
-        rng = np.random.default_rng(seed)
+    z = _noise_draws(seed, N) if noise and p.sensor_noise > 0 else None
     x = _x0_array(x0, n, p)
     rec = {k: np.empty((n, N)) for k in ("u_cmd", "u", "y") + _STATE_NAMES}
     for k in range(N):
-        y = sensor(x[0], p, rng, noise, quantise, common_noise=True, z=None if z is None else z[:, k])
+        y = sensor(x[0], p, None, z is not None, quantise, z=None if z is None else z[:, k])
         if controller is None:
             u_cmd = r[:, k]
         elif weighted:
@@ -754,29 +828,27 @@ def _emulator_run(open_loop, r, r_given, rec, x, N, Ts):
 
 def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise, saturate, friction, valve_lag,
                   seed, scale, reference_origin=0.0):
-    """run_loop with the PID law (or the open-loop command), sensor, DAC and plant compiled."""
+    """:func:`_run` with the PID law (or the open-loop command), sensor, DAC and plant compiled."""
     N = r.shape[1]
     gain = p.sensor_span / p.stroke
     noisy = bool(noise and p.sensor_noise > 0)
-    if not noisy:
-        z = np.zeros((1, N))
-    elif isinstance(seed, np.ndarray):   # one noise sequence per column: the draws a single run makes
-        z = np.stack([np.random.default_rng(s).standard_normal(N) for s in seed])
-    else:
-        z = np.random.default_rng(seed).standard_normal(N)[None, :]
+    z = _noise_draws(seed, N) if noisy else np.zeros((1, N))
     z = np.ascontiguousarray((p.sensor_noise * gain) * z)
-    pid = np.zeros((14 if bank is not None and bank.two_dof else 9, n))
-    pid[5], pid[6] = 1.0, -1.0                                      # lo > hi: no command limits
+    pid = np.zeros((PID_ROWS_2DOF if bank is not None and bank.two_dof else PID_ROWS_1DOF, n))
+    pid[PID_LO], pid[PID_HI] = 1.0, -1.0                            # lo > hi: no command limits
     if bank is not None and bank.two_dof:
-        pid[9], pid[10], pid[11], pid[12], pid[13] = bank.kp, bank.d_d, 1.0 - bank.b, 1.0 - bank.c, reference_origin
+        pid[PID_KP], pid[PID_D_D], pid[PID_WB], pid[PID_WC], pid[PID_R0] = (bank.kp, bank.d_d, 1.0 - bank.b,
+                                                                           1.0 - bank.c, reference_origin)
     if bank is not None:
-        pid[0], pid[1], pid[2], pid[3], pid[4] = bank.feedthrough, bank.ki_ts, bank.a_d, bank.b_d, bank.c_d
+        pid[PID_FT], pid[PID_KI_TS], pid[PID_A_D], pid[PID_B_D], pid[PID_C_D] = (bank.feedthrough, bank.ki_ts,
+                                                                               bank.a_d, bank.b_d, bank.c_d)
         if bank.u_limits is not None:
-            pid[5], pid[6] = bank.u_limits
-        pid[7], pid[8] = bank.x_i, bank.x_d
+            pid[PID_LO], pid[PID_HI] = bank.u_limits
+        pid[PID_X_I], pid[PID_X_D] = bank.x_i, bank.x_d
     x = _x0_array(x0, n, p)
-    rec = np.empty((7, n, N))
-    meas = np.array([gain, p.lsb, 2.0 ** (int(p.daq_bits) - 1), p.u_max])
+    rec = np.empty((N_REC, n, N))
+    meas = np.empty(N_MEAS)
+    meas[M_GAIN], meas[M_LSB], meas[M_HALF], meas[M_UMAX] = gain, p.lsb, 2.0 ** (int(p.daq_bits) - 1), p.u_max
     # writable C arrays (copied only where needed): a read-only view (a broadcast command) would compile a
     # second signature
     j, k, status, _ = _fastcore.run_columns(
@@ -786,35 +858,55 @@ def _run_compiled(bank, open_loop, r, r_given, d, Ts, p, n, x0, noise, quantise,
     if j >= 0:
         _integration_failure(p, j, status, k)
     if bank is not None:
-        bank.x_i, bank.x_d = pid[7].copy(), pid[8].copy()
+        bank.x_i, bank.x_d = pid[PID_X_I].copy(), pid[PID_X_D].copy()
     names = ("u_cmd", "u", "y") + _STATE_NAMES
     return _emulator_run(open_loop, r, r_given, dict(zip(names, rec)), x, N, Ts)
 
 
-def simulate(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
-             saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None,
-             method=DEFAULT_METHOD, atol=None) -> EmulatorRun:
-    """Open-loop run with a zero-order-held command.
+def _noise_draws(seed, N):
+    """The sensor's standard-normal draws [-]: (1, N) for one seed, the one sequence every configuration
+    sees; (n, N) for one seed per configuration (an array), each row the draws a single run makes."""
+    if isinstance(seed, np.ndarray):
+        return np.stack([np.random.default_rng(s).standard_normal(N) for s in seed])
+    return np.random.default_rng(seed).standard_normal(N)[None, :]
+
+
+def run_open_loop(params: EHAParams, u, Ts, x0=None, disturbance=None, noise=True, quantise=True,
+                  saturate=True, friction=True, valve_lag=True, seed=0, n_sub=None,
+                  method=DEFAULT_METHOD, atol=None) -> EmulatorRun:
+    """Open-loop run of the emulator with a zero-order-held command (level (a) of the simulation table).
+
+    At each sample k: ``y_k`` = sensor(x(t_k)), ``u_k`` = dac(u[k]) (saturation and DAC,
+    :func:`ehatools.measurement.dac`), and the state is advanced over one interval with ``u_k`` and
+    the disturbance held.
 
     Parameters
     ----------
-    params : EHAParams
+    params : EHAParams or ParamColumns
+        Emulator parameters; a :class:`ParamColumns` of n columns runs each row of ``u`` on its own
+        scenario.
     u : array_like, shape (N,) or (n, N)
         Requested valve command at the sample instants [V], one row per configuration.
     Ts : float
         Sample interval [s].
     x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed, n_sub, method, atol
-        As in :func:`run_loop`.
+        As in :func:`run_loop` (initial state [m, m/s, Pa, -], disturbance force [N], switches,
+        noise seed, RK4 substeps [-], integrator, Rosenbrock tolerances [m, m/s, Pa]).
 
     Returns
     -------
     EmulatorRun
         Arrays of shape (N,) for a 1-D ``u``, else (n, N); ``r``, ``e`` and ``integrals`` are None.
+
+    Raises
+    ------
+    ValueError
+        As :func:`run_loop` (a non-finite command sample is named).
     """
     u = np.asarray(u, dtype=float)
     n = 1 if u.ndim == 1 else u.shape[0]
-    run = run_loop(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction,
-                   valve_lag, seed, n_sub, method, atol)
+    run = _run(None, u, Ts, params, n, x0, disturbance, noise, quantise, saturate, friction, valve_lag, seed,
+               n_sub, method, atol)
     if u.ndim == 1:
         run = replace(run, **{k: getattr(run, k)[0] for k in ("y", "u", "u_cmd") + _STATE_NAMES})
     return run

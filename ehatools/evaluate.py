@@ -2,7 +2,7 @@
 
 An evaluator maps gain sets to ``{"cost": (m,), "<constraint>": (m,), ...}`` and knows its cost
 name, its constraint bounds and their units; :func:`evaluator` builds one on an identified model
-(:func:`ehatools.robust.rig_evaluator` and :func:`ehatools.robust.robust_evaluator` on the emulator).
+(:func:`ehatools.robust.emulator_evaluator` and :func:`ehatools.robust.robust_evaluator` on the emulator).
 Every tuner returns a :class:`TuningResult`, built from its evaluation log by :func:`tuning_result`.
 """
 
@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import command_unit as plant_command_unit, constraint_bounds, integer
+from ._checks import constraint_bounds, integer
+from .defaults import plant_command_unit
 from .criteria import check_constraints, evaluate_criteria, parse_evaluation, violation
 from .table import CRITERIA, criterion_unit
 

@@ -37,10 +37,11 @@ import numpy as np
 
 from ._checks import integer, positive_ts
 from .defaults import TS
-from .emulator import EHAParams, EmulatorRun, run_loop
+from .emulator import EmulatorRun, run_loop
 from .measurement import M_TO_CM
+from .params import EHAParams
 
-__all__ = ["MultisineDesign", "Experiment", "multisine", "run_experiment", "format_csv",
+__all__ = ["MultisineDesign", "Experiment", "multisine", "identification_experiment", "format_csv",
            "write_experiment", "main", "REGENERATE", "DATA_DIR"]
 
 REGENERATE = "python -m ehatools.experiment --out build/eha_multisine.csv"
@@ -125,7 +126,7 @@ def multisine(t, frequencies, amplitude, seed=0):
 
 @dataclass(frozen=True)
 class Experiment:
-    """Result of :func:`run_experiment`.
+    """Result of :func:`identification_experiment`.
 
     Attributes
     ----------
@@ -195,8 +196,8 @@ def _operating_point(design: MultisineDesign, params: EHAParams) -> float:
     return params.stroke / 2 * M_TO_CM if design.offset is None else float(design.offset)
 
 
-def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams(),
-                   method: str = METHOD) -> Experiment:
+def identification_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParams = EHAParams(),
+                              method: str = METHOD) -> Experiment:
     """Run the identification experiment on the emulator.
 
     Parameters
@@ -204,7 +205,7 @@ def run_experiment(design: MultisineDesign = MultisineDesign(), params: EHAParam
     design : MultisineDesign
         Excitation and loop settings.
     params : EHAParams
-        Rig parameters.
+        Emulator parameters.
     method : {"rk4", "rosenbrock"}
         The emulator's integrator (default :data:`METHOD`, with which the shipped record was made).
 
@@ -337,7 +338,7 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         _check_target(Path(args.out), args.force, args.maintainer_overwrite_data)  # before the (5 s) experiment
-        csv_path, json_path = write_experiment(run_experiment(), args.out, args.force,
+        csv_path, json_path = write_experiment(identification_experiment(), args.out, args.force,
                                                args.maintainer_overwrite_data)
     except (FileExistsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

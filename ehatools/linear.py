@@ -33,7 +33,8 @@ import control as ct
 
 from dataclasses import replace
 
-from .emulator import EHAParams, held_pressure, rhs
+from .emulator import held_pressure, rhs
+from .params import EHAParams
 from .measurement import M_TO_CM, cm_per_unit
 
 __all__ = ["linearise", "load_voltage", "FRICTION_MODES"]
@@ -105,10 +106,11 @@ def _jacobian(params, x0, friction):
 
 
 def load_voltage(force, params: EHAParams = EHAParams(), x0=None, friction="local"):
-    """The valve-input load [V] of the linear loop that stands for a load force [N] on the rig.
+    """The valve-input load [V] of the linear loop that stands for a load force [N] on the emulator.
 
-    The linear side's ``reference="load", amplitude=d`` adds ``d`` [V] to the command at the
-    plant input (``y = P (u + d)``); the rig's ``reference="load", amplitude=F`` (or
+    The model's ``reference="load", load_voltage=d`` (:func:`ehatools.closedloop.simulate_batch`)
+    adds ``d`` [V] to the command at the plant input (``y = P (u + d)``); the emulator's
+    ``reference="load", load_force=F`` (:func:`ehatools.emulated_loop.run_closed_loop`; or
     ``disturbance=F``) is a force [N] on the piston that opposes positive motion.  Both drive
     the integrating plant at a steady velocity; ``d = F g_F / g_u`` gives the same one, with
     ``g_u`` and ``g_F`` the steady-state piston velocities per V and per N of the linearised rig

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .loopalgebra import deflate_integrator, loop_polynomials, schur_stable
-from ._checks import command_unit, discrete_siso, position_unit
+from ._checks import discrete_siso
+from .defaults import plant_command_unit, plant_position_unit
 from .table import Criteria, inf_where_unstable
 
 __all__ = ["Margins", "loop_margins", "frequency_grid", "h2_norm", "gain_margin_notes"]
@@ -369,7 +370,7 @@ def loop_margins(plant, gains, derivative="backward", N=None) -> Margins:
     """
     lp = loop_polynomials(plant, gains, derivative=derivative, N=N)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # unstable rows: no warnings
-        return _margins(lp, position_unit(plant), command_unit(plant))
+        return _margins(lp, plant_position_unit(plant), plant_command_unit(plant))
 
 
 def _margins(lp, unit="cm", cunit="V"):

@@ -11,7 +11,7 @@
   MATLAB's ``compare`` fit ``100 (1 - NRMSE)`` %.
 
 All of them work on many configurations at once (numpy over the rows); the
-batch simulations of :mod:`ehatools.closedloop` and :mod:`ehatools.rig` call
+batch simulations of :mod:`ehatools.closedloop` and :mod:`ehatools.emulated_loop` call
 them.  Plots of these numbers live in :mod:`ehatools.plots`.
 """
 

@@ -111,7 +111,7 @@ class PID:
     Both derivative variants are a first-order state ``x_d`` with
     ``x_d(k+1) = a_d*x_d(k) + b_d*e(k)`` and output contribution ``c_d*x_d(k)``, so a single
     kernel (:class:`PIDBank`) serves every gain set, the linear batch simulation
-    (:mod:`ehatools.closedloop`) and the nonlinear rig loop (:mod:`ehatools.rig`).  For the
+    (:mod:`ehatools.closedloop`) and the loop on the nonlinear emulator (:mod:`ehatools.emulated_loop`).  For the
     filtered form this is exactly the Simulink recursion ``f = N(Kd e - x_f);
     u = Kp e + x_i + f; x_i += Ki Ts e; x_f += Ts f``.
 

@@ -213,7 +213,7 @@ class DesignPlan:
         return kw
 
     def run_kw(self, reference="step") -> dict:
-        """Settings of a rig run (:func:`ehatools.run_closed_loop`, :func:`ehatools.rig_evaluator`).
+        """Settings of a rig run (:func:`ehatools.run_closed_loop`, :func:`ehatools.emulator_evaluator`).
 
         Parameters
         ----------

@@ -7,7 +7,7 @@ display.
 
 * identification (:mod:`ehatools.validation`): :func:`plot_io` (Fig. 4),
   :func:`plot_compare` (Fig. 6), :func:`plot_resid` (Fig. 5), :func:`plot_pzmap` (Fig. 7);
-* closed loop (:mod:`ehatools.closedloop`, :mod:`ehatools.rig`):
+* closed loop (:mod:`ehatools.closedloop`, :mod:`ehatools.emulated_loop`):
   :func:`plot_ise_maps`, :func:`plot_response`, :func:`plot_overlay`
   (simulation vs experiment, Figs. 12-13);
 * tuning (:mod:`ehatools.tuning`, :mod:`ehatools.metrics`): :func:`plot_tuning`,

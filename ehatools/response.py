@@ -2,7 +2,7 @@
 
 :class:`Response` is the base of the package's time responses: the linear batch loop
 (:class:`ehatools.closedloop.BatchResponse`), the PID loop on the emulated rig
-(:class:`ehatools.rig.RigResponse`) and the raw emulator record
+(:class:`ehatools.emulated_loop.EmulatedLoopResponse`) and the raw emulator record
 (:class:`ehatools.emulator.EmulatorRun`).  Like python-control's ``TimeResponseData``
 they go from a result to a table or a figure in one call: :meth:`Response.to_frame`
 and :meth:`Response.plot`.

@@ -1,7 +1,7 @@
-"""Robust PID objectives and constraints over rig scenarios.
+"""Robust PID objectives and constraints over emulator scenarios.
 
-A gain set is judged on n_s rig scenarios (:mod:`ehatools.uncertainty`) at once,
-through :func:`ehatools.rig.run_scenarios` (time-domain criteria on the nonlinear
+A gain set is judged on n_s scenarios (:mod:`ehatools.uncertainty`) at once,
+through :func:`ehatools.scenarios.run_scenarios` (time-domain criteria on the nonlinear
 emulator) and, for ``"Ms"``, through :func:`ehatools.margins.loop_margins` on each scenario's linear model
 (:func:`ehatools.linear.linearise`).
 
@@ -19,10 +19,13 @@ level is max_i X_i) or with a stated probability p (its level is the empirical
 p-quantile, ``numpy.quantile(..., method="inverted_cdf")``: level <= bound exactly
 when at least a fraction p of the scenarios satisfy the bound).
 
-The same numbers go to a brute-force sweep (:func:`robust_sweep`) and to any
-tuner, through an :class:`ehatools.evaluate.Evaluator` (:func:`robust_evaluator`;
-:func:`rig_evaluator` for step tests on one emulated rig).  Unstable or failed runs
-count as ``inf`` (never NaN).
+The same numbers go to a brute-force sweep (:func:`robust_sweep`, criteria over a grid of gain
+sets and scenarios: level (e) of docs/guide/simulation.md) and to any tuner, through an
+:class:`ehatools.evaluate.Evaluator` (:func:`robust_evaluator`; :func:`emulator_evaluator` for step
+tests on one emulator, the one-scenario case with a noise draw per experiment: it lives here
+and not beside :func:`ehatools.evaluate.evaluator` because it shares this module's per-scenario
+criteria, and evaluate.py sits below this module, which imports its Evaluator).  Unstable or
+failed runs count as ``inf`` (never NaN).
 """
 
 from __future__ import annotations
@@ -36,18 +39,16 @@ from .evaluate import Evaluator, criteria_units
 from .params import EHAParams
 from .linear import linearise
 from .margins import loop_margins
-from .rig import run_scenarios
+from .scenarios import run_scenarios
 from .table import Criteria
 
-__all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "scenario_criteria", "robust_evaluator",
-           "rig_evaluator", "robust_sweep", "RobustSweep"]
+__all__ = ["AGGREGATES", "SCENARIO_CRITERIA", "aggregate", "constraint_level", "robust_evaluator",
+           "emulator_evaluator", "robust_sweep", "RobustSweep"]
 
 AGGREGATES = ("mean", "worst", "cvar")
 #: The criteria per (scenario, gain set), by their :data:`ehatools.table.CRITERIA` names (same
 #: units): step-response criteria on the emulator, ``"Ms"`` on each scenario's linear model.
 SCENARIO_CRITERIA = ("step_ise", "step_iae", "step_itae", "overshoot", "rise_time", "settling_time", "peak_u", "Ms")
-_STEP = ("overshoot", "rise_time", "settling_time")
-_INTEGRALS = {"step_ise": "ise", "step_iae": "iae", "step_itae": "itae"}
 #: run_scenarios arguments a robust objective fixes itself
 _FIXED = ("gains", "scenarios", "reference", "executor", "chunk_size", "traces")
 
@@ -159,7 +160,7 @@ def constraint_level(values, probability=None):
     return np.quantile(v, probability, axis=0, method="inverted_cdf")
 
 
-def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
+def _scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"), executor=None, chunk_size=None,
                       plants=None, **run_kw) -> Criteria:
     """Criteria of every gain set on every scenario: a table with a scenario axis.
 
@@ -168,20 +169,20 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     gains : array_like, shape (m, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
     scenarios : sequence of EHAParams
-        Rig scenarios.
+        Emulator scenarios.
     names : sequence of str
         From :data:`SCENARIO_CRITERIA` (the names of :data:`ehatools.table.CRITERIA`):
         ``step_ise`` [cm² s], ``step_iae`` [cm s], ``step_itae`` [cm s²] (cm: or ``position_unit``),
         ``overshoot`` [%], ``rise_time`` and ``settling_time`` [s], ``peak_u`` (peak |u|) [V] on the emulator
         (step reference), ``Ms`` [-] on each scenario's linear model.
     executor : concurrent.futures.Executor, optional
-        Runs the emulator chunks (:func:`ehatools.rig.run_scenarios`).
+        Runs the emulator chunks (:func:`ehatools.scenarios.run_scenarios`).
     chunk_size : int, optional
         Loop columns per chunk [-].
     plants : sequence of control systems, optional
         Linear model per scenario for ``"Ms"`` (default :func:`ehatools.linear.linearise`).
     **run_kw
-        Further arguments of :func:`ehatools.rig.run_scenarios` (duration, Ts, amplitude,
+        Further arguments of :func:`ehatools.scenarios.run_scenarios` (duration, Ts, amplitude,
         effects, seed, ...; the reference is the step).
 
     Returns
@@ -193,9 +194,9 @@ def scenario_criteria(gains, scenarios, names=("step_ise", "overshoot", "peak_u"
     """
     names = (names,) if isinstance(names, str) else tuple(names)
     _check_names(names, "names")
-    _check_run_kw(run_kw, "scenario_criteria")
+    _check_run_kw(run_kw, "robust_sweep")
     g = gains_array(gains)
-    scen = _check_scenarios(scenarios, "scenario_criteria")
+    scen = _check_scenarios(scenarios, "robust_sweep")
     out = {}
     stable = np.ones((len(scen), g.shape[0]), dtype=bool)
     timed = [n for n in names if n != "Ms"]
@@ -239,7 +240,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
     Parameters
     ----------
     scenarios : sequence of EHAParams
-        Rig scenarios.
+        Emulator scenarios.
     cost : str
         Criterion from :data:`SCENARIO_CRITERIA` to minimise [its unit].
     aggregate_kind : {"mean", "worst", "cvar"}
@@ -252,8 +253,8 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         None: every constraint must hold in every scenario; else with this probability
         (:func:`constraint_level`).
     executor, chunk_size, plants, **run_kw
-        As in :func:`scenario_criteria` (``plants``: one linear model per scenario for ``"Ms"``,
-        e.g. an identified ARX model for a rig experiment; default the scenarios' linearisations).
+        As in :func:`robust_sweep` (``plants``: one linear model per scenario for ``"Ms"``,
+        e.g. an identified ARX model of a rig; default the scenarios' linearisations).
 
     Returns
     -------
@@ -261,14 +262,14 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
         ``ev(gains (m, 3), seed=None) -> {"cost": (m,), name: (m,) level, ...}``; each level is
         compared with its bound by the tuner (which reads the bounds from ``ev.constraints``).
         ``seed`` replaces the sensor-noise seed for that call: one int for every gain set, or one
-        int per gain set (:func:`ehatools.rig.run_scenarios`).  A gain set whose loop on a
+        int per gain set (:func:`ehatools.scenarios.run_scenarios`).  A gain set whose loop on a
         scenario's linear model is unstable has ``Ms = inf`` there (so it is infeasible under an Ms
         bound) while its emulator criteria keep their values.  ``ev.info["scenarios"]`` holds the
         scenarios.
 
     Examples
     --------
-    A robust cost over sampled rigs for the adaptive tuner::
+    A robust cost over sampled scenarios for the adaptive tuner::
 
         ev = eha.robust_evaluator(eha.sample_scenarios(16, seed=1), cost="step_ise", aggregate_kind="cvar",
                                   constraints={"overshoot": 5.0, "Ms": 1.6})
@@ -287,7 +288,7 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
 
     def values(gains, seed=None):
         kw = run_kw if seed is None else {**run_kw, "seed": seed}      # checked once, by run_scenarios
-        per = scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
+        per = _scenario_criteria(gains, scen, names, executor=executor, chunk_size=chunk_size, plants=plants, **kw)
         out = {"cost": aggregate(per[cost], aggregate_kind, alpha)}
         for name in constraints:
             out[name] = constraint_level(per[name], probability)
@@ -296,11 +297,11 @@ def robust_evaluator(scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.
     return Evaluator(values, cost, constraints, _run_units(cost, constraints, run_kw), info={"scenarios": scen})
 
 
-def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, seed=0, **run_kw) -> Evaluator:
-    """An :class:`Evaluator` whose every gain set is one step test on the emulated rig.
+def emulator_evaluator(params=None, cost="step_ise", constraints=None, plant=None, seed=0, **run_kw) -> Evaluator:
+    """An :class:`Evaluator` whose every gain set is one step test on the emulator.
 
-    Each experiment is a closed-loop step test on the nonlinear emulator
-    (:func:`ehatools.rig.run_closed_loop` with ``params=``) with its own sensor-noise draw: the
+    Each experiment is a closed-loop step test on the nonlinear emulator (the loop of
+    :func:`ehatools.emulated_loop.run_closed_loop` with ``params=``) with its own sensor-noise draw: the
     seeds are spawned, one per experiment, from ``numpy.random.SeedSequence(seed)``, so a batch
     of m gain sets is m separate experiments and a rerun with the same ``seed`` repeats them.
     ``ev.n_evaluations`` counts the experiments run.  ``"Ms"`` is not measurable in a step
@@ -309,7 +310,7 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
     Parameters
     ----------
     params : EHAParams, optional
-        The rig (default the paper's, ``EHAParams()``).
+        The emulator's parameters (default the paper's rig, ``EHAParams()``).
     cost : str
         Criterion to minimise, from :data:`SCENARIO_CRITERIA` [its unit, e.g. cm² s].
     constraints : dict, optional
@@ -319,7 +320,7 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
     seed : int
         Root of the experiments' noise seeds (>= 0).
     **run_kw
-        Further arguments of :func:`ehatools.rig.run_scenarios` (``duration`` [s], ``effects``,
+        Further arguments of :func:`ehatools.scenarios.run_scenarios` (``duration`` [s], ``effects``,
         ``u_limits`` [V] ...; not ``params`` or the reference, which is the step).
 
     Returns
@@ -335,33 +336,33 @@ def rig_evaluator(params=None, cost="step_ise", constraints=None, plant=None, se
 
     Examples
     --------
-    Step tests on the paper's rig, Ms on an identified model ``model``::
+    Step tests on the emulator of the paper's rig, Ms on an identified model ``model``::
 
-        ev = eha.rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model,
+        ev = eha.emulator_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model,
                                duration=10.0, seed=1)
         res = eha.tune_adaptive(ev, bounds, x0=safe_gains, budget=50, noise=True)
         ev.n_evaluations                  # experiments run
     """
     constraints = _check_objective(cost, "mean", 0.9, constraints, None)
-    _check_run_kw(run_kw, "rig_evaluator")
-    rig = EHAParams() if params is None else params
-    if not isinstance(rig, EHAParams):
-        raise ValueError(f"rig_evaluator: params must be one EHAParams, got {type(rig).__name__}")
+    _check_run_kw(run_kw, "emulator_evaluator")
+    emulated = EHAParams() if params is None else params
+    if not isinstance(emulated, EHAParams):
+        raise ValueError(f"emulator_evaluator: params must be one EHAParams, got {type(emulated).__name__}")
     root = np.random.SeedSequence(integer(seed, "seed", minimum=0))
     names = tuple(dict.fromkeys((cost,) + tuple(constraints)))
     plants = None
     if "Ms" in names:
-        plants = [plant] if plant is not None else _linear_plants([rig], run_kw)
+        plants = [plant] if plant is not None else _linear_plants([emulated], run_kw)
     seeds = []
 
     def values(gains):
         own = [int(child.generate_state(1, np.uint64)[0]) for child in root.spawn(len(gains))]
         seeds.extend(own)
-        per = scenario_criteria(gains, [rig], names, plants=plants, seed=own, **run_kw)
+        per = _scenario_criteria(gains, [emulated], names, plants=plants, seed=own, **run_kw)
         return {"cost": per[cost][0], **{n: per[n][0] for n in constraints}}
 
     return Evaluator(values, cost, constraints, _run_units(cost, constraints, run_kw),
-                     info={"params": rig, "seeds": seeds})
+                     info={"params": emulated, "seeds": seeds})
 
 
 @dataclass(frozen=True)
@@ -379,7 +380,8 @@ class RobustSweep:
     feasible : numpy.ndarray of bool, shape (m,)
         Every constraint level <= its bound and the cost finite.
     per_scenario : Criteria
-        The raw values, ``per_scenario[criterion]`` of shape (n_s, m) (:func:`scenario_criteria`).
+        The raw values, ``per_scenario[criterion]`` of shape (n_s, m): every criterion of the cost, the
+        constraints and ``extra`` on every scenario (axes ``("scenario", "set")``).
     best_index : int or None
         Least robust cost among the feasible gain sets; None if none is feasible.
     settings : dict
@@ -435,17 +437,27 @@ class RobustSweep:
 
 
 def robust_sweep(gains, scenarios, cost="step_ise", aggregate_kind="cvar", alpha=0.9, constraints=None,
-                 probability=None, extra=(), executor=None, chunk_size=None, **run_kw) -> RobustSweep:
+                 probability=None, extra=(), executor=None, chunk_size=None, plants=None, **run_kw) -> RobustSweep:
     """Evaluate every gain set on every scenario and pick the robust optimum.
 
     Parameters
     ----------
     gains : DesignSpace or array_like, shape (m, 3)
         Kp [V/cm], Ki [V/(cm s)], Kd [V s/cm] (per ``position_unit`` where given).
-    scenarios, cost, aggregate_kind, alpha, constraints, probability, executor, chunk_size, **run_kw
+    scenarios, cost, aggregate_kind, alpha, constraints, probability
         As in :func:`robust_evaluator`.
     extra : sequence of str
-        Further criteria to keep in ``per_scenario``.
+        Further criteria to keep in ``per_scenario``, from :data:`SCENARIO_CRITERIA`.
+    executor : concurrent.futures.Executor, optional
+        Runs the emulator chunks (:func:`ehatools.scenarios.run_scenarios`).
+    chunk_size : int, optional
+        Loop columns per chunk [-].
+    plants : sequence of control systems, optional
+        Linear model per scenario for ``"Ms"`` [V] -> [cm] (or ``position_unit``); default each
+        scenario's linearisation (:func:`ehatools.linear.linearise`).
+    **run_kw
+        Further arguments of :func:`ehatools.scenarios.run_scenarios` (duration [s], Ts [s], effects,
+        seed, ...; the reference is the step).
 
     Returns
     -------
@@ -458,7 +470,7 @@ def robust_sweep(gains, scenarios, cost="step_ise", aggregate_kind="cvar", alpha
     extra = (extra,) if isinstance(extra, str) else tuple(extra)
     _check_names(extra, "extra")
     names = tuple(dict.fromkeys((cost,) + tuple(constraints) + extra))
-    per = scenario_criteria(g, scenarios, names, executor=executor, chunk_size=chunk_size, **run_kw)
+    per = _scenario_criteria(g, scenarios, names, executor=executor, chunk_size=chunk_size, plants=plants, **run_kw)
     c = aggregate(per[cost], aggregate_kind, alpha)
     levels = {n: constraint_level(per[n], probability) for n in constraints}
     feasible = np.isfinite(c)

@@ -2,7 +2,7 @@
 
 Every per-gain-set result of the package is read from a :class:`Criteria`: a sweep, the loop
 criteria of :func:`ehatools.criteria.evaluate_criteria`, the margins, the scenario criteria of
-:func:`ehatools.robust.scenario_criteria` (with a scenario axis) and ``Response.criteria()``.
+:func:`ehatools.robust.robust_sweep`'s ``per_scenario`` (with a scenario axis) and ``Response.criteria()``.
 """
 
 from __future__ import annotations

@@ -214,8 +214,9 @@ def test_saturated_batch_takes_the_linear_path_only_where_nothing_saturates():
     G = paper.eq18_tf()
     g = np.array([[0.5, 0.05, 0.001], [3.0, 0.5, 0.05], [0.9, 0.0, 0.0], [40.0, 0.0, 0.0]])   # the last unstable
     for ref in ("step", "sine", "load"):
-        auto = eha.simulate_batch(G, g, ref, amplitude=4.0, u_limits=(-2.5, 2.5))
-        loop = eha.simulate_batch(G, g, ref, amplitude=4.0, u_limits=(-2.5, 2.5), method="loop")
+        size = dict(load_voltage=4.0) if ref == "load" else dict(amplitude=4.0)
+        auto = eha.simulate_batch(G, g, ref, u_limits=(-2.5, 2.5), **size)
+        loop = eha.simulate_batch(G, g, ref, u_limits=(-2.5, 2.5), method="loop", **size)
         assert auto.stable.tolist() == loop.stable.tolist()
         ok = auto.stable
         assert auto.ise[ok] == pytest.approx(loop.ise[ok], rel=1e-9)

@@ -35,7 +35,7 @@ def test_ts_bool_complex_text_refused_everywhere(Ts):
     with pytest.raises(ValueError, match="Ts must be a finite number > 0"):
         data(Ts=Ts)
     with pytest.raises(ValueError, match="Ts must be a finite number > 0"):
-        emulator.run_loop(None, np.zeros(3), Ts)
+        emulator.run_open_loop(eha.EHAParams(), np.zeros(3), Ts)
     with pytest.raises(ValueError, match="Ts must be a finite number > 0"):
         eha.PIDBank([[1, 0, 0]], Ts)
 
@@ -87,7 +87,7 @@ def test_small_moving_mass_refused_up_front_by_rk4_naming_the_cause():
     need = int(np.ceil(0.05 * emulator.fastest_eigenvalue(p) / 2.0))
     assert need > emulator.MAX_SUBSTEPS
     with pytest.raises(ValueError, match=rf"too stiff.*needs {need} substeps.*mass = 0.05 kg"):
-        emulator.simulate(p, np.zeros(3), 0.05, method="rk4")
+        emulator.run_open_loop(p, np.zeros(3), 0.05, method="rk4")
     with pytest.raises(ValueError, match="too stiff"):
         eha.run_closed_loop([0.6, 0.05, 0.001], params=p, duration=1.0, method="rk4")
 
@@ -169,8 +169,8 @@ def test_unix_timestamps_at_1ms(tmp_path):
 
 
 def test_float32_ts_accepted_by_the_emulator():
-    run = emulator.simulate(eha.EHAParams(), np.zeros(4), np.float32(0.05))
-    ref = emulator.simulate(eha.EHAParams(), np.zeros(4), 0.05)
+    run = emulator.run_open_loop(eha.EHAParams(), np.zeros(4), np.float32(0.05))
+    ref = emulator.run_open_loop(eha.EHAParams(), np.zeros(4), 0.05)
     np.testing.assert_array_equal(run.y, ref.y)
     assert positive_ts(np.float32(0.05)) == pytest.approx(0.05)
 

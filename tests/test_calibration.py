@@ -7,7 +7,7 @@ import pytest
 
 import ehatools as eha
 from ehatools.calibration import CalibrationWarning, _covariance, calibrate
-from ehatools.emulator import run_loop
+from ehatools.emulator import run_loop, run_open_loop
 from ehatools.experiment import _FREQS, multisine
 from ehatools.pid import PIDBank
 from ehatools.uncertainty import UncertaintyModel
@@ -33,8 +33,8 @@ def record(pt, loop, seed, N=1000, Ts=0.05):
         run = run_loop(PIDBank([[1.0, 0, 0]], Ts), r, Ts, pt, n=1, x0=x0, seed=seed + 100)
         return eha.IOData(u=run.u[0], y=run.y[0], Ts=Ts, extra={"r": r}, input_unit="V", output_unit="cm")
     u = pt.valve_offset + 0.4 * multisine(t, _FREQS, 1.0, seed) / 3
-    run = run_loop(None, u, Ts, pt, n=1, x0=x0, seed=seed + 100)
-    return eha.IOData(u=run.u[0], y=run.y[0], Ts=Ts, input_unit="V", output_unit="cm")
+    run = run_open_loop(pt, u, Ts, x0=x0, seed=seed + 100)
+    return eha.IOData(u=run.u, y=run.y, Ts=Ts, input_unit="V", output_unit="cm")
 
 
 @pytest.fixture(scope="module")

@@ -177,7 +177,7 @@ def test_load_response_against_forced_response(plant_name, derivative, N, method
     assert gains.shape[0] == 50
     nt = 150
     res = simulate_batch(P, gains, reference="load", duration=nt * Ts, derivative=derivative, N=N,
-                         method=method, amplitude=0.5)
+                         method=method, load_voltage=0.5)
     t = np.arange(nt) * Ts
     d = np.full(nt, 0.5)
     np.testing.assert_array_equal(res.r, 0.0)
@@ -204,11 +204,15 @@ def test_step_sweep_reports_peak_command():
         assert sw["peak_u"][i] == pytest.approx(np.max(np.abs(u)), rel=1e-9)
     assert np.isinf(sw["peak_u"][2])
     assert "peak_u [V]" in sw.to_frame().columns
-    ld = sweep(P, gains, "load", duration=10.0)
+    ld = sweep(P, gains, "load", duration=10.0, load_voltage=1.0)
     assert ld.settings["reference"] == "load" and "overshoot" not in ld and np.isfinite(ld["load_ise"][:2]).all()
     assert ld.names == ["load_ise", "load_iae", "load_itae", "load_peak_u"]
-    with pytest.raises(ValueError, match="amplitude"):
-        sweep(P, gains, "load", amplitude=np.nan)
+    with pytest.raises(ValueError, match="load_voltage must be a finite, non-zero load step"):
+        sweep(P, gains, "load", load_voltage=np.nan)
+    with pytest.raises(ValueError, match="needs the load step as load_voltage"):
+        sweep(P, gains, "load")
+    with pytest.raises(ValueError, match="load_voltage is the load step of reference='load'"):
+        sweep(P, gains, "step", load_voltage=1.0)
 
 
 # ----------------------------------------------------------------------------- all criteria, evaluate contract
@@ -224,7 +228,7 @@ def test_criteria_agree_with_sweep_and_margins():
     st = sweep(P, g, "step")
     np.testing.assert_array_equal(c["step_ise"], st["step_ise"])
     np.testing.assert_array_equal(c["peak_u"], st["peak_u"])
-    np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load")["load_iae"])
+    np.testing.assert_array_equal(c["load_iae"], sweep(P, g, "load", load_voltage=1.0)["load_iae"])
     np.testing.assert_array_equal(c["sine_ise"], sweep(P, g, "sine", frequency=0.1)["sine_ise"])
     m = loop_margins(P, g)
     np.testing.assert_array_equal(c["Ms"], m.Ms)

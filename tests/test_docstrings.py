@@ -135,7 +135,7 @@ def test_the_walk_finds_the_public_api():
     names = {n for n, _, _ in CALLABLES}
     for expected in ("iodata.read_csv", "arxmodel.arx", "validation.compare", "design.DesignSpace",
                      "closedloop.sweep", "rbf.RBFNetwork", "rbf.RBFNetwork.fit", "tuning.tune",
-                     "rig.run_closed_loop", "rig.run_scenarios", "table.Criteria.best", "margins.loop_margins",
+                     "emulated_loop.run_closed_loop", "scenarios.run_scenarios", "table.Criteria.best", "margins.loop_margins",
                      "params.EHAParams.table", "pid.PID.bank"):
         assert expected in names
     assert len(names) > 80

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from ehatools.emulator import (EHAParams, fastest_eigenvalue, orifice_sqrt, rhs, simulate, step_batch,
-                               substeps)
+from ehatools.emulator import fastest_eigenvalue, orifice_sqrt, rhs, run_open_loop, step_batch, substeps
+from ehatools.params import EHAParams
 
 P = EHAParams()
 TS = 0.05
@@ -35,7 +35,7 @@ def test_random_commands_match_solve_ivp():
     assert ref[:, 0].min() > 0.01 and ref[:, 0].max() < P.stroke - 0.01
     assert ref[:, 1].max() > 0.15 and ref[:, 1].min() < -0.15       # substantial speeds both ways [m/s]
     assert np.abs(ref[:, 2]).max() < P.supply_pressure
-    run = simulate(P, u, TS, x0=x0, noise=False, quantise=False)
+    run = run_open_loop(P, u, TS, x0=x0, noise=False, quantise=False)
     err = np.abs(run.x_p - ref[:-1, 0]).max()
     assert err <= 1e-3 * P.stroke                                     # 0.1 % of stroke = 0.3 mm
     assert abs(run.x_end[0, 0] - ref[-1, 0]) <= 1e-3 * P.stroke
@@ -50,7 +50,7 @@ def test_valve_calibration_and_no_load_speed():
     np.testing.assert_allclose(orifice_sqrt(dp, P.dp_lam), np.sign(dp) * np.sqrt(np.abs(dp)), rtol=1e-2)
     # no friction, no leakage, no load: steady speed is K sqrt(P_s) / A_p at full command
     p = dataclasses.replace(P, leakage=0.0)
-    run = simulate(p, np.full(6, 10.0), TS, x0=(0.02, 0, 0, 0), noise=False, quantise=False,
+    run = run_open_loop(p, np.full(6, 10.0), TS, x0=(0.02, 0, 0, 0), noise=False, quantise=False,
                    saturate=False, friction=False)
     v_expected = p.flow_gain * orifice_sqrt(p.supply_pressure, p.dp_lam) / p.area
     assert run.v_p[-1] == pytest.approx(v_expected, rel=1e-3)
@@ -58,7 +58,7 @@ def test_valve_calibration_and_no_load_speed():
 
 def test_end_stops_hold_piston_and_bound_pressure():
     u = np.r_[np.full(60, 10.0), np.full(80, -10.0), np.full(20, 10.0)]
-    run = simulate(P, u, TS, noise=False, quantise=False)
+    run = run_open_loop(P, u, TS, noise=False, quantise=False)
     assert run.x_p.min() >= 0.0 and run.x_p.max() <= P.stroke
     assert np.abs(run.P_L).max() <= P.supply_pressure
     assert np.abs(run.x_v).max() <= 1.0
@@ -99,8 +99,8 @@ def test_substeps_resolve_the_fastest_mode():
 
 def test_seeded_noise_is_deterministic():
     u = np.random.default_rng(3).uniform(-2, 2, 40)
-    a, b = simulate(P, u, TS, seed=7), simulate(P, u, TS, seed=7)
-    c = simulate(P, u, TS, seed=8)
+    a, b = run_open_loop(P, u, TS, seed=7), run_open_loop(P, u, TS, seed=7)
+    c = run_open_loop(P, u, TS, seed=8)
     np.testing.assert_array_equal(a.y, b.y)
     assert not np.array_equal(a.y, c.y)
     np.testing.assert_array_equal(a.x_p, c.x_p)       # noise does not touch the plant in open loop
@@ -108,13 +108,13 @@ def test_seeded_noise_is_deterministic():
 
 def test_plant_switches_change_the_response():
     u = np.r_[np.full(10, 4.0), np.full(10, -4.0)]
-    base = simulate(P, u, TS, noise=False, quantise=False)
-    nofric = simulate(P, u, TS, noise=False, quantise=False, friction=False)
-    nolag = simulate(P, u, TS, noise=False, quantise=False, valve_lag=False)
+    base = run_open_loop(P, u, TS, noise=False, quantise=False)
+    nofric = run_open_loop(P, u, TS, noise=False, quantise=False, friction=False)
+    nolag = run_open_loop(P, u, TS, noise=False, quantise=False, valve_lag=False)
     assert np.abs(nofric.x_p - base.x_p).max() > 2e-4
     assert np.abs(nolag.x_p - base.x_p).max() > 1e-3
     np.testing.assert_allclose(nolag.x_v[1:], u[:-1] / P.u_max)   # spool = previous held command
-    over = simulate(P, np.full(5, 15.0), TS, noise=False, quantise=False, saturate=False)
+    over = run_open_loop(P, np.full(5, 15.0), TS, noise=False, quantise=False, saturate=False)
     assert over.x_v[-1] > 1.2                       # an unsaturated command overdrives the spool
 
 
@@ -132,23 +132,23 @@ def test_batch_columns_equal_single_runs():
 def test_non_finite_inputs_raise_instead_of_nan_states():
     u = np.r_[np.zeros(5), np.nan, np.zeros(5)]
     with pytest.raises(ValueError, match=r"r: sample 5 is not finite"):
-        simulate(P, u, TS, noise=False)
+        run_open_loop(P, u, TS, noise=False)
     with pytest.raises(ValueError, match=r"disturbance: sample 0 is not finite"):
-        simulate(P, np.zeros(5), TS, disturbance=np.nan)
+        run_open_loop(P, np.zeros(5), TS, disturbance=np.nan)
     d = np.zeros(5)
     d[3] = np.inf
     with pytest.raises(ValueError, match=r"disturbance: sample 3 is not finite"):
-        simulate(P, np.zeros(5), TS, disturbance=d)
+        run_open_loop(P, np.zeros(5), TS, disturbance=d)
     for x0, name in [((np.nan, 0, 0, 0), "x_p"), ((0.1, np.nan, 0, 0), "v_p"), ((0.1, 0, 0, np.inf), "x_v")]:
         with pytest.raises(ValueError, match=f"x0: state {name} is not finite"):
-            simulate(P, np.zeros(5), TS, x0=x0)
+            run_open_loop(P, np.zeros(5), TS, x0=x0)
     with pytest.raises(ValueError, match="x0: position"):
-        simulate(P, np.zeros(5), TS, x0=(0.31, 0, 0, 0))
+        run_open_loop(P, np.zeros(5), TS, x0=(0.31, 0, 0, 0))
     with pytest.raises(ValueError, match=r"x0: load pressure P_L"):
-        simulate(P, np.zeros(5), TS, x0=(0.1, 0, 1.5 * P.supply_pressure, 0))
+        run_open_loop(P, np.zeros(5), TS, x0=(0.1, 0, 1.5 * P.supply_pressure, 0))
     for Ts in (0.0, -0.05, np.inf, np.nan):
         with pytest.raises(ValueError, match="Ts"):
-            simulate(P, np.zeros(5), Ts)
+            run_open_loop(P, np.zeros(5), Ts)
 
 
 def test_rhs_terms_leakage_friction_disturbance():
@@ -186,18 +186,18 @@ def test_too_stiff_parameters_raise_naming_eigenvalue_and_substeps():
     with pytest.raises(ValueError, match=rf"too stiff.*\|lambda\| = .* 1/s needs {need} substeps"):
         substeps(stiff, TS)
     with pytest.raises(ValueError, match="too stiff"):
-        simulate(stiff, np.zeros(3), TS, method="rk4")              # refused before integrating
+        run_open_loop(stiff, np.zeros(3), TS, method="rk4")              # refused before integrating
     # the L-stable Rosenbrock default integrates the same stiff rig (a mass of 1 mg) in a few steps
-    run = simulate(stiff, np.zeros(3), TS, noise=False, quantise=False)
+    run = run_open_loop(stiff, np.zeros(3), TS, noise=False, quantise=False)
     assert np.all(np.isfinite(run.x_p)) and np.all(run.x_p == P.stroke / 2)
     assert substeps(P, TS) == int(np.ceil(TS * fastest_eigenvalue(P) / 2.0)) <= 20000
 
 
 def test_unknown_method_and_substeps_with_rosenbrock_are_refused():
     with pytest.raises(ValueError, match=r"method must be one of \('rosenbrock', 'rk4'\), got 'euler'"):
-        simulate(P, np.zeros(3), TS, method="euler")
+        run_open_loop(P, np.zeros(3), TS, method="euler")
     with pytest.raises(ValueError, match="n_sub .* applies to method='rk4' only"):
-        simulate(P, np.zeros(3), TS, n_sub=10)
+        run_open_loop(P, np.zeros(3), TS, n_sub=10)
     with pytest.raises(ValueError, match="method must be one of"):
         step_batch(np.zeros((4, 1)), 0.0, TS, P, method="RK4")
 
@@ -207,7 +207,7 @@ def test_rosenbrock_step_limit_names_the_column(monkeypatch):
     monkeypatch.setattr(emulator, "MAX_STEPS", 1)
     u = np.r_[np.zeros(5), np.full(5, 5.0)]
     with pytest.raises(ValueError, match=r"too stiff for the Rosenbrock integrator at column 0, sample \d+"):
-        simulate(P, u, TS, noise=False)
+        run_open_loop(P, u, TS, noise=False)
 
 
 def test_rosenbrock_matches_rk4_and_a_tight_reference_on_an_open_loop_run():
@@ -221,8 +221,8 @@ def test_rosenbrock_matches_rk4_and_a_tight_reference_on_an_open_loop_run():
                         rtol=1e-10, atol=[1e-13, 1e-12, 1e-4, 1e-13])
         x.append(sol.y[:, -1])
     ref = np.array(x)[:-1, 0]
-    ros = simulate(P, u, TS, noise=False, quantise=False)
-    rk4 = simulate(P, u, TS, noise=False, quantise=False, method="rk4")
+    ros = run_open_loop(P, u, TS, noise=False, quantise=False)
+    rk4 = run_open_loop(P, u, TS, noise=False, quantise=False, method="rk4")
     assert np.ptp(ref) > 0.01                                      # the piston really moves (> 1 cm)
     assert np.abs(ros.x_p - ref).max() < 1e-6                      # [m]: within 1 um of the reference
     assert np.abs(rk4.x_p - ref).max() < 1e-6
@@ -248,8 +248,8 @@ def test_default_start_holds_a_constant_load():
     centred and no leakage the piston does not move; started at P_L = 0 the load first sinks."""
     p = dataclasses.replace(P, load_force=3000.0, leakage=0.0)
     u = np.zeros(40)
-    held = simulate(p, u, TS, noise=False, quantise=False)
-    unheld = simulate(p, u, TS, x0=(p.stroke / 2, 0.0, 0.0, 0.0), noise=False, quantise=False)
+    held = run_open_loop(p, u, TS, noise=False, quantise=False)
+    unheld = run_open_loop(p, u, TS, x0=(p.stroke / 2, 0.0, 0.0, 0.0), noise=False, quantise=False)
     assert np.abs(held.x_p - p.stroke / 2).max() < 1e-9
     assert np.abs(unheld.x_p - p.stroke / 2).max() > 1e-4                # [m]: 0.29 mm before the pressure builds
     assert held.P_L[0] == pytest.approx(3000.0 / p.area, rel=1e-12)
@@ -274,7 +274,7 @@ def test_pidbank_states_carry_into_and_out_of_the_compiled_loop():
 def test_rosenbrock_spool_follows_the_exact_first_order_lag():
     """The spool is eq. (9)'s closed-form solution over each interval, also across a sign change."""
     u = np.r_[np.full(6, 4.0), np.full(6, -3.0), np.zeros(4)]
-    run = simulate(P, u, TS, noise=False, quantise=False)
+    run = run_open_loop(P, u, TS, noise=False, quantise=False)
     decay = np.exp(-TS / P.valve_tau)
     x_inf = (P.command_gain * u - P.valve_offset) / P.u_max
     expected = np.empty(u.size + 1)
@@ -310,12 +310,12 @@ def test_rosenbrock_step_is_third_order_with_the_moving_spool():
 
 def test_rosenbrock_tolerances_are_checked_and_tighten_the_run():
     with pytest.raises(ValueError, match="atol .* applies to method='rosenbrock' only"):
-        simulate(P, np.zeros(3), TS, method="rk4", atol=(1e-7, 1e-5, 1e9))
+        run_open_loop(P, np.zeros(3), TS, method="rk4", atol=(1e-7, 1e-5, 1e9))
     for bad in [(1e-7, 1e-5), (1e-7, 0.0, 1e9), (1e-7, float("nan"), 1e9), "tight"]:
         with pytest.raises(ValueError, match=r"atol must be 3 positive tolerances for \(x_p \[m\], v_p"):
-            simulate(P, np.zeros(3), TS, atol=bad)
+            run_open_loop(P, np.zeros(3), TS, atol=bad)
     u = np.repeat(np.random.default_rng(5).uniform(-8, 8, 6), 4)
-    ref = simulate(P, u, TS, noise=False, quantise=False, method="rk4", n_sub=400).x_p
-    loose = simulate(P, u, TS, noise=False, quantise=False).x_p
-    tight = simulate(P, u, TS, noise=False, quantise=False, atol=(3e-9, 3e-7, 1e9)).x_p
+    ref = run_open_loop(P, u, TS, noise=False, quantise=False, method="rk4", n_sub=400).x_p
+    loose = run_open_loop(P, u, TS, noise=False, quantise=False).x_p
+    tight = run_open_loop(P, u, TS, noise=False, quantise=False, atol=(3e-9, 3e-7, 1e9)).x_p
     assert np.abs(tight - ref).max() < 0.1 * np.abs(loose - ref).max()

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ehatools.emulator import EHAParams
+from ehatools.params import EHAParams
 from ehatools.experiment import SIDECAR_ONLY_FIELDS, MultisineDesign, main, multisine
 
 DATA = Path(__file__).resolve().parents[1] / "data"

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ehatools.arxmodel import arx
-from ehatools.emulator import EHAParams
-from ehatools.experiment import MultisineDesign, run_experiment
+from ehatools.params import EHAParams
+from ehatools.experiment import MultisineDesign, identification_experiment
 from ehatools.iodata import IOData
 from ehatools.linear import linearise
 from ehatools.uncertainty import sample_scenarios
@@ -22,7 +22,7 @@ BAND_MAG_TOL, BAND_PHASE_TOL = 0.10, 5.0            # inside the excited band (<
 def test_linear_model_matches_arx_of_the_scenario(params):
     lin = linearise(params, Ts=TS)
     assert lin.dt == TS and lin.ninputs == 1 and lin.noutputs == 1
-    exp = run_experiment(MultisineDesign(), params, method="rosenbrock")   # the shipped experiment on this rig
+    exp = identification_experiment(MultisineDesign(), params, method="rosenbrock")   # the shipped experiment on this rig
     model = arx(IOData(exp.u, exp.y, TS).detrend(), 2, 2, 1)         # integrator + valve lag
     z = np.exp(1j * W * TS)
     h_lin, h_arx = lin(z), model.to_tf()(z)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ehatools.emulator import EHAParams
+from ehatools.params import EHAParams
 from ehatools.measurement import dac, sensor
 
 P = EHAParams()

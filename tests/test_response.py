@@ -1,4 +1,4 @@
-"""One response protocol: BatchResponse, RigResponse and EmulatorRun share orientation and methods."""
+"""One response protocol: BatchResponse, EmulatedLoopResponse and EmulatorRun share orientation and methods."""
 
 import matplotlib
 
@@ -12,10 +12,11 @@ import pytest
 
 from ehatools import paper
 from ehatools.closedloop import BatchResponse, simulate_batch
-from ehatools.emulator import EHAParams, EmulatorRun, run_loop, simulate
+from ehatools.emulator import EmulatorRun, run_loop, run_open_loop
+from ehatools.params import EHAParams
 from ehatools.metrics import ErrorIntegrals, error_integrals
 from ehatools.response import ClosedLoopResponse, Response
-from ehatools.rig import RigResponse, run_closed_loop
+from ehatools.emulated_loop import EmulatedLoopResponse, run_closed_loop
 
 P = EHAParams()
 TS = 0.05
@@ -27,13 +28,13 @@ def responses():
     lin = simulate_batch(paper.eq18_tf(), GAINS, "step", duration=2.0)
     rig = run_closed_loop(GAINS, duration=2.0, seed=1)
     u = np.vstack([np.full(30, 2.0), np.full(30, -1.0), np.linspace(-3, 3, 30)])
-    emu = simulate(P, u, TS, noise=False, quantise=False)
+    emu = run_open_loop(P, u, TS, noise=False, quantise=False)
     return lin, rig, emu
 
 
 def test_every_run_is_a_response_in_one_orientation(responses):
     lin, rig, emu = responses
-    assert isinstance(lin, BatchResponse) and isinstance(rig, RigResponse) and isinstance(emu, EmulatorRun)
+    assert isinstance(lin, BatchResponse) and isinstance(rig, EmulatedLoopResponse) and isinstance(emu, EmulatorRun)
     assert all(isinstance(x, Response) for x in responses)
     assert isinstance(lin, ClosedLoopResponse) and isinstance(rig, ClosedLoopResponse)
     for res, n in ((lin, 2), (rig, 2), (emu, 3)):
@@ -48,16 +49,16 @@ def test_emulator_rows_are_the_configurations():
     """A row of a batch open-loop run equals the single run of that row's command."""
     u = np.vstack([np.full(20, 3.0), np.r_[np.full(10, -2.0), np.full(10, 4.0)]])
     d = np.vstack([np.zeros(20), np.full(20, 400.0)])
-    batch = simulate(P, u, TS, disturbance=d, noise=False, quantise=False)
+    batch = run_open_loop(P, u, TS, disturbance=d, noise=False, quantise=False)
     for j in range(2):
-        one = simulate(P, u[j], TS, disturbance=d[j], noise=False, quantise=False)
+        one = run_open_loop(P, u[j], TS, disturbance=d[j], noise=False, quantise=False)
         np.testing.assert_allclose(batch.x_p[j], one.x_p, rtol=0, atol=1e-12)
         np.testing.assert_allclose(batch.y[j], one.y, rtol=0, atol=1e-12)
     assert batch.r is None and batch.e is None and batch.integrals is None
     with pytest.raises(ValueError, match="open-loop"):
         batch.ise
     with pytest.raises(ValueError, match=r"\(2, 20\) \(configurations x samples\)"):
-        simulate(P, u, TS, disturbance=d.T)
+        run_open_loop(P, u, TS, disturbance=d.T)
 
 
 def test_rig_disturbance_per_gain_set_reaches_its_row():
@@ -104,7 +105,7 @@ def test_to_frame_is_long_format_with_units(responses):
     fe = emu.to_frame()
     assert {"x_p [m]", "P_L [Pa]", "u_cmd [V]"} <= set(fe.columns) and "r [cm]" not in fe.columns
     np.testing.assert_array_equal(fe[fe["set"] == 2]["x_p [m]"], emu.x_p[2])
-    one = simulate(P, np.full(10, 1.0), TS, noise=False)
+    one = run_open_loop(P, np.full(10, 1.0), TS, noise=False)
     assert one.y.shape == (10,) and (one.to_frame()["set"] == 0).all()
 
 

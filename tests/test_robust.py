@@ -6,11 +6,10 @@ import pytest
 from ehatools import paper
 from ehatools.margins import loop_margins
 from ehatools.linear import linearise
-from ehatools.rig import run_closed_loop
+from ehatools.emulated_loop import run_closed_loop
 from ehatools.evaluate import Evaluator
 from ehatools.params import EHAParams
-from ehatools.robust import (aggregate, constraint_level, rig_evaluator, robust_evaluator, robust_sweep,
-                             scenario_criteria)
+from ehatools.robust import aggregate, constraint_level, emulator_evaluator, robust_evaluator, robust_sweep
 from ehatools.uncertainty import sample_scenarios
 
 RNG = np.random.default_rng(0)
@@ -164,9 +163,9 @@ def test_adaptive_tuner_takes_the_robust_evaluate(scen):
     assert res.feasible == (out["overshoot"][0] <= 10.0)
 
 
-def test_rig_evaluator_gives_every_experiment_its_own_seed():
+def test_emulator_evaluator_gives_every_experiment_its_own_seed():
     model = linearise(EHAParams())
-    ev = rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0, seed=7)
+    ev = emulator_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0, seed=7)
     assert isinstance(ev, Evaluator) and ev.units["cost"] == "cm² s" and ev.units["overshoot"] == "%"
     g = np.array([(0.9, 0.04, 0.009)] * 2)
     first = ev(g)
@@ -178,13 +177,13 @@ def test_rig_evaluator_gives_every_experiment_its_own_seed():
         assert first["cost"][i] == pytest.approx(one.ise[0], rel=1e-12)
         assert first["overshoot"][i] == pytest.approx(one.step.overshoot[0], rel=1e-12)
     np.testing.assert_allclose(first["Ms"], loop_margins(model, g).Ms, rtol=1e-12)
-    again = rig_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0,
+    again = emulator_evaluator(cost="step_ise", constraints={"overshoot": 5.0, "Ms": 1.6}, plant=model, duration=2.0,
                           seed=7)
     np.testing.assert_array_equal(again(g)["cost"], first["cost"])    # same root seed, same experiments
     assert second["cost"][0] not in first["cost"]
     with pytest.raises(ValueError, match="seed must be >= 0"):
-        rig_evaluator(seed=-1)
+        emulator_evaluator(seed=-1)
     with pytest.raises(ValueError, match="unknown setting 'durtion'"):
-        rig_evaluator(durtion=2.0)
+        emulator_evaluator(durtion=2.0)
     with pytest.raises(ValueError, match="params must be one EHAParams"):
-        rig_evaluator(params=[EHAParams()])
+        emulator_evaluator(params=[EHAParams()])

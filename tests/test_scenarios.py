@@ -8,8 +8,10 @@ import pytest
 
 import ehatools as eha
 from ehatools import paper
-from ehatools.emulator import EHAParams, ParamColumns
-from ehatools.rig import ScenarioResponse, run_closed_loop, run_scenarios
+from ehatools.emulator import ParamColumns
+from ehatools.params import EHAParams
+from ehatools.emulated_loop import run_closed_loop
+from ehatools.scenarios import ScenarioResponse, run_scenarios
 from ehatools.uncertainty import sample_scenarios
 
 GAINS = paper.D_LARGE.gains[::97]                 # 17 gain sets spread over D'

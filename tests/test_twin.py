@@ -97,8 +97,8 @@ def test_a_twin_of_a_record_in_mm_answers_in_mm(shipped):
     np.testing.assert_allclose(b.y, 10 * a.y, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(b.integrals.ise, 100 * a.integrals.ise, rtol=1e-9)
     assert b.position_unit == "mm" and "Kp [V/mm]" in b.to_frame().columns
-    ms_cm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05)(g)["Ms"]
-    ms_mm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05,
+    ms_cm = eha.emulator_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05)(g)["Ms"]
+    ms_mm = eha.emulator_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05,
                               position_unit="mm")(g / 10)["Ms"]
     np.testing.assert_allclose(ms_mm, ms_cm, rtol=1e-9)
 

@@ -117,6 +117,6 @@ def test_tuners_keep_the_weights_while_they_tune():
     assert res.cost == pytest.approx(eha.sweep(P, [res.gains], b=1.0, c=0.0)["step_ise"][0], rel=1e-12)
     assert res.cost != pytest.approx(eha.sweep(P, [res.gains])["step_ise"][0], rel=1e-6)
     g = np.array([[0.8, 0.05, 0.02]])
-    ev = eha.rig_evaluator(cost="step_ise", duration=0.5, b=1.0, c=0.0, effects={"noise": False})
+    ev = eha.emulator_evaluator(cost="step_ise", duration=0.5, b=1.0, c=0.0, effects={"noise": False})
     run = eha.run_closed_loop(g, duration=0.5, b=1.0, c=0.0, effects={"noise": False})
     assert ev(g)["cost"][0] == pytest.approx(run.integrals.ise[0], rel=1e-12)

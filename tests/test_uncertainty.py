@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ehatools.emulator import EHAParams
+from ehatools.params import EHAParams
 from ehatools.uncertainty import DEFAULT_RANGES, Range, UncertaintyModel, one_at_a_time, sample_scenarios
 
 

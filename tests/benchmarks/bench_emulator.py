@@ -144,8 +144,8 @@ def bench_accuracy(n_runs=20, duration=10.0):
             print(f"  seed {seed}: comes within 1 cm of a stop ({ref[:, 0].min():.3f}..{ref[:, 0].max():.3f} m), "
                   f"replaced by the next seed")
             continue
-        run = emulator.simulate(P, u, Ts, noise=False, quantise=False)
-        rk4 = emulator.simulate(P, u, Ts, noise=False, quantise=False, method="rk4")
+        run = emulator.run_open_loop(P, u, Ts, noise=False, quantise=False)
+        rk4 = emulator.run_open_loop(P, u, Ts, noise=False, quantise=False, method="rk4")
         worst.append((np.abs(run.x_p - ref[:-1, 0]).max(), np.abs(rk4.x_p - ref[:-1, 0]).max()))
     w = np.array(worst) * 1e6
     print(f"accuracy: {len(w)} open-loop runs of {duration:g} s (seeds 0..{seed}) against LSODA (rtol 1e-10, {t_ref:.0f} s): "
@@ -169,9 +169,9 @@ def bench_scenarios(n_scenarios=16):
 def bench_long_run():
     Ts, n = 0.02, 16060
     u = 2.0 * np.sin(2 * np.pi * 0.2 * np.arange(n) * Ts)
-    emulator.simulate(P, u[:10], Ts)                                  # warm-up
-    best, _ = best_of(lambda: emulator.simulate(P, u, Ts), 3)
-    _, t_rk4 = _timed(emulator.simulate, P, u, Ts, method="rk4")
+    emulator.run_open_loop(P, u[:10], Ts)                                  # warm-up
+    best, _ = best_of(lambda: emulator.run_open_loop(P, u, Ts), 3)
+    _, t_rk4 = _timed(emulator.run_open_loop, P, u, Ts, method="rk4")
     print(f"long_run: one open-loop run of {n} samples at Ts = {Ts} s: rosenbrock {best * 1e3:.1f} ms "
           f"(best of 3; target <= 50 ms), rk4 {t_rk4:.1f} s -> {t_rk4 / best:.0f}x")
 

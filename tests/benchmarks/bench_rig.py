@@ -4,7 +4,7 @@ Run ``python tests/benchmarks/bench_rig.py [n_baseline]``.  Both run in the same
 process: a unit step (1 cm) from mid-stroke, 10 s (200 samples of Ts = 0.05 s),
 all effects on (sensor noise, quantisation, saturation, friction, valve lag).
 
-* batch: :func:`ehatools.rig.run_closed_loop` on all of ``paper.D_LARGE`` at
+* batch: :func:`ehatools.emulated_loop.run_closed_loop` on all of ``paper.D_LARGE`` at
   once (RK4 substeps on (4, 1560) state arrays);
 * baseline: the naive loop, one configuration at a time, the same PIDBank,
   sensor and DAC, and ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-6,
@@ -21,10 +21,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ehatools import paper
-from ehatools.emulator import EHAParams, rhs
+from ehatools.emulator import rhs
+from ehatools.params import EHAParams
 from ehatools.measurement import dac, sensor
 from ehatools.pid import PIDBank
-from ehatools.rig import run_closed_loop
+from ehatools.emulated_loop import run_closed_loop
 
 __all__ = []
 

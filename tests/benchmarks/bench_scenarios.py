@@ -36,7 +36,8 @@ except ImportError:       # then the workers' CPU is not measured (NaN)
     psutil = None
 
 from ehatools import paper
-from ehatools.rig import run_closed_loop, run_scenarios
+from ehatools.emulated_loop import run_closed_loop
+from ehatools.scenarios import run_scenarios
 from ehatools.uncertainty import sample_scenarios
 
 __all__ = []

@@ -1,14 +1,16 @@
-"""Tests of ehatools.rig: the PID loop on the emulator against scipy, batching, seeds, switches."""
+"""Tests of ehatools.emulated_loop: the PID loop on the emulator against scipy, batching, seeds, switches."""
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from ehatools import paper
-from ehatools.emulator import EHAParams, rhs
+from ehatools.emulator import rhs
+from ehatools.params import EHAParams
 from ehatools.measurement import dac
 from ehatools.pid import PIDBank
-from ehatools.rig import EFFECTS, effects_study, run_closed_loop, run_scenarios
+from ehatools.emulated_loop import EFFECTS, effects_study, run_closed_loop
+from ehatools.scenarios import run_scenarios
 
 P = EHAParams()
 TS = 0.05
@@ -159,14 +161,15 @@ def test_bad_arguments():
 
 
 def test_load_step_is_a_reference_on_both_sides():
-    """reference="load": r = 0 and a load step, [N] on the rig, [V] at the valve input on the model;
-    load_voltage converts one into the other (the same steady drift of the open integrator)."""
+    """reference="load": r = 0 and a load step, load_force [N] on the emulator, load_voltage [V] at the
+    valve input on the model; linear.load_voltage converts one into the other (the same steady drift
+    of the open integrator)."""
     from ehatools.closedloop import simulate_batch
     from ehatools.linear import linearise, load_voltage
 
     g = [(2.0, 0.0, 0.0)]
     off = {"noise": False, "quantise": False}
-    load = run_closed_loop(g, reference="load", amplitude=3000.0, duration=20.0, effects=off)
+    load = run_closed_loop(g, reference="load", load_force=3000.0, duration=20.0, effects=off)
     same = run_closed_loop(g, reference=np.zeros(400), disturbance=3000.0, duration=20.0, effects=off)
     np.testing.assert_array_equal(load.y, same.y)
     assert load.reference_kind == "load" and load.step is None
@@ -174,15 +177,19 @@ def test_load_step_is_a_reference_on_both_sides():
     assert c.names == ["load_ise", "load_iae", "load_itae", "load_peak_u"] and c["load_iae"][0] > 0
     d = load_voltage(3000.0)
     assert d < 0                                       # the force opposes positive motion
-    lin = simulate_batch(linearise(), g, reference="load", amplitude=d, duration=20.0)
+    lin = simulate_batch(linearise(), g, reference="load", load_voltage=d, duration=20.0)
     # P control of an integrator: the load leaves the offset y = d / Kp on both sides (measured 9 %
     # apart at 3000 N: the orifice's flow gain falls with the load pressure the force needs)
     assert load.y[0, -1] == pytest.approx(lin.y[0, -1], rel=0.12)
     assert lin.y[0, -1] == pytest.approx(d / 2.0, rel=0.02)
     with pytest.raises(ValueError, match="not also as disturbance"):
-        run_closed_loop(g, reference="load", amplitude=3000.0, disturbance=1.0, duration=1.0)
-    with pytest.raises(ValueError, match="load amplitude"):
-        run_closed_loop(g, reference="load", amplitude=0.0, duration=1.0)
+        run_closed_loop(g, reference="load", load_force=3000.0, disturbance=1.0, duration=1.0)
+    with pytest.raises(ValueError, match="load_force must be a finite, non-zero load step"):
+        run_closed_loop(g, reference="load", load_force=0.0, duration=1.0)
+    with pytest.raises(ValueError, match="needs the load step as load_force"):
+        run_closed_loop(g, reference="load", duration=1.0)
+    with pytest.raises(ValueError, match="load_force is the load step of reference='load'"):
+        run_closed_loop(g, load_force=3000.0, duration=1.0)
 
 
 def test_non_finite_settings_raise():
