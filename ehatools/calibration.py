@@ -89,7 +89,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .emulator import ParamColumns, held_pressure, run_loop
+from .emulator import ParamColumns, held_pressure, run_loop, run_open_loop
 from .identifiability import CHI2_95, Whiteness, profile_check, profile_points, whiteness
 from .progress import progress_bar
 from .iodata import IOData
@@ -511,8 +511,12 @@ def _run(p, exp, controller, length_scale, x0, stop, noise=False, seed=0, record
         if np.any(off != 0):
             shift = off * length_scale * M_TO_CM
             drive = drive[None, :] - shift[:, None] if np.any(off != off[0]) or n > 1 else drive - shift[0]
-    run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed,
-                   atol=_ATOL)
+    if bank is None:
+        run = run_open_loop(params, np.broadcast_to(drive, (n, drive.shape[-1])), exp.data.Ts, x0=x0, noise=noise,
+                            quantise=False, seed=seed, atol=_ATOL)
+    else:
+        run = run_loop(bank, drive, exp.data.Ts, params, n=n, x0=x0, noise=noise, quantise=False, seed=seed,
+                       atol=_ATOL)
     to_rec = 1.0 / (length_scale * M_TO_CM)
     if not record:
         return run.y * to_rec + off[:, None], run.x_p

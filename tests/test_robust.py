@@ -62,9 +62,9 @@ def scen():
     return sample_scenarios(6, seed=2)
 
 
-def test_scenario_criteria_and_evaluate_contract(scen):
+def test_per_scenario_criteria_and_evaluate_contract(scen):
     g = paper.D_LARGE.gains[::300]
-    per = scenario_criteria(g, scen, ("step_ise", "overshoot", "peak_u", "Ms"), duration=3.0)
+    per = robust_sweep(g, scen, "step_ise", extra=("overshoot", "peak_u", "Ms"), duration=3.0).per_scenario
     assert per.axes == ("scenario", "set") and per.names == ["step_ise", "overshoot", "peak_u", "Ms"]
     assert all(per[n].shape == (6, g.shape[0]) for n in per.names) and per.stable.shape == (6, g.shape[0])
     df = per.to_frame()
