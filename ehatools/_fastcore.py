@@ -1,4 +1,4 @@
-"""Compiled core of the rig emulator (private; used by :mod:`ehatools.emulator` only).
+"""Compiled core of the emulator (private; used by :mod:`ehatools.emulator` only).
 
 The right-hand side of :func:`ehatools.emulator.rhs`, written per column as scalar code.
 Within a sample interval the command is held, so the spool follows eq. (9)'s exact

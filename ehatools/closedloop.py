@@ -331,7 +331,7 @@ def simulate_batch(plant, gains, reference="step", duration=HORIZON, u_limits=No
         PIDBank loop.
     load_voltage : float, optional
         ``reference="load"`` only (and required there): the load step at the plant input [V, the
-        plant's command unit]; a load force [N] on the emulated rig converts with
+        plant's command unit]; a load force [N] on the emulator converts with
         :func:`ehatools.linear.load_voltage`.
 
     Returns

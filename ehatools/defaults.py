@@ -1,7 +1,7 @@
 """Shared defaults of the workbook, in one place that every module reads.
 
 * :data:`TS` -- the paper's sampling time, 0.05 s (20 Hz; the identification
-  record and the rig loop).
+  record and the emulator's loop).
 * :data:`HORIZON` -- the closed-loop horizon of the sweeps and emulator runs, 10 s
   (the paper's step responses, Figs. 8-13).
 * :data:`U_MAX` and :data:`U_LIMITS` -- the valve command range, +-10 V

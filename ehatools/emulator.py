@@ -54,7 +54,7 @@ each interval (the command is held) and (x_p, v_p, P_L) take error-controlled st
 Runge-Kutta (RK4) with ``n_sub`` substeps per sample interval, vectorised over
 configurations (state arrays ``(4, n)``; the sampled record :class:`EmulatorRun` is
 (n, N), the orientation of :mod:`ehatools.response`).
-Scenario batches: a :class:`ParamColumns` gives each column its own rig
+Scenario batches: a :class:`ParamColumns` gives each column its own emulator
 parameters (the RHS constants become (n,) arrays) and ``n_sub`` may be an array,
 each column taking its own substeps (:func:`step_batch`).
 The substep is sized from the fastest eigenvalue of the Jacobian over the
@@ -160,8 +160,8 @@ def rosenbrock_atol(atol, method):
 MAX_SUBSTEPS = 2000  # RK4 substeps per sample beyond which the parameters are refused as too stiff
 # Why 2000: one RK4 substep of one configuration costs about 0.1 ms here (measured: 1000 substeps of one
 # sample in 0.11 s), so 2000 substeps are about 0.2 s per sample, 45 s for a 10 s run at Ts = 0.05 s.
-# A stiffer rig (e.g. a 0.05 kg moving mass: about 1e4 substeps, over 200 s per run) is refused up front
-# with the cause named, instead of running for minutes.  The nominal rig needs 42.
+# A stiffer configuration (e.g. a 0.05 kg moving mass: about 1e4 substeps, over 200 s per run) is refused up front
+# with the cause named, instead of running for minutes.  The nominal parameters need 42.
 _STATE_NAMES = ("x_p", "v_p", "P_L", "x_v")
 
 #: Error weights of the Rosenbrock step control: the largest accepted local error estimate per step
@@ -227,7 +227,7 @@ COMMON_FIELDS = ("stroke", "u_max", "daq_range", "daq_bits", "sensor_span", "sen
 
 
 class ParamColumns:
-    """Rig parameters per state column: column j is integrated with ``scenarios[index[j]]``.
+    """Emulator parameters per state column: column j is integrated with ``scenarios[index[j]]``.
 
     The scenario batch of :func:`ehatools.scenarios.run_scenarios`: the constants of
     :func:`rhs` become arrays of shape (n,) (one value per column), so gain sets
@@ -238,7 +238,7 @@ class ParamColumns:
     Parameters
     ----------
     scenarios : sequence of EHAParams
-        The rig scenarios [-].
+        The scenarios (emulator parameters) [-].
     index : array_like of int, shape (n,)
         Scenario of each column [-].
 
@@ -353,7 +353,7 @@ def rhs(x, u, d, params: EHAParams, friction: bool = True):
     d : array_like, shape (n,) or scalar
         External disturbance force d_u [N] (opposes positive motion, eq. (4)).
     params : EHAParams or ParamColumns
-        Rig parameters (a :class:`ParamColumns` gives each column its own scenario).
+        Emulator parameters (a :class:`ParamColumns` gives each column its own scenario).
     friction : bool
         Include viscous and Coulomb friction.
 
@@ -395,7 +395,7 @@ def fastest_eigenvalue(params: EHAParams, friction: bool = True) -> float:
     ----------
     params : EHAParams
     friction : bool
-        Include friction (its tanh slope at v = 0 is the fastest mode of the nominal rig).
+        Include friction (its tanh slope at v = 0 is the fastest mode of the nominal parameters).
 
     Returns
     -------
@@ -439,7 +439,7 @@ def substeps(params: EHAParams, Ts: float, friction: bool = True, h_lambda: floa
     Returns
     -------
     int
-        Substeps per sample interval [-] (the nominal rig at Ts = 0.05 s: 42).
+        Substeps per sample interval [-] (the nominal parameters at Ts = 0.05 s: 42).
 
     Raises
     ------
@@ -479,7 +479,7 @@ def _project(x, p: EHAParams):
 
 def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, valve_lag=True,
                method=DEFAULT_METHOD):
-    """Advance the rig over one sample interval with the command held (ZOH).
+    """Advance the emulator over one sample interval with the command held (ZOH).
 
     Parameters
     ----------
@@ -490,7 +490,7 @@ def step_batch(x, u, Ts, params: EHAParams, d=0.0, n_sub=None, friction=True, va
     Ts : float
         Sample interval [s].
     params : EHAParams or ParamColumns
-        Rig parameters (one per column with :class:`ParamColumns`).
+        Emulator parameters (one per column with :class:`ParamColumns`).
     d : array_like, shape (n,) or scalar
         Disturbance force held over the interval [N].
     n_sub : int or array_like of int, shape (n,), optional
@@ -588,13 +588,13 @@ def _step_columns(x, u, Ts, p, d, n_sub, friction, valve_lag):
 def held_pressure(params):
     """The load pressure that holds the constant load force at rest, ``load_force / A_p`` [Pa].
 
-    Bounded by the supply pressure ``+-P_s`` (the emulator's pressure bound): a rig whose supply
+    Bounded by the supply pressure ``+-P_s`` (the emulator's pressure bound): parameters whose supply
     cannot hold its load starts at the bound, and the load then moves the piston.
 
     Parameters
     ----------
     params : EHAParams or ParamColumns
-        One rig, or one rig per column.
+        One configuration, or one per column.
 
     Returns
     -------
@@ -705,7 +705,7 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     Ts : float
         Sample interval [s].
     params : EHAParams or ParamColumns
-        Rig parameters; a :class:`ParamColumns` of n columns runs each column on its own
+        Emulator parameters; a :class:`ParamColumns` of n columns runs each column on its own
         scenario (default substeps: the stiffest scenario's, :func:`scenario_substeps`).
     n : int
         Number of configurations (rows of the record).

@@ -1,4 +1,4 @@
-"""Linear models of an emulated rig scenario: Jacobian at the operating point, ZOH at Ts.
+"""Linear models of an emulator scenario: Jacobian at the operating point, ZOH at Ts.
 
 For the frequency-domain criteria (Ms, margins, :func:`ehatools.margins.loop_margins`)
 on each scenario of :mod:`ehatools.uncertainty`, the nonlinear emulator
@@ -20,7 +20,7 @@ Friction: the smoothed Coulomb term ``F_c tanh(v/v_s)`` has the slope
 ``F_c/v_s`` at ``v = 0``; ``friction="local"`` keeps it (the local Jacobian),
 ``friction="viscous"`` keeps only ``b`` (the slope of the friction law away from
 rest, what a moving piston sees), ``friction=False`` drops both.  Up to
-``0.5 pi/Ts`` the three agree to within 10 % (nominal rig; tested): the damping
+``0.5 pi/Ts`` the three agree to within 10 % (nominal parameters; tested): the damping
 acts mostly on the hydraulic resonance (~1000 rad/s), far above.
 
 Measurement effects (noise, quantisation, saturation) are not in the linear model.
@@ -44,12 +44,12 @@ FRICTION_MODES = ("local", "viscous", False)
 
 def linearise(params: EHAParams = EHAParams(), Ts=0.05, x0=None, friction="local",
               position_unit="cm") -> ct.StateSpace:
-    """Discrete linear model command [V] -> measured position [cm, or position_unit] of one rig scenario.
+    """Discrete linear model command [V] -> measured position [cm, or position_unit] of one emulator scenario.
 
     Parameters
     ----------
     params : EHAParams
-        Rig scenario.
+        Emulator scenario (parameters).
     Ts : float
         Sample interval [s].
     x0 : array_like, shape (4,), optional
@@ -113,7 +113,7 @@ def load_voltage(force, params: EHAParams = EHAParams(), x0=None, friction="loca
     ``reference="load", load_force=F`` (:func:`ehatools.emulated_loop.run_closed_loop`; or
     ``disturbance=F``) is a force [N] on the piston that opposes positive motion.  Both drive
     the integrating plant at a steady velocity; ``d = F g_F / g_u`` gives the same one, with
-    ``g_u`` and ``g_F`` the steady-state piston velocities per V and per N of the linearised rig
+    ``g_u`` and ``g_F`` the steady-state piston velocities per V and per N of the linearised emulator
     (:func:`linearise`'s Jacobian without the position state, whose A is invertible).
 
     Parameters
@@ -121,7 +121,7 @@ def load_voltage(force, params: EHAParams = EHAParams(), x0=None, friction="loca
     force : float or array_like
         Load force [N] (positive opposes positive motion).
     params : EHAParams
-        Rig scenario.
+        Emulator scenario (parameters).
     x0, friction
         Operating point and friction of the linearisation, as in :func:`linearise`.
 

@@ -1,4 +1,4 @@
-"""Measurement chain of the emulated rig: the command's DAC path and the position sensor.
+"""Measurement chain of the emulator: the command's DAC path and the position sensor.
 
 At every sample instant of :func:`ehatools.emulator.run_loop`:
 
@@ -84,7 +84,7 @@ def dac(u, params: EHAParams, saturate=True, quantise=True):
     u : array_like
         Requested valve command [V].
     params : EHAParams
-        Rig parameters (``u_max`` [V], ``daq_range`` [V], ``daq_bits`` [bit]).
+        Emulator parameters (``u_max`` [V], ``daq_range`` [V], ``daq_bits`` [bit]).
     saturate, quantise : bool
         Switch the two effects (without saturation the DAC codes are not clipped either).
 
@@ -109,7 +109,7 @@ def sensor(x_p, params: EHAParams, rng=None, noise=True, quantise=True, common_n
     x_p : array_like
         True piston position [m].
     params : EHAParams
-        Rig parameters (``stroke`` [m], ``sensor_span`` [V], ``sensor_noise`` [m],
+        Emulator parameters (``stroke`` [m], ``sensor_span`` [V], ``sensor_noise`` [m],
         ``daq_range`` [V], ``daq_bits`` [bit]).
     rng : numpy.random.Generator, optional
         Source of the sensor noise (required if ``noise``).

@@ -28,7 +28,7 @@ class EHAParams:
     """Physical and measurement parameters of the paper's EHA rig.
 
     Every field carries its unit and its source in ``metadata`` (see
-    :meth:`table`).  Defaults are the workbook's nominal rig.
+    :meth:`table`).  Defaults are the workbook's nominal parameters, the paper's rig.
 
     Raises
     ------

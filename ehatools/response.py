@@ -1,7 +1,7 @@
 """One response protocol for every simulated or emulated run.
 
 :class:`Response` is the base of the package's time responses: the linear batch loop
-(:class:`ehatools.closedloop.BatchResponse`), the PID loop on the emulated rig
+(:class:`ehatools.closedloop.BatchResponse`), the PID loop on the emulator
 (:class:`ehatools.emulated_loop.EmulatedLoopResponse`) and the raw emulator record
 (:class:`ehatools.emulator.EmulatorRun`).  Like python-control's ``TimeResponseData``
 they go from a result to a table or a figure in one call: :meth:`Response.to_frame`
@@ -62,7 +62,7 @@ class Response:
     position_unit : str
         Unit of the positions (default ``"cm"``).
     command_unit : str
-        Unit of the command (default ``"V"``, the rig's valve command; an identified model's
+        Unit of the command (default ``"V"``, the valve command; an identified model's
         input unit in :func:`ehatools.simulate_batch`).
     """
 
@@ -247,7 +247,7 @@ class Response:
             (``"set 0"``, ...; a closed-loop response's gains, e.g. ``"Kp=1.2, Ki=0.1, Kd=0"``).
         command_unit : str, optional
             Unit on the command axis; default the response's ``command_unit`` (give a record's
-            unit for a rig whose ``command_gain`` turns the record's command into valve volts).
+            unit for parameters whose ``command_gain`` turns the record's command into valve volts).
 
         Returns
         -------

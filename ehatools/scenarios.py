@@ -194,7 +194,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     cm_per_unit(position_unit)                              # checked before any chunk runs
     unit_name(command_unit, "command_unit")
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
-        raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one rig: "
+        raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one configuration: "
                          "run_closed_loop(gains, params=...))")
     scen = tuple(scenarios)
     if not scen:
