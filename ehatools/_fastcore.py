@@ -29,11 +29,11 @@ __all__ = ["N_CONSTS", "C_PS", "C_KQ", "C_DP_LAM", "C_AREA", "C_MASS", "C_VISCOU
 
 # Rows of the constants array c (N_CONSTS, n), one column per state column (emulator._consts_one gives
 # them in this order).  Module-level ints: numba compiles them as constants.
-C_PS, C_KQ, C_DP_LAM, C_AREA, C_MASS = 0, 1, 2, 3, 4          # P_s [Pa], K [m^3/(s Pa^0.5)], dp_lam [Pa], A_p [m^2], m [kg]
-C_VISCOUS, C_COULOMB, C_INV_VS = 5, 6, 7                     # b [N s/m], F_c [N], 1/v_s [s/m]
-C_GAMMA, C_LEAKAGE = 8, 9                                    # 4 beta_e / V_t [Pa/m^3], C_T [m^3/(s Pa)]
-C_INV_UMAX, C_INV_TAU, C_STROKE = 10, 11, 12                 # 1/u_max [1/V], 1/tau_v [1/s], stroke [m]
-C_LOAD_FORCE, C_VALVE_OFFSET, C_COMMAND_GAIN = 13, 14, 15    # constant load [N], null offset [V], [V/unit]
+C_PS, C_KQ, C_DP_LAM, C_AREA, C_MASS = 0, 1, 2, 3, 4  # P_s [Pa], K [m^3/(s Pa^0.5)], dp_lam [Pa], A_p [m^2], m [kg]
+C_VISCOUS, C_COULOMB, C_INV_VS = 5, 6, 7                    # b [N s/m], F_c [N], 1/v_s [s/m]
+C_GAMMA, C_LEAKAGE = 8, 9                                   # 4 beta_e / V_t [Pa/m^3], C_T [m^3/(s Pa)]
+C_INV_UMAX, C_INV_TAU, C_STROKE = 10, 11, 12                # 1/u_max [1/V], 1/tau_v [1/s], stroke [m]
+C_LOAD_FORCE, C_VALVE_OFFSET, C_COMMAND_GAIN = 13, 14, 15   # constant load [N], null offset [V], [V/unit]
 N_CONSTS = 16
 
 # Rows of the PID array pid (PID_ROWS_1DOF or PID_ROWS_2DOF, n), one column per gain set: the

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import gains_array, unit_name
+from ._checks import finite_real, gains_array, unit_name
 from .closedloop import reference_and_load, sample_times
 from .defaults import HORIZON, TS
 from .emulator import (DEFAULT_METHOD, EmulatorRun, ParamColumns, held_pressure, integrator_method, rosenbrock_atol,
@@ -223,7 +223,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     op = x0[0] * M_TO_CM                   # [cm]
     if u_limits is None:
         u_limits = (-params.u_max, params.u_max)
-    lo, hi = (float(v) for v in u_limits)
+    lo, hi = (finite_real(v, "u_limits", "V") for v in u_limits)
     if not (-params.u_max <= lo < hi <= params.u_max):
         raise ValueError(f"u_limits = {tuple(u_limits)} must satisfy -u_max <= low < high <= u_max with the "
                          f"valve's u_max = {params.u_max:g} V")
@@ -244,7 +244,8 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     settings = dict(reference=kind, duration=duration, Ts=Ts, amplitude=amplitude, frequency=frequency, phase=phase,
                     effects=on, seed=seed if np.ndim(seed) == 0 else [int(s) for s in seed], derivative=derivative,
                     N=N, b=bank.b, c=bank.c, disturbance=disturbance is not None, method=method,
-                    atol=None if tolerances is None else tolerances.tolist(), position_unit=position_unit)
+                    atol=None if tolerances is None else tolerances.tolist(), position_unit=position_unit,
+                    load_force=load_force)
     return EmulatedLoopResponse(t=t, r=r, gains=g, y=y, x_p=(run.x_p * M_TO_CM - op) / f, u=run.u, e=e,
                        integrals=integ, step=step, reference_kind=kind, operating_point=op / f, settings=settings,
                        run=run, command_unit=command_unit, position_unit=position_unit)

@@ -81,8 +81,9 @@ import numpy as np
 
 from . import _fastcore
 from ._checks import DataError, check_finite, noise_seeds, positive_ts
-from ._fastcore import (C_AREA, C_COMMAND_GAIN, C_INV_UMAX, C_LOAD_FORCE, C_PS, C_STROKE, C_VALVE_OFFSET, M_GAIN,
-                        M_HALF, M_LSB, M_UMAX, N_MEAS, N_REC, PID_A_D, PID_B_D, PID_C_D, PID_D_D, PID_FT, PID_HI,
+from ._fastcore import (C_AREA, C_COMMAND_GAIN, C_COULOMB, C_DP_LAM, C_GAMMA, C_INV_TAU, C_INV_UMAX, C_INV_VS, C_KQ,
+                        C_LEAKAGE, C_LOAD_FORCE, C_MASS, C_PS, C_STROKE, C_VALVE_OFFSET, C_VISCOUS, M_GAIN, M_HALF,
+                        M_LSB, M_UMAX, N_CONSTS, N_MEAS, N_REC, PID_A_D, PID_B_D, PID_C_D, PID_D_D, PID_FT, PID_HI,
                         PID_KI_TS, PID_KP, PID_LO, PID_R0, PID_ROWS_1DOF, PID_ROWS_2DOF, PID_WB, PID_WC, PID_X_D,
                         PID_X_I)
 from .measurement import dac, sensor
@@ -211,10 +212,15 @@ def _integration_failure(p, j, status, k):
 
 @lru_cache(maxsize=64)
 def _consts_one(p: EHAParams):
-    gamma = 4 * p.bulk_modulus / p.total_volume
-    return (p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass, p.viscous_friction,
-            p.coulomb_friction, 1.0 / p.friction_vs, gamma, p.leakage, 1.0 / p.u_max, 1.0 / p.valve_tau,
-            p.stroke, p.load_force, p.valve_offset, p.command_gain)
+    """The RHS constants of one parameter set: a tuple of N_CONSTS floats in the rows of the compiled
+    core's constants array (``_fastcore.C_PS`` ...)."""
+    c = [0.0] * N_CONSTS
+    c[C_PS], c[C_KQ], c[C_DP_LAM], c[C_AREA], c[C_MASS] = p.supply_pressure, p.flow_gain, p.dp_lam, p.area, p.mass
+    c[C_VISCOUS], c[C_COULOMB], c[C_INV_VS] = p.viscous_friction, p.coulomb_friction, 1.0 / p.friction_vs
+    c[C_GAMMA], c[C_LEAKAGE] = 4 * p.bulk_modulus / p.total_volume, p.leakage
+    c[C_INV_UMAX], c[C_INV_TAU], c[C_STROKE] = 1.0 / p.u_max, 1.0 / p.valve_tau, p.stroke
+    c[C_LOAD_FORCE], c[C_VALVE_OFFSET], c[C_COMMAND_GAIN] = p.load_force, p.valve_offset, p.command_gain
+    return tuple(c)
 
 
 def _consts(p):
@@ -745,8 +751,8 @@ def run_loop(controller, r, Ts, params: EHAParams = EHAParams(), n=1, x0=None, d
     Raises
     ------
     ValueError
-        No controller (None: use :func:`run_open_loop`); ``Ts`` not finite and positive; a non-finite sample of ``r`` or ``disturbance``
-        (the first one is named); an ``x0`` that is not finite, outside the stroke, or
+        No controller (None: use :func:`run_open_loop`); ``Ts`` not finite and positive; a non-finite
+        sample of ``r`` or ``disturbance`` (the first one is named); an ``x0`` that is not finite, outside the stroke, or
         with ``|P_L| > P_s``; a seed sequence of the wrong length or with a negative entry; an
         unknown ``method``; ``atol`` with ``method="rk4"``, or not 3 positive numbers; a column that
         diverges or is too stiff (named).

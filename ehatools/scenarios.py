@@ -8,7 +8,7 @@ results do not depend on the executor or the chunking: each chunk sums its error
 row.
 
 The executor's processes are set up here too: a Dask worker starts with glibc's allocator
-thresholds fixed (:func:`heap_reuse`), which makes every large array of a chunk a fresh ``mmap``;
+thresholds fixed, which makes every large array of a chunk a fresh ``mmap``;
 the thresholds are raised while a chunk runs.
 """
 
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import gains_array, noise_seeds, unit_name
+from ._checks import gains_array, integer, noise_seeds, unit_name
 from .closedloop import reference_and_load, sample_times
 from .defaults import HORIZON, TS
 from .emulated_loop import effect_switches, run_closed_loop
@@ -34,7 +34,7 @@ from .params import EHAParams
 from .progress import progress_bar
 from .response import ClosedLoopResponse
 
-__all__ = ["ScenarioResponse", "run_scenarios", "heap_reuse", "CHUNK_COLUMNS"]
+__all__ = ["ScenarioResponse", "run_scenarios", "CHUNK_COLUMNS"]
 
 CHUNK_COLUMNS = 4096   # default loop columns (gain set x scenario pairs) per chunk of a scenario batch
 
@@ -77,7 +77,7 @@ _HEAP_KEEP = 1 << 30                                # thresholds while a chunk r
 
 
 @contextmanager
-def heap_reuse():
+def _heap_reuse():
     """Let glibc reuse freed heap memory while a chunk runs, in a process started with fixed thresholds.
 
     Dask's nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``
@@ -87,11 +87,6 @@ def heap_reuse():
     (the variable set) the thresholds are raised for the chunk and put back after it, with a
     ``malloc_trim`` so the worker returns the memory as its configuration asks; elsewhere (serial,
     process pools, non-glibc) nothing changes.  The arithmetic, and so every result, is unaffected.
-
-    Yields
-    ------
-    None
-        The thresholds are raised inside the ``with`` block and put back after it.
     """
     env = os.environ.get("MALLOC_TRIM_THRESHOLD_")
     libc = None
@@ -115,7 +110,7 @@ def heap_reuse():
 def _scenario_chunk(task):
     """One chunk of a scenario batch: columns (gain set, scenario index) -> flat metric arrays."""
     g, scenarios, index, kw, traces = task
-    with heap_reuse():
+    with _heap_reuse():
         res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
     # the integrals of eq. (19) as error_integrals defines them, summed row by row over C-ordered
     # rows (pairwise summation of each row alone): error_integrals' einsum/tensordot (BLAS) round
@@ -194,8 +189,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
     cm_per_unit(position_unit)                              # checked before any chunk runs
     unit_name(command_unit, "command_unit")
     if isinstance(scenarios, (str, bytes, EHAParams)) or not isinstance(scenarios, Sequence):
-        raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one configuration: "
-                         "run_closed_loop(gains, params=...))")
+        raise ValueError(f"scenarios must be a sequence of EHAParams, got {type(scenarios).__name__} (one "
+                         "configuration: run_closed_loop(gains, params=...))")
     scen = tuple(scenarios)
     if not scen:
         raise ValueError("scenarios: an empty sequence; give at least one EHAParams")
@@ -223,8 +218,7 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
         subs = np.full(n_s, kw["n_sub"])
     if chunk_size is None:   # on an executor at least 8 chunks (load balance), never above CHUNK_COLUMNS
         chunk_size = CHUNK_COLUMNS if executor is None else max(1, min(CHUNK_COLUMNS, -(-n_s * n_g // 8)))
-    if isinstance(chunk_size, bool) or not (isinstance(chunk_size, (int, np.integer)) and chunk_size >= 1):
-        raise ValueError(f"chunk_size must be a positive integer of columns, got {chunk_size!r}")
+    chunk_size = integer(chunk_size, "chunk_size (loop columns per chunk)", minimum=1)
     # columns (scenario, gain set), scenario-major, scenarios by non-increasing substeps: in a chunk,
     # each column takes its own scenario's substeps (emulator.step_batch with per-column n_sub)
     order = np.argsort(-subs, kind="stable")
@@ -274,7 +268,8 @@ def run_scenarios(gains, scenarios, reference="step", duration=HORIZON, Ts=TS, x
                                           "derivative", "N", "b", "c", "method")},
                     atol=None if tolerances is None else tolerances.tolist(),
                     seed=seeds.tolist() if isinstance(seeds, np.ndarray) else seeds,
-                    disturbance=kw["disturbance"] is not None, chunk_size=chunk_size, n_chunks=len(tasks),
+                    disturbance=kw["disturbance"] is not None, load_force=load_force, chunk_size=chunk_size,
+                    n_chunks=len(tasks),
                     position_unit=position_unit)
     return ScenarioResponse(t=t, r=r, gains=g, scenarios=scen, y=shape(cat["y"]) if traces else None,
                             u=shape(cat["u"]) if traces else None, e=None, integrals=integ, step=step,
