@@ -2,7 +2,7 @@
 
 Every per-gain-set result of the package is read from a :class:`Criteria`: a sweep, the loop
 criteria of :func:`ehatools.evaluate.evaluate_criteria`, the margins, the scenario criteria of
-:func:`ehatools.robust.scenario_criteria` (with a scenario axis) and ``Response.criteria()``.
+:func:`ehatools.robust.robust_sweep`'s ``per_scenario`` (with a scenario axis) and ``Response.criteria()``.
 :data:`CRITERIA` names the criteria and gives their units; :func:`check_constraints` and
 :func:`violation` are the one check of upper bounds on them and the one scaled violation that
 ranks gain sets breaking them.  What computes the criteria sits above this module (the simulations,
@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import command_unit as plant_command_unit, constraint_bounds
+from ._checks import constraint_bounds
+from .defaults import plant_command_unit
 
 __all__ = ["CRITERIA", "RESPONSE_CRITERIA", "LABELS", "REFERENCE_KINDS", "GAIN_NAMES", "criterion_unit",
            "criterion_label", "split_kind", "gain_units", "gain_columns", "criteria_units", "Criteria",

@@ -5,9 +5,9 @@ name, its constraint bounds and their units; :func:`parse_evaluation` is the one
 returns and :func:`resolve` what a tuner takes from it.  :func:`evaluator` builds one on an
 identified model from :func:`evaluate_criteria`, every criterion of
 :data:`~ehatools.criteria.CRITERIA` of many gain sets in one batch per experiment
-(``rig_evaluator`` and ``robust_evaluator`` build one on the emulator).  Every tuner checks its
-start by :func:`start_gains` and returns a :class:`TuningResult`, built from its evaluation log by
-:func:`tuning_result`.
+(:func:`ehatools.robust.emulator_evaluator` and :func:`ehatools.robust.robust_evaluator` build one on
+the emulator).  Every tuner checks its start by :func:`start_gains` and returns a
+:class:`TuningResult`, built from its evaluation log by :func:`tuning_result`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import command_unit, constraint_bounds, integer, position_unit
+from ._checks import constraint_bounds, integer
+from .defaults import plant_command_unit, plant_position_unit
 from .closedloop import sweep
 from .criteria import CRITERIA, GAIN_NAMES, Criteria, check_constraints, criteria_units, gain_units, violation_of
 from .loopalgebra import loop_polynomials
@@ -180,7 +181,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
         v.update(sweep(plant, g, "sine", duration=duration, amplitude=sine_amplitude,
                        frequency=sine_frequency, step_info=False, **sim, **weights).values)
     if "load" in groups:
-        v.update(sweep(plant, g, "load", duration=duration, amplitude=load, **sim).values)
+        v.update(sweep(plant, g, "load", duration=duration, load_voltage=load, **sim).values)
     if "margins" in groups:
         v.update(loop_margins(plant, g, **pid).criteria().values)
     values = {k: np.asarray(v[k], float) for k in names}
@@ -188,7 +189,7 @@ def evaluate_criteria(plant, gains, which=None, duration=10.0, step_amplitude=1.
                     sine_frequency=sine_frequency, load=load, derivative=derivative, N=N, **weights)
     if u_limits is not None:
         settings["u_limits"] = tuple(float(x) for x in u_limits)
-    return Criteria(g.copy(), values, stable.copy(), settings, position_unit(plant), command_unit=command_unit(plant))
+    return Criteria(g.copy(), values, stable.copy(), settings, plant_position_unit(plant), command_unit=plant_command_unit(plant))
 
 
 def parse_evaluation(values, g, names):
