@@ -55,7 +55,7 @@ class ErrorIntegrals:
     itae: np.ndarray
 
 
-def error_integrals(t, e, axis=-1):
+def error_integrals(t, e, axis=-1, rowwise=False):
     """ISE, IAE and ITAE of error rows as rectangle sums over the samples.
 
     Parameters
@@ -68,6 +68,11 @@ def error_integrals(t, e, axis=-1):
     axis : {-1, 0}
         The time axis of ``e``: -1 (default, rows are configurations) or 0
         (time-major, as the batch simulation keeps its arrays).
+    rowwise : bool
+        True: each series summed on its own (numpy's pairwise sum of the squares), so that a
+        series' integrals do not depend on how many series are in ``e`` (a scenario batch split
+        into chunks gives the same bits); False (default): ``einsum``/``tensordot``, faster on
+        large batches, whose BLAS rounding depends on the batch size (~1e-16 relative).
 
     Returns
     -------
@@ -85,9 +90,14 @@ def error_integrals(t, e, axis=-1):
     sub = "...k,...k->..." if axis == -1 else "k...,k...->..."
     ae = np.abs(e)
     with np.errstate(over="ignore", invalid="ignore"):   # handled: non-finite sums -> inf
-        ise = np.einsum(sub, e, e) * Ts
+        if rowwise:
+            tb = t if axis == -1 else t.reshape((-1,) + (1,) * (e.ndim - 1))
+            ise = (e * e).sum(axis=axis) * Ts
+            itae = (ae * tb).sum(axis=axis) * Ts
+        else:
+            ise = np.einsum(sub, e, e) * Ts
+            itae = np.tensordot(ae, t, axes=([axis], [0])) * Ts
         iae = ae.sum(axis=axis) * Ts
-        itae = np.tensordot(ae, t, axes=([axis], [0])) * Ts
     bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
     ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
     return ErrorIntegrals(ise, iae, itae)

@@ -29,7 +29,7 @@ from .defaults import HORIZON, TS
 from .emulated_loop import effect_switches, run_closed_loop
 from .emulator import DEFAULT_METHOD, ParamColumns, integrator_method, rosenbrock_atol, scenario_substeps
 from .measurement import cm_per_unit
-from .metrics import ErrorIntegrals, StepMetrics
+from .metrics import ErrorIntegrals, StepMetrics, error_integrals
 from .params import EHAParams
 from .progress import progress_bar
 from .response import ClosedLoopResponse
@@ -112,17 +112,9 @@ def _scenario_chunk(task):
     g, scenarios, index, kw, traces = task
     with _heap_reuse():
         res = run_closed_loop(g, params=ParamColumns(scenarios, index), **kw)
-    # the integrals of eq. (19) as error_integrals defines them, summed row by row over C-ordered
-    # rows (pairwise summation of each row alone): error_integrals' einsum/tensordot (BLAS) round
-    # by the batch size, so the results would depend on the chunking (~1e-16 relative)
-    e = np.ascontiguousarray(res.e)
-    ae = np.abs(e)
-    Ts = kw["Ts"]
-    with np.errstate(over="ignore", invalid="ignore"):
-        ise, iae, itae = (e * e).sum(axis=1) * Ts, ae.sum(axis=1) * Ts, (ae * res.t).sum(axis=1) * Ts
-    bad = ~(np.isfinite(ise) & np.isfinite(iae) & np.isfinite(itae))
-    ise, iae, itae = (np.where(bad, np.inf, v) for v in (ise, iae, itae))
-    out = {"ise": ise, "iae": iae, "itae": itae,
+    # summed row by row: the integrals of a column do not depend on the chunking
+    integrals = error_integrals(res.t, np.ascontiguousarray(res.e), rowwise=True)
+    out = {"ise": integrals.ise, "iae": integrals.iae, "itae": integrals.itae,
            "peak_u": res.peak_u}
     if res.step is not None:
         out.update({name: getattr(res.step, name) for name in _STEP_FIELDS})

@@ -115,3 +115,22 @@ def test_fit_percent_is_compares_fit():
     assert eha.fit_percent([0.0, 1.0, 2.0], [1.0, 1.0, 1.0]) == 0.0
     with pytest.raises(ValueError, match="'pos' is constant"):
         eha.fit_percent(np.ones(10), np.zeros(10), name="pos")
+
+
+def test_rowwise_integrals_do_not_depend_on_the_batch():
+    """rowwise=True: a series' integrals are the same bits alone or in any batch (chunked scenario
+    runs rely on it); they agree with the einsum/tensordot sums to rounding, in both time axes."""
+    rng = np.random.default_rng(3)
+    t = np.arange(2001) * 0.01
+    e = rng.standard_normal((37, t.size))
+    whole = error_integrals(t, e, rowwise=True)
+    for i in (0, 17, 36):
+        one = error_integrals(t, e[i:i + 1], rowwise=True)
+        part = error_integrals(t, e[i:i + 5], rowwise=True)
+        for name in ("ise", "iae", "itae"):
+            assert getattr(whole, name)[i] == getattr(one, name)[0] == getattr(part, name)[0]
+    fast = error_integrals(t, e)
+    cols = error_integrals(t, e.T, axis=0, rowwise=True)
+    for name in ("ise", "iae", "itae"):
+        np.testing.assert_allclose(getattr(whole, name), getattr(fast, name), rtol=1e-12)
+        np.testing.assert_allclose(getattr(cols, name), getattr(fast, name), rtol=1e-12)
