@@ -404,9 +404,9 @@ def test_rendered_html_loads_mathjax_from_the_copy_beside_it(tmp_path):
     assert (tmp_path / "again.html").is_file()
 
 
-def test_the_former_name_csv_path_sets_record(tmp_path):
-    """Notebooks that set RECORD take CSV_PATH from a params file or -p as RECORD (a relative path made
-    absolute as for RECORD); both names with different values are refused."""
+def test_the_record_has_one_name(tmp_path):
+    """RECORD is the one name of the record: CSV_PATH, in a params file or with -p, is an unknown
+    parameter whose error lists RECORD."""
     import nbformat
 
     from ehatools.notebook.parameters import gather_parameters
@@ -414,11 +414,11 @@ def test_the_former_name_csv_path_sets_record(tmp_path):
     cells = [nbformat.v4.new_code_cell("RECORD = 'x.csv'\nORDERS = (3, 3, 1)", metadata={"tags": ["parameters"]})]
     nb = tmp_path / "01_a.ipynb"
     nbformat.write(nbformat.v4.new_notebook(cells=cells), nb)
-    (tmp_path / "rig.mat").write_bytes(b"")
     f = tmp_path / "rig.toml"
-    f.write_text('CSV_PATH = "rig.mat"\n')
+    f.write_text('RECORD = "rig.mat"\n')
     assert gather_parameters([nb], [], str(f)) == {"RECORD": str(tmp_path / "rig.mat")}
-    assert gather_parameters([nb], [("CSV_PATH", "other.csv")], None) == {"RECORD": "other.csv"}
-    f.write_text('CSV_PATH = "rig.mat"\nRECORD = "other.mat"\n')
-    with pytest.raises(ValueError, match=r"CSV_PATH \(the former name of RECORD\) = .* and RECORD = .* disagree"):
+    f.write_text('CSV_PATH = "rig.mat"\n')
+    with pytest.raises(ValueError, match=r"unknown key 'CSV_PATH' .*they set ORDERS, RECORD"):
         gather_parameters([nb], [], str(f))
+    with pytest.raises(ValueError, match=r"-p CSV_PATH: unknown parameter.*RECORD"):
+        gather_parameters([nb], [("CSV_PATH", "other.csv")], None)

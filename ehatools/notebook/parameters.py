@@ -19,8 +19,7 @@ alongside a file overrides it.  Everything is checked before any kernel starts
 
 Paths: a ``*_PATH`` or ``RECORD`` value given with ``-p`` that exists relative to the current
 folder is made absolute (kernels run in ``notebooks/``); in a params file a relative one is
-relative to the file's folder.  The record's former name ``CSV_PATH`` still works: in a params
-file or with ``-p`` it sets ``RECORD`` (:data:`RENAMED`).  TOML arrays become tuples.
+relative to the file's folder.  TOML arrays become tuples.
 """
 
 from __future__ import annotations
@@ -31,11 +30,9 @@ from pathlib import Path
 from .cells import NOT_LITERAL, check_names, parameter_defaults
 from .locate import workbook_notebooks
 
-__all__ = ["RENAMED", "UPDATE_WITH_PARAMETERS", "parse_value", "read_params", "plan_parameters", "gather_parameters",
+__all__ = ["UPDATE_WITH_PARAMETERS", "parse_value", "read_params", "plan_parameters", "gather_parameters",
            "workbook_parameters", "check_run_options"]
 
-#: Former parameter names and the names that replaced them: an override of the old name sets the new one.
-RENAMED = {"CSV_PATH": "RECORD"}
 #: The error of a run asked both to write its outputs back and to override parameters.
 UPDATE_WITH_PARAMETERS = "--update-notebooks cannot be combined with parameter overrides"
 
@@ -68,20 +65,6 @@ def check_run_options(parameters=None, update: bool = False, jobs: int = 1, opti
 def _is_path(name):
     """Whether a parameter holds a file path (made absolute for the kernels)."""
     return name.endswith("_PATH") or name == "RECORD"
-
-
-def _renamed(params, source=None, known=()):
-    """``params`` with the former names of :data:`RENAMED` moved to their new names (unless a notebook
-    still sets the old one); ValueError if both are given with different values."""
-    params, source = dict(params), dict(source or {})
-    for old, new in RENAMED.items():
-        if old in params and old not in known:
-            if new in params and params[new] != params[old]:
-                raise ValueError(f"{source.get(old, '-p')}: {old} (the former name of {new}) = {params[old]!r} and "
-                                 f"{new} = {params[new]!r} ({source.get(new, '-p')}) disagree; give {new} only")
-            params[new] = params.pop(old)
-            source[new] = source.pop(old, "-p")
-    return params, source
 
 
 def _kind(value):
@@ -246,7 +229,7 @@ def workbook_parameters(paths, parameters: dict) -> dict:
     paths : list of pathlib.Path
         The notebooks to run.
     parameters : dict
-        ``{name: value}``; a former name of :data:`RENAMED` sets its new name.
+        ``{name: value}``.
 
     Returns
     -------
@@ -259,9 +242,7 @@ def workbook_parameters(paths, parameters: dict) -> dict:
     ValueError
         As :func:`plan_parameters`.
     """
-    defaults = _workbook_defaults(paths)
-    known = set().union(*defaults.values()) if defaults else set()
-    return plan_parameters(defaults, _renamed(parameters, known=known)[0])
+    return plan_parameters(_workbook_defaults(paths), dict(parameters))
 
 
 def gather_parameters(paths, pairs, params_file=None, note=None) -> dict:
@@ -301,11 +282,8 @@ def gather_parameters(paths, pairs, params_file=None, note=None) -> dict:
     if params_file:
         for k, v in read_params(params_file).items():
             params[k], source[k] = v, f"{params_file}"
-    params, source = _renamed(params, source, by_name)
     for name, text in pairs:
         check_names([name])
-        if name in RENAMED and name not in by_name:
-            name = RENAMED[name]
         if name not in by_name:
             plan_parameters(defaults, {name: None}, {name: "-p"})   # raises the unknown-name line
         params[name], source[name] = parse_value(name, text, by_name[name]), "-p"
