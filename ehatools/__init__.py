@@ -34,7 +34,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``rig``         the PID on the nonlinear emulator: ``run_closed_loop`` (one rig), ``run_scenarios`` (gains x scenarios)
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
 - ``uncertainty`` rig parameter ranges and seeded scenario sampling
-- ``twin``        the emulated rig of a notebook: the shipped one, or the emulator calibrated on the record
+- ``twin``        the twin of a record (the shipped emulator, or the emulator calibrated on it) and the notebooks' setup
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
 - ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios; ``rig_evaluator``
 - ``metrics``     ISE/IAE/ITAE, step metrics (as ``control.step_info``), relative errors
@@ -95,7 +95,7 @@ _PUBLIC = {
                    "persistence_loss", "resid", "selstruc"),
     "widgets": ("gain_panel", "gain_sliders"),
     "calibration": ("Calibration", "CalibrationWarning", "calibrate"),
-    "twin": ("EmulatedRig", "NotebookSetup", "emulated_rig", "notebook_setup"),
+    "twin": ("Twin", "NotebookSetup", "twin_of", "notebook_setup"),
     "export": ("Export", "IOScaling", "TARGETS", "export_pid", "resample_pid"),
     "loopcheck": ("ExportWarning", "LoopCheck", "check_in_loop", "resample"),
     "codegen": ("pid_program", "write_code"),
@@ -143,7 +143,7 @@ __all__ = [
     "load_record", "sample_range", "unit_labels", "identify", "Identification", "compare_closed_loop", "ClosedLoopCompare",
     "ControllerMismatchWarning",
     "margins", "loop_margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
-    "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "emulated_rig", "EmulatedRig",
+    "calibration", "calibrate", "Calibration", "CalibrationWarning", "twin", "twin_of", "Twin",
     "notebook_setup", "NotebookSetup",
     "is_shipped", "finding", "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
     "p_law_fit", "PLawFit",

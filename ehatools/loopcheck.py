@@ -236,8 +236,8 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
     plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
         The identified discrete model [position unit per command unit], resampled to the cycle
         (:func:`resample`).  It must be strictly proper (the loop has no algebraic loop).
-    rig : EmulatedRig, optional
-        The emulated rig (:func:`ehatools.emulated_rig`); None: the model only.
+    rig : Twin, optional
+        The twin (:func:`ehatools.twin_of`); None: the model only.
     duration : float
         Horizon [s].
     amplitude : float

@@ -1,9 +1,13 @@
-"""The emulated rig a notebook runs on: the shipped rig, or the emulator calibrated on a user's record.
+"""The twin a notebook runs on, and the notebooks' setup: what a notebook can do on this record.
 
-:func:`emulated_rig` turns a notebook's ``CALIBRATION`` setting into an :class:`EmulatedRig`, so
-notebooks 05-08 run their nonlinear checks, rig experiments and scenarios on the rig the record
-comes from (:func:`ehatools.calibrate`), not on a fixed one; :func:`notebook_setup` is their
-common first step: the record, its model, the units and the rig, from the parameters cell.
+The twin of a record is the emulator that stands for the rig the record comes from: the shipped
+emulator for the shipped record (which it made), or the emulator calibrated on a user's record.
+:func:`twin_of` turns a notebook's ``CALIBRATION`` setting into a :class:`Twin`, so notebooks
+05-09 run their nonlinear checks, experiments and scenarios on the emulator of the record's rig
+(:func:`ehatools.calibrate`), not on a fixed one.  :func:`notebook_setup` is their common first
+step: the record, its model, the units and the twin, from the parameters cell; its
+:class:`NotebookSetup` decides once what a notebook can do on this record (:meth:`NotebookSetup.capabilities`)
+and ends a notebook early where it cannot run (:meth:`NotebookSetup.end_unless`).
 """
 
 from __future__ import annotations
@@ -24,10 +28,10 @@ from .record import (Identification, finding, identify, is_inner_loop, is_shippe
 from .timeaxis import DEFAULT_TOLERANCE
 from .uncertainty import UncertaintyModel
 
-__all__ = ["EmulatedRig", "emulated_rig", "CALIBRATION_KEYS", "NO_COMMAND", "NotebookSetup", "notebook_setup",
+__all__ = ["Twin", "twin_of", "CALIBRATION_KEYS", "NO_COMMAND", "NotebookSetup", "notebook_setup",
            "controller_weights"]
 
-#: Why a record without a command channel has no emulated rig (:attr:`NotebookSetup.no_rig`).
+#: Why a record without a command channel has no twin (:attr:`NotebookSetup.no_twin`).
 NO_COMMAND = ("a hydraulic twin needs the valve command, which this record does not have (only the set point and "
               "the position)")
 
@@ -36,25 +40,25 @@ CALIBRATION_KEYS = ("free", "bounds", "estimation", "validation", "max_nfev", "s
 
 
 @dataclass(frozen=True, eq=False)
-class EmulatedRig:
-    """The nonlinear emulator a notebook's rig runs use.
+class Twin:
+    """The twin of a record: the emulator a notebook's experiments run on.
 
     Attributes
     ----------
     params : EHAParams
-        The rig's parameters [field units].
+        The emulator's parameters [field units].
     Ts : float
         Its sample interval [s].
     calibration : Calibration or None
-        The calibration on the user's record; None for the shipped rig (``EHAParams()``, the rig
-        that made ``data/eha_multisine.csv``).
+        The calibration on the user's record; None for the shipped emulator (``EHAParams()``, the
+        one that made ``data/eha_multisine.csv``).
     label : str
         ``"emulated rig"`` or ``"calibrated emulator"``, for a notebook's text and figure titles.
     command_unit : str
-        Unit of the command its PID sends: V for the shipped rig; the record's command unit for a
+        Unit of the command its PID sends: V for the shipped emulator; the record's command unit for a
         calibrated twin (whose ``command_gain`` [V per command unit] turns it into valve volts).
     position_unit : str
-        Unit of its positions and gains: cm for the shipped rig; the record's (cm, mm or m) for a
+        Unit of its positions and gains: cm for the shipped emulator; the record's (cm, mm or m) for a
         calibrated twin.
     """
 
@@ -88,8 +92,8 @@ class EmulatedRig:
         return UncertaintyModel.from_calibration(self.calibration)
 
 
-def emulated_rig(data, calibration=None, controller=None, reference=None, progress=None):
-    """The rig for ``data``: the shipped one, or the emulator calibrated on the record.
+def twin_of(data, calibration=None, controller=None, reference=None, progress=None):
+    """The twin of ``data``: the shipped emulator, or the emulator calibrated on the record.
 
     Parameters
     ----------
@@ -112,9 +116,9 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
 
     Returns
     -------
-    EmulatedRig or None
-        With ``calibration``: the calibrated emulator at the record's Ts.  Without: the shipped rig
-        when ``data`` is sampled at its Ts (0.05 s), otherwise None (there is no rig to run on).
+    Twin or None
+        With ``calibration``: the calibrated emulator at the record's Ts.  Without: the shipped
+        emulator when ``data`` is sampled at its Ts (0.05 s), otherwise None (no twin to run on).
 
     Notes
     -----
@@ -130,7 +134,7 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
     """
     if calibration is None:
         if np.isclose(data.Ts, TS, rtol=1e-6):
-            return EmulatedRig(EHAParams(), TS, None, "emulated rig")
+            return Twin(EHAParams(), TS, None, "emulated rig")
         return None
     if not hasattr(calibration, "keys"):
         raise ValueError(f"CALIBRATION must be a mapping with the keys {CALIBRATION_KEYS}, "
@@ -171,12 +175,17 @@ def emulated_rig(data, calibration=None, controller=None, reference=None, progre
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     label = ("emulator at its starting values (the record determines no twin)" if cal.insensitive
              else "calibrated emulator")
-    return EmulatedRig(cal.params, float(data.Ts), cal, label, unit_labels(data)[1], unit)
+    return Twin(cal.params, float(data.Ts), cal, label, unit_labels(data)[1], unit)
 
 
 @dataclass(frozen=True, eq=False)
 class NotebookSetup:
-    """What a rig notebook starts from: the record, its model, the units and the emulated rig.
+    """What a notebook starts from: the record, its model, the units and the twin, and what it can do.
+
+    The capabilities (:attr:`has_twin`, :attr:`calibrated`, :attr:`recorded_controller`,
+    :attr:`inner_loop`, :attr:`shipped`) are decided here once, from the record and the parameters;
+    a notebook prints them in one line (:meth:`capabilities`) and ends early where it cannot run
+    (:meth:`end_unless`), so its cells carry the method, not the special cases.
 
     Attributes
     ----------
@@ -184,8 +193,8 @@ class NotebookSetup:
         The record (:func:`ehatools.load_record`).
     idn : Identification
         Its ARX model, identified as in every notebook (:func:`ehatools.identify`).
-    rig : EmulatedRig or None
-        :func:`emulated_rig` of the record; None where there is no rig to run on.
+    twin : Twin or None
+        :func:`twin_of` of the record; None where there is no twin to run on (why: ``no_twin``).
     shipped : bool
         The record is the shipped one (:func:`ehatools.is_shipped`): its regression values apply.
     units : (str, str)
@@ -194,23 +203,26 @@ class NotebookSetup:
         The key in ``data.extra`` of a closed-loop record's reference (``COLUMNS["reference"]``,
         read by :func:`ehatools.record.reference_name`); None for an open-loop record, and for a
         record without a command (its reference is the model's input).
-    no_rig : str
-        Why there is no emulated rig ("" where there is one): for a record without a command
-        channel, that a hydraulic twin needs the valve command.
+    no_twin : str
+        Why there is no twin ("" where there is one): for a record without a command channel,
+        that a hydraulic twin needs the valve command.
     weights : dict
         The set-point weights ``{"b": ..., "c": ...}`` [-] of ``CONTROLLER`` (a 2-DOF PID), which
         every design on this record keeps (pass ``**setup.weights`` to the simulations and
         tuners); empty for a PID on the error or no controller.
+    controller : dict, PID or None
+        The notebook's ``CONTROLLER``: the controller the record was taken under.
     """
 
     data: IOData
     idn: Identification
-    rig: EmulatedRig | None
+    twin: Twin | None
     shipped: bool
     units: tuple
     reference: object
-    no_rig: str = ""
+    no_twin: str = ""
     weights: dict = None
+    controller: object = None
 
     def __post_init__(self):
         object.__setattr__(self, "weights", dict(self.weights or {}))
@@ -222,9 +234,39 @@ class NotebookSetup:
         return is_inner_loop(self.data)
 
     @property
-    def can_emulate(self) -> bool:
-        """Whether the notebook's emulator parts can run (``rig is not None``; why not: ``no_rig``)."""
-        return self.rig is not None
+    def has_twin(self) -> bool:
+        """Whether there is a twin to run experiments on (``twin is not None``; why not: ``no_twin``)."""
+        return self.twin is not None
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether the twin is the emulator calibrated on this record (``CALIBRATION`` set)."""
+        return self.twin is not None and self.twin.calibration is not None
+
+    @property
+    def recorded_controller(self) -> bool:
+        """Whether the record was taken under a known controller (``CONTROLLER`` set): a closed-loop record."""
+        return self.reference is not None
+
+    @property
+    def loop(self) -> str:
+        """``"closed-loop"`` for a record taken under ``CONTROLLER``, else ``"open-loop"``: the word of the labels."""
+        return "closed-loop" if self.recorded_controller else "open-loop"
+
+    @property
+    def recorded_gains(self) -> dict:
+        """The recorded controller's gains, to simulate beside a design: ``{"recorded controller": [Kp, Ki, Kd]}``
+        [command unit per position unit, per (position unit s), s per position unit] where ``CONTROLLER``
+        is a PID given by its gains; ``{}`` otherwise (no controller, or one given as C(z))."""
+        c = self.controller
+        if isinstance(c, dict) and set(c) <= {"Kp", "Ki", "Kd", "b", "c"}:
+            return {"recorded controller": [c.get(k, 0.0) for k in ("Kp", "Ki", "Kd")]}
+        return {}
+
+    @property
+    def calibration(self):
+        """The twin's calibration on this record (:class:`ehatools.Calibration`); None where there is none."""
+        return self.twin.calibration if self.calibrated else None
 
     @property
     def orders(self) -> tuple:
@@ -236,10 +278,54 @@ class NotebookSetup:
         """The identified ARX model (``idn.model``)."""
         return self.idn.model
 
-    @property
-    def emulator(self) -> bool:
-        """Whether there is an emulated rig (``rig is not None``)."""
-        return self.rig is not None
+    def capabilities(self) -> str:
+        """What a notebook can do on this record, in one line.
+
+        Returns
+        -------
+        str
+            The record (shipped or not), the twin (its label and Ts [s], or why there is none), the
+            recorded controller and the kind of plant, e.g. ``"this record: the shipped one; twin: the
+            emulated rig, Ts = 0.05 s; no recorded controller (open loop); the plant: valve command -> position"``.
+        """
+        twin = (f"twin: the {self.twin.label}, Ts = {self.twin.Ts:g} s" if self.has_twin
+                else f"no twin ({self.no_twin})")
+        loop = ("a recorded controller (closed-loop record)" if self.recorded_controller
+                else "no recorded controller (open loop)")
+        plant = "the inner closed loop r -> y" if self.inner_loop else "valve command -> position"
+        return (f"this record: {'the shipped one' if self.shipped else 'a user record'}; {twin}; {loop}; "
+                f"the plant: {plant}")
+
+    def end_unless(self, can: bool, why: str) -> bool:
+        """End the notebook here where it cannot go on on this record: the later cells then do nothing.
+
+        Parameters
+        ----------
+        can : bool
+            Whether the notebook can go on (a capability, e.g. ``setup.has_twin``).
+        why : str
+            Why the rest cannot run, printed with the end, e.g. ``setup.no_twin``.
+
+        Returns
+        -------
+        bool
+            ``can``.  Where it is False, ``END: <why> ...`` is printed and every later cell of this
+            run executes as an empty cell (an IPython input transformer, so the workbook runner,
+            nbval and Jupyter's Run All see a complete run without errors); the cell that imports
+            ehatools (the notebook's setup cell) lifts it for the next run.  Outside IPython the
+            line is printed only.
+        """
+        if can:
+            return True
+        print(f"END: {why}. The notebook ends here.")
+        try:
+            from IPython import get_ipython
+        except ImportError:         # pragma: no cover - IPython comes with every notebook kernel
+            return False
+        shell = get_ipython()
+        if shell is not None and _skip_rest not in shell.input_transformers_cleanup:
+            shell.input_transformers_cleanup.append(_skip_rest)
+        return False
 
     def per_unit(self, gains_per_cm):
         """Gains (or gain bounds) given per cm, as the paper's, in the record's position unit.
@@ -319,22 +405,22 @@ class NotebookSetup:
         if reference is None and any(k.lower() == "r" for k in self.data.extra):   # a reference column, no CONTROLLER
             reference = reference_name(self.data)
         stroke = None
-        if self.rig is not None and self.rig.calibration is not None and unit in LENGTH_UNITS:
-            stroke = self.rig.params.stroke / LENGTH_UNITS[unit]
+        if self.calibrated and unit in LENGTH_UNITS:
+            stroke = self.twin.params.stroke / LENGTH_UNITS[unit]
         return design_plan(self.model, self.shipped, self.data, self.units, u_limits, references, box,
                            controller, reference, stroke, per_unit)
 
     def summary(self) -> str:
-        """One line on the model and the rig.
+        """One line on the model and the twin.
 
         Returns
         -------
         str
-            The model's orders, its Ts [s] and the rig's label, e.g. ``"ARX331, Ts = 0.05 s; rig: emulated rig"``;
+            The model's orders, its Ts [s] and the twin's label, e.g. ``"ARX331, Ts = 0.05 s; rig: emulated rig"``;
             for a record without a command, ``"; model: the inner closed loop r -> y"`` after it.
         """
         return (f"ARX{''.join(map(str, self.orders))}, Ts = {self.model.Ts:g} s; "
-                f"rig: {self.rig.label if self.emulator else 'none'}"
+                f"rig: {self.twin.label if self.has_twin else 'none'}"
                 + ("; model: the inner closed loop r -> y" if self.inner_loop else ""))
 
 
@@ -351,7 +437,7 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
         ``ORDERS``, ``ESTIMATION``, ``VALIDATION`` (1-based inclusive samples), ``OFFSET``: as
         :func:`ehatools.identify`.
     controller, calibration
-        ``CONTROLLER``, ``CALIBRATION``: as :func:`emulated_rig`.
+        ``CONTROLLER``, ``CALIBRATION``: as :func:`twin_of`.
     progress : bool or None
         A progress bar over a calibration's cost evaluations.
     read, scale, time_tolerance, resample
@@ -365,7 +451,7 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     Raises
     ------
     ValueError
-        Everything :func:`ehatools.load_record`, :func:`ehatools.identify` and :func:`emulated_rig`
+        Everything :func:`ehatools.load_record`, :func:`ehatools.identify` and :func:`twin_of`
         reject, named by them; a ``controller`` with a record whose reference column is not found
         (:func:`ehatools.record.reference_name`: ``COLUMNS["reference"]``, else ``"r"`` or the only
         extra column).
@@ -383,10 +469,23 @@ def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3
     # the key of the reference in data.extra (a headerless file's index becomes "column <index>"), so a
     # notebook reads it as data.extra[setup.reference]; None for an open-loop record
     reference = None if controller is None else reference_name(data, (columns or {}).get("reference"))
-    rig = emulated_rig(data, calibration, controller, reference=reference, progress=progress)
-    no_rig = "" if rig is not None else (f"this data has Ts = {data.Ts:.6g} s and no CALIBRATION; the shipped "
+    twin = twin_of(data, calibration, controller, reference=reference, progress=progress)
+    no_twin = "" if twin is not None else (f"this data has Ts = {data.Ts:.6g} s and no CALIBRATION; the shipped "
                                          f"emulator runs at Ts = {TS} s")
-    return NotebookSetup(data, idn, rig, is_shipped(path), unit_labels(data), reference, no_rig, weights)
+    return NotebookSetup(data, idn, twin, is_shipped(path), unit_labels(data), reference, no_twin, weights, controller)
+
+
+def _skip_rest(lines):
+    """IPython input transformer of :meth:`NotebookSetup.end_unless`: a cell after the end runs as an empty cell.
+
+    The cell that imports ehatools (every notebook's setup cell) starts a new run: it removes this
+    transformer and runs as written.
+    """
+    if any("import ehatools" in line for line in lines):
+        from IPython import get_ipython
+        get_ipython().input_transformers_cleanup.remove(_skip_rest)
+        return lines
+    return []
 
 
 def controller_weights(controller) -> dict:

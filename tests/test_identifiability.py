@@ -141,25 +141,25 @@ def test_noise_below_zero_is_accepted_and_far_outside_refused():
 
 
 def test_read_back_of_eq18_is_not_called_a_calibrated_emulator(small):
-    """Notebook 05 prints the eq. (18) read-back's report whatever CALIBRATION is: titled as the read-back."""
+    """Notebook 09 prints the eq. (18) read-back's report whatever CALIBRATION is: titled as the read-back."""
     cal = small[2]
     rb = eha.calibration.PaperRigReadBack(None, 0.0, 0j, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pinned=cal, free=cal,
                                           arx_pinned=None, arx_free=None)
     assert cal.summary().startswith("calibrated emulator (closed-loop record, 3 free parameters")
     text = rb.summary()
     assert text.startswith("eq. (18) read back") and "calibrated emulator" not in text
-    src = (Path(__file__).resolve().parents[1] / "notebooks" / "src" / "05_simulation_vs_experiment.py").read_text()
-    section = src[src.index("## The paper's rig, read back"):src.index("## Simulation and \"experiment\"")]
+    src = (Path(__file__).resolve().parents[1] / "notebooks" / "src" / "09_twin_calibration.py").read_text()
+    section = src[src.index("## The paper's rig, read back"):src.index("## The emulator calibrated on the record")]
     assert "rb.summary()" in section and ".free.summary()" not in section
 
 
 def test_a_notebook_rig_on_a_stiff_loop_claims_no_twin(capsys):
-    """Through CALIBRATION (eha.emulated_rig): the rig says it is no twin, and the caveat is a printed finding."""
+    """Through CALIBRATION (eha.twin_of): the twin says it is no twin, and the caveat is a printed finding."""
     pt = truth(0)
     d = stiff_record(pt)
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibrationWarning)              # printed, not raised
-        rig = eha.emulated_rig(d, {"free": ["rated_flow", "valve_offset"], "max_nfev": 10}, controller={"Kp": 12.0},
+        rig = eha.twin_of(d, {"free": ["rated_flow", "valve_offset"], "max_nfev": 10}, controller={"Kp": 12.0},
                                reference="r")
     assert rig.calibration.insensitive and "determines no twin" in rig.label
     assert "WARNING: calibrate: this record hardly depends on any free parameter" in capsys.readouterr().out

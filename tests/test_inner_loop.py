@@ -52,8 +52,9 @@ def test_notebook_setup_has_no_twin_and_says_why(tmp_path, capsys):
     path = _write(tmp_path / "axis.csv", Ts=0.05)                # at the shipped rig's Ts: still no twin
     setup = eha.notebook_setup(path, {"reference": "r"}, orders=(1, 1, 1), estimation=(1, 300),
                                calibration={"free": ["rated_flow"]})
-    assert setup.rig is None and not setup.can_emulate and setup.inner_loop
-    assert setup.no_rig == NO_COMMAND and "valve command" in setup.no_rig
+    assert setup.twin is None and not setup.has_twin and setup.inner_loop
+    assert setup.no_twin == NO_COMMAND and "valve command" in setup.no_twin
+    assert "the plant: the inner closed loop r -> y" in setup.capabilities()
     assert setup.summary().endswith("rig: none; model: the inner closed loop r -> y")
     assert setup.reference is None
     assert not setup.check_u_limits((-10.0, 10.0)) and setup.check_u_limits((-5.0, 5.0))

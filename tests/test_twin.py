@@ -1,4 +1,4 @@
-"""The notebooks' rig: the shipped emulator, or the emulator calibrated on the record."""
+"""The twin of a record (the shipped emulator, or the emulator calibrated on the record) and the notebooks' setup."""
 
 from dataclasses import replace
 
@@ -14,28 +14,28 @@ def shipped():
     return eha.load_record(SHIPPED_RECORD)
 
 
-def test_shipped_record_gets_the_shipped_rig(shipped):
-    rig = eha.emulated_rig(shipped)
-    assert rig.params == eha.EHAParams() and rig.Ts == 0.05 and rig.calibration is None
-    assert rig.label == "emulated rig" and rig.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V",
+def test_shipped_record_gets_the_shipped_emulator(shipped):
+    twin = eha.twin_of(shipped)
+    assert twin.params == eha.EHAParams() and twin.Ts == 0.05 and twin.calibration is None
+    assert twin.label == "emulated rig" and twin.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V",
                                                             "position_unit": "cm"}
-    assert rig.uncertainty().nominal == eha.EHAParams()
+    assert twin.uncertainty().nominal == eha.EHAParams()
 
 
-def test_no_rig_at_another_ts_without_calibration(shipped):
+def test_no_twin_at_another_ts_without_calibration(shipped):
     other = eha.IOData(u=shipped.u, y=shipped.y, Ts=0.02, input_unit="V", output_unit="cm")
-    assert eha.emulated_rig(other) is None
+    assert eha.twin_of(other) is None
 
 
 def test_calibration_on_the_shipped_record_gives_back_the_generating_parameters(shipped):
     """The shipped data were made by EHAParams() in a P loop u = 1.0 V/cm (r - y): calibrated on them, every
     identifiable free parameter's 95 % interval covers the value the data were generated with."""
-    rig = eha.emulated_rig(shipped, {"free": ["rated_flow", "valve_offset", "load_force"],
-                                     "estimation": [1, 1001], "validation": [1001, 2000], "profile": False},
-                           controller={"Kp": 1.0}, reference="r")
-    cal, true = rig.calibration, eha.EHAParams()
-    assert rig.label == "calibrated emulator" and rig.Ts == 0.05
-    assert rig.command_unit == "V" and rig.run_kw()["command_unit"] == "V"     # the shipped record's command unit
+    twin = eha.twin_of(shipped, {"free": ["rated_flow", "valve_offset", "load_force"],
+                                 "estimation": [1, 1001], "validation": [1001, 2000], "profile": False},
+                       controller={"Kp": 1.0}, reference="r")
+    cal, true = twin.calibration, eha.EHAParams()
+    assert twin.label == "calibrated emulator" and twin.Ts == 0.05
+    assert twin.command_unit == "V" and twin.run_kw()["command_unit"] == "V"     # the shipped record's command unit
     for name in cal.free:
         lo, hi = cal.ci95[name]
         assert lo <= getattr(true, name) <= hi, (name, cal.ci95[name], getattr(true, name))
@@ -53,29 +53,29 @@ def test_stroke_zero_and_profile_reach_the_calibration(shipped, monkeypatch):
 
     monkeypatch.setattr(eha.twin, "calibrate", fake)
     with pytest.raises(RuntimeError):
-        eha.emulated_rig(shipped, {"free": ["rated_flow"], "stroke": 0.25, "position_offset": "estimate",
+        eha.twin_of(shipped, {"free": ["rated_flow"], "stroke": 0.25, "position_offset": "estimate",
                                    "profile": False}, controller={"Kp": 1.0}, reference="r")
     assert seen["params"].stroke == 0.25 and seen["position_offset"] == "estimate" and seen["profile"] is False
     with pytest.raises(ValueError, match="'stroke' must be"):
-        eha.emulated_rig(shipped, {"free": ["rated_flow"], "stroke": -1.0})
+        eha.twin_of(shipped, {"free": ["rated_flow"], "stroke": -1.0})
     with pytest.raises(ValueError, match="'profile' must be"):
-        eha.emulated_rig(shipped, {"free": ["rated_flow"], "profile": "yes"})
+        eha.twin_of(shipped, {"free": ["rated_flow"], "profile": "yes"})
 
 
 def test_bad_calibration_settings_are_named(shipped, monkeypatch):
     with pytest.raises(ValueError, match="unknown key"):
-        eha.emulated_rig(shipped, {"free": ["rated_flow"], "bound": {}})
+        eha.twin_of(shipped, {"free": ["rated_flow"], "bound": {}})
     with pytest.raises(ValueError, match="'free'"):
-        eha.emulated_rig(shipped, {"estimation": [1, 100]})
+        eha.twin_of(shipped, {"estimation": [1, 100]})
     with pytest.raises(ValueError, match="mapping"):
-        eha.emulated_rig(shipped, ["rated_flow"])
+        eha.twin_of(shipped, ["rated_flow"])
     mm = eha.IOData(u=shipped.u, y=shipped.y * 10, Ts=0.05, input_unit="V", output_unit="mm",
                     extra={"r": shipped.extra["r"] * 10})
     calls = []
     monkeypatch.setattr(eha.twin, "calibrate", lambda *a, **k: calls.append(a))
     bare = eha.IOData(u=shipped.u, y=shipped.y, Ts=0.05, input_unit="V", extra={"r": shipped.extra["r"]})
     with pytest.raises(ValueError, match=r"CALIBRATION needs the record's positions in a length unit, one of .* in ''"):
-        eha.emulated_rig(bare, {"free": ["valve_offset"], "max_nfev": 30}, controller={"Kp": 0.1}, reference="r")
+        eha.twin_of(bare, {"free": ["valve_offset"], "max_nfev": 30}, controller={"Kp": 0.1}, reference="r")
     assert calls == []                                  # refused before the fit, not after it
 
 
@@ -86,19 +86,19 @@ def test_a_twin_of_a_record_in_mm_answers_in_mm(shipped):
            "profile": False}
     mm = eha.IOData(u=shipped.u, y=shipped.y * 10, Ts=0.05, input_unit="V", output_unit="mm",
                     extra={"r": shipped.extra["r"] * 10})
-    cm_rig = eha.emulated_rig(shipped, cal, controller={"Kp": 1.0}, reference="r")
-    mm_rig = eha.emulated_rig(mm, cal, controller={"Kp": 0.1}, reference="r")
-    assert mm_rig.position_unit == "mm" and mm_rig.run_kw()["position_unit"] == "mm" and cm_rig.position_unit == "cm"
+    cm_twin = eha.twin_of(shipped, cal, controller={"Kp": 1.0}, reference="r")
+    mm_twin = eha.twin_of(mm, cal, controller={"Kp": 0.1}, reference="r")
+    assert mm_twin.position_unit == "mm" and mm_twin.run_kw()["position_unit"] == "mm" and cm_twin.position_unit == "cm"
     for name in cal["free"]:
-        assert getattr(mm_rig.params, name) == pytest.approx(getattr(cm_rig.params, name), rel=1e-6)
+        assert getattr(mm_twin.params, name) == pytest.approx(getattr(cm_twin.params, name), rel=1e-6)
     g = np.array([[0.9, 0.05, 0.01]])
-    a = eha.run_closed_loop(g, duration=3.0, seed=1, **cm_rig.run_kw())
-    b = eha.run_closed_loop(g / 10, amplitude=10.0, duration=3.0, seed=1, **{**cm_rig.run_kw(), "position_unit": "mm"})
+    a = eha.run_closed_loop(g, duration=3.0, seed=1, **cm_twin.run_kw())
+    b = eha.run_closed_loop(g / 10, amplitude=10.0, duration=3.0, seed=1, **{**cm_twin.run_kw(), "position_unit": "mm"})
     np.testing.assert_allclose(b.y, 10 * a.y, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(b.integrals.ise, 100 * a.integrals.ise, rtol=1e-9)
     assert b.position_unit == "mm" and "Kp [V/mm]" in b.to_frame().columns
-    ms_cm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05)(g)["Ms"]
-    ms_mm = eha.rig_evaluator(cm_rig.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05,
+    ms_cm = eha.rig_evaluator(cm_twin.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05)(g)["Ms"]
+    ms_mm = eha.rig_evaluator(cm_twin.params, "step_ise", {"Ms": 10.0}, duration=2.0, Ts=0.05,
                               position_unit="mm")(g / 10)["Ms"]
     np.testing.assert_allclose(ms_mm, ms_cm, rtol=1e-9)
 
@@ -129,17 +129,26 @@ def test_is_shipped_and_finding(tmp_path, capsys):
         eha.finding(False, "fit 67.4 % is poor", strict=True)
 
 
-def test_notebook_setup_gives_the_notebooks_record_model_and_rig():
+def test_notebook_setup_gives_the_notebooks_record_model_and_twin(capsys):
     s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
     ref = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001), (1001, 2000), offset="keep").model
     assert np.array_equal(s.model.A, ref.A) and np.array_equal(s.model.B, ref.B)
-    assert s.units == ("cm", "V") and s.shipped and s.emulator and s.rig.params == eha.EHAParams()
+    assert s.units == ("cm", "V") and s.shipped and s.has_twin and s.twin.params == eha.EHAParams()
     assert s.reference is None and s.data.N == 2000            # an open-loop record has no reference
     assert s.summary() == "ARX331, Ts = 0.05 s; rig: emulated rig"
+    assert not s.calibrated and s.calibration is None and not s.recorded_controller and s.loop == "open-loop"
+    assert s.capabilities() == ("this record: the shipped one; twin: the emulated rig, Ts = 0.05 s; no recorded "
+                                "controller (open loop); the plant: valve command -> position")
+    assert s.end_unless(True, "never printed") and capsys.readouterr().out == ""
     other = eha.IOData(u=s.data.u, y=s.data.y, Ts=0.02, input_unit="V", output_unit="cm")
     idn221 = eha.identify(other, (2, 2, 1), (1, 1001))
-    no_rig = eha.twin.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r")
-    assert not no_rig.emulator and no_rig.summary().endswith("rig: none") and no_rig.summary().startswith("ARX221")
+    bare = eha.twin.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r", "no twin here", controller={"Kp": 2.0})
+    assert not bare.has_twin and bare.summary().endswith("rig: none") and bare.summary().startswith("ARX221")
+    assert bare.recorded_controller and bare.loop == "closed-loop" and bare.recorded_gains == {
+        "recorded controller": [2.0, 0.0, 0.0]}
+    assert "no twin (no twin here)" in bare.capabilities() and "a user record" in bare.capabilities()
+    assert not bare.end_unless(bare.has_twin, "no twin here")      # outside IPython: the line only
+    assert capsys.readouterr().out == "END: no twin here. The notebook ends here.\n"
     with pytest.raises(ValueError, match="CALIBRATION"):
         eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
 
@@ -168,5 +177,23 @@ def test_notebook_setup_gives_a_closed_loop_records_reference_as_its_key():
         warnings.simplefilter("ignore")
         s = eha.notebook_setup(path, {"time": 0, "reference": 1, "output": 2, "input": 3}, None, "cm", (2, 2, 1),
                                (1, 8000), (8001, 16060), "estimate", controller={"Kp": 3.0})
-    assert s.reference == "column 1" and s.rig is None
+    assert s.reference == "column 1" and s.twin is None
     assert np.array_equal(s.data.extra[s.reference], np.loadtxt(path, delimiter=",")[:, 1])
+
+
+def test_end_unless_makes_the_later_cells_empty_until_the_setup_cell_runs_again(monkeypatch, capsys):
+    """In a kernel, :meth:`NotebookSetup.end_unless` installs an input transformer that empties every later cell;
+    the cell that imports ehatools (a new run from the top) removes it and runs as written."""
+    import IPython
+
+    from ehatools.twin import _skip_rest
+
+    shell = type("Shell", (), {"input_transformers_cleanup": []})()
+    monkeypatch.setattr(IPython, "get_ipython", lambda: shell)
+    s = eha.twin.NotebookSetup(eha.load_record(SHIPPED_RECORD), None, None, False, ("cm", "V"), None, "no twin")
+    assert not s.end_unless(False, "no twin") and not s.end_unless(False, "no twin")
+    assert shell.input_transformers_cleanup == [_skip_rest]          # installed once
+    assert capsys.readouterr().out.count("END: no twin. The notebook ends here.") == 2
+    assert _skip_rest(["x = 1\n", "print(x)\n"]) == []
+    setup_cell = ["import numpy as np\n", "import ehatools as eha\n"]
+    assert _skip_rest(setup_cell) == setup_cell and shell.input_transformers_cleanup == []

@@ -56,7 +56,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
-CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 09; None: the shipped emulator
 DURATION = 10.0                                   # [s]
 REFERENCES = {"step": dict(amplitude=1.0), "sine": dict(amplitude=1.0, frequency=0.1)}  # [position unit], [Hz]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
@@ -77,15 +77,15 @@ LOAD_N = 3000.0                                   # load force step on the emula
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
 plan = setup.design(U_LIMITS, REFERENCES, BOX, CONTROLLER)   # the paper's box on the shipped record, else proposed
 box = plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 print(setup.summary())
 print(plan.describe())
 if not EMULATOR:
-    print(f"NOTE: {setup.no_rig}; its columns and plots are skipped." if setup.inner_loop else f"NOTE: this data has Ts = {model.Ts:.6g} s and no "
+    print(f"NOTE: {setup.no_twin}; its columns and plots are skipped." if setup.inner_loop else f"NOTE: this data has Ts = {model.Ts:.6g} s and no "
           f"CALIBRATION; the shipped emulator runs at Ts = {paper.TS} s: its columns and plots are skipped (set "
           f"CALIBRATION to calibrate it on the record).")
 
@@ -186,7 +186,7 @@ table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "M
                              "peak_u", "noise_gain"), labels=True, command_unit=cmd_unit,
                      position_unit=pos_unit).set_axis(list(base))
 if EMULATOR:
-    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **rig.run_kw(), **setup.weights, **kw)
+    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **twin.run_kw(), **setup.weights, **kw)
             for ref, kw in (plan.references | {"load": dict(amplitude=LOAD_N)}).items()]
     emu = eha.Criteria.join(*(res.criteria() for res in runs))
     table = table.join(emu.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True,
@@ -232,7 +232,7 @@ simulators = {"ARX model": lambda g, ref: eha.simulate_batch(model, g, reference
                                                              u_limits=U_LIMITS, **plan.references[ref], **setup.weights)}
 if EMULATOR:
     simulators["emulator"] = lambda g, ref: eha.run_closed_loop(g, reference=ref, duration=DURATION, seed=SEED,
-                                                                **rig.run_kw(), **plan.references[ref], **setup.weights)
+                                                                **twin.run_kw(), **plan.references[ref], **setup.weights)
 model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin", "phase_margin", "noise_gain",
                                                             "load_iae", "overshoot"), duration=DURATION, load=LOAD_V,
                                                    **plan.criteria_kw(), **setup.weights)
@@ -288,8 +288,8 @@ eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives M
             strict=SHIPPED)
 if EMULATOR:
     ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
-    eha.finding(ratio < 0.5, f"on the {rig.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
+    eha.finding(ratio < 0.5, f"on the {twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
                 "(the text says below half)", strict=SHIPPED)
     eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
-                f"{rig.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
+                f"{twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
 print("checks done")

@@ -52,7 +52,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
-CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 09; None: the shipped emulator
 DURATION = 10.0                                   # [s]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
@@ -75,8 +75,8 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
 plan = setup.design(U_LIMITS, None, BOX, CONTROLLER)   # the paper's box and start on the shipped record, else proposed
 box = plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
@@ -85,7 +85,7 @@ opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, d
 print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s" if plan.shipped else
       f"{setup.summary()}; J* = {opt.cost:.4g} {pos_unit}² s\n{plan.describe()}")
 if not EMULATOR:
-    print(f"NOTE: {setup.no_rig}; the experiments run on the identified model." if setup.inner_loop else
+    print(f"NOTE: {setup.no_twin}; the experiments run on the identified model." if setup.inner_loop else
           f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION: the experiments run on the identified "
           "model (set CALIBRATION to calibrate the emulator on the record).")
 
@@ -119,9 +119,9 @@ if not EMULATOR:
 
 # %%
 x_start = plan.start       # Table 2's gains on the shipped record (the paper's), a gentle P loop on any other
-RIG = rig.label if EMULATOR else "identified model"
+RIG = twin.label if EMULATOR else "identified model"
 experiment = (eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
-                                **rig.run_kw(), **plan.run_kw(), **setup.weights) if EMULATOR
+                                **twin.run_kw(), **plan.run_kw(), **setup.weights) if EMULATOR
               else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **plan.criteria_kw(), **setup.weights))
 adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
 adaptive.history.round(4).tail(5)
@@ -154,7 +154,7 @@ eha.report("tune_adaptive_observed_ise", adaptive.cost, adaptive.units.get("cost
 
 # %%
 G2 = np.vstack([adaptive.gains, x_start])
-compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **rig.run_kw(), **plan.run_kw()) if EMULATOR
+compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **twin.run_kw(), **plan.run_kw()) if EMULATOR
            else eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS,
                                    **plan.references["step"]))
 ise_rec, ise_t2 = compare.ise

@@ -48,7 +48,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
-CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 09; None: the shipped emulator
 DURATION = 10.0                                   # [s]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
@@ -71,8 +71,8 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.emulator   # the shipped record: its regression values are asserted
+model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
 plan = setup.design(U_LIMITS, None, None, CONTROLLER)   # the paper-scale grid on the shipped record, else proposed
 print(setup.summary())
 
@@ -101,21 +101,21 @@ print(setup.summary())
 
 # %%
 if not EMULATOR:
-    print(f"NOTE: the scenarios are emulated rigs, but {setup.no_rig}: the rest of this notebook is skipped."
+    print(f"NOTE: the scenarios are emulated rigs, but {setup.no_twin}: the rest of this notebook is skipped."
           if setup.inner_loop else
           f"NOTE: the scenarios are emulated rigs: this data has Ts = {model.Ts:.6g} s and no CALIBRATION, so "
           "there is no rig to vary and the rest of this notebook is skipped (set CALIBRATION, as in notebook 05).")
 if QUICK:                                       # CI: fewer scenarios, a coarser grid
     N_SCENARIOS, N_DESIGN, ROBUST_KP = 60, 8, (*ROBUST_KP[:2], 7)
 if EMULATOR:
-    model_u = rig.uncertainty()
+    model_u = twin.uncertainty()
     for name, rg in model_u.ranges.items():
         print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
     design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
     eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
     grid = plan.robust_grid(ROBUST_KP, ROBUST_KI, ROBUST_KD)   # per cm converted, or proposed from the model
-    run_kw = dict(duration=DURATION, seed=SEED, Ts=rig.Ts, u_limits=U_LIMITS, command_unit=rig.command_unit,
-                  position_unit=rig.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
+    run_kw = dict(duration=DURATION, seed=SEED, Ts=twin.Ts, u_limits=U_LIMITS, command_unit=twin.command_unit,
+                  position_unit=twin.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
     print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]

@@ -58,7 +58,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
-CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 09; None: the shipped emulator
 DURATION = 10.0                                   # [s] horizon of the design's criteria, as in notebook 06
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
@@ -86,7 +86,7 @@ CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units
+model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units
 setup.check_u_limits(U_LIMITS)
 io = dict(IO)
 if IO.get("sensor") is not None and pos_unit in LENGTH_UNITS:     # the span's positions in the record's unit
@@ -135,7 +135,7 @@ export.table()
 # a notebook, `check_in_loop` issues an `eha.ExportWarning`).
 
 # %%
-check = eha.check_in_loop(export, model, rig=rig, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
+check = eha.check_in_loop(export, model, rig=twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
 print(check.summary())                   # a material change ends in a WARNING line
 check.plot()
 plt.show()
