@@ -296,7 +296,7 @@ class NotebookSetup:
         return (f"this record: {'the shipped one' if self.shipped else 'a user record'}; {twin}; {loop}; "
                 f"the plant: {plant}")
 
-    def end_unless(self, can: bool, why: str) -> bool:
+    def end_unless(self, can: bool, why: str) -> None:
         """End the notebook here where it cannot go on on this record: the later cells then do nothing.
 
         Parameters
@@ -306,26 +306,24 @@ class NotebookSetup:
         why : str
             Why the rest cannot run, printed with the end, e.g. ``setup.no_twin``.
 
-        Returns
-        -------
-        bool
-            ``can``.  Where it is False, ``END: <why> ...`` is printed and every later cell of this
-            run executes as an empty cell (an IPython input transformer, so the workbook runner,
-            nbval and Jupyter's Run All see a complete run without errors); the cell that imports
-            ehatools (the notebook's setup cell) lifts it for the next run.  Outside IPython the
-            line is printed only.
+        Notes
+        -----
+        Where ``can`` is False, ``END: <why>. The notebook ends here.`` is printed and every later
+        cell of this run executes as an empty cell (an IPython input transformer, so the workbook
+        runner, nbval and Jupyter's Run All see a complete run without errors); the cell that
+        imports ehatools (the notebook's setup cell) lifts it for the next run.  Outside IPython
+        the line is printed only.
         """
         if can:
-            return True
+            return
         print(f"END: {why}. The notebook ends here.")
         try:
             from IPython import get_ipython
         except ImportError:         # pragma: no cover - IPython comes with every notebook kernel
-            return False
+            return
         shell = get_ipython()
         if shell is not None and _skip_rest not in shell.input_transformers_cleanup:
             shell.input_transformers_cleanup.append(_skip_rest)
-        return False
 
     def per_unit(self, gains_per_cm):
         """Gains (or gain bounds) given per cm, as the paper's, in the record's position unit.

@@ -139,7 +139,8 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_twin(capsys):
     assert not s.calibrated and s.calibration is None and not s.recorded_controller and s.loop == "open-loop"
     assert s.capabilities() == ("this record: the shipped one; twin: the emulated rig, Ts = 0.05 s; no recorded "
                                 "controller (open loop); the plant: valve command -> position")
-    assert s.end_unless(True, "never printed") and capsys.readouterr().out == ""
+    s.end_unless(True, "never printed")
+    assert capsys.readouterr().out == ""
     other = eha.IOData(u=s.data.u, y=s.data.y, Ts=0.02, input_unit="V", output_unit="cm")
     idn221 = eha.identify(other, (2, 2, 1), (1, 1001))
     bare = eha.twin.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r", "no twin here", controller={"Kp": 2.0})
@@ -147,7 +148,7 @@ def test_notebook_setup_gives_the_notebooks_record_model_and_twin(capsys):
     assert bare.recorded_controller and bare.loop == "closed-loop" and bare.recorded_gains == {
         "recorded controller": [2.0, 0.0, 0.0]}
     assert "no twin (no twin here)" in bare.capabilities() and "a user record" in bare.capabilities()
-    assert not bare.end_unless(bare.has_twin, "no twin here")      # outside IPython: the line only
+    bare.end_unless(bare.has_twin, "no twin here")      # outside IPython: the line only
     assert capsys.readouterr().out == "END: no twin here. The notebook ends here.\n"
     with pytest.raises(ValueError, match="CALIBRATION"):
         eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
@@ -191,7 +192,8 @@ def test_end_unless_makes_the_later_cells_empty_until_the_setup_cell_runs_again(
     shell = type("Shell", (), {"input_transformers_cleanup": []})()
     monkeypatch.setattr(IPython, "get_ipython", lambda: shell)
     s = eha.twin.NotebookSetup(eha.load_record(SHIPPED_RECORD), None, None, False, ("cm", "V"), None, "no twin")
-    assert not s.end_unless(False, "no twin") and not s.end_unless(False, "no twin")
+    s.end_unless(False, "no twin")
+    s.end_unless(False, "no twin")
     assert shell.input_transformers_cleanup == [_skip_rest]          # installed once
     assert capsys.readouterr().out.count("END: no twin. The notebook ends here.") == 2
     assert _skip_rest(["x = 1\n", "print(x)\n"]) == []

@@ -15,14 +15,11 @@
 #
 # The paper's last step puts the tuned PID in the forward path of the real rig and finds the
 # response "almost similar" to the simulation (Figs. 11–13). Our experiments run on the twin of the
-# record: the nonlinear emulator of eqs. (1)–(9) (valve saturation at ±10 V with anti-windup,
-# orifice flow, friction, a valve lag, stroke end stops, sensor noise and 16-bit quantisation, with a
-# zero-order hold), the shipped one for the shipped record, the emulator calibrated on a user's
-# record (`CALIBRATION`; notebook 09 shows that calibration) for another. We measure how far the
-# linear ARX design carries, find which nonlinearity causes the difference, apply a load
-# disturbance, tune directly on "experiments", and end with gain sliders. On a rig's own
-# closed-loop record (`CONTROLLER` set) the model's loop is then compared with the recording and the
-# tuned gains are predicted on its reference. Without a twin the notebook ends after the tuning on the model.
+# record, the nonlinear emulator of eqs. (1)–(9): the shipped one, or the one calibrated on a
+# user's record (`CALIBRATION`, notebook 09). We measure how far the linear ARX design carries, find
+# which nonlinearity causes the difference, apply a load disturbance, tune on "experiments" and end
+# with gain sliders; on a closed-loop record (`CONTROLLER`), the model's loop is compared with the
+# recording. Without a twin the notebook ends after the tuning on the model.
 
 # %% tags=["sliders"]
 from functools import cache
@@ -66,8 +63,7 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,   # the twin: the shipped emulator, or calibrated on the record
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-data, idn, model, twin = setup.data, setup.idn, setup.model, setup.twin
-pos_unit, cmd_unit = setup.units              # position and command units of every label below
+data, idn, model, twin, (pos_unit, cmd_unit) = setup.data, setup.idn, setup.model, setup.twin, setup.units
 arx_name = "ARX" + "".join(map(str, ORDERS))  # the identified model's name in the labels
 print(setup.capabilities())
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
@@ -76,15 +72,13 @@ references = plan.references                  # REFERENCES, or sized from the re
 
 @cache
 def tuned_on_model(reference):
-    """Steps 1-7 on the identified model for one reference, run once (the slider panel asks too)."""
+    """Steps 1-7 on the model for one reference, the set-point weights b, c kept; run once (the sliders ask too)."""
     return eha.tune(model, plan.space, plan.large_space, reference=reference, duration=DURATION,
-                    **plan.sim_kw(reference), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept while Kp, Ki, Kd are tuned
-
-# %%
-tuned = {r: tuned_on_model(r) for r in references}
+                    **plan.sim_kw(reference), **setup.weights)
 
 # %%
 # NBVAL_CHECK_OUTPUT
+tuned = {r: tuned_on_model(r) for r in references}
 for r, t in tuned.items():
     print(f"{r}: Kp = {t.gains[0]:.4f} {cmd_unit}/{pos_unit}, Ki = {t.gains[1]:.4f} {cmd_unit}/({pos_unit} s), Kd = {t.gains[2]:.4f} {cmd_unit} s/{pos_unit} "
           f"(model ISE {t.cost:.4f} {pos_unit}² s)")
@@ -101,20 +95,18 @@ for r, t in tuned.items():
 # $$\frac{V_t}{4\beta_e}\,\dot P_L = K\,x_v\,\sqrt{P_s-\operatorname{sgn}(x_v)\,P_L} - C_T P_L - A_p v_p,\qquad
 # \tau_v\,\dot x_v = \frac{g_c u - u_0}{u_{max}} - x_v,$$
 #
-# with the command gain $g_c$ and the valve null offset $u_0$ (1 and 0 on the shipped emulator). On
-# the shipped data the twin is the emulator that made it, sampled at Ts = 0.05 s; on a user's
-# record it is the emulator calibrated on it (notebook 09), at the record's Ts. The rest of this
-# notebook compares the model's loop with it; without a twin it ends here.
+# with the command gain $g_c$ and the valve null offset $u_0$ (1 and 0 on the shipped emulator, which
+# made the shipped data at Ts = 0.05 s; a calibrated twin runs at the record's Ts). The rest of this
+# notebook compares the model's loop with the twin; without a twin it ends here.
 
 # %%
 setup.end_unless(setup.has_twin, f"{setup.no_twin}: the rest of this notebook runs on the twin "
                  "(set CALIBRATION to calibrate the emulator on the record)")
-print(f"the 'experiments' below run on the {twin.label}, Ts = {twin.Ts:g} s")
 
 # %% [markdown]
 # ## Simulation and "experiment" at the tuned gains (Figs. 12–13)
-# The simulation is the linear ARX loop with the command limits `U_LIMITS` and anti-windup; the
-# experiment is the emulator with the same limits, starting at rest at mid-stroke, with the reference as a deviation from there.
+# The simulation is the linear ARX loop with the command limits `U_LIMITS` and anti-windup; the experiment
+# is the twin with the same limits, from rest at mid-stroke, the reference a deviation from there.
 
 # %% tags=["sliders"]
 def on_model(gains, reference):
@@ -126,10 +118,9 @@ def on_twin(gains, reference, **kw):
                                u_limits=U_LIMITS, **twin.run_kw(), **references[reference], **setup.weights, **kw)
 
 # %%
+print(f"the 'experiments' below run on the {twin.label}, Ts = {twin.Ts:g} s")
 sim = {r: on_model(t.gains, r) for r, t in tuned.items()}
 exp = {r: on_twin(t.gains, r) for r, t in tuned.items()}
-
-# %%
 for r in exp:
     eha.plot_overlay(sim[r].t, {f"simulation ({arx_name})": sim[r].y[0], "experiment (emulator)": exp[r].y[0]},
                      r=sim[r].r, u={f"simulation ({arx_name})": sim[r].u[0], "experiment (emulator)": exp[r].u[0]},
@@ -137,8 +128,7 @@ for r in exp:
     plt.gcf().suptitle(f"{r} reference, gains {np.round(tuned[r].gains, 4)}")
 
 # %% [markdown]
-# Every run is also a table: `to_frame()` gives one row per sample, with the units in the column
-# names, ready for pandas or a CSV file. Here the step experiment about every 2 s:
+# Every run is also a table (`to_frame()`: a row per sample, units in the column names); the step experiment every 2 s:
 
 # %%
 exp["step"].to_frame().iloc[::max(1, round(2.0 / exp["step"].Ts))].round(4)
@@ -161,18 +151,16 @@ side.round(3)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-# compared between machines: the ISE to 0.01 and the agreement to 0.1 (with sensor noise and the 16-bit
-# ADC a sub-um integrator difference can flip one ADC code and move the third decimal; the full table
-# is above)
+# compared between machines to 0.01 (ISE) and 0.1 (agreement): with sensor noise and the 16-bit ADC a
+# sub-um integrator difference can flip one ADC code and move the third decimal
 side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]": 2, "agreement [%]": 1})
 
 # %% [markdown]
-# On the shipped rig, ISE, rise time, overshoot and the peak command agree closely (the table above
-# is this run's). The settling time is the fragile
-# figure: the 2 % band of a 1 cm step is ±0.02 cm, and the measured position carries sensor noise and
-# quantisation of the same order as the slow integral tail, so it re-enters the band later or earlier
-# than the noise-free simulation. The next section shows that the noise, not the hydraulics, is the
-# main difference.
+# On the shipped emulator, ISE, rise time, overshoot and the peak command agree closely (the table
+# above is this run's). The settling time is the fragile figure: the 2 % band of a 1 cm step is
+# ±0.02 cm, and the measured position carries sensor noise and quantisation of the same order as the
+# slow integral tail, so it re-enters the band later or earlier than the noise-free simulation. The
+# next section shows that the noise, not the hydraulics, is the main difference.
 
 # %% [markdown]
 # ## Which nonlinearity makes the difference?
@@ -192,8 +180,7 @@ effects.round(3)
 
 # %%
 # NBVAL_CHECK_OUTPUT
-# compared between machines: the ISE to 0.01 (with sensor noise and the 16-bit ADC a sub-um integrator
-# difference can flip one ADC code and move the agreement's later decimals)
+# compared between machines to 0.01 (ISE): a flipped ADC code moves the agreement's later decimals
 effects.reset_index()[["reference", "experiment", f"ISE [{pos_unit}² s]"]].round(2)
 
 # %%
@@ -232,28 +219,22 @@ twin_ise = {r: eha.Evaluator(lambda gains, r=r: {"cost": on_twin(gains, r).ise},
                              units={"cost": f"{pos_unit}² s"}) for r in exp}
 tuned_on_twin = {r: eha.tune(space=plan.space, large_space=plan.large_space, reference=r, evaluate=twin_ise[r])
                  for r in exp}
-
-# %%
-# Steps 1-7 on noisy experiments follow an optimiser path: a flipped ADC code can move a pick to the
-# neighbouring grid point of a flat optimum, so this table is not compared between machines (the
-# checks below hold it to a tolerance)
+# Steps 1-7 on noisy experiments follow an optimiser path (a flipped ADC code can move a pick to the
+# neighbouring grid point of a flat optimum): this table and the number of twin runs are not compared
+# between machines, the checks below hold them to a tolerance
 sources = {f"model-based ({arx_name})": tuned, "experiment-based (emulator)": tuned_on_twin}
 on_twin_runs = {r: on_twin(np.vstack([t[r].gains for t in sources.values()]), r) for r in tuned_on_twin}
 by_source = pd.concat([run.criteria().to_frame(which=("ise",), labels=True, command_unit=cmd_unit).set_index(
     pd.Index(list(sources), name="tuned on")) for run in on_twin_runs.values()], keys=list(on_twin_runs),
     names=["reference"])
-by_source.round(4)
-
-# %%
-# the number of twin runs is an optimiser-path figure (not compared between machines)
 print("rig evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in twin_ise.items()})
+by_source.round(4)
 
 # %% [markdown] tags=["sliders"]
 # ## Gain sliders
-# `eha.gain_panel` runs the model and the emulator (`on_model` and `on_twin` above) for the gains
-# on the sliders, draws the response and prints each run's criteria. The function the sliders
-# drive is `panel.show`; the cell after the panel calls it, so a headless run executes exactly what
-# a drag does. The button sets the tuned gains of the selected reference.
+# `eha.gain_panel` runs `on_model` and `on_twin` for the gains on the sliders, draws the response and
+# prints each run's criteria. The sliders drive `panel.show`; the cell after the panel calls it, so a
+# headless run executes what a drag does. The button sets the tuned gains of the selected reference.
 
 # %% tags=["sliders"]
 panel = eha.gain_panel({"ARX model": on_model, "emulator": on_twin},
@@ -281,15 +262,16 @@ print("checks done")
 
 # %% [markdown]
 # ## The model in the recorded loop (Fig. 13 on the rig's own data)
-# For a record taken under a controller (`CONTROLLER`), the paper's comparison of simulation and
-# experiment can be made on the measurement itself: the identified model in the loop with that
-# controller, driven by the recorded reference over the validation range, against the measured
-# position (notebook 02 checks the controller against the recorded command). Then the same
-# model predicts what the tuned gains would do on the same reference. An open-loop record ends here.
+# On a record taken under a controller (`CONTROLLER`) the comparison can be made on the measurement
+# itself: the model in the loop with that controller, driven by the recorded reference over the
+# validation range, against the measured position (notebook 02 checks the controller against the
+# recorded command); then the tuned gains on the same reference. An open-loop record ends here.
 
 # %%
 setup.end_unless(setup.recorded_controller, "CONTROLLER = None: not a closed-loop record; the comparison with a "
                  "recording is skipped")
+
+# %%
 rec = eha.sample_range(data, VALIDATION, "VALIDATION")
 cl = eha.compare_closed_loop(idn, rec, CONTROLLER, reference=setup.reference)
 eha.plot_overlay(cl.t, {"measured": cl.y, "model, recorded controller": cl.yhat}, r=cl.r,
@@ -298,12 +280,11 @@ eha.plot_overlay(cl.t, {"measured": cl.y, "model, recorded controller": cl.yhat}
 print(f"model in the recorded loop: fit {cl.fit:.2f} % to the measured position")
 
 # %% [markdown]
-# The prediction at the tuned gains: the model's loop on the recorded reference, as a deviation
-# from the operating point the record starts at (the set point's first value; the measured position
-# if the set point moved before the first sample), from rest and without the load's offset, with the
-# command limits `U_LIMITS`. The recorded controller, when it is a PID, is simulated the same way
-# beside it (`setup.recorded_gains`). The tuned gains come from Table 1's spaces, which were drawn for
-# the paper's rig; for another plant, notebook 03's `propose_space` gives a space around its own SIMC tuning.
+# The tuned gains on the recorded reference: the model's loop from rest, with `U_LIMITS`, the
+# reference a deviation from the operating point the record starts at (the set point's first value,
+# or the measured position if the set point moved before the first sample); the recorded PID
+# (`setup.recorded_gains`) beside them. For a plant unlike the paper's rig, notebook 03's
+# `propose_space` gives a space around its own SIMC tuning.
 
 # %%
 dev = eha.reference_deviation(cl.r, cl.y)      # from the operating point the record starts at
