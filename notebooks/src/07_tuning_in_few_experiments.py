@@ -17,15 +17,15 @@
 # Steps 1–7 spend 1000+ closed-loop evaluations: cheap on a model, hours on a rig (10 s per
 # experiment plus a reset). Here notebook 06's constrained problem (least step ISE with
 # overshoot ≤ 5 % and Ms ≤ 1.6 over the wide box) is solved by an adaptive RBF surrogate
-# (`eha.tune_adaptive`) from Table 2's gains, each experiment one noisy step test on the emulated
-# rig, against Steps 1–7's 1000+ evaluations on the same rig; and against the peer tuners of
+# (`eha.tune_adaptive`) from Table 2's gains, each experiment one noisy step test on the twin,
+# against Steps 1–7's 1000+ evaluations on the same rig; and against the peer tuners of
 # `eha.peers` (COBYQA, Nelder–Mead, differential evolution, random search) on the identified model,
 # several seeds, the same budget. Notebook 06's brute-force optimum of the model is recomputed here
 # as the reference $J^*$.
 #
-# On a user's record the experiments run on the emulator calibrated on that record (`CALIBRATION`,
-# as in notebook 05). Without a calibration, at another Ts than the shipped rig's 0.05 s, each
-# experiment is the identified model's exact criteria instead, labelled so.
+# The experiments run on the twin of the record: the shipped emulator, or the emulator calibrated
+# on a user's record (`CALIBRATION`, notebook 09). Without a twin the notebook ends after the peer
+# comparison, which runs on the identified model.
 
 # %%
 import time
@@ -34,7 +34,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
-from ehatools import paper
 
 eha.use_workbook_style()
 
@@ -65,8 +64,8 @@ BATCH = 5                # experiments per round (a rig runs 1; the emulator run
 N_SEEDS = 5              # seeds of the peer comparison on the identified model
 
 # %% [markdown]
-# ## The identified model, the rig and the reference optimum
-# Identification by the same call as notebooks 01–06 and the rig by `eha.emulated_rig`, both through
+# ## The identified model, the twin and the reference optimum
+# Identification by the same call as notebooks 01–06 and the twin by `eha.twin_of`, both through
 # `eha.notebook_setup` (as in notebook 06), and notebook 06's constrained optimum of the model by
 # brute force plus polish: $J^*$.
 
@@ -76,7 +75,7 @@ setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATIO
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
+print(setup.capabilities())
 plan = setup.design(U_LIMITS, None, BOX, CONTROLLER)   # the paper's box and start on the shipped record, else proposed
 box = plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
@@ -84,13 +83,49 @@ opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, d
                               **plan.criteria_kw(), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept
 print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s" if plan.shipped else
       f"{setup.summary()}; J* = {opt.cost:.4g} {pos_unit}² s\n{plan.describe()}")
-if not EMULATOR:
-    print(f"NOTE: {setup.no_twin}; the experiments run on the identified model." if setup.inner_loop else
-          f"NOTE: this data has Ts = {model.Ts:.6g} s and no CALIBRATION: the experiments run on the identified "
-          "model (set CALIBRATION to calibrate the emulator on the record).")
 
 # %% [markdown]
-# ## The adaptive surrogate
+# ## The peer tuners, on the identified model
+# Each run of the full comparison on the emulator costs minutes (a single-gain
+# emulator run is about 0.6 s), so here every method tunes the **identified model** instead: the same
+# constrained objective through `eha.evaluator(model, "step_ise", CONSTRAINTS)`, the same box,
+# safe start and `BUDGET`, one experiment per round, `N_SEEDS` seeds (COBYQA and Nelder–Mead are
+# deterministic: one run). Each peer (`eha.peers`) recommends its best observed-feasible
+# evaluation; the right panel of the figure below is the median over seeds of that recommendation's ISE, and
+# `tune_adaptive` runs beside them on the same seeds. (The full 20-seed comparison, with
+# observation noise and the emulator problem, is `python tests/benchmarks/bench_tuners.py`; its
+# table is in the README. No number of it is shown here.)
+
+# %%
+x_start = plan.start       # Table 2's gains on the shipped record (the paper's), a gentle P loop on any other
+model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **plan.criteria_kw(), **setup.weights)
+seeds = range(SEED, SEED + N_SEEDS)
+traces = {"tune_adaptive": []}
+for s in seeds:
+    ha = eha.tune_adaptive(model_eval, box, x0=x_start, budget=BUDGET, seed=s).history
+    traces["tune_adaptive"].append(ha["best_cost"].to_numpy())
+for name in eha.peers.PEERS:
+    peer_runs = [eha.peers.run_peer(name, model_eval, box, x0=x_start, budget=BUDGET, seed=s)
+                 for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
+    traces[name] = [np.pad(r.history["best_cost"].to_numpy(), (0, BUDGET - r.n_evaluations), mode="edge")
+                    for r in peer_runs]
+median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
+# optimiser-path figures: printed here and asserted with tolerances below, not compared between machines
+print(f"median regret against J* on the identified model ({N_SEEDS} seeds) [%]:")
+at = [n for n in (10, 30, BUDGET) if n <= BUDGET]
+for name, m in median.items():
+    print(f"  {name:16s}" + "".join(f"  @{n}: {100 * (m[n - 1] - opt.cost) / opt.cost:7.2f}" for n in at))
+
+# %% [markdown]
+# ## The experiments, on the twin
+# The rest of this notebook runs its experiments on the twin; without one it ends here.
+
+# %%
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: the experiments run on the twin (set CALIBRATION to "
+                 "calibrate the emulator on the record)")
+
+# %% [markdown]
+# ### The adaptive surrogate
 # The paper's metamodel idea becomes *adaptive* here
 # (`eha.tune_adaptive`): after each round of experiments, cubic RBF interpolants with a linear
 # tail (Gutmann 2001; Regis & Shoemaker 2007)
@@ -110,20 +145,15 @@ if not EMULATOR:
 # from Table 2's gains (on a user's record: the plan's start, a gentle P loop), within `BUDGET`
 # experiments. Each "experiment" is one step test on the
 # emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
-# step test). `eha.rig_evaluator(params=rig.params, plant=model)` is that experiment: it holds the
+# step test). `eha.rig_evaluator(params=twin.params, plant=model)` is that experiment: it holds the
 # constraints, gives every experiment its own noise seed (spawned from `SEED + 1`) and counts them;
 # a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a constraint-breaking
-# trial (its emulator step test still ran). Without the emulator (another Ts),
-# each experiment is the identified model's exact criteria instead (`eha.evaluator`), and the
-# result is the model's, labelled so.
+# trial (its emulator step test still ran).
 
 # %%
-x_start = plan.start       # Table 2's gains on the shipped record (the paper's), a gentle P loop on any other
-RIG = twin.label if EMULATOR else "identified model"
-experiment = (eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
-                                **twin.run_kw(), **plan.run_kw(), **setup.weights) if EMULATOR
-              else eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **plan.criteria_kw(), **setup.weights))
-adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=EMULATOR)
+experiment = eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
+                               **twin.run_kw(), **plan.run_kw(), **setup.weights)
+adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=True)
 adaptive.history.round(4).tail(5)
 
 # %% [markdown]
@@ -135,7 +165,7 @@ adaptive.history.round(4).tail(5)
 # %%
 # optimiser-path figures (the search on noisy experiments: a last-bit difference between machines can move
 # a path), printed here and held to tolerances in the checks at the end, not compared between machines
-print(f"{RIG}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
+print(f"{twin.label}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
 print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
 print(f"observed ISE {adaptive.cost:.4g} {pos_unit}² s, overshoot {adaptive.values['overshoot']:.1f} %, "
       f"Ms {adaptive.values['Ms']:.2f}")
@@ -148,27 +178,24 @@ eha.report("tune_adaptive_observed_ise", adaptive.cost, adaptive.units.get("cost
 
 # %% [markdown]
 # ### The recommended gains against Table 2's
-# Both step tests on the emulator with the same sensor-noise draw (`SEED`); without the emulator,
-# on the identified model with the command limits `U_LIMITS`. The figure is the response's own
-# `plot()`: position and command of each gain set.
+# Both step tests on the twin with the same sensor-noise draw (`SEED`). The figure is the
+# response's own `plot()`: position and command of each gain set.
 
 # %%
 G2 = np.vstack([adaptive.gains, x_start])
-compare = (eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **twin.run_kw(), **plan.run_kw()) if EMULATOR
-           else eha.simulate_batch(model, G2, reference="step", duration=DURATION, u_limits=U_LIMITS,
-                                   **plan.references["step"]))
-ise_rec, ise_t2 = compare.ise
-axs = compare.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}",
+step_tests = eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **twin.run_kw(), **plan.run_kw())
+ise_rec, ise_t2 = step_tests.ise
+axs = step_tests.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}",
                                               f"{plan.start_label} {np.round(x_start, 4).tolist()}"])
-axs[0].set_title(f"step on the {RIG}")
+axs[0].set_title(f"step on the {twin.label}")
 plt.show()
 
 # %%
 # the recommended gains' step test (an optimiser-path figure: not compared, checked at the end)
-print(f"{RIG} step ISE: tune_adaptive {ise_rec:.4g} {pos_unit}² s, {plan.start_label}'s gains {ise_t2:.4g} {pos_unit}² s "
+print(f"{twin.label} step ISE: tune_adaptive {ise_rec:.4g} {pos_unit}² s, {plan.start_label}'s gains {ise_t2:.4g} {pos_unit}² s "
       f"(ratio {ise_rec / ise_t2:.2f})")
-print(f"overshoot: {compare.step.overshoot[0]:.1f} % vs {compare.step.overshoot[1]:.1f} %; "
-      f"rise time {compare.step.rise_time[0]:.2f} s vs {compare.step.rise_time[1]:.2f} s")
+print(f"overshoot: {step_tests.step.overshoot[0]:.1f} % vs {step_tests.step.overshoot[1]:.1f} %; "
+      f"rise time {step_tests.step.rise_time[0]:.2f} s vs {step_tests.step.rise_time[1]:.2f} s")
 
 # %% [markdown]
 # ### Convergence: best feasible ISE against experiments
@@ -189,36 +216,12 @@ steps_trace = hs["best_cost"].to_numpy()
 h = adaptive.history
 adaptive_trace = np.where(np.isfinite(h["best_cost"]), h["best_cost"], np.nan)
 
-# %% [markdown]
-# Right: the peers. Each run of the full comparison on the emulator costs minutes (a single-gain
-# rig run is about 0.6 s), so here every method tunes the **identified model** instead: the same
-# constrained objective through `eha.evaluator(model, "step_ise", CONSTRAINTS)`, the same box,
-# safe start and `BUDGET`, one experiment per round, `N_SEEDS` seeds (COBYQA and Nelder–Mead are
-# deterministic: one run). Each peer (`eha.peers`) recommends its best observed-feasible
-# evaluation; the curve is the median over seeds of that recommendation's ISE, and
-# `tune_adaptive` runs beside them on the same seeds. (The full 20-seed comparison, with
-# observation noise and the emulator problem, is `python tests/benchmarks/bench_tuners.py`; its
-# table is in the README. No number of it is shown here.)
-
-# %%
-model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **plan.criteria_kw(), **setup.weights)
-seeds = range(SEED, SEED + N_SEEDS)
-traces = {"tune_adaptive": []}
-for s in seeds:
-    ha = eha.tune_adaptive(model_eval, box, x0=x_start, budget=BUDGET, seed=s).history
-    traces["tune_adaptive"].append(ha["best_cost"].to_numpy())
-for name in eha.peers.PEERS:
-    runs = [eha.peers.run_peer(name, model_eval, box, x0=x_start, budget=BUDGET, seed=s)
-            for s in (seeds if name in ("diff. evolution", "random search") else [SEED])]
-    traces[name] = [np.pad(r.history["best_cost"].to_numpy(), (0, BUDGET - r.n_evaluations), mode="edge") for r in runs]
-median = {name: np.median(np.array(t), axis=0) for name, t in traces.items()}
-
 # %%
 fig, axs = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
 ise_label = ("best feasible step ISE", f"{pos_unit}² s")
 eha.plot_convergence({f"tune_adaptive (batch {BATCH})": adaptive_trace, "Steps 1–7": steps_trace}, ax=axs[0],
                      reference=opt.cost, ylabel=ise_label, step=True)
-axs[0].set_title(f"on the {RIG} (this run)")
+axs[0].set_title(f"on the {twin.label} (this run)")
 eha.plot_convergence(median, ax=axs[1], reference=opt.cost, ylabel=ise_label)
 axs[1].set_title(f"on the identified model ({N_SEEDS} seeds, median)")
 plt.show()
@@ -227,21 +230,17 @@ plt.show()
 # optimiser-path figures (evaluation counts, regrets of finite budgets): a last-bit difference between
 # machines can move a path, so they are printed here and asserted with tolerances below, not compared
 print(f"the constrained optimum of the model: J* = {opt.cost:.4g} {pos_unit}² s; this run's pick: step ISE "
-      f"{ise_rec:.4g} {pos_unit}² s in its step test on the {RIG} above, {100 * (ise_rec - opt.cost) / opt.cost:+.1f} % "
-      f"against J*" + (" (noisy measurement)" if EMULATOR else "")
+      f"{ise_rec:.4g} {pos_unit}² s in its step test on the {twin.label} above, {100 * (ise_rec - opt.cost) / opt.cost:+.1f} % "
+      f"against J* (noisy measurement)"
       + f"; its ISE observed in the search {adaptive.cost:.4g} {pos_unit}² s")
 feasible_ise = lambda v: f"{v:.4g} {pos_unit}² s" if np.isfinite(v) else "none feasible"
-print(f"Steps 1-7 on the {RIG}: {steps.n_evaluations} evaluations, best feasible ISE {feasible_ise(steps_trace[-1])} "
+print(f"Steps 1-7 on the {twin.label}: {steps.n_evaluations} evaluations, best feasible ISE {feasible_ise(steps_trace[-1])} "
       f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: "
-      f"{feasible_ise(np.nanmin(adaptive_trace) if np.isfinite(adaptive_trace).any() else np.inf)} "
+      f"{feasible_ise(np.fmin.reduce(adaptive_trace, initial=np.inf))} "
       f"in {adaptive.n_evaluations}")
-print(f"median regret against J* on the identified model ({N_SEEDS} seeds) [%]:")
-checks = [n for n in (10, 30, BUDGET) if n <= BUDGET]
-for name, m in median.items():
-    print(f"  {name:16s}" + "".join(f"  @{n}: {100 * (m[n - 1] - opt.cost) / opt.cost:7.2f}" for n in checks))
 
 # %%
-print(f"Steps 1-7: {t_steps:.1f} s; {RIG} experiments: {experiment.n_evaluations}; "
+print(f"Steps 1-7: {t_steps:.1f} s; {twin.label} experiments: {experiment.n_evaluations}; "
       f"the peer comparison: {sum(len(t) for t in traces.values())} runs")
 
 # %% [markdown]
@@ -270,22 +269,19 @@ assert adaptive.n_evaluations <= BUDGET
 assert experiment.n_evaluations == adaptive.n_evaluations + steps.n_evaluations   # the evaluator's count
 assert steps.n_evaluations > 20 * BUDGET
 eha.finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of {plan.space.name} and {plan.large_space.name} "
-            f"that meets the bounds on the {RIG}", strict=SHIPPED)
+            f"that meets the bounds on the {twin.label}", strict=setup.shipped)
 assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
 eha.finding(adaptive.feasible and all(adaptive.values[k] <= b for k, b in CONSTRAINTS.items()),
             f"tune_adaptive's recommendation is not feasible as observed ({adaptive.values}): raise BUDGET",
-            strict=SHIPPED)
+            strict=setup.shipped)
 eha.finding(max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations,
             f"{max(model_unstable, adaptive.n_unstable)} of {adaptive.n_evaluations} trials were unstable "
-            "(10 % allowed): start from safer gains or narrow BOX", strict=SHIPPED)
-eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {plan.start_label} gains' on the {RIG} "
-            "(the text says below 0.6)", strict=SHIPPED)
+            "(10 % allowed): start from safer gains or narrow BOX", strict=setup.shipped)
+eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {plan.start_label} gains' on the {twin.label} "
+            "(the text says below 0.6)", strict=setup.shipped)
 eha.finding(min(regret.values()) > -0.01, f"a tuner beat the brute-force J* by {-100 * min(regret.values()):.1f} % "
-            "(1 % allowed): refine GRID", strict=SHIPPED)
-if not EMULATOR:                               # on the model: within 20 % of the brute force in BUDGET evaluations
-    eha.finding(adaptive.cost <= 1.2 * opt.cost, f"tune_adaptive's cost is {adaptive.cost / opt.cost:.2f} x J* "
-                "(1.2 allowed): raise BUDGET", strict=SHIPPED)
-if SHIPPED:                                    # the shipped data: the claims of the text
+            "(1 % allowed): refine GRID", strict=setup.shipped)
+if setup.shipped:                                    # the shipped data: the claims of the text
     assert np.nanmin(adaptive_trace) < 0.5 * steps_trace[-1]
     assert regret["tune_adaptive"] < 0.01 and all(regret["tune_adaptive"] < r for k, r in regret.items()
                                                    if k != "tune_adaptive")
