@@ -114,3 +114,231 @@ def test_printed_durations_keep_a_fractional_second():
     assert fields
     for name, spec in fields:
         assert format(0.5, spec).startswith("0.5"), (name, spec)
+
+
+# ---- what a notebook's code may do: the rules of issue 29 ("one topic per notebook"), on the sources ----
+
+import ast
+import pkgutil
+
+import ehatools
+
+MAX_LINES = 300
+MAX_BRANCHES = 3
+SOURCES = sorted((NOTEBOOKS / "src").glob("[0-9][0-9]_*.py"))
+#: the setup's fields that hold what a package function returns (``data, idn = setup.data, setup.idn``)
+SETUP_FIELDS = {"data": "load_record", "idn": "identify", "units": "unit_labels"}
+
+
+def _cells(text):
+    """The code cells of a source, each parsed: a list of ``ast.Module``."""
+    return [ast.parse(c["source"]) for c in build.parse(text) if c["cell_type"] == "code"]
+
+
+def _top(text):
+    """The top-level statements of all code cells of a source, in order, each with ``where``: "cell <n>, line <k>"."""
+    out = []
+    for i, cell in enumerate(_cells(text), 1):
+        for st in cell.body:
+            st.where = f"code cell {i}, line {st.lineno}"
+            out.append(st)
+    return out
+
+
+def _conditionals(node):
+    """The conditional expressions (``a if c else b``) in ``node``, outside the bodies of functions and lambdas."""
+    if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+        return []
+    found = [node] if isinstance(node, ast.IfExp) else []
+    for child in ast.iter_child_nodes(node):
+        found += _conditionals(child)
+    return found
+
+
+def _maybe_empty(value):
+    """Whether an expression may give an empty collection: a conditional, a filtered comprehension or an empty literal."""
+    if isinstance(value, ast.IfExp):
+        return True
+    if isinstance(value, (ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)):
+        return any(g.ifs for g in value.generators)
+    return isinstance(value, (ast.List, ast.Tuple, ast.Set, ast.Dict)) and not getattr(value, "elts", getattr(
+        value, "keys", None))
+
+
+def _root(node):
+    """The name an expression is rooted at (``exp`` of ``exp.items()``, ``exp[r]``), or None."""
+    while isinstance(node, (ast.Attribute, ast.Subscript, ast.Call)):
+        node = node.func if isinstance(node, ast.Call) else node.value
+    return node.id if isinstance(node, ast.Name) else None
+
+
+def branches(text):
+    """The top-level special-case branches of a notebook source: ``[(line, kind), ...]``.
+
+    A branch is (1) a top-level ``if`` statement; (2) a top-level call of ``end_unless`` (the setup's
+    early end); (3) a conditional expression ``a if c else b`` anywhere in a top-level statement,
+    outside the bodies of functions and lambdas defined there; (4) a top-level ``for`` or ``while``
+    loop over a possibly empty collection: its iterable is, or is rooted at a name assigned at top
+    level from, a conditional expression, a comprehension with an ``if`` filter or an empty literal.
+    The logic inside a function a notebook defines is that function's, not a special case of the
+    notebook; comprehension filters outside loops select data and are not counted.
+    """
+    found, maybe_empty = [], set()
+    for st in _top(text):
+        if isinstance(st, ast.If):
+            found.append((st.where, "if"))
+            found += [(st.where, "if-expression") for n in _conditionals(st.test)]
+        elif isinstance(st, (ast.For, ast.While)):
+            it = st.iter if isinstance(st, ast.For) else st.test
+            if _maybe_empty(it) or _root(it) in maybe_empty:
+                found.append((st.where, "loop over a possibly empty collection"))
+            found += [(st.where, "if-expression") for n in _conditionals(it)]
+        else:
+            found += [(st.where, "if-expression") for n in _conditionals(st)]
+            if isinstance(st, ast.Expr) and isinstance(st.value, ast.Call) and isinstance(st.value.func, ast.Attribute) \
+                    and st.value.func.attr == "end_unless":
+                found.append((st.where, "end_unless"))
+        if isinstance(st, ast.Assign) and _maybe_empty(st.value):
+            maybe_empty |= {t.id for t in st.targets if isinstance(t, ast.Name)}
+    return found
+
+
+def _bound(st):
+    """The names a top-level statement assigns (not loop or comprehension variables, not imports)."""
+    if isinstance(st, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+        return [st.name]
+    targets = st.targets if isinstance(st, ast.Assign) else [st.target] if isinstance(st, (ast.AugAssign,
+                                                                                          ast.AnnAssign)) else []
+    return [n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)]
+
+
+def conditional_names(text):
+    """Names assigned only under a top-level ``if``: in one branch of it and not before it (``[(where, name)]``)."""
+    found, seen = [], set()
+    for st in _top(text):
+        if isinstance(st, ast.If):
+            body = {n for s in st.body for n in _bound(s)}
+            orelse = {n for s in st.orelse for n in _bound(s)}
+            found += [(st.where, n) for n in sorted(body ^ orelse) if n not in seen]
+            seen |= body | orelse
+        seen |= set(_bound(st))
+    return found
+
+
+def _package_names():
+    return set(ehatools.__all__) | {m.name for m in pkgutil.iter_modules(ehatools.__path__)}
+
+
+def rebound_names(text, package=None):
+    """Top-level names a notebook binds that are an ehatools module or public name, or a module it imported."""
+    package = _package_names() if package is None else package
+    imported, bound = set(), []
+    for st in _top(text):
+        if isinstance(st, (ast.Import, ast.ImportFrom)):
+            imported |= {(a.asname or a.name).split(".")[0] for a in st.names}
+        names = _bound(st) + ([n.id for n in ast.walk(st.target) if isinstance(n, ast.Name)]
+                              if isinstance(st, ast.For) else [])
+        bound += [(st.where, n) for n in names]
+    return [(line, n) for line, n in bound if n in package or n in imported]
+
+
+def _kind(value):
+    """What a name is bound to: "function", the called function's name, the attribute's name, or the node type."""
+    if isinstance(value, ast.Lambda):
+        return "function"
+    if isinstance(value, ast.IfExp):
+        return _kind(value.body)
+    if isinstance(value, ast.Call):
+        f = value.func
+        return f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else type(f).__name__
+    if isinstance(value, ast.Attribute):
+        return SETUP_FIELDS.get(value.attr, value.attr) if _root(value) == "setup" else value.attr
+    return type(value).__name__
+
+
+def kinds(text):
+    """``{name: {kind, ...}}`` of the top-level names a source binds (parameters, in capitals, apart)."""
+    out = {}
+    for st in _top(text):
+        if isinstance(st, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out.setdefault(st.name, set()).add("function")
+        elif isinstance(st, ast.Assign):
+            for t in st.targets:
+                if isinstance(t, ast.Tuple) and isinstance(st.value, ast.Tuple) and len(t.elts) == len(st.value.elts):
+                    pairs = list(zip(t.elts, st.value.elts))
+                else:
+                    pairs = [(t, st.value)]
+                for target, value in pairs:
+                    for n in ast.walk(target):
+                        if isinstance(n, ast.Name) and not n.id.isupper():
+                            out.setdefault(n.id, set()).add(_kind(value))
+    return out
+
+
+def test_sources_are_short():
+    """Every notebook source is at most 300 lines."""
+    long = {p.name: n for p in SOURCES if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_LINES}
+    assert not long, f"notebook sources over {MAX_LINES} lines: {long}"
+
+
+def test_at_most_three_special_case_branches_and_no_variable_defined_under_a_condition():
+    """The setup decides once what a notebook can do (ehatools.twin.NotebookSetup); a notebook keeps at most
+    3 top-level special-case branches (:func:`branches` defines one), its early end (``setup.end_unless``) is
+    the last statement of its cell, and no name is assigned only under a condition."""
+    bad = {}
+    for p in SOURCES:
+        text = p.read_text(encoding="utf-8")
+        if len(found := branches(text)) > MAX_BRANCHES:
+            bad[p.name] = found
+        if names := conditional_names(text):
+            bad[p.name + " (assigned only under a condition)"] = names
+        for cell in _cells(text):
+            ends = [i for i, st in enumerate(cell.body) if any(isinstance(n, ast.Attribute) and n.attr == "end_unless"
+                                                                for n in ast.walk(st))]
+            if ends and ends != [len(cell.body) - 1]:
+                bad[p.name + " (end_unless not its cell's last statement)"] = ends
+    assert not bad, bad
+
+
+def test_no_notebook_rebinds_a_package_or_module_name():
+    """No notebook variable (assigned, defined or a loop variable at top level) has the name of an ehatools
+    module or public name, or of a module the notebook imported: ``tuning = ...`` would hide ``eha.tuning``."""
+    bad = {p.name: found for p in SOURCES if (found := rebound_names(p.read_text(encoding="utf-8")))}
+    assert not bad, bad
+
+
+def test_a_name_means_one_thing_across_the_notebooks():
+    """A name assigned at top level in several notebooks is assigned from the same thing in all of them: the
+    same function called (its last name: ``eha.tune`` and ``tune`` alike), the same attribute (the setup's
+    ``data``, ``idn`` and ``units`` count as the load_record, identify and unit_labels they hold), or the same
+    kind of literal; a function (def or lambda) is a function everywhere. The parameters (in capitals) are
+    the workbook's, checked by the runner."""
+    seen = {}
+    for p in SOURCES:
+        for name, k in kinds(p.read_text(encoding="utf-8")).items():
+            seen.setdefault(name, {})[p.name[:2]] = k
+    bad = {name: {nb: sorted(k) for nb, k in per.items()} for name, per in seen.items()
+           if len(per) > 1 and len(set().union(*per.values())) > 1}
+    assert not bad, bad
+
+
+def test_the_source_rules_catch_main_s_notebook_05():
+    """The four checks above fail on notebook 05 as it was before issue 29 (a fixture of its constructs)."""
+    old05 = '''# %%
+import ehatools as eha
+# %%
+EMULATOR = rig is not None
+if EMULATOR:
+    cal = rig.calibration
+exp = {r: 1 for r in refs} if EMULATOR else {}
+for r in exp:
+    print(r)
+arx = "ARX331"
+def experiment(gains, reference):
+    return gains
+'''
+    assert [k for _, k in branches(old05)] == ["if", "if-expression", "loop over a possibly empty collection"]
+    assert [n for _, n in conditional_names(old05)] == ["cal"]
+    assert [n for _, n in rebound_names(old05, {"arx", "tuning"})] == ["arx"]
+    other = kinds("# %%\nexperiment = eha.rig_evaluator()\n")
+    assert kinds(old05)["experiment"] != other["experiment"]

@@ -127,11 +127,11 @@ print(f"the validation that fits this record: {which} ({fits[which]:.2f} %)")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-raw = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="keep")
+idn_raw = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="keep")
 removed = eha.identify(data, ORDERS, ESTIMATION, VALIDATION, offset="remove")
 fit_detrended = eha.compare(removed.model, removed.validation).fit
-print(f"input means removed: estimation {raw.estimation.u.mean():+.4f} {cmd_unit}, "
-      f"validation {raw.validation.u.mean():+.4f} {cmd_unit}")
+print(f"input means removed: estimation {idn_raw.estimation.u.mean():+.4f} {cmd_unit}, "
+      f"validation {idn_raw.validation.u.mean():+.4f} {cmd_unit}")
 print(f"fit with the means removed: {fit_detrended:6.2f} %   ({'kept' if OFFSET == 'keep' else OFFSET}: {cmp.fit:6.2f} %)")
 
 # %% [markdown]
@@ -181,8 +181,8 @@ eha.plot_pzmap([model, paper.eq18_tf()], labels=[ident_name, "paper eq. (18)"]);
 # %%
 # NBVAL_CHECK_OUTPUT
 facts, facts18 = eha.model_facts(model), eha.model_facts(paper.eq18_tf())
-table = pd.DataFrame({ident_name: facts.summary(), "paper eq. (18)": facts18.summary()})
-table
+facts_table = pd.DataFrame({ident_name: facts.summary(), "paper eq. (18)": facts18.summary()})
+facts_table
 
 # %%
 print(f"{ident_name}:", facts.describe())

@@ -60,13 +60,13 @@ U_LIMITS = (-10.0, 10.0) # command range [command unit], simulated on a user's r
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 data, model, (pos_unit, cmd_unit) = setup.data, setup.model, setup.units   # the units of every label below
-plan = setup.design(U_LIMITS, {"step": dict(amplitude=STEP_AMPLITUDE), "sine": SINE})
+record_plan = setup.design(U_LIMITS, {"step": dict(amplitude=STEP_AMPLITUDE), "sine": SINE})
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 ident_name = "identified ARX" + "".join(map(str, ORDERS))
 plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
-spaces = {ident_name: (plan.space, plan.large_space), "paper eq. (18)": (paper.D, paper.D_LARGE)}
+spaces = {ident_name: (record_plan.space, record_plan.large_space), "paper eq. (18)": (paper.D, paper.D_LARGE)}
 print(model)
-print(plan.describe())
+print(record_plan.describe())
 
 # %% [markdown]
 # ## Table 1, read as MATLAB colon ranges
@@ -100,7 +100,7 @@ print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE, N=FILTE
 sweeps = {}
 for pname, plant in plants.items():
     for ref in ("step", "sine"):   # eq. (18) with the paper's references; our model with the plan's
-        kw = plan.sim_kw(ref) if pname == ident_name else eha.plan.PAPER_REFERENCES[ref]
+        kw = record_plan.sim_kw(ref) if pname == ident_name else eha.plan.PAPER_REFERENCES[ref]
         for space in spaces[pname]:
             sweeps[pname, ref, space.name] = eha.sweep(plant, space, reference=ref, duration=DURATION,
                                                        derivative=DERIVATIVE, N=FILTER_N, **kw)
@@ -127,7 +127,7 @@ eha.blank_missing(best_table)
 # One panel per Ki; the red star marks the least ISE.
 
 # %%
-eha.plot_ise_maps(sweeps[ident_name, "step", plan.large_space.name], plan.large_space, position_unit=pos_unit,
+eha.plot_ise_maps(sweeps[ident_name, "step", record_plan.large_space.name], record_plan.large_space, position_unit=pos_unit,
                   input_unit=cmd_unit);
 
 # %%
@@ -143,7 +143,7 @@ eha.plot_ise_maps(sweeps["paper eq. (18)", "step", paper.D_LARGE.name], paper.D_
 
 # %%
 # NBVAL_CHECK_OUTPUT
-s = sweeps[ident_name, "step", plan.large_space.name]
+s = sweeps[ident_name, "step", record_plan.large_space.name]
 def span(x, unit):  # inf = the event did not happen within the horizon
     ok = np.isfinite(x)
     return f"{x[ok].min():.2f}..{x[ok].max():.2f} {unit} for {ok.sum()} of {ok.size}" if ok.any() else f"none of {ok.size}"
@@ -169,7 +169,7 @@ for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
 
 # %%
 s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, derivative=DERIVATIVE, N=FILTER_N,
-                  **plan.sim_kw("step"))
+                  **record_plan.sim_kw("step"))
 if eha.finding(s_new.stable.any(), f"none of the {s_new.stable.size} gain sets of the tight proposal (TAU_C = "
                f"{TAU_C}) is stable on this plant: the designs use setup.design's space (above)", strict=setup.shipped):
     i_new = s_new.best_index("step_ise")

@@ -53,14 +53,14 @@ U_LIMITS = (-10.0, 10.0) # command range [command unit], simulated on a user's r
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units     # position and command units of every label below
-plan = setup.design(U_LIMITS, REFERENCES)     # Table 1 on the shipped record, proposed from the model on any other
+record_plan = setup.design(U_LIMITS, REFERENCES)     # Table 1 on the shipped record, proposed from the model on any other
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 ident_name = "identified ARX" + "".join(map(str, ORDERS))
 plants = {ident_name: model, "paper eq. (18)": paper.eq18_tf()}
-spaces = {ident_name: (plan.space, plan.large_space), "paper eq. (18)": (paper.D, paper.D_LARGE)}
-sim = lambda p, r: plan.sim_kw(r) if p == ident_name else eha.plan.PAPER_REFERENCES[r]   # eq. (18): the paper's
+spaces = {ident_name: (record_plan.space, record_plan.large_space), "paper eq. (18)": (paper.D, paper.D_LARGE)}
+sim_kw = lambda p, r: record_plan.sim_kw(r) if p == ident_name else eha.plan.PAPER_REFERENCES[r]   # eq. (18): the paper's
 D, DL = spaces[ident_name]                    # the identified model's spaces
-print(plan.describe())
+print(record_plan.describe())
 
 # %% [markdown]
 # ## Steps 1–4 with the paper's settings
@@ -72,10 +72,10 @@ print(plan.describe())
 # squares), weights and bias by least squares.
 
 # %%
-ise_D = {(p, r): eha.sweep(plant, spaces[p][0], reference=r, duration=DURATION, **sim(p, r))[f"{r}_ise"]
-         for p, plant in plants.items() for r in plan.references}
-ise_DL = {(p, r): eha.sweep(plant, spaces[p][1], reference=r, duration=DURATION, **sim(p, r))[f"{r}_ise"]
-          for p, plant in plants.items() for r in plan.references}
+ise_D = {(p, r): eha.sweep(plant, spaces[p][0], reference=r, duration=DURATION, **sim_kw(p, r))[f"{r}_ise"]
+         for p, plant in plants.items() for r in record_plan.references}
+ise_DL = {(p, r): eha.sweep(plant, spaces[p][1], reference=r, duration=DURATION, **sim_kw(p, r))[f"{r}_ise"]
+          for p, plant in plants.items() for r in record_plan.references}
 stable_D = {k: np.isfinite(v) for k, v in ise_D.items()}    # unstable gain sets (ISE inf): left out of every fit
 print("unstable gain sets of D, dropped before the fits: "
       + ", ".join(f"{p} {r} {int((~ok).sum())} of {ok.size}" for (p, r), ok in stable_D.items()))
@@ -161,8 +161,8 @@ for (pname, ref), ise_large in ise_DL.items():
     rows.append({"plant": pname, "reference": ref, "network": "brute force on D'",
                  "Kp": DLp.gains[best, 0], "Ki": DLp.gains[best, 1], "Kd": DLp.gains[best, 2],
                  f"ISE [{pos_unit}² s]": ise_large[best], "regret [%]": 0.0})
-    t2 = np.asarray(paper.TABLE2[ref]) * (plan.per_unit if pname == ident_name else 1.0)   # converted per unit
-    ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **sim(pname, ref))[f"{ref}_ise"][0]
+    t2 = np.asarray(paper.TABLE2[ref]) * (record_plan.per_unit if pname == ident_name else 1.0)   # converted per unit
+    ise_t2 = eha.sweep(plants[pname], np.array([t2]), reference=ref, duration=DURATION, **sim_kw(pname, ref))[f"{ref}_ise"][0]
     rows.append({"plant": pname, "reference": ref, "network": "paper Table 2", "Kp": t2[0], "Ki": t2[1], "Kd": t2[2],
                  f"ISE [{pos_unit}² s]": ise_t2, "regret [%]": 100 * (ise_t2 / ise_large[best] - 1)})
 picks = pd.DataFrame(rows)
@@ -190,8 +190,8 @@ shown
 # recorded, so the cost of the metamodel can be set against the 1560 simulations of brute force.
 
 # %%
-tuned = {(p, r): eha.tune(plant, *spaces[p], reference=r, max_rounds=MAX_ROUNDS, duration=DURATION, **sim(p, r))
-         for p, plant in plants.items() for r in plan.references}
+tuned = {(p, r): eha.tune(plant, *spaces[p], reference=r, max_rounds=MAX_ROUNDS, duration=DURATION, **sim_kw(p, r))
+         for p, plant in plants.items() for r in record_plan.references}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -214,13 +214,13 @@ pd.DataFrame([{"plant": p, "reference": r, "Kp": t.gains[0], "Ki": t.gains[1], "
 
 # %%
 explore = eha.tune(model, D, DL, reference="step", max_rounds=MAX_ROUNDS, bounds=None, duration=DURATION,
-                   **plan.sim_kw("step"))
+                   **record_plan.sim_kw("step"))
 eha.plot_tuning(explore, position_unit=pos_unit);
 
 # %%
 # NBVAL_CHECK_OUTPUT
 stiff = eha.simulate_batch(model, np.array([explore.gains]), reference="step", duration=DURATION,
-                           **plan.sim_kw("step")).step
+                           **record_plan.sim_kw("step")).step
 print(f"after {explore.n_rounds} rounds ({explore.stop_reason}, {explore.n_evaluations} evaluations): "
       f"gains {np.round(explore.gains, 4)}, ISE {explore.cost:.4f} {pos_unit}² s, overshoot {stiff.overshoot[0]:.1f} %, "
       f"settling {stiff.settling_time[0]:.2f} s")
@@ -240,12 +240,12 @@ print(f"after {explore.n_rounds} rounds ({explore.stop_reason}, {explore.n_evalu
 # The single-pass (paper's Steps 1–6, scaled network) picks on the identified model.
 
 # %%
-single = {r: eha.tune(model, D, DL, reference=r, refine=False, duration=DURATION, **plan.sim_kw(r))
-          for r in plan.references}
-resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, duration=DURATION, **plan.sim_kw(r))
-        for r in plan.references}
+single = {r: eha.tune(model, D, DL, reference=r, refine=False, duration=DURATION, **record_plan.sim_kw(r))
+          for r in record_plan.references}
+resp = {r: eha.simulate_batch(model, np.array([single[r].gains]), reference=r, duration=DURATION, **record_plan.sim_kw(r))
+        for r in record_plan.references}
 for r in single:                                   # gains and step ISE on the model, for summary.json
-    eha.report_design(f"steps16_{r}", single[r].gains, model, DURATION, **plan.sim_kw("step"))
+    eha.report_design(f"steps16_{r}", single[r].gains, model, DURATION, **record_plan.sim_kw("step"))
 for r, res in resp.items():
     eha.plot_response(res.t, res.y[0], r=res.r, u=res.u[0], label=f"{r}, gains {np.round(single[r].gains, 4)}",
                       position_unit=pos_unit, command_unit=cmd_unit)

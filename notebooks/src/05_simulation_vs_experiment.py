@@ -63,18 +63,18 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,   # the twin: the shipped emulator, or calibrated on the record
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-data, idn, model, twin, (pos_unit, cmd_unit) = setup.data, setup.idn, setup.model, setup.twin, setup.units
+data, idn, model, (pos_unit, cmd_unit) = setup.data, setup.idn, setup.model, setup.units
 arx_name = "ARX" + "".join(map(str, ORDERS))  # the identified model's name in the labels
 print(setup.capabilities())
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
-plan = setup.design(U_LIMITS, REFERENCES, None, CONTROLLER)   # Table 1 on the shipped record, else proposed
-references = plan.references                  # REFERENCES, or sized from the record's range on a user's record
+record_plan = setup.design(U_LIMITS, REFERENCES, None, CONTROLLER)   # Table 1 on the shipped record, else proposed
+references = record_plan.references                  # REFERENCES, or sized from the record's range on a user's record
 
 @cache
 def tuned_on_model(reference):
     """Steps 1-7 on the model for one reference, the set-point weights b, c kept; run once (the sliders ask too)."""
-    return eha.tune(model, plan.space, plan.large_space, reference=reference, duration=DURATION,
-                    **plan.sim_kw(reference), **setup.weights)
+    return eha.tune(model, record_plan.space, record_plan.large_space, reference=reference, duration=DURATION,
+                    **record_plan.sim_kw(reference), **setup.weights)
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -82,7 +82,7 @@ tuned = {r: tuned_on_model(r) for r in references}
 for r, t in tuned.items():
     print(f"{r}: Kp = {t.gains[0]:.4f} {cmd_unit}/{pos_unit}, Ki = {t.gains[1]:.4f} {cmd_unit}/({pos_unit} s), Kd = {t.gains[2]:.4f} {cmd_unit} s/{pos_unit} "
           f"(model ISE {t.cost:.4f} {pos_unit}² s)")
-    eha.report_design(f"steps17_{r}", t.gains, model, DURATION, **plan.sim_kw("step"), **setup.weights)   # summary.json
+    eha.report_design(f"steps17_{r}", t.gains, model, DURATION, **record_plan.sim_kw("step"), **setup.weights)   # summary.json
 
 # %% [markdown]
 # ## The emulator
@@ -115,10 +115,10 @@ def on_model(gains, reference):
 
 def on_twin(gains, reference, **kw):
     return eha.run_closed_loop(np.atleast_2d(gains), reference=reference, duration=DURATION, seed=SEED,
-                               u_limits=U_LIMITS, **twin.run_kw(), **references[reference], **setup.weights, **kw)
+                               u_limits=U_LIMITS, **setup.twin.run_kw(), **references[reference], **setup.weights, **kw)
 
 # %%
-print(f"the 'experiments' below run on the {twin.label}, Ts = {twin.Ts:g} s")
+print(f"the 'experiments' below run on the {setup.twin.label}, Ts = {setup.twin.Ts:g} s")
 sim = {r: on_model(t.gains, r) for r, t in tuned.items()}
 exp = {r: on_twin(t.gains, r) for r, t in tuned.items()}
 for r in exp:
@@ -169,7 +169,7 @@ side[[f"ISE [{pos_unit}² s]", "agreement [%]"]].round({f"ISE [{pos_unit}² s]":
 
 # %%
 study = {r: eha.effects_study(np.atleast_2d(tuned[r].gains), reference=r, duration=DURATION, seed=SEED,
-                              u_limits=U_LIMITS, **twin.run_kw(), **references[r]) for r in exp}
+                              u_limits=U_LIMITS, **setup.twin.run_kw(), **references[r]) for r in exp}
 frames = {(r, name): res.criteria().to_frame(which=("ise", "iae", "peak_u"), labels=True, with_gains=False,
                                              command_unit=cmd_unit) for r in exp for name, res in study[r].items()}
 effects = pd.concat(frames.values(), keys=list(frames), names=["reference", "experiment", None]).droplevel(-1)
@@ -217,7 +217,7 @@ print(f"largest deviation after the load step: {np.abs(dist.e[0, k:]).max():.3f}
 # %%
 twin_ise = {r: eha.Evaluator(lambda gains, r=r: {"cost": on_twin(gains, r).ise}, cost=f"{r}_ise",
                              units={"cost": f"{pos_unit}² s"}) for r in exp}
-tuned_on_twin = {r: eha.tune(space=plan.space, large_space=plan.large_space, reference=r, evaluate=twin_ise[r])
+tuned_on_twin = {r: eha.tune(space=record_plan.space, large_space=record_plan.large_space, reference=r, evaluate=twin_ise[r])
                  for r in exp}
 # Steps 1-7 on noisy experiments follow an optimiser path (a flipped ADC code can move a pick to the
 # neighbouring grid point of a flat optimum): this table and the number of twin runs are not compared
@@ -252,7 +252,7 @@ _ = panel.show(*tuned["step"].gains, reference="step", plant="emulator")
 
 # %%
 agree = side.loc[[f"{r}: experiment" for r in references], "agreement [%]"]
-eha.finding((agree > 80).all(), f"simulation and {twin.label} agree by only {agree.min():.1f} % (80 % expected): "
+eha.finding((agree > 80).all(), f"simulation and {setup.twin.label} agree by only {agree.min():.1f} % (80 % expected): "
             "see the effects table for the nonlinearity that makes the difference", strict=setup.shipped)
 ise_on_twin = by_source[f"ISE [{pos_unit}² s]"].unstack("tuned on")
 ratio = (ise_on_twin["experiment-based (emulator)"] / ise_on_twin[f"model-based ({arx_name})"]).max()

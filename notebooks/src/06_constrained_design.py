@@ -77,13 +77,13 @@ LOAD_N = 3000.0                                   # load force step on the emula
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
-plan = setup.design(U_LIMITS, REFERENCES, BOX, CONTROLLER)   # the paper's box on the shipped record, else proposed
-box = plan.box                                # the gain bounds in the record's units
+record_plan = setup.design(U_LIMITS, REFERENCES, BOX, CONTROLLER)   # the paper's box on the shipped record, else proposed
+box = record_plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 print(setup.summary())
-print(plan.describe())
+print(record_plan.describe())
 if not EMULATOR:
     print(f"NOTE: {setup.no_twin}; its columns and plots are skipped." if setup.inner_loop else f"NOTE: this data has Ts = {model.Ts:.6g} s and no "
           f"CALIBRATION; the shipped emulator runs at Ts = {paper.TS} s: its columns and plots are skipped (set "
@@ -108,7 +108,7 @@ if not EMULATOR:
 # %% tags=["sliders"]
 t0 = time.perf_counter()
 opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V,
-                              **plan.criteria_kw(), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept
+                              **record_plan.criteria_kw(), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept
 elapsed = time.perf_counter() - t0
 batch = opt.info["batch"]                      # the criteria of every grid point
 J = np.where(batch.stable, batch["step_ise"], np.inf)
@@ -125,7 +125,7 @@ print(f"unconstrained best of the grid: Kp = {batch.gains[free, 0]:.2f}, Ki = {b
 
 # %%
 print(f"batch + polish: {opt.n_evaluations} evaluations in {elapsed:.1f} s")
-eha.report_design("constrained_optimum", opt.gains, model, DURATION, **plan.sim_kw("step"),
+eha.report_design("constrained_optimum", opt.gains, model, DURATION, **record_plan.sim_kw("step"),
                   **setup.weights)   # gains and step ISE: summary.json
 
 # %% [markdown]
@@ -141,12 +141,12 @@ eha.report_design("constrained_optimum", opt.gains, model, DURATION, **plan.sim_
 # Steps 1–7 on Table 1, and the constrained optimum.
 
 # %%
-base = eha.classical_baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURATION, **plan.sim_kw("step"), **setup.weights),
-                     spaces=(plan.space, plan.large_space), per_unit=plan.per_unit, controller=getattr(plan.proposal, "centre", None),
+base = eha.classical_baselines(model, CONSTRAINTS, optimum=opt, tune_kw=dict(duration=DURATION, **record_plan.sim_kw("step"), **setup.weights),
+                     spaces=(record_plan.space, record_plan.large_space), per_unit=record_plan.per_unit, controller=getattr(record_plan.proposal, "centre", None),
                      **setup.weights)
 steps_name = next(k for k in base if k.startswith("Steps 1-7"))   # "(Table 1)" or "(proposed)"
 G = np.array(list(base.values()))
-crit = eha.evaluate_criteria(model, G, duration=DURATION, load=LOAD_V, **plan.criteria_kw(), **setup.weights)
+crit = eha.evaluate_criteria(model, G, duration=DURATION, load=LOAD_V, **record_plan.criteria_kw(), **setup.weights)
 ku = eha.ziegler_nichols(model)
 print(f"ultimate gain Ku = {ku[1]:.2f} {cmd_unit}/{pos_unit}, period Tu = {ku[2]:.3f} s = {ku[2] / model.Ts:.1f} Ts"
       + (" (Tu = 2 Ts: the crossover is at Nyquist)" if np.isclose(ku[2], 2 * model.Ts) else ""))
@@ -182,25 +182,25 @@ plt.show()
 # criteria's own `to_frame`, with readable, unit-labelled columns.
 
 # %%
-table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "Ms", "gain_margin", "phase_margin",
+criteria_table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "Ms", "gain_margin", "phase_margin",
                              "peak_u", "noise_gain"), labels=True, command_unit=cmd_unit,
                      position_unit=pos_unit).set_axis(list(base))
 if EMULATOR:
-    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **twin.run_kw(), **setup.weights, **kw)
-            for ref, kw in (plan.references | {"load": dict(amplitude=LOAD_N)}).items()]
+    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **setup.twin.run_kw(), **setup.weights, **kw)
+            for ref, kw in (record_plan.references | {"load": dict(amplitude=LOAD_N)}).items()]
     emu = eha.Criteria.join(*(res.criteria() for res in runs))
-    table = table.join(emu.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True,
+    criteria_table = criteria_table.join(emu.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True,
                                     with_gains=False, command_unit=cmd_unit, position_unit=pos_unit)
                          .set_axis(list(base)).add_prefix("emu "))
 for name, note in zip(base, eha.gain_margin_notes(model, crit["gain_margin"], crit.stable)):
     if note:         # a stable loop with GM < 1 needs a minimum gain: say why
         print(f"{name}: {note}")
-table.round(4)
+criteria_table.round(4)
 
 # %%
 # NBVAL_CHECK_OUTPUT
 for name in ("constrained optimum", "Table 2 sine (paper)", steps_name):
-    r = table.loc[name]
+    r = criteria_table.loc[name]
     print(f"{name}: model ISE {r[f'step ISE [{pos_unit}² s]']:.3f}, Ms {r['Ms']:.2f}, PM {r['PM [deg]']:.0f} deg"
           + (f"; emulator ISE {r[f'emu step ISE [{pos_unit}² s]']:.3f} {pos_unit}² s, overshoot {r['emu overshoot [%]']:.0f} %, "
              f"peak |u| {r[f'emu peak |u| [{cmd_unit}]']:.1f} {cmd_unit}" if EMULATOR else ""))
@@ -229,16 +229,16 @@ for name in ("constrained optimum", "Table 2 sine (paper)", steps_name):
 
 # %% tags=["sliders"]
 simulators = {"ARX model": lambda g, ref: eha.simulate_batch(model, g, reference=ref, duration=DURATION,
-                                                             u_limits=U_LIMITS, **plan.references[ref], **setup.weights)}
+                                                             u_limits=U_LIMITS, **record_plan.references[ref], **setup.weights)}
 if EMULATOR:
     simulators["emulator"] = lambda g, ref: eha.run_closed_loop(g, reference=ref, duration=DURATION, seed=SEED,
-                                                                **twin.run_kw(), **plan.references[ref], **setup.weights)
+                                                                **setup.twin.run_kw(), **record_plan.references[ref], **setup.weights)
 model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin", "phase_margin", "noise_gain",
                                                             "load_iae", "overshoot"), duration=DURATION, load=LOAD_V,
-                                                   **plan.criteria_kw(), **setup.weights)
+                                                   **record_plan.criteria_kw(), **setup.weights)
 (kp, ki, kd) = box
 panel = eha.gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
-                       references=tuple(plan.references), combined="both", tuned={r: tuple(opt.gains) for r in plan.references},
+                       references=tuple(record_plan.references), combined="both", tuned={r: tuple(opt.gains) for r in record_plan.references},
                        initial=tuple(opt.gains), u_limits=U_LIMITS, position_unit=pos_unit, command_unit=cmd_unit)
 panel
 
@@ -270,7 +270,7 @@ plt.show()
 # a claim that does not hold is printed as a warning, with the number.
 
 # %%
-co, t2 = table.loc["constrained optimum"], table.loc["Table 2 sine (paper)"]
+co, t2 = criteria_table.loc["constrained optimum"], criteria_table.loc["Table 2 sine (paper)"]
 zn = list(base).index("Ziegler-Nichols")
 if eha.finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
                "or relax CONSTRAINTS", strict=SHIPPED):
@@ -288,8 +288,8 @@ eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives M
             strict=SHIPPED)
 if EMULATOR:
     ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
-    eha.finding(ratio < 0.5, f"on the {twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
+    eha.finding(ratio < 0.5, f"on the {setup.twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
                 "(the text says below half)", strict=SHIPPED)
     eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
-                f"{twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
+                f"{setup.twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
 print("checks done")

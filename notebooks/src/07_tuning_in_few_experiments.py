@@ -74,15 +74,15 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
 print(setup.capabilities())
-plan = setup.design(U_LIMITS, None, BOX, CONTROLLER)   # the paper's box and start on the shipped record, else proposed
-box = plan.box                                # the gain bounds in the record's units
+record_plan = setup.design(U_LIMITS, None, BOX, CONTROLLER)   # the paper's box and start on the shipped record, else proposed
+box = record_plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 opt = eha.constrained_optimum(model, box, "step_ise", CONSTRAINTS, shape=GRID, duration=DURATION, load=LOAD_V,
-                              **plan.criteria_kw(), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept
-print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s" if plan.shipped else
-      f"{setup.summary()}; J* = {opt.cost:.4g} {pos_unit}² s\n{plan.describe()}")
+                              **record_plan.criteria_kw(), **setup.weights)   # the rig's set-point weights b, c (CONTROLLER), kept
+print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s" if record_plan.shipped else
+      f"{setup.summary()}; J* = {opt.cost:.4g} {pos_unit}² s\n{record_plan.describe()}")
 
 # %% [markdown]
 # ## The peer tuners, on the identified model
@@ -97,8 +97,8 @@ print(f"{setup.summary()}; J* = {opt.cost:.4f} {pos_unit}² s" if plan.shipped e
 # table is in the README. No number of it is shown here.)
 
 # %%
-x_start = plan.start       # Table 2's gains on the shipped record (the paper's), a gentle P loop on any other
-model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **plan.criteria_kw(), **setup.weights)
+x_start = record_plan.start       # Table 2's gains on the shipped record (the paper's), a gentle P loop on any other
+model_eval = eha.evaluator(model, "step_ise", CONSTRAINTS, duration=DURATION, **record_plan.criteria_kw(), **setup.weights)
 seeds = range(SEED, SEED + N_SEEDS)
 traces = {"tune_adaptive": []}
 for s in seeds:
@@ -145,16 +145,16 @@ setup.end_unless(setup.has_twin, f"{setup.no_twin}: the experiments run on the t
 # from Table 2's gains (on a user's record: the plan's start, a gentle P loop), within `BUDGET`
 # experiments. Each "experiment" is one step test on the
 # emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
-# step test). `eha.rig_evaluator(params=twin.params, plant=model)` is that experiment: it holds the
+# step test). `eha.rig_evaluator(params=setup.twin.params, plant=model)` is that experiment: it holds the
 # constraints, gives every experiment its own noise seed (spawned from `SEED + 1`) and counts them;
 # a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a constraint-breaking
 # trial (its emulator step test still ran).
 
 # %%
-experiment = eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
-                               **twin.run_kw(), **plan.run_kw(), **setup.weights)
-adaptive = eha.tune_adaptive(experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=True)
-adaptive.history.round(4).tail(5)
+twin_experiment = eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
+                               **setup.twin.run_kw(), **record_plan.run_kw(), **setup.weights)
+tuned_adaptive = eha.tune_adaptive(twin_experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=True)
+tuned_adaptive.history.round(4).tail(5)
 
 # %% [markdown]
 # The recommendation and the safety record of the search, out of all experiments: the trials whose
@@ -165,16 +165,16 @@ adaptive.history.round(4).tail(5)
 # %%
 # optimiser-path figures (the search on noisy experiments: a last-bit difference between machines can move
 # a path), printed here and held to tolerances in the checks at the end, not compared between machines
-print(f"{twin.label}: {adaptive.n_evaluations} experiments in {adaptive.n_rounds} rounds ({adaptive.stop_reason})")
-print("recommended (Kp, Ki, Kd):", np.round(adaptive.gains, 2).tolist())
-print(f"observed ISE {adaptive.cost:.4g} {pos_unit}² s, overshoot {adaptive.values['overshoot']:.1f} %, "
-      f"Ms {adaptive.values['Ms']:.2f}")
-model_unstable = int((~eha.loop_margins(model, adaptive.evaluated).stable).sum())   # the loop on the identified model
-print(f"trials unstable on the identified model: {model_unstable} (failed runs: {adaptive.n_unstable}); "
-      f"constraint-breaking trials: {adaptive.n_infeasible}")
-eha.report_design("tune_adaptive", adaptive.gains, model, DURATION, **plan.sim_kw("step"),
+print(f"{setup.twin.label}: {tuned_adaptive.n_evaluations} experiments in {tuned_adaptive.n_rounds} rounds ({tuned_adaptive.stop_reason})")
+print("recommended (Kp, Ki, Kd):", np.round(tuned_adaptive.gains, 2).tolist())
+print(f"observed ISE {tuned_adaptive.cost:.4g} {pos_unit}² s, overshoot {tuned_adaptive.values['overshoot']:.1f} %, "
+      f"Ms {tuned_adaptive.values['Ms']:.2f}")
+model_unstable = int((~eha.loop_margins(model, tuned_adaptive.evaluated).stable).sum())   # the loop on the identified model
+print(f"trials unstable on the identified model: {model_unstable} (failed runs: {tuned_adaptive.n_unstable}); "
+      f"constraint-breaking trials: {tuned_adaptive.n_infeasible}")
+eha.report_design("tune_adaptive", tuned_adaptive.gains, model, DURATION, **record_plan.sim_kw("step"),
                   **setup.weights)   # the recommendation: summary.json
-eha.report("tune_adaptive_observed_ise", adaptive.cost, adaptive.units.get("cost", ""))   # in the experiments
+eha.report("tune_adaptive_observed_ise", tuned_adaptive.cost, tuned_adaptive.units.get("cost", ""))   # in the experiments
 
 # %% [markdown]
 # ### The recommended gains against Table 2's
@@ -182,17 +182,17 @@ eha.report("tune_adaptive_observed_ise", adaptive.cost, adaptive.units.get("cost
 # response's own `plot()`: position and command of each gain set.
 
 # %%
-G2 = np.vstack([adaptive.gains, x_start])
-step_tests = eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **twin.run_kw(), **plan.run_kw())
+G2 = np.vstack([tuned_adaptive.gains, x_start])
+step_tests = eha.run_closed_loop(G2, "step", duration=DURATION, seed=SEED, **setup.twin.run_kw(), **record_plan.run_kw())
 ise_rec, ise_t2 = step_tests.ise
-axs = step_tests.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(adaptive.gains, 3).tolist()}",
-                                              f"{plan.start_label} {np.round(x_start, 4).tolist()}"])
-axs[0].set_title(f"step on the {twin.label}")
+step_axes = step_tests.plot(u_limits=U_LIMITS, labels=[f"tune_adaptive {np.round(tuned_adaptive.gains, 3).tolist()}",
+                                              f"{record_plan.start_label} {np.round(x_start, 4).tolist()}"])
+step_axes[0].set_title(f"step on the {setup.twin.label}")
 plt.show()
 
 # %%
 # the recommended gains' step test (an optimiser-path figure: not compared, checked at the end)
-print(f"{twin.label} step ISE: tune_adaptive {ise_rec:.4g} {pos_unit}² s, {plan.start_label}'s gains {ise_t2:.4g} {pos_unit}² s "
+print(f"{setup.twin.label} step ISE: tune_adaptive {ise_rec:.4g} {pos_unit}² s, {record_plan.start_label}'s gains {ise_t2:.4g} {pos_unit}² s "
       f"(ratio {ise_rec / ise_t2:.2f})")
 print(f"overshoot: {step_tests.step.overshoot[0]:.1f} % vs {step_tests.step.overshoot[1]:.1f} %; "
       f"rise time {step_tests.step.rise_time[0]:.2f} s vs {step_tests.step.rise_time[1]:.2f} s")
@@ -201,7 +201,7 @@ print(f"overshoot: {step_tests.step.overshoot[0]:.1f} % vs {step_tests.step.over
 # ### Convergence: best feasible ISE against experiments
 # Left: this run's recommendation after each experiment (its observed ISE; with noise the pick is
 # by the smoothed surrogate, so the curve need not fall monotonically) beside Steps 1–7
-# (`eha.tune(evaluate=experiment, space=plan.space, large_space=plan.large_space)`: Table 1's D and D′ on
+# (`eha.tune(evaluate=twin_experiment, space=record_plan.space, large_space=record_plan.large_space)`: Table 1's D and D′ on
 # the shipped record, the spaces proposed from the model on any other, with a metamodel
 # per constraint) on the same experiments: its best observed-feasible ISE over its 1000+
 # evaluations. Both are computed here, and notebook 06's brute-force constrained optimum of the model
@@ -209,11 +209,11 @@ print(f"overshoot: {step_tests.step.overshoot[0]:.1f} % vs {step_tests.step.over
 
 # %%
 t0 = time.perf_counter()
-steps = eha.tune(evaluate=experiment, space=plan.space, large_space=plan.large_space)   # the constraints: the evaluator's
+steps = eha.tune(evaluate=twin_experiment, space=record_plan.space, large_space=record_plan.large_space)   # the constraints: the evaluator's
 t_steps = time.perf_counter() - t0
 hs = steps.history
 steps_trace = hs["best_cost"].to_numpy()
-h = adaptive.history
+h = tuned_adaptive.history
 adaptive_trace = np.where(np.isfinite(h["best_cost"]), h["best_cost"], np.nan)
 
 # %%
@@ -221,7 +221,7 @@ fig, axs = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True)
 ise_label = ("best feasible step ISE", f"{pos_unit}² s")
 eha.plot_convergence({f"tune_adaptive (batch {BATCH})": adaptive_trace, "Steps 1–7": steps_trace}, ax=axs[0],
                      reference=opt.cost, ylabel=ise_label, step=True)
-axs[0].set_title(f"on the {twin.label} (this run)")
+axs[0].set_title(f"on the {setup.twin.label} (this run)")
 eha.plot_convergence(median, ax=axs[1], reference=opt.cost, ylabel=ise_label)
 axs[1].set_title(f"on the identified model ({N_SEEDS} seeds, median)")
 plt.show()
@@ -230,17 +230,17 @@ plt.show()
 # optimiser-path figures (evaluation counts, regrets of finite budgets): a last-bit difference between
 # machines can move a path, so they are printed here and asserted with tolerances below, not compared
 print(f"the constrained optimum of the model: J* = {opt.cost:.4g} {pos_unit}² s; this run's pick: step ISE "
-      f"{ise_rec:.4g} {pos_unit}² s in its step test on the {twin.label} above, {100 * (ise_rec - opt.cost) / opt.cost:+.1f} % "
+      f"{ise_rec:.4g} {pos_unit}² s in its step test on the {setup.twin.label} above, {100 * (ise_rec - opt.cost) / opt.cost:+.1f} % "
       f"against J* (noisy measurement)"
-      + f"; its ISE observed in the search {adaptive.cost:.4g} {pos_unit}² s")
+      + f"; its ISE observed in the search {tuned_adaptive.cost:.4g} {pos_unit}² s")
 feasible_ise = lambda v: f"{v:.4g} {pos_unit}² s" if np.isfinite(v) else "none feasible"
-print(f"Steps 1-7 on the {twin.label}: {steps.n_evaluations} evaluations, best feasible ISE {feasible_ise(steps_trace[-1])} "
+print(f"Steps 1-7 on the {setup.twin.label}: {steps.n_evaluations} evaluations, best feasible ISE {feasible_ise(steps_trace[-1])} "
       f"at {np.round(steps.gains, 4).tolist()}; tune_adaptive: "
       f"{feasible_ise(np.fmin.reduce(adaptive_trace, initial=np.inf))} "
-      f"in {adaptive.n_evaluations}")
+      f"in {tuned_adaptive.n_evaluations}")
 
 # %%
-print(f"Steps 1-7: {t_steps:.1f} s; {twin.label} experiments: {experiment.n_evaluations}; "
+print(f"Steps 1-7: {t_steps:.1f} s; {setup.twin.label} experiments: {twin_experiment.n_evaluations}; "
       f"the peer comparison: {sum(len(t) for t in traces.values())} runs")
 
 # %% [markdown]
@@ -265,19 +265,19 @@ print(f"Steps 1-7: {t_steps:.1f} s; {twin.label} experiments: {experiment.n_eval
 
 # %%
 regret = {name: (m[-1] - opt.cost) / opt.cost for name, m in median.items()}
-assert adaptive.n_evaluations <= BUDGET
-assert experiment.n_evaluations == adaptive.n_evaluations + steps.n_evaluations   # the evaluator's count
+assert tuned_adaptive.n_evaluations <= BUDGET
+assert twin_experiment.n_evaluations == tuned_adaptive.n_evaluations + steps.n_evaluations   # the evaluator's count
 assert steps.n_evaluations > 20 * BUDGET
-eha.finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of {plan.space.name} and {plan.large_space.name} "
-            f"that meets the bounds on the {twin.label}", strict=setup.shipped)
+eha.finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of {record_plan.space.name} and {record_plan.large_space.name} "
+            f"that meets the bounds on the {setup.twin.label}", strict=setup.shipped)
 assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
-eha.finding(adaptive.feasible and all(adaptive.values[k] <= b for k, b in CONSTRAINTS.items()),
-            f"tune_adaptive's recommendation is not feasible as observed ({adaptive.values}): raise BUDGET",
+eha.finding(tuned_adaptive.feasible and all(tuned_adaptive.values[k] <= b for k, b in CONSTRAINTS.items()),
+            f"tune_adaptive's recommendation is not feasible as observed ({tuned_adaptive.values}): raise BUDGET",
             strict=setup.shipped)
-eha.finding(max(model_unstable, adaptive.n_unstable) < 0.1 * adaptive.n_evaluations,
-            f"{max(model_unstable, adaptive.n_unstable)} of {adaptive.n_evaluations} trials were unstable "
+eha.finding(max(model_unstable, tuned_adaptive.n_unstable) < 0.1 * tuned_adaptive.n_evaluations,
+            f"{max(model_unstable, tuned_adaptive.n_unstable)} of {tuned_adaptive.n_evaluations} trials were unstable "
             "(10 % allowed): start from safer gains or narrow BOX", strict=setup.shipped)
-eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {plan.start_label} gains' on the {twin.label} "
+eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {record_plan.start_label} gains' on the {setup.twin.label} "
             "(the text says below 0.6)", strict=setup.shipped)
 eha.finding(min(regret.values()) > -0.01, f"a tuner beat the brute-force J* by {-100 * min(regret.values()):.1f} % "
             "(1 % allowed): refine GRID", strict=setup.shipped)

@@ -71,9 +71,9 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units   # the units of every label below
+model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
 SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
-plan = setup.design(U_LIMITS, None, None, CONTROLLER)   # the paper-scale grid on the shipped record, else proposed
+record_plan = setup.design(U_LIMITS, None, None, CONTROLLER)   # the paper-scale grid on the shipped record, else proposed
 print(setup.summary())
 
 # %% [markdown]
@@ -108,14 +108,14 @@ if not EMULATOR:
 if QUICK:                                       # CI: fewer scenarios, a coarser grid
     N_SCENARIOS, N_DESIGN, ROBUST_KP = 60, 8, (*ROBUST_KP[:2], 7)
 if EMULATOR:
-    model_u = twin.uncertainty()
+    model_u = setup.twin.uncertainty()
     for name, rg in model_u.ranges.items():
         print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
     design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
     eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
-    grid = plan.robust_grid(ROBUST_KP, ROBUST_KI, ROBUST_KD)   # per cm converted, or proposed from the model
-    run_kw = dict(duration=DURATION, seed=SEED, Ts=twin.Ts, u_limits=U_LIMITS, command_unit=twin.command_unit,
-                  position_unit=twin.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
+    grid = record_plan.robust_grid(ROBUST_KP, ROBUST_KI, ROBUST_KD)   # per cm converted, or proposed from the model
+    run_kw = dict(duration=DURATION, seed=SEED, Ts=setup.twin.Ts, u_limits=U_LIMITS, command_unit=setup.twin.command_unit,
+                  position_unit=setup.twin.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
     print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]

@@ -52,7 +52,7 @@ CALIBRATION = None       # calibrate the emulator on the record: {"free": [...],
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,   # the twin: the shipped emulator, or calibrated on the record
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-data, pos_unit, cmd_unit = setup.data, *setup.units   # the record and the units of every label below
+data, (pos_unit, cmd_unit) = setup.data, setup.units   # the record and the units of every label below
 arx_name = "ARX" + "".join(map(str, ORDERS))          # the identified model's name in the labels
 print(setup.capabilities())
 

@@ -86,7 +86,7 @@ CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, twin, (pos_unit, cmd_unit) = setup.model, setup.twin, setup.units
+model, (pos_unit, cmd_unit) = setup.model, setup.units
 setup.check_u_limits(U_LIMITS)
 io = dict(IO)
 if IO.get("sensor") is not None and pos_unit in LENGTH_UNITS:     # the span's positions in the record's unit
@@ -107,7 +107,7 @@ if setup.shipped:
 for name, g in designs.items():
     print(f"{name:22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
           f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
-pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
+design_pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
 
 # %% [markdown]
 # ## The parameters to type in
@@ -119,11 +119,11 @@ pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
 # block cannot represent is listed under the table.
 
 # %%
-export = eha.export_pid(pid, TARGET, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
-print(export.text())
+exported = eha.export_pid(design_pid, TARGET, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+print(exported.text())
 
 # %%
-export.table()
+exported.table()
 
 # %% [markdown]
 # ## The block's law in the loop
@@ -135,9 +135,9 @@ export.table()
 # a notebook, `check_in_loop` issues an `eha.ExportWarning`).
 
 # %%
-check = eha.check_in_loop(export, model, rig=twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
-print(check.summary())                   # a material change ends in a WARNING line
-check.plot()
+loop_check = eha.check_in_loop(exported, model, rig=setup.twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
+print(loop_check.summary())                   # a material change ends in a WARNING line
+loop_check.plot()
 plt.show()
 
 # %% [markdown]
@@ -149,7 +149,7 @@ plt.show()
 rows = []
 for target in eha.TARGETS:
     try:
-        ex = eha.export_pid(pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+        ex = eha.export_pid(design_pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
     except ValueError as err:
         print(f"{target}: {err}")
         continue
@@ -162,8 +162,8 @@ for target, exact, d0, d1, dov in rows:
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"{TARGET}: {len(export.parameters)} parameters, exact law: {export.exact}; the {DELAY}-cycle delay costs "
-      f"{check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
+print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
+      f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
 if setup.shipped:           # the shipped record's regression: a law the export calls exact runs the design
     assert all(abs(d0) < 0.5 for _, exact, d0, _, _ in rows if exact)
 
@@ -191,7 +191,7 @@ if setup.shipped:
 # its own files (`force=True`); elsewhere nothing is overwritten without `force`.
 
 # %%
-code = eha.export_pid(pid, "c", io=io, cycle=CYCLE, position_unit=pos_unit,
+code = eha.export_pid(design_pid, "c", io=io, cycle=CYCLE, position_unit=pos_unit,
                       command_unit=cmd_unit).write_code(CODE_DIR, name=CODE_NAME, force=True)
 print(f"wrote {', '.join(code.files)} to {CODE_DIR}/")
 print(code.files[f"{CODE_NAME}.c"].split(f"double {CODE_NAME}_step")[1][:900])
