@@ -278,6 +278,21 @@ class NotebookSetup:
         """The identified ARX model (``idn.model``)."""
         return self.idn.model
 
+    def plants(self, on_model, on_twin) -> dict:
+        """The plants a notebook's runs and slider panels offer, the twin only where there is one.
+
+        Parameters
+        ----------
+        on_model, on_twin : callable
+            ``(gains, reference) -> response``: a run on the identified model and one on the twin.
+
+        Returns
+        -------
+        dict
+            ``{"ARX model": on_model, "emulator": on_twin}``; ``{"ARX model": on_model}`` without a twin.
+        """
+        return {"ARX model": on_model} | ({"emulator": on_twin} if self.has_twin else {})
+
     def capabilities(self) -> str:
         """What a notebook can do on this record, in one line.
 
@@ -345,6 +360,33 @@ class NotebookSetup:
         g = np.asarray(gains_per_cm, dtype=float)
         unit = self.units[0]
         return g * cm_per_unit(unit) if unit in LENGTH_UNITS else g.copy()
+
+    def io_in_record_units(self, io) -> dict:
+        """A notebook's ``IO`` setting (notebook 10) with the sensor span's positions in the record's unit.
+
+        Parameters
+        ----------
+        io : dict
+            The notebook's ``IO``: ``{"sensor": [y_low, y_high, pv_low, pv_high], ...}`` with the
+            positions ``y`` in cm [cm, cm, PV unit, PV unit], and the output span.
+
+        Returns
+        -------
+        dict
+            A copy with the sensor span's positions in the record's length unit [position unit];
+            where the record's position unit is not a length, without the sensor span (``sensor``
+            and ``pv_unit`` None: the block's PV is the record's output), with a printed ``NOTE``.
+        """
+        io = dict(io)
+        span = io.get("sensor")
+        unit = self.units[0]
+        if span is not None and unit in LENGTH_UNITS:
+            io["sensor"] = [span[0] / cm_per_unit(unit), span[1] / cm_per_unit(unit), span[2], span[3]]
+        elif span is not None:
+            io.update(sensor=None, pv_unit=None)
+            print(f"NOTE: the record's position unit {unit!r} is not a length: IO's sensor span (in cm) is not used, "
+                  f"the block's PV is the record's output in {unit}")
+        return io
 
     def check_u_limits(self, u_limits) -> bool:
         """Warn where the command limits are the paper valve's +-10 V but the record's command is not in V.

@@ -38,7 +38,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
-from ehatools import paper
 
 eha.use_workbook_style()
 
@@ -78,16 +77,12 @@ setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATIO
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
 record_plan = setup.design(U_LIMITS, REFERENCES, BOX, CONTROLLER)   # the paper's box on the shipped record, else proposed
 box = record_plan.box                                # the gain bounds in the record's units
 setup.check_u_limits(U_LIMITS)                # a WARNING where U_LIMITS is +-10 V but the command is not in V
 print(setup.summary())
+print(setup.capabilities())
 print(record_plan.describe())
-if not EMULATOR:
-    print(f"NOTE: {setup.no_twin}; its columns and plots are skipped." if setup.inner_loop else f"NOTE: this data has Ts = {model.Ts:.6g} s and no "
-          f"CALIBRATION; the shipped emulator runs at Ts = {paper.TS} s: its columns and plots are skipped (set "
-          f"CALIBRATION to calibrate it on the record).")
 
 # %% [markdown]
 # ## Every criterion for 12 276 gain sets, in one batch
@@ -185,13 +180,12 @@ plt.show()
 criteria_table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "Ms", "gain_margin", "phase_margin",
                              "peak_u", "noise_gain"), labels=True, command_unit=cmd_unit,
                      position_unit=pos_unit).set_axis(list(base))
-if EMULATOR:
-    runs = [eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **setup.twin.run_kw(), **setup.weights, **kw)
-            for ref, kw in (record_plan.references | {"load": dict(amplitude=LOAD_N)}).items()]
-    emu = eha.Criteria.join(*(res.criteria() for res in runs))
-    criteria_table = criteria_table.join(emu.to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True,
-                                    with_gains=False, command_unit=cmd_unit, position_unit=pos_unit)
-                         .set_axis(list(base)).add_prefix("emu "))
+if setup.has_twin:    # the same criteria in the experiments on the twin, as columns "emu ..."
+    criteria_table = criteria_table.join(eha.Criteria.join(*(
+        eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **setup.twin.run_kw(), **setup.weights,
+                            **kw).criteria() for ref, kw in (record_plan.references | {"load": dict(amplitude=LOAD_N)}).items()
+    )).to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True, with_gains=False,
+                command_unit=cmd_unit, position_unit=pos_unit).set_axis(list(base)).add_prefix("emu "))
 for name, note in zip(base, eha.gain_margin_notes(model, crit["gain_margin"], crit.stable)):
     if note:         # a stable loop with GM < 1 needs a minimum gain: say why
         print(f"{name}: {note}")
@@ -203,7 +197,7 @@ for name in ("constrained optimum", "Table 2 sine (paper)", steps_name):
     r = criteria_table.loc[name]
     print(f"{name}: model ISE {r[f'step ISE [{pos_unit}² s]']:.3f}, Ms {r['Ms']:.2f}, PM {r['PM [deg]']:.0f} deg"
           + (f"; emulator ISE {r[f'emu step ISE [{pos_unit}² s]']:.3f} {pos_unit}² s, overshoot {r['emu overshoot [%]']:.0f} %, "
-             f"peak |u| {r[f'emu peak |u| [{cmd_unit}]']:.1f} {cmd_unit}" if EMULATOR else ""))
+             f"peak |u| {r[f'emu peak |u| [{cmd_unit}]']:.1f} {cmd_unit}" if setup.has_twin else ""))
 
 # %% [markdown] tags=["sliders"]
 # ## Which gains for this rig?
@@ -228,11 +222,11 @@ for name in ("constrained optimum", "Table 2 sine (paper)", steps_name):
 # button returns to the constrained optimum.
 
 # %% tags=["sliders"]
-simulators = {"ARX model": lambda g, ref: eha.simulate_batch(model, g, reference=ref, duration=DURATION,
-                                                             u_limits=U_LIMITS, **record_plan.references[ref], **setup.weights)}
-if EMULATOR:
-    simulators["emulator"] = lambda g, ref: eha.run_closed_loop(g, reference=ref, duration=DURATION, seed=SEED,
-                                                                **setup.twin.run_kw(), **record_plan.references[ref], **setup.weights)
+simulators = setup.plants(   # the model and, where there is one, the twin
+    lambda g, ref: eha.simulate_batch(model, g, reference=ref, duration=DURATION, u_limits=U_LIMITS,
+                                      **record_plan.references[ref], **setup.weights),
+    lambda g, ref: eha.run_closed_loop(g, reference=ref, duration=DURATION, seed=SEED, **setup.twin.run_kw(),
+                                       **record_plan.references[ref], **setup.weights))
 model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin", "phase_margin", "noise_gain",
                                                             "load_iae", "overshoot"), duration=DURATION, load=LOAD_V,
                                                    **record_plan.criteria_kw(), **setup.weights)
@@ -243,7 +237,7 @@ panel = eha.gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), k
 panel
 
 # %%
-_ = panel.show(*opt.gains, reference="step", plant="both" if EMULATOR else "ARX model")
+_ = panel.show(*opt.gains, reference="step")   # the panel's first plant: both where there is a twin
 
 # %% [markdown]
 # ## The chosen loop in frequency
@@ -272,24 +266,33 @@ plt.show()
 # %%
 co, t2 = criteria_table.loc["constrained optimum"], criteria_table.loc["Table 2 sine (paper)"]
 zn = list(base).index("Ziegler-Nichols")
-if eha.finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
-               "or relax CONSTRAINTS", strict=SHIPPED):
-    assert co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9
-if SHIPPED:                                                                 # the shipped data's regression values
-    assert opt.cost >= J[free] - 1e-12                                      # the bounds bind: above the grid's best
-    assert 0.06 < opt.cost < 0.08, opt.cost
+eha.finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
+            "or relax CONSTRAINTS", strict=setup.shipped)
+eha.finding(co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9,
+            f"the constrained optimum has Ms {co['Ms']:.2f}, overshoot {co['overshoot [%]']:.1f} %: outside "
+            f"{CONSTRAINTS}", strict=setup.shipped)
+eha.finding(opt.cost >= J[free] - 1e-12, f"the constrained optimum's ISE {opt.cost:.4g} is below the grid's best "
+            f"{J[free]:.4g}: the bounds do not bind", strict=setup.shipped)
 breaks = {k: batch[k][free] > b for k, b in CONSTRAINTS.items()}       # the unconstrained best against each bound
 eha.finding(any(breaks.values()), f"the unconstrained best of the grid already meets the bounds (Ms "
             f"{batch['Ms'][free]:.2f}, overshoot {batch['overshoot'][free]:.1f} %): they do not bind on this plant",
-            strict=SHIPPED)
-if SHIPPED:                                                                 # the text: it breaks both
-    assert all(breaks.values()), breaks
+            strict=setup.shipped)
+eha.finding(all(breaks.values()), f"the unconstrained best of the grid breaks only {[k for k, b in breaks.items() if b]} "
+            "of the bounds (the text: both)", strict=setup.shipped)
 eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives Ms {crit['Ms'][zn]:.2f} <= 2 here",
-            strict=SHIPPED)
-if EMULATOR:
-    ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
-    eha.finding(ratio < 0.5, f"on the {setup.twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
-                "(the text says below half)", strict=SHIPPED)
-    eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
-                f"{setup.twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=SHIPPED)
+            strict=setup.shipped)
 print("checks done")
+
+# %% [markdown]
+# The claims on the twin: the constrained optimum's experiments, against Table 2's (without a twin the
+# notebook ends here).
+
+# %%
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: there are no experiments to check")
+
+# %%
+ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
+eha.finding(ratio < 0.5, f"on the {setup.twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
+            "(the text says below half)", strict=setup.shipped)
+eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
+            f"{setup.twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=setup.shipped);

@@ -19,11 +19,10 @@
 # friction, leakage, each range from its source) meet 200 fresh rigs: the price of robustness in
 # nominal ISE, and which parameter hurts most. The constraints are notebook 06's.
 #
-# On a user's record the rigs are sampled around the emulator calibrated on that record
-# (`CALIBRATION`, as in notebook 05): its identifiable parameters vary over their 95 % intervals
-# (`eha.UncertaintyModel.from_calibration`), the rest over their default ranges. Without a
-# calibration, at another Ts than the shipped rig's 0.05 s, there is no rig and the notebook says so.
-# `QUICK = True` runs fewer scenarios on a coarser grid (CI only).
+# On a user's record the rigs are sampled around its twin, the emulator calibrated on that record
+# (`CALIBRATION`, notebook 09): its identifiable parameters vary over their 95 % intervals
+# (`eha.UncertaintyModel.from_calibration`), the rest over their default ranges. Without a twin
+# there is nothing to vary and the notebook ends after the setup.
 
 # %%
 import matplotlib.pyplot as plt
@@ -53,17 +52,16 @@ DURATION = 10.0                                   # [s]
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
 CONSTRAINTS = {"overshoot": 5.0, "Ms": 1.6}       # upper bounds [%], [-]
-QUICK = False            # True runs fewer scenarios and a coarser grid (for CI); the full run is the default
-N_SCENARIOS = 200        # fresh evaluation scenarios (60 with QUICK)
-N_DESIGN = 16            # design scenarios of the robust optimum (8 with QUICK)
+N_SCENARIOS = 200        # fresh evaluation scenarios
+N_DESIGN = 16            # design scenarios of the robust optimum
 ALPHA = 0.9              # CVaR level [-]
-ROBUST_KP = (0.5, 8.0, 13)               # grid: Kp geometric from, to [V/cm], points (7 with QUICK); per cm,
+ROBUST_KP = (0.5, 8.0, 13)               # grid: Kp geometric from, to [V/cm], points; per cm,
 ROBUST_KI = (0.0, 0.04)                  # ... Ki values [V/(cm s)]      converted to the record's length unit
 ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 
 # %% [markdown]
-# ## The identified model and the rig
-# Identification by the same call as notebooks 01–07 and the rig by `eha.emulated_rig`, both through
+# ## The identified model and the twin
+# Identification by the same call as notebooks 01–07 and the twin by `eha.twin_of`, both through
 # `eha.notebook_setup` (as in notebook 06). Ms of every scenario comes from its own linearised
 # emulator (`eha.linearise`).
 
@@ -72,9 +70,9 @@ setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATIO
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
-SHIPPED, EMULATOR = setup.shipped, setup.has_twin   # the shipped record: its regression values are asserted
 record_plan = setup.design(U_LIMITS, None, None, CONTROLLER)   # the paper-scale grid on the shipped record, else proposed
 print(setup.summary())
+print(setup.capabilities())
 
 # %% [markdown]
 # ## Uncertain rigs
@@ -100,23 +98,18 @@ print(setup.summary())
 # is an emulated rig, in the emulator's units (cm and the command unit).
 
 # %%
-if not EMULATOR:
-    print(f"NOTE: the scenarios are emulated rigs, but {setup.no_twin}: the rest of this notebook is skipped."
-          if setup.inner_loop else
-          f"NOTE: the scenarios are emulated rigs: this data has Ts = {model.Ts:.6g} s and no CALIBRATION, so "
-          "there is no rig to vary and the rest of this notebook is skipped (set CALIBRATION, as in notebook 05).")
-if QUICK:                                       # CI: fewer scenarios, a coarser grid
-    N_SCENARIOS, N_DESIGN, ROBUST_KP = 60, 8, (*ROBUST_KP[:2], 7)
-if EMULATOR:
-    model_u = setup.twin.uncertainty()
-    for name, rg in model_u.ranges.items():
-        print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
-    design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
-    eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
-    grid = record_plan.robust_grid(ROBUST_KP, ROBUST_KI, ROBUST_KD)   # per cm converted, or proposed from the model
-    run_kw = dict(duration=DURATION, seed=SEED, Ts=setup.twin.Ts, u_limits=U_LIMITS, command_unit=setup.twin.command_unit,
-                  position_unit=setup.twin.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
-    print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: the scenarios vary the twin (set CALIBRATION, as in notebook 09)")
+
+# %%
+model_u = setup.twin.uncertainty()
+for name, rg in model_u.ranges.items():
+    print(f"{name:17s} {rg.low:10.3g} .. {rg.high:<10.3g} {rg.distribution:10s} nominal {getattr(model_u.nominal, name):.3g}")
+design_scen = eha.sample_scenarios(N_DESIGN, model_u, seed=SEED + 1)
+eval_scen = eha.sample_scenarios(N_SCENARIOS, model_u, seed=SEED + 2)
+grid = record_plan.robust_grid(ROBUST_KP, ROBUST_KI, ROBUST_KD)   # per cm converted, or proposed from the model
+run_kw = dict(duration=DURATION, seed=SEED, Ts=setup.twin.Ts, u_limits=U_LIMITS, command_unit=setup.twin.command_unit,
+              position_unit=setup.twin.position_unit, **setup.weights)   # the rig's set-point weights b, c, kept
+print(f"grid: {len(grid)} gain sets; design scenarios: {N_DESIGN}; evaluation scenarios: {N_SCENARIOS}")
 
 # %% [markdown]
 # ### Nominal and robust optimum on the grid
@@ -124,22 +117,18 @@ if EMULATOR:
 # among the gain sets whose constraint levels (here: worst case over the scenarios) meet the bounds.
 
 # %%
-if EMULATOR:
-    nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="step_ise", aggregate_kind="mean",
-                                  constraints=CONSTRAINTS, **run_kw)
-    robust_sw = eha.robust_sweep(grid, design_scen, cost="step_ise", aggregate_kind="cvar", alpha=ALPHA,
-                                 constraints=CONSTRAINTS, **run_kw)
-ROBUST = EMULATOR and nominal_sw.best is not None and robust_sw.best is not None
-eha.report_design("robust_optimum", robust_sw.best if EMULATOR else None, model, DURATION, **setup.weights)   # summary.json
-eha.report_design("nominal_optimum", nominal_sw.best if EMULATOR else None, model, DURATION, **setup.weights)
-candidates = {}                                 # the gain sets compared below
-if EMULATOR:
-    optimal = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best}
-    candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": setup.per_unit(paper.TABLE2["sine"])}
-if EMULATOR and not ROBUST:
-    print(f"WARNING: no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
-          f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
-          f"ROBUST_KP/KI/KD or relax CONSTRAINTS; compared below: {', '.join(candidates)}")
+nominal_sw = eha.robust_sweep(grid, [model_u.nominal], cost="step_ise", aggregate_kind="mean",
+                              constraints=CONSTRAINTS, **run_kw)
+robust_sw = eha.robust_sweep(grid, design_scen, cost="step_ise", aggregate_kind="cvar", alpha=ALPHA,
+                             constraints=CONSTRAINTS, **run_kw)
+robust_found = nominal_sw.best is not None and robust_sw.best is not None
+eha.report_design("robust_optimum", robust_sw.best, model, DURATION, **setup.weights)   # summary.json
+eha.report_design("nominal_optimum", nominal_sw.best, model, DURATION, **setup.weights)
+optimal = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best}
+candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": setup.per_unit(paper.TABLE2["sine"])}
+eha.finding(robust_found, f"no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
+            f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
+            f"ROBUST_KP/KI/KD or relax CONSTRAINTS; compared below: {', '.join(candidates)}");
 
 # %% [markdown]
 # Which rigs make the bounds hard? `RobustSweep.constraint_ratio` gives, per design scenario and
@@ -149,27 +138,26 @@ if EMULATOR and not ROBUST:
 # ratio with each parameter names the parameters that make the bounds hard to meet.
 
 # %%
-if EMULATOR:
-    ratio = robust_sw.constraint_ratio()
-    k = robust_sw.best_index if ROBUST else int(ratio.max(axis=0).argmin())
-    scen_table = pd.DataFrame([[getattr(s, n) for n in model_u.names] for s in design_scen], columns=model_u.names)
-    drivers = scen_table.corrwith(pd.Series(ratio[:, k]), method="spearman").dropna()
-    drivers = drivers.sort_values(key=abs, ascending=False)
-    Kp, Ki, Kd = grid[k]
-    print(f"{'robust optimum' if ROBUST else 'closest to robust feasibility'}: Kp = {Kp:.3f} {cmd_unit}/{pos_unit}, "
-          f"Ki = {Ki:.3f} {cmd_unit}/({pos_unit} s), Kd = {Kd:.4f} {cmd_unit} s/{pos_unit}; its value/bound ratio "
-          f"over the design scenarios {ratio[:, k].min():.2f} .. {ratio[:, k].max():.2f} (feasible where <= 1)")
-    print("rank correlation of that ratio with each parameter (positive: a higher value makes the bounds harder):")
-    print(drivers.round(2).to_string())
+ratio = robust_sw.constraint_ratio()
+k, which = ((robust_sw.best_index, "robust optimum") if robust_found
+            else (int(ratio.max(axis=0).argmin()), "closest to robust feasibility"))
+scen_table = pd.DataFrame([[getattr(s, n) for n in model_u.names] for s in design_scen], columns=model_u.names)
+drivers = scen_table.corrwith(pd.Series(ratio[:, k]), method="spearman").dropna()
+drivers = drivers.sort_values(key=abs, ascending=False)
+Kp, Ki, Kd = grid[k]
+print(f"{which}: Kp = {Kp:.3f} {cmd_unit}/{pos_unit}, "
+      f"Ki = {Ki:.3f} {cmd_unit}/({pos_unit} s), Kd = {Kd:.4f} {cmd_unit} s/{pos_unit}; its value/bound ratio "
+      f"over the design scenarios {ratio[:, k].min():.2f} .. {ratio[:, k].max():.2f} (feasible where <= 1)")
+print("rank correlation of that ratio with each parameter (positive: a higher value makes the bounds harder):")
+print(drivers.round(2).to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if ROBUST:
-    print(f"feasible on the nominal rig: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
-          f"{robust_sw.feasible_fraction:.2f}")
-    for name, g in candidates.items():
-        print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {g[1]:.3f} {cmd_unit}/({pos_unit} s), "
-              f"Kd = {g[2]:.4f} {cmd_unit} s/{pos_unit}")
+print(f"feasible on the nominal rig: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
+      f"{robust_sw.feasible_fraction:.2f}")
+for name, g in candidates.items():
+    print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {g[1]:.3f} {cmd_unit}/({pos_unit} s), "
+          f"Kd = {g[2]:.4f} {cmd_unit} s/{pos_unit}")
 
 # %% [markdown]
 # ### The candidate gain sets on fresh scenarios
@@ -178,37 +166,32 @@ if ROBUST:
 # scenario's linear model.
 
 # %%
-if candidates:
-    G3 = np.array(list(candidates.values()))
-    short = [k.split("-")[0] if k.endswith("-optimal") else k.split(" (")[0] for k in candidates]   # axis labels
-    per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
-    nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
-    labels = {"step_ise": f"step ISE [{pos_unit}² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
-              "peak_u": f"peak |u| [{cmd_unit}]"}
-    fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
-    for ax, (key, label) in zip(axes, labels.items()):
-        vals = per[key]
-        ax.violinplot([vals[:, j][np.isfinite(vals[:, j])] for j in range(len(G3))], showmedians=True)
-        ax.set_xticks(np.arange(1, len(G3) + 1), short)
-        ax.set_ylabel(label)
-        if key in CONSTRAINTS:
-            ax.axhline(CONSTRAINTS[key], color="k", ls="--", lw=1)
-    fig.suptitle(f"{N_SCENARIOS} rig scenarios (LHS, seed {SEED + 2}); dashed: the bounds")
-    plt.show()
+G3 = np.array(list(candidates.values()))
+short = [k.split(" (")[0].removesuffix("-optimal") for k in candidates]   # axis labels
+per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
+nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
+labels = {"step_ise": f"step ISE [{pos_unit}² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
+          "peak_u": f"peak |u| [{cmd_unit}]"}
+fig, axes = plt.subplots(1, 4, figsize=(12, 3.2))
+for ax, (key, label) in zip(axes, labels.items()):
+    vals = per[key]
+    ax.violinplot([vals[:, j][np.isfinite(vals[:, j])] for j in range(len(G3))], showmedians=True)
+    ax.set_xticks(np.arange(1, len(G3) + 1), short)
+    ax.set_ylabel(label)
+    if key in CONSTRAINTS:
+        ax.axhline(CONSTRAINTS[key], color="k", ls="--", lw=1)
+fig.suptitle(f"{N_SCENARIOS} rig scenarios (LHS, seed {SEED + 2}); dashed: the bounds")
+plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if candidates:
-    broken = {k: (per[k] > v).mean(axis=0) for k, v in CONSTRAINTS.items()}
-    for j, name in enumerate(candidates):
-        print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} {pos_unit}² s; over scenarios: median ISE "
-              f"{np.median(per['step_ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['step_ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
-              f"{pos_unit}² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
-              f"Ms <= {CONSTRAINTS['Ms']:g}: {broken['Ms'][j]:.1%}; "
-              f"max peak |u| {per['peak_u'][:, j].max():.2f} {cmd_unit}")
-if ROBUST:
-    price = nominal_ise[1] / nominal_ise[0] - 1
-    print(f"price of robustness: {price:+.1%} nominal ISE")
+broken = {k: (per[k] > v).mean(axis=0) for k, v in CONSTRAINTS.items()}
+for j, name in enumerate(candidates):
+    print(f"{name:16s} nominal ISE {nominal_ise[j]:.4f} {pos_unit}² s; over scenarios: median ISE "
+          f"{np.median(per['step_ise'][:, j]):.4f}, CVaR0.9 {eha.robust.aggregate(per['step_ise'][:, [j]], 'cvar', ALPHA)[0]:.4f} "
+          f"{pos_unit}² s; breaks overshoot <= {CONSTRAINTS['overshoot']:g} %: {broken['overshoot'][j]:.1%}, "
+          f"Ms <= {CONSTRAINTS['Ms']:g}: {broken['Ms'][j]:.1%}; "
+          f"max peak |u| {per['peak_u'][:, j].max():.2f} {cmd_unit}")
 
 # %% [markdown]
 # On the shipped data, the nominal optimum sits on the constraint boundary of the nominal rig. On fresh rigs it breaks
@@ -221,34 +204,33 @@ if ROBUST:
 # %% [markdown]
 # ### Which parameter hurts most: one at a time
 # Each uncertain parameter at its low and its high bound, all others nominal; the bar is the
-# larger ISE change of the two, for the nominal-optimal and the robust-optimal gains.
+# larger ISE change of the two, for the nominal-optimal and the robust-optimal gains (Table 2's where
+# the grid found neither).
 
 # %%
-opt_names = [k for k in candidates if k.endswith("-optimal")]   # the grid's optima found above
-if opt_names:
-    n_opt = len(opt_names)
-    oat = eha.uncertainty.one_at_a_time(model_u)
-    oat_scen = [s for pair in oat.values() for s in pair]
-    oat_res = eha.run_scenarios(G3[:n_opt], oat_scen, **run_kw)
-    d_ise = (oat_res.ise.reshape(len(oat), 2, n_opt) / nominal_ise[:n_opt] - 1).max(axis=1) * 100   # (param, gains) [%]
-    order = np.argsort(d_ise[:, 0])[::-1]
-    names = np.array(list(oat))[order]
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    x = np.arange(len(names))
-    width = 0.8 / n_opt
-    for j, label in enumerate(opt_names):
-        ax.bar(x + (j - (n_opt - 1) / 2) * width, d_ise[order, j], width, label=label)
-    ax.set_xticks(x, names, rotation=30, ha="right")
-    ax.set_ylabel("ISE increase at the worse bound [%]")
-    ax.legend()
-    plt.show()
+opt_names = [k for k in candidates if k.endswith("-optimal")] or ["Table 2 (sine)"]   # the grid's optima found above
+n_opt = len(opt_names)
+oat = eha.uncertainty.one_at_a_time(model_u)
+oat_scen = [s for pair in oat.values() for s in pair]
+oat_res = eha.run_scenarios(G3[:n_opt], oat_scen, **run_kw)
+d_ise = (oat_res.ise.reshape(len(oat), 2, n_opt) / nominal_ise[:n_opt] - 1).max(axis=1) * 100   # (param, gains) [%]
+order = np.argsort(d_ise[:, 0])[::-1]
+names = np.array(list(oat))[order]
+fig, ax = plt.subplots(figsize=(7, 3.2))
+x = np.arange(len(names))
+width = 0.8 / n_opt
+for j, label in enumerate(opt_names):
+    ax.bar(x + (j - (n_opt - 1) / 2) * width, d_ise[order, j], width, label=label)
+ax.set_xticks(x, names, rotation=30, ha="right")
+ax.set_ylabel("ISE increase at the worse bound [%]")
+ax.legend()
+plt.show()
 
 # %%
 # NBVAL_CHECK_OUTPUT
-if opt_names:
-    for n, d in zip(names, d_ise[order]):
-        print(f"{n:17s} " + "   ".join(f"{label} {v:+7.1f} %" for label, v in zip(opt_names, d)))
-    print(f"hurts most: {names[0]}")
+for n, d in zip(names, d_ise[order]):
+    print(f"{n:17s} " + "   ".join(f"{label} {v:+7.1f} %" for label, v in zip(opt_names, d)))
+print(f"hurts most: {names[0]}")
 
 # %% [markdown]
 # On the shipped data, the valve time constant hurts the ISE most: a slower valve adds phase lag inside the loop's
@@ -268,24 +250,31 @@ if opt_names:
 # warnings on another record.
 
 # %%
-assert ROBUST or not SHIPPED, "the shipped rig's grid has feasible gain sets"
-if ROBUST:
-    assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
-    strict = SHIPPED and not QUICK               # the text's claims are those of the full run on the shipped data
-    eha.finding(np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate", strict=SHIPPED)
-    eha.finding(nominal_ise[0] <= nominal_ise[1] + 1e-12, "the robust optimum beats the nominal one on the nominal "
-                "rig: the grid is too coarse", strict=SHIPPED)
-    eha.finding(broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02, "the nominal optimum breaks the bounds "
-                f"in only {broken['overshoot'][0]:.1%} (overshoot) and {broken['Ms'][0]:.1%} (Ms) of the rigs",
-                strict=strict)
-    eha.finding(broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0, "the robust optimum breaks the bounds in "
-                f"{broken['overshoot'][1]:.1%} (overshoot) and {broken['Ms'][1]:.1%} (Ms) of the fresh rigs: raise "
-                "N_DESIGN", strict=strict)
-    eha.finding(0.05 < price < 0.25, f"price of robustness {price:+.1%} (the text says 5-25 %)", strict=strict)
-    eha.finding(np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1]),
-                "Table 2's median ISE is less than 2.5 x the robust optimum's", strict=strict)
-    eha.finding(names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"},
-                f"the parameters that hurt most are {list(names[:3])}", strict=strict)
-    eha.finding(d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0], "the fourth parameter hurts more than a "
-                "quarter of the first", strict=strict)
+assert robust_found or not setup.shipped, "the shipped rig's grid has feasible gain sets"
+setup.end_unless(robust_found, "no robust optimum on this grid: its price and the claims about it are not checked")
+
+# %%
+# NBVAL_CHECK_OUTPUT
+price = nominal_ise[1] / nominal_ise[0] - 1
+print(f"price of robustness: {price:+.1%} nominal ISE")
+
+# %%
+assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
+strict = setup.shipped                       # the text's claims are those of the shipped data
+eha.finding(np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate", strict=setup.shipped)
+eha.finding(nominal_ise[0] <= nominal_ise[1] + 1e-12, "the robust optimum beats the nominal one on the nominal "
+            "rig: the grid is too coarse", strict=setup.shipped)
+eha.finding(broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02, "the nominal optimum breaks the bounds "
+            f"in only {broken['overshoot'][0]:.1%} (overshoot) and {broken['Ms'][0]:.1%} (Ms) of the rigs",
+            strict=strict)
+eha.finding(broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0, "the robust optimum breaks the bounds in "
+            f"{broken['overshoot'][1]:.1%} (overshoot) and {broken['Ms'][1]:.1%} (Ms) of the fresh rigs: raise "
+            "N_DESIGN", strict=strict)
+eha.finding(0.05 < price < 0.25, f"price of robustness {price:+.1%} (the text says 5-25 %)", strict=strict)
+eha.finding(np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1]),
+            "Table 2's median ISE is less than 2.5 x the robust optimum's", strict=strict)
+eha.finding(names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"},
+            f"the parameters that hurt most are {list(names[:3])}", strict=strict)
+eha.finding(d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0], "the fourth parameter hurts more than a "
+            "quarter of the first", strict=strict)
 print("checks done")

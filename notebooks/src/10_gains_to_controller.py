@@ -40,7 +40,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import ehatools as eha
 from ehatools import paper
-from ehatools.measurement import LENGTH_UNITS, cm_per_unit
 
 eha.use_workbook_style()
 
@@ -88,26 +87,17 @@ setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATIO
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units
 setup.check_u_limits(U_LIMITS)
-io = dict(IO)
-if IO.get("sensor") is not None and pos_unit in LENGTH_UNITS:     # the span's positions in the record's unit
-    s = IO["sensor"]
-    io["sensor"] = [s[0] / cm_per_unit(pos_unit), s[1] / cm_per_unit(pos_unit), s[2], s[3]]
-elif IO.get("sensor") is not None:                                # no length to convert from cm
-    io.update(sensor=None, pv_unit=None)
-    print(f"NOTE: the record's position unit {pos_unit!r} is not a length: IO's sensor span (in cm) is not used, "
-          f"the block's PV is the record's output in {pos_unit}")
+io = setup.io_in_record_units(IO)   # the sensor span's positions (in cm) in the record's unit
 print(setup.summary())
+print(setup.capabilities())
 
 # %%
 opt = eha.constrained_optimum(model, setup.per_unit(BOX), "step_ise", CONSTRAINTS, shape=GRID, polish=False,
                               which=tuple(CONSTRAINTS), duration=DURATION, progress=False)
-designs = {"constrained optimum": opt.gains}
-if setup.shipped:
-    designs["Table 2 sine (paper)"] = setup.per_unit(paper.TABLE2["sine"])
-for name, g in designs.items():
-    print(f"{name:22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
-          f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
-design_pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
+g = opt.gains
+print(f"{'constrained optimum':22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
+      f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
+design_pid = eha.PID(*opt.gains, model.Ts, u_limits=U_LIMITS)
 
 # %% [markdown]
 # ## The parameters to type in
@@ -146,7 +136,7 @@ plt.show()
 # the law's difference alone (no delay) and with the delay.
 
 # %%
-rows = []
+rows = {}                                         # target: (exact law, ΔISE no delay, ΔISE delay, Δovershoot)
 for target in eha.TARGETS:
     try:
         ex = eha.export_pid(design_pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
@@ -154,9 +144,8 @@ for target in eha.TARGETS:
         print(f"{target}: {err}")
         continue
     tab = eha.check_in_loop(ex, model, duration=CHECK_DURATION, delay=DELAY, warn=False).table()
-    rows.append((target, ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
-                 tab.loc["target+delay", "Δovershoot [points]"]))
-for target, exact, d0, d1, dov in rows:
+    exact, d0, d1, dov = rows[target] = (ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
+                                         tab.loc["target+delay", "Δovershoot [points]"])
     print(f"{target:22s} exact law: {str(exact):5s}  ΔISE {d0:+6.2f} % (no delay), {d1:+6.2f} % "
           f"(delay {DELAY}), Δovershoot {dov:+5.2f} points")
 
@@ -164,8 +153,8 @@ for target, exact, d0, d1, dov in rows:
 # NBVAL_CHECK_OUTPUT
 print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
       f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
-if setup.shipped:           # the shipped record's regression: a law the export calls exact runs the design
-    assert all(abs(d0) < 0.5 for _, exact, d0, _, _ in rows if exact)
+eha.finding(all(abs(d0) < 0.5 for exact, d0, _, _ in rows.values() if exact), "a law the export calls exact "
+            "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped);
 
 # %% [markdown]
 # ## The paper's gains, with the derivative filter a PLC block would add
@@ -174,10 +163,13 @@ if setup.shipped:           # the shipped record's regression: a law the export 
 # whole milliseconds.
 
 # %%
-if setup.shipped:
-    ref = eha.PID(*designs["Table 2 sine (paper)"], model.Ts, "filtered", 15.0, U_LIMITS)
+if setup.shipped:   # the paper's gains are the shipped record's (they were tuned on its rig)
+    g = setup.per_unit(paper.TABLE2["sine"])
+    print(f"{'Table 2 sine (paper)':22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
+          f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
     for target in ("siemens_pid_compact", "beckhoff_fb_ctrl_pid", "codesys_pid_fixcycle"):
-        ex = eha.export_pid(ref, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+        ex = eha.export_pid(eha.PID(*g, model.Ts, "filtered", 15.0, U_LIMITS), target, io=io, cycle=CYCLE,
+                            position_unit=pos_unit, command_unit=cmd_unit)
         tab = eha.check_in_loop(ex, model, duration=CHECK_DURATION, delay=0, warn=False).table()
         print(f"{target:22s} ΔISE {tab.loc['target', 'ΔISE [%]']:+.3f} %, Δovershoot "
               f"{tab.loc['target', 'Δovershoot [points]']:+.3f} points; {len(ex.notes)} notes")
