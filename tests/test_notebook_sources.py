@@ -146,8 +146,9 @@ def _top(text):
 
 
 def _conditionals(node):
-    """The conditional expressions (``a if c else b``) in ``node``, outside the bodies of functions and lambdas."""
-    if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef)):
+    """The conditional expressions (``a if c else b``) in ``node``, outside the bodies of functions and lambdas and
+    outside f-strings' replacement fields."""
+    if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda, ast.ClassDef, ast.FormattedValue)):
         return []
     found = [node] if isinstance(node, ast.IfExp) else []
     for child in ast.iter_child_nodes(node):
@@ -177,7 +178,8 @@ def branches(text):
 
     A branch is (1) a top-level ``if`` statement; (2) a top-level call of ``end_unless`` (the setup's
     early end); (3) a conditional expression ``a if c else b`` anywhere in a top-level statement,
-    outside the bodies of functions and lambdas defined there; (4) a top-level ``for`` or ``while``
+    outside the bodies of functions and lambdas defined there and outside an f-string's replacement
+    field (which chooses the words of a printed line); (4) a top-level ``for`` or ``while``
     loop over a possibly empty collection: its iterable is, or is rooted at a name assigned at top
     level from, a conditional expression, a comprehension with an ``if`` filter or an empty literal.
     The logic inside a function a notebook defines is that function's, not a special case of the

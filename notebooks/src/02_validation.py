@@ -94,9 +94,12 @@ eha.report("fit_validation_zero_ic", cmp_zero.fit, "%")
 # then use that law.
 
 # %%
+fits = {"open loop": cmp.fit}                 # the validations of this record [%]
 if CONTROLLER is None:
-    cl = None
+    cl = law = None
     print("CONTROLLER = None: an open-loop record, validated in open loop only")
+    eha.report("fit_closed_loop", None, "%")
+    eha.report("controller_command_fit", None, "%")
 else:
     cl = eha.compare_closed_loop(idn, eha.sample_range(data, VALIDATION, "VALIDATION"), CONTROLLER,
                                  reference=(COLUMNS or {}).get("reference"), initial=INITIAL)
@@ -104,18 +107,18 @@ else:
                      u={"measured": cl.u, "model in the loop": cl.uhat}, position_unit=data.output_unit,
                      u_limits=None, command_unit=cmd_unit)
     print(f"closed-loop fit: {cl.fit:6.2f} %   (open loop: {cmp.fit:6.2f} %)")
-    law = "C(r - y)" if cl.reference_controller is None else "Cr r - C y (set-point weights b, c)"
-    print(f"controller check: {law} fits the recorded command by {cl.command_fit:.1f} % "
+    print(f"controller check: {'C(r - y)' if cl.reference_controller is None else 'Cr r - C y (set-point weights b, c)'} "
+          f"fits the recorded command by {cl.command_fit:.1f} % "
           f"(RMS mismatch {cl.command_rms:.4g} {cmd_unit}; consistent: {cl.controller_consistent})")
     law = eha.p_law_fit(cl.r, cl.y, cl.u)      # what a P law would have to be to give the recorded command
     print(f"the recorded command as a P law: u = {law.kp:.4g} (r - y) {law.offset:+.4g} {cmd_unit}"
           + (f" (fitted where it stays within the command's range {law.rails[0]:.4g} to {law.rails[1]:.4g} {cmd_unit}: "
              f"{law.n_excluded} of {law.n_used + law.n_excluded} samples excluded as saturated)" if law.n_excluded else ""))
-eha.report("fit_closed_loop", None if cl is None else cl.fit, "%")
-eha.report("controller_command_fit", None if cl is None else cl.command_fit, "%")
+    eha.report("fit_closed_loop", cl.fit, "%")
+    eha.report("controller_command_fit", cl.command_fit, "%")
+    fits["closed loop"] = cl.fit
 
 # %%
-fits = {"open loop": cmp.fit} | ({} if cl is None else {"closed loop": cl.fit})
 which = max(fits, key=fits.get)
 print(f"the validation that fits this record: {which} ({fits[which]:.2f} %)")
 

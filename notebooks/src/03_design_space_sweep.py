@@ -97,13 +97,10 @@ print(eha.PID(*paper.TABLE2["step"], Ts=paper.TS, derivative=DERIVATIVE, N=FILTE
 # $$\mathrm{ISE} = \sum_{k=0}^{K-1} e(k)^2\,T_s,\qquad e(k)=r(k)-y(k),\quad K=\text{DURATION}/T_s.$$
 
 # %%
-sweeps = {}
-for pname, plant in plants.items():
-    for ref in ("step", "sine"):   # eq. (18) with the paper's references; our model with the plan's
-        kw = record_plan.sim_kw(ref) if pname == ident_name else eha.plan.PAPER_REFERENCES[ref]
-        for space in spaces[pname]:
-            sweeps[pname, ref, space.name] = eha.sweep(plant, space, reference=ref, duration=DURATION,
-                                                       derivative=DERIVATIVE, N=FILTER_N, **kw)
+sim_kw = lambda p, r: record_plan.sim_kw(r) if p == ident_name else eha.plan.PAPER_REFERENCES[r]   # eq. (18): the paper's
+sweeps = {(pname, ref, space.name): eha.sweep(plants[pname], space, reference=ref, duration=DURATION,
+                                              derivative=DERIVATIVE, N=FILTER_N, **sim_kw(pname, ref))
+          for pname in plants for ref in ("step", "sine") for space in spaces[pname]}
 
 # %%
 # NBVAL_CHECK_OUTPUT
@@ -170,9 +167,9 @@ for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
 # %%
 s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, derivative=DERIVATIVE, N=FILTER_N,
                   **record_plan.sim_kw("step"))
+i_new = s_new.best_index("step_ise") if s_new.stable.any() else None   # None: no stable gain set
 if eha.finding(s_new.stable.any(), f"none of the {s_new.stable.size} gain sets of the tight proposal (TAU_C = "
                f"{TAU_C}) is stable on this plant: the designs use setup.design's space (above)", strict=setup.shipped):
-    i_new = s_new.best_index("step_ise")
     print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new['step_ise'][i_new]:.4f} "
           f"{pos_unit}² s at {np.round(s_new.gains[i_new], 4)}, overshoot there {s_new['overshoot'][i_new]:.1f} %")
     eha.plot_ise_maps(s_new, proposal.large_space, position_unit=pos_unit, input_unit=cmd_unit);

@@ -255,8 +255,8 @@ agree = side.loc[[f"{r}: experiment" for r in references], "agreement [%]"]
 eha.finding((agree > 80).all(), f"simulation and {setup.twin.label} agree by only {agree.min():.1f} % (80 % expected): "
             "see the effects table for the nonlinearity that makes the difference", strict=setup.shipped)
 ise_on_twin = by_source[f"ISE [{pos_unit}² s]"].unstack("tuned on")
-ratio = (ise_on_twin["experiment-based (emulator)"] / ise_on_twin[f"model-based ({arx_name})"]).max()
-eha.finding(ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (ratio - 1):.1f} % above the model-based "
+worst_ratio = (ise_on_twin["experiment-based (emulator)"] / ise_on_twin[f"model-based ({arx_name})"]).max()
+eha.finding(worst_ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (worst_ratio - 1):.1f} % above the model-based "
             "gains on the rig (5 % allowed)", strict=setup.shipped)
 print("checks done")
 

@@ -138,16 +138,16 @@ eha.finding(robust_found, f"no gain set of the grid meets {CONSTRAINTS} (feasibl
 # ratio with each parameter names the parameters that make the bounds hard to meet.
 
 # %%
-ratio = robust_sw.constraint_ratio()
-k, which = ((robust_sw.best_index, "robust optimum") if robust_found
-            else (int(ratio.max(axis=0).argmin()), "closest to robust feasibility"))
+bound_ratio = robust_sw.constraint_ratio()
+k_grid, k_label = ((robust_sw.best_index, "robust optimum") if robust_found
+            else (int(bound_ratio.max(axis=0).argmin()), "closest to robust feasibility"))
 scen_table = pd.DataFrame([[getattr(s, n) for n in model_u.names] for s in design_scen], columns=model_u.names)
-drivers = scen_table.corrwith(pd.Series(ratio[:, k]), method="spearman").dropna()
+drivers = scen_table.corrwith(pd.Series(bound_ratio[:, k_grid]), method="spearman").dropna()
 drivers = drivers.sort_values(key=abs, ascending=False)
-Kp, Ki, Kd = grid[k]
-print(f"{which}: Kp = {Kp:.3f} {cmd_unit}/{pos_unit}, "
+Kp, Ki, Kd = grid[k_grid]
+print(f"{k_label}: Kp = {Kp:.3f} {cmd_unit}/{pos_unit}, "
       f"Ki = {Ki:.3f} {cmd_unit}/({pos_unit} s), Kd = {Kd:.4f} {cmd_unit} s/{pos_unit}; its value/bound ratio "
-      f"over the design scenarios {ratio[:, k].min():.2f} .. {ratio[:, k].max():.2f} (feasible where <= 1)")
+      f"over the design scenarios {bound_ratio[:, k_grid].min():.2f} .. {bound_ratio[:, k_grid].max():.2f} (feasible where <= 1)")
 print("rank correlation of that ratio with each parameter (positive: a higher value makes the bounds harder):")
 print(drivers.round(2).to_string())
 

@@ -136,7 +136,7 @@ plt.show()
 # the law's difference alone (no delay) and with the delay.
 
 # %%
-rows = {}                                         # target: (exact law, ΔISE no delay, ΔISE delay, Δovershoot)
+deltas = {}                                         # target: (exact law, ΔISE no delay, ΔISE delay, Δovershoot)
 for target in eha.TARGETS:
     try:
         ex = eha.export_pid(design_pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
@@ -144,7 +144,7 @@ for target in eha.TARGETS:
         print(f"{target}: {err}")
         continue
     tab = eha.check_in_loop(ex, model, duration=CHECK_DURATION, delay=DELAY, warn=False).table()
-    exact, d0, d1, dov = rows[target] = (ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
+    exact, d0, d1, dov = deltas[target] = (ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
                                          tab.loc["target+delay", "Δovershoot [points]"])
     print(f"{target:22s} exact law: {str(exact):5s}  ΔISE {d0:+6.2f} % (no delay), {d1:+6.2f} % "
           f"(delay {DELAY}), Δovershoot {dov:+5.2f} points")
@@ -153,7 +153,7 @@ for target in eha.TARGETS:
 # NBVAL_CHECK_OUTPUT
 print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
       f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
-eha.finding(all(abs(d0) < 0.5 for exact, d0, _, _ in rows.values() if exact), "a law the export calls exact "
+eha.finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
             "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped);
 
 # %% [markdown]
