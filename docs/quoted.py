@@ -25,7 +25,7 @@ _NB = "notebooks/{}.ipynb"
 N01, N02, N03, N04 = (_NB.format(n) for n in ("01_identification", "02_validation", "03_design_space_sweep",
                                                "04_rbf_metamodel"))
 N05, N06 = _NB.format("05_simulation_vs_experiment"), _NB.format("06_constrained_design")
-N07 = _NB.format("07_tuning_in_few_experiments")
+N07, N09 = _NB.format("07_tuning_in_few_experiments"), _NB.format("09_twin_calibration")
 BT = "tests/benchmarks/results/bench_tuners.log"
 HL = "tests/benchmarks/results/workbook_hanging_load.txt"
 NUM = r"(-?[0-9][0-9.e+-]*)"
@@ -57,18 +57,18 @@ QUOTES = {
     "nb03_D_large": (N03, r"D' \(Table 1\)\s+" + NUM + r" configurations"),
     "nb03_overshoot": (N03, r"overshoot ([0-9.]+\.\.[0-9.]+) % for"),
     # notebook 05: eq. (18) read back, and simulation against the emulator
-    "nb05_eq18_gain": (N05, r"eq\. \(18\): velocity gain " + NUM),
-    "nb05_eq18_pair": (N05, r"eq\. \(18\): velocity gain \S+ cm/\(s V\), pair " + NUM + " Hz"),
-    "nb05_flow": (N05, r"flow at full command " + NUM + " L/min"),
-    "nb05_flow10": (N05, r"flow at full command \S+ L/min, i\.e\. " + NUM + " L/min at 10 bar"),
-    "nb05_mass": (N05, r"needs m = " + NUM + " t"),
-    "nb05_beta": (N05, r"or beta_e = " + NUM + " MPa"),
-    "nb05_pinned_fit": (N05, r"emulator, pair pinned\s+\S+\s+\S+\s+\S+\s+\S+\s+" + NUM),
-    "nb05_free_fit": (N05, r"emulator, free\s+\S+\s+\S+\s+\S+\s+\S+\s+" + NUM),
-    "nb05_pinned_gain": (N05, r"emulator, pair pinned\s+" + NUM),
-    "nb05_free_gain": (N05, r"emulator, free\s+" + NUM),
-    "nb05_load_pressure": (N05, r"then " + NUM + " bar of load pressure"),
-    "nb05_valve_tau": (N05, r"valve_tau: " + NUM + " s"),
+    "nb09_eq18_gain": (N09, r"eq\. \(18\): velocity gain " + NUM),
+    "nb09_eq18_pair": (N09, r"eq\. \(18\): velocity gain \S+ cm/\(s V\), pair " + NUM + " Hz"),
+    "nb09_flow": (N09, r"flow at full command " + NUM + " L/min"),
+    "nb09_flow10": (N09, r"flow at full command \S+ L/min, i\.e\. " + NUM + " L/min at 10 bar"),
+    "nb09_mass": (N09, r"needs m = " + NUM + " t"),
+    "nb09_beta": (N09, r"or beta_e = " + NUM + " MPa"),
+    "nb09_pinned_fit": (N09, r"emulator, pair pinned\s+\S+\s+\S+\s+\S+\s+\S+\s+" + NUM),
+    "nb09_free_fit": (N09, r"emulator, free\s+\S+\s+\S+\s+\S+\s+\S+\s+" + NUM),
+    "nb09_pinned_gain": (N09, r"emulator, pair pinned\s+" + NUM),
+    "nb09_free_gain": (N09, r"emulator, free\s+" + NUM),
+    "nb09_load_pressure": (N09, r"then " + NUM + " bar of load pressure"),
+    "nb09_valve_tau": (N09, r"valve_tau: " + NUM + " s"),
     "nb05_agree_step": (N05, r"step: all effects " + NUM + " %"),
     "nb05_agree_sine": (N05, r"sine: all effects " + NUM + " %"),
     # notebook 06: the constrained optimum on the wide box
