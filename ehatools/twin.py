@@ -3,7 +3,7 @@
 The twin of a record is the emulator that stands for the rig the record comes from: the shipped
 emulator for the shipped record (which it made), or the emulator calibrated on a user's record.
 :func:`twin_of` turns a notebook's ``CALIBRATION`` setting into a :class:`Twin`, so notebooks
-05-09 run their nonlinear checks, experiments and scenarios on the emulator of the record's rig
+05-10 run their nonlinear checks, experiments and scenarios on the emulator of the record's rig
 (:func:`ehatools.calibrate`), not on a fixed one.  :func:`notebook_setup` is their common first
 step: the record, its model, the units and the twin, from the parameters cell; its
 :class:`NotebookSetup` decides once what a notebook can do on this record (:meth:`NotebookSetup.capabilities`)
@@ -467,7 +467,7 @@ class NotebookSetup:
 def notebook_setup(path, columns=None, Ts=None, position_unit=None, orders=(3, 3, 1), estimation=None,
                    validation=None, offset="keep", controller=None, calibration=None, progress=None, *, read=None,
                    scale=None, time_tolerance=DEFAULT_TOLERANCE, resample=None):
-    """The record, its model, units and rig from a notebook's parameters (notebooks 05-08).
+    """The record, its model, units and twin from a notebook's parameters (notebooks 05-10).
 
     Parameters
     ----------

@@ -20,8 +20,12 @@ from ehatools.workbook import NOTEBOOKS, find_notebooks, main
 
 EXAMPLE = NOTEBOOKS.parent / "examples" / "hanging_load.toml"
 
-# CI's settings: part of the work of 07 and 08 (fewer peer seeds; notebook 08: fewer scenarios, a coarser Kp grid)
-FAST = ["-p", "N_SEEDS", "2", "-p", "N_SCENARIOS", "60", "-p", "N_DESIGN", "8", "-p", "ROBUST_KP", "(0.5, 8.0, 7)"]
+# CI's settings: every path of every notebook, with less work in each: 5 s runs instead of 10 s (the load step of
+# 05 at half of that), a coarser brute-force grid (06, 07), Step 7 in fewer rounds (04), 20 experiments and
+# one peer seed (07), fewer scenarios on a coarser Kp grid (08)
+FAST = ["-p", "DURATION", "5.0", "-p", "DISTURBANCE_AT", "2.5", "-p", "GRID", "(12, 6, 11)", "-p", "MAX_ROUNDS", "3",
+        "-p", "BUDGET", "20", "-p", "N_SEEDS", "1", "-p", "N_SCENARIOS", "30", "-p", "N_DESIGN", "4",
+        "-p", "ROBUST_KP", "(0.5, 8.0, 5)"]
 
 
 def _stdout(nb):
@@ -78,7 +82,7 @@ def test_the_model_notebooks_run_on_motor_rotation(tmp_path, capsys):
     print their findings as warnings with the number and go on; 05 tunes on the model and ends where the twin
     is needed, saying why. (All of them run on it with ``python -m ehatools.workbook --params
     examples/motor_rotation.toml``.)"""
-    out = _run(tmp_path, capsys, EXAMPLE.with_name("motor_rotation.toml"), ("01", "02", "03", "04", "05"))
+    out = _run(tmp_path, capsys, EXAMPLE.with_name("motor_rotation.toml"), ("01", "02", "03", "04", "05"), FAST)
     assert re.search(r"WARNING: validation fit [\d.]+ % is poor for a model to design on", out["02"])
     nb05 = out["05"]
     assert "no twin (this data has Ts = 0.02 s and no CALIBRATION" in nb05 and re.search(r"step: Kp = [\d.]+", nb05)

@@ -67,10 +67,10 @@ LOAD_V = 1.0                                      # load step at the valve input
 LOAD_N = 3000.0                                   # load force step on the emulator [N]
 
 # %% [markdown]
-# ## The identified model and the rig
+# ## The identified model and the twin
 # `eha.notebook_setup`, as in notebook 05: identification by the same call as notebooks 01–05, and
-# the rig from `eha.emulated_rig`: the shipped
-# emulator for the shipped data, or the emulator calibrated on the user's record (`CALIBRATION`).
+# the twin from `eha.twin_of`: the shipped emulator for the shipped data, or the emulator calibrated
+# on the user's record (`CALIBRATION`, notebook 09).
 
 # %% tags=["sliders"]
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,

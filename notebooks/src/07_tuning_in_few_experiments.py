@@ -159,7 +159,7 @@ tuned_adaptive.history.round(4).tail(5)
 # %% [markdown]
 # The recommendation and the safety record of the search, out of all experiments: the trials whose
 # loop on the identified model is unstable (the emulator's ±10 V saturation keeps such a step test
-# finite, so the rig's ISE does not flag them), failed runs (infinite cost) and trials that broke
+# finite, so the twin's ISE does not flag them), failed runs (infinite cost) and trials that broke
 # a constraint:
 
 # %%
@@ -254,7 +254,7 @@ print(f"Steps 1-7: {t_steps:.1f} s; {setup.twin.label} experiments: {twin_experi
 # %% [markdown]
 # ## Summary
 # On the shipped data the adaptive RBF surrogate reaches the constrained optimum on the noisy
-# emulated rig within `BUDGET` = 50 experiments from Table 2's gains, without an unstable trial,
+# twin within `BUDGET` = 50 experiments from Table 2's gains, without an unstable trial,
 # where Steps 1–7 spend 1000+ evaluations on the same rig and stay at about three times its ISE;
 # on the identified model its median over seeds beats every peer tuner at the same budget.
 # Notebook 08 asks whether such gains hold on other rigs.

@@ -95,7 +95,7 @@ print(setup.capabilities())
 # $$\text{CVaR}_\alpha(J) = \text{VaR}_\alpha + \frac{E[(J - \text{VaR}_\alpha)_+]}{1-\alpha},\qquad J:\ \text{the step ISE of one scenario}.$$
 #
 # Then both, and Table 2's gains, meet `N_SCENARIOS` fresh scenarios (another seed). Every scenario
-# is an emulated rig, in the emulator's units (cm and the command unit).
+# is an emulator, in the emulator's units (cm and the command unit).
 
 # %%
 setup.end_unless(setup.has_twin, f"{setup.no_twin}: the scenarios vary the twin (set CALIBRATION, as in notebook 09)")

@@ -18,7 +18,7 @@
 # Forward-Euler integrator at the record's sample time. The rig runs a PID block with its own
 # form, units, cycle and discretisation. This notebook converts the gains designed here for the
 # block chosen in `TARGET`, in the block's units (`IO`) and at its cycle (`CYCLE`), runs the
-# block's own law in the loop beside the design (on the identified model and on the emulated rig,
+# block's own law in the loop beside the design (on the identified model and on the twin,
 # with the PLC's one-cycle I/O delay), tables the parameters to type in, and writes C and
 # Structured Text code of the same law to `build/`.
 #
@@ -74,7 +74,7 @@ CODE_DIR = "build"               # where the C and ST code go (relative to this 
 CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 
 # %% [markdown]
-# ## The model, the rig and the gains to convert
+# ## The model, the twin and the gains to convert
 # The same call as notebooks 05–08 (`eha.notebook_setup`). The gains are designed here, on this
 # record: the least step ISE subject to `CONSTRAINTS` on a grid of notebook 06's box
 # (`eha.constrained_optimum`, without the polish). On the shipped record, Table 2's sine gains are
@@ -119,7 +119,7 @@ exported.table()
 # ## The block's law in the loop
 # `eha.check_in_loop` runs a unit step with the design (the package's law at the cycle), with the
 # block's own law (`eha.targets`; where the manual leaves the discretisation open its docstring
-# names the one assumed) and with that law behind `DELAY` cycles of I/O delay; on the emulated rig
+# names the one assumed) and with that law behind `DELAY` cycles of I/O delay; on the twin
 # the design and the delayed block, with the same sensor noise. A difference of more than 5 % in
 # ISE or 2 points of overshoot is a material change: the summary ends in a WARNING line (outside
 # a notebook, `check_in_loop` issues an `eha.ExportWarning`).
