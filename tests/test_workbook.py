@@ -11,7 +11,7 @@ from ehatools.workbook import NOTEBOOKS, find_notebooks
 
 def test_finds_the_numbered_notebooks_in_order():
     names = [p.name[:2] for p in find_notebooks(NOTEBOOKS)]
-    assert names == ["01", "02", "03", "04", "05", "06", "07", "08", "10"]
+    assert names == ["01", "02", "03", "04", "05", "06", "07", "08", "09", "10"]
 
 
 def test_empty_folder_is_a_clear_error(tmp_path):
@@ -156,8 +156,8 @@ def test_an_error_shown_by_a_cell_that_ran_fails_the_notebook(tmp_path, monkeypa
 
 
 def test_an_unknown_notebook_name_lists_the_workbook(capsys):
-    status, out = _main(["09"], capsys)
-    assert status == 2 and "notebook not found: 09 (neither a file nor a notebook of" in out.err
+    status, out = _main(["11"], capsys)
+    assert status == 2 and "notebook not found: 11 (neither a file nor a notebook of" in out.err
     assert "03_design_space_sweep" in out.err
 
 
@@ -370,7 +370,7 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
               "ESTIMATION", "OFFSET")
     defaults = {p.name: parameter_defaults(nbformat.read(p, as_version=4))
                 for p in find_notebooks(NOTEBOOKS)}
-    assert len(defaults) == 9
+    assert len(defaults) == 10
     for name in shared:
         values = {nb: d.get(name, "missing") for nb, d in defaults.items()}
         assert len(set(map(repr, values.values()))) == 1 and "missing" not in values.values(), (name, values)
@@ -380,7 +380,8 @@ def test_the_shared_vocabulary_means_the_same_in_every_notebook():
     assert {nb for nb, d in defaults.items() if "VALIDATION" in d} >= {"06_constrained_design.ipynb"}
     assert {nb for nb, d in defaults.items() if "CONTROLLER" in d} == {
         "02_validation.ipynb", "05_simulation_vs_experiment.ipynb", "06_constrained_design.ipynb",
-        "07_tuning_in_few_experiments.ipynb", "08_robust_gains.ipynb", "10_gains_to_controller.ipynb"}
+        "07_tuning_in_few_experiments.ipynb", "08_robust_gains.ipynb", "09_twin_calibration.ipynb",
+        "10_gains_to_controller.ipynb"}
     assert {nb for nb, d in defaults.items() if "CALIBRATION" in d} >= {
         "05_simulation_vs_experiment.ipynb", "06_constrained_design.ipynb", "07_tuning_in_few_experiments.ipynb",
         "08_robust_gains.ipynb"}

@@ -74,6 +74,7 @@ print(setup.capabilities())
 # rated flow 4–32 L/min at Δp = 10 bar, at most 80 L/min); positions of eq. (18) are taken as cm.
 
 # %%
+# NBVAL_CHECK_OUTPUT
 rb = eha.calibration.read_back_paper_rig()
 print(f"eq. (18): velocity gain {rb.integrating_gain:.2f} cm/(s V), pair {rb.pair_frequency:.2f} Hz, "
       f"damping {rb.pair_damping:.2f}")
