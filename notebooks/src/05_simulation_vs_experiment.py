@@ -100,8 +100,7 @@ for r, t in tuned.items():
 # notebook compares the model's loop with the twin; without a twin it ends here.
 
 # %%
-setup.end_unless(setup.has_twin, f"{setup.no_twin}: the rest of this notebook runs on the twin "
-                 "(set CALIBRATION to calibrate the emulator on the record)")
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: the rest of this notebook runs on the twin")
 
 # %% [markdown]
 # ## Simulation and "experiment" at the tuned gains (Figs. 12–13)

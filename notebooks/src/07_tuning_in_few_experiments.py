@@ -121,8 +121,7 @@ for name, m in median.items():
 # The rest of this notebook runs its experiments on the twin; without one it ends here.
 
 # %%
-setup.end_unless(setup.has_twin, f"{setup.no_twin}: the experiments run on the twin (set CALIBRATION to "
-                 "calibrate the emulator on the record)")
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: the experiments run on the twin")
 
 # %% [markdown]
 # ### The adaptive surrogate

@@ -98,7 +98,7 @@ print(setup.capabilities())
 # is an emulator, in the emulator's units (cm and the command unit).
 
 # %%
-setup.end_unless(setup.has_twin, f"{setup.no_twin}: the scenarios vary the twin (set CALIBRATION, as in notebook 09)")
+setup.end_unless(setup.has_twin, f"{setup.no_twin}: the scenarios vary the twin")
 
 # %%
 model_u = setup.twin.uncertainty()
