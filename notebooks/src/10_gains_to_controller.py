@@ -18,7 +18,7 @@
 # Forward-Euler integrator at the record's sample time. The rig runs a PID block with its own
 # form, units, cycle and discretisation. This notebook converts the gains designed here for the
 # block chosen in `TARGET`, in the block's units (`IO`) and at its cycle (`CYCLE`), runs the
-# block's own law in the loop beside the design (on the identified model and on the emulated rig,
+# block's own law in the loop beside the design (on the identified model and on the twin,
 # with the PLC's one-cycle I/O delay), tables the parameters to type in, and writes C and
 # Structured Text code of the same law to `build/`.
 #
@@ -40,7 +40,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 import ehatools as eha
 from ehatools import paper
-from ehatools.measurement import LENGTH_UNITS, cm_per_unit
 
 eha.use_workbook_style()
 
@@ -58,7 +57,7 @@ ESTIMATION = (1, 1001)
 VALIDATION = (1001, 2000)
 OFFSET = "keep"          # as in notebook 01: "keep", "remove" or "estimate"
 CONTROLLER = None        # a closed-loop record's controller, as in notebook 02; None: an open-loop record
-CALIBRATION = None       # calibrate the emulator on the record, as in notebook 05; None: the shipped rig
+CALIBRATION = None       # calibrate the emulator on the record, as in notebook 09; None: the shipped emulator
 DURATION = 10.0                                   # [s] horizon of the design's criteria, as in notebook 06
 U_LIMITS = (-10.0, 10.0)                          # command range [command unit]; the paper valve: +-10 V
 SEED = 0                                          # sensor-noise seed of every "experiment"
@@ -75,7 +74,7 @@ CODE_DIR = "build"               # where the C and ST code go (relative to this 
 CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 
 # %% [markdown]
-# ## The model, the rig and the gains to convert
+# ## The model, the twin and the gains to convert
 # The same call as notebooks 05–08 (`eha.notebook_setup`). The gains are designed here, on this
 # record: the least step ISE subject to `CONSTRAINTS` on a grid of notebook 06's box
 # (`eha.constrained_optimum`, without the polish). On the shipped record, Table 2's sine gains are
@@ -86,28 +85,19 @@ CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
-model, rig, (pos_unit, cmd_unit) = setup.model, setup.rig, setup.units
+model, (pos_unit, cmd_unit) = setup.model, setup.units
 setup.check_u_limits(U_LIMITS)
-io = dict(IO)
-if IO.get("sensor") is not None and pos_unit in LENGTH_UNITS:     # the span's positions in the record's unit
-    s = IO["sensor"]
-    io["sensor"] = [s[0] / cm_per_unit(pos_unit), s[1] / cm_per_unit(pos_unit), s[2], s[3]]
-elif IO.get("sensor") is not None:                                # no length to convert from cm
-    io.update(sensor=None, pv_unit=None)
-    print(f"NOTE: the record's position unit {pos_unit!r} is not a length: IO's sensor span (in cm) is not used, "
-          f"the block's PV is the record's output in {pos_unit}")
+io = setup.io_in_record_units(IO)   # the sensor span's positions (in cm) in the record's unit
 print(setup.summary())
+print(setup.capabilities())
 
 # %%
 opt = eha.constrained_optimum(model, setup.per_unit(BOX), "step_ise", CONSTRAINTS, shape=GRID, polish=False,
                               which=tuple(CONSTRAINTS), duration=DURATION, progress=False)
-designs = {"constrained optimum": opt.gains}
-if setup.shipped:
-    designs["Table 2 sine (paper)"] = setup.per_unit(paper.TABLE2["sine"])
-for name, g in designs.items():
-    print(f"{name:22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
-          f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
-pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
+g = opt.gains
+print(f"{'constrained optimum':22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
+      f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
+design_pid = eha.PID(*opt.gains, model.Ts, u_limits=U_LIMITS)
 
 # %% [markdown]
 # ## The parameters to type in
@@ -119,25 +109,25 @@ pid = eha.PID(*designs["constrained optimum"], model.Ts, u_limits=U_LIMITS)
 # block cannot represent is listed under the table.
 
 # %%
-export = eha.export_pid(pid, TARGET, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
-print(export.text())
+exported = eha.export_pid(design_pid, TARGET, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+print(exported.text())
 
 # %%
-export.table()
+exported.table()
 
 # %% [markdown]
 # ## The block's law in the loop
 # `eha.check_in_loop` runs a unit step with the design (the package's law at the cycle), with the
 # block's own law (`eha.targets`; where the manual leaves the discretisation open its docstring
-# names the one assumed) and with that law behind `DELAY` cycles of I/O delay; on the emulated rig
+# names the one assumed) and with that law behind `DELAY` cycles of I/O delay; on the twin
 # the design and the delayed block, with the same sensor noise. A difference of more than 5 % in
 # ISE or 2 points of overshoot is a material change: the summary ends in a WARNING line (outside
 # a notebook, `check_in_loop` issues an `eha.ExportWarning`).
 
 # %%
-check = eha.check_in_loop(export, model, rig=rig, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
-print(check.summary())                   # a material change ends in a WARNING line
-check.plot()
+loop_check = eha.check_in_loop(exported, model, rig=setup.twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
+print(loop_check.summary())                   # a material change ends in a WARNING line
+loop_check.plot()
 plt.show()
 
 # %% [markdown]
@@ -146,26 +136,25 @@ plt.show()
 # the law's difference alone (no delay) and with the delay.
 
 # %%
-rows = []
+deltas = {}                                         # target: (exact law, ΔISE no delay, ΔISE delay, Δovershoot)
 for target in eha.TARGETS:
     try:
-        ex = eha.export_pid(pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+        ex = eha.export_pid(design_pid, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
     except ValueError as err:
         print(f"{target}: {err}")
         continue
     tab = eha.check_in_loop(ex, model, duration=CHECK_DURATION, delay=DELAY, warn=False).table()
-    rows.append((target, ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
-                 tab.loc["target+delay", "Δovershoot [points]"]))
-for target, exact, d0, d1, dov in rows:
+    exact, d0, d1, dov = deltas[target] = (ex.exact, tab.loc["target", "ΔISE [%]"], tab.loc["target+delay", "ΔISE [%]"],
+                                         tab.loc["target+delay", "Δovershoot [points]"])
     print(f"{target:22s} exact law: {str(exact):5s}  ΔISE {d0:+6.2f} % (no delay), {d1:+6.2f} % "
           f"(delay {DELAY}), Δovershoot {dov:+5.2f} points")
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"{TARGET}: {len(export.parameters)} parameters, exact law: {export.exact}; the {DELAY}-cycle delay costs "
-      f"{check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
-if setup.shipped:           # the shipped record's regression: a law the export calls exact runs the design
-    assert all(abs(d0) < 0.5 for _, exact, d0, _, _ in rows if exact)
+print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
+      f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
+eha.finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
+            "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped);
 
 # %% [markdown]
 # ## The paper's gains, with the derivative filter a PLC block would add
@@ -174,10 +163,13 @@ if setup.shipped:           # the shipped record's regression: a law the export 
 # whole milliseconds.
 
 # %%
-if setup.shipped:
-    ref = eha.PID(*designs["Table 2 sine (paper)"], model.Ts, "filtered", 15.0, U_LIMITS)
+if setup.shipped:   # the paper's gains are the shipped record's (they were tuned on its rig)
+    g = setup.per_unit(paper.TABLE2["sine"])
+    print(f"{'Table 2 sine (paper)':22s} Kp = {g[0]:.4g} {cmd_unit}/{pos_unit}, Ki = {g[1]:.4g} {cmd_unit}/({pos_unit} s), "
+          f"Kd = {g[2]:.4g} {cmd_unit} s/{pos_unit}")
     for target in ("siemens_pid_compact", "beckhoff_fb_ctrl_pid", "codesys_pid_fixcycle"):
-        ex = eha.export_pid(ref, target, io=io, cycle=CYCLE, position_unit=pos_unit, command_unit=cmd_unit)
+        ex = eha.export_pid(eha.PID(*g, model.Ts, "filtered", 15.0, U_LIMITS), target, io=io, cycle=CYCLE,
+                            position_unit=pos_unit, command_unit=cmd_unit)
         tab = eha.check_in_loop(ex, model, duration=CHECK_DURATION, delay=0, warn=False).table()
         print(f"{target:22s} ΔISE {tab.loc['target', 'ΔISE [%]']:+.3f} %, Δovershoot "
               f"{tab.loc['target', 'Δovershoot [points]']:+.3f} points; {len(ex.notes)} notes")
@@ -191,7 +183,7 @@ if setup.shipped:
 # its own files (`force=True`); elsewhere nothing is overwritten without `force`.
 
 # %%
-code = eha.export_pid(pid, "c", io=io, cycle=CYCLE, position_unit=pos_unit,
+code = eha.export_pid(design_pid, "c", io=io, cycle=CYCLE, position_unit=pos_unit,
                       command_unit=cmd_unit).write_code(CODE_DIR, name=CODE_NAME, force=True)
 print(f"wrote {', '.join(code.files)} to {CODE_DIR}/")
 print(code.files[f"{CODE_NAME}.c"].split(f"double {CODE_NAME}_step")[1][:900])
