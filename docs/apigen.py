@@ -62,11 +62,11 @@ STAGES = {
     "session": "sessions",
     "export": "export", "targets": "export", "loopcheck": "export", "codegen": "export",
     "plots": "plots",
-    "workbook": "tooling", "twin": "tooling", "progress": "tooling", "summary": "tooling", "display": "tooling",
+    "workbook": "tooling", "twin": "emulator", "progress": "tooling", "summary": "tooling", "display": "tooling",
     "notebook": "tooling", "notebook.cli": "tooling", "notebook.locate": "tooling", "notebook.cells": "tooling",
     "notebook.parameters": "tooling", "notebook.kernels": "tooling", "notebook.render": "tooling",
     "notebook.runner": "tooling", "notebook.findings": "tooling", "notebook.widgets": "tooling",
-    "notebook.style": "tooling",
+    "notebook.style": "tooling", "notebook.setup": "tooling",
 }
 
 PACKAGE = "ehatools"

@@ -8,7 +8,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``timeaxis``    logged time stamps checked against a uniform grid, multi-rate channels resampled
 - ``arxmodel``    ARX least squares in MATLAB's conventions, ``ARXModel``
 - ``validation``  ``compare`` (fit %), ``resid``, ``arxstruc``/``selstruc``, pole-zero facts and plots
-- ``emulator``    the nonlinear EHA rig model (paper eqs. 1-9): compiled Rosenbrock steps, RK4 reference
+- ``emulator``    the nonlinear model of the paper's EHA rig (eqs. 1-9): compiled Rosenbrock steps, RK4 reference
 - ``measurement`` the rig's measurement chain: DAC command path, sensor noise, 16-bit ADC
 - ``experiment``  the identification experiment that made ``data/eha_multisine.csv``
 - ``pid``         the discrete PID (Simulink parallel form), vectorised
@@ -35,7 +35,7 @@ The support package of the ehatools workbook (``notebooks/``).  Where things liv
 - ``emulated_loop`` the PID on the nonlinear emulator, many gain sets on one configuration: ``run_closed_loop``
 - ``scenarios``   every gain set on many emulator scenarios, in chunks on an executor: ``run_scenarios``
 - ``response``    the shared response protocol (time last, (..., n_sets, n_samples)), ``to_frame``, ``plot``
-- ``uncertainty`` rig parameter ranges and seeded scenario sampling
+- ``uncertainty`` emulator parameter ranges and seeded scenario sampling
 - ``twin``        the twin of a record (the shipped emulator, or the emulator calibrated on it) and the notebooks' setup
 - ``linear``      per-scenario linear models (Jacobian of the emulator, ZOH)
 - ``robust``      robust cost (mean, worst, CVaR) and constraints over scenarios, ``robust_sweep``; ``emulator_evaluator``
@@ -96,7 +96,7 @@ _PUBLIC = {
     "validation": ("CompareResult", "ModelFacts", "OrderTable", "ResidResult", "arxstruc", "compare", "model_facts",
                    "persistence_loss", "resid", "selstruc"),
     "calibration": ("Calibration", "CalibrationWarning", "calibrate"),
-    "twin": ("Twin", "NotebookSetup", "twin_of", "notebook_setup"),
+    "twin": ("Twin", "twin_of"),
     "export": ("Export", "IOScaling", "TARGETS", "export_pid", "resample_pid"),
     "loopcheck": ("ExportWarning", "LoopCheck", "check_in_loop", "resample"),
     "codegen": ("pid_program", "write_code"),
@@ -145,7 +145,7 @@ __all__ = [
     "ControllerMismatchWarning",
     "margins", "loop_margins", "Margins", "gain_margin_notes", "evaluate_criteria", "Criteria", "CRITERIA", "pareto_front", "plot_pareto",
     "calibration", "calibrate", "Calibration", "CalibrationWarning", "paperrig", "twin", "twin_of", "Twin",
-    "notebook_setup", "NotebookSetup", "notebook",
+    "notebook",
     "plot_loop", "plot_convergence", "reference_deviation", "ReferenceDeviation",
     "p_law_fit", "PLawFit",
     "baselines", "classical_baselines", "constrained_optimum", "phase_margin_design", "ziegler_nichols",

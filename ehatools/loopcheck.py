@@ -4,7 +4,7 @@
 model, resampled to the target's cycle: the design (the package's PID at the cycle), the target's
 law (:mod:`ehatools.targets`, in the block's units through the export's :class:`~ehatools.export.IOScaling`)
 and the target's law behind an I/O delay of ``delay`` cycles (a PLC reads its inputs at the start
-of a cycle and writes its outputs at the end: one cycle).  With an emulated rig it runs the design
+of a cycle and writes its outputs at the end: one cycle).  With a twin it runs the design
 and the delayed target on the nonlinear emulator too (:func:`ehatools.emulator.run_loop`, the same
 sensor noise for both).  The result gives the step responses, ISE and overshoot, and their
 differences; a difference beyond the tolerances is a :class:`ExportWarning`.
@@ -98,7 +98,7 @@ class LoopCheck:
         I/O delay of the target's law [cycles].
     y : dict
         Step responses [position unit] on the model: ``"design"``, ``"target"`` (no delay),
-        ``"target+delay"``; on the rig (when run): ``"rig design"``, ``"rig target+delay"``.
+        ``"target+delay"``; on the twin (when run): ``"twin design"``, ``"twin target+delay"``.
     u : dict
         The commands [command unit], same keys.
     ise : dict
@@ -138,7 +138,7 @@ class LoopCheck:
 
         rows = []
         for key in self.y:
-            ref = "rig design" if key.startswith("rig") else "design"
+            ref = "twin design" if key.startswith("twin") else "design"
             d_ise = 100 * (self.ise[key] - self.ise[ref]) / self.ise[ref]
             rows.append((key, self.ise[key], self.overshoot[key], d_ise, self.overshoot[key] - self.overshoot[ref]))
         pos, _ = self.units
@@ -178,9 +178,9 @@ class LoopCheck:
 
         if ax is None:
             _, ax = plt.subplots(figsize=(6.4, 3.2))
-        styles = {"design": "-", "target": "--", "target+delay": ":", "rig design": "-", "rig target+delay": "--"}
+        styles = {"design": "-", "target": "--", "target+delay": ":", "twin design": "-", "twin target+delay": "--"}
         for key, y in self.y.items():
-            ax.plot(self.t, y, styles[key], label=key, alpha=0.6 if key.startswith("rig") else 1.0)
+            ax.plot(self.t, y, styles[key], label=key, alpha=0.6 if key.startswith("twin") else 1.0)
         ax.axhline(self.amplitude, color="0.6", lw=0.8)
         ax.set_xlabel("time [s]")
         pos, _ = self.units
@@ -226,9 +226,9 @@ def _model_loop(ss, control, r):
     return y, u
 
 
-def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1, ise_tolerance=0.05,
+def check_in_loop(export, plant, twin=None, duration=5.0, amplitude=1.0, delay=1, ise_tolerance=0.05,
                   overshoot_tolerance=2.0, seed=0, warn=True) -> LoopCheck:
-    """Step responses of the design and of the target's law, on the model and on the emulated rig.
+    """Step responses of the design and of the target's law, on the model and on the twin.
 
     Parameters
     ----------
@@ -237,7 +237,7 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
     plant : control.TransferFunction, control.StateSpace or object with ``to_tf()``
         The identified discrete model [position unit per command unit], resampled to the cycle
         (:func:`resample`).  It must be strictly proper (the loop has no algebraic loop).
-    rig : Twin, optional
+    twin : Twin, optional
         The twin (:func:`ehatools.twin_of`); None: the model only.
     duration : float
         Horizon [s].
@@ -250,7 +250,7 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
     overshoot_tolerance : float
         Overshoot difference above which the change is material [percentage points].
     seed : int
-        Sensor-noise seed of the rig runs (the same for the design and the target).
+        Sensor-noise seed of the twin runs (the same for the design and the target).
     warn : bool
         Issue an :class:`ExportWarning` for a material change.
 
@@ -277,15 +277,15 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
     y, u = {}, {}
     for key, control in runs.items():
         y[key], u[key] = _model_loop(ss, control, r)
-    if rig is not None:
+    if twin is not None:
         from .emulator import run_loop
         from .measurement import cm_per_unit
 
         position_unit, _, _, _ = export.units
         f = cm_per_unit(position_unit)
-        op = rig.params.stroke / 2 * 100.0                      # mid-stroke [cm]
-        for key, make in (("rig design", lambda: _design_controller(export)),
-                          ("rig target+delay", lambda: _law_controller(export, delay))):
+        op = twin.params.stroke / 2 * 100.0                      # mid-stroke [cm]
+        for key, make in (("twin design", lambda: _design_controller(export)),
+                          ("twin target+delay", lambda: _law_controller(export, delay))):
             control, k = make(), [0]
 
             def step(e, control=control, k=k):
@@ -293,7 +293,7 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
                 k[0] += 1
                 return np.array([control(rk, rk - e[0] / f)])
 
-            run = run_loop(step, op + r * f, h, rig.params, n=1, seed=seed)
+            run = run_loop(step, op + r * f, h, twin.params, n=1, seed=seed)
             y[key] = (run.y[0] - op) / f
             u[key] = run.u_cmd[0]
     ise = {key: float(error_integrals(t, r - v).ise) for key, v in y.items()}
@@ -301,7 +301,7 @@ def check_in_loop(export, plant, rig=None, duration=5.0, amplitude=1.0, delay=1,
             for key, v in y.items()}
     material = []
     for key in y:
-        ref = "rig design" if key.startswith("rig") else "design"
+        ref = "twin design" if key.startswith("twin") else "design"
         if key == ref:
             continue
         d_ise = (ise[key] - ise[ref]) / ise[ref]

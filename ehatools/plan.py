@@ -219,7 +219,7 @@ class DesignPlan:
         return kw
 
     def run_kw(self, reference="step") -> dict:
-        """Settings of a rig run (:func:`ehatools.run_closed_loop`, :func:`ehatools.emulator_evaluator`).
+        """Settings of an emulator run (:func:`ehatools.run_closed_loop`, :func:`ehatools.emulator_evaluator`).
 
         Parameters
         ----------

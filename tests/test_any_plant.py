@@ -50,7 +50,7 @@ def stage_record(path, plant=None, kp=STAGE_KP, seconds=4.0, span=0.18, noise=1e
 
 
 def _setup(path, **kw):
-    return eha.notebook_setup(path, {"reference": "r"}, orders=(2, 2, 1), controller={"Kp": STAGE_KP}, **kw)
+    return eha.notebook.notebook_setup(path, {"reference": "r"}, orders=(2, 2, 1), controller={"Kp": STAGE_KP}, **kw)
 
 
 def test_steps_1_7_on_a_stage_in_metres_near_the_brute_force(tmp_path):
@@ -201,7 +201,7 @@ def test_the_proposal_is_slowed_where_the_tight_centre_has_no_gain_margin():
     # MotorRotation's model (no units) has almost no effective delay: notebook 03's tight SIMC space left
     # 1535 of its 1560 gain sets unstable; the plan doubles tau_c until the centre has a gain margin of 2
     from ehatools.record import SHIPPED_RECORD
-    setup = eha.notebook_setup(SHIPPED_RECORD.parent / "MotorRotation.csv", {"time": 0, "input": 1, "output": 2},
+    setup = eha.notebook.notebook_setup(SHIPPED_RECORD.parent / "MotorRotation.csv", {"time": 0, "input": 1, "output": 2},
                                orders=(2, 2, 1), estimation=(1, 7600), offset="estimate")
     plan = setup.design()
     assert plan.proposal.tau_c > 2 * plan.proposal.theta and "slowed from the tight" in plan.notes[0]

@@ -154,15 +154,25 @@ def test_read_back_of_eq18_is_not_called_a_calibrated_emulator(small):
     assert ".calibration.summary()" not in section and ".pinned.summary()" not in section
 
 
-def test_a_notebook_rig_on_a_stiff_loop_claims_no_twin(capsys):
-    """Through CALIBRATION (eha.twin_of): the twin says it is no twin, and the caveat is a printed finding."""
+def test_a_twin_of_a_stiff_loop_claims_no_twin(tmp_path, capsys):
+    """Through CALIBRATION: twin_of warns (the library), the notebook's setup prints the caveat as a
+    finding and goes on; the twin says it is no twin."""
     pt = truth(0)
     d = stiff_record(pt)
+    with pytest.warns(CalibrationWarning, match="determines no twin"):
+        twin = eha.twin_of(d, {"free": ["rated_flow", "valve_offset"], "max_nfev": 10}, controller={"Kp": 12.0},
+                           reference="r")
+    assert twin.calibration.insensitive and "determines no twin" in twin.label
+    path = tmp_path / "stiff.csv"
+    np.savetxt(path, np.c_[np.arange(d.N) * d.Ts, d.u, d.y, d.extra["r"]], delimiter=",", header="t,u,y,r",
+               comments="", fmt="%.10g")
+    capsys.readouterr()
     with warnings.catch_warnings():
         warnings.simplefilter("error", CalibrationWarning)              # printed, not raised
-        rig = eha.twin_of(d, {"free": ["rated_flow", "valve_offset"], "max_nfev": 10}, controller={"Kp": 12.0},
-                               reference="r")
-    assert rig.calibration.insensitive and "determines no twin" in rig.label
+        setup = eha.notebook.notebook_setup(path, {"time": "t", "input": "u", "output": "y", "reference": "r"},
+                                            position_unit="cm", orders=(2, 2, 1), controller={"Kp": 12.0},
+                                            calibration={"free": ["rated_flow", "valve_offset"], "max_nfev": 10})
+    assert not setup.calibrated or setup.twin.calibration.insensitive
     assert "WARNING: calibrate: this record hardly depends on any free parameter" in capsys.readouterr().out
 
 

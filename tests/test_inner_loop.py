@@ -6,7 +6,8 @@ import pytest
 
 import ehatools as eha
 from ehatools.record import inner_loop_note, is_inner_loop
-from ehatools.twin import NO_COMMAND, controller_weights
+from ehatools.notebook.setup import controller_weights
+from ehatools.twin import NO_COMMAND
 
 
 def _write(path, with_command=False, N=400, Ts=0.01):
@@ -50,19 +51,19 @@ def test_a_file_with_a_command_column_is_read_as_before(tmp_path):
 
 def test_notebook_setup_has_no_twin_and_says_why(tmp_path, capsys):
     path = _write(tmp_path / "axis.csv", Ts=0.05)                # at the shipped rig's Ts: still no twin
-    setup = eha.notebook_setup(path, {"reference": "r"}, orders=(1, 1, 1), estimation=(1, 300),
+    setup = eha.notebook.notebook_setup(path, {"reference": "r"}, orders=(1, 1, 1), estimation=(1, 300),
                                calibration={"free": ["rated_flow"]})
     assert setup.twin is None and not setup.has_twin and setup.inner_loop
     assert setup.no_twin == NO_COMMAND and "valve command" in setup.no_twin
     assert "the plant: the inner closed loop r -> y" in setup.capabilities()
-    assert setup.summary().endswith("rig: none; model: the inner closed loop r -> y")
+    assert setup.summary().endswith("twin: none; model: the inner closed loop r -> y")
     assert setup.reference is None
     assert not setup.check_u_limits((-10.0, 10.0)) and setup.check_u_limits((-5.0, 5.0))
     assert "set point's range" in capsys.readouterr().out
     inner_loop_note(setup.data, show=True)
     assert capsys.readouterr().out.startswith("NOTE: no command recorded")
     with pytest.raises(ValueError, match="no command channel"):
-        eha.notebook_setup(path, {"reference": "r"}, orders=(1, 1, 1), controller={"Kp": 1.0})
+        eha.notebook.notebook_setup(path, {"reference": "r"}, orders=(1, 1, 1), controller={"Kp": 1.0})
 
 
 def test_controller_weights_are_the_designs_settings():

@@ -284,7 +284,7 @@ def test_sources_are_short():
 
 
 def test_at_most_three_special_case_branches_and_no_variable_defined_under_a_condition():
-    """The setup decides once what a notebook can do (ehatools.twin.NotebookSetup); a notebook keeps at most
+    """The setup decides once what a notebook can do (ehatools.notebook.setup.NotebookSetup); a notebook keeps at most
     3 top-level special-case branches (:func:`branches` defines one), its early end (``setup.end_unless``) is
     the last statement of its cell, and no name is assigned only under a condition."""
     bad = {}

@@ -17,7 +17,7 @@ def shipped():
 def test_shipped_record_gets_the_shipped_emulator(shipped):
     twin = eha.twin_of(shipped)
     assert twin.params == eha.EHAParams() and twin.Ts == 0.05 and twin.calibration is None
-    assert twin.label == "emulated rig" and twin.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V",
+    assert twin.label == "shipped emulator" and twin.run_kw() == {"params": eha.EHAParams(), "Ts": 0.05, "command_unit": "V",
                                                             "position_unit": "cm"}
     assert twin.uncertainty().nominal == eha.EHAParams()
 
@@ -116,41 +116,41 @@ def test_a_run_starts_with_the_load_held():
 
 
 def test_notebook_setup_gives_the_notebooks_record_model_and_twin(capsys):
-    s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
+    s = eha.notebook.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
     ref = eha.identify(eha.load_record(SHIPPED_RECORD), (3, 3, 1), (1, 1001), (1001, 2000), offset="keep").model
     assert np.array_equal(s.model.A, ref.A) and np.array_equal(s.model.B, ref.B)
     assert s.units == ("cm", "V") and s.shipped and s.has_twin and s.twin.params == eha.EHAParams()
     assert s.reference is None and s.data.N == 2000            # an open-loop record has no reference
-    assert s.summary() == "ARX331, Ts = 0.05 s; rig: emulated rig"
+    assert s.summary() == "ARX331, Ts = 0.05 s; twin: shipped emulator"
     assert not s.calibrated and s.calibration is None and not s.recorded_controller and s.loop == "open-loop"
-    assert s.capabilities() == ("this record: the shipped one; twin: the emulated rig, Ts = 0.05 s; no recorded "
+    assert s.capabilities() == ("this record: the shipped one; twin: the shipped emulator, Ts = 0.05 s; no recorded "
                                 "controller (open loop); the plant: valve command -> position")
     s.end_unless(True, "never printed")
     assert capsys.readouterr().out == ""
     other = eha.IOData(u=s.data.u, y=s.data.y, Ts=0.02, input_unit="V", output_unit="cm")
     idn221 = eha.identify(other, (2, 2, 1), (1, 1001))
-    bare = eha.twin.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r", "no twin here", controller={"Kp": 2.0})
-    assert not bare.has_twin and bare.summary().endswith("rig: none") and bare.summary().startswith("ARX221")
+    bare = eha.notebook.NotebookSetup(other, idn221, None, False, ("cm", "V"), "r", "no twin here", controller={"Kp": 2.0})
+    assert not bare.has_twin and bare.summary().endswith("twin: none") and bare.summary().startswith("ARX221")
     assert bare.recorded_controller and bare.loop == "closed-loop" and bare.recorded_gains == {
         "recorded controller": [2.0, 0.0, 0.0]}
     assert "no twin (no twin here)" in bare.capabilities() and "a user record" in bare.capabilities()
     bare.end_unless(bare.has_twin, "no twin here")      # outside IPython: the line only
     assert capsys.readouterr().out == "END: no twin here. The notebook ends here.\n"
     with pytest.raises(ValueError, match="CALIBRATION"):
-        eha.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
+        eha.notebook.notebook_setup(SHIPPED_RECORD, calibration=["rated_flow"])
 
 
 def test_check_u_limits_warns_only_for_the_volt_default_on_another_unit(capsys):
-    s = eha.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
+    s = eha.notebook.notebook_setup(SHIPPED_RECORD, None, None, None, (3, 3, 1), (1, 1001), (1001, 2000), "keep")
     assert s.check_u_limits((-10, 10)) and capsys.readouterr().out == ""          # the record is in V
-    pct = eha.twin.NotebookSetup(s.data, s.idn, None, False, ("mm", "%"), None)
+    pct = eha.notebook.NotebookSetup(s.data, s.idn, None, False, ("mm", "%"), None)
     assert not pct.check_u_limits((-10.0, 10.0))
     assert "WARNING: U_LIMITS = (-10.0, 10.0) is the paper valve's range in V, but this record's command is in '%'" \
         in capsys.readouterr().out
     assert pct.check_u_limits((-100, 100)) and capsys.readouterr().out == ""      # set by the user
     np.testing.assert_array_equal(s.per_unit(eha.paper.TABLE2["sine"]), eha.paper.TABLE2["sine"])   # cm: as given
     np.testing.assert_allclose(pct.per_unit([[1.0, 0.1, 0.01]]), [[0.1, 0.01, 0.001]])             # per mm
-    bare = eha.twin.NotebookSetup(s.data, s.idn, None, False, ("position unit", "command unit"), None)
+    bare = eha.notebook.NotebookSetup(s.data, s.idn, None, False, ("position unit", "command unit"), None)
     np.testing.assert_array_equal(bare.per_unit([1.0, 0.1, 0.01]), [1.0, 0.1, 0.01])             # no length
 
 
@@ -162,7 +162,7 @@ def test_notebook_setup_gives_a_closed_loop_records_reference_as_its_key():
     path = pathlib.Path(__file__).resolve().parent.parent / "data" / "HangingLoad.csv"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        s = eha.notebook_setup(path, {"time": 0, "reference": 1, "output": 2, "input": 3}, None, "cm", (2, 2, 1),
+        s = eha.notebook.notebook_setup(path, {"time": 0, "reference": 1, "output": 2, "input": 3}, None, "cm", (2, 2, 1),
                                (1, 8000), (8001, 16060), "estimate", controller={"Kp": 3.0})
     assert s.reference == "column 1" and s.twin is None
     assert np.array_equal(s.data.extra[s.reference], np.loadtxt(path, delimiter=",")[:, 1])
@@ -173,11 +173,11 @@ def test_end_unless_makes_the_later_cells_empty_until_the_setup_cell_runs_again(
     the cell that imports ehatools (a new run from the top) removes it and runs as written."""
     import IPython
 
-    from ehatools.twin import _skip_rest
+    from ehatools.notebook.setup import _skip_rest
 
     shell = type("Shell", (), {"input_transformers_cleanup": []})()
     monkeypatch.setattr(IPython, "get_ipython", lambda: shell)
-    s = eha.twin.NotebookSetup(eha.load_record(SHIPPED_RECORD), None, None, False, ("cm", "V"), None, "no twin")
+    s = eha.notebook.NotebookSetup(eha.load_record(SHIPPED_RECORD), None, None, False, ("cm", "V"), None, "no twin")
     s.end_unless(False, "no twin")
     s.end_unless(False, "no twin")
     assert shell.input_transformers_cleanup == [_skip_rest]          # installed once

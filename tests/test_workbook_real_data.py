@@ -68,7 +68,7 @@ def test_the_workbook_runs_on_hanging_load(tmp_path, capsys):
     for nb in ("05", "06", "07"):
         assert "END:" not in out[nb], nb
     for nb in ("06", "07", "08"):
-        assert "rig: calibrated emulator" in out[nb], nb
+        assert "twin: calibrated emulator" in out[nb], nb
     assert re.search(r"constrained optimum: Kp = [\d.]+ command unit/cm", out["06"])
     assert re.search(r"calibrated emulator: \d+ experiments", out["07"])
     nb08 = out["08"]                               # robust or not, the scenario sections run

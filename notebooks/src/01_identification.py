@@ -22,9 +22,10 @@
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, is_shipped, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"   # your rig's record: CSV/TXT, MAT, HDF5, TDMS or MDF4 (docs/guide/formats.md)
@@ -190,8 +191,8 @@ assert np.isclose(dryer_model.loss, matlab["loss"], rtol=5e-6) and np.isclose(dr
 # the loss against the no-change predictor y(t-1) and the mean predictor, on the same rows: a model
 # no better than either has learnt nothing from the input
 naive = eha.persistence_loss(est, model.nmax)
-eha.finding(model.loss < min(naive, np.var(est.y)),
+finding(model.loss < min(naive, np.var(est.y)),
             f"loss {model.loss:.3g} is not below the loss of predicting no change, {naive:.3g} (mean of "
             f"(y(t) - y(t-1))^2), and var(y) = {np.var(est.y):.3g}: check the orders, the delay nk and the data",
-            strict=eha.is_shipped(RECORD))
+            strict=is_shipped(RECORD))
 print("checks done")

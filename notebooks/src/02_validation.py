@@ -25,9 +25,10 @@
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, is_shipped, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -197,13 +198,13 @@ print("paper eq. (18): ", facts18.describe())
 # that does not hold is printed as a warning with the number and what to try.
 
 # %%
-SHIPPED = eha.is_shipped(RECORD)
+SHIPPED = is_shipped(RECORD)
 assert facts18.integrator and facts18.marginally_stable and facts18.minimum_phase, (
     "eq. (18) as the paper describes it (Fig. 7): marginally stable, one pole on the unit circle, minimum phase")
-eha.finding(fits[which] > 90.0, f"validation fit {fits[which]:.1f} % is poor for a model to design on (90 % "
+finding(fits[which] > 90.0, f"validation fit {fits[which]:.1f} % is poor for a model to design on (90 % "
             "expected): check the orders, the split, OFFSET, CONTROLLER for a closed-loop record, and the data",
             strict=SHIPPED)
-eha.finding(white, f"the residuals are not mostly within the 99 % bands (autocorrelation {res.auto_inside:.0%}, "
+finding(white, f"the residuals are not mostly within the 99 % bands (autocorrelation {res.auto_inside:.0%}, "
             f"cross-correlation {res.cross_inside:.0%} inside): the model leaves dynamics unexplained; try other "
             "orders", strict=SHIPPED)
 print("checks done")

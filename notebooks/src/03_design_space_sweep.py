@@ -24,9 +24,10 @@
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, notebook_setup, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -57,7 +58,7 @@ U_LIMITS = (-10.0, 10.0) # command range [command unit], simulated on a user's r
 # any other (printed with its units, references and command limits).
 
 # %%
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 data, model, (pos_unit, cmd_unit) = setup.data, setup.model, setup.units   # the units of every label below
 record_plan = setup.design(U_LIMITS, {"step": dict(amplitude=STEP_AMPLITUDE), "sine": SINE})
@@ -115,7 +116,7 @@ for (pname, ref, sname), s in sweeps.items():
                  "Kp": round(kp, 4), "Ki": round(ki, 4), "Kd": round(kd, 4)})
 best_table = pd.DataFrame(rows)   # a record in another unit than eq. (18)'s: two ISE columns, blank where n/a
 for (pname, ref, sname), s in sweeps.items():
-    eha.finding(s.stable.any(), f"{pname} / {ref} / {sname}: none of its {s.stable.size} gain sets is stable "
+    finding(s.stable.any(), f"{pname} / {ref} / {sname}: none of its {s.stable.size} gain sets is stable "
                 "on this plant (the model may not fit the record: see notebook 02)", strict=setup.shipped)
 eha.blank_missing(best_table)
 
@@ -168,7 +169,7 @@ for name, sp in [("D", proposal.space), ("D'", proposal.large_space)]:
 s_new = eha.sweep(model, proposal.large_space, reference="step", duration=DURATION, derivative=DERIVATIVE, N=FILTER_N,
                   **record_plan.sim_kw("step"))
 i_new = s_new.best_index("step_ise") if s_new.stable.any() else None   # None: no stable gain set
-if eha.finding(s_new.stable.any(), f"none of the {s_new.stable.size} gain sets of the tight proposal (TAU_C = "
+if finding(s_new.stable.any(), f"none of the {s_new.stable.size} gain sets of the tight proposal (TAU_C = "
                f"{TAU_C}) is stable on this plant: the designs use setup.design's space (above)", strict=setup.shipped):
     print(f"proposed D': {s_new.stable.sum()}/{s_new.stable.size} stable, least ISE {s_new['step_ise'][i_new]:.4f} "
           f"{pos_unit}² s at {np.round(s_new.gains[i_new], 4)}, overshoot there {s_new['overshoot'][i_new]:.1f} %")
@@ -188,6 +189,6 @@ for key, s in sweeps.items():
 
 # %%
 unstable = {k: int((~s.stable).sum()) for k, s in sweeps.items() if not s.stable.all()}
-eha.finding(not unstable, f"some gain sets give unstable loops on this plant ({unstable}): notebook 04 drops them "
+finding(not unstable, f"some gain sets give unstable loops on this plant ({unstable}): notebook 04 drops them "
             "before it fits a metamodel", strict=setup.shipped)
 print("checks done")

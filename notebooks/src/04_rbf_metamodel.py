@@ -28,9 +28,10 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import RBFInterpolator
 import ehatools as eha
+from ehatools.notebook import finding, notebook_setup, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -50,7 +51,7 @@ MAX_ROUNDS = 10                            # Step 7: refinement rounds at most
 U_LIMITS = (-10.0, 10.0) # command range [command unit], simulated on a user's record; the paper valve: +-10 V
 
 # %%
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, offset=OFFSET,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units     # position and command units of every label below
 record_plan = setup.design(U_LIMITS, REFERENCES)     # Table 1 on the shipped record, proposed from the model on any other
@@ -266,9 +267,9 @@ print(f"sine at {np.round(single['sine'].gains, 4)}: ISE {resp['sine'].ise[0]:.4
 # %%
 SHIPPED = setup.shipped
 worst = picks.loc[picks.network == "scaled default", "regret [%]"].max()
-eha.finding(worst < 5, f"the scaled network's pick is {worst:.1f} % off the brute-force best (5 % expected): "
+finding(worst < 5, f"the scaled network's pick is {worst:.1f} % off the brute-force best (5 % expected): "
             "the ISE surface of this plant is not smooth over Table 1's spaces; compare notebook 03's maps", strict=SHIPPED)
 off = max(100 * (t.cost / ise_DL[k].min() - 1) for k, t in tuned.items())
-eha.finding(off <= 1.0, f"Step 7 ends {off:.2f} % above the brute-force best of D' (1 % expected): raise MAX_ROUNDS",
+finding(off <= 1.0, f"Step 7 ends {off:.2f} % above the brute-force best of D' (1 % expected): raise MAX_ROUNDS",
             strict=SHIPPED)
 print("checks done")

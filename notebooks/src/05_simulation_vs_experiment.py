@@ -28,8 +28,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, gain_panel, notebook_setup, use_workbook_style
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters", "sliders"]
 RECORD = "../data/eha_multisine.csv"
@@ -55,12 +56,12 @@ DISTURBANCE_AT = 5.0                             # ... applied at [s]
 
 # %% [markdown]
 # ## The model and the tuned gains, recomputed
-# `eha.notebook_setup` reads the record, identifies it by the same call as notebook 01
+# `notebook_setup` reads the record, identifies it by the same call as notebook 01
 # (`eha.identify`) and makes its twin (`eha.twin_of`), as notebooks 06–09 do; tuning as in
 # notebook 04 (Steps 1–7 on the identified model).
 
 # %% tags=["sliders"]
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,   # the twin: the shipped emulator, or calibrated on the record
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 data, idn, model, (pos_unit, cmd_unit) = setup.data, setup.idn, setup.model, setup.units
@@ -226,17 +227,17 @@ on_twin_runs = {r: on_twin(np.vstack([t[r].gains for t in sources.values()]), r)
 by_source = pd.concat([run.criteria().to_frame(which=("ise",), labels=True, command_unit=cmd_unit).set_index(
     pd.Index(list(sources), name="tuned on")) for run in on_twin_runs.values()], keys=list(on_twin_runs),
     names=["reference"])
-print("rig evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in twin_ise.items()})
+print("twin evaluations of the experiment-based tuning:", {r: ev.n_evaluations for r, ev in twin_ise.items()})
 by_source.round(4)
 
 # %% [markdown] tags=["sliders"]
 # ## Gain sliders
-# `eha.gain_panel` runs `on_model` and `on_twin` for the gains on the sliders, draws the response and
+# `gain_panel` runs `on_model` and `on_twin` for the gains on the sliders, draws the response and
 # prints each run's criteria. The sliders drive `panel.show`; the cell after the panel calls it, so a
 # headless run executes what a drag does. The button sets the tuned gains of the selected reference.
 
 # %% tags=["sliders"]
-panel = eha.gain_panel({"ARX model": on_model, "emulator": on_twin},
+panel = gain_panel({"ARX model": on_model, "emulator": on_twin},
                        kp=(0.1, 4.0, 0.001), ki=(0.0, 0.2, 0.001), kd=(0.0, 0.05, 0.0001), references=tuple(references),
                        tuned=lambda r: tuple(tuned_on_model(r).gains), u_limits=U_LIMITS, position_unit=pos_unit,
                        command_unit=cmd_unit)
@@ -251,12 +252,12 @@ _ = panel.show(*tuned["step"].gains, reference="step", plant="emulator")
 
 # %%
 agree = side.loc[[f"{r}: experiment" for r in references], "agreement [%]"]
-eha.finding((agree > 80).all(), f"simulation and {setup.twin.label} agree by only {agree.min():.1f} % (80 % expected): "
+finding((agree > 80).all(), f"simulation and {setup.twin.label} agree by only {agree.min():.1f} % (80 % expected): "
             "see the effects table for the nonlinearity that makes the difference", strict=setup.shipped)
 ise_on_twin = by_source[f"ISE [{pos_unit}² s]"].unstack("tuned on")
 worst_ratio = (ise_on_twin["experiment-based (emulator)"] / ise_on_twin[f"model-based ({arx_name})"]).max()
-eha.finding(worst_ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (worst_ratio - 1):.1f} % above the model-based "
-            "gains on the rig (5 % allowed)", strict=setup.shipped)
+finding(worst_ratio <= 1.05, f"Steps 1-7 on the experiments end {100 * (worst_ratio - 1):.1f} % above the model-based "
+            "gains on the twin (5 % allowed)", strict=setup.shipped)
 print("checks done")
 
 # %% [markdown]

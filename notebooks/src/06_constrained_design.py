@@ -38,8 +38,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, gain_panel, notebook_setup, use_workbook_style
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters", "sliders"]
 RECORD = "../data/eha_multisine.csv"
@@ -68,12 +69,12 @@ LOAD_N = 3000.0                                   # load force step on the emula
 
 # %% [markdown]
 # ## The identified model and the twin
-# `eha.notebook_setup`, as in notebook 05: identification by the same call as notebooks 01–05, and
+# `notebook_setup`, as in notebook 05: identification by the same call as notebooks 01–05, and
 # the twin from `eha.twin_of`: the shipped emulator for the shipped data, or the emulator calibrated
 # on the user's record (`CALIBRATION`, notebook 09).
 
 # %% tags=["sliders"]
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
@@ -143,8 +144,8 @@ steps_name = next(k for k in base if k.startswith("Steps 1-7"))   # "(Table 1)" 
 G = np.array(list(base.values()))
 crit = eha.evaluate_criteria(model, G, duration=DURATION, load=LOAD_V, **record_plan.criteria_kw(), **setup.weights)
 ku = eha.ziegler_nichols(model)
-print(f"ultimate gain Ku = {ku[1]:.2f} {cmd_unit}/{pos_unit}, period Tu = {ku[2]:.3f} s = {ku[2] / model.Ts:.1f} Ts"
-      + (" (Tu = 2 Ts: the crossover is at Nyquist)" if np.isclose(ku[2], 2 * model.Ts) else ""))
+print(f"ultimate gain Ku = {ku.ultimate_gain:.2f} {cmd_unit}/{pos_unit}, period Tu = {ku.ultimate_period:.3f} s = {ku.ultimate_period / model.Ts:.1f} Ts"
+      + (" (Tu = 2 Ts: the crossover is at Nyquist)" if np.isclose(ku.ultimate_period, 2 * model.Ts) else ""))
 
 # %% [markdown]
 # ## Pareto fronts
@@ -169,10 +170,10 @@ plt.show()
 # %% [markdown]
 # ## The baseline table: model and emulator
 # Model: the linear discrete loop (load = `LOAD_V` at the valve input). Emulator: `eha.run_closed_loop`
-# on the notebook's rig with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
+# on the notebook's twin with every effect on (sensor noise, quantisation, ±10 V saturation, friction, valve lag), the
 # step and sine references of notebooks 03–05, and a load force step of `LOAD_N` from t = 0
-# (`reference="load"` on both sides: `amplitude=` in V at the valve input on the model, in N on the
-# rig; `eha.linear.load_voltage` converts a force into the model's load).
+# (`reference="load"` on both sides, each load in its own unit: `load_voltage=` [V] at the valve input on the
+# model, `load_force=` [N] on the emulator; `eha.linear.load_voltage` converts a force into the model's load).
 # Ms, the margins and the noise gain are properties of the linear model. Each table comes from the
 # criteria's own `to_frame`, with readable, unit-labelled columns.
 
@@ -183,7 +184,7 @@ criteria_table = crit.to_frame(which=("step_ise", "sine_ise", "load_iae", "overs
 if setup.has_twin:    # the same criteria in the experiments on the twin, as columns "emu ..."
     criteria_table = criteria_table.join(eha.Criteria.join(*(
         eha.run_closed_loop(G, reference=ref, duration=DURATION, seed=SEED, **setup.twin.run_kw(), **setup.weights,
-                            **kw).criteria() for ref, kw in (record_plan.references | {"load": dict(amplitude=LOAD_N)}).items()
+                            **kw).criteria() for ref, kw in (record_plan.references | {"load": dict(load_force=LOAD_N)}).items()
     )).to_frame(which=("step_ise", "sine_ise", "load_iae", "overshoot", "peak_u"), labels=True, with_gains=False,
                 command_unit=cmd_unit, position_unit=pos_unit).set_axis(list(base)).add_prefix("emu "))
 for name, note in zip(base, eha.gain_margin_notes(model, crit["gain_margin"], crit.stable)):
@@ -215,7 +216,7 @@ for name in ("constrained optimum", "Table 2 sine (paper)", steps_name):
 # in the Pareto plots; on the emulator the saturation turns the instability into a limit cycle).
 #
 # ## Gain sliders across the wide box
-# `eha.gain_panel` draws the response on the model and on the emulator and prints, for the gains
+# `gain_panel` draws the response on the model and on the emulator and prints, for the gains
 # on the sliders, each run's criteria beside the model's Ms, margins, noise gain, load IAE and
 # overshoot: walk along the Pareto front by hand. The function the sliders drive is `panel.show`;
 # the cell after the panel calls it, so a headless run executes exactly what a drag does. The
@@ -231,7 +232,7 @@ model_criteria = lambda g: eha.evaluate_criteria(model, g, ("Ms", "gain_margin",
                                                             "load_iae", "overshoot"), duration=DURATION, load=LOAD_V,
                                                    **record_plan.criteria_kw(), **setup.weights)
 (kp, ki, kd) = box
-panel = eha.gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
+panel = gain_panel(simulators, {"model": model_criteria}, kp=(*kp, 0.001), ki=(*ki, 0.001), kd=(*kd, 0.0001),
                        references=tuple(record_plan.references), combined="both", tuned={r: tuple(opt.gains) for r in record_plan.references},
                        initial=tuple(opt.gains), u_limits=U_LIMITS, position_unit=pos_unit, command_unit=cmd_unit)
 panel
@@ -266,20 +267,20 @@ plt.show()
 # %%
 co, t2 = criteria_table.loc["constrained optimum"], criteria_table.loc["Table 2 sine (paper)"]
 zn = list(base).index("Ziegler-Nichols")
-eha.finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
+finding(opt.feasible, f"no gain set of the box {box.tolist()} meets {CONSTRAINTS} on this model: widen BOX "
             "or relax CONSTRAINTS", strict=setup.shipped)
-eha.finding(co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9,
+finding(co["Ms"] <= CONSTRAINTS["Ms"] + 1e-9 and co["overshoot [%]"] <= CONSTRAINTS["overshoot"] + 1e-9,
             f"the constrained optimum has Ms {co['Ms']:.2f}, overshoot {co['overshoot [%]']:.1f} %: outside "
             f"{CONSTRAINTS}", strict=setup.shipped)
-eha.finding(opt.cost >= J[free] - 1e-12, f"the constrained optimum's ISE {opt.cost:.4g} is below the grid's best "
+finding(opt.cost >= J[free] - 1e-12, f"the constrained optimum's ISE {opt.cost:.4g} is below the grid's best "
             f"{J[free]:.4g}: the bounds do not bind", strict=setup.shipped)
 breaks = {k: batch[k][free] > b for k, b in CONSTRAINTS.items()}       # the unconstrained best against each bound
-eha.finding(any(breaks.values()), f"the unconstrained best of the grid already meets the bounds (Ms "
+finding(any(breaks.values()), f"the unconstrained best of the grid already meets the bounds (Ms "
             f"{batch['Ms'][free]:.2f}, overshoot {batch['overshoot'][free]:.1f} %): they do not bind on this plant",
             strict=setup.shipped)
-eha.finding(all(breaks.values()), f"the unconstrained best of the grid breaks only {[k for k, b in breaks.items() if b]} "
+finding(all(breaks.values()), f"the unconstrained best of the grid breaks only {[k for k, b in breaks.items() if b]} "
             "of the bounds (the text: both)", strict=setup.shipped)
-eha.finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives Ms {crit['Ms'][zn]:.2f} <= 2 here",
+finding(not crit.stable[zn] or crit["Ms"][zn] > 2, f"Ziegler-Nichols gives Ms {crit['Ms'][zn]:.2f} <= 2 here",
             strict=setup.shipped)
 print("checks done")
 
@@ -292,7 +293,7 @@ setup.end_unless(setup.has_twin, f"{setup.no_twin}: there are no experiments to 
 
 # %%
 ratio = co[f"emu step ISE [{pos_unit}² s]"] / t2[f"emu step ISE [{pos_unit}² s]"]
-eha.finding(ratio < 0.5, f"on the {setup.twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
+finding(ratio < 0.5, f"on the {setup.twin.label} the constrained optimum's step ISE is {ratio:.2f} x Table 2's "
             "(the text says below half)", strict=setup.shipped)
-eha.finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
+finding(co[f"emu peak |u| [{cmd_unit}]"] < U_LIMITS[1], f"the constrained optimum saturates the valve on the "
             f"{setup.twin.label} (peak |u| {co[f'emu peak |u| [{cmd_unit}]']:.2f} {cmd_unit})", strict=setup.shipped);

@@ -34,8 +34,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, notebook_setup, use_workbook_style
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -66,12 +67,12 @@ N_SEEDS = 5              # seeds of the peer comparison on the identified model
 # %% [markdown]
 # ## The identified model, the twin and the reference optimum
 # Identification by the same call as notebooks 01–06 and the twin by `eha.twin_of`, both through
-# `eha.notebook_setup` (as in notebook 06), and notebook 06's constrained optimum of the model by
+# `notebook_setup` (as in notebook 06), and notebook 06's constrained optimum of the model by
 # brute force plus polish: $J^*$.
 
 # %%
 # NBVAL_CHECK_OUTPUT
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
@@ -144,13 +145,13 @@ setup.end_unless(setup.has_twin, f"{setup.no_twin}: the experiments run on the t
 # from Table 2's gains (on a user's record: the plan's start, a gentle P loop), within `BUDGET`
 # experiments. Each "experiment" is one step test on the
 # emulator with its own sensor-noise draw (a batch of `BATCH` is `BATCH` separate experiments); Ms comes from the identified model (it is not measurable in one
-# step test). `eha.rig_evaluator(params=setup.twin.params, plant=model)` is that experiment: it holds the
+# step test). `eha.emulator_evaluator(params=setup.twin.params, plant=model)` is that experiment: it holds the
 # constraints, gives every experiment its own noise seed (spawned from `SEED + 1`) and counts them;
 # a gain set whose *model* loop is unstable gets Ms = inf, so it counts as a constraint-breaking
 # trial (its emulator step test still ran).
 
 # %%
-twin_experiment = eha.rig_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
+twin_experiment = eha.emulator_evaluator(cost="step_ise", constraints=CONSTRAINTS, plant=model, seed=SEED + 1, duration=DURATION,
                                **setup.twin.run_kw(), **record_plan.run_kw(), **setup.weights)
 tuned_adaptive = eha.tune_adaptive(twin_experiment, box, x0=x_start, budget=BUDGET, seed=SEED, batch=BATCH, noise=True)
 tuned_adaptive.history.round(4).tail(5)
@@ -267,18 +268,18 @@ regret = {name: (m[-1] - opt.cost) / opt.cost for name, m in median.items()}
 assert tuned_adaptive.n_evaluations <= BUDGET
 assert twin_experiment.n_evaluations == tuned_adaptive.n_evaluations + steps.n_evaluations   # the evaluator's count
 assert steps.n_evaluations > 20 * BUDGET
-eha.finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of {record_plan.space.name} and {record_plan.large_space.name} "
+finding(np.isfinite(steps_trace[-1]), f"Steps 1-7 found no gain set of {record_plan.space.name} and {record_plan.large_space.name} "
             f"that meets the bounds on the {setup.twin.label}", strict=setup.shipped)
 assert all(np.all(np.diff(m[np.isfinite(m)]) <= 1e-12) for name, m in median.items() if name != "tune_adaptive")
-eha.finding(tuned_adaptive.feasible and all(tuned_adaptive.values[k] <= b for k, b in CONSTRAINTS.items()),
+finding(tuned_adaptive.feasible and all(tuned_adaptive.values[k] <= b for k, b in CONSTRAINTS.items()),
             f"tune_adaptive's recommendation is not feasible as observed ({tuned_adaptive.values}): raise BUDGET",
             strict=setup.shipped)
-eha.finding(max(model_unstable, tuned_adaptive.n_unstable) < 0.1 * tuned_adaptive.n_evaluations,
+finding(max(model_unstable, tuned_adaptive.n_unstable) < 0.1 * tuned_adaptive.n_evaluations,
             f"{max(model_unstable, tuned_adaptive.n_unstable)} of {tuned_adaptive.n_evaluations} trials were unstable "
             "(10 % allowed): start from safer gains or narrow BOX", strict=setup.shipped)
-eha.finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {record_plan.start_label} gains' on the {setup.twin.label} "
+finding(ise_rec < 0.6 * ise_t2, f"tune_adaptive's step ISE is {ise_rec / ise_t2:.2f} x the {record_plan.start_label} gains' on the {setup.twin.label} "
             "(the text says below 0.6)", strict=setup.shipped)
-eha.finding(min(regret.values()) > -0.01, f"a tuner beat the brute-force J* by {-100 * min(regret.values()):.1f} % "
+finding(min(regret.values()) > -0.01, f"a tuner beat the brute-force J* by {-100 * min(regret.values()):.1f} % "
             "(1 % allowed): refine GRID", strict=setup.shipped)
 if setup.shipped:                                    # the shipped data: the claims of the text
     assert np.nanmin(adaptive_trace) < 0.5 * steps_trace[-1]

@@ -29,9 +29,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 import ehatools as eha
+from ehatools.notebook import finding, notebook_setup, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -62,11 +63,11 @@ ROBUST_KD = (0.0, 0.005, 0.01, 0.015)    # ... Kd values [V s/cm]
 # %% [markdown]
 # ## The identified model and the twin
 # Identification by the same call as notebooks 01–07 and the twin by `eha.twin_of`, both through
-# `eha.notebook_setup` (as in notebook 06). Ms of every scenario comes from its own linearised
+# `notebook_setup` (as in notebook 06). Ms of every scenario comes from its own linearised
 # emulator (`eha.linearise`).
 
 # %%
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units   # the units of every label below
@@ -126,7 +127,7 @@ eha.report_design("robust_optimum", robust_sw.best, model, DURATION, **setup.wei
 eha.report_design("nominal_optimum", nominal_sw.best, model, DURATION, **setup.weights)
 optimal = {"nominal-optimal": nominal_sw.best, "robust-optimal": robust_sw.best}
 candidates = {k: g for k, g in optimal.items() if g is not None} | {"Table 2 (sine)": setup.per_unit(paper.TABLE2["sine"])}
-eha.finding(robust_found, f"no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal rig: "
+finding(robust_found, f"no gain set of the grid meets {CONSTRAINTS} (feasible on the nominal twin: "
             f"{nominal_sw.feasible_fraction:.0%}, in every design scenario: {robust_sw.feasible_fraction:.0%}): widen "
             f"ROBUST_KP/KI/KD or relax CONSTRAINTS; compared below: {', '.join(candidates)}");
 
@@ -153,7 +154,7 @@ print(drivers.round(2).to_string())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-print(f"feasible on the nominal rig: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
+print(f"feasible on the nominal twin: {nominal_sw.feasible_fraction:.2f}; in every design scenario: "
       f"{robust_sw.feasible_fraction:.2f}")
 for name, g in candidates.items():
     print(f"{name:16s} Kp = {g[0]:.3f} {cmd_unit}/{pos_unit}, Ki = {g[1]:.3f} {cmd_unit}/({pos_unit} s), "
@@ -168,7 +169,7 @@ for name, g in candidates.items():
 # %%
 G3 = np.array(list(candidates.values()))
 short = [k.split(" (")[0].removesuffix("-optimal") for k in candidates]   # axis labels
-per = eha.robust.scenario_criteria(G3, eval_scen, ("step_ise", "overshoot", "peak_u", "Ms"), **run_kw)
+per = eha.robust_sweep(G3, eval_scen, "step_ise", extra=("overshoot", "peak_u", "Ms"), **run_kw).per_scenario
 nominal_ise = eha.run_closed_loop(G3, params=model_u.nominal, **run_kw).ise
 labels = {"step_ise": f"step ISE [{pos_unit}² s]", "overshoot": "overshoot [%]", "Ms": "Ms [-]",
           "peak_u": f"peak |u| [{cmd_unit}]"}
@@ -180,7 +181,7 @@ for ax, (key, label) in zip(axes, labels.items()):
     ax.set_ylabel(label)
     if key in CONSTRAINTS:
         ax.axhline(CONSTRAINTS[key], color="k", ls="--", lw=1)
-fig.suptitle(f"{N_SCENARIOS} rig scenarios (LHS, seed {SEED + 2}); dashed: the bounds")
+fig.suptitle(f"{N_SCENARIOS} emulator scenarios (LHS, seed {SEED + 2}); dashed: the bounds")
 plt.show()
 
 # %%
@@ -250,7 +251,7 @@ print(f"hurts most: {names[0]}")
 # warnings on another record.
 
 # %%
-assert robust_found or not setup.shipped, "the shipped rig's grid has feasible gain sets"
+assert robust_found or not setup.shipped, "the shipped record's grid has feasible gain sets"
 setup.end_unless(robust_found, "no robust optimum on this grid: its price and the claims about it are not checked")
 
 # %%
@@ -261,20 +262,20 @@ print(f"price of robustness: {price:+.1%} nominal ISE")
 # %%
 assert robust_sw.feasible[robust_sw.best_index] and nominal_sw.feasible[nominal_sw.best_index]
 strict = setup.shipped                       # the text's claims are those of the shipped data
-eha.finding(np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate", strict=setup.shipped)
-eha.finding(nominal_ise[0] <= nominal_ise[1] + 1e-12, "the robust optimum beats the nominal one on the nominal "
+finding(np.all(np.isfinite(per["step_ise"])), "a scenario destabilised a candidate", strict=setup.shipped)
+finding(nominal_ise[0] <= nominal_ise[1] + 1e-12, "the robust optimum beats the nominal one on the nominal "
             "rig: the grid is too coarse", strict=setup.shipped)
-eha.finding(broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02, "the nominal optimum breaks the bounds "
+finding(broken["overshoot"][0] > 0.10 and broken["Ms"][0] > 0.02, "the nominal optimum breaks the bounds "
             f"in only {broken['overshoot'][0]:.1%} (overshoot) and {broken['Ms'][0]:.1%} (Ms) of the rigs",
             strict=strict)
-eha.finding(broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0, "the robust optimum breaks the bounds in "
+finding(broken["overshoot"][1] == 0.0 and broken["Ms"][1] == 0.0, "the robust optimum breaks the bounds in "
             f"{broken['overshoot'][1]:.1%} (overshoot) and {broken['Ms'][1]:.1%} (Ms) of the fresh rigs: raise "
             "N_DESIGN", strict=strict)
-eha.finding(0.05 < price < 0.25, f"price of robustness {price:+.1%} (the text says 5-25 %)", strict=strict)
-eha.finding(np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1]),
+finding(0.05 < price < 0.25, f"price of robustness {price:+.1%} (the text says 5-25 %)", strict=strict)
+finding(np.median(per["step_ise"][:, 2]) > 2.5 * np.median(per["step_ise"][:, 1]),
             "Table 2's median ISE is less than 2.5 x the robust optimum's", strict=strict)
-eha.finding(names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"},
+finding(names[0] == "valve_tau" and set(names[1:3]) == {"supply_pressure", "rated_flow"},
             f"the parameters that hurt most are {list(names[:3])}", strict=strict)
-eha.finding(d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0], "the fourth parameter hurts more than a "
+finding(d_ise[order[3:], :].max() < 0.25 * d_ise[order[0], 0], "the fourth parameter hurts more than a "
             "quarter of the first", strict=strict)
 print("checks done")

@@ -24,8 +24,9 @@
 import warnings
 
 import ehatools as eha
+from ehatools.notebook import notebook_setup, use_workbook_style
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -45,11 +46,11 @@ CALIBRATION = None       # calibrate the emulator on the record: {"free": [...],
 
 # %% [markdown]
 # ## The record, its model and its twin
-# `eha.notebook_setup` reads the record, identifies it as notebook 01 does (`eha.identify`) and
+# `notebook_setup` reads the record, identifies it as notebook 01 does (`eha.identify`) and
 # makes its twin (`eha.twin_of`): with `CALIBRATION` set, the calibration below runs here.
 
 # %%
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,   # the twin: the shipped emulator, or calibrated on the record
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 data, (pos_unit, cmd_unit) = setup.data, setup.units   # the record and the units of every label below
@@ -75,20 +76,20 @@ print(setup.capabilities())
 
 # %%
 # NBVAL_CHECK_OUTPUT
-rb = eha.calibration.read_back_paper_rig()
+rb = eha.paperrig.read_back_paper_rig()
 print(f"eq. (18): velocity gain {rb.integrating_gain:.2f} cm/(s V), pair {rb.pair_frequency:.2f} Hz, "
       f"damping {rb.pair_damping:.2f}")
 print(f"flow at full command {rb.flow_full_command * 60000:.0f} L/min, i.e. "
       f"{rb.flow_at_datasheet_dp * 60000:.0f} L/min at 10 bar (RE 29105: 4-32 L/min, at most 80 L/min)")
 print(f"a 2.2 Hz hydraulic mode needs m = {rb.mass_for_pair / 1000:.0f} t at beta_e = "
-      f"{rb.free.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
-      f"pressure on eq. (18)'s record, supply {rb.free.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
-      f"m = {rb.free.params.mass:.0f} kg")
+      f"{rb.calibration.params.bulk_modulus / 1e9:.1f} GPa (then {rb.pressure_for_mass_pair / 1e5:.0f} bar of load "
+      f"pressure on eq. (18)'s record, supply {rb.calibration.params.supply_pressure / 1e5:.0f} bar), or beta_e = {rb.bulk_modulus_for_pair / 1e6:.2f} MPa at "
+      f"m = {rb.calibration.params.mass:.0f} kg")
 
 # %%
 print(rb.to_frame().round(2).to_string())
 print(rb.summary())
-run_rb = rb.free.simulate(rb.record)
+run_rb = rb.calibration.simulate(rb.record)
 eha.plot_overlay(rb.record.t, {"eq. (18)": rb.record.y, "emulator, free": run_rb.y,
                                "emulator, pair pinned": rb.pinned.simulate(rb.record).y},
                  r=rb.record.extra["r"], position_unit="cm");

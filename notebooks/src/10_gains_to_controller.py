@@ -39,9 +39,10 @@
 import matplotlib.pyplot as plt
 import numpy as np
 import ehatools as eha
+from ehatools.notebook import finding, notebook_setup, use_workbook_style
 from ehatools import paper
 
-eha.use_workbook_style()
+use_workbook_style()
 
 # %% tags=["parameters"]
 RECORD = "../data/eha_multisine.csv"
@@ -75,14 +76,14 @@ CODE_NAME = "eha_pid"            # the C prefix and the ST function block's name
 
 # %% [markdown]
 # ## The model, the twin and the gains to convert
-# The same call as notebooks 05–08 (`eha.notebook_setup`). The gains are designed here, on this
+# The same call as notebooks 05–08 (`notebook_setup`). The gains are designed here, on this
 # record: the least step ISE subject to `CONSTRAINTS` on a grid of notebook 06's box
 # (`eha.constrained_optimum`, without the polish). On the shipped record, Table 2's sine gains are
 # converted beside them as the paper's reference. `IO`'s sensor span is given in cm and converted
 # to the record's length unit.
 
 # %%
-setup = eha.notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
+setup = notebook_setup(RECORD, COLUMNS, TS, POSITION_UNIT, ORDERS, ESTIMATION, VALIDATION, OFFSET,
                            CONTROLLER, CALIBRATION,
                            read=READ, scale=SCALE, time_tolerance=TIME_TOLERANCE, resample=RESAMPLE)
 model, (pos_unit, cmd_unit) = setup.model, setup.units
@@ -125,7 +126,7 @@ exported.table()
 # a notebook, `check_in_loop` issues an `eha.ExportWarning`).
 
 # %%
-loop_check = eha.check_in_loop(exported, model, rig=setup.twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
+loop_check = eha.check_in_loop(exported, model, twin=setup.twin, duration=CHECK_DURATION, delay=DELAY, seed=SEED, warn=False)
 print(loop_check.summary())                   # a material change ends in a WARNING line
 loop_check.plot()
 plt.show()
@@ -153,7 +154,7 @@ for target in eha.TARGETS:
 # NBVAL_CHECK_OUTPUT
 print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
       f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
-eha.finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
+finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
             "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped);
 
 # %% [markdown]

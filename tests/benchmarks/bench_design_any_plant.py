@@ -2,7 +2,7 @@
 
 Run ``python tests/benchmarks/bench_design_any_plant.py``.  For each plant a closed-loop record in
 metres at 1 kHz is made (``tests/test_any_plant.py``: a P loop, a multisine reference, 1 µm sensor
-noise), an ARX221 model is identified on it as the notebooks do (``eha.notebook_setup``), and
+noise), an ARX221 model is identified on it as the notebooks do (``eha.notebook.notebook_setup``), and
 ``setup.design(U_LIMITS)`` proposes the spaces, the references (10 % of the record's reference span)
 and the command limits (+-10 V).  Then, on the identified model, with the same step reference and
 amplitude and the command limits in every run:
@@ -42,7 +42,7 @@ N_GRID = 25         # log-grid points per gain
 def study(name, plant, kp, span, path):
     """Steps 1-7 and the brute force on the model identified from a record of ``plant``."""
     stage_record(path, plant=plant, kp=kp, span=span)
-    setup = eha.notebook_setup(path, {"reference": "r"}, orders=(2, 2, 1), controller={"Kp": kp})
+    setup = eha.notebook.notebook_setup(path, {"reference": "r"}, orders=(2, 2, 1), controller={"Kp": kp})
     plan = setup.design(STAGE_LIMITS)
     kw = dict(reference="step", duration=DURATION, **plan.sim_kw("step"))
     t0 = time.perf_counter()
