@@ -21,7 +21,8 @@ from pathlib import Path
 
 import nbformat
 
-TIMING = re.compile(r"\b\d+(\.\d+)?\s*(s|ms|µs)\b.*(took|time|in )|(took|time|elapsed|seconds)", re.I)
+TIMING = re.compile(r"\b\d+(\.\d+)?\s*(s|ms|µs)\b.*(took|time|in )|(took|time|elapsed|seconds)"
+                    r"|\bin\s+\d+(\.\d+)?\s*(s|ms|µs)\b|, \d+(\.\d+)? s\)|: \d+(\.\d+)? s;", re.I)
 
 
 def texts(nb):
