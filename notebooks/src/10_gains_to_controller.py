@@ -154,8 +154,8 @@ for target in eha.TARGETS:
 # NBVAL_CHECK_OUTPUT
 print(f"{TARGET}: {len(exported.parameters)} parameters, exact law: {exported.exact}; the {DELAY}-cycle delay costs "
       f"{loop_check.table().loc['target+delay', 'ΔISE [%]']:+.0f} % ISE on the model")
-finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
-            "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped);
+exact_laws_agree = finding(all(abs(d0) < 0.5 for exact, d0, _, _ in deltas.values() if exact), "a law the export calls exact "
+                              "differs from the design by 0.5 % ISE or more on the model", strict=setup.shipped)
 
 # %% [markdown]
 # ## The paper's gains, with the derivative filter a PLC block would add
