@@ -100,7 +100,7 @@ QUOTES = {
     "hl_closed_fit": (HL, r"closed-loop fit:\s+" + NUM),
     "hl_command_fit": (HL, r"controller check: C\(r - y\) fits the recorded command by " + NUM),
     "hl_command_rms": (HL, r"controller check: [^\n]*RMS mismatch " + NUM),
-    "hl_p_law": (HL, r"the recorded command as a P law: (u = [^\n]*?) command unit\n"),
+    "hl_p_law": (HL, r"the recorded command as a P law: (u = [^\n]*?) command unit[ \n]"),
     "hl_nb06_feasible": (HL, r"===== 06_constrained_design[\s\S]*?gain sets; stable \S+; feasible " + NUM + "%"),
     "hl_nb06_gains": (HL, r"===== 06_constrained_design[\s\S]*?constrained optimum: (Kp = [^,]+, Ki = [^,]+, "
                           r"Kd = [^,]+ s/cm), step ISE"),
@@ -117,6 +117,7 @@ QUOTES = {
     "hl_nb07_unstable": (HL, r"===== 07[\s\S]*?trials unstable on the identified model: " + NUM),
     "hl_nb07_breaking": (HL, r"===== 07[\s\S]*?constraint-breaking trials: " + NUM),
     "hl_steps_evals": (HL, r"Steps 1-7 on the calibrated emulator: " + NUM + " evaluations"),
+    "hl_steps_ise": (HL, r"Steps 1-7 on the calibrated emulator: [^\n]*best feasible ISE " + NUM),
     "hl_nb08_feasible": (HL, r"feasible on the nominal twin: " + NUM + "%"),
     "hl_nb08_median_opt": (HL, r"nominal-optimal  nominal ISE [^\n]*median ISE " + NUM),
     "hl_nb08_median_t2": (HL, r"Table 2 \(sine\)   nominal ISE [^\n]*median ISE " + NUM),
@@ -127,7 +128,7 @@ QUOTES = {
     "hl_cal_val": (HL, r"calibrated emulator: closed-loop validation fit " + NUM),
     "hl_cal_arx": (HL, r"ARX model on the same split: closed-loop validation fit " + NUM),
     "hl_cal_est": (HL, r"calibrated emulator \(closed-loop record, 5 free[^\n]*estimation fit " + NUM),
-    "hl_cal_corr": (HL, r"load_force: [^\n]*Correlated " + NUM + " with valve_offset"),
+    "hl_cal_corr": (HL, r"load_force: [^\n]*[Cc]orrelated " + NUM + " with valve_offset"),
     "hl_agree": (HL, r"WARNING: simulation and calibrated emulator agree by only " + NUM + " %"),
 }
 
