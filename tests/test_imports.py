@@ -94,6 +94,17 @@ def test_no_import_cycles():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
+def test_the_methods_do_not_import_the_notebook_tooling():
+    """The tooling (ehatools.notebook) sits above the methods: no method imports it, so a library user
+    never loads the runner, the widgets or the notebooks' assertion policy (ehatools/workbook.py, the
+    command's entry point, is the one module outside the subpackage that may)."""
+    imports = package_imports()
+    upward = sorted((m, t) for m, edges in imports.items() for t, _ in edges
+                    if (t == "notebook" or t.startswith("notebook.")) and not m.startswith("notebook")
+                    and m not in ("__init__", "workbook"))
+    assert not upward, f"methods importing the notebook tooling: {upward}"
+
+
 def test_private_names_only_from_checks():
     offenders = [f"{m}.py imports {name} from {t}"
                  for m, edges in package_imports().items() for t, names in edges
