@@ -165,7 +165,7 @@ def run_closed_loop(gains, reference="step", duration=HORIZON, params: EHAParams
     command_unit : str
         Unit of the PID's command, for the response's labels: V (default) for the valve; a
         record's unit for parameters whose ``params.command_gain`` turns it into valve volts (the
-        twin, :meth:`ehatools.twin.EmulatedRig.run_kw`).
+        twin, :meth:`ehatools.twin.Twin.run_kw`).
     position_unit : {"cm", "mm", "m"}
         Unit of the positions of the gains, the reference, the amplitude and the response (default
         cm, the emulator's own): a twin of a record in mm runs with gains per mm and answers in
