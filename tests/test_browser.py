@@ -127,7 +127,7 @@ def _broken_notebook(folder):
     import nbformat
 
     nb = nbformat.read(folder / f"{NB05}.ipynb", as_version=4)
-    end = next(i for i, c in enumerate(nb.cells) if "eha.notebook.notebook_setup(" in c.source)
+    end = next(i for i, c in enumerate(nb.cells) if "setup = notebook_setup(" in c.source)
     nb.cells = nb.cells[:end + 1] + [nbformat.v4.new_code_cell(_BROKEN_SHOW)]
     nbformat.write(nb, folder / f"{BROKEN}.ipynb")
 
